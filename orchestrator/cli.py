@@ -1,0 +1,58 @@
+"""Command-line dispatcher: parses arguments and returns an exit code.
+
+Every command is a module in :mod:`orchestrator.commands` with ``NAME``,
+``HELP``, ``add_arguments(parser)`` and ``run(args) -> int``. User errors
+(``ValueError`` subclasses raised for bad input, ``FileNotFoundError``) are
+printed as one line on stderr with exit code 2; no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import pkgutil
+import sys
+
+import orchestrator.commands as _commands
+
+
+def _discover():
+    mods = []
+    for info in sorted(pkgutil.iter_modules(_commands.__path__), key=lambda i: i.name):
+        if info.name.startswith("_"):
+            continue
+        mod = importlib.import_module(f"orchestrator.commands.{info.name}")
+        if hasattr(mod, "NAME") and hasattr(mod, "run"):
+            mods.append(mod)
+    order = getattr(_commands, "ORDER", [])
+    mods.sort(key=lambda m: (order.index(m.NAME) if m.NAME in order else len(order), m.NAME))
+    return mods
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(
+        prog="python -m orchestrator",
+        description="ridecomfort: seated-passenger biodynamics, FMU co-simulation and ISO 2631-1 ride comfort",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for mod in _discover():
+        p = sub.add_parser(mod.NAME, help=mod.HELP, description=getattr(mod, "DESCRIPTION", mod.HELP))
+        mod.add_arguments(p)
+        p.set_defaults(_run=mod.run)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args._run(args) or 0)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    except (ValueError, FileNotFoundError, IsADirectoryError, PermissionError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2

@@ -1,0 +1,79 @@
+"""Occupant parameter files: loading, saving and the named sets shipped with
+the package.
+
+A parameter file is TOML (see ``ridecomfort/data/params/initial.toml`` for a
+documented example): ``[units]``, ``[masses]`` (kg, one per mass group) and one
+``[connections.<group>]`` table per connection group with ``kxx, kxz, kzz``
+[N/m] and ``cxx, cxz, czz`` [N.s/m]. Validation is in the core
+(:func:`ridecomfort_core.occupant.parameters_from_mapping`); this module only
+reads and writes files.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import tomllib
+import warnings
+from pathlib import Path
+
+from ridecomfort_core.errors import ParameterError
+from ridecomfort_core.occupant import OccupantParameters, parameters_from_mapping, parameters_to_toml
+
+DATA_DIR = Path(__file__).parent / "data"
+PARAMS_DIR = DATA_DIR / "params"
+
+#: the set used when none is named
+DEFAULT_SET = "identified"
+
+
+def named_sets() -> list:
+    return sorted(p.stem for p in PARAMS_DIR.glob("*.toml"))
+
+
+def resolve(name_or_path) -> Path:
+    """A set name (``initial``, ``identified``) or a path to a TOML file."""
+    if name_or_path is None:
+        name_or_path = DEFAULT_SET if (PARAMS_DIR / f"{DEFAULT_SET}.toml").exists() else "initial"
+    s = str(name_or_path)
+    if (PARAMS_DIR / f"{s}.toml").exists() and os.sep not in s and not s.endswith(".toml"):
+        return PARAMS_DIR / f"{s}.toml"
+    p = Path(s)
+    if not p.exists():
+        raise FileNotFoundError(
+            f"parameter set {s!r} is neither a shipped set ({', '.join(named_sets())}) nor an existing file"
+        )
+    return p
+
+
+def load_parameters(name_or_path=None, strict_bounds: bool = False) -> OccupantParameters:
+    """Load and validate a parameter set.
+
+    Values outside the Eq. (9) bounds are warned about (``UserWarning``), or
+    raised as :class:`ParameterError` with ``strict_bounds=True``.
+    """
+    path = resolve(name_or_path)
+    try:
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"{path}: not valid TOML ({exc})") from None
+    params, warns = parameters_from_mapping(data, where=str(path))
+    if warns:
+        if strict_bounds:
+            raise ParameterError(f"{path}: " + "; ".join(warns))
+        for w in warns:
+            warnings.warn(f"{path}: {w}", stacklevel=2)
+    return params
+
+
+def save_parameters(params: OccupantParameters, path, description: str = "", fit: dict | None = None) -> Path:
+    """Write atomically (temporary file, then rename)."""
+    path = Path(path)
+    text = parameters_to_toml(params, description=description, fit=fit)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+    return path
