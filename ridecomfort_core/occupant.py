@@ -379,6 +379,21 @@ class OccupantModel:
         #: map from seat-point motion (x, z) to base motion (6)
         self.E = E
         self.n = n
+        # Left/right symmetry: the seat point moves in the sagittal plane and the
+        # model is symmetric about it, so the response lies in the subspace where
+        # each left DOF equals its right twin. T_sym spans it (one column per
+        # mass group and axis); projecting onto it is exact and makes the
+        # frequency solves 20 x 20 instead of 32 x 32.
+        groups = list(dict.fromkeys(SEGMENT_GROUP[s] for s in self.segments))
+        T = np.zeros((n, 2 * len(groups)))
+        for i, seg in enumerate(self.segments):
+            g = groups.index(SEGMENT_GROUP[seg])
+            T[2 * i, 2 * g] = 1.0
+            T[2 * i + 1, 2 * g + 1] = 1.0
+        self._T_sym = T
+        self._M_sym = T.T @ self.M @ T
+        self._K_sym = T.T @ self.K @ T
+        self._C_sym = T.T @ self.C @ T
 
     @property
     def system(self) -> SecondOrderSystem:
@@ -410,9 +425,10 @@ class OccupantModel:
         col = {"x": 0, "z": 1}[direction]
         U = self.E[:, col]
         w = 2 * np.pi * f
-        Z = self.K[None] - (w ** 2)[:, None, None] * self.M[None] + 1j * w[:, None, None] * self.C[None]
-        rhs = -(self.K_qu @ U)[None, :] - 1j * w[:, None] * (self.C_qu @ U)[None, :]
-        Q = np.linalg.solve(Z, rhs[..., None])[..., 0]
+        T = self._T_sym
+        Z = self._K_sym[None] - (w ** 2)[:, None, None] * self._M_sym[None] + 1j * w[:, None, None] * self._C_sym[None]
+        rhs = -(T.T @ self.K_qu @ U)[None, :] - 1j * w[:, None] * (T.T @ self.C_qu @ U)[None, :]
+        Q = np.linalg.solve(Z, rhs[..., None])[..., 0] @ T.T
         return Q, U, w
 
     def base_forces(self, Q, U, w):

@@ -1,0 +1,210 @@
+"""Batched frequency response of the 32-DOF passenger for many parameter sets.
+
+:class:`~ridecomfort_core.occupant.OccupantModel` assembles and solves one
+parameter set. Identification and sensitivity studies need the responses of a
+whole swarm (or of every one-at-a-time perturbation) at once; this module
+assembles ``M``, ``K`` and ``C`` for a stack of parameter vectors (the layout
+of :meth:`OccupantParameters.to_vector`: 10 masses, then 17 connection groups
+x ``(kxx, kxz, kzz, cxx, cxz, czz)``) and solves all the
+``(n_sets, n_frequencies, n, n)`` complex systems in one numpy call.
+
+Assembly is linear in the parameters. For each connection and each of its
+three matrix entries a constant "stamp" ``S = (R D)^T E (R D)`` is built once
+(``D`` the 2 x N incidence of the connection's two ends, ``R`` the backrest
+rotation for backrest contacts, ``E`` the unit matrix of the entry), so that
+``K_full = sum_p k_p S_p`` is one matrix product over all sets. The result is
+the same as :class:`OccupantModel` to rounding (see the tests).
+
+No validation of physical admissibility is done here (the identification
+enforces it by construction); only shapes and finiteness are checked.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import ModelError, ParameterError
+from .occupant import (
+    BASES, CONNECTION_GROUPS, CONNECTIONS, LOWER_LIMB_SEGMENTS, MASS_GROUPS, SEGMENT_GROUP, SEGMENTS, rotation,
+)
+
+__all__ = ["BatchOccupant", "N_PARAMETERS"]
+
+#: length of a parameter vector (10 masses + 17 x 6 connection entries)
+N_PARAMETERS = len(MASS_GROUPS) + 6 * len(CONNECTION_GROUPS)
+
+_ENTRY_UNITS = (np.array([[1.0, 0.0], [0.0, 0.0]]),   # xx
+                np.array([[0.0, 1.0], [1.0, 0.0]]),   # xz = zx
+                np.array([[0.0, 0.0], [0.0, 1.0]]))   # zz
+
+
+class BatchOccupant:
+    """Occupant model of fixed configuration, solved for many parameter sets.
+
+    Parameters
+    ----------
+    backrest_angle : float
+        Backrest recline from vertical [deg].
+    lower_limbs : bool
+        Include thighs, legs and feet (32 DOF) or not (20 DOF).
+    excitation : {"platform", "seat"}
+        As :class:`~ridecomfort_core.occupant.OccupantModel`.
+    max_chunk : int
+        Largest number of complex matrix entries solved in one call; the
+        swarm is split into chunks of sets to bound memory [-].
+    """
+
+    def __init__(self, backrest_angle: float = 24.0, lower_limbs: bool = True, excitation: str = "platform",
+                 max_chunk: int = 4_000_000):
+        if not np.isfinite(backrest_angle) or not (-10.0 <= backrest_angle <= 60.0):
+            raise ParameterError(f"backrest angle must be within -10..60 deg from vertical, got {backrest_angle!r}")
+        if excitation not in ("platform", "seat"):
+            raise ParameterError(f"excitation must be 'platform' or 'seat', got {excitation!r}")
+        self.backrest_angle = float(backrest_angle)
+        self.lower_limbs = bool(lower_limbs)
+        self.excitation = excitation
+        self.max_chunk = int(max_chunk)
+        self.segments = tuple(s for s in SEGMENTS if lower_limbs or s not in LOWER_LIMB_SEGMENTS)
+        self.connections = tuple(
+            c for c in CONNECTIONS
+            if lower_limbs or (c.a not in LOWER_LIMB_SEGMENTS and c.b not in LOWER_LIMB_SEGMENTS)
+        )
+        self.dof_names = tuple(f"{s}.{ax}" for s in self.segments for ax in ("x", "z"))
+        n = 2 * len(self.segments)
+        nb = 2 * len(BASES)
+        N = n + nb
+        self.n = n
+        idx = {s: 2 * i for i, s in enumerate(self.segments)}
+        idx.update({b: n + 2 * i for i, b in enumerate(BASES)})
+        R = rotation(self.backrest_angle)
+        stamps_k = np.zeros((len(CONNECTION_GROUPS), 3, N, N))
+        gindex = {g: i for i, g in enumerate(CONNECTION_GROUPS)}
+        for c in self.connections:
+            D = np.zeros((2, N))
+            D[:, idx[c.a]:idx[c.a] + 2] = np.eye(2)
+            D[:, idx[c.b]:idx[c.b] + 2] -= np.eye(2)
+            RD = R.T @ D if c.on_backrest else D
+            # local force = A (R^T d) with d the vehicle-frame relative motion;
+            # vehicle-frame stiffness R A R^T, so the stamp is (R^T D)^T E (R^T D)
+            for e, E in enumerate(_ENTRY_UNITS):
+                stamps_k[gindex[c.group], e] += RD.T @ E @ RD
+        self._stamps = stamps_k.reshape(3 * len(CONNECTION_GROUPS), N * N)
+        cols = np.arange(len(MASS_GROUPS))
+        self._k_columns = np.concatenate([len(MASS_GROUPS) + 6 * g + np.arange(3) for g in range(len(CONNECTION_GROUPS))])
+        self._c_columns = self._k_columns + 3
+        G = np.zeros((len(MASS_GROUPS), n))
+        for i, s in enumerate(self.segments):
+            G[MASS_GROUPS.index(SEGMENT_GROUP[s]), 2 * i:2 * i + 2] = 1.0
+        self._mass_map = G
+        self._mass_columns = cols
+        if excitation == "platform":
+            E = np.vstack([np.eye(2)] * len(BASES))
+        else:
+            E = np.vstack([np.eye(2), np.zeros((2 * (len(BASES) - 1), 2))])
+        self.E = E
+        self._N = N
+
+    def dof(self, segment: str, axis: str = "z") -> int:
+        try:
+            return self.dof_names.index(f"{segment}.{axis}")
+        except ValueError:
+            raise ModelError(f"no DOF {segment}.{axis} in this model; segments: {', '.join(self.segments)}") from None
+
+    # --- assembly ------------------------------------------------------------
+
+    def _check(self, vectors) -> np.ndarray:
+        V = np.asarray(vectors, dtype=float)
+        if V.ndim == 1:
+            V = V[None]
+        if V.ndim != 2 or V.shape[1] != N_PARAMETERS:
+            raise ParameterError(f"parameter vectors must have shape (n_sets, {N_PARAMETERS}), got {np.shape(vectors)}")
+        if not np.all(np.isfinite(V)):
+            raise ParameterError("parameter vectors contain non-finite values")
+        return V
+
+    def matrices(self, vectors) -> dict:
+        """Full stiffness and damping matrices over body and base DOFs.
+
+        Returns ``mass`` (n_sets, n) diagonal of ``M`` [kg], ``K_full`` and
+        ``C_full`` (n_sets, N, N) [N/m], [N.s/m] with body DOFs first and the
+        six base DOFs (seat pan, backrest, floor; x, z) last.
+        """
+        V = self._check(vectors)
+        N = self._N
+        K = (V[:, self._k_columns] @ self._stamps).reshape(-1, N, N)
+        C = (V[:, self._c_columns] @ self._stamps).reshape(-1, N, N)
+        m = V[:, self._mass_columns] @ self._mass_map
+        return {"mass": m, "K_full": K, "C_full": C}
+
+    # --- frequency response ------------------------------------------------------
+
+    def response(self, vectors, f, direction: str = "z", segments=()) -> dict:
+        """Responses of every parameter set to seat-point excitation.
+
+        Parameters
+        ----------
+        vectors : array (n_sets, 112) or (112,)
+            Parameter vectors (layout of :meth:`OccupantParameters.to_vector`).
+        f : array (nf,)
+            Frequencies [Hz], > 0.
+        direction : {"z", "x"}
+            Seat-point motion direction.
+        segments : iterable of str
+            Segments whose transmissibility (z and x per unit seat motion) to
+            return as well.
+
+        Returns
+        -------
+        dict with complex (n_sets, nf) arrays ``stht`` (head/seat motion in
+        ``direction``), ``apparent_mass`` (seat-pan force on the body / seat
+        acceleration [kg], Eq. (7)), and ``transmissibility``
+        {segment: {"z": ..., "x": ...}} for the requested segments.
+        """
+        V = self._check(vectors)
+        f = np.atleast_1d(np.asarray(f, dtype=float))
+        if f.ndim != 1 or np.any(~np.isfinite(f)) or np.any(f <= 0):
+            raise ModelError("frequencies must be a 1-D array of finite values > 0 Hz")
+        if direction not in ("x", "z"):
+            raise ModelError(f"direction must be 'x' or 'z', got {direction!r}")
+        segments = tuple(segments)
+        for s in segments:
+            self.dof(s)
+        col = {"x": 0, "z": 1}[direction]
+        n = self.n
+        U = self.E[:, col]
+        w = 2 * np.pi * f
+        nf = len(f)
+        mats = self.matrices(V)
+        m, Kf, Cf = mats["mass"], mats["K_full"], mats["C_full"]
+        Kqq, Cqq = Kf[:, :n, :n], Cf[:, :n, :n]
+        Kqu, Cqu = Kf[:, :n, n:], Cf[:, :n, n:]
+        Kuu, Cuu = Kf[:, n:, n:], Cf[:, n:, n:]
+        ku = Kqu @ U            # (B, n)
+        cu = Cqu @ U
+        base_col = 2 * BASES.index("seat_pan") + col
+        kq_sp = Kqu[:, :, base_col]   # (B, n): coupling of body DOFs to the seat-pan DOF
+        cq_sp = Cqu[:, :, base_col]
+        kuu_sp = Kuu[:, base_col] @ U  # (B,)
+        cuu_sp = Cuu[:, base_col] @ U
+        B = V.shape[0]
+        stht = np.empty((B, nf), complex)
+        am = np.empty((B, nf), complex)
+        trans = {s: {"z": np.empty((B, nf), complex), "x": np.empty((B, nf), complex)} for s in segments}
+        head = self.dof("head", direction)
+        chunk = max(1, self.max_chunk // max(1, nf * n * n))
+        diag = np.arange(n)
+        for a in range(0, B, chunk):
+            b = min(B, a + chunk)
+            Z = Kqq[a:b, None] + (1j * w)[None, :, None, None] * Cqq[a:b, None]
+            Z[:, :, diag, diag] -= (w ** 2)[None, :, None] * m[a:b, None, :]
+            rhs = -(ku[a:b, None, :] + (1j * w)[None, :, None] * cu[a:b, None, :])
+            Q = np.linalg.solve(Z, rhs[..., None])[..., 0]   # (b-a, nf, n)
+            stht[a:b] = Q[:, :, head]
+            # force on the seat pan = -(Zqu^T q + Zuu u); force on the body is its negative
+            F_base = -(np.einsum("bn,bfn->bf", kq_sp[a:b], Q) + 1j * w[None] * np.einsum("bn,bfn->bf", cq_sp[a:b], Q)
+                       + kuu_sp[a:b, None] + 1j * w[None] * cuu_sp[a:b, None])
+            am[a:b] = F_base / (w ** 2)[None]
+            for s in segments:
+                trans[s]["z"][a:b] = Q[:, :, self.dof(s, "z")]
+                trans[s]["x"][a:b] = Q[:, :, self.dof(s, "x")]
+        return {"frequency_hz": f, "stht": stht, "apparent_mass": am, "transmissibility": trans}
