@@ -207,8 +207,11 @@ class TabulatedProfile(SpatialProfile):
     """
 
     def __init__(self, x, z, slope=None, kind: str = "linear", periodic: bool = False, name: str = "profile"):
-        x = np.asarray(x, dtype=float)
-        z = np.asarray(z, dtype=float)
+        try:
+            x = np.asarray(x, dtype=float)
+            z = np.asarray(z, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ParameterError(f"{name}: distance and elevation must be arrays of numbers ({exc})") from None
         _check_profile_arrays(x, z, name)
         if kind not in ("linear", "cubic", "hermite"):
             raise ParameterError(f"{name}: interpolation {kind!r} unknown; valid: linear, cubic, hermite")
@@ -784,7 +787,10 @@ def measured_road(distance, left, right=None, speed: float = 20.0, wheelbase: fl
     ``start_position`` defaults to ``distance[0] + wheelbase`` so that every
     wheel starts on the profile; outside the profile the end values are held.
     """
-    x = np.asarray(distance, dtype=float)
+    try:
+        x = np.asarray(distance, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"measured profile: distance must be an array of numbers ({exc})") from None
     lp = TabulatedProfile(x, left, kind=interpolation, name="measured profile (left)")
     rp = lp if right is None else TabulatedProfile(x, right, kind=interpolation, name="measured profile (right)")
     wheelbase = _check_number("wheelbase", wheelbase, 0.0)
