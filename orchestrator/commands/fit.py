@@ -1,0 +1,139 @@
+"""``python -m orchestrator fit``: identify the passenger's parameters with the
+firefly algorithm against a target (default: the shipped SYNTHETIC one)."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+NAME = "fit"
+HELP = "identify the 32-DOF passenger's parameters (firefly algorithm, Eqs. (8)-(10))"
+DESCRIPTION = (
+    "Identify masses, stiffness and damping of the 32-DOF passenger by a multi-objective firefly algorithm "
+    "against STHT and apparent-mass data (Eq. (8), constraints Eq. (9) enforced by construction), starting "
+    "from the shipped 'initial' set. Reports the Eq. (10) goodness of fit at the fitted configuration and at "
+    "backrest angles 0/18/21/24 deg with and without lower limbs. The default target is SYNTHETIC."
+)
+
+
+def add_arguments(p):
+    p.add_argument("--target", metavar="CSV", default=None,
+                   help="target CSV (frequency_hz, stht_magnitude, stht_phase_deg, apparent_mass_kg, "
+                        "apparent_mass_phase_deg); default: the shipped synthetic target")
+    p.add_argument("--backrest-angle", type=float, default=24.0, metavar="DEG",
+                   help="backrest angle from vertical fitted at [deg] (default 24)")
+    p.add_argument("--swarm", type=int, default=100, help="number of fireflies (default 100)")
+    p.add_argument("--iterations", type=int, default=50, help="firefly iterations (default 50)")
+    p.add_argument("--seed", type=int, default=0, help="random seed; the run is deterministic for a seed (default 0)")
+    p.add_argument("--out", metavar="PARAMS_FILE", default=None,
+                   help="write the identified set (TOML, with its GOF in [fit]) to this file")
+    p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
+    p.add_argument("--plot", metavar="FILE.png", default=None,
+                   help="write the Fig. 4 analogue (target vs model at four backrest angles, with/without lower limbs)")
+
+
+def fit_table(res, args_line: str) -> dict:
+    """The [fit] table recorded beside an identified set."""
+    g = res.gof
+    return {
+        "method": "multi-objective firefly algorithm (ridecomfort.identification.fit), weighted-sum pick",
+        "target": res.target.name,
+        "target_synthetic": "yes" if res.target.synthetic else "no",
+        "backrest_angle_deg": float(res.backrest_angle),
+        "lower_limbs": "included" if res.lower_limbs else "excluded",
+        "normalisation": "gof",
+        "swarm": int(res.settings.swarm),
+        "iterations": int(res.iterations),
+        "seed": int(res.seed),
+        "evaluations": int(res.evaluations),
+        "objective": float(res.objective),
+        "gof_overall": float(g["overall"]),
+        "gof_stht_magnitude": float(g["stht_magnitude"]),
+        "gof_stht_phase": float(g["stht_phase"]),
+        "gof_apparent_mass_magnitude": float(g["apparent_mass_magnitude"]),
+        "gof_apparent_mass_phase": float(g["apparent_mass_phase"]),
+        "deviation_percent": float(g["deviation_percent"]),
+        "command": args_line,
+    }
+
+
+def run(args) -> int:
+    from tqdm import tqdm
+
+    from ridecomfort.identification import FireflySettings, evaluate_configurations, fit
+    from ridecomfort.params import load_parameters, save_parameters
+    from ridecomfort.targets import load_target
+
+    target = load_target(args.target)
+    start = load_parameters("initial")
+    settings = FireflySettings(swarm=args.swarm, iterations=args.iterations)
+    settings.check()
+    bar = tqdm(total=settings.iterations, desc="firefly", unit="it", file=sys.stderr, leave=False)
+
+    def callback(it, best, evaluations):
+        bar.n = it
+        bar.set_postfix(objective=f"{best:.3e}", evaluations=evaluations, refresh=False)
+        bar.refresh()
+
+    try:
+        res = fit(target, start, backrest_angle=args.backrest_angle, settings=settings, seed=args.seed,
+                  callback=callback)
+    finally:
+        bar.close()
+    line = "python -m orchestrator fit" + "".join(
+        f" {flag} {val}" for flag, val in (("--target", args.target), ("--backrest-angle", f"{args.backrest_angle:g}"),
+                                           ("--swarm", args.swarm), ("--iterations", args.iterations),
+                                           ("--seed", args.seed)) if val is not None)
+    table = fit_table(res, line)
+    configs = evaluate_configurations(res.params, target)
+    out_path = None
+    if args.out:
+        out_path = str(save_parameters(res.params, args.out,
+                                       description=f"identified against {target.label}; GOF in [fit]", fit=table))
+    plot_path = None
+    if args.plot:
+        from ridecomfort.figures import plot_biodynamic_responses
+
+        plot_path = str(plot_biodynamic_responses(res.params, target, args.plot))
+    result = {
+        "gof": {k: res.gof[k] for k in ("overall", "stht_magnitude", "stht_phase", "apparent_mass_magnitude",
+                                        "apparent_mass_phase")},
+        "deviation_percent": res.gof["deviation_percent"],
+        "evaluations": res.evaluations,
+        "seconds": res.seconds,
+        "target": target.path,
+        "target_name": target.name,
+        "target_synthetic": target.synthetic,
+        "backrest_angle_deg": args.backrest_angle,
+        "swarm": settings.swarm,
+        "iterations": res.iterations,
+        "seed": args.seed,
+        "stopped": res.stopped,
+        "objective": res.objective,
+        "terms": res.terms,
+        "pareto": res.pareto,
+        "configurations": configs,
+        "out": out_path,
+        "plot": plot_path,
+    }
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        g = res.gof
+        print(f"target: {target.label}")
+        print(f"firefly: swarm {settings.swarm}, {res.iterations} iterations, {res.evaluations} evaluations, "
+              f"{res.seconds:.1f} s, stopped by {res.stopped}")
+        print(f"GOF at {args.backrest_angle:g} deg (lower limbs): overall {g['overall']:.4f} "
+              f"(deviation {g['deviation_percent']:.2f} %)")
+        for k in ("stht_magnitude", "stht_phase", "apparent_mass_magnitude", "apparent_mass_phase"):
+            print(f"  {k:<26s} {g[k]:.4f}")
+        print(f"non-dominated (STHT error, AM error) set: {len(res.pareto)} point(s)")
+        print("GOF overall at the study's configurations:")
+        for row in configs:
+            print(f"  {row['backrest_angle_deg']:4.0f} deg, lower limbs {'in' if row['lower_limbs'] else 'ex'}: "
+                  f"{row['overall']:.4f} (deviation {row['deviation_percent']:.2f} %)")
+        if out_path:
+            print(f"wrote {out_path}")
+        if plot_path:
+            print(f"wrote {plot_path}")
+    return 0

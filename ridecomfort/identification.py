@@ -1,0 +1,618 @@
+"""Identification of the passenger's parameters with a multi-objective firefly
+algorithm (the source study's Eqs. (8)-(10)).
+
+Decision space and constraints (Eq. (9))
+-----------------------------------------
+The optimiser works on a unit hypercube ``u in [0, 1]^d``; :class:`Parametrisation`
+maps every ``u`` to an admissible parameter set, so the constraints hold by
+construction, not by penalty:
+
+* left/right equality and ``kxz = kzx``, ``cxz = czx``: the parameter vector
+  (:meth:`OccupantParameters.to_vector`) already stores one value per pair,
+  so the 224 nominal variables are 10 masses + 17 groups x 6 entries = 112;
+* direct terms ``kxx, kzz, cxx, czz``: log-uniform between the Eq. (9)
+  bounds 100 and 300000 (N/m or N.s/m), ``value = lo (hi/lo)^u`` with ``u``
+  clipped to [0, 1] and the result clipped to [lo, hi] against rounding;
+* cross terms: ``kxz = rho sqrt(kxx kzz)`` with ``rho = (2u - 1)(1 - 1e-12)``,
+  so ``kxz^2 < kxx kzz`` and every 2x2 connection matrix is positive
+  semidefinite (``|rho| <= 1`` is exactly the PSD condition);
+* masses: each mass group varies within ``mass_range`` (default +/-50 %)
+  around the de Leva (1996) masses (``data/segment_masses_77p3kg.csv``), and
+  all masses are then scaled by one factor so that the segment masses add up
+  to ``total_mass`` (77.3 kg by default) exactly (to rounding).
+
+Objective (Eq. (8))
+-------------------
+``O = sum_j alpha_j lambda_j`` over STHT magnitude, STHT phase, apparent-mass
+magnitude and apparent-mass phase, equal weights by default. Phase errors are
+the wrapped angular differences in degrees. The raw ``lambda_j`` (sums of
+squared errors over the ``p`` target frequencies) mix units (-, deg^2, kg^2,
+deg^2); the default ``normalisation="gof"`` divides each by ``p s_j^2`` with
+``s_j = mean |target_j|``, the denominator of the goodness of fit Eq. (10).
+Then ``lambda_j_normalised = (1 - GOF_j)^2 (p - 2) / p``: every term is a
+dimensionless relative error and a term's share in the objective says how much
+GOF it costs. ``normalisation="raw"`` gives the study's unnormalised form.
+
+Firefly algorithm
+-----------------
+Yang's firefly algorithm, vectorised over the swarm. In one iteration every
+firefly moves towards each brighter one in turn (dimmest first) with
+attractiveness ``beta = beta_min + (beta0 - beta_min) exp(-gamma r^2)``
+(``r`` the distance divided by ``sqrt(d)``); with the distances taken at the
+start of the sweep the sequence of moves composes to one convex combination,
+computed for all fireflies at once. A random step ``alpha_t (U - 1/2)``
+(``alpha_t = alpha0 alpha_decay^t``) follows, then the whole swarm is
+evaluated in one batched solve (:class:`ridecomfort_core.batch.BatchOccupant`).
+Elitism: the best set found so far replaces the worst firefly. The run stops
+after ``iterations`` or when the objective falls below ``tol`` (the study's
+SSE < 1e-6). Multi-objective: the non-dominated set of
+(STHT error, apparent-mass error) over every evaluated firefly is kept; the
+weighted sum picks the returned solution.
+"""
+
+from __future__ import annotations
+
+import csv
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ridecomfort_core.batch import N_PARAMETERS, BatchOccupant
+from ridecomfort_core.errors import ParameterError
+from ridecomfort_core.occupant import (
+    CONNECTION_GROUPS, DAMPING_BOUNDS, DEFAULT_TOTAL_MASS, LOWER_LIMB_SEGMENTS, MASS_GROUPS, SEGMENT_GROUP,
+    SEGMENTS, STIFFNESS_BOUNDS, CONNECTIONS, OccupantParameters, vector_labels,
+)
+
+from .targets import Target
+
+__all__ = [
+    "Parametrisation", "Objective", "FireflySettings", "FitResult", "fit", "goodness_of_fit",
+    "evaluate_configurations", "compare_with_differential_evolution", "TERMS", "STUDY_ANGLES",
+    "segment_counts", "check_constraints",
+]
+
+#: the four Eq. (8) terms in order alpha1..alpha4
+TERMS = ("stht_magnitude", "stht_phase", "apparent_mass_magnitude", "apparent_mass_phase")
+#: backrest angles of the study's Fig. 4 [deg]
+STUDY_ANGLES = (0.0, 18.0, 21.0, 24.0)
+
+_MASS_CSV = Path(__file__).parent / "data" / "segment_masses_77p3kg.csv"
+LABELS = tuple(vector_labels())
+_NM = len(MASS_GROUPS)
+
+
+def _kind(i: int) -> str:
+    """'mass', 'direct' or 'cross' for a vector index."""
+    if i < _NM:
+        return "mass"
+    field_ = (i - _NM) % 6
+    return "cross" if field_ in (1, 4) else "direct"
+
+
+def _bounds(i: int):
+    field_ = (i - _NM) % 6
+    return STIFFNESS_BOUNDS if field_ < 3 else DAMPING_BOUNDS
+
+
+def de_leva_masses() -> dict:
+    """Mass group -> kg from ``data/segment_masses_77p3kg.csv``."""
+    out = {}
+    with open(_MASS_CSV, newline="") as fh:
+        rows = [ln for ln in fh if not ln.startswith("#")]
+    for row in csv.DictReader(rows):
+        out[row["segment"]] = float(row["mass_kg_at_77.3kg"])
+    return out
+
+
+def segment_counts() -> np.ndarray:
+    """How many segments share each mass group (1 or 2)."""
+    return np.array([sum(1 for s in SEGMENTS if SEGMENT_GROUP[s] == g) for g in MASS_GROUPS], dtype=float)
+
+
+def _inactive(lower_limbs: bool) -> set:
+    """Vector indices with no effect on the model without lower limbs."""
+    if lower_limbs:
+        return set()
+    out = {MASS_GROUPS.index(g) for g in ("thigh", "leg", "foot")}
+    for c in CONNECTIONS:
+        if c.a in LOWER_LIMB_SEGMENTS or c.b in LOWER_LIMB_SEGMENTS:
+            # a group is inactive only if every connection of it touches a limb
+            if all(cc.a in LOWER_LIMB_SEGMENTS or cc.b in LOWER_LIMB_SEGMENTS for cc in CONNECTIONS if cc.group == c.group):
+                g = CONNECTION_GROUPS.index(c.group)
+                out.update(_NM + 6 * g + k for k in range(6))
+    return out
+
+
+class Parametrisation:
+    """Map between the unit hypercube and admissible parameter vectors.
+
+    Parameters
+    ----------
+    start : OccupantParameters
+        Values of the fixed parameters, and the start of the search.
+    free : iterable of str or int, optional
+        Labels (``"m4"``, ``"kzz4"``, ...) or vector indices left free; all by
+        default. Masses are always rescaled to ``total_mass`` together.
+    total_mass : float
+        Sum of the 16 segment masses [kg].
+    mass_range : float
+        Each mass group ranges over ``(1 +/- mass_range)`` times its de Leva
+        mass before the common rescaling [-].
+    """
+
+    def __init__(self, start: OccupantParameters, free=None, total_mass: float = DEFAULT_TOTAL_MASS,
+                 mass_range: float = 0.5, lower_limbs: bool = True):
+        if not isinstance(start, OccupantParameters):
+            raise ParameterError(f"start must be OccupantParameters, got {type(start).__name__}")
+        if not (np.isfinite(total_mass) and total_mass > 0):
+            raise ParameterError(f"total mass must be a positive number of kg, got {total_mass!r}")
+        if not (0 < mass_range < 1):
+            raise ParameterError(f"mass_range must be within (0, 1), got {mass_range!r}")
+        self.start = start
+        self.total_mass = float(total_mass)
+        self.counts = segment_counts()
+        ref = de_leva_masses()
+        base = np.array([ref[g] for g in MASS_GROUPS])
+        self.mass_lo = base * (1 - mass_range)
+        self.mass_hi = base * (1 + mass_range)
+        if free is None:
+            idx = [i for i in range(N_PARAMETERS) if i not in _inactive(lower_limbs)]
+        else:
+            idx = []
+            for item in free:
+                if isinstance(item, (int, np.integer)):
+                    if not 0 <= item < N_PARAMETERS:
+                        raise ParameterError(f"free index {item} out of range 0..{N_PARAMETERS - 1}")
+                    idx.append(int(item))
+                elif item in LABELS:
+                    idx.append(LABELS.index(item))
+                else:
+                    raise ParameterError(f"unknown parameter label {item!r}; valid labels look like "
+                                         f"m4, kzz4, cxz11: {', '.join(LABELS[:14])}, ...")
+            idx = sorted(set(idx))
+        if not idx:
+            raise ParameterError("no free parameters")
+        self.free = np.array(idx, dtype=int)
+        v0 = start.to_vector()
+        self.v0 = v0
+        # decision coordinates of every vector entry (fixed ones keep their start value)
+        self.u_all0 = self._encode_all(v0)
+        self.x0 = self.u_all0[self.free]
+        # cross terms are encoded after their direct terms
+        self._cross = [i for i in range(N_PARAMETERS) if _kind(i) == "cross"]
+
+    @property
+    def dimension(self) -> int:
+        return len(self.free)
+
+    @property
+    def labels(self) -> list:
+        return [LABELS[i] for i in self.free]
+
+    def _encode_all(self, v) -> np.ndarray:
+        u = np.empty(N_PARAMETERS)
+        for i in range(N_PARAMETERS):
+            k = _kind(i)
+            if k == "mass":
+                u[i] = (v[i] - self.mass_lo[i]) / (self.mass_hi[i] - self.mass_lo[i])
+            elif k == "direct":
+                lo, hi = _bounds(i)
+                u[i] = np.log(np.clip(v[i], lo, hi) / lo) / np.log(hi / lo)
+            else:
+                a, c = v[i - 1], v[i + 1]
+                rho = v[i] / np.sqrt(a * c) if a * c > 0 else 0.0
+                u[i] = (np.clip(rho, -1, 1) + 1) / 2
+        return np.clip(u, 0.0, 1.0)
+
+    def encode(self, params: OccupantParameters) -> np.ndarray:
+        """Decision coordinates (free entries) of a parameter set (clipped into
+        the admissible box)."""
+        return self._encode_all(params.to_vector())[self.free]
+
+    def decode(self, X) -> np.ndarray:
+        """Parameter vectors (n, 112) for decision points ``X`` (n, d) or (d,)."""
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        if X.shape[1] != self.dimension:
+            raise ParameterError(f"decision points must have {self.dimension} columns, got {X.shape}")
+        U = np.tile(self.u_all0, (X.shape[0], 1))
+        U[:, self.free] = np.clip(X, 0.0, 1.0)
+        V = np.empty_like(U)
+        # masses: box, then one scale so that sum(count * m) = total_mass
+        m = self.mass_lo + U[:, :_NM] * (self.mass_hi - self.mass_lo)
+        m *= (self.total_mass / (m @ self.counts))[:, None]
+        V[:, :_NM] = m
+        for g in range(len(CONNECTION_GROUPS)):
+            o = _NM + 6 * g
+            for (a, x, c), (lo, hi) in (((o, o + 1, o + 2), STIFFNESS_BOUNDS), ((o + 3, o + 4, o + 5), DAMPING_BOUNDS)):
+                for j in (a, c):
+                    V[:, j] = np.clip(lo * np.exp(U[:, j] * np.log(hi / lo)), lo, hi)
+                rho = (2 * U[:, x] - 1) * (1 - 1e-12)
+                V[:, x] = rho * np.sqrt(V[:, a] * V[:, c])
+        return V
+
+    def parameters(self, x, name="identified", source="", notes=None) -> OccupantParameters:
+        return OccupantParameters.from_vector(self.decode(x)[0], name=name, source=source, notes=notes)
+
+
+def check_constraints(params: OccupantParameters, total_mass: float = DEFAULT_TOTAL_MASS) -> list:
+    """Eq. (9) violations of a parameter set, as messages (empty: admissible)."""
+    out = []
+    if abs(params.total_mass - total_mass) > 1e-9 * total_mass:
+        out.append(f"total mass {params.total_mass!r} kg != {total_mass} kg")
+    out.extend(params.bound_warnings())
+    for g, c in params.contacts.items():
+        for name, Mx in (("stiffness", c.K), ("damping", c.C)):
+            if not np.allclose(Mx, Mx.T, rtol=0, atol=0):
+                out.append(f"{g}: {name} matrix not symmetric")
+            if Mx[0, 1] ** 2 > Mx[0, 0] * Mx[1, 1]:
+                out.append(f"{g}: {name} matrix not positive semidefinite")
+    return out
+
+
+# --- goodness of fit and objective ------------------------------------------------
+
+def _wrap_deg(d):
+    return (np.asarray(d) + 180.0) % 360.0 - 180.0
+
+
+def _curves(target: Target, stht, am) -> dict:
+    """(model, target) pairs per Eq. (8) term; phase pairs as (difference, target)."""
+    out = {}
+    if "stht" in target.magnitude:
+        out["stht_magnitude"] = (np.abs(stht), target.magnitude["stht"])
+        out["stht_phase"] = (_wrap_deg(np.angle(stht, deg=True) - target.phase_deg["stht"]), target.phase_deg["stht"])
+    if "apparent_mass" in target.magnitude:
+        out["apparent_mass_magnitude"] = (np.abs(am), target.magnitude["apparent_mass"])
+        out["apparent_mass_phase"] = (_wrap_deg(np.angle(am, deg=True) - target.phase_deg["apparent_mass"]),
+                                      target.phase_deg["apparent_mass"])
+    return out
+
+
+def _errors(term: str, model, tgt):
+    """Model minus target (phase: the wrapped difference is already given)."""
+    return model if term.endswith("phase") else model - tgt
+
+
+def goodness_of_fit(target: Target, stht, apparent_mass) -> dict:
+    """Eq. (10) per response term and overall, as fractions (0.951 = 95.1 %).
+
+    ``eps = 1 - sqrt(sum (tau_e - tau_a)^2 / (N - 2)) / (sum |tau_e| / N)``;
+    the mean of ``|tau_e|`` is used so that a phase curve (negative, a lag)
+    gives a positive scale. Phase differences are wrapped to +/-180 deg.
+    ``overall`` is the mean of the terms present; ``deviation_percent`` is
+    ``100 - 100 overall`` (the study's delta). Works on (nf,) or (n, nf).
+    """
+    out = {}
+    for term, (model, tgt) in _curves(target, np.asarray(stht), np.asarray(apparent_mass)).items():
+        e = _errors(term, model, tgt)
+        N = tgt.shape[-1]
+        out[term] = 1.0 - np.sqrt(np.sum(e ** 2, axis=-1) / (N - 2)) / np.mean(np.abs(tgt))
+    vals = list(out.values())
+    out["overall"] = sum(vals) / len(vals)
+    out["deviation_percent"] = 100.0 - 100.0 * out["overall"]
+    if np.ndim(out["overall"]) == 0:
+        out = {k: float(v) for k, v in out.items()}
+    return out
+
+
+@dataclass
+class Objective:
+    """Eq. (8) for a target and model configuration, evaluated for a batch.
+
+    Parameters
+    ----------
+    target : Target
+    backrest_angle : float [deg]
+    lower_limbs : bool
+    weights : 4 floats
+        alpha1..alpha4 for STHT magnitude, STHT phase, AM magnitude, AM phase.
+    normalisation : {"gof", "raw"}
+        See the module docstring.
+    """
+
+    target: Target
+    backrest_angle: float = 24.0
+    lower_limbs: bool = True
+    weights: tuple = (1.0, 1.0, 1.0, 1.0)
+    normalisation: str = "gof"
+    evaluations: int = field(default=0, init=False)
+
+    def __post_init__(self):
+        if self.normalisation not in ("gof", "raw"):
+            raise ParameterError(f"normalisation must be 'gof' or 'raw', got {self.normalisation!r}")
+        w = np.asarray(self.weights, dtype=float)
+        if w.shape != (4,) or np.any(~np.isfinite(w)) or np.any(w < 0) or not np.any(w > 0):
+            raise ParameterError(f"weights must be four finite numbers >= 0, not all zero; got {self.weights!r}")
+        self.weights = tuple(float(x) for x in w)
+        self.model = BatchOccupant(self.backrest_angle, self.lower_limbs)
+        p = len(self.target.frequency_hz)
+        self._scale = {}
+        for term, (_, tgt) in _curves(self.target, np.zeros(p, complex) + 1, np.zeros(p, complex) + 1).items():
+            self._scale[term] = p * np.mean(np.abs(tgt)) ** 2 if self.normalisation == "gof" else 1.0
+
+    def responses(self, V):
+        r = self.model.response(V, self.target.frequency_hz)
+        return r["stht"], r["apparent_mass"]
+
+    def terms(self, V) -> dict:
+        """term -> (n,) weighted lambda_j (normalised or raw)."""
+        V = np.atleast_2d(V)
+        self.evaluations += V.shape[0]
+        stht, am = self.responses(V)
+        out = {t: np.zeros(V.shape[0]) for t in TERMS}
+        for term, (model, tgt) in _curves(self.target, stht, am).items():
+            e = _errors(term, model, tgt)
+            out[term] = self.weights[TERMS.index(term)] * np.sum(e ** 2, axis=-1) / self._scale[term]
+        return out
+
+    def __call__(self, V):
+        """Returns (objective, stht_error, apparent_mass_error), each (n,)."""
+        t = self.terms(V)
+        s = t["stht_magnitude"] + t["stht_phase"]
+        a = t["apparent_mass_magnitude"] + t["apparent_mass_phase"]
+        return s + a, s, a
+
+
+# --- firefly ---------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class FireflySettings:
+    """Firefly algorithm settings (defaults: the study's swarm and iterations).
+
+    swarm [-], iterations [-], tol: stop when the objective < tol (the
+    study's SSE 1e-6); beta0, beta_min, gamma: attractiveness at distance 0,
+    its floor and its decay with squared (dimension-normalised) distance;
+    alpha0, alpha_decay: random step size in the unit box and its decay per
+    iteration; init_spread: standard deviation of the initial swarm around the
+    start in the unit box; random_fraction: share of the initial swarm drawn
+    uniformly over the whole box.
+    """
+
+    swarm: int = 100
+    iterations: int = 50
+    tol: float = 1e-6
+    beta0: float = 1.0
+    beta_min: float = 0.05
+    gamma: float = 20.0
+    alpha0: float = 0.04
+    alpha_decay: float = 0.97
+    init_spread: float = 0.05
+    random_fraction: float = 0.1
+
+    def check(self):
+        if int(self.swarm) != self.swarm or self.swarm < 2:
+            raise ParameterError(f"swarm must be an integer >= 2, got {self.swarm!r}")
+        if int(self.iterations) != self.iterations or self.iterations < 0:
+            raise ParameterError(f"iterations must be an integer >= 0, got {self.iterations!r}")
+        for name in ("beta0", "gamma", "alpha0", "alpha_decay", "init_spread"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v >= 0):
+                raise ParameterError(f"{name} must be a finite number >= 0, got {v!r}")
+        if not (0 <= self.beta_min <= self.beta0 <= 1):
+            raise ParameterError(f"need 0 <= beta_min <= beta0 <= 1, got {self.beta_min!r}, {self.beta0!r}")
+        if not (0 <= self.random_fraction <= 1):
+            raise ParameterError(f"random_fraction must be within [0, 1], got {self.random_fraction!r}")
+
+
+@dataclass
+class FitResult:
+    params: OccupantParameters
+    x: np.ndarray
+    objective: float
+    terms: dict
+    gof: dict
+    evaluations: int
+    iterations: int
+    seconds: float
+    history: list
+    pareto: list
+    stopped: str
+    seed: int
+    settings: FireflySettings
+    target: Target
+    backrest_angle: float = 24.0
+    lower_limbs: bool = True
+
+
+def initial_swarm(par: Parametrisation, settings: FireflySettings, rng, x_start=None) -> np.ndarray:
+    d = par.dimension
+    x0 = par.x0 if x_start is None else np.asarray(x_start, dtype=float)
+    S = settings.swarm
+    X = np.clip(x0 + settings.init_spread * rng.standard_normal((S, d)), 0, 1)
+    n_rand = int(round(settings.random_fraction * (S - 1)))
+    if n_rand:
+        X[S - n_rand:] = rng.random((n_rand, d))
+    X[0] = x0
+    return X
+
+
+def _move(X, f, settings: FireflySettings, alpha, rng):
+    """One firefly sweep for the whole swarm (see the module docstring)."""
+    S, d = X.shape
+    order = np.argsort(-f, kind="stable")  # dimmest (largest objective) first
+    Xs, fs = X[order], f[order]
+    r2 = np.sum((Xs[:, None, :] - Xs[None, :, :]) ** 2, axis=-1) / d
+    beta = settings.beta_min + (settings.beta0 - settings.beta_min) * np.exp(-settings.gamma * r2)
+    # firefly i (sorted) is attracted by j > i that are strictly brighter
+    brighter = fs[None, :] < fs[:, None]
+    beta = np.where(brighter, beta, 0.0)
+    # sequential moves x <- x + b_j (x_j - x) for j in increasing brightness:
+    # x_final = prod(1 - b) x + sum_j b_j prod_{k>j} (1 - b_k) x_j
+    one_minus = 1.0 - beta
+    # suffix products prod_{k>j}(1-b_k)
+    suffix = np.cumprod(one_minus[:, ::-1], axis=1)[:, ::-1]
+    after = np.concatenate([suffix[:, 1:], np.ones((S, 1))], axis=1)
+    W = beta * after
+    keep = suffix[:, 0]
+    Xn = keep[:, None] * Xs + W @ Xs
+    Xn += alpha * (rng.random((S, d)) - 0.5)
+    Xn = np.clip(Xn, 0.0, 1.0)
+    out = np.empty_like(X)
+    out[order] = Xn
+    return out
+
+
+def _update_pareto(archive_f, archive_x, fs, fa, X):
+    """Merge points into the non-dominated archive of (stht, am) errors."""
+    F = np.concatenate([archive_f, np.stack([fs, fa], axis=1)]) if len(archive_f) else np.stack([fs, fa], axis=1)
+    Xa = np.concatenate([archive_x, X]) if len(archive_x) else X.copy()
+    ok = np.all(np.isfinite(F), axis=1)
+    F, Xa = F[ok], Xa[ok]
+    # dominated if another point is <= in both and < in one
+    le = np.all(F[None, :, :] <= F[:, None, :], axis=2)
+    lt = np.any(F[None, :, :] < F[:, None, :], axis=2)
+    dominated = np.any(le & lt, axis=1)
+    F, Xa = F[~dominated], Xa[~dominated]
+    _, uniq = np.unique(F, axis=0, return_index=True)
+    uniq = np.sort(uniq)
+    return F[uniq], Xa[uniq]
+
+
+def fit(target: Target, start: OccupantParameters, backrest_angle: float = 24.0, lower_limbs: bool = True,
+        settings: FireflySettings = FireflySettings(), seed: int = 0, free=None,
+        total_mass: float = DEFAULT_TOTAL_MASS, weights=(1.0, 1.0, 1.0, 1.0), normalisation: str = "gof",
+        callback=None, x_start=None, name: str = "identified") -> FitResult:
+    """Identify the parameters by the firefly algorithm.
+
+    Parameters
+    ----------
+    target : Target
+    start : OccupantParameters
+        Start of the search and values of parameters not in ``free``.
+    backrest_angle : float [deg]; lower_limbs : bool
+        Model configuration fitted.
+    settings : FireflySettings
+    seed : int
+        The run is a deterministic function of the seed.
+    free : labels or indices, optional
+        Parameters to identify (all active ones by default).
+    total_mass : float [kg]
+    weights : alpha1..alpha4; normalisation : {"gof", "raw"}
+    callback : callable(iteration, best_objective, evaluations), optional
+        Called after every iteration (the CLI hangs its progress bar on it).
+
+    Returns
+    -------
+    FitResult with the best weighted-sum solution, its Eq. (10) GOF, the
+    non-dominated (STHT error, AM error) archive, and the history of the best
+    objective per iteration.
+    """
+    settings.check()
+    t0 = time.perf_counter()
+    par = Parametrisation(start, free=free, total_mass=total_mass, lower_limbs=lower_limbs)
+    obj = Objective(target, backrest_angle, lower_limbs, tuple(weights), normalisation)
+    rng = np.random.default_rng(seed)
+    X = initial_swarm(par, settings, rng, x_start)
+    f, fs, fa = obj(par.decode(X))
+    f = np.where(np.isfinite(f), f, np.inf)
+    ib = int(np.argmin(f))
+    best_x, best_f = X[ib].copy(), float(f[ib])
+    pf, px = _update_pareto(np.zeros((0, 2)), np.zeros((0, par.dimension)), fs, fa, X)
+    history = [best_f]
+    stopped = "iterations"
+    it = 0
+    if callback:
+        callback(0, best_f, obj.evaluations)
+    for it in range(1, settings.iterations + 1):
+        if best_f < settings.tol:
+            stopped = "tolerance"
+            it -= 1
+            break
+        alpha = settings.alpha0 * settings.alpha_decay ** (it - 1)
+        X = _move(X, f, settings, alpha, rng)
+        f, fs, fa = obj(par.decode(X))
+        f = np.where(np.isfinite(f), f, np.inf)
+        pf, px = _update_pareto(pf, px, fs, fa, X)
+        ib = int(np.argmin(f))
+        if f[ib] < best_f:
+            best_x, best_f = X[ib].copy(), float(f[ib])
+        else:  # elitism: the best so far replaces the worst firefly
+            iw = int(np.argmax(f))
+            X[iw], f[iw] = best_x, best_f
+        history.append(best_f)
+        if callback:
+            callback(it, best_f, obj.evaluations)
+    else:
+        if best_f < settings.tol:
+            stopped = "tolerance"
+    seconds = time.perf_counter() - t0
+    return _result(par, obj, best_x, target, backrest_angle, lower_limbs, obj.evaluations, it, seconds, history,
+                   pf, px, stopped, seed, settings, name)
+
+
+def _result(par, obj, best_x, target, backrest_angle, lower_limbs, evaluations, iterations, seconds, history, pf, px,
+            stopped, seed, settings, name):
+    v = par.decode(best_x)
+    terms = {k: float(x[0]) for k, x in obj.terms(v).items()}
+    stht, am = obj.responses(v)
+    gof = goodness_of_fit(target, stht[0], am[0])
+    params = OccupantParameters.from_vector(
+        v[0], name=name,
+        source=(f"identified by the firefly algorithm (ridecomfort.identification) against {target.label} at "
+                f"backrest {backrest_angle:g} deg, lower limbs {'on' if lower_limbs else 'off'}"),
+    )
+    order = np.argsort(pf[:, 0]) if len(pf) else []
+    pareto = [{"stht_error": float(pf[i, 0]), "apparent_mass_error": float(pf[i, 1]),
+               "objective": float(pf[i].sum())} for i in order]
+    return FitResult(params=params, x=best_x, objective=float(sum(terms.values())), terms=terms, gof=gof,
+                     evaluations=evaluations, iterations=iterations, seconds=seconds, history=history,
+                     pareto=pareto, stopped=stopped, seed=seed, settings=settings, target=target,
+                     backrest_angle=float(backrest_angle), lower_limbs=bool(lower_limbs))
+
+
+# --- evaluation at the study's configurations ----------------------------------------
+
+def evaluate_configurations(params: OccupantParameters, target: Target, angles=STUDY_ANGLES,
+                            lower_limbs=(True, False)) -> list:
+    """Eq. (10) GOF of one parameter set at each backrest angle, with and
+    without lower limbs. Returns a list of dicts (angle, lower_limbs, gof...)."""
+    v = params.to_vector()
+    rows = []
+    for ll in lower_limbs:
+        for a in angles:
+            r = BatchOccupant(a, ll).response(v, target.frequency_hz)
+            g = goodness_of_fit(target, r["stht"][0], r["apparent_mass"][0])
+            rows.append({"backrest_angle_deg": float(a), "lower_limbs": bool(ll), **g})
+    return rows
+
+
+# --- differential evolution at the same budget ------------------------------------------
+
+def compare_with_differential_evolution(target: Target, start: OccupantParameters, backrest_angle: float = 24.0,
+                                        lower_limbs: bool = True, settings: FireflySettings = FireflySettings(),
+                                        seed: int = 0, free=None, total_mass: float = DEFAULT_TOTAL_MASS,
+                                        weights=(1.0, 1.0, 1.0, 1.0), normalisation: str = "gof") -> FitResult:
+    """``scipy.optimize.differential_evolution`` on the same objective and
+    decision box, started from the same initial swarm, with ``maxiter`` equal
+    to the firefly's iterations, so that both spend ``swarm x (iterations+1)``
+    model evaluations (DE's population is the swarm; ``polish=False``,
+    vectorised, deferred updating). Returns a :class:`FitResult`."""
+    from scipy.optimize import differential_evolution
+
+    settings.check()
+    t0 = time.perf_counter()
+    par = Parametrisation(start, free=free, total_mass=total_mass, lower_limbs=lower_limbs)
+    obj = Objective(target, backrest_angle, lower_limbs, tuple(weights), normalisation)
+    rng = np.random.default_rng(seed)
+    X0 = initial_swarm(par, settings, rng)
+    history = []
+    pareto = {"f": np.zeros((0, 2)), "x": np.zeros((0, par.dimension))}
+
+    def func(xT):
+        X = np.atleast_2d(xT.T)
+        f, fs, fa = obj(par.decode(X))
+        pareto["f"], pareto["x"] = _update_pareto(pareto["f"], pareto["x"], fs, fa, X)
+        f = np.where(np.isfinite(f), f, 1e300)
+        history.append(float(min(f.min(), history[-1] if history else np.inf)))
+        return f
+
+    res = differential_evolution(func, [(0.0, 1.0)] * par.dimension, maxiter=settings.iterations, init=X0,
+                                 polish=False, tol=0.0, atol=0.0, seed=seed, vectorized=True, updating="deferred")
+    seconds = time.perf_counter() - t0
+    evaluations = obj.evaluations
+    return _result(par, obj, res.x, target, backrest_angle, lower_limbs, evaluations, int(res.nit), seconds, history,
+                   pareto["f"], pareto["x"], "differential_evolution: " + str(res.message), seed, settings,
+                   "differential_evolution")
