@@ -1,0 +1,175 @@
+"""The monolithic reference: occupant and vehicle assembled into one linear
+system through the seat interface, driven by the road.
+
+Generalised coordinates ``q = [q_v, q_o]`` (vehicle, then occupant). The
+occupant's bases (seat pan, backrest, floor) move with the seat point,
+``u = E T q_v``, where ``T`` (2 x n_v) maps vehicle coordinates to the seat
+point's ``(x, z)`` and ``E`` (6 x 2) spreads it over the bases. Writing the
+occupant's potential energy with the bases as coordinates,
+``V = 1/2 [q_o; u]^T [[K_qq, K_qu], [K_uq, K_uu]] [q_o; u]``, and substituting
+``u = E T q_v`` gives the coupled stiffness
+
+    K = [[K_v + T^T E^T K_uu E T,  T^T E^T K_uq],
+         [K_qu E T,                K_qq        ]]
+
+and likewise for damping; the mass matrix is block diagonal. This is the
+same physics as the co-simulation (where the occupant's base force is fed to
+the vehicle through ``T^T``), without any coupling error, so it is the oracle
+for the co-simulation's accuracy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ModelError
+from .linear import PolynomialInputStepper, StateSpace, frequency_response
+from .occupant import OccupantModel
+
+__all__ = ["CoupledSystem", "couple"]
+
+
+def _vehicle_matrices(vehicle):
+    for name in ("M", "C", "K", "K_road", "C_road"):
+        if not hasattr(vehicle, name):
+            raise ModelError(f"vehicle model {type(vehicle).__name__} lacks {name}")
+    T = getattr(vehicle, "T", None)
+    if T is None:
+        T = getattr(vehicle, "seat_map")
+    return (np.asarray(vehicle.M, float), np.asarray(vehicle.C, float), np.asarray(vehicle.K, float),
+            np.asarray(vehicle.K_road, float), np.asarray(vehicle.C_road, float), np.asarray(T, float))
+
+
+@dataclass
+class CoupledSystem:
+    """Occupant + vehicle as one :class:`StateSpace`.
+
+    Inputs: road elevation at each wheel [m] then road rate [m/s] (the
+    vehicle's ``K_road`` / ``C_road`` columns). Outputs: ``acc(<dof>)``,
+    ``pos(<dof>)`` of every occupant DOF, ``seat.x``, ``seat.z`` [m],
+    ``seat.ax``, ``seat.az`` [m/s2], ``force(total.x)``, ``force(total.z)``
+    [N] (force of the occupant on the body) and ``vehicle.<dof>`` [m or rad].
+    """
+
+    ss: StateSpace
+    n_vehicle: int
+    n_occupant: int
+    n_road: int
+
+    def frequency_response(self, f, wheel_phase=None):
+        """Complex response of every output to a harmonic road of unit
+        amplitude; ``wheel_phase`` [rad] per wheel (default in phase)."""
+        f = np.atleast_1d(np.asarray(f, float))
+        H = frequency_response(self.ss, f)  # (nf, p, 2 n_road)
+        phase = np.zeros(self.n_road) if wheel_phase is None else np.asarray(wheel_phase, float)
+        z = np.exp(1j * phase)
+        w = 2 * np.pi * f
+        U = np.concatenate([np.broadcast_to(z, (len(f), self.n_road)), 1j * w[:, None] * z[None, :]], axis=1)
+        return np.einsum("fpm,fm->fp", H, U)
+
+    def simulate(self, road, t_end, h=1e-3, t0=0.0, outputs=None, record_every=1):
+        """Exact-to-rounding time response to a road input object.
+
+        ``road.evaluate(t)`` must return ``(z, v)`` arrays of shape
+        ``(len(t), n_road)`` (elevation [m], rate [m/s]). Within each step the
+        road is the cubic Hermite polynomial through the elevation and rate at
+        both ends (exact for inputs up to cubic in time; the error for smooth
+        roads is O(h^4) per step), stepped with the exact discretisation of
+        :class:`~ridecomfort_core.linear.PolynomialInputStepper`.
+
+        Returns ``(t, Y)`` with ``Y`` (n_t, n_outputs) for ``outputs`` (names;
+        default all).
+        """
+        n = int(round((t_end - t0) / h))
+        t = t0 + h * np.arange(n + 1)
+        z, v = road.evaluate(t)
+        z = np.asarray(z, float).reshape(n + 1, -1)[:, : self.n_road]
+        v = np.asarray(v, float).reshape(n + 1, -1)[:, : self.n_road]
+        ss = self.ss
+        st = PolynomialInputStepper(ss, h, degree=3)
+        idx = list(range(len(ss.output_names))) if outputs is None else [ss.output_index(o) for o in outputs]
+        Cy, Dy = ss.Cy[idx], ss.Dy[idx]
+        # Hermite cubic per step -> Taylor coefficients of the road position
+        dz = z[1:] - z[:-1]
+        a2 = (6 * dz / h - 4 * v[:-1] - 2 * v[1:]) / h          # second derivative at step start
+        a3 = (-12 * dz / h + 6 * v[:-1] + 6 * v[1:]) / (h * h)   # third derivative
+        rec = np.arange(0, n + 1, record_every)
+        Y = np.empty((len(rec), len(idx)))
+        x = np.zeros(ss.n_states)
+        Phi = st.Phi
+        G0, G1, G2, G3 = st.Gammas
+        zeros = np.zeros(self.n_road)
+        j = 0
+        for k in range(n + 1):
+            if k % record_every == 0:
+                w = np.concatenate([z[k], v[k]])
+                Y[j] = Cy @ x + Dy @ w
+                j += 1
+            if k == n:
+                break
+            W0 = np.concatenate([z[k], v[k]])
+            W1 = np.concatenate([v[k], a2[k]])
+            W2 = np.concatenate([a2[k], a3[k]])
+            W3 = np.concatenate([a3[k], zeros])
+            x = Phi @ x + G0 @ W0 + G1 @ W1 + G2 @ W2 + G3 @ W3
+        return t[rec], Y
+
+
+def couple(occupant: OccupantModel, vehicle) -> CoupledSystem:
+    """Assemble the coupled occupant + vehicle system (see module docs)."""
+    Mv, Cv, Kv, Kr, Cr, T = _vehicle_matrices(vehicle)
+    nv, no = Mv.shape[0], occupant.n
+    if T.shape != (2, nv):
+        raise ModelError(f"seat map T must be 2 x {nv}, got {T.shape}")
+    E = occupant.E
+    ET = E @ T  # (6, nv)
+    N = nv + no
+    M = np.zeros((N, N)); K = np.zeros((N, N)); C = np.zeros((N, N))
+    M[:nv, :nv] = Mv
+    M[nv:, nv:] = occupant.M
+    for A, Av, Aqq, Aqu, Auu in ((K, Kv, occupant.K, occupant.K_qu, occupant.K_uu),
+                                 (C, Cv, occupant.C, occupant.C_qu, occupant.C_uu)):
+        A[:nv, :nv] = Av + ET.T @ Auu @ ET
+        A[:nv, nv:] = ET.T @ Aqu.T
+        A[nv:, :nv] = Aqu @ ET
+        A[nv:, nv:] = Aqq
+    nr = Kr.shape[1]
+    Minv = np.linalg.inv(M)
+    A_ = np.zeros((2 * N, 2 * N))
+    A_[:N, N:] = np.eye(N)
+    A_[N:, :N] = -Minv @ K
+    A_[N:, N:] = -Minv @ C
+    B = np.zeros((2 * N, 2 * nr))
+    B[N:, :nr] = Minv[:, :nv] @ Kr
+    B[N:, nr:] = Minv[:, :nv] @ Cr
+    rows_C, rows_D, names = [], [], []
+
+    def add(name, c, d=None):
+        rows_C.append(c); rows_D.append(np.zeros(2 * nr) if d is None else d); names.append(name)
+
+    I = np.eye(2 * N)
+    for i, dn in enumerate(occupant.dof_names):
+        add(f"pos({dn})", I[nv + i])
+    for i, dn in enumerate(occupant.dof_names):
+        add(f"acc({dn})", A_[N + nv + i], B[N + nv + i])
+    vnames = getattr(vehicle, "dof_names", None) or [f"q{i}" for i in range(nv)]
+    for i, dn in enumerate(vnames):
+        add(f"vehicle.{dn}", I[i])
+    for r, ax in enumerate(("x", "z")):
+        add(f"seat.{ax}", np.concatenate([T[r], np.zeros(no), np.zeros(N)]))
+        add(f"seat.v{ax}", np.concatenate([np.zeros(N), T[r], np.zeros(no)]))
+        add(f"seat.a{ax}", T[r] @ A_[N:N + nv], T[r] @ B[N:N + nv])
+    # force of the occupant on the vehicle body at the seat point: the
+    # generalised base force -(K_uq q_o + K_uu u) - (C_uq q_o' + C_uu u'), summed over bases per axis
+    for r, ax in enumerate(("x", "z")):
+        S = E[:, r]  # sum over the three bases of axis ax
+        kq = -(S @ occupant.K_qu.T)            # (no,)
+        cq = -(S @ occupant.C_qu.T)
+        ku = -(S @ occupant.K_uu @ ET)          # (nv,)
+        cu = -(S @ occupant.C_uu @ ET)
+        add(f"force(total.{ax})", np.concatenate([ku, kq, cu, cq]))
+    ss = StateSpace(A_, B, np.array(rows_C), np.array(rows_D),
+                    tuple([f"zr{i}" for i in range(nr)] + [f"vr{i}" for i in range(nr)]), tuple(names))
+    return CoupledSystem(ss, nv, no, nr)
