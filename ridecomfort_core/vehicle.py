@@ -1,0 +1,631 @@
+"""Vehicle ride models: the 7-DOF full car and a 2-DOF quarter car.
+
+Both are linear, about static equilibrium, and share one assembly
+(:class:`VehicleModel`): bodies and wheels joined by suspension springs and
+dampers, wheels on the road through tyre springs and dampers, and a seat
+point on the body where the occupant's force acts.
+
+Conventions (SI; ``x`` forward, ``y`` left, ``z`` up, right-handed)
+-------------------------------------------------------------------
+Full car, ``q = [z_b, theta, phi, z_fl, z_fr, z_rl, z_rr]``:
+
+* ``z_b`` body heave at the centre of gravity (CG) [m], up positive;
+* ``theta`` pitch about ``+y`` [rad]: positive LOWERS the nose. A body point
+  at ``(x, y, h)`` from the CG moves vertically by ``z_b - x theta + y phi``
+  and fore-aft by ``+h theta``;
+* ``phi`` roll about ``+x`` [rad]: positive lowers the RIGHT side
+  (``y < 0``) and lifts the left;
+* ``z_fl .. z_rr`` wheel (unsprung-mass) displacements [m], up positive.
+
+Wheels: ``fl`` at ``(a, +t_f/2)``, ``fr`` at ``(a, -t_f/2)``, ``rl`` at
+``(-b, +t_r/2)``, ``rr`` at ``(-b, -t_r/2)``.
+
+Equations of motion::
+
+    M q'' + C q' + K q = K_road zr + C_road vr + T^T F_seat
+
+with ``zr``, ``vr`` the road elevation [m] and rate [m/s] under each wheel
+(order fl, fr, rl, rr), ``T`` (2 x n) the seat map ``[x_seat, z_seat] = T q``
+and ``F_seat = [Fx, Fz]`` [N] the force the occupant exerts ON the body at
+the seat point (dynamic part, from static equilibrium). The body has no
+surge DOF: ``Fx`` acts only through the pitch moment ``h_seat Fx``.
+
+Derived quantities (state-space outputs):
+
+* suspension travel ``d_i = (z_b - x_i theta + y_i phi) - z_i`` [m],
+  positive in extension (rebound);
+* dynamic tyre force ``F_i = k_t (zr_i - z_i) + c_t (vr_i - v_i)`` [N],
+  positive in compression (road pushing the wheel up). The linear model
+  does not detect tyre lift-off (``F_i`` below minus the static wheel load).
+
+The quarter car has ``q = [z_b, z_fl]``, one wheel ``fl``, seat at the
+body mass: ``seat_z = z_b`` and ``seat_x = 0`` always (``Fx`` does nothing).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+from types import MappingProxyType
+
+import numpy as np
+
+from .errors import ParameterError
+from .linear import SecondOrderSystem, StateSpace, frequency_response
+
+__all__ = [
+    "GRAVITY",
+    "FullCarParameters",
+    "QuarterCarParameters",
+    "SET_A",
+    "SET_B",
+    "SET_C",
+    "FULL_CAR_PARAMETER_SETS",
+    "full_car_parameters",
+    "VehicleModel",
+    "FullCar",
+    "QuarterCar",
+    "vehicle_input_names",
+    "SEAT_OUTPUTS",
+]
+
+GRAVITY = 9.81  # [m/s2] as used by the SET_A source (16975 N / 9.81)
+
+#: seat-point outputs every vehicle model (and a third-party vehicle FMU) provides
+SEAT_OUTPUTS = ("seat_x", "seat_z", "seat_vx", "seat_vz", "seat_ax", "seat_az")
+
+
+def _problems_numbers(obj, positive=(), nonnegative=(), finite=()):
+    probs = []
+    for f in fields(obj):
+        if f.name in ("name", "source"):
+            continue
+        v = getattr(obj, f.name)
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not np.isfinite(v):
+            probs.append(f"{f.name} must be a finite number, got {v!r}")
+            continue
+        if f.name in positive and not v > 0:
+            probs.append(f"{f.name} must be > 0 [{_UNITS.get(f.name, '')}], got {v!r}")
+        elif f.name in nonnegative and not v >= 0:
+            probs.append(f"{f.name} must be >= 0 [{_UNITS.get(f.name, '')}], got {v!r}")
+    return probs
+
+
+_UNITS = {
+    "sprung_mass": "kg", "pitch_inertia": "kg.m2", "roll_inertia": "kg.m2",
+    "unsprung_mass_front": "kg", "unsprung_mass_rear": "kg", "unsprung_mass": "kg",
+    "suspension_stiffness_front": "N/m", "suspension_stiffness_rear": "N/m", "suspension_stiffness": "N/m",
+    "suspension_damping_front": "N.s/m", "suspension_damping_rear": "N.s/m", "suspension_damping": "N.s/m",
+    "tyre_stiffness_front": "N/m", "tyre_stiffness_rear": "N/m", "tyre_stiffness": "N/m",
+    "tyre_damping_front": "N.s/m", "tyre_damping_rear": "N.s/m", "tyre_damping": "N.s/m",
+    "cg_to_front_axle": "m", "cg_to_rear_axle": "m", "front_track": "m", "rear_track": "m",
+    "antiroll_stiffness_front": "N.m/rad", "antiroll_stiffness_rear": "N.m/rad",
+    "seat_x": "m", "seat_y": "m", "seat_h": "m",
+}
+
+
+@dataclass(frozen=True)
+class FullCarParameters:
+    """Parameters of the 7-DOF full car, SI, per wheel where a corner
+    quantity is meant (left and right of an axle are equal).
+
+    Parameters
+    ----------
+    sprung_mass : float
+        Body mass [kg].
+    pitch_inertia, roll_inertia : float
+        Body inertias about the CG, ``Iyy`` and ``Ixx`` [kg.m2].
+    unsprung_mass_front, unsprung_mass_rear : float
+        Mass of one wheel assembly [kg].
+    suspension_stiffness_front, suspension_stiffness_rear : float
+        One corner's suspension spring rate at the wheel [N/m].
+    suspension_damping_front, suspension_damping_rear : float
+        One corner's damper rate at the wheel [N.s/m].
+    tyre_stiffness_front, tyre_stiffness_rear : float
+        One tyre's vertical stiffness [N/m].
+    tyre_damping_front, tyre_damping_rear : float
+        One tyre's vertical damping [N.s/m] (>= 0).
+    cg_to_front_axle, cg_to_rear_axle : float
+        ``a`` and ``b``: horizontal distance from the CG to each axle [m].
+    front_track, rear_track : float
+        Track widths [m]; wheels at ``y = +-track/2`` (CG on the centreline).
+    antiroll_stiffness_front, antiroll_stiffness_rear : float
+        Anti-roll bar rate [N.m/rad] about the roll of the body relative to
+        the axle (``(d_left - d_right) / track``); 0 = none.
+    seat_x, seat_y, seat_h : float
+        Seat point (where the occupant's force acts and whose motion drives
+        the occupant) from the CG: forward, left and up [m].
+    name, source : str
+        Label and provenance.
+    """
+
+    sprung_mass: float
+    pitch_inertia: float
+    roll_inertia: float
+    unsprung_mass_front: float
+    unsprung_mass_rear: float
+    suspension_stiffness_front: float
+    suspension_stiffness_rear: float
+    suspension_damping_front: float
+    suspension_damping_rear: float
+    tyre_stiffness_front: float
+    tyre_stiffness_rear: float
+    tyre_damping_front: float
+    tyre_damping_rear: float
+    cg_to_front_axle: float
+    cg_to_rear_axle: float
+    front_track: float
+    rear_track: float
+    antiroll_stiffness_front: float = 0.0
+    antiroll_stiffness_rear: float = 0.0
+    seat_x: float = -0.10
+    seat_y: float = -0.37
+    seat_h: float = 0.10
+    name: str = "custom"
+    source: str = ""
+
+    def __post_init__(self):
+        probs = self.problems()
+        if probs:
+            raise ParameterError(f"full-car parameters {self.name!r}: " + "; ".join(probs))
+
+    def problems(self) -> list:
+        positive = {
+            "sprung_mass", "pitch_inertia", "roll_inertia", "unsprung_mass_front", "unsprung_mass_rear",
+            "suspension_stiffness_front", "suspension_stiffness_rear", "tyre_stiffness_front",
+            "tyre_stiffness_rear", "cg_to_front_axle", "cg_to_rear_axle", "front_track", "rear_track",
+        }
+        nonneg = {
+            "suspension_damping_front", "suspension_damping_rear", "tyre_damping_front", "tyre_damping_rear",
+            "antiroll_stiffness_front", "antiroll_stiffness_rear",
+        }
+        return _problems_numbers(self, positive, nonneg)
+
+    @property
+    def wheelbase(self) -> float:
+        """``a + b`` [m]."""
+        return self.cg_to_front_axle + self.cg_to_rear_axle
+
+    @property
+    def total_mass(self) -> float:
+        """Sprung plus four unsprung masses [kg]."""
+        return self.sprung_mass + 2 * (self.unsprung_mass_front + self.unsprung_mass_rear)
+
+    def with_updates(self, **changes) -> "FullCarParameters":
+        """A copy with some fields changed (validated)."""
+        unknown = sorted(set(changes) - {f.name for f in fields(self)})
+        if unknown:
+            raise ParameterError(
+                f"unknown full-car parameter(s) {', '.join(unknown)}; valid: {', '.join(f.name for f in fields(self))}"
+            )
+        return replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class QuarterCarParameters:
+    """Parameters of the 2-DOF quarter car, SI.
+
+    Parameters
+    ----------
+    sprung_mass : float
+        Body mass carried by the corner [kg].
+    unsprung_mass : float
+        Wheel assembly mass [kg].
+    suspension_stiffness, suspension_damping : float
+        [N/m], [N.s/m].
+    tyre_stiffness, tyre_damping : float
+        [N/m], [N.s/m].
+    """
+
+    sprung_mass: float
+    unsprung_mass: float
+    suspension_stiffness: float
+    suspension_damping: float
+    tyre_stiffness: float
+    tyre_damping: float = 0.0
+    name: str = "custom"
+    source: str = ""
+
+    def __post_init__(self):
+        probs = self.problems()
+        if probs:
+            raise ParameterError(f"quarter-car parameters {self.name!r}: " + "; ".join(probs))
+
+    def problems(self) -> list:
+        return _problems_numbers(
+            self,
+            {"sprung_mass", "unsprung_mass", "suspension_stiffness", "tyre_stiffness"},
+            {"suspension_damping", "tyre_damping"},
+        )
+
+    @classmethod
+    def from_full_car(cls, params: FullCarParameters, axle: str = "front") -> "QuarterCarParameters":
+        """One corner of a full car: the sprung mass is a QUARTER of the full
+        car's sprung mass (the usual quarter-car convention; the static load
+        share of a front corner, ``m_s b / (2 (a + b))``, would be larger for
+        SET_A), wheel, suspension and tyre from the chosen axle."""
+        if axle not in ("front", "rear"):
+            raise ParameterError(f"axle {axle!r} unknown; valid: front, rear")
+        return cls(
+            sprung_mass=params.sprung_mass / 4.0,
+            unsprung_mass=getattr(params, f"unsprung_mass_{axle}"),
+            suspension_stiffness=getattr(params, f"suspension_stiffness_{axle}"),
+            suspension_damping=getattr(params, f"suspension_damping_{axle}"),
+            tyre_stiffness=getattr(params, f"tyre_stiffness_{axle}"),
+            tyre_damping=getattr(params, f"tyre_damping_{axle}"),
+            name=f"{params.name} {axle} quarter",
+            source=f"{axle} corner of {params.name}; sprung mass = sprung_mass / 4",
+        )
+
+    def with_updates(self, **changes) -> "QuarterCarParameters":
+        unknown = sorted(set(changes) - {f.name for f in fields(self)})
+        if unknown:
+            raise ParameterError(
+                f"unknown quarter-car parameter(s) {', '.join(unknown)}; valid: {', '.join(f.name for f in fields(self))}"
+            )
+        return replace(self, **changes)
+
+
+# --- named parameter sets (ridecomfort/data/full_car_7dof_parameter_sets.csv) ---------
+
+_CSV = "full_car_7dof_parameter_sets.csv (ridecomfort/data, copied from the project's reference data)"
+
+#: SET_A, the default: sample full-car model of B. P. Minaker, *Fundamentals of
+#: Vehicle Dynamics and Modelling* (Wiley 2019), public repository
+#: BPMinaker/EoM_samples, ``models/input_ex_full_car.jl``; sprung mass
+#: 16975 N / 9.81 m/s2. No tyre damping given (0). Confidence high (CSV).
+#: The seat point is the project's choice (see docs/vehicle.md): front
+#: passenger of a left-hand-drive car, 0.10 m behind, 0.37 m right of and
+#: 0.10 m above the CG.
+SET_A = FullCarParameters(
+    sprung_mass=16975.0 / GRAVITY,  # 1730.38 kg
+    pitch_inertia=3267.0,
+    roll_inertia=818.0,
+    unsprung_mass_front=35.0,
+    unsprung_mass_rear=30.0,
+    suspension_stiffness_front=17000.0,
+    suspension_stiffness_rear=19000.0,
+    suspension_damping_front=1000.0,
+    suspension_damping_rear=1200.0,
+    tyre_stiffness_front=180000.0,
+    tyre_stiffness_rear=180000.0,
+    tyre_damping_front=0.0,
+    tyre_damping_rear=0.0,
+    cg_to_front_axle=1.189,
+    cg_to_rear_axle=1.696,
+    front_track=1.595,
+    rear_track=1.631,
+    name="SET_A",
+    source=f"Minaker 2019, EoM_samples input_ex_full_car.jl, via {_CSV}; seat point chosen by the project",
+)
+
+#: SET_B: Jazar, *Vehicle Dynamics: Theory and Application*, worked example,
+#: as transcribed in a public MATLAB script (confidence medium, CSV). The
+#: source's asymmetric half tracks (left 0.70 m, right 0.75 m) are
+#: represented by their sum (1.45 m) centred on the CG.
+SET_B = FullCarParameters(
+    sprung_mass=840.0,
+    pitch_inertia=1100.0,
+    roll_inertia=820.0,
+    unsprung_mass_front=53.0,
+    unsprung_mass_rear=76.0,
+    suspension_stiffness_front=10000.0,
+    suspension_stiffness_rear=13000.0,
+    suspension_damping_front=5000.0,
+    suspension_damping_rear=5000.0,
+    tyre_stiffness_front=200000.0,
+    tyre_stiffness_rear=200000.0,
+    tyre_damping_front=0.0,
+    tyre_damping_rear=0.0,
+    cg_to_front_axle=1.4,
+    cg_to_rear_axle=1.47,
+    front_track=1.45,
+    rear_track=1.45,
+    antiroll_stiffness_front=10000.0,
+    antiroll_stiffness_rear=0.0,
+    name="SET_B",
+    source=f"Jazar worked example via {_CSV} (anti-roll bar assigned to the front axle by the project)",
+)
+
+#: SET_C: "Ikenaga et al. (ACC 2000)"-type set; sprung mass, Ixx, a, b and
+#: tracks NOT verified (confidence low, CSV).
+SET_C = FullCarParameters(
+    sprung_mass=1460.0,
+    pitch_inertia=2460.0,
+    roll_inertia=460.0,
+    unsprung_mass_front=40.0,
+    unsprung_mass_rear=35.5,
+    suspension_stiffness_front=19960.0,
+    suspension_stiffness_rear=17500.0,
+    suspension_damping_front=1290.0,
+    suspension_damping_rear=1620.0,
+    tyre_stiffness_front=175500.0,
+    tyre_stiffness_rear=175500.0,
+    tyre_damping_front=0.0,
+    tyre_damping_rear=0.0,
+    cg_to_front_axle=1.011,
+    cg_to_rear_axle=1.803,
+    front_track=1.522,
+    rear_track=1.522,
+    name="SET_C",
+    source=f"Ikenaga-type set via {_CSV}; ms, Ixx, a, b, tracks unverified",
+)
+
+FULL_CAR_PARAMETER_SETS = MappingProxyType({"SET_A": SET_A, "SET_B": SET_B, "SET_C": SET_C})
+
+
+def full_car_parameters(name: str = "SET_A", **changes) -> FullCarParameters:
+    """A named set (``SET_A``, ``SET_B``, ``SET_C``), optionally with fields
+    changed, e.g. ``full_car_parameters("SET_A", seat_x=0.3)``."""
+    if name not in FULL_CAR_PARAMETER_SETS:
+        raise ParameterError(
+            f"vehicle parameter set {name!r} unknown; valid: {', '.join(FULL_CAR_PARAMETER_SETS)}"
+        )
+    p = FULL_CAR_PARAMETER_SETS[name]
+    return p.with_updates(**changes) if changes else p
+
+
+def vehicle_input_names(wheels) -> tuple:
+    """``(zr_<w>..., vr_<w>..., seat_force_x, seat_force_z)``."""
+    return tuple([f"zr_{w}" for w in wheels] + [f"vr_{w}" for w in wheels] + ["seat_force_x", "seat_force_z"])
+
+
+# --- common assembly ----------------------------------------------------------------------
+
+
+class VehicleModel:
+    """Linear vehicle: ``nb`` body DOFs and one DOF per wheel.
+
+    Built from the corner map ``G`` (``nw x nb``: vertical displacement of
+    each suspension's body attachment per body DOF), the body mass matrix,
+    wheel masses, per-wheel suspension and tyre rates, anti-roll pairs and
+    the seat map on the body DOFs. Subclasses only supply these.
+
+    Attributes
+    ----------
+    system : SecondOrderSystem
+        ``M, C, K`` (n x n) with DOF names.
+    K_road, C_road : ndarray (n, nw)
+        Road elevation [N/m] and rate [N.s/m] input matrices.
+    T : ndarray (2, n)
+        Seat map ``[x_seat, z_seat] = T q``.
+    S : ndarray (nw, n)
+        Suspension travel map ``d = S q`` [m] (extension positive).
+    U : ndarray (nw, n)
+        Wheel displacement selector ``z_wheels = U q``.
+    wheels : tuple of str
+    """
+
+    body_output_names: tuple = ()
+
+    def __init__(self, body_mass_matrix, wheel_masses, corner_map, suspension_stiffness, suspension_damping,
+                 tyre_stiffness, tyre_damping, seat_map_body, body_dof_names, wheels, antiroll=()):
+        Mb = np.atleast_2d(np.asarray(body_mass_matrix, dtype=float))
+        G = np.atleast_2d(np.asarray(corner_map, dtype=float))
+        nb, nw = Mb.shape[0], len(wheels)
+        n = nb + nw
+        self.wheels = tuple(wheels)
+        self.nb, self.nw = nb, nw
+        S = np.hstack([G, -np.eye(nw)])
+        U = np.hstack([np.zeros((nw, nb)), np.eye(nw)])
+        ks, cs = np.diag(suspension_stiffness), np.diag(suspension_damping)
+        kt, ct = np.diag(tyre_stiffness), np.diag(tyre_damping)
+        K = S.T @ ks @ S + U.T @ kt @ U
+        C = S.T @ cs @ S + U.T @ ct @ U
+        for i, j, track, k_bar in antiroll:  # roll of body relative to axle: (d_i - d_j) / track
+            r = (S[i] - S[j]) / track
+            K = K + k_bar * np.outer(r, r)
+        M = np.zeros((n, n))
+        M[:nb, :nb] = Mb
+        M[nb:, nb:] = np.diag(wheel_masses)
+        T = np.zeros((2, n))
+        T[:, :nb] = seat_map_body
+        self.system = SecondOrderSystem(M, C, K, tuple(body_dof_names) + tuple(f"wheel_{w}.z" for w in wheels))
+        self.K_road = U.T @ kt
+        self.C_road = U.T @ ct
+        self.T = T
+        self.S = S
+        self.U = U
+        self.tyre_stiffness = np.asarray(tyre_stiffness, dtype=float)
+        self.tyre_damping = np.asarray(tyre_damping, dtype=float)
+        self._ss = None
+
+    # matrices --------------------------------------------------------------------
+    @property
+    def M(self) -> np.ndarray:
+        return self.system.M
+
+    @property
+    def C(self) -> np.ndarray:
+        return self.system.C
+
+    @property
+    def K(self) -> np.ndarray:
+        return self.system.K
+
+    @property
+    def n(self) -> int:
+        return self.system.n
+
+    @property
+    def dof_names(self) -> tuple:
+        return self.system.dof_names
+
+    @property
+    def input_names(self) -> tuple:
+        return vehicle_input_names(self.wheels)
+
+    @property
+    def output_names(self) -> tuple:
+        return self.state_space().output_names
+
+    def input_matrix(self) -> np.ndarray:
+        """``F = [K_road, C_road, T^T]`` (n x (2 nw + 2)): generalised force
+        per input ``w = [zr, vr, Fx, Fz]``."""
+        return np.hstack([self.K_road, self.C_road, self.T.T])
+
+    # analyses ------------------------------------------------------------------------
+    def static_deflection(self, seat_force_x: float = 0.0, seat_force_z: float = 0.0, road=None) -> np.ndarray:
+        """``q`` [m, rad] under constant seat force [N] and road elevation [m]
+        (``K q = K_road zr + T^T F``)."""
+        rhs = self.T.T @ np.array([seat_force_x, seat_force_z], dtype=float)
+        if road is not None:
+            rhs = rhs + self.K_road @ np.asarray(road, dtype=float)
+        return np.linalg.solve(self.K, rhs)
+
+    def state_space(self) -> StateSpace:
+        """State ``x = [q, q']``; inputs ``zr_<w>`` [m], ``vr_<w>`` [m/s],
+        ``seat_force_x``, ``seat_force_z`` [N]; outputs (units):
+
+        ``seat_x, seat_z`` [m], ``seat_vx, seat_vz`` [m/s], ``seat_ax,
+        seat_az`` [m/s2]; the body DOFs (``heave`` [m], and for the full car
+        ``pitch, roll`` [rad]) with ``_rate`` [m/s, rad/s] and ``_acc``
+        [m/s2, rad/s2]; ``suspension_travel_<w>`` [m]; ``tyre_force_<w>``
+        [N]. Accelerations have direct feedthrough from the inputs.
+        """
+        if self._ss is not None:
+            return self._ss
+        n, nw = self.n, self.nw
+        M, C, K = self.M, self.C, self.K
+        Minv = np.linalg.inv(M)
+        A = np.zeros((2 * n, 2 * n))
+        A[:n, n:] = np.eye(n)
+        A[n:, :n] = -Minv @ K
+        A[n:, n:] = -Minv @ C
+        F = self.input_matrix()
+        m = F.shape[1]
+        B = np.zeros((2 * n, m))
+        B[n:] = Minv @ F
+        zero_n, zero_m = np.zeros(n), np.zeros(m)
+        rows_C, rows_D, names = [], [], []
+
+        def pos(name, p):
+            rows_C.append(np.concatenate([p, zero_n])); rows_D.append(zero_m); names.append(name)
+
+        def vel(name, p):
+            rows_C.append(np.concatenate([zero_n, p])); rows_D.append(zero_m); names.append(name)
+
+        def acc(name, p):
+            rows_C.append(p @ A[n:]); rows_D.append(p @ B[n:]); names.append(name)
+
+        for axis, row in (("x", 0), ("z", 1)):
+            pos(f"seat_{axis}", self.T[row])
+        for axis, row in (("x", 0), ("z", 1)):
+            vel(f"seat_v{axis}", self.T[row])
+        for axis, row in (("x", 0), ("z", 1)):
+            acc(f"seat_a{axis}", self.T[row])
+        I = np.eye(n)
+        body = self.body_output_names
+        for i, b in enumerate(body):
+            pos(b, I[i])
+        for i, b in enumerate(body):
+            vel(f"{b}_rate", I[i])
+        for i, b in enumerate(body):
+            acc(f"{b}_acc", I[i])
+        for i, w in enumerate(self.wheels):
+            pos(f"suspension_travel_{w}", self.S[i])
+        kt, ct = self.tyre_stiffness, self.tyre_damping
+        for i, w in enumerate(self.wheels):
+            d = np.zeros(m)
+            d[i] = kt[i]
+            d[nw + i] = ct[i]
+            rows_C.append(np.concatenate([-kt[i] * self.U[i], -ct[i] * self.U[i]]))
+            rows_D.append(d)
+            names.append(f"tyre_force_{w}")
+        state_names = tuple(self.dof_names) + tuple(f"der({d})" for d in self.dof_names)
+        self._ss = StateSpace(A, B, np.array(rows_C), np.array(rows_D), self.input_names, tuple(names), state_names)
+        return self._ss
+
+    def frequency_response(self, f, outputs=None, inputs=None) -> np.ndarray:
+        """``H(j 2 pi f)`` of shape ``(nf, n_outputs, n_inputs)``; ``f`` in Hz;
+        ``outputs``/``inputs`` optional lists of names (default all)."""
+        ss = self.state_space()
+        H = frequency_response(ss, f)
+        if outputs is not None:
+            H = H[:, [ss.output_index(o) for o in outputs], :]
+        if inputs is not None:
+            H = H[:, :, [ss.input_index(i) for i in inputs]]
+        return H
+
+    def road_frequency_response(self, f, elevation_gain, outputs=None) -> np.ndarray:
+        """Response to a road ``zr = elevation_gain * e^{j omega t}`` with the
+        consistent rate ``vr = j omega zr``: ``(nf, n_outputs)``.
+        ``elevation_gain`` (nw,) complex weights per wheel [m/m]."""
+        f = np.atleast_1d(np.asarray(f, dtype=float))
+        g = np.asarray(elevation_gain, dtype=complex)
+        if g.shape != (self.nw,):
+            raise ParameterError(f"elevation_gain needs one value per wheel {self.wheels}, got shape {g.shape}")
+        H = self.frequency_response(f, outputs)
+        nw = self.nw
+        jw = 2j * np.pi * f
+        return H[:, :, :nw] @ g + jw[:, None] * (H[:, :, nw:2 * nw] @ g)
+
+    def modes(self) -> dict:
+        """Damped modes: natural frequencies [Hz] and damping ratios [-] from
+        the eigenvalues of ``A``, sorted by frequency (one per complex pair)."""
+        lam = self.state_space().poles()
+        lam = lam[np.imag(lam) > 0]
+        lam = lam[np.argsort(np.abs(lam))]
+        wn = np.abs(lam)
+        return {"frequency": wn / (2 * np.pi), "damping_ratio": -np.real(lam) / wn}
+
+
+class FullCar(VehicleModel):
+    """7-DOF full car: ``q = [z_b, theta, phi, z_fl, z_fr, z_rl, z_rr]``
+    (see the module docstring for signs)."""
+
+    body_output_names = ("heave", "pitch", "roll")
+
+    def __init__(self, params: FullCarParameters = SET_A):
+        if not isinstance(params, FullCarParameters):
+            raise ParameterError(f"FullCar needs FullCarParameters, got {type(params).__name__}")
+        p = params
+        self.params = p
+        a, b = p.cg_to_front_axle, p.cg_to_rear_axle
+        yf, yr = p.front_track / 2, p.rear_track / 2
+        self.corner_positions = np.array([[a, yf], [a, -yf], [-b, yr], [-b, -yr]])  # (x, y) [m]
+        G = np.column_stack([np.ones(4), -self.corner_positions[:, 0], self.corner_positions[:, 1]])
+        seat = np.array([[0.0, p.seat_h, 0.0], [1.0, -p.seat_x, p.seat_y]])
+        super().__init__(
+            body_mass_matrix=np.diag([p.sprung_mass, p.pitch_inertia, p.roll_inertia]),
+            wheel_masses=[p.unsprung_mass_front] * 2 + [p.unsprung_mass_rear] * 2,
+            corner_map=G,
+            suspension_stiffness=[p.suspension_stiffness_front] * 2 + [p.suspension_stiffness_rear] * 2,
+            suspension_damping=[p.suspension_damping_front] * 2 + [p.suspension_damping_rear] * 2,
+            tyre_stiffness=[p.tyre_stiffness_front] * 2 + [p.tyre_stiffness_rear] * 2,
+            tyre_damping=[p.tyre_damping_front] * 2 + [p.tyre_damping_rear] * 2,
+            seat_map_body=seat,
+            body_dof_names=("body.z", "body.pitch", "body.roll"),
+            wheels=("fl", "fr", "rl", "rr"),
+            antiroll=[(0, 1, p.front_track, p.antiroll_stiffness_front),
+                      (2, 3, p.rear_track, p.antiroll_stiffness_rear)],
+        )
+
+
+class QuarterCar(VehicleModel):
+    """2-DOF quarter car ``q = [z_b, z_fl]``, one wheel ``fl``; the seat is
+    the body mass (``seat_z = z_b``, ``seat_x = 0``). Default parameters:
+    the front corner of SET_A with a quarter of its sprung mass."""
+
+    body_output_names = ("heave",)
+
+    def __init__(self, params: QuarterCarParameters | None = None):
+        if params is None:
+            params = QuarterCarParameters.from_full_car(SET_A, "front")
+        if isinstance(params, FullCarParameters):
+            params = QuarterCarParameters.from_full_car(params, "front")
+        if not isinstance(params, QuarterCarParameters):
+            raise ParameterError(f"QuarterCar needs QuarterCarParameters, got {type(params).__name__}")
+        p = params
+        self.params = p
+        super().__init__(
+            body_mass_matrix=[[p.sprung_mass]],
+            wheel_masses=[p.unsprung_mass],
+            corner_map=[[1.0]],
+            suspension_stiffness=[p.suspension_stiffness],
+            suspension_damping=[p.suspension_damping],
+            tyre_stiffness=[p.tyre_stiffness],
+            tyre_damping=[p.tyre_damping],
+            seat_map_body=[[0.0], [1.0]],
+            body_dof_names=("body.z",),
+            wheels=("fl",),
+        )
