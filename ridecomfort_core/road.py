@@ -66,6 +66,7 @@ __all__ = [
     "bump_road",
     "measured_road",
     "road_from_settings",
+    "parse_profile_text",
 ]
 
 WHEELS = ("fl", "fr", "rl", "rr")
@@ -825,3 +826,83 @@ def road_from_settings(mode: str, **settings) -> RoadInput:
             f"road mode {mode!r}: unknown setting(s) {', '.join(unknown)}; valid: {', '.join(valid)}"
         )
     return factory(**settings)
+
+
+def parse_profile_text(text: str, source: str = "profile") -> tuple:
+    """Parse a measured profile given as CSV text (the caller reads the file).
+
+    Format: ``#`` comment lines anywhere; a header row naming the columns
+    ``distance`` [m], ``left`` [m] and optionally ``right`` [m] (any order,
+    case-insensitive, a unit suffix like ``distance_m`` or ``left [m]`` is
+    ignored; ``elevation`` is accepted for a single track); or no header and
+    two or three numeric columns in that order. Returns
+    ``(distance, left, right)`` arrays (``right`` is ``left`` for one track)
+    checked as :func:`measured_road` would check them.
+
+    Errors are :class:`ParameterError` naming ``source`` and the line.
+    """
+    rows = []
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        line = raw.strip()
+        if not line or line.startswith("#"):
+            continue
+        sep = "," if "," in line else (";" if ";" in line else None)
+        cells = [c.strip() for c in (line.split(sep) if sep else line.split())]
+        rows.append((lineno, cells))
+    if not rows:
+        raise ParameterError(f"{source}: no data rows (expected columns distance, left[, right])")
+
+    def is_number(c):
+        try:
+            float(c)
+            return True
+        except ValueError:
+            return False
+
+    first_line, first = rows[0]
+    if all(is_number(c) for c in first):
+        ncol = len(first)
+        if ncol not in (2, 3):
+            raise ParameterError(
+                f"{source}, line {first_line}: {ncol} columns without a header; expected distance, left[, right]"
+            )
+        columns = {"distance": 0, "left": 1}
+        if ncol == 3:
+            columns["right"] = 2
+        data = rows
+    else:
+        columns = {}
+        for j, name in enumerate(first):
+            key = name.lower().split("[")[0].split("(")[0].strip()
+            for suffix in ("_m", " m"):
+                if key.endswith(suffix):
+                    key = key[: -len(suffix)]
+            key = {"elevation": "left", "x": "distance", "z_left": "left", "z_right": "right"}.get(key, key)
+            if key in ("distance", "left", "right"):
+                if key in columns:
+                    raise ParameterError(f"{source}, line {first_line}: column {key!r} appears twice")
+                columns[key] = j
+        missing = [k for k in ("distance", "left") if k not in columns]
+        if missing:
+            raise ParameterError(
+                f"{source}, line {first_line}: header {first!r} lacks {', '.join(missing)}; "
+                "expected columns distance, left[, right] in metres"
+            )
+        data = rows[1:]
+        ncol = len(first)
+    if len(data) < 2:
+        raise ParameterError(f"{source}: a profile needs at least 2 data rows, got {len(data)}")
+    out = {k: np.empty(len(data)) for k in columns}
+    for r, (lineno, cells) in enumerate(data):
+        if len(cells) != ncol:
+            raise ParameterError(f"{source}, line {lineno}: {len(cells)} values, expected {ncol}")
+        for key, j in columns.items():
+            try:
+                out[key][r] = float(cells[j])
+            except ValueError:
+                raise ParameterError(f"{source}, line {lineno}: {key} value {cells[j]!r} is not a number") from None
+    x, left = out["distance"], out["left"]
+    right = out.get("right", left)
+    _check_profile_arrays(x, left, f"{source} (left)")
+    _check_profile_arrays(x, right, f"{source} (right)")
+    return x, left, right

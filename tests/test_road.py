@@ -288,3 +288,48 @@ def test_road_from_settings():
         rd.road_from_settings("harmonic", frequency=0.0)
     with pytest.raises(ParameterError, match="speed"):
         rd.road_from_settings("harmonic", rear_delayed=True, wheelbase=2.8)
+
+
+# --- measured-profile files -------------------------------------------------------------
+
+
+def test_parse_profile_text_with_header_comments_and_units():
+    text = "# measured on a test track\ndistance [m],right_m,left [m]\n0,0.0,0.001\n0.5,0.002,0.003\n# gap\n1.0,0.001,-0.001\n"
+    x, left, right = rd.parse_profile_text(text, "track.csv")
+    assert_allclose(x, [0.0, 0.5, 1.0])
+    assert_allclose(left, [0.001, 0.003, -0.001])
+    assert_allclose(right, [0.0, 0.002, 0.001])
+    x, left, right = rd.parse_profile_text("0 0.1\n1 0.2\n2 0.3\n")
+    assert right is left
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("", "no data rows"),
+        ("distance,height\n0,1\n1,2\n", r"line 1: header .* lacks left"),
+        ("distance,left\n0,0.1\n1,abc\n", r"line 3: left value 'abc' is not a number"),
+        ("distance,left\n0,0.1\n1\n", r"line 3: 1 values, expected 2"),
+        ("distance,left\n0,0.1\n0,0.2\n", "strictly increasing"),
+        ("0,0.1\n1,nan\n", "elevation is not finite at index 1"),
+        ("0,1,2,3\n1,2,3,4\n", "4 columns without a header"),
+    ],
+)
+def test_parse_profile_text_errors(text, match):
+    with pytest.raises(ParameterError, match=match):
+        rd.parse_profile_text(text, "bad.csv")
+
+
+def test_measured_road_from_csv(tmp_path):
+    from ridecomfort.roads import measured_road_from_csv
+
+    p = tmp_path / "profile.csv"
+    x = np.arange(0.0, 20.0, 0.25)
+    z = 0.01 * np.sin(2 * np.pi * x / 5.0)
+    p.write_text("distance,left\n" + "".join(f"{a},{float(b)!r}\n" for a, b in zip(x, z)))
+    road = measured_road_from_csv(p, speed=5.0, wheelbase=2.0, start_position=2.0)
+    Z, _ = road.evaluate([0.0, 1.0])
+    assert_allclose(Z[:, 0], [z[8], z[28]], atol=1e-15)  # front at 2 m and 7 m
+    assert_allclose(Z[:, 2], [z[0], z[20]], atol=1e-15)  # rear 2 m behind
+    with pytest.raises(ParameterError, match="does not exist"):
+        measured_road_from_csv(tmp_path / "missing.csv")
