@@ -184,8 +184,8 @@ class PolynomialInputStepper:
     def __init__(self, ss: StateSpace, h: float, degree: int = 2):
         if not (h > 0 and np.isfinite(h)):
             raise ModelError(f"step size must be a positive finite number of seconds, got {h!r}")
-        if degree not in (0, 1, 2, 3):
-            raise ModelError(f"input polynomial degree must be 0..3, got {degree}")
+        if degree not in (0, 1, 2, 3, 4, 5):
+            raise ModelError(f"input polynomial degree must be 0..5, got {degree}")
         self.ss = ss
         self.h = float(h)
         self.degree = degree
