@@ -66,6 +66,8 @@ __all__ = [
     "QuarterCar",
     "vehicle_input_names",
     "SEAT_OUTPUTS",
+    "vehicle_contract",
+    "check_vehicle_variables",
 ]
 
 GRAVITY = 9.81  # [m/s2] as used by the SET_A source (16975 N / 9.81)
@@ -629,3 +631,58 @@ class QuarterCar(VehicleModel):
             body_dof_names=("body.z",),
             wheels=("fl",),
         )
+
+
+# --- the vehicle interface contract (docs/vehicle.md) ---------------------------------------
+
+_CONTRACT_SEAT = {
+    "seat_force_x": ("input", "N", "fore-aft force the occupant exerts ON the body at the seat point, +x forward"),
+    "seat_force_z": ("input", "N", "vertical force the occupant exerts ON the body at the seat point, +z up"),
+    "seat_x": ("output", "m", "fore-aft seat-point displacement from static equilibrium, +x forward"),
+    "seat_z": ("output", "m", "vertical seat-point displacement from static equilibrium, +z up"),
+    "seat_vx": ("output", "m/s", "fore-aft seat-point velocity"),
+    "seat_vz": ("output", "m/s", "vertical seat-point velocity"),
+    "seat_ax": ("output", "m/s2", "fore-aft seat-point acceleration (no gravity)"),
+    "seat_az": ("output", "m/s2", "vertical seat-point acceleration (no gravity)"),
+}
+
+
+def vehicle_contract(wheels: int = 4) -> dict:
+    """Required variables of a vehicle FMU: ``{name: (causality, unit,
+    description)}``. ``wheels=4`` (full car: fl, fr, rl, rr) or ``1``
+    (quarter car: fl only). All are continuous Reals in SI units."""
+    if wheels not in (1, 4):
+        raise ParameterError(f"a vehicle has 1 (quarter car) or 4 wheels, got {wheels!r}")
+    names = ("fl",) if wheels == 1 else ("fl", "fr", "rl", "rr")
+    out = {}
+    for w in names:
+        out[f"zr_{w}"] = ("input", "m", f"road elevation under wheel {w}, +z up, from the static reference")
+    for w in names:
+        out[f"vr_{w}"] = ("input", "m/s", f"road elevation rate under wheel {w} (time derivative of zr_{w})")
+    out.update(_CONTRACT_SEAT)
+    return out
+
+
+def check_vehicle_variables(variables, wheels: int | None = None) -> list:
+    """Problems with a vehicle FMU's variables against :func:`vehicle_contract`.
+
+    ``variables`` maps name -> ``(causality, unit)`` (unit may be ``None``
+    or ``""`` if the FMU declares none). ``wheels=None`` infers 4 if the FMU
+    has any of ``zr_fr, zr_rl, zr_rr`` and 1 otherwise. Returns a list of
+    readable messages (empty = the FMU satisfies the contract).
+    """
+    if wheels is None:
+        wheels = 4 if any(f"zr_{w}" in variables for w in ("fr", "rl", "rr")) else 1
+    problems = []
+    for name, (causality, unit, description) in vehicle_contract(wheels).items():
+        if name not in variables:
+            problems.append(f"missing required {causality} {name!r} [{unit}]: {description}")
+            continue
+        got_causality, got_unit = variables[name]
+        if got_causality != causality:
+            problems.append(f"{name!r} has causality {got_causality!r}, the contract requires {causality!r}")
+        if got_unit and got_unit != unit:
+            problems.append(f"{name!r} has unit {got_unit!r}, the contract requires {unit!r}")
+        elif not got_unit:
+            problems.append(f"{name!r} declares no unit; the contract requires {unit!r}")
+    return problems

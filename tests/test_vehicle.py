@@ -333,3 +333,28 @@ def test_interfaces():
     assert not np.any(ss.Cy[ss.output_index("seat_x")]) and not np.any(ss.Dy[ss.output_index("seat_x")])
     with pytest.raises(ParameterError, match="FullCarParameters"):
         FullCar("SET_A")
+
+
+def test_vehicle_contract_matches_core_models_and_names_missing_variables():
+    from ridecomfort_core.vehicle import check_vehicle_variables, vehicle_contract
+
+    units_out = {"seat_x": "m", "seat_z": "m", "seat_vx": "m/s", "seat_vz": "m/s", "seat_ax": "m/s2", "seat_az": "m/s2"}
+    for model, wheels in ((FullCar(), 4), (QuarterCar(), 1)):
+        contract = vehicle_contract(wheels)
+        inputs = [k for k, v in contract.items() if v[0] == "input"]
+        assert set(inputs) == set(model.input_names)
+        outputs = [k for k, v in contract.items() if v[0] == "output"]
+        assert set(outputs) <= set(model.output_names)
+        variables = {k: (v[0], v[1]) for k, v in contract.items()}
+        assert check_vehicle_variables(variables) == []
+        for k in outputs:
+            assert contract[k][1] == units_out[k]
+    v = {k: (c[0], c[1]) for k, c in vehicle_contract(4).items()}
+    del v["seat_az"]
+    v["zr_rl"] = ("output", "m")
+    v["seat_force_x"] = ("input", "kN")
+    probs = check_vehicle_variables(v)
+    assert any("missing required output 'seat_az' [m/s2]" in p for p in probs)
+    assert any("'zr_rl' has causality 'output'" in p for p in probs)
+    assert any("'seat_force_x' has unit 'kN'" in p for p in probs)
+    assert len(probs) == 3
