@@ -1,0 +1,479 @@
+"""Build every ridecomfort FMU into ``build/fmus/`` and check it.
+
+    python build_fmus.py [NAME ...] [--out DIR] [--force]
+
+Each FMU script ``fmus/<kind>/<name>_fmu.py`` is built with pythonfmu
+together with its project files: the physics core ``ridecomfort_core``, the
+shared FMI glue ``fmus/ridecomfort_fmi.py`` and the data files it needs (the
+occupant carries the shipped parameter sets ``ridecomfort/data/params``).
+The model description pythonfmu 0.7 writes is then completed from the
+script's ``PORTS``: a unit on every Real and the ``UnitDefinitions`` they
+use, ``min``/``max`` of bounded parameters, every description,
+``ModelStructure`` (``Outputs`` with their direct-feedthrough dependencies
+and ``InitialUnknowns``), author, licence and a version stamped with the
+core version, a hash of the core sources and the git commit. Each FMU is then
+validated with ``fmpy.validate_fmu`` and our own checks; the script exits
+non-zero on any problem and prints its time.
+
+Library use (the orchestrator and the tests)::
+
+    import build_fmus
+    paths = build_fmus.build()              # {name: Path}, rebuilt only when stale
+    path = build_fmus.fmu_path("occupant")  # builds it if missing or stale
+
+An FMU is stale when the hash of its sources (script, glue, core, data files,
+this file, pythonfmu version) differs from the one stored in its
+``resources/build_info.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import hashlib
+import importlib
+import importlib.metadata
+import io
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent
+FMU_SOURCES = ROOT / "fmus"
+CORE = ROOT / "ridecomfort_core"
+GLUE = FMU_SOURCES / "ridecomfort_fmi.py"
+DEFAULT_OUT = ROOT / "build" / "fmus"
+
+#: data files (paths relative to the repository) each FMU carries as project files
+DATA_FILES = {
+    "occupant": ("ridecomfort/data/params",),
+}
+
+LICENSE = "MIT"
+BUILD_INFO = "resources/build_info.json"
+
+#: FMI unit name -> SI base-unit exponents (and factor) for UnitDefinitions
+UNITS = {
+    "1": {},
+    "m": {"m": 1},
+    "m/s": {"m": 1, "s": -1},
+    "m/s2": {"m": 1, "s": -2},
+    "s": {"s": 1},
+    "Hz": {"s": -1},
+    "kg": {"kg": 1},
+    "kg.m2": {"kg": 1, "m": 2},
+    "N": {"kg": 1, "m": 1, "s": -2},
+    "N/m": {"kg": 1, "s": -2},
+    "N.s/m": {"kg": 1, "s": -1},
+    "rad": {"rad": 1},
+    "rad/s": {"rad": 1, "s": -1},
+    "rad/s2": {"rad": 1, "s": -2},
+    "deg": {"rad": 1, "factor": math.pi / 180.0},
+    "m3": {"m": 3},
+    "1/m": {"m": -1},
+}
+
+
+class BuildError(RuntimeError):
+    """An FMU could not be built or failed its checks; the message lists
+    every problem."""
+
+
+# --- discovery ------------------------------------------------------------------------
+
+
+def scripts() -> dict:
+    """``{name: script path}`` for every ``fmus/<kind>/<name>_fmu.py``."""
+    out = {}
+    for p in sorted(FMU_SOURCES.glob("*/*_fmu.py")):
+        name = p.stem[: -len("_fmu")]
+        if name in out:
+            raise BuildError(f"two FMU scripts named {p.name}: {out[name]} and {p}; module names must be unique")
+        out[name] = p
+    return out
+
+
+def names() -> list:
+    return list(scripts())
+
+
+def _check_names(selected):
+    known = scripts()
+    if selected is None:
+        return list(known)
+    selected = [selected] if isinstance(selected, str) else list(selected)
+    unknown = [n for n in selected if n not in known]
+    if unknown:
+        raise ValueError(f"unknown FMU(s) {', '.join(unknown)}; known: {', '.join(known) or 'none'}")
+    return selected
+
+
+def project_files(name: str) -> list:
+    return [CORE, GLUE] + [ROOT / rel for rel in DATA_FILES.get(name, ())]
+
+
+# --- stamps -----------------------------------------------------------------------------
+
+
+def _files_under(path: Path):
+    if path.is_file():
+        yield path
+    else:
+        for p in sorted(path.rglob("*")):
+            if p.is_file() and "__pycache__" not in p.parts and not p.name.endswith(".pyc"):
+                yield p
+
+
+def _hash_paths(paths) -> str:
+    h = hashlib.sha256()
+    for base in paths:
+        for f in _files_under(Path(base)):
+            h.update(str(f.relative_to(ROOT)).encode())
+            h.update(b"\0")
+            h.update(f.read_bytes())
+            h.update(b"\0")
+    return h.hexdigest()
+
+
+def source_hash(name: str) -> str:
+    """Hash of everything that goes into FMU ``name`` (stale check)."""
+    script = scripts()[name]
+    pf = importlib.metadata.version("pythonfmu")
+    return hashlib.sha256(
+        (_hash_paths([script, *project_files(name), Path(__file__).resolve()]) + pf).encode()
+    ).hexdigest()
+
+
+def core_version() -> str:
+    try:
+        mod = importlib.import_module("ridecomfort_core")
+        v = getattr(mod, "__version__", None)
+    except ImportError:  # pragma: no cover
+        v = None
+    if v:
+        return str(v)
+    try:
+        return importlib.metadata.version("ridecomfort")
+    except importlib.metadata.PackageNotFoundError:  # pragma: no cover
+        return "0+unknown"
+
+
+def core_hash() -> str:
+    """First 12 hex digits of the hash of the core's sources."""
+    return _hash_paths([CORE])[:12]
+
+
+def _git(*args):
+    try:
+        r = subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return r.stdout.strip() if r.returncode == 0 else None
+
+
+def git_stamp() -> str:
+    """Short commit hash, with ``.dirty`` when FMU sources differ from it."""
+    commit = _git("rev-parse", "--short=10", "HEAD")
+    if not commit:
+        return "nogit"
+    rels = [str(p.relative_to(ROOT)) for p in (CORE, FMU_SOURCES, Path(__file__).resolve())]
+    for v in DATA_FILES.values():
+        rels.extend(v)
+    dirty = _git("status", "--porcelain", "--", *rels)
+    return commit + (".dirty" if dirty else "")
+
+
+def core_stamp() -> str:
+    """The version string written into every FMU: ``<core version>+g<git>.core<hash>``.
+
+    The orchestrator compares it across the FMUs of a scenario and against
+    its own core (:func:`read_build_info`)."""
+    return f"{core_version()}+g{git_stamp()}.core{core_hash()}"
+
+
+def read_build_info(path) -> dict:
+    """The ``build_info.json`` stored in a built FMU (``{}`` if absent)."""
+    try:
+        with zipfile.ZipFile(path) as zf:
+            return json.loads(zf.read(BUILD_INFO))
+    except (KeyError, OSError, zipfile.BadZipFile, ValueError):
+        return {}
+
+
+# --- building ------------------------------------------------------------------------------
+
+
+@contextlib.contextmanager
+def _lock(out_dir: Path):
+    """Serialise builds into one folder (parallel test sessions)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    fh = open(out_dir / ".build.lock", "w")
+    try:
+        try:
+            import fcntl
+
+            fcntl.flock(fh, fcntl.LOCK_EX)
+        except ImportError:  # pragma: no cover - not on POSIX
+            pass
+        yield
+    finally:
+        fh.close()
+
+
+def _load_script(name: str):
+    """Import an FMU script under its own module name (to read PORTS and the
+    class); fmus/ goes on sys.path for the shared glue."""
+    script = scripts()[name]
+    for p in (str(FMU_SOURCES), str(script.parent)):
+        if p not in sys.path:
+            sys.path.insert(0, p)
+    for mod in (script.stem, GLUE.stem):
+        sys.modules.pop(mod, None)  # never a stale copy from an earlier build in this process
+    return importlib.import_module(script.stem)
+
+
+def _pythonfmu_build(name: str, dest: Path) -> Path:
+    from pythonfmu import FmuBuilder
+
+    script = scripts()[name]
+    module = _load_script(name)
+    with contextlib.redirect_stdout(io.StringIO()):
+        path = FmuBuilder.build_FMU(script, dest=dest, project_files=[str(p) for p in project_files(name)])
+    return Path(path), module
+
+
+def _fmt(v: float) -> str:
+    return repr(float(v))
+
+
+def postprocess(xml_bytes: bytes, ports, version: str, problems: list) -> bytes:
+    """Complete pythonfmu's model description from ``ports`` (see module
+    docstring); problems found are appended to ``problems``."""
+    root = ET.fromstring(xml_bytes)
+    by_name = {p.name: p for p in ports}
+    root.set("author", root.get("author") or "ridecomfort contributors")
+    root.set("version", version)
+    root.set("license", LICENSE)
+    if not root.get("description"):
+        problems.append("the FMU class has no description")
+
+    mv = root.find("ModelVariables")
+    svs = list(mv.findall("ScalarVariable"))
+    names_xml = [sv.get("name") for sv in svs]
+    if names_xml != [p.name for p in ports]:
+        problems.append(f"ModelVariables {names_xml} do not match PORTS {[p.name for p in ports]}")
+    index = {sv.get("name"): i + 1 for i, sv in enumerate(svs)}
+    used_units = []
+    for sv in svs:
+        p = by_name.get(sv.get("name"))
+        if p is None:
+            continue
+        if p.description:
+            sv.set("description", p.description)
+        else:
+            problems.append(f"variable {p.name} has no description")
+        typ = sv.find(p.type)
+        if typ is None:
+            problems.append(f"variable {p.name}: expected a <{p.type}> element")
+            continue
+        if p.type == "Real":
+            if not p.unit:
+                problems.append(f"Real variable {p.name} has no unit")
+            elif p.unit not in UNITS:
+                problems.append(f"variable {p.name}: unit {p.unit!r} is not in build_fmus.UNITS ({', '.join(UNITS)})")
+            else:
+                typ.set("unit", p.unit)
+                if p.unit not in used_units:
+                    used_units.append(p.unit)
+        if p.type in ("Real", "Integer"):
+            fmt = _fmt if p.type == "Real" else (lambda v: str(int(v)))
+            if p.minimum is not None:
+                typ.set("min", fmt(p.minimum))
+            if p.maximum is not None:
+                typ.set("max", fmt(p.maximum))
+        if p.causality == "output" and typ.get("start") is not None:
+            problems.append(f"output {p.name} must not have a start value")
+
+    # UnitDefinitions after CoSimulation (FMI 2.0 schema order)
+    for old in root.findall("UnitDefinitions"):
+        root.remove(old)
+    if used_units:
+        ud = ET.Element("UnitDefinitions")
+        for u in sorted(used_units):
+            el = ET.SubElement(ud, "Unit", name=u)
+            spec = dict(UNITS[u])
+            factor = spec.pop("factor", None)
+            attrs = {k: str(v) for k, v in spec.items()}
+            if factor is not None:
+                attrs["factor"] = repr(factor)
+            ET.SubElement(el, "BaseUnit", attrs)
+        pos = list(root).index(root.find("CoSimulation")) + 1
+        root.insert(pos, ud)
+
+    if root.find("DefaultExperiment") is None:
+        problems.append("no DefaultExperiment: set default_experiment on the FMU class")
+
+    # ModelStructure
+    ms = root.find("ModelStructure")
+    if ms is not None:
+        root.remove(ms)
+    ms = ET.SubElement(root, "ModelStructure")
+    outputs = [p for p in ports if p.causality == "output"]
+    if outputs:
+        node = ET.SubElement(ms, "Outputs")
+        for p in outputs:
+            attrs = {"index": str(index[p.name])}
+            if p.depends is not None:
+                bad = [d for d in p.depends if d not in by_name or by_name[d].causality != "input"]
+                if bad:
+                    problems.append(f"output {p.name} depends on {bad}, which are not inputs")
+                attrs["dependencies"] = " ".join(str(index[d]) for d in p.depends if d in index)
+            ET.SubElement(node, "Unknown", attrs)
+        node = ET.SubElement(ms, "InitialUnknowns")
+        for p in outputs:  # initial="calculated": depend on all knowns (attribute omitted)
+            ET.SubElement(node, "Unknown", {"index": str(index[p.name])})
+    ET.indent(root, space="  ")
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def check_fmu(path) -> list:
+    """FMPy's validation plus ours (every Real has a defined unit); a list of
+    problems, empty if none."""
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+
+    problems = list(validate_fmu(str(path)))
+    try:
+        md = read_model_description(str(path))
+    except Exception as exc:  # noqa: BLE001 - reported, not raised
+        return problems + [f"cannot read model description: {exc}"]
+    defined = {u.name for u in md.unitDefinitions}
+    for v in md.modelVariables:
+        if v.type == "Real":
+            unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
+            if not unit:
+                problems.append(f"Real variable {v.name} has no unit")
+            elif unit not in defined:
+                problems.append(f"Real variable {v.name}: unit {unit!r} is not in UnitDefinitions")
+        if not v.description:
+            problems.append(f"variable {v.name} has no description")
+    if md.defaultExperiment is None:
+        problems.append("no DefaultExperiment")
+    if not (md.version and "+g" in md.version and ".core" in md.version):
+        problems.append(f"version {md.version!r} does not carry the core stamp")
+    return problems
+
+
+def build_one(name: str, out_dir: Path) -> Path:
+    """Build, post-process and check one FMU; write it atomically."""
+    version = core_stamp()
+    with tempfile.TemporaryDirectory(prefix=f"rc_build_{name}_") as tmp:
+        tmp = Path(tmp)
+        raw, module = _pythonfmu_build(name, tmp / f"{name}.fmu")
+        ports = module.PORTS
+        problems = []
+        with zipfile.ZipFile(raw) as zin:
+            xml = postprocess(zin.read("modelDescription.xml"), ports, version, problems)
+            info = {
+                "name": name,
+                "model_identifier": ET.fromstring(xml).find("CoSimulation").get("modelIdentifier"),
+                "version": version,
+                "core_version": core_version(),
+                "core_hash": core_hash(),
+                "git": git_stamp(),
+                "source_hash": source_hash(name),
+                "pythonfmu": importlib.metadata.version("pythonfmu"),
+                "built_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            }
+            staged = tmp / f"{name}.staged.fmu"
+            with zipfile.ZipFile(staged, "w", zipfile.ZIP_DEFLATED) as zout:
+                for item in zin.infolist():
+                    if item.filename in ("modelDescription.xml", BUILD_INFO):
+                        continue
+                    zout.writestr(item, zin.read(item.filename))
+                zout.writestr("modelDescription.xml", xml)
+                zout.writestr(BUILD_INFO, json.dumps(info, indent=2) + "\n")
+        problems += check_fmu(staged)
+        if problems:
+            raise BuildError(f"FMU {name!r} failed its checks:\n  " + "\n  ".join(problems))
+        out_dir.mkdir(parents=True, exist_ok=True)
+        final = out_dir / f"{name}.fmu"
+        fd, tmp_final = tempfile.mkstemp(dir=out_dir, prefix=f".{name}.", suffix=".fmu.tmp")
+        os.close(fd)
+        Path(tmp_final).write_bytes(staged.read_bytes())
+        os.replace(tmp_final, final)
+    return final
+
+
+def is_stale(name: str, out_dir=DEFAULT_OUT) -> bool:
+    path = Path(out_dir) / f"{name}.fmu"
+    if not path.exists():
+        return True
+    return read_build_info(path).get("source_hash") != source_hash(name)
+
+
+def build(names=None, out_dir=DEFAULT_OUT, force: bool = False, verbose: bool = False) -> dict:
+    """Build the FMUs ``names`` (default: all) into ``out_dir`` when missing,
+    stale or ``force``; returns ``{name: Path}``. Raises :class:`BuildError`
+    (every problem listed) if one fails its checks."""
+    selected = _check_names(names)
+    out_dir = Path(out_dir)
+    if not out_dir.is_absolute():
+        out_dir = Path.cwd() / out_dir
+    result = {}
+    errors = []
+    with _lock(out_dir):
+        for name in selected:
+            path = out_dir / f"{name}.fmu"
+            if force or is_stale(name, out_dir):
+                t0 = time.perf_counter()
+                try:
+                    path = build_one(name, out_dir)
+                except BuildError as exc:
+                    errors.append(str(exc))
+                    continue
+                if verbose:
+                    print(f"built {path} in {time.perf_counter() - t0:.2f} s")
+            elif verbose:
+                print(f"up to date: {path}")
+            result[name] = path
+    if errors:
+        raise BuildError("\n".join(errors))
+    return result
+
+
+def fmu_path(name: str, out_dir=DEFAULT_OUT, ensure: bool = True) -> Path:
+    """Path of FMU ``name``; with ``ensure`` it is (re)built first if missing
+    or stale."""
+    _check_names([name])
+    if ensure:
+        return build([name], out_dir)[name]
+    return Path(out_dir) / f"{name}.fmu"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("names", nargs="*", help=f"FMUs to build (default: all of {', '.join(names())})")
+    ap.add_argument("--out", default=str(DEFAULT_OUT), help="output folder (default build/fmus)")
+    ap.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    try:
+        paths = build(args.names or None, args.out, force=args.force, verbose=True)
+    except (BuildError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        print(f"build_fmus: FAILED after {time.perf_counter() - t0:.2f} s", file=sys.stderr)
+        return 1
+    print(f"build_fmus: {len(paths)} FMU(s) OK in {time.perf_counter() - t0:.2f} s ({core_stamp()})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,323 @@
+"""Occupant FMU: the 32-DOF seated passenger of ``ridecomfort_core.occupant``
+as an FMI 2.0 co-simulation slave (built by ``build_fmus.py``).
+
+Inputs are the seat-point motion of the vehicle body at the START of each
+communication step: displacement ``seat_x, seat_z`` [m], velocity
+``seat_vx, seat_vz`` [m/s] and acceleration ``seat_ax, seat_az`` [m/s2].
+Within the step the FMU extends them as a polynomial in time and steps the
+linear model exactly for that polynomial input
+(``ridecomfort_core.linear.PolynomialInputStepper``):
+
+* ``input_extension = "hermite5"`` (default): the quintic whose displacement,
+  velocity and acceleration match the inputs at the start of this step and
+  of the previous one (Hermite). Exact for inputs polynomial up to degree 5
+  across the two steps; a sine of 20 Hz at a 5 ms step is reproduced to
+  0.03 % in amplitude. The first step (or one after a time jump) uses the
+  quadratic below.
+* ``"taylor2"``: the quadratic Taylor polynomial of the start values
+  (``W0 = [x, z, vx, vz]``, ``W1 = [vx, vz, ax, az]``, ``W2 = [ax, az, 0, 0]``);
+  exact for inputs quadratic within a step, but its error grows as
+  ``(omega h)^3`` (about 7 % in amplitude at 20 Hz and h = 5 ms).
+
+Outputs are the forces the occupant exerts on the vehicle body (seat pan,
+backrest, floor, total; fore-aft x and vertical z) [N] and, for every
+segment, displacement [m] and acceleration [m/s2]. Accelerations and forces
+have direct feedthrough from the seat displacement and velocity: they are
+computed when read, from the state and the current inputs. Read between a
+``doStep`` and the next ``setReal``, they use the inputs extrapolated to the
+end of the step.
+"""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from pathlib import Path
+
+import numpy as np
+from pythonfmu import DefaultExperiment, Fmi2Slave
+
+from ridecomfort_core.linear import PolynomialInputStepper
+from ridecomfort_core.occupant import SEGMENTS, OccupantModel, parameters_from_mapping
+from ridecomfort_fmi import AUTHOR, SlaveAdapter, parameter, real_in, real_out
+
+#: folder of the shipped parameter sets inside the FMU's resources
+PARAMS_FOLDER = "params"
+#: the set used when none is named (same rule as ``ridecomfort.params``)
+DEFAULT_SET = "identified"
+FALLBACK_SET = "initial"
+
+_SEAT = ("seat_x", "seat_z", "seat_vx", "seat_vz")
+_BASES = (("seat_pan", "seat pan"), ("backrest", "backrest"), ("floor", "floor"), ("total", "seat pan, backrest and floor together"))
+
+
+def default_set_name(resources) -> str:
+    folder = Path(resources or ".") / PARAMS_FOLDER
+    return DEFAULT_SET if (folder / f"{DEFAULT_SET}.toml").exists() else FALLBACK_SET
+
+
+def resolve_parameter_set(name, resources) -> Path:
+    """A shipped set name or a path to a TOML file (the rule of
+    ``ridecomfort.params.resolve``: a name wins if such a set is shipped)."""
+    folder = Path(resources or ".") / PARAMS_FOLDER
+    s = str(name).strip() or default_set_name(resources)
+    if (folder / f"{s}.toml").exists() and os.sep not in s and not s.endswith(".toml"):
+        return folder / f"{s}.toml"
+    p = Path(s)
+    if not p.is_file():
+        shipped = ", ".join(sorted(q.stem for q in folder.glob("*.toml"))) or "none"
+        raise FileNotFoundError(
+            f"parameter_set {s!r} is neither a shipped set ({shipped}) nor an existing TOML file"
+        )
+    return p
+
+
+def _ports():
+    ports = [
+        real_in("seat_x", "m", "fore-aft displacement of the seat point (vehicle body) at the start of the step"),
+        real_in("seat_z", "m", "vertical displacement of the seat point at the start of the step"),
+        real_in("seat_vx", "m/s", "fore-aft velocity of the seat point at the start of the step"),
+        real_in("seat_vz", "m/s", "vertical velocity of the seat point at the start of the step"),
+        real_in("seat_ax", "m/s2", "fore-aft acceleration of the seat point at the start of the step"),
+        real_in("seat_az", "m/s2", "vertical acceleration of the seat point at the start of the step"),
+        parameter("parameter_set", "String",
+                  "occupant parameter set: a shipped set name (identified, initial) or a path to a TOML file",
+                  None),
+        parameter("backrest_angle", "Real", "backrest recline from vertical", 24.0, "deg", minimum=-10.0, maximum=60.0),
+        parameter("lower_limbs", "Boolean", "model thighs, legs and feet (false: the 20-DOF model)", True),
+        parameter("excitation", "String",
+                  "platform: seat pan, backrest and floor move with the seat point; seat: only the seat pan moves",
+                  "platform", choices=("platform", "seat")),
+        parameter("input_extension", "String",
+                  "how the seat inputs are extended over a step: hermite5 = quintic through the displacement, "
+                  "velocity and acceleration at the start of this and of the previous step; taylor2 = quadratic "
+                  "Taylor polynomial of the start values only",
+                  "hermite5", choices=("hermite5", "taylor2")),
+        parameter("expected_total_mass", "Real",
+                  "refuse a parameter set whose total mass differs from this by more than 1e-6 kg (0: no check)",
+                  0.0, "kg", minimum=0.0),
+    ]
+    for base, label in _BASES:
+        for ax, word in (("x", "fore-aft"), ("z", "vertical")):
+            ports.append(real_out(f"force_{base}_{ax}", "N",
+                                  f"{word} force the occupant exerts on the vehicle body at the {label}", _SEAT))
+    for seg in SEGMENTS:
+        label = seg.replace("_", " ")
+        ports.append(real_out(f"{seg}_x", "m", f"fore-aft displacement of the {label} from static equilibrium"))
+        ports.append(real_out(f"{seg}_z", "m", f"vertical displacement of the {label} from static equilibrium"))
+        ports.append(real_out(f"{seg}_ax", "m/s2", f"fore-aft acceleration of the {label}", _SEAT))
+        ports.append(real_out(f"{seg}_az", "m/s2", f"vertical acceleration of the {label}", _SEAT))
+    return tuple(ports)
+
+
+#: the FMU's variables, value reference = position
+PORTS = _ports()
+
+
+def _derivative_map(h_prev):
+    """``(12, 12)`` map from ``[u_k, u_{k-1}]`` (six raw inputs each) to the
+    time derivatives ``d_j`` (``j = 0..5``) of the seat displacement in x and z
+    at ``t_k`` (row ``2 j + c``, ``c = 0`` for x, 1 for z).
+
+    ``d_0..d_2`` are the inputs at ``t_k`` (displacement, velocity,
+    acceleration); ``d_3..d_5`` make the quintic through the displacement,
+    velocity and acceleration at ``t_k - h_prev`` and ``t_k`` (Hermite). With
+    ``h_prev = None`` they are zero (the quadratic Taylor polynomial)."""
+    D = np.zeros((12, 12))
+    for c in (0, 1):
+        p, v, a = c, 2 + c, 4 + c
+        D[0 + c, p] = D[2 + c, v] = D[4 + c, a] = 1.0
+        if h_prev is None:
+            continue
+        s = -float(h_prev)
+        M = np.array([[s ** 3 / 6, s ** 4 / 24, s ** 5 / 120],
+                      [s ** 2 / 2, s ** 3 / 6, s ** 4 / 24],
+                      [s, s ** 2 / 2, s ** 3 / 6]])
+        # residuals of the quadratic Taylor polynomial at t_k - h_prev, as rows over [u_k, u_prev]
+        R = np.zeros((3, 12))
+        R[0, 6 + p] = 1.0
+        R[0, p] -= 1.0
+        R[0, v] -= s
+        R[0, a] -= s * s / 2
+        R[1, 6 + v] = 1.0
+        R[1, v] -= 1.0
+        R[1, a] -= s
+        R[2, 6 + a] = 1.0
+        R[2, a] -= 1.0
+        D[[6 + c, 8 + c, 10 + c]] = np.linalg.solve(M, R)
+    return D
+
+
+class OccupantEngine:
+    """The assembled model, its output map and its step matrices (one per
+    pair of step sizes seen)."""
+
+    def __init__(self, settings, resources, warn):
+        path = resolve_parameter_set(settings["parameter_set"] or "", resources)
+        try:
+            with open(path, "rb") as fh:
+                data = tomllib.load(fh)
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"parameter_set {str(path)!r}: not valid TOML ({exc})") from None
+        params, warnings = parameters_from_mapping(data, where=f"parameter_set {str(path)!r}")
+        for w in warnings:
+            warn(f"parameter_set {path.name}: {w}")
+        expected = float(settings["expected_total_mass"])
+        if expected > 0 and abs(params.total_mass - expected) > 1e-6:
+            raise ValueError(
+                f"parameter_set {str(path)!r}: total mass is {params.total_mass!r} kg but "
+                f"expected_total_mass = {expected!r} kg (difference above 1e-6 kg)"
+            )
+        model = OccupantModel(params, backrest_angle=float(settings["backrest_angle"]),
+                              lower_limbs=bool(settings["lower_limbs"]), excitation=str(settings["excitation"]))
+        self.hermite = settings["input_extension"] == "hermite5"
+        ss = model.state_space()
+        self.ss = ss
+        n = ss.n_states
+        out_names = [p.name for p in PORTS if p.causality == "output"]
+        C = np.zeros((len(out_names), n + 4))
+        for r, name in enumerate(out_names):
+            if name.startswith("force_"):
+                base, ax = name[len("force_"):].rsplit("_", 1)
+                key = f"force({base}.{ax})"
+            else:
+                seg, q = name.rsplit("_", 1)
+                key = {"x": f"pos({seg}.x)", "z": f"pos({seg}.z)", "ax": f"acc({seg}.x)", "az": f"acc({seg}.z)"}[q]
+            if key in ss.output_names:  # segments absent from the model (lower limbs off) stay 0
+                j = ss.output_names.index(key)
+                C[r, :n] = ss.Cy[j]
+                C[r, n:] = ss.Dy[j]
+        self.C = C
+        self.n = n
+        self.x = np.zeros(n)
+        self._xw = np.zeros(n + 4)
+        self._z = np.zeros(n + 12)
+        self._cache = {}
+        self._steppers = {}
+        self._prev = None  # (t_k, u_k) of the last step
+        self._t_next = None
+        self._u_end = None
+
+    def _gammas(self, h):
+        st = self._steppers.get(h)
+        if st is None:
+            st = PolynomialInputStepper(self.ss, h, degree=5 if self.hermite else 2)
+            if len(self._steppers) >= 4:
+                self._steppers.clear()
+            self._steppers[h] = st
+        return st
+
+    def _matrices(self, h, h_prev):
+        """``M`` with ``x+ = M @ [x, u_k, u_prev]`` and ``E`` mapping
+        ``[u_k, u_prev]`` to the inputs at the end of the step."""
+        key = (h, h_prev)
+        got = self._cache.get(key)
+        if got is not None:
+            return got
+        st = self._gammas(h)
+        D = _derivative_map(h_prev)
+        G = np.zeros((self.n, 12))
+        for j, Gj in enumerate(st.Gammas):
+            # W_j = [d_j,x  d_j,z  d_j+1,x  d_j+1,z] (displacement and velocity inputs)
+            S = np.zeros((4, 12))
+            S[0, 2 * j] = S[1, 2 * j + 1] = 1.0
+            if j + 1 <= 5:
+                S[2, 2 * j + 2] = S[3, 2 * j + 3] = 1.0
+            G += Gj @ S
+        M = np.hstack([st.Phi, G @ D])
+        # end-of-step displacement, velocity, acceleration of the input polynomial
+        fact = [1.0, 1.0, 2.0, 6.0, 24.0, 120.0]
+        P = np.zeros((6, 12))
+        for c in (0, 1):
+            for j in range(6):
+                P[c, 2 * j + c] += h ** j / fact[j]
+                if j >= 1:
+                    P[2 + c, 2 * j + c] += h ** (j - 1) / fact[j - 1]
+                if j >= 2:
+                    P[4 + c, 2 * j + c] += h ** (j - 2) / fact[j - 2]
+        got = (M, P @ D)
+        if len(self._cache) >= 8:
+            self._cache.clear()
+        self._cache[key] = got
+        return got
+
+    def step(self, t, h, u):
+        h_prev = None
+        if self.hermite and self._prev is not None and abs(t - self._t_next) <= 1e-9 * max(1.0, abs(t)):
+            h_prev = t - self._prev[0]
+            if not h_prev > 0:
+                h_prev = None
+        M, E = self._matrices(h, h_prev)
+        z = self._z
+        n = self.n
+        z[:n] = self.x
+        z[n:n + 6] = u
+        z[n + 6:] = self._prev[1] if h_prev is not None else 0.0
+        self.x = M @ z
+        self._u_end = E @ z[n:]
+        self._prev = (t, u.copy())
+        self._t_next = t + h
+
+    def outputs(self, t, u):
+        xw = self._xw
+        xw[:self.n] = self.x
+        xw[self.n:] = u[:4]
+        return (self.C @ xw).tolist()
+
+    def extrapolate(self, u, h):
+        return self._u_end
+
+
+class RidecomfortOccupant(Fmi2Slave):
+    """32-DOF seated passenger (fore-aft and vertical), exact linear stepping."""
+
+    author = AUTHOR
+    description = ("32-DOF seated passenger (16 segments, fore-aft and vertical) driven by the seat-point motion "
+                   "of the vehicle body; outputs the forces on seat pan, backrest and floor and every segment's "
+                   "motion")
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=2.0, step_size=0.001)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        ports = tuple(p._replace(start=default_set_name(self.resources)) if p.name == "parameter_set" else p
+                      for p in PORTS)
+        self.adapter = SlaveAdapter(self, ports, OccupantEngine, self.resources)
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self.adapter.setup_experiment(start_time)
+
+    def enter_initialization_mode(self):
+        self.adapter.enter_initialization_mode()
+
+    def exit_initialization_mode(self):
+        self.adapter.exit_initialization_mode()
+
+    def do_step(self, current_time, step_size):
+        return self.adapter.do_step(current_time, step_size)
+
+    def terminate(self):
+        self.adapter.terminate()
+
+    def get_real(self, vrs):
+        return self.adapter.get_real(vrs)
+
+    def set_real(self, vrs, values):
+        self.adapter.set_values(vrs, values, "Real")
+
+    def get_integer(self, vrs):
+        return self.adapter.get_values(vrs, "Integer")
+
+    def set_integer(self, vrs, values):
+        self.adapter.set_values(vrs, values, "Integer")
+
+    def get_boolean(self, vrs):
+        return self.adapter.get_values(vrs, "Boolean")
+
+    def set_boolean(self, vrs, values):
+        self.adapter.set_values(vrs, values, "Boolean")
+
+    def get_string(self, vrs):
+        return self.adapter.get_values(vrs, "String")
+
+    def set_string(self, vrs, values):
+        self.adapter.set_values(vrs, values, "String")

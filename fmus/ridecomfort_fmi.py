@@ -1,0 +1,370 @@
+"""FMI glue shared by the ridecomfort FMU scripts (copied into every FMU).
+
+An FMU script declares its variables as a tuple of :class:`Port` and an
+*engine* class that knows nothing about FMI (it wraps the physics core), and
+its ``Fmi2Slave`` subclass forwards every FMI call to a :class:`SlaveAdapter`.
+The adapter owns the variable values, validates inputs, builds the engine when
+initialisation ends, steps it and serves outputs.
+
+Error handling (pythonfmu 0.7)
+------------------------------
+pythonfmu turns a Python exception escaping from a callback into
+``fmi2Fatal`` *and destroys the Python instance*; a second one in the same
+process has been seen to crash the host (segmentation fault). So no exception
+ever leaves the adapter. A bad call is logged through the FMU logger with
+status ``fmi2Error`` (category ``logStatusError``, message naming the variable,
+the value and what would be valid; unexpected exceptions with their
+traceback) and the instance enters an error state: every following
+``fmi2DoStep`` is refused (returns ``fmi2Discard``, the only non-fatal
+failure status pythonfmu 0.7 can return) and logs the reason again, until
+``fmi2Reset`` (which pythonfmu implements by building a fresh instance).
+A zero, negative or non-finite step size is refused the same way but does not
+put the instance in the error state.
+
+Engines
+-------
+An engine is built as ``Engine(settings, resources, warn)`` with the
+parameter values by name, the FMU's resources folder and a callable taking
+a warning message. It provides
+
+* ``step(t, h, u)``: advance from ``t`` to ``t + h`` [s]; ``u`` is the
+  numpy array of Real inputs (port order) at the start of the step;
+* ``outputs(t, u)``: the Real outputs (port order) at time ``t`` for the
+  current state and input values ``u``, as a list of floats;
+* optionally ``extrapolate(u, h)``: the inputs expected at the end of a step
+  of length ``h``; used for outputs read after ``doStep`` and before the next
+  ``setReal`` (an FMI input keeps its set value; this affects only what the
+  outputs with direct feedthrough are computed from).
+
+No module-level mutable state: several FMUs share one interpreter.
+"""
+
+from __future__ import annotations
+
+import math
+import traceback
+from typing import NamedTuple
+
+import numpy as np
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Integer, Real, String
+from pythonfmu.enums import Fmi2Status
+
+__all__ = ["Port", "SlaveAdapter", "real_in", "real_out", "parameter", "AUTHOR"]
+
+AUTHOR = "ridecomfort contributors"
+
+_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
+
+
+class Port(NamedTuple):
+    """One FMI variable.
+
+    ``type``: ``Real``, ``Integer``, ``Boolean`` or ``String``;
+    ``causality``: ``input``, ``output`` or ``parameter``; ``unit``: FMI unit
+    of a Real (``m/s2``, ``N.s/m``, ``1`` for dimensionless); ``start``: start
+    value of inputs and parameters; ``depends``: for outputs, the inputs they
+    depend on directly (direct feedthrough), ``()`` for none, ``None`` for
+    all; ``choices``: valid values of a String parameter; ``minimum``,
+    ``maximum``: bounds of a Real or Integer parameter (inclusive; written
+    into the model description as ``min``/``max``).
+    """
+
+    name: str
+    type: str
+    causality: str
+    description: str
+    unit: str = ""
+    start: object = None
+    depends: tuple | None = ()
+    choices: tuple = ()
+    minimum: float | None = None
+    maximum: float | None = None
+
+
+def real_in(name, unit, description, start=0.0):
+    return Port(name, "Real", "input", description, unit, float(start))
+
+
+def real_out(name, unit, description, depends=()):
+    return Port(name, "Real", "output", description, unit, None, tuple(depends) if depends is not None else None)
+
+
+def parameter(name, type_, description, start, unit="", choices=(), minimum=None, maximum=None):
+    return Port(name, type_, "parameter", description, unit, start, (), tuple(choices), minimum, maximum)
+
+
+class _Refused(ValueError):
+    """A call the adapter refuses; the message is logged, no traceback."""
+
+
+class SlaveAdapter:
+    """Forwards FMI calls of ``slave`` (a pythonfmu ``Fmi2Slave``) to an engine.
+
+    Parameters
+    ----------
+    slave : Fmi2Slave
+        The instance; variables are registered on it in ``ports`` order, so
+        value reference ``i`` is ``ports[i]``.
+    ports : tuple of Port
+    engine_class : type
+        See the module docstring.
+    resources : str
+        The FMU's resources folder (pythonfmu passes it to the slave).
+    """
+
+    def __init__(self, slave, ports, engine_class, resources):
+        self.slave = slave
+        self.ports = tuple(ports)
+        self.engine_class = engine_class
+        self.resources = resources
+        self.values = {p.name: p.start for p in self.ports if p.causality != "output"}
+        self.input_names = tuple(p.name for p in self.ports if p.causality == "input" and p.type == "Real")
+        self.output_names = tuple(p.name for p in self.ports if p.causality == "output")
+        self.u = np.array([float(self.values[n]) for n in self.input_names])
+        self._u_index = {n: i for i, n in enumerate(self.input_names)}
+        self._y_index = {n: i for i, n in enumerate(self.output_names)}
+        # per value reference: (kind, key): kind "u" input slot, "y" output slot, "p" parameter name
+        self._slot = []
+        for p in self.ports:
+            if p.causality == "output":
+                self._slot.append(("y", self._y_index[p.name]))
+            elif p.causality == "input" and p.type == "Real":
+                self._slot.append(("u", self._u_index[p.name]))
+            else:
+                self._slot.append(("p", p.name))
+        self.engine = None
+        self.failed = None  # message of the error that stopped the instance
+        self.initialised = False
+        self._in_init = False
+        self.time = 0.0
+        self._y = None  # cached outputs
+        self._u_eval = None  # extrapolated inputs after a step, until the next setReal
+        for p in self.ports:
+            self._register(p)
+
+    # --- registration ----------------------------------------------------------------
+
+    def _register(self, p: Port):
+        cls = _TYPES[p.type]
+        causality = getattr(Fmi2Causality, p.causality)
+        kw = dict(causality=causality, description=p.description)
+        if p.causality == "parameter":
+            kw["variability"] = Fmi2Variability.fixed
+        elif p.causality == "output":
+            kw["variability"] = Fmi2Variability.continuous if p.type == "Real" else Fmi2Variability.discrete
+        else:
+            kw["variability"] = Fmi2Variability.continuous if p.type == "Real" else Fmi2Variability.discrete
+        vr = len(self.slave.vars)
+        kind, key = self._slot[vr]
+        if kind == "y":
+            getter = lambda i=key: self._outputs()[i]  # noqa: E731
+            setter = None
+        elif kind == "u":
+            getter = lambda i=key: float(self.u[i])  # noqa: E731
+            setter = lambda v, n=p.name: self._set(n, v)  # noqa: E731
+        else:
+            getter = lambda n=key: self.values[n]  # noqa: E731
+            setter = lambda v, n=key: self._set(n, v)  # noqa: E731
+        self.slave.register_variable(cls(p.name, getter=getter, setter=setter, **kw))
+
+    # --- logging and guarding ------------------------------------------------------------
+
+    def log_error(self, msg):
+        self.slave.log(msg, Fmi2Status.error)
+
+    def log_warning(self, msg):
+        self.slave.log(msg, Fmi2Status.warning)
+
+    def _fail(self, what, exc):
+        if isinstance(exc, (ValueError, OSError)):  # user errors: the message says it all
+            msg = f"{what}: {exc}"
+        else:
+            msg = f"{what}: unexpected {type(exc).__name__}: {exc}\n{traceback.format_exc()}"
+        if self.failed is None:
+            self.failed = msg
+        self.log_error(msg)
+
+    # --- variable access ---------------------------------------------------------------------
+
+    def _set(self, name, value):
+        """Validate and store one value; raises _Refused."""
+        p = self.ports[self._port_index(name)]
+        if p.causality == "output":
+            raise _Refused(f"{name} is an output and cannot be set")
+        if p.causality == "parameter" and self.initialised:
+            raise _Refused(f"parameter {name} is fixed and cannot be changed after initialisation (reset first)")
+        if p.type == "Real":
+            v = float(value)
+            if not math.isfinite(v):
+                raise _Refused(f"{p.causality} {name} = {value!r} is not a finite number of {p.unit}")
+            if p.minimum is not None and v < p.minimum or p.maximum is not None and v > p.maximum:
+                raise _Refused(f"parameter {name} = {v!r} {p.unit} is outside [{p.minimum}, {p.maximum}] {p.unit}")
+        elif p.type == "Integer":
+            v = int(value)
+            if p.minimum is not None and v < p.minimum or p.maximum is not None and v > p.maximum:
+                raise _Refused(f"parameter {name} = {v!r} is outside [{p.minimum}, {p.maximum}]")
+        elif p.type == "Boolean":
+            v = bool(value)
+        else:
+            v = str(value)
+            if p.choices and v not in p.choices:
+                raise _Refused(f"parameter {name} = {v!r} is not valid; valid: {', '.join(p.choices)}")
+        if p.causality == "input" and p.type == "Real":
+            self.u[self._u_index[name]] = v
+            self._u_eval = None
+            self._y = None
+        else:
+            self.values[name] = v
+            if p.causality == "parameter":
+                self.engine = None
+                self._y = None
+
+    def _port_index(self, name):
+        for i, p in enumerate(self.ports):
+            if p.name == name:
+                return i
+        raise _Refused(f"unknown variable {name!r}")
+
+    def set_values(self, vrs, values, type_):
+        for vr, value in zip(vrs, values):
+            try:
+                if not 0 <= vr < len(self.ports) or self.ports[vr].type != type_:
+                    raise _Refused(f"value reference {vr} is not a {type_} variable of this FMU")
+                p = self.ports[vr]
+                if p.type == "Real" and p.causality == "input":
+                    v = float(value)
+                    if not math.isfinite(v):
+                        raise _Refused(f"input {p.name} = {value!r} is not a finite number of {p.unit}")
+                    self.u[self._slot[vr][1]] = v
+                    self._u_eval = None
+                    self._y = None
+                else:
+                    self._set(p.name, value)
+            except Exception as exc:  # never let an exception reach pythonfmu
+                name = self.ports[vr].name if isinstance(vr, int) and 0 <= vr < len(self.ports) else vr
+                self._fail(f"fmi2Set{type_}({name})", exc)
+
+    def get_values(self, vrs, type_):
+        out = []
+        for vr in vrs:
+            try:
+                if not 0 <= vr < len(self.ports) or self.ports[vr].type != type_:
+                    raise _Refused(f"value reference {vr} is not a {type_} variable of this FMU")
+                kind, key = self._slot[vr]
+                if kind == "y":
+                    v = self._outputs()[key]
+                elif kind == "u":
+                    v = self.u.item(key)
+                else:
+                    v = self.values[key]
+            except Exception as exc:
+                self._fail(f"fmi2Get{type_}({vr})", exc)
+                v = {"Real": 0.0, "Integer": 0, "Boolean": False, "String": ""}[type_]
+            out.append(v)
+        return out
+
+    def get_real(self, vrs):
+        # fast path: the cached output vector, inputs and parameters
+        try:
+            y = None
+            out = []
+            slot = self._slot
+            for vr in vrs:
+                kind, key = slot[vr]
+                if kind == "y":
+                    if y is None:
+                        y = self._outputs()
+                    out.append(y[key])
+                elif kind == "u":
+                    out.append(self.u.item(key))
+                else:
+                    out.append(float(self.values[key]))
+            return out
+        except Exception:
+            return [float(v) for v in self.get_values(vrs, "Real")]
+
+    # --- engine and outputs ---------------------------------------------------------------------
+
+    def _ensure_engine(self):
+        if self.engine is None and self.failed is None:
+            try:
+                self.engine = self.engine_class(dict(self.values), self.resources, self.log_warning)
+            except Exception as exc:
+                self._fail("initialisation", exc)
+        return self.engine
+
+    def _outputs(self):
+        y = self._y
+        if y is not None:
+            return y
+        zeros = [0.0] * len(self.output_names)
+        if not self.initialised and self.engine is None and not self._in_init:
+            return zeros  # before initialisation: nothing to compute yet
+        engine = self._ensure_engine()
+        if engine is None:
+            return zeros
+        u = self.u if self._u_eval is None else self._u_eval
+        try:
+            y = engine.outputs(self.time, u)
+        except Exception as exc:
+            self._fail(f"outputs at t = {self.time!r} s", exc)
+            return zeros
+        self._y = y
+        return y
+
+    # --- FMI lifecycle -------------------------------------------------------------------------------
+
+    def setup_experiment(self, start_time):
+        try:
+            t = float(start_time)
+            if not math.isfinite(t):
+                raise _Refused(f"start time {start_time!r} is not a finite number of seconds")
+            self.time = t
+        except Exception as exc:
+            self._fail("fmi2SetupExperiment", exc)
+
+    def enter_initialization_mode(self):
+        self._in_init = True
+
+    def exit_initialization_mode(self):
+        try:
+            self._in_init = False
+            self._ensure_engine()
+            self.initialised = True
+            self._y = None
+        except Exception as exc:  # pragma: no cover - _ensure_engine guards itself
+            self._fail("fmi2ExitInitializationMode", exc)
+
+    def do_step(self, current_time, step_size):
+        try:
+            if self.failed is not None:
+                self.log_error(f"doStep at t = {current_time!r} s refused: the instance is in the error state "
+                               f"after: {self.failed.splitlines()[0]} (fmi2Reset to start again)")
+                return False
+            h = float(step_size)
+            t = float(current_time)
+            if not (math.isfinite(h) and h > 0):
+                self.log_error(f"doStep refused: communication step size must be a positive finite number of "
+                               f"seconds, got {step_size!r}")
+                return False
+            if not math.isfinite(t):
+                self.log_error(f"doStep refused: current time {current_time!r} is not finite")
+                return False
+            if not self.initialised:
+                self.log_error("doStep refused: call fmi2ExitInitializationMode first")
+                return False
+            engine = self._ensure_engine()
+            if engine is None:
+                return False
+            engine.step(t, h, self.u)
+            self.time = t + h
+            self._y = None
+            ex = getattr(engine, "extrapolate", None)
+            self._u_eval = ex(self.u, h) if ex is not None else None
+            return True
+        except Exception as exc:
+            self._fail(f"doStep at t = {current_time!r} s", exc)
+            return False
+
+    def terminate(self):
+        pass
