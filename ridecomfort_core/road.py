@@ -318,6 +318,15 @@ class TabulatedProfile(SpatialProfile):
         return z, dz
 
 
+def _cubic_coefficients(p: "TabulatedProfile") -> np.ndarray:
+    """``(n_intervals, 4)`` coefficients ``c`` of ``z = c0 + c1 s + c2 s^2 + c3 s^3``
+    on each interval of a uniform Hermite profile, ``s`` in [0, 1]."""
+    h = p.dx
+    z0, z1 = p.z[:-1], p.z[1:]
+    m0, m1 = p.slope[:-1] * h, p.slope[1:] * h
+    return np.column_stack([z0, m0, 3 * (z1 - z0) - 2 * m0 - m1, 2 * (z0 - z1) + m0 + m1])
+
+
 def _check_profile_arrays(x, z, name):
     if x.ndim != 1 or z.ndim != 1:
         raise ParameterError(f"{name}: distance and elevation must be 1-D arrays, got shapes {x.shape} and {z.shape}")
@@ -698,6 +707,14 @@ class ProfileRoad(RoadInput):
         self.wheelbase = _check_number("wheelbase", wheelbase, 0.0)
         self.start_position = _check_number("start_position", start_position)
         self.mode = mode
+        self._fused = None
+        if (isinstance(left, TabulatedProfile) and isinstance(right, TabulatedProfile) and left.periodic
+                and right.periodic and left.kind != "linear" and right.kind != "linear"
+                and left.x.shape == right.x.shape and left.x0 == right.x0 and left.dx == right.dx):
+            # scalar fast path: one row of per-interval cubic coefficients for both tracks
+            # (a numpy row's .tolist() costs ~0.2 us; a list of lists would cost ~5x the memory)
+            self._fused = np.ascontiguousarray(np.hstack([_cubic_coefficients(left), _cubic_coefficients(right)]))
+            self._x0, self._dx, self._period, self._nint = left.x0, left.dx, left.period, left.n_intervals
 
     def front_position(self, t):
         """Road distance of the front axle [m] at time ``t`` [s]."""
@@ -707,6 +724,20 @@ class ProfileRoad(RoadInput):
         v = self.speed
         xf = self.start_position + v * float(t)
         xr = xf - self.wheelbase
+        if self._fused is not None:
+            out = []
+            dx = self._dx
+            for x in (xf, xr):
+                u = ((x - self._x0) % self._period) / dx
+                i = int(u)
+                if i >= self._nint:
+                    i = self._nint - 1
+                s = u - i
+                a0, a1, a2, a3, b0, b1, b2, b3 = self._fused[i].tolist()
+                out.append((a0 + s * (a1 + s * (a2 + s * a3)), b0 + s * (b1 + s * (b2 + s * b3)),
+                            v * (a1 + s * (2 * a2 + 3 * s * a3)) / dx, v * (b1 + s * (2 * b2 + 3 * s * b3)) / dx))
+            (zfl, zfr, vfl, vfr), (zrl, zrr, vrl, vrr) = out
+            return zfl, zfr, zrl, zrr, vfl, vfr, vrl, vrr
         zfl, sfl = self.left.at(xf)
         zfr, sfr = self.right.at(xf)
         zrl, srl = self.left.at(xr)
