@@ -697,16 +697,23 @@ class ProfileRoad(RoadInput):
         Front-to-rear axle distance [m], > 0.
     start_position : float
         Road distance of the front axle at ``t = 0`` [m].
+    fade_in : float
+        Length [m] over which the profile is faded in, so that every wheel
+        starts on zero elevation: the elevation is multiplied by the C1
+        smoothstep ``w(u) = 3u^2 - 2u^3``, ``u = (x - start_position) /
+        fade_in`` clipped to [0, 1] (0 = no fade). The rate includes the
+        window's derivative, and the rear still sees the front delayed.
     """
 
     def __init__(self, left: SpatialProfile, right: SpatialProfile, speed: float, wheelbase: float,
-                 start_position: float = 0.0, mode: str = "profile"):
+                 start_position: float = 0.0, mode: str = "profile", fade_in: float = 0.0):
         self.left = left
         self.right = right
         self.speed = _check_number("speed", speed, 0.0, strict=False)
         self.wheelbase = _check_number("wheelbase", wheelbase, 0.0)
         self.start_position = _check_number("start_position", start_position)
         self.mode = mode
+        self.fade_in = _check_number("fade_in", fade_in, 0.0, strict=False)
         self._fused = None
         if (isinstance(left, TabulatedProfile) and isinstance(right, TabulatedProfile) and left.periodic
                 and right.periodic and left.kind != "linear" and right.kind != "linear"
@@ -720,7 +727,30 @@ class ProfileRoad(RoadInput):
         """Road distance of the front axle [m] at time ``t`` [s]."""
         return self.start_position + self.speed * np.asarray(t, dtype=float)
 
+    def _window(self, x: float):
+        u = (x - self.start_position) / self.fade_in
+        if u <= 0.0:
+            return 0.0, 0.0
+        if u >= 1.0:
+            return 1.0, 0.0
+        return u * u * (3.0 - 2.0 * u), 6.0 * u * (1.0 - u) / self.fade_in
+
+    def _window_array(self, x):
+        u = np.clip((x - self.start_position) / self.fade_in, 0.0, 1.0)
+        return u * u * (3.0 - 2.0 * u), 6.0 * u * (1.0 - u) / self.fade_in
+
     def values(self, t: float) -> tuple:
+        zfl, zfr, zrl, zrr, vfl, vfr, vrl, vrr = self._raw_values(t)
+        if self.fade_in == 0.0:
+            return zfl, zfr, zrl, zrr, vfl, vfr, vrl, vrr
+        v = self.speed
+        xf = self.start_position + v * float(t)
+        wf, dwf = self._window(xf)
+        wr, dwr = self._window(xf - self.wheelbase)
+        return (wf * zfl, wf * zfr, wr * zrl, wr * zrr,
+                wf * vfl + v * dwf * zfl, wf * vfr + v * dwf * zfr, wr * vrl + v * dwr * zrl, wr * vrr + v * dwr * zrr)
+
+    def _raw_values(self, t: float) -> tuple:
         v = self.speed
         xf = self.start_position + v * float(t)
         xr = xf - self.wheelbase
@@ -751,6 +781,13 @@ class ProfileRoad(RoadInput):
         cols = [self.left.evaluate(xf), self.right.evaluate(xf), self.left.evaluate(xr), self.right.evaluate(xr)]
         Z = np.stack([c[0] for c in cols], axis=1)
         V = self.speed * np.stack([c[1] for c in cols], axis=1)
+        if self.fade_in > 0.0:
+            wf, dwf = self._window_array(xf)
+            wr, dwr = self._window_array(xr)
+            W = np.stack([wf, wf, wr, wr], axis=1)
+            dW = np.stack([dwf, dwf, dwr, dwr], axis=1)
+            V = W * V + self.speed * dW * Z
+            Z = W * Z
         return Z, V
 
 
@@ -783,14 +820,16 @@ def sweep_road(amplitude: float = 0.01, f0: float = 0.5, f1: float = 20.0, durat
 def iso8608_road(road_class="C", speed: float = 20.0, wheelbase: float = 2.885, seed: int = 0,
                  length: float | None = None, n_min: float = ISO8608_DEFAULT_N_MIN,
                  n_max: float = ISO8608_DEFAULT_N_MAX, dx: float = 0.05,
-                 start_position: float = 0.0) -> ProfileRoad:
+                 start_position: float = 0.0, fade_in: float = 0.0) -> ProfileRoad:
     """ISO 8608 random road: independent left and right tracks (see
     :func:`iso8608_profile`), speed [m/s], wheelbase [m], seed.
 
     The default wheelbase is SET_A's ``a + b`` (1.189 + 1.696 m).
+    ``fade_in`` [m]: see :class:`ProfileRoad` (0 = the profile starts at
+    full height under every wheel).
     """
     left, right = iso8608_profile(road_class, length, seed, n_min, n_max, dx)
-    road = ProfileRoad(left, right, speed, wheelbase, start_position, mode="iso8608")
+    road = ProfileRoad(left, right, speed, wheelbase, start_position, mode="iso8608", fade_in=fade_in)
     road.road_class = road_class
     road.seed = seed
     return road
@@ -811,7 +850,8 @@ def bump_road(height: float = 0.08, length: float = 0.5, position: float = 5.0, 
 
 
 def measured_road(distance, left, right=None, speed: float = 20.0, wheelbase: float = 2.885,
-                  interpolation: str = "linear", start_position: float | None = None) -> ProfileRoad:
+                  interpolation: str = "linear", start_position: float | None = None,
+                  fade_in: float = 0.0) -> ProfileRoad:
     """Measured profile from arrays: ``distance`` [m] strictly increasing,
     ``left`` and ``right`` elevation [m] (``right=None``: same as left).
 
@@ -828,7 +868,7 @@ def measured_road(distance, left, right=None, speed: float = 20.0, wheelbase: fl
     wheelbase = _check_number("wheelbase", wheelbase, 0.0)
     if start_position is None:
         start_position = float(x[0]) + wheelbase
-    return ProfileRoad(lp, rp, speed, wheelbase, start_position, mode="measured")
+    return ProfileRoad(lp, rp, speed, wheelbase, start_position, mode="measured", fade_in=fade_in)
 
 
 #: modes accepted by :func:`road_from_settings`

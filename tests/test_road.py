@@ -157,6 +157,7 @@ def _all_roads():
         "sweep_lin": rd.sweep_road(0.01, 0.5, 20.0, 10.0, law="linear", rear_delayed=True, speed=10.0, wheelbase=2.885),
         "sweep_log": rd.sweep_road(0.01, 0.5, 20.0, 10.0, law="log"),
         "iso": rd.iso8608_road("C", speed=20.0, seed=3),
+        "iso_faded": rd.iso8608_road("C", speed=20.0, seed=3, fade_in=30.0),
         "bump": rd.bump_road(0.08, 0.5, 5.0, speed=5.0),
         "measured_lin": rd.measured_road(x, rng.normal(0, 0.01, x.size), rng.normal(0, 0.01, x.size), speed=10.0),
         "measured_cubic": rd.measured_road(x, rng.normal(0, 0.01, x.size), speed=10.0, interpolation="cubic"),
@@ -189,7 +190,7 @@ def test_scalar_path_equals_vector_path(name):
     assert all(type(v) is float for v in road.values(1.234))
 
 
-@pytest.mark.parametrize("name", ["iso", "bump", "measured_lin", "harmonic", "sweep_lin"])
+@pytest.mark.parametrize("name", ["iso", "iso_faded", "bump", "measured_lin", "harmonic", "sweep_lin"])
 def test_rear_is_front_delayed_by_wheelbase_over_speed(name):
     road = _all_roads()[name]
     tau = 2.885 / 10.0 if name in ("harmonic", "sweep_lin", "measured_lin") else 2.885 / road.speed
@@ -333,3 +334,14 @@ def test_measured_road_from_csv(tmp_path):
     assert_allclose(Z[:, 2], [z[0], z[20]], atol=1e-15)  # rear 2 m behind
     with pytest.raises(ParameterError, match="does not exist"):
         measured_road_from_csv(tmp_path / "missing.csv")
+
+
+def test_fade_in_starts_every_wheel_at_zero_and_reaches_full_profile():
+    full = rd.iso8608_road("C", speed=20.0, seed=3)
+    faded = rd.iso8608_road("C", speed=20.0, seed=3, fade_in=30.0)
+    Z, V = faded.evaluate([0.0])
+    assert_allclose(Z, 0.0, atol=0.0)
+    assert_allclose(V, 0.0, atol=0.0)
+    t = np.linspace((30.0 + 2.885) / 20.0, 10.0, 50)  # all wheels past the fade
+    for a, b in zip(faded.evaluate(t), full.evaluate(t)):
+        assert_allclose(a, b, rtol=0, atol=1e-15)
