@@ -11,7 +11,7 @@ construction, not by penalty:
   (:meth:`OccupantParameters.to_vector`) already stores one value per pair,
   so the 224 nominal variables are 10 masses + 17 groups x 6 entries = 112;
 * direct terms ``kxx, kzz, cxx, czz``: log-uniform between the Eq. (9)
-  bounds 100 and 300000 (N/m or N.s/m), ``value = lo (hi/lo)^u`` with ``u``
+  bounds 100 and 300000 (N/m or N.s/m), ``value = lo^(1-u) hi^u`` with ``u``
   clipped to [0, 1] and the result clipped to [lo, hi] against rounding;
 * cross terms: ``kxz = rho sqrt(kxx kzz)`` with ``rho = (2u - 1)(1 - 1e-12)``,
   so ``kxz^2 < kxx kzz`` and every 2x2 connection matrix is positive
@@ -228,7 +228,7 @@ class Parametrisation:
             o = _NM + 6 * g
             for (a, x, c), (lo, hi) in (((o, o + 1, o + 2), STIFFNESS_BOUNDS), ((o + 3, o + 4, o + 5), DAMPING_BOUNDS)):
                 for j in (a, c):
-                    V[:, j] = np.clip(lo * np.exp(U[:, j] * np.log(hi / lo)), lo, hi)
+                    V[:, j] = np.clip(lo ** (1.0 - U[:, j]) * hi ** U[:, j], lo, hi)  # exact at u = 0 and 1
                 rho = (2 * U[:, x] - 1) * (1 - 1e-12)
                 V[:, x] = rho * np.sqrt(V[:, a] * V[:, c])
         return V

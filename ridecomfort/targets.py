@@ -96,8 +96,9 @@ class Target:
         return f"{self.name} (SYNTHETIC)" if self.synthetic else self.name
 
 
-def _fail(path, problems):
-    raise TargetError(f"target file {path} has {len(problems)} problem(s):\n  " + "\n  ".join(problems))
+def _fail(path, problems, shown=20):
+    lines = problems[:shown] + ([f"... and {len(problems) - shown} more"] if len(problems) > shown else [])
+    raise TargetError(f"target file {path} has {len(problems)} problem(s):\n  " + "\n  ".join(lines))
 
 
 def load_target(path=None) -> Target:
