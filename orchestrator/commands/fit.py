@@ -29,7 +29,8 @@ def add_arguments(p):
                    help="write the identified set (TOML, with its GOF in [fit]) to this file")
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     p.add_argument("--plot", metavar="FILE.png", default=None,
-                   help="write the Fig. 4 analogue (target vs model at four backrest angles, with/without lower limbs)")
+                   help="write the Fig. 4 analogue (target vs model at four backrest angles, with/without lower "
+                        "limbs) to FILE.png and the Fig. 6 analogue (segmental transmissibility) to FILE_segmental.png")
 
 
 def fit_table(res, args_line: str) -> dict:
@@ -90,11 +91,20 @@ def run(args) -> int:
     if args.out:
         out_path = str(save_parameters(res.params, args.out,
                                        description=f"identified against {target.label}; GOF in [fit]", fit=table))
-    plot_path = None
+    from ridecomfort.figures import segmental_peaks
+
+    peaks = {s: {"peak_hz": d["peak_hz"], "peak_value": d["peak_value"]}
+             for s, d in segmental_peaks(res.params, args.backrest_angle).items()}
+    plot_path = segmental_path = None
     if args.plot:
-        from ridecomfort.figures import plot_biodynamic_responses
+        from pathlib import Path
+
+        from ridecomfort.figures import plot_biodynamic_responses, plot_segmental_transmissibility
 
         plot_path = str(plot_biodynamic_responses(res.params, target, args.plot))
+        p = Path(args.plot)
+        segmental_path = str(plot_segmental_transmissibility(res.params, p.with_name(f"{p.stem}_segmental.png"),
+                                                             args.backrest_angle))
     result = {
         "gof": {k: res.gof[k] for k in ("overall", "stht_magnitude", "stht_phase", "apparent_mass_magnitude",
                                         "apparent_mass_phase")},
@@ -113,8 +123,10 @@ def run(args) -> int:
         "terms": res.terms,
         "pareto": res.pareto,
         "configurations": configs,
+        "segmental_peaks": peaks,
         "out": out_path,
         "plot": plot_path,
+        "plot_segmental": segmental_path,
     }
     if args.json:
         print(json.dumps(result, indent=2))
@@ -132,8 +144,9 @@ def run(args) -> int:
         for row in configs:
             print(f"  {row['backrest_angle_deg']:4.0f} deg, lower limbs {'in' if row['lower_limbs'] else 'ex'}: "
                   f"{row['overall']:.4f} (deviation {row['deviation_percent']:.2f} %)")
-        if out_path:
-            print(f"wrote {out_path}")
-        if plot_path:
-            print(f"wrote {plot_path}")
+        print("segmental transmissibility peaks (z): " + ", ".join(
+            f"{s} {d['peak_value']:.2f} at {d['peak_hz']:.2f} Hz" for s, d in peaks.items()))
+        for path in (out_path, plot_path, segmental_path):
+            if path:
+                print(f"wrote {path}")
     return 0
