@@ -31,6 +31,7 @@ header and in ``/work/shared/reference/README.md``).
 
 from __future__ import annotations
 
+import inspect
 import math
 from types import MappingProxyType
 
@@ -885,8 +886,6 @@ def road_from_settings(mode: str, **settings) -> RoadInput:
     """Build a road from a mode name and keyword settings (as in a scenario
     file); unknown modes or keys raise :class:`ParameterError` listing the
     valid ones."""
-    import inspect
-
     if mode not in ROAD_MODES:
         raise ParameterError(f"road mode {mode!r} unknown; valid: {', '.join(ROAD_MODES)}")
     factory = ROAD_MODES[mode]

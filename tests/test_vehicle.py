@@ -358,3 +358,36 @@ def test_vehicle_contract_matches_core_models_and_names_missing_variables():
     assert any("'zr_rl' has causality 'output'" in p for p in probs)
     assert any("'seat_force_x' has unit 'kN'" in p for p in probs)
     assert len(probs) == 3
+
+
+def test_time_response_to_harmonic_road_reaches_frequency_response():
+    """Road object -> exact polynomial-input stepping of the vehicle state
+    space -> steady seat acceleration amplitude equals |H| (an end-to-end
+    check of road rates, input order and the state space)."""
+    from ridecomfort_core.linear import PolynomialInputStepper
+    from ridecomfort_core.road import harmonic_road
+
+    f, A = 2.0, 0.025
+    road = harmonic_road(A, f, rear_delayed=True, speed=10.0, wheelbase=SET_A.wheelbase)
+    for model in (QuarterCar(), FullCar()):
+        ss = model.state_space()
+        nw = model.nw
+        h = 1e-3
+        stepper = PolynomialInputStepper(ss, h, degree=2)
+        w_ = 2 * np.pi * f
+        t = np.arange(0, 12.0, h)
+        Z, V = road.evaluate(t)
+        Z, V = Z[:, :nw], V[:, :nw]
+        # harmonic: d/dt v = -w^2 z, d/dt (-w^2 z) = -w^2 v
+        acc, jerk = -(w_**2) * Z, -(w_**2) * V
+        out = np.empty(t.size)
+        k_az = ss.output_index("seat_az")
+        zeros2 = np.zeros(2)
+        for k in range(t.size):
+            w0 = np.concatenate([Z[k], V[k], zeros2])
+            out[k] = ss.Cy[k_az] @ stepper.x + ss.Dy[k_az] @ w0
+            stepper.step(w0, np.concatenate([V[k], acc[k], zeros2]), np.concatenate([acc[k], jerk[k], zeros2]))
+        gain = np.array([1.0, 1.0, np.exp(-1j * w_ * road.rear_delay), np.exp(-1j * w_ * road.rear_delay)])[:nw]
+        H = model.road_frequency_response([f], gain, ["seat_az"])[0, 0]
+        tail = t > 8.0  # transients (slowest ~1 s time constant) have died out
+        assert_allclose(np.abs(out[tail]).max(), A * abs(H), rtol=2e-3)
