@@ -12,7 +12,7 @@ from pathlib import Path
 from ridecomfort_core.errors import ParameterError
 from ridecomfort_core.road import ProfileRoad, measured_road, parse_profile_text
 
-__all__ = ["read_profile_csv", "measured_road_from_csv"]
+__all__ = ["measured_road_from_csv", "read_profile_csv"]
 
 
 def read_profile_csv(path) -> tuple:
@@ -28,10 +28,16 @@ def read_profile_csv(path) -> tuple:
     return parse_profile_text(text, source=str(path))
 
 
-def measured_road_from_csv(path, speed: float = 20.0, wheelbase: float = 2.885, interpolation: str = "linear",
-                           start_position: float | None = None) -> ProfileRoad:
+def measured_road_from_csv(
+    path,
+    speed: float = 20.0,
+    wheelbase: float = 2.885,
+    interpolation: str = "linear",
+    start_position: float | None = None,
+) -> ProfileRoad:
     """A :class:`~ridecomfort_core.road.ProfileRoad` from a measured-profile
     CSV; speed [m/s], wheelbase [m]."""
     x, left, right = read_profile_csv(path)
-    return measured_road(x, left, right, speed=speed, wheelbase=wheelbase, interpolation=interpolation,
-                         start_position=start_position)
+    return measured_road(
+        x, left, right, speed=speed, wheelbase=wheelbase, interpolation=interpolation, start_position=start_position
+    )

@@ -14,7 +14,7 @@ import re
 from pathlib import Path
 
 from ridecomfort_core.errors import ParameterError
-from ridecomfort_core.vehicle import GRAVITY, FULL_CAR_PARAMETER_SETS, FullCarParameters
+from ridecomfort_core.vehicle import FULL_CAR_PARAMETER_SETS, GRAVITY, FullCarParameters
 
 DATA_DIR = Path(__file__).parent / "data"
 PARAMETER_SETS_CSV = DATA_DIR / "full_car_7dof_parameter_sets.csv"
@@ -105,4 +105,4 @@ def load_vehicle_parameters(name_or_path="SET_A", **changes) -> FullCarParameter
     return p.with_updates(**changes) if changes else p
 
 
-__all__ = ["PARAMETER_SETS_CSV", "read_parameter_sets", "load_vehicle_parameters", "GRAVITY"]
+__all__ = ["GRAVITY", "PARAMETER_SETS_CSV", "load_vehicle_parameters", "read_parameter_sets"]

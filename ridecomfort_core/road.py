@@ -40,34 +40,34 @@ import numpy as np
 from .errors import ParameterError
 
 __all__ = [
-    "WHEELS",
-    "ISO8608_N0",
-    "ISO8608_WAVINESS",
     "ISO8608_CLASS_GD_N0",
     "ISO8608_CLASS_LIMITS",
-    "ISO8608_DEFAULT_N_MIN",
     "ISO8608_DEFAULT_N_MAX",
+    "ISO8608_DEFAULT_N_MIN",
+    "ISO8608_N0",
+    "ISO8608_WAVINESS",
     "ROAD_MODES",
-    "iso8608_gd_n0",
-    "iso8608_psd",
-    "iso8608_band_variance",
-    "iso8608_rms",
-    "octave_bands",
-    "iso8608_profile",
-    "SpatialProfile",
-    "TabulatedProfile",
+    "WHEELS",
     "BumpProfile",
-    "RoadInput",
     "HarmonicRoad",
-    "SweepRoad",
     "ProfileRoad",
-    "harmonic_road",
-    "sweep_road",
-    "iso8608_road",
+    "RoadInput",
+    "SpatialProfile",
+    "SweepRoad",
+    "TabulatedProfile",
     "bump_road",
+    "harmonic_road",
+    "iso8608_band_variance",
+    "iso8608_gd_n0",
+    "iso8608_profile",
+    "iso8608_psd",
+    "iso8608_rms",
+    "iso8608_road",
     "measured_road",
-    "road_from_settings",
+    "octave_bands",
     "parse_profile_text",
+    "road_from_settings",
+    "sweep_road",
 ]
 
 WHEELS = ("fl", "fr", "rl", "rr")
@@ -82,28 +82,32 @@ ISO8608_WAVINESS = 2.0
 #: class value Gd(n0) [m^3]: geometric mean of the class limits,
 #: from ``iso8608_road_classes.csv`` column ``Gd_n0_geomean_1e-6_m3``.
 #: (The upper limit is NOT the class value.)
-ISO8608_CLASS_GD_N0 = MappingProxyType({
-    "A": 16e-6,
-    "B": 64e-6,
-    "C": 256e-6,
-    "D": 1024e-6,
-    "E": 4096e-6,
-    "F": 16384e-6,
-    "G": 65536e-6,
-    "H": 262144e-6,
-})
+ISO8608_CLASS_GD_N0 = MappingProxyType(
+    {
+        "A": 16e-6,
+        "B": 64e-6,
+        "C": 256e-6,
+        "D": 1024e-6,
+        "E": 4096e-6,
+        "F": 16384e-6,
+        "G": 65536e-6,
+        "H": 262144e-6,
+    }
+)
 
 #: class limits (lower, upper) of Gd(n0) [m^3], same CSV; ``None`` = open.
-ISO8608_CLASS_LIMITS = MappingProxyType({
-    "A": (None, 32e-6),
-    "B": (32e-6, 128e-6),
-    "C": (128e-6, 512e-6),
-    "D": (512e-6, 2048e-6),
-    "E": (2048e-6, 8192e-6),
-    "F": (8192e-6, 32768e-6),
-    "G": (32768e-6, 131072e-6),
-    "H": (131072e-6, None),
-})
+ISO8608_CLASS_LIMITS = MappingProxyType(
+    {
+        "A": (None, 32e-6),
+        "B": (32e-6, 128e-6),
+        "C": (128e-6, 512e-6),
+        "D": (512e-6, 2048e-6),
+        "E": (2048e-6, 8192e-6),
+        "F": (8192e-6, 32768e-6),
+        "G": (32768e-6, 131072e-6),
+        "H": (131072e-6, None),
+    }
+)
 
 #: default generated spatial-frequency range [cycles/m] (wavelengths 0.35-91 m)
 ISO8608_DEFAULT_N_MIN = 0.011
@@ -153,7 +157,7 @@ def iso8608_band_variance(n_low: float, n_high: float, road_class="C", waviness:
     w = waviness
     if abs(w - 1.0) < 1e-12:
         return g0 * ISO8608_N0 * math.log(n_high / n_low)
-    return g0 * ISO8608_N0 ** w * (n_high ** (1 - w) - n_low ** (1 - w)) / (1 - w)
+    return g0 * ISO8608_N0**w * (n_high ** (1 - w) - n_low ** (1 - w)) / (1 - w)
 
 
 def iso8608_rms(road_class="C", n_min: float = ISO8608_DEFAULT_N_MIN, n_max: float = ISO8608_DEFAULT_N_MAX) -> float:
@@ -319,7 +323,7 @@ class TabulatedProfile(SpatialProfile):
         return z, dz
 
 
-def _cubic_coefficients(p: "TabulatedProfile") -> np.ndarray:
+def _cubic_coefficients(p: TabulatedProfile) -> np.ndarray:
     """``(n_intervals, 4)`` coefficients ``c`` of ``z = c0 + c1 s + c2 s^2 + c3 s^3``
     on each interval of a uniform Hermite profile, ``s`` in [0, 1]."""
     h = p.dx
@@ -462,15 +466,13 @@ def iso8608_profile(
     if not n_min < n_max:
         raise ParameterError(f"n_min ({n_min} cycles/m) must be below n_max ({n_max} cycles/m)")
     if n_max * dx > 0.25:
-        raise ParameterError(
-            f"dx = {dx} m is too coarse for n_max = {n_max} cycles/m; use dx <= {0.25 / n_max:.4g} m"
-        )
+        raise ParameterError(f"dx = {dx} m is too coarse for n_max = {n_max} cycles/m; use dx <= {0.25 / n_max:.4g} m")
     if length is not None and not (_finite(length) and length > 0):
         raise ParameterError(f"length must be a positive finite number of metres, got {length!r}")
     if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
         raise ParameterError(f"seed must be a non-negative integer, got {seed!r}")
     period = max(float(length or 0.0), min_lines_per_octave / n_min)
-    n_points = int(math.ceil(period / dx))
+    n_points = math.ceil(period / dx)
     n_points += n_points % 2
     period = n_points * dx
     dn = 1.0 / period
@@ -482,7 +484,7 @@ def iso8608_profile(
     w = ISO8608_WAVINESS
     var = np.zeros_like(n)
     ok = hi > lo
-    var[ok] = g0 * ISO8608_N0 ** w * (hi[ok] ** (1 - w) - lo[ok] ** (1 - w)) / (1 - w)
+    var[ok] = g0 * ISO8608_N0**w * (hi[ok] ** (1 - w) - lo[ok] ** (1 - w)) / (1 - w)
     amp = np.sqrt(2.0 * var)
     amp[-1] = 0.0  # keep the Nyquist line out (it is far above n_max anyway)
     x = np.arange(n_points + 1) * dx
@@ -623,8 +625,9 @@ class SweepRoad(_TimeSignalRoad):
 
     mode = "sweep"
 
-    def __init__(self, amplitude: float, f0: float, f1: float, duration: float, law: str = "linear",
-                 rear_delay: float = 0.0):
+    def __init__(
+        self, amplitude: float, f0: float, f1: float, duration: float, law: str = "linear", rear_delay: float = 0.0
+    ):
         self.amplitude = _check_number("amplitude", amplitude)
         self.f0 = _check_number("f0", f0, 0.0)
         self.f1 = _check_number("f1", f1, 0.0)
@@ -706,8 +709,16 @@ class ProfileRoad(RoadInput):
         window's derivative, and the rear still sees the front delayed.
     """
 
-    def __init__(self, left: SpatialProfile, right: SpatialProfile, speed: float, wheelbase: float,
-                 start_position: float = 0.0, mode: str = "profile", fade_in: float = 0.0):
+    def __init__(
+        self,
+        left: SpatialProfile,
+        right: SpatialProfile,
+        speed: float,
+        wheelbase: float,
+        start_position: float = 0.0,
+        mode: str = "profile",
+        fade_in: float = 0.0,
+    ):
         self.left = left
         self.right = right
         self.speed = _check_number("speed", speed, 0.0, strict=False)
@@ -716,9 +727,17 @@ class ProfileRoad(RoadInput):
         self.mode = mode
         self.fade_in = _check_number("fade_in", fade_in, 0.0, strict=False)
         self._fused = None
-        if (isinstance(left, TabulatedProfile) and isinstance(right, TabulatedProfile) and left.periodic
-                and right.periodic and left.kind != "linear" and right.kind != "linear"
-                and left.x.shape == right.x.shape and left.x0 == right.x0 and left.dx == right.dx):
+        if (
+            isinstance(left, TabulatedProfile)
+            and isinstance(right, TabulatedProfile)
+            and left.periodic
+            and right.periodic
+            and left.kind != "linear"
+            and right.kind != "linear"
+            and left.x.shape == right.x.shape
+            and left.x0 == right.x0
+            and left.dx == right.dx
+        ):
             # scalar fast path: one row of per-interval cubic coefficients for both tracks
             # (a numpy row's .tolist() costs ~0.2 us; a list of lists would cost ~5x the memory)
             self._fused = np.ascontiguousarray(np.hstack([_cubic_coefficients(left), _cubic_coefficients(right)]))
@@ -748,8 +767,16 @@ class ProfileRoad(RoadInput):
         xf = self.start_position + v * float(t)
         wf, dwf = self._window(xf)
         wr, dwr = self._window(xf - self.wheelbase)
-        return (wf * zfl, wf * zfr, wr * zrl, wr * zrr,
-                wf * vfl + v * dwf * zfl, wf * vfr + v * dwf * zfr, wr * vrl + v * dwr * zrl, wr * vrr + v * dwr * zrr)
+        return (
+            wf * zfl,
+            wf * zfr,
+            wr * zrl,
+            wr * zrr,
+            wf * vfl + v * dwf * zfl,
+            wf * vfr + v * dwf * zfr,
+            wr * vrl + v * dwr * zrl,
+            wr * vrr + v * dwr * zrr,
+        )
 
     def _raw_values(self, t: float) -> tuple:
         v = self.speed
@@ -765,8 +792,14 @@ class ProfileRoad(RoadInput):
                     i = self._nint - 1
                 s = u - i
                 a0, a1, a2, a3, b0, b1, b2, b3 = self._fused[i].tolist()
-                out.append((a0 + s * (a1 + s * (a2 + s * a3)), b0 + s * (b1 + s * (b2 + s * b3)),
-                            v * (a1 + s * (2 * a2 + 3 * s * a3)) / dx, v * (b1 + s * (2 * b2 + 3 * s * b3)) / dx))
+                out.append(
+                    (
+                        a0 + s * (a1 + s * (a2 + s * a3)),
+                        b0 + s * (b1 + s * (b2 + s * b3)),
+                        v * (a1 + s * (2 * a2 + 3 * s * a3)) / dx,
+                        v * (b1 + s * (2 * b2 + 3 * s * b3)) / dx,
+                    )
+                )
             (zfl, zfr, vfl, vfr), (zrl, zrr, vrl, vrr) = out
             return zfl, zfr, zrl, zrr, vfl, vfr, vrl, vrr
         zfl, sfl = self.left.at(xf)
@@ -803,25 +836,45 @@ def _rear_delay(rear_delayed, speed, wheelbase):
     return wheelbase / speed
 
 
-def harmonic_road(amplitude: float = 0.025, frequency: float = 5.0, rear_delayed: bool = False,
-                  speed: float | None = None, wheelbase: float | None = None,
-                  right_phase: float = 0.0) -> HarmonicRoad:
+def harmonic_road(
+    amplitude: float = 0.025,
+    frequency: float = 5.0,
+    rear_delayed: bool = False,
+    speed: float | None = None,
+    wheelbase: float | None = None,
+    right_phase: float = 0.0,
+) -> HarmonicRoad:
     """Harmonic excitation [m, Hz]; ``rear_delayed=True`` delays the rear by
     ``wheelbase / speed`` [s] (both then required, > 0)."""
     return HarmonicRoad(amplitude, frequency, _rear_delay(rear_delayed, speed, wheelbase), right_phase)
 
 
-def sweep_road(amplitude: float = 0.01, f0: float = 0.5, f1: float = 20.0, duration: float = 60.0,
-               law: str = "log", rear_delayed: bool = False, speed: float | None = None,
-               wheelbase: float | None = None) -> SweepRoad:
+def sweep_road(
+    amplitude: float = 0.01,
+    f0: float = 0.5,
+    f1: float = 20.0,
+    duration: float = 60.0,
+    law: str = "log",
+    rear_delayed: bool = False,
+    speed: float | None = None,
+    wheelbase: float | None = None,
+) -> SweepRoad:
     """Swept sine [m, Hz, Hz, s]; see :class:`SweepRoad`."""
     return SweepRoad(amplitude, f0, f1, duration, law, _rear_delay(rear_delayed, speed, wheelbase))
 
 
-def iso8608_road(road_class="C", speed: float = 20.0, wheelbase: float = 2.885, seed: int = 0,
-                 length: float | None = None, n_min: float = ISO8608_DEFAULT_N_MIN,
-                 n_max: float = ISO8608_DEFAULT_N_MAX, dx: float = 0.05,
-                 start_position: float = 0.0, fade_in: float = 0.0) -> ProfileRoad:
+def iso8608_road(
+    road_class="C",
+    speed: float = 20.0,
+    wheelbase: float = 2.885,
+    seed: int = 0,
+    length: float | None = None,
+    n_min: float = ISO8608_DEFAULT_N_MIN,
+    n_max: float = ISO8608_DEFAULT_N_MAX,
+    dx: float = 0.05,
+    start_position: float = 0.0,
+    fade_in: float = 0.0,
+) -> ProfileRoad:
     """ISO 8608 random road: independent left and right tracks (see
     :func:`iso8608_profile`), speed [m/s], wheelbase [m], seed.
 
@@ -836,8 +889,15 @@ def iso8608_road(road_class="C", speed: float = 20.0, wheelbase: float = 2.885, 
     return road
 
 
-def bump_road(height: float = 0.08, length: float = 0.5, position: float = 5.0, speed: float = 5.0,
-              wheelbase: float = 2.885, tracks: str = "both", start_position: float = 0.0) -> ProfileRoad:
+def bump_road(
+    height: float = 0.08,
+    length: float = 0.5,
+    position: float = 5.0,
+    speed: float = 5.0,
+    wheelbase: float = 2.885,
+    tracks: str = "both",
+    start_position: float = 0.0,
+) -> ProfileRoad:
     """Half-sine bump of ``height`` [m] and ``length`` [m] starting at road
     distance ``position`` [m]; ``tracks`` = ``"both"``, ``"left"`` or
     ``"right"``."""
@@ -850,9 +910,16 @@ def bump_road(height: float = 0.08, length: float = 0.5, position: float = 5.0, 
     return ProfileRoad(left, right, speed, wheelbase, start_position, mode="bump")
 
 
-def measured_road(distance, left, right=None, speed: float = 20.0, wheelbase: float = 2.885,
-                  interpolation: str = "linear", start_position: float | None = None,
-                  fade_in: float = 0.0) -> ProfileRoad:
+def measured_road(
+    distance,
+    left,
+    right=None,
+    speed: float = 20.0,
+    wheelbase: float = 2.885,
+    interpolation: str = "linear",
+    start_position: float | None = None,
+    fade_in: float = 0.0,
+) -> ProfileRoad:
     """Measured profile from arrays: ``distance`` [m] strictly increasing,
     ``left`` and ``right`` elevation [m] (``right=None``: same as left).
 
@@ -873,13 +940,15 @@ def measured_road(distance, left, right=None, speed: float = 20.0, wheelbase: fl
 
 
 #: modes accepted by :func:`road_from_settings`
-ROAD_MODES = MappingProxyType({
-    "harmonic": harmonic_road,
-    "sweep": sweep_road,
-    "iso8608": iso8608_road,
-    "bump": bump_road,
-    "measured": measured_road,
-})
+ROAD_MODES = MappingProxyType(
+    {
+        "harmonic": harmonic_road,
+        "sweep": sweep_road,
+        "iso8608": iso8608_road,
+        "bump": bump_road,
+        "measured": measured_road,
+    }
+)
 
 
 def road_from_settings(mode: str, **settings) -> RoadInput:
@@ -892,9 +961,7 @@ def road_from_settings(mode: str, **settings) -> RoadInput:
     valid = [p for p in inspect.signature(factory).parameters]
     unknown = sorted(set(settings) - set(valid))
     if unknown:
-        raise ParameterError(
-            f"road mode {mode!r}: unknown setting(s) {', '.join(unknown)}; valid: {', '.join(valid)}"
-        )
+        raise ParameterError(f"road mode {mode!r}: unknown setting(s) {', '.join(unknown)}; valid: {', '.join(valid)}")
     return factory(**settings)
 
 
@@ -945,8 +1012,7 @@ def parse_profile_text(text: str, source: str = "profile") -> tuple:
         for j, name in enumerate(first):
             key = name.lower().split("[")[0].split("(")[0].strip()
             for suffix in ("_m", " m"):
-                if key.endswith(suffix):
-                    key = key[: -len(suffix)]
+                key = key.removesuffix(suffix)
             key = {"elevation": "left", "x": "distance", "z_left": "left", "z_right": "right"}.get(key, key)
             if key in ("distance", "left", "right"):
                 if key in columns:

@@ -53,21 +53,21 @@ from .errors import ParameterError
 from .linear import SecondOrderSystem, StateSpace, frequency_response
 
 __all__ = [
+    "FULL_CAR_PARAMETER_SETS",
     "GRAVITY",
-    "FullCarParameters",
-    "QuarterCarParameters",
+    "SEAT_OUTPUTS",
     "SET_A",
     "SET_B",
     "SET_C",
-    "FULL_CAR_PARAMETER_SETS",
-    "full_car_parameters",
-    "VehicleModel",
     "FullCar",
+    "FullCarParameters",
     "QuarterCar",
-    "vehicle_input_names",
-    "SEAT_OUTPUTS",
-    "vehicle_contract",
+    "QuarterCarParameters",
+    "VehicleModel",
     "check_vehicle_variables",
+    "full_car_parameters",
+    "vehicle_contract",
+    "vehicle_input_names",
 ]
 
 GRAVITY = 9.81  # [m/s2] as used by the SET_A source (16975 N / 9.81)
@@ -93,15 +93,33 @@ def _problems_numbers(obj, positive=(), nonnegative=(), finite=()):
 
 
 _UNITS = {
-    "sprung_mass": "kg", "pitch_inertia": "kg.m2", "roll_inertia": "kg.m2",
-    "unsprung_mass_front": "kg", "unsprung_mass_rear": "kg", "unsprung_mass": "kg",
-    "suspension_stiffness_front": "N/m", "suspension_stiffness_rear": "N/m", "suspension_stiffness": "N/m",
-    "suspension_damping_front": "N.s/m", "suspension_damping_rear": "N.s/m", "suspension_damping": "N.s/m",
-    "tyre_stiffness_front": "N/m", "tyre_stiffness_rear": "N/m", "tyre_stiffness": "N/m",
-    "tyre_damping_front": "N.s/m", "tyre_damping_rear": "N.s/m", "tyre_damping": "N.s/m",
-    "cg_to_front_axle": "m", "cg_to_rear_axle": "m", "front_track": "m", "rear_track": "m",
-    "antiroll_stiffness_front": "N.m/rad", "antiroll_stiffness_rear": "N.m/rad",
-    "seat_x": "m", "seat_y": "m", "seat_h": "m",
+    "sprung_mass": "kg",
+    "pitch_inertia": "kg.m2",
+    "roll_inertia": "kg.m2",
+    "unsprung_mass_front": "kg",
+    "unsprung_mass_rear": "kg",
+    "unsprung_mass": "kg",
+    "suspension_stiffness_front": "N/m",
+    "suspension_stiffness_rear": "N/m",
+    "suspension_stiffness": "N/m",
+    "suspension_damping_front": "N.s/m",
+    "suspension_damping_rear": "N.s/m",
+    "suspension_damping": "N.s/m",
+    "tyre_stiffness_front": "N/m",
+    "tyre_stiffness_rear": "N/m",
+    "tyre_stiffness": "N/m",
+    "tyre_damping_front": "N.s/m",
+    "tyre_damping_rear": "N.s/m",
+    "tyre_damping": "N.s/m",
+    "cg_to_front_axle": "m",
+    "cg_to_rear_axle": "m",
+    "front_track": "m",
+    "rear_track": "m",
+    "antiroll_stiffness_front": "N.m/rad",
+    "antiroll_stiffness_rear": "N.m/rad",
+    "seat_x": "m",
+    "seat_y": "m",
+    "seat_h": "m",
 }
 
 
@@ -172,13 +190,27 @@ class FullCarParameters:
 
     def problems(self) -> list:
         positive = {
-            "sprung_mass", "pitch_inertia", "roll_inertia", "unsprung_mass_front", "unsprung_mass_rear",
-            "suspension_stiffness_front", "suspension_stiffness_rear", "tyre_stiffness_front",
-            "tyre_stiffness_rear", "cg_to_front_axle", "cg_to_rear_axle", "front_track", "rear_track",
+            "sprung_mass",
+            "pitch_inertia",
+            "roll_inertia",
+            "unsprung_mass_front",
+            "unsprung_mass_rear",
+            "suspension_stiffness_front",
+            "suspension_stiffness_rear",
+            "tyre_stiffness_front",
+            "tyre_stiffness_rear",
+            "cg_to_front_axle",
+            "cg_to_rear_axle",
+            "front_track",
+            "rear_track",
         }
         nonneg = {
-            "suspension_damping_front", "suspension_damping_rear", "tyre_damping_front", "tyre_damping_rear",
-            "antiroll_stiffness_front", "antiroll_stiffness_rear",
+            "suspension_damping_front",
+            "suspension_damping_rear",
+            "tyre_damping_front",
+            "tyre_damping_rear",
+            "antiroll_stiffness_front",
+            "antiroll_stiffness_rear",
         }
         return _problems_numbers(self, positive, nonneg)
 
@@ -192,7 +224,7 @@ class FullCarParameters:
         """Sprung plus four unsprung masses [kg]."""
         return self.sprung_mass + 2 * (self.unsprung_mass_front + self.unsprung_mass_rear)
 
-    def with_updates(self, **changes) -> "FullCarParameters":
+    def with_updates(self, **changes) -> FullCarParameters:
         """A copy with some fields changed (validated)."""
         unknown = sorted(set(changes) - {f.name for f in fields(self)})
         if unknown:
@@ -240,7 +272,7 @@ class QuarterCarParameters:
         )
 
     @classmethod
-    def from_full_car(cls, params: FullCarParameters, axle: str = "front") -> "QuarterCarParameters":
+    def from_full_car(cls, params: FullCarParameters, axle: str = "front") -> QuarterCarParameters:
         """One corner of a full car: the sprung mass is a QUARTER of the full
         car's sprung mass (the usual quarter-car convention; the static load
         share of a front corner, ``m_s b / (2 (a + b))``, would be larger for
@@ -258,7 +290,7 @@ class QuarterCarParameters:
             source=f"{axle} corner of {params.name}; sprung mass = sprung_mass / 4",
         )
 
-    def with_updates(self, **changes) -> "QuarterCarParameters":
+    def with_updates(self, **changes) -> QuarterCarParameters:
         unknown = sorted(set(changes) - {f.name for f in fields(self)})
         if unknown:
             raise ParameterError(
@@ -359,9 +391,7 @@ def full_car_parameters(name: str = "SET_A", **changes) -> FullCarParameters:
     """A named set (``SET_A``, ``SET_B``, ``SET_C``), optionally with fields
     changed, e.g. ``full_car_parameters("SET_A", seat_x=0.3)``."""
     if name not in FULL_CAR_PARAMETER_SETS:
-        raise ParameterError(
-            f"vehicle parameter set {name!r} unknown; valid: {', '.join(FULL_CAR_PARAMETER_SETS)}"
-        )
+        raise ParameterError(f"vehicle parameter set {name!r} unknown; valid: {', '.join(FULL_CAR_PARAMETER_SETS)}")
     p = FULL_CAR_PARAMETER_SETS[name]
     return p.with_updates(**changes) if changes else p
 
@@ -399,8 +429,20 @@ class VehicleModel:
 
     body_output_names: tuple = ()
 
-    def __init__(self, body_mass_matrix, wheel_masses, corner_map, suspension_stiffness, suspension_damping,
-                 tyre_stiffness, tyre_damping, seat_map_body, body_dof_names, wheels, antiroll=()):
+    def __init__(
+        self,
+        body_mass_matrix,
+        wheel_masses,
+        corner_map,
+        suspension_stiffness,
+        suspension_damping,
+        tyre_stiffness,
+        tyre_damping,
+        seat_map_body,
+        body_dof_names,
+        wheels,
+        antiroll=(),
+    ):
         Mb = np.atleast_2d(np.asarray(body_mass_matrix, dtype=float))
         G = np.atleast_2d(np.asarray(corner_map, dtype=float))
         nb, nw = Mb.shape[0], len(wheels)
@@ -501,13 +543,19 @@ class VehicleModel:
         rows_C, rows_D, names = [], [], []
 
         def pos(name, p):
-            rows_C.append(np.concatenate([p, zero_n])); rows_D.append(zero_m); names.append(name)
+            rows_C.append(np.concatenate([p, zero_n]))
+            rows_D.append(zero_m)
+            names.append(name)
 
         def vel(name, p):
-            rows_C.append(np.concatenate([zero_n, p])); rows_D.append(zero_m); names.append(name)
+            rows_C.append(np.concatenate([zero_n, p]))
+            rows_D.append(zero_m)
+            names.append(name)
 
         def acc(name, p):
-            rows_C.append(p @ A[n:]); rows_D.append(p @ B[n:]); names.append(name)
+            rows_C.append(p @ A[n:])
+            rows_D.append(p @ B[n:])
+            names.append(name)
 
         for axis, row in (("x", 0), ("z", 1)):
             pos(f"seat_{axis}", self.T[row])
@@ -559,7 +607,7 @@ class VehicleModel:
         H = self.frequency_response(f, outputs)
         nw = self.nw
         jw = 2j * np.pi * f
-        return H[:, :, :nw] @ g + jw[:, None] * (H[:, :, nw:2 * nw] @ g)
+        return H[:, :, :nw] @ g + jw[:, None] * (H[:, :, nw : 2 * nw] @ g)
 
     def modes(self) -> dict:
         """Damped modes: natural frequencies [Hz] and damping ratios [-] from
@@ -598,8 +646,10 @@ class FullCar(VehicleModel):
             seat_map_body=seat,
             body_dof_names=("body.z", "body.pitch", "body.roll"),
             wheels=("fl", "fr", "rl", "rr"),
-            antiroll=[(0, 1, p.front_track, p.antiroll_stiffness_front),
-                      (2, 3, p.rear_track, p.antiroll_stiffness_rear)],
+            antiroll=[
+                (0, 1, p.front_track, p.antiroll_stiffness_front),
+                (2, 3, p.rear_track, p.antiroll_stiffness_rear),
+            ],
         )
 
 

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from ridecomfort_core.errors import ParameterError
 from ridecomfort_core import road as rd
+from ridecomfort_core.errors import ParameterError
 
 DATA = Path(__file__).resolve().parents[1] / "ridecomfort" / "data"
 
@@ -81,7 +81,7 @@ def _one_period_through_road(road, speed):
     """Sample the left track of a road over exactly one period through the
     public RoadInput API (front-left wheel, positions x = v t)."""
     prof = road.left
-    x = np.arange(int(round(prof.period / prof.dx))) * prof.dx
+    x = np.arange(round(prof.period / prof.dx)) * prof.dx
     Z, _ = road.evaluate(x / speed)
     return x, Z
 
@@ -120,8 +120,9 @@ def test_profile_welch_matches_gd_in_every_octave(seed):
     dn = n[1] - n[0]
     for lo, hi in rd.octave_bands(0.011, 2.83):
         sel = (n >= lo) & (n < hi)
-        assert_allclose(psd[sel].sum() * dn, rd.iso8608_band_variance(lo, hi, "C"), rtol=0.10,
-                        err_msg=f"band {lo:.3f}-{hi:.3f} c/m")
+        assert_allclose(
+            psd[sel].sum() * dn, rd.iso8608_band_variance(lo, hi, "C"), rtol=0.10, err_msg=f"band {lo:.3f}-{hi:.3f} c/m"
+        )
 
 
 def test_class_c_rms_is_15_2_mm():
@@ -169,7 +170,7 @@ def test_rate_is_time_derivative_of_elevation(name):
     road = _all_roads()[name]
     t = np.linspace(0.013, 9.7, 2001)
     h = 1e-7
-    Z, V = road.evaluate(t)
+    _, V = road.evaluate(t)
     Zp, _ = road.evaluate(t + h)
     Zm, _ = road.evaluate(t - h)
     fd = (Zp - Zm) / (2 * h)

@@ -15,12 +15,10 @@ from ridecomfort_core.vehicle import (
     SEAT_OUTPUTS,
     SET_A,
     FullCar,
-    FullCarParameters,
     QuarterCar,
     QuarterCarParameters,
     full_car_parameters,
 )
-
 
 # --- parameter sets ----------------------------------------------------------------
 
@@ -32,11 +30,25 @@ def test_named_sets_match_reference_csv():
     assert list(csv_sets) == ["SET_A_Minaker_EoM", "SET_B_Jazar_example", "SET_C_Ikenaga_type"]
     for short, col in zip(FULL_CAR_PARAMETER_SETS, csv_sets):
         core, ref = FULL_CAR_PARAMETER_SETS[short], csv_sets[col]
-        for field in ("pitch_inertia", "roll_inertia", "unsprung_mass_front", "unsprung_mass_rear",
-                      "suspension_stiffness_front", "suspension_stiffness_rear", "suspension_damping_front",
-                      "suspension_damping_rear", "tyre_stiffness_front", "tyre_stiffness_rear",
-                      "tyre_damping_front", "tyre_damping_rear", "cg_to_front_axle", "cg_to_rear_axle",
-                      "front_track", "rear_track", "antiroll_stiffness_front"):
+        for field in (
+            "pitch_inertia",
+            "roll_inertia",
+            "unsprung_mass_front",
+            "unsprung_mass_rear",
+            "suspension_stiffness_front",
+            "suspension_stiffness_rear",
+            "suspension_damping_front",
+            "suspension_damping_rear",
+            "tyre_stiffness_front",
+            "tyre_stiffness_rear",
+            "tyre_damping_front",
+            "tyre_damping_rear",
+            "cg_to_front_axle",
+            "cg_to_rear_axle",
+            "front_track",
+            "rear_track",
+            "antiroll_stiffness_front",
+        ):
             assert getattr(core, field) == getattr(ref, field), (short, field)
         # the CSV rounds SET_A's 16975 N / 9.81 to 10 g
         assert_allclose(core.sprung_mass, ref.sprung_mass, atol=0.005)
@@ -131,9 +143,20 @@ def test_stiffness_and_damping_are_hessians_of_energy(name):
     car = FullCar(p)
     assert_allclose(_hessian(V, 7), car.K, rtol=1e-6, atol=1e-6 * np.abs(car.K).max())
     assert_allclose(_hessian(R, 7), car.C, rtol=1e-6, atol=1e-6 * np.abs(car.C).max())
-    assert_allclose(car.M, np.diag([p.sprung_mass, p.pitch_inertia, p.roll_inertia,
-                                    p.unsprung_mass_front, p.unsprung_mass_front,
-                                    p.unsprung_mass_rear, p.unsprung_mass_rear]))
+    assert_allclose(
+        car.M,
+        np.diag(
+            [
+                p.sprung_mass,
+                p.pitch_inertia,
+                p.roll_inertia,
+                p.unsprung_mass_front,
+                p.unsprung_mass_front,
+                p.unsprung_mass_rear,
+                p.unsprung_mass_rear,
+            ]
+        ),
+    )
     # road input: tyre spring/damper under each wheel only
     assert_allclose(car.K_road, np.vstack([np.zeros((3, 4)), np.diag(kt)]))
     assert_allclose(car.C_road, np.vstack([np.zeros((3, 4)), np.diag(ct)]))
@@ -178,7 +201,12 @@ def test_quarter_car_static_deflection_m_g_over_k():
 def test_quarter_car_sprung_mass_is_a_quarter_of_set_a():
     p = QuarterCar().params
     assert_allclose(p.sprung_mass, SET_A.sprung_mass / 4, rtol=1e-15)
-    assert (p.unsprung_mass, p.suspension_stiffness, p.suspension_damping, p.tyre_stiffness) == (35.0, 17000.0, 1000.0, 180000.0)
+    assert (p.unsprung_mass, p.suspension_stiffness, p.suspension_damping, p.tyre_stiffness) == (
+        35.0,
+        17000.0,
+        1000.0,
+        180000.0,
+    )
 
 
 @pytest.mark.parametrize("Fx, Fz", [(0.0, -758.3), (300.0, 0.0), (-200.0, 500.0)])
@@ -257,8 +285,14 @@ def test_quarter_car_natural_frequencies_closed_form():
 
 def test_quarter_car_damped_poles_are_roots_of_characteristic_polynomial():
     p = QuarterCar().params.with_updates(tyre_damping=150.0)
-    ms, mu, ks, cs, kt, ct = (p.sprung_mass, p.unsprung_mass, p.suspension_stiffness, p.suspension_damping,
-                              p.tyre_stiffness, p.tyre_damping)
+    ms, mu, ks, cs, kt, ct = (
+        p.sprung_mass,
+        p.unsprung_mass,
+        p.suspension_stiffness,
+        p.suspension_damping,
+        p.tyre_stiffness,
+        p.tyre_damping,
+    )
     # (ms s^2 + cs s + ks)(mu s^2 + (cs + ct) s + ks + kt) - (cs s + ks)^2
     poly = np.polysub(np.polymul([ms, cs, ks], [mu, cs + ct, ks + kt]), np.polymul([cs, ks], [cs, ks]))
     expected = np.sort_complex(np.roots(poly))
@@ -297,9 +331,13 @@ def test_output_rows_are_consistent_derivatives():
     H = car.frequency_response(f)
     ss = car.state_space()
     o = ss.output_index
-    for base, vel, acc in (("seat_x", "seat_vx", "seat_ax"), ("seat_z", "seat_vz", "seat_az"),
-                           ("heave", "heave_rate", "heave_acc"), ("pitch", "pitch_rate", "pitch_acc"),
-                           ("roll", "roll_rate", "roll_acc")):
+    for base, vel, acc in (
+        ("seat_x", "seat_vx", "seat_ax"),
+        ("seat_z", "seat_vz", "seat_az"),
+        ("heave", "heave_rate", "heave_acc"),
+        ("pitch", "pitch_rate", "pitch_acc"),
+        ("roll", "roll_rate", "roll_acc"),
+    ):
         # every input column, including the seat forces whose feedthrough reaches the accelerations
         assert_allclose(H[:, o(vel), :], s[:, None] * H[:, o(base), :], rtol=1e-9, atol=1e-14)
         assert_allclose(H[:, o(acc), :], s[:, None] ** 2 * H[:, o(base), :], rtol=1e-9, atol=1e-12)
@@ -323,8 +361,18 @@ def test_tyre_force_output_matches_definition():
 
 def test_interfaces():
     car, qc = FullCar(), QuarterCar()
-    assert car.input_names == ("zr_fl", "zr_fr", "zr_rl", "zr_rr", "vr_fl", "vr_fr", "vr_rl", "vr_rr",
-                               "seat_force_x", "seat_force_z")
+    assert car.input_names == (
+        "zr_fl",
+        "zr_fr",
+        "zr_rl",
+        "zr_rr",
+        "vr_fl",
+        "vr_fr",
+        "vr_rl",
+        "vr_rr",
+        "seat_force_x",
+        "seat_force_z",
+    )
     assert qc.input_names == ("zr_fl", "vr_fl", "seat_force_x", "seat_force_z")
     for m in (car, qc):
         assert m.output_names[:6] == SEAT_OUTPUTS
