@@ -368,3 +368,176 @@ class SlaveAdapter:
 
     def terminate(self):
         pass
+
+
+# --- inputs extended over a communication step ------------------------------------------
+
+
+def _hermite_map(order, h_prev):
+    """``(2 order, 2 order)`` map from one channel's derivatives ``0..order-1``
+    at ``t_k`` and at ``t_k - h_prev`` (in that order) to its derivatives
+    ``d_0..d_{2 order - 1}`` at ``t_k``: the Hermite polynomial of degree
+    ``2 order - 1`` through both sets. ``h_prev=None``: the Taylor polynomial
+    of degree ``order - 1`` (higher derivatives zero)."""
+    r = order
+    D = np.zeros((2 * r, 2 * r))
+    D[:r, :r] = np.eye(r)
+    if h_prev is None:
+        return D
+    s = -float(h_prev)
+    # i-th derivative of sum_j d_j s^j / j! at s, split into known (j < r) and unknown (j >= r) parts
+    M = np.zeros((r, r))
+    R = np.zeros((r, 2 * r))
+    for i in range(r):
+        R[i, r + i] = 1.0
+        for j in range(i, 2 * r):
+            c = s ** (j - i) / math.factorial(j - i)
+            if j < r:
+                R[i, j] -= c
+            else:
+                M[i, j - r] = c
+    D[r:] = np.linalg.solve(M, R)
+    return D
+
+
+class InputExtension:
+    """How an engine's raw inputs are extended over a communication step.
+
+    The raw inputs ``u`` (values at the start of the step) are grouped in
+    *channels*: tuples of raw-input indices holding a signal and its first
+    time derivatives (e.g. seat displacement, velocity, acceleration), and
+    *held* inputs (zero-order hold). Each channel is extended as the Taylor
+    polynomial of its known derivatives (``hermite=False``) or as the Hermite
+    polynomial that also matches them at the start of the previous step
+    (``hermite=True``; degree ``2 order - 1``; Taylor for the first step).
+
+    :meth:`maps` returns, for a step ``h`` after a step ``h_prev``
+    (``None``: no history), the matrices ``W[j]`` with ``W_j = W[j] @ [u_k,
+    u_prev]`` the j-th time derivative at the start of the step of the
+    stepper inputs (``stepper_inputs``: ``(channel, derivative)`` or
+    ``("held", raw index)``) and ``E`` with ``u_end = E @ [u_k, u_prev]``
+    the raw inputs at the end of the step.
+    """
+
+    def __init__(self, n_raw, channels, stepper_inputs, hermite):
+        self.n_raw = n_raw
+        self.channels = tuple(tuple(c) for c in channels)
+        self.stepper_inputs = tuple(stepper_inputs)
+        self.hermite = bool(hermite)
+        orders = {len(c) for c in self.channels}
+        self.order = max(orders) if orders else 1
+        self.degree = (2 * self.order - 1) if self.hermite else (self.order - 1)
+
+    def maps(self, h, h_prev):
+        n2 = 2 * self.n_raw
+        deg = self.degree
+        # derivative table: per channel, rows d_0..d_deg over [u_k, u_prev]
+        derivs = []
+        for ch in self.channels:
+            r = len(ch)
+            H = _hermite_map(r, h_prev if self.hermite else None)
+            T = np.zeros((deg + 2, n2))
+            for j in range(min(2 * r, deg + 1)):
+                for q, idx in enumerate(ch):
+                    T[j, idx] += H[j, q]
+                    T[j, self.n_raw + idx] += H[j, r + q]
+            derivs.append(T)
+        m = len(self.stepper_inputs)
+        W = [np.zeros((m, n2)) for _ in range(deg + 1)]
+        for i, (ch, o) in enumerate(self.stepper_inputs):
+            if ch == "held":
+                W[0][i, o] = 1.0
+                continue
+            for j in range(deg + 1):
+                if j + o <= deg:
+                    W[j][i] = derivs[ch][j + o]
+        E = np.zeros((self.n_raw, n2))
+        held = {o for ch, o in self.stepper_inputs if ch == "held"}
+        for idx in held:
+            E[idx, idx] = 1.0
+        for c, ch in enumerate(self.channels):
+            for q, idx in enumerate(ch):  # q-th derivative at tau = h
+                for j in range(q, deg + 1):
+                    E[idx] += derivs[c][j] * h ** (j - q) / math.factorial(j - q)
+        return W, E
+
+    def current_map(self):
+        """``(m, n_raw)`` selection of the stepper inputs from the raw inputs
+        at one instant."""
+        S = np.zeros((len(self.stepper_inputs), self.n_raw))
+        for i, (ch, o) in enumerate(self.stepper_inputs):
+            S[i, o if ch == "held" else self.channels[ch][o]] = 1.0
+        return S
+
+
+class ExactLinearStepper:
+    """State of ``x' = A x + B w`` advanced exactly for inputs extended by an
+    :class:`InputExtension` (``ridecomfort_core.linear.PolynomialInputStepper``
+    of the extension's degree); step matrices are cached per step size.
+
+    ``outputs(u)`` evaluates ``C_sel x + D_sel w`` for the raw inputs ``u``
+    with ``rows`` selecting outputs of the state space (``-1``: always 0).
+    """
+
+    def __init__(self, ss, extension: InputExtension, rows):
+        from ridecomfort_core.linear import PolynomialInputStepper
+
+        self._stepper_class = PolynomialInputStepper
+        self.ss = ss
+        self.ext = extension
+        n = ss.n_states
+        self.n = n
+        S = extension.current_map()
+        C = np.zeros((len(rows), n + extension.n_raw))
+        for r, j in enumerate(rows):
+            if j >= 0:
+                C[r, :n] = ss.Cy[j]
+                C[r, n:] = ss.Dy[j] @ S
+        self.C = C
+        self.x = np.zeros(n)
+        self._z = np.zeros(n + 2 * extension.n_raw)
+        self._xu = np.zeros(n + extension.n_raw)
+        self._cache = {}
+        self._prev = None  # (t_k, u_k) of the last step
+        self._t_next = None
+        self.u_end = None
+
+    def _matrices(self, h, h_prev):
+        key = (h, h_prev)
+        got = self._cache.get(key)
+        if got is None:
+            st = self._stepper_class(self.ss, h, degree=self.ext.degree)
+            W, E = self.ext.maps(h, h_prev)
+            G = sum(Gj @ Wj for Gj, Wj in zip(st.Gammas, W))
+            got = (np.hstack([st.Phi, G]), E)
+            if len(self._cache) >= 8:  # variable step sizes: keep a few
+                self._cache.clear()
+            self._cache[key] = got
+        return got
+
+    def step(self, t, h, u):
+        h_prev = None
+        if self.ext.hermite and self._prev is not None and abs(t - self._t_next) <= 1e-9 * max(1.0, abs(t)):
+            h_prev = t - self._prev[0]
+            if not h_prev > 0:
+                h_prev = None
+        M, E = self._matrices(h, h_prev)
+        z = self._z
+        n = self.n
+        k = self.ext.n_raw
+        z[:n] = self.x
+        z[n:n + k] = u
+        if h_prev is not None:
+            z[n + k:] = self._prev[1]
+        else:
+            z[n + k:] = 0.0
+        self.x = M @ z
+        self.u_end = E @ z[n:]
+        self._prev = (t, u.copy())
+        self._t_next = t + h
+
+    def outputs(self, u):
+        xu = self._xu
+        xu[:self.n] = self.x
+        xu[self.n:] = u
+        return (self.C @ xu).tolist()

@@ -34,12 +34,10 @@ import os
 import tomllib
 from pathlib import Path
 
-import numpy as np
 from pythonfmu import DefaultExperiment, Fmi2Slave
 
-from ridecomfort_core.linear import PolynomialInputStepper
 from ridecomfort_core.occupant import SEGMENTS, OccupantModel, parameters_from_mapping
-from ridecomfort_fmi import AUTHOR, SlaveAdapter, parameter, real_in, real_out
+from ridecomfort_fmi import AUTHOR, ExactLinearStepper, InputExtension, SlaveAdapter, parameter, real_in, real_out
 
 #: folder of the shipped parameter sets inside the FMU's resources
 PARAMS_FOLDER = "params"
@@ -114,43 +112,8 @@ def _ports():
 PORTS = _ports()
 
 
-def _derivative_map(h_prev):
-    """``(12, 12)`` map from ``[u_k, u_{k-1}]`` (six raw inputs each) to the
-    time derivatives ``d_j`` (``j = 0..5``) of the seat displacement in x and z
-    at ``t_k`` (row ``2 j + c``, ``c = 0`` for x, 1 for z).
-
-    ``d_0..d_2`` are the inputs at ``t_k`` (displacement, velocity,
-    acceleration); ``d_3..d_5`` make the quintic through the displacement,
-    velocity and acceleration at ``t_k - h_prev`` and ``t_k`` (Hermite). With
-    ``h_prev = None`` they are zero (the quadratic Taylor polynomial)."""
-    D = np.zeros((12, 12))
-    for c in (0, 1):
-        p, v, a = c, 2 + c, 4 + c
-        D[0 + c, p] = D[2 + c, v] = D[4 + c, a] = 1.0
-        if h_prev is None:
-            continue
-        s = -float(h_prev)
-        M = np.array([[s ** 3 / 6, s ** 4 / 24, s ** 5 / 120],
-                      [s ** 2 / 2, s ** 3 / 6, s ** 4 / 24],
-                      [s, s ** 2 / 2, s ** 3 / 6]])
-        # residuals of the quadratic Taylor polynomial at t_k - h_prev, as rows over [u_k, u_prev]
-        R = np.zeros((3, 12))
-        R[0, 6 + p] = 1.0
-        R[0, p] -= 1.0
-        R[0, v] -= s
-        R[0, a] -= s * s / 2
-        R[1, 6 + v] = 1.0
-        R[1, v] -= 1.0
-        R[1, a] -= s
-        R[2, 6 + a] = 1.0
-        R[2, a] -= 1.0
-        D[[6 + c, 8 + c, 10 + c]] = np.linalg.solve(M, R)
-    return D
-
-
 class OccupantEngine:
-    """The assembled model, its output map and its step matrices (one per
-    pair of step sizes seen)."""
+    """The assembled model stepped exactly for the extended seat inputs."""
 
     def __init__(self, settings, resources, warn):
         path = resolve_parameter_set(settings["parameter_set"] or "", resources)
@@ -170,102 +133,33 @@ class OccupantEngine:
             )
         model = OccupantModel(params, backrest_angle=float(settings["backrest_angle"]),
                               lower_limbs=bool(settings["lower_limbs"]), excitation=str(settings["excitation"]))
-        self.hermite = settings["input_extension"] == "hermite5"
         ss = model.state_space()
-        self.ss = ss
-        n = ss.n_states
-        out_names = [p.name for p in PORTS if p.causality == "output"]
-        C = np.zeros((len(out_names), n + 4))
-        for r, name in enumerate(out_names):
-            if name.startswith("force_"):
-                base, ax = name[len("force_"):].rsplit("_", 1)
+        rows = []
+        for p in PORTS:
+            if p.causality != "output":
+                continue
+            if p.name.startswith("force_"):
+                base, ax = p.name[len("force_"):].rsplit("_", 1)
                 key = f"force({base}.{ax})"
             else:
-                seg, q = name.rsplit("_", 1)
+                seg, q = p.name.rsplit("_", 1)
                 key = {"x": f"pos({seg}.x)", "z": f"pos({seg}.z)", "ax": f"acc({seg}.x)", "az": f"acc({seg}.z)"}[q]
-            if key in ss.output_names:  # segments absent from the model (lower limbs off) stay 0
-                j = ss.output_names.index(key)
-                C[r, :n] = ss.Cy[j]
-                C[r, n:] = ss.Dy[j]
-        self.C = C
-        self.n = n
-        self.x = np.zeros(n)
-        self._xw = np.zeros(n + 4)
-        self._z = np.zeros(n + 12)
-        self._cache = {}
-        self._steppers = {}
-        self._prev = None  # (t_k, u_k) of the last step
-        self._t_next = None
-        self._u_end = None
-
-    def _gammas(self, h):
-        st = self._steppers.get(h)
-        if st is None:
-            st = PolynomialInputStepper(self.ss, h, degree=5 if self.hermite else 2)
-            if len(self._steppers) >= 4:
-                self._steppers.clear()
-            self._steppers[h] = st
-        return st
-
-    def _matrices(self, h, h_prev):
-        """``M`` with ``x+ = M @ [x, u_k, u_prev]`` and ``E`` mapping
-        ``[u_k, u_prev]`` to the inputs at the end of the step."""
-        key = (h, h_prev)
-        got = self._cache.get(key)
-        if got is not None:
-            return got
-        st = self._gammas(h)
-        D = _derivative_map(h_prev)
-        G = np.zeros((self.n, 12))
-        for j, Gj in enumerate(st.Gammas):
-            # W_j = [d_j,x  d_j,z  d_j+1,x  d_j+1,z] (displacement and velocity inputs)
-            S = np.zeros((4, 12))
-            S[0, 2 * j] = S[1, 2 * j + 1] = 1.0
-            if j + 1 <= 5:
-                S[2, 2 * j + 2] = S[3, 2 * j + 3] = 1.0
-            G += Gj @ S
-        M = np.hstack([st.Phi, G @ D])
-        # end-of-step displacement, velocity, acceleration of the input polynomial
-        fact = [1.0, 1.0, 2.0, 6.0, 24.0, 120.0]
-        P = np.zeros((6, 12))
-        for c in (0, 1):
-            for j in range(6):
-                P[c, 2 * j + c] += h ** j / fact[j]
-                if j >= 1:
-                    P[2 + c, 2 * j + c] += h ** (j - 1) / fact[j - 1]
-                if j >= 2:
-                    P[4 + c, 2 * j + c] += h ** (j - 2) / fact[j - 2]
-        got = (M, P @ D)
-        if len(self._cache) >= 8:
-            self._cache.clear()
-        self._cache[key] = got
-        return got
+            # segments absent from the model (lower limbs off) stay 0
+            rows.append(ss.output_names.index(key) if key in ss.output_names else -1)
+        # raw inputs seat_x, seat_z, seat_vx, seat_vz, seat_ax, seat_az: channels x = (0, 2, 4), z = (1, 3, 5);
+        # the state space takes displacement and velocity: (x, 0), (z, 0), (x, 1), (z, 1)
+        ext = InputExtension(6, [(0, 2, 4), (1, 3, 5)], [(0, 0), (1, 0), (0, 1), (1, 1)],
+                             hermite=settings["input_extension"] == "hermite5")
+        self.stepper = ExactLinearStepper(ss, ext, rows)
 
     def step(self, t, h, u):
-        h_prev = None
-        if self.hermite and self._prev is not None and abs(t - self._t_next) <= 1e-9 * max(1.0, abs(t)):
-            h_prev = t - self._prev[0]
-            if not h_prev > 0:
-                h_prev = None
-        M, E = self._matrices(h, h_prev)
-        z = self._z
-        n = self.n
-        z[:n] = self.x
-        z[n:n + 6] = u
-        z[n + 6:] = self._prev[1] if h_prev is not None else 0.0
-        self.x = M @ z
-        self._u_end = E @ z[n:]
-        self._prev = (t, u.copy())
-        self._t_next = t + h
+        self.stepper.step(t, h, u)
 
     def outputs(self, t, u):
-        xw = self._xw
-        xw[:self.n] = self.x
-        xw[self.n:] = u[:4]
-        return (self.C @ xw).tolist()
+        return self.stepper.outputs(u)
 
     def extrapolate(self, u, h):
-        return self._u_end
+        return self.stepper.u_end
 
 
 class RidecomfortOccupant(Fmi2Slave):

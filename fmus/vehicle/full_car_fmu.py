@@ -1,0 +1,196 @@
+"""Full-car FMU: the 7-DOF ride model of ``ridecomfort_core.vehicle.FullCar``
+(body heave, pitch, roll and four wheels) as an FMI 2.0 co-simulation slave
+(built by ``build_fmus.py``). It satisfies the vehicle contract
+(``fmus/vehicle/README.md``, ``docs/vehicle.md``).
+
+Inputs, values at the START of each communication step:
+
+* road elevation ``zr_<w>`` [m] and rate ``vr_<w>`` [m/s] under wheels fl, fr,
+  rl, rr. Within the step the elevation is extended as a polynomial whose
+  derivative is the rate: ``input_extension = "hermite3"`` (default) uses
+  the cubic through elevation and rate at the start of this step and of the
+  previous one (the first order Taylor polynomial ``zr + vr tau`` on the
+  first step); ``"linear"`` always uses ``zr + vr tau`` with ``vr`` held.
+* ``seat_force_x``, ``seat_force_z`` [N]: the force the occupant exerts ON
+  the body at the seat point (dynamic part), held constant over the step
+  (zero-order hold).
+
+The model is linear and stepped exactly for these inputs
+(``PolynomialInputStepper``). Outputs: seat-point motion for the occupant,
+body heave/pitch/roll with their accelerations, suspension travel and dynamic
+tyre force per wheel. Accelerations and tyre forces have direct feedthrough;
+read between ``doStep`` and the next ``setReal`` they use the inputs
+extrapolated to the end of the step.
+
+Parameters: every field of ``FullCarParameters`` with SET_A start values
+(Minaker 2019), the seat point as ``seat_position_x``, ``seat_position_y``,
+``seat_position_h`` [m] from the CG (forward, left, up; default chosen by the
+project: 0.10 m behind, 0.37 m right of and 0.10 m above the CG, the front
+passenger of a left-hand-drive car).
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields
+
+from pythonfmu import DefaultExperiment, Fmi2Slave
+
+from ridecomfort_core.vehicle import SET_A, FullCar, FullCarParameters
+from ridecomfort_fmi import AUTHOR, ExactLinearStepper, InputExtension, SlaveAdapter, parameter, real_in, real_out
+
+WHEELS = ("fl", "fr", "rl", "rr")
+_WORDS = {"fl": "front-left", "fr": "front-right", "rl": "rear-left", "rr": "rear-right"}
+_FORCES = ("seat_force_x", "seat_force_z")
+
+_PARAMETER_TEXT = {
+    "sprung_mass": ("kg", "body (sprung) mass"),
+    "pitch_inertia": ("kg.m2", "body pitch inertia about the CG (Iyy)"),
+    "roll_inertia": ("kg.m2", "body roll inertia about the CG (Ixx)"),
+    "unsprung_mass_front": ("kg", "mass of one front wheel assembly"),
+    "unsprung_mass_rear": ("kg", "mass of one rear wheel assembly"),
+    "suspension_stiffness_front": ("N/m", "front suspension spring rate at the wheel, per corner"),
+    "suspension_stiffness_rear": ("N/m", "rear suspension spring rate at the wheel, per corner"),
+    "suspension_damping_front": ("N.s/m", "front damper rate at the wheel, per corner"),
+    "suspension_damping_rear": ("N.s/m", "rear damper rate at the wheel, per corner"),
+    "tyre_stiffness_front": ("N/m", "front tyre vertical stiffness"),
+    "tyre_stiffness_rear": ("N/m", "rear tyre vertical stiffness"),
+    "tyre_damping_front": ("N.s/m", "front tyre vertical damping"),
+    "tyre_damping_rear": ("N.s/m", "rear tyre vertical damping"),
+    "cg_to_front_axle": ("m", "horizontal distance from the CG to the front axle (a)"),
+    "cg_to_rear_axle": ("m", "horizontal distance from the CG to the rear axle (b)"),
+    "front_track": ("m", "front track width"),
+    "rear_track": ("m", "rear track width"),
+    "antiroll_stiffness_front": ("N.m/rad", "front anti-roll bar rate (0 = none)"),
+    "antiroll_stiffness_rear": ("N.m/rad", "rear anti-roll bar rate (0 = none)"),
+    "seat_x": ("m", "seat point forward of the CG"),
+    "seat_y": ("m", "seat point left of the CG (negative = right)"),
+    "seat_h": ("m", "seat point above the CG"),
+}
+PARAMETER_FIELDS = tuple(f.name for f in fields(FullCarParameters) if f.name not in ("name", "source"))
+#: FMU parameter name of each field (the seat position would clash with the seat_x output)
+PARAMETER_NAMES = {f: (f"seat_position_{f[5:]}" if f.startswith("seat_") else f) for f in PARAMETER_FIELDS}
+
+
+def _ports():
+    ports = []
+    for w in WHEELS:
+        ports.append(real_in(f"zr_{w}", "m", f"road elevation under the {_WORDS[w]} wheel, up positive, at the "
+                             "start of the step"))
+    for w in WHEELS:
+        ports.append(real_in(f"vr_{w}", "m/s", f"road elevation rate under the {_WORDS[w]} wheel (time derivative "
+                             f"of zr_{w}) at the start of the step"))
+    ports.append(real_in("seat_force_x", "N", "fore-aft force the occupant exerts ON the body at the seat point, "
+                         "+x forward (held over the step)"))
+    ports.append(real_in("seat_force_z", "N", "vertical force the occupant exerts ON the body at the seat point, "
+                         "+z up, dynamic part (held over the step)"))
+    for name in PARAMETER_FIELDS:
+        unit, text = _PARAMETER_TEXT[name]
+        ports.append(parameter(PARAMETER_NAMES[name], "Real", f"{text} (SET_A default)", float(getattr(SET_A, name)),
+                               unit))
+    ports.append(parameter("input_extension", "String",
+                           "road inputs within a step: hermite3 = cubic through elevation and rate at the start of "
+                           "this and the previous step; linear = zr + vr t", "hermite3",
+                           choices=("hermite3", "linear")))
+    for ax, word in (("x", "fore-aft"), ("z", "vertical")):
+        ports.append(real_out(f"seat_{ax}", "m", f"{word} seat-point displacement from static equilibrium"))
+    for ax, word in (("x", "fore-aft"), ("z", "vertical")):
+        ports.append(real_out(f"seat_v{ax}", "m/s", f"{word} seat-point velocity"))
+    for ax, word in (("x", "fore-aft"), ("z", "vertical")):
+        ports.append(real_out(f"seat_a{ax}", "m/s2", f"{word} seat-point acceleration (gravity not included)",
+                              _FORCES))
+    ports.append(real_out("heave", "m", "body heave at the CG, up positive"))
+    ports.append(real_out("pitch", "rad", "body pitch, positive lowers the nose"))
+    ports.append(real_out("roll", "rad", "body roll, positive lowers the right side"))
+    ports.append(real_out("heave_acc", "m/s2", "body heave acceleration at the CG", _FORCES))
+    ports.append(real_out("pitch_acc", "rad/s2", "body pitch acceleration", _FORCES))
+    ports.append(real_out("roll_acc", "rad/s2", "body roll acceleration", _FORCES))
+    for w in WHEELS:
+        ports.append(real_out(f"suspension_travel_{w}", "m", f"{_WORDS[w]} suspension travel, extension positive"))
+    for w in WHEELS:
+        ports.append(real_out(f"tyre_force_{w}", "N", f"{_WORDS[w]} dynamic tyre force, compression positive",
+                              (f"zr_{w}", f"vr_{w}")))
+    return tuple(ports)
+
+
+#: the FMU's variables, value reference = position
+PORTS = _ports()
+
+
+class FullCarEngine:
+    """The 7-DOF model stepped exactly for the extended road inputs and the
+    held seat force."""
+
+    def __init__(self, settings, resources, warn):
+        params = FullCarParameters(**{k: float(settings[PARAMETER_NAMES[k]]) for k in PARAMETER_FIELDS}, name="FMU",
+                                   source="full_car FMU parameters")
+        ss = FullCar(params).state_space()
+        rows = [ss.output_index(p.name) for p in PORTS if p.causality == "output"]
+        nw = len(WHEELS)
+        # raw inputs zr_w (i), vr_w (nw + i), seat forces (2 nw, 2 nw + 1) -- the state-space input order
+        ext = InputExtension(2 * nw + 2, [(i, nw + i) for i in range(nw)],
+                             [(i, 0) for i in range(nw)] + [(i, 1) for i in range(nw)]
+                             + [("held", 2 * nw), ("held", 2 * nw + 1)],
+                             hermite=settings["input_extension"] == "hermite3")
+        self.stepper = ExactLinearStepper(ss, ext, rows)
+
+    def step(self, t, h, u):
+        self.stepper.step(t, h, u)
+
+    def outputs(self, t, u):
+        return self.stepper.outputs(u)
+
+    def extrapolate(self, u, h):
+        return self.stepper.u_end
+
+
+class RidecomfortFullCar(Fmi2Slave):
+    """7-DOF full car with a seat port."""
+
+    author = AUTHOR
+    description = ("7-DOF full-car ride model (body heave, pitch, roll; four wheels) with a seat port: road "
+                   "elevation and rate in, occupant force at the seat point in, seat-point motion out; SET_A "
+                   "parameters by default")
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=2.0, step_size=0.001)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.adapter = SlaveAdapter(self, PORTS, FullCarEngine, self.resources)
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self.adapter.setup_experiment(start_time)
+
+    def enter_initialization_mode(self):
+        self.adapter.enter_initialization_mode()
+
+    def exit_initialization_mode(self):
+        self.adapter.exit_initialization_mode()
+
+    def do_step(self, current_time, step_size):
+        return self.adapter.do_step(current_time, step_size)
+
+    def terminate(self):
+        self.adapter.terminate()
+
+    def get_real(self, vrs):
+        return self.adapter.get_real(vrs)
+
+    def set_real(self, vrs, values):
+        self.adapter.set_values(vrs, values, "Real")
+
+    def get_integer(self, vrs):
+        return self.adapter.get_values(vrs, "Integer")
+
+    def set_integer(self, vrs, values):
+        self.adapter.set_values(vrs, values, "Integer")
+
+    def get_boolean(self, vrs):
+        return self.adapter.get_values(vrs, "Boolean")
+
+    def set_boolean(self, vrs, values):
+        self.adapter.set_values(vrs, values, "Boolean")
+
+    def get_string(self, vrs):
+        return self.adapter.get_values(vrs, "String")
+
+    def set_string(self, vrs, values):
+        self.adapter.set_values(vrs, values, "String")
