@@ -79,9 +79,11 @@ def test_bad_class_is_named():
 
 def _one_period_through_road(road, speed):
     """Sample the left track of a road over exactly one period through the
-    public RoadInput API (front-left wheel, positions x = v t)."""
+    public RoadInput API (front-left wheel, positions x = v t). The grid is
+    offset by 0.37 knot spacings, so every sample is an interpolated value,
+    not a knot of the generator."""
     prof = road.left
-    x = np.arange(round(prof.period / prof.dx)) * prof.dx
+    x = (np.arange(round(prof.period / prof.dx)) + 0.37) * prof.dx
     Z, _ = road.evaluate(x / speed)
     return x, Z
 
@@ -114,7 +116,7 @@ def test_profile_welch_matches_gd_in_every_octave(seed):
 
     road = rd.iso8608_road("C", speed=20.0, seed=seed, length=6000.0)
     prof = road.left
-    x = np.arange(0.0, 6000.0, prof.dx)
+    x = np.arange(0.0, 6000.0, prof.dx) + 0.37 * prof.dx  # between knots
     z, _ = prof.evaluate(x)
     n, psd = welch(z, fs=1.0 / prof.dx, nperseg=2**15)  # 1638 m segments, Hann, 50 % overlap
     dn = n[1] - n[0]
