@@ -743,6 +743,11 @@ class ProfileRoad(RoadInput):
             self._fused = np.ascontiguousarray(np.hstack([_cubic_coefficients(left), _cubic_coefficients(right)]))
             self._x0, self._dx, self._period, self._nint = left.x0, left.dx, left.period, left.n_intervals
 
+    @property
+    def rear_delay(self) -> float:
+        """``wheelbase / speed`` [s] (infinite at zero speed)."""
+        return self.wheelbase / self.speed if self.speed > 0 else math.inf
+
     def front_position(self, t):
         """Road distance of the front axle [m] at time ``t`` [s]."""
         return self.start_position + self.speed * np.asarray(t, dtype=float)

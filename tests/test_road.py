@@ -197,6 +197,7 @@ def test_scalar_path_equals_vector_path(name):
 def test_rear_is_front_delayed_by_wheelbase_over_speed(name):
     road = _all_roads()[name]
     tau = 2.885 / 10.0 if name in ("harmonic", "sweep_lin", "measured_lin") else 2.885 / road.speed
+    assert_allclose(road.rear_delay, tau, rtol=1e-15)
     # times at which no wheel sits on a knot of the measured profile (0.5 m grid),
     # where the rate of a linear profile is one-sided
     t = np.linspace(1.0, 9.0, 501) + 0.0123
