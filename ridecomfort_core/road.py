@@ -413,6 +413,10 @@ class BumpProfile(SpatialProfile):
         return z, dz
 
 
+#: largest number of knots of a generated profile (~100 km at dx = 0.05 m; ~200 MB of tables)
+_MAX_PROFILE_POINTS = 2**21
+
+
 def iso8608_profile(
     road_class="C",
     length: float | None = None,
@@ -473,6 +477,11 @@ def iso8608_profile(
         raise ParameterError(f"seed must be a non-negative integer, got {seed!r}")
     period = max(float(length or 0.0), min_lines_per_octave / n_min)
     n_points = math.ceil(period / dx)
+    if n_points > _MAX_PROFILE_POINTS:
+        raise ParameterError(
+            f"an ISO 8608 profile of {period:.0f} m at dx = {dx} m needs {n_points} knots, more than "
+            f"{_MAX_PROFILE_POINTS}; use a shorter length (the profile repeats after one period) or a larger dx"
+        )
     n_points += n_points % 2
     period = n_points * dx
     dn = 1.0 / period

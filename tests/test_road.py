@@ -72,6 +72,8 @@ def test_bad_class_is_named():
         rd.iso8608_profile("C", dx=0.2)
     with pytest.raises(ParameterError, match="seed"):
         rd.iso8608_profile("C", seed=-1)
+    with pytest.raises(ParameterError, match="shorter length"):
+        rd.iso8608_profile("C", length=1e6)
 
 
 # --- generated ISO 8608 profile ----------------------------------------------------------
