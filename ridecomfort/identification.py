@@ -53,7 +53,9 @@ weighted sum picks the returned solution.
 from __future__ import annotations
 
 import csv
+import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -311,6 +313,8 @@ class Objective:
         alpha1..alpha4 for STHT magnitude, STHT phase, AM magnitude, AM phase.
     normalisation : {"gof", "raw"}
         See the module docstring.
+    workers : int
+        Threads sharing a batch solve (default: up to 2, this machine's cores).
     """
 
     target: Target
@@ -318,6 +322,7 @@ class Objective:
     lower_limbs: bool = True
     weights: tuple = (1.0, 1.0, 1.0, 1.0)
     normalisation: str = "gof"
+    workers: int = field(default_factory=lambda: min(2, os.cpu_count() or 1))
     evaluations: int = field(default=0, init=False)
 
     def __post_init__(self):
@@ -334,8 +339,20 @@ class Objective:
             self._scale[term] = p * np.mean(np.abs(tgt)) ** 2 if self.normalisation == "gof" else 1.0
 
     def responses(self, V):
-        r = self.model.response(V, self.target.frequency_hz)
-        return r["stht"], r["apparent_mass"]
+        """STHT and apparent mass (n, p) for parameter vectors ``V`` (n, 112).
+
+        With ``workers > 1`` the batch is split into that many parts solved in
+        threads (numpy's solver releases the GIL); the results do not depend
+        on the split."""
+        V = np.atleast_2d(V)
+        f = self.target.frequency_hz
+        k = max(1, min(int(self.workers), V.shape[0] // 8))
+        if k == 1:
+            r = self.model.response(V, f)
+            return r["stht"], r["apparent_mass"]
+        with ThreadPoolExecutor(k) as ex:
+            parts = list(ex.map(lambda P: self.model.response(P, f), np.array_split(V, k)))
+        return (np.concatenate([r["stht"] for r in parts]), np.concatenate([r["apparent_mass"] for r in parts]))
 
     def terms(self, V) -> dict:
         """term -> (n,) weighted lambda_j (normalised or raw)."""

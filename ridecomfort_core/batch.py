@@ -55,7 +55,7 @@ class BatchOccupant:
     """
 
     def __init__(self, backrest_angle: float = 24.0, lower_limbs: bool = True, excitation: str = "platform",
-                 max_chunk: int = 4_000_000):
+                 max_chunk: int = 500_000):
         if not np.isfinite(backrest_angle) or not (-10.0 <= backrest_angle <= 60.0):
             raise ParameterError(f"backrest angle must be within -10..60 deg from vertical, got {backrest_angle!r}")
         if excitation not in ("platform", "seat"):
@@ -195,8 +195,11 @@ class BatchOccupant:
         diag = np.arange(n)
         for a in range(0, B, chunk):
             b = min(B, a + chunk)
-            Z = Kqq[a:b, None] + (1j * w)[None, :, None, None] * Cqq[a:b, None]
-            Z[:, :, diag, diag] -= (w ** 2)[None, :, None] * m[a:b, None, :]
+            # Z = K - w^2 M + i w C, written in place (no complex temporaries)
+            Z = np.empty((b - a, nf, n, n), complex)
+            Z.real[...] = Kqq[a:b, None]
+            np.multiply(w[None, :, None, None], Cqq[a:b, None], out=Z.imag)
+            Z.real[:, :, diag, diag] -= (w ** 2)[None, :, None] * m[a:b, None, :]
             rhs = -(ku[a:b, None, :] + (1j * w)[None, :, None] * cu[a:b, None, :])
             Q = np.linalg.solve(Z, rhs[..., None])[..., 0]   # (b-a, nf, n)
             stht[a:b] = Q[:, :, head]
