@@ -1,0 +1,391 @@
+"""Running a study's cases: a local process pool (default) or a Dask cluster.
+
+:func:`run_study` is the driver: it skips the cases already finished in
+``DIR/cases/`` (same fingerprint), resolves and builds the FMUs once, hands
+the remaining cases to an executor, writes each case's record atomically to
+``DIR/cases/<case-id>.json`` as it arrives, shows a progress bar (done,
+failed, estimate to finish) and finally writes ``DIR/cases.csv`` and the
+plots. A failing case is recorded with its error and the others go on.
+
+Executors
+---------
+:class:`LocalExecutor`
+    ``concurrent.futures.ProcessPoolExecutor`` with the ``spawn`` start
+    method and ``max_tasks_per_child=1``: every case runs in a fresh Python
+    interpreter, so FMU instances (pythonfmu FMUs share one interpreter and
+    one ``sys.modules`` per process) never meet across cases. A worker
+    process that dies (a crash inside an FMU) breaks the pool; the cases it
+    took down with it are then re-run one per pool, so only the culprit is
+    recorded as failed.
+:class:`DaskExecutor`
+    ``dask.distributed``: a ``Client`` to ``--scheduler ADDRESS`` or to a
+    ``LocalCluster`` (one single-threaded worker process per ``--workers``)
+    when no address is given. The FMU files are scattered to every worker
+    once (``Client.scatter(..., broadcast=True)``) and written to a
+    worker-local cache keyed by their SHA-256; cases then run in the worker
+    processes, one at a time per worker. Workers must have this project
+    installed (same Python environment); the study's files are not needed
+    there: a case carries its complete scenario document.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import os
+import socket
+import sys
+import tempfile
+import time
+import traceback
+from pathlib import Path
+
+__all__ = ["LocalExecutor", "DaskExecutor", "make_executor", "run_case", "run_study", "case_spec",
+           "load_records", "EXECUTORS"]
+
+EXECUTORS = ("local", "dask")
+
+
+def case_spec(study, case) -> dict:
+    """Everything a worker needs for one case (picklable, no paths to the
+    study's folder other than the scenario's own for relative references)."""
+    return {"case_id": case.case_id, "index": case.index, "values": case.values, "document": case.document,
+            "derived": case.derived, "fingerprint": case.fingerprint,
+            "scenario_path": str(study.scenario_path) if study.scenario_path else None}
+
+
+def _base_record(spec) -> dict:
+    return {"case_id": spec["case_id"], "index": spec["index"], "values": spec["values"],
+            "derived": spec.get("derived", {}), "fingerprint": spec["fingerprint"], "status": "failed",
+            "error": None}
+
+
+def failed_record(spec, error: str, tb: str | None = None) -> dict:
+    rec = _base_record(spec)
+    rec["error"] = error
+    if tb:
+        rec["traceback"] = tb
+    return rec
+
+
+def run_case(spec: dict, fmu_files: dict) -> dict:
+    """Co-simulate one case and evaluate ISO 2631-1; never raises (a
+    failure is returned as a record with ``status = "failed"``).
+
+    ``fmu_files`` maps each FMU reference of the scenario (a built-in name
+    or an FMU path as the scenario parser resolved it) to a local file."""
+    from . import scenario as scn
+    from .run import evaluate_iso, simulate
+    from .study import apply_occupant_scale
+
+    t0 = time.perf_counter()
+    rec = _base_record(spec)
+    rec.update(host=socket.gethostname(), pid=os.getpid())
+    try:
+        sc = scn.parse(copy.deepcopy(spec["document"]), spec.get("scenario_path"))
+        with tempfile.TemporaryDirectory(prefix="ridecomfort-case-") as tmp:
+            apply_occupant_scale(sc, spec.get("derived", {}), tmp)
+            missing = sorted({e.fmu for e in sc.fmus.values()} - set(fmu_files))
+            if missing:
+                raise FileNotFoundError(f"no FMU file was provided for {', '.join(missing)}")
+            paths = {n: Path(fmu_files[e.fmu]) for n, e in sc.fmus.items()}
+            res = simulate(sc, paths, progress=False, echo=False)
+        rec["steps"] = res.steps
+        rec["simulation_wall_time_s"] = res.wall_time
+        msgs = {n: [m for m in ms if m[0] != "OK"] for n, ms in (res.messages or {}).items()}
+        rec["messages"] = {n: ms for n, ms in msgs.items() if ms}
+        if not res.complete:
+            rec["error"] = f"co-simulation incomplete: {res.error}"
+        else:
+            iso = evaluate_iso(sc, res)
+            rec["iso2631"] = iso
+            if isinstance(iso, dict) and "error" in iso:
+                rec["error"] = f"ISO 2631-1 evaluation: {iso['error']}"
+            else:
+                rec["status"] = "ok"
+    except Exception as exc:  # noqa: BLE001 - recorded, the study goes on
+        rec["error"] = f"{type(exc).__name__}: {exc}"
+        rec["traceback"] = traceback.format_exc()
+    rec["wall_time_s"] = time.perf_counter() - t0
+    return rec
+
+
+# --- executors ---------------------------------------------------------------------------------
+
+
+class LocalExecutor:
+    """One case per fresh spawned process, ``workers`` at a time."""
+
+    name = "local"
+
+    def __init__(self, workers: int | None = None):
+        self.workers = int(workers or os.cpu_count() or 1)
+        if self.workers < 1:
+            raise ValueError(f"--workers must be at least 1, got {workers}")
+
+    def describe(self) -> str:
+        return f"local process pool, {self.workers} worker(s), spawn, one case per process"
+
+    def run(self, runner, specs, fmu_files):
+        """Yield one record per spec, as they finish."""
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+        from concurrent.futures.process import BrokenProcessPool
+
+        ctx = multiprocessing.get_context("spawn")
+        broken = []
+        pool = ProcessPoolExecutor(max_workers=min(self.workers, max(1, len(specs))), mp_context=ctx,
+                                   max_tasks_per_child=1)
+        try:
+            futs = {pool.submit(runner, s, fmu_files): s for s in specs}
+            for f in as_completed(futs):
+                s = futs[f]
+                try:
+                    yield f.result()
+                except BrokenProcessPool:
+                    broken.append(s)
+                except Exception as exc:  # noqa: BLE001 - e.g. an unpicklable result
+                    yield failed_record(s, f"{type(exc).__name__}: {exc}", traceback.format_exc())
+        except BaseException:
+            # cases not started are cancelled; running ones end (on Ctrl-C they get SIGINT too).
+            # wait=True: with max_tasks_per_child, wait=False races in CPython 3.11's pool manager
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
+        # a dead worker process takes every pending case with it: re-run those alone
+        for s in sorted(broken, key=lambda s: s["index"]):
+            with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as solo:
+                try:
+                    yield solo.submit(runner, s, fmu_files).result()
+                except BrokenProcessPool:
+                    yield failed_record(s, "the worker process running this case died (a crash in an FMU "
+                                           "or the interpreter); no result")
+                except Exception as exc:  # noqa: BLE001
+                    yield failed_record(s, f"{type(exc).__name__}: {exc}", traceback.format_exc())
+
+    def close(self):
+        pass
+
+
+def _materialise(payload: dict, folder=None) -> dict:
+    """Write scattered FMU bytes to a worker-local cache (once per content
+    hash) and return ``{reference: local path}``."""
+    if folder is None:
+        try:
+            from distributed import get_worker
+            folder = Path(get_worker().local_directory)
+        except (ImportError, ValueError):
+            folder = Path(tempfile.gettempdir())
+    cache = Path(folder) / "ridecomfort-fmus"
+    cache.mkdir(parents=True, exist_ok=True)
+    out = {}
+    for ref, (name, digest, data) in payload.items():
+        path = cache / digest[:16] / name
+        if not path.exists():
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{name}.", suffix=".tmp")
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
+            os.replace(tmp, path)
+        out[ref] = str(path)
+    return out
+
+
+def _dask_task(runner, spec, payload):
+    return runner(spec, _materialise(payload))
+
+
+class DaskExecutor:
+    """Cases as ``dask.distributed`` tasks on a cluster or a LocalCluster."""
+
+    name = "dask"
+
+    def __init__(self, workers: int | None = None, scheduler: str | None = None):
+        self.scheduler = scheduler
+        self.workers = int(workers or os.cpu_count() or 1)
+        if self.workers < 1:
+            raise ValueError(f"--workers must be at least 1, got {workers}")
+        self._client = None
+        self._cluster = None
+
+    def describe(self) -> str:
+        if self.scheduler:
+            return f"dask.distributed cluster at {self.scheduler}"
+        return f"dask.distributed LocalCluster, {self.workers} single-threaded worker process(es)"
+
+    def client(self):
+        if self._client is None:
+            import logging
+
+            from distributed import Client, LocalCluster
+            if self.scheduler:
+                try:
+                    self._client = Client(self.scheduler, timeout="20s")
+                except OSError as exc:
+                    raise ConnectionError(f"cannot reach the Dask scheduler at {self.scheduler}: {exc}") from None
+            else:
+                self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
+                                             dashboard_address=None, silence_logs=logging.ERROR)
+                self._client = Client(self._cluster)
+        return self._client
+
+    def run(self, runner, specs, fmu_files):
+        from distributed import as_completed
+
+        client = self.client()
+        payload = {}
+        for ref, path in fmu_files.items():
+            data = Path(path).read_bytes()
+            payload[ref] = (Path(path).name, hashlib.sha256(data).hexdigest(), data)
+        [shipped] = client.scatter([payload], broadcast=True)  # FMUs to every worker, once
+        futs = {client.submit(_dask_task, runner, s, shipped, pure=False, key=f"case-{s['case_id']}-{os.urandom(4).hex()}"): s
+                for s in specs}
+        try:
+            for f in as_completed(list(futs)):
+                s = futs[f]
+                try:
+                    rec = f.result()
+                except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker
+                    rec = failed_record(s, f"{type(exc).__name__}: {exc}")
+                f.release()
+                yield rec
+        except BaseException:
+            client.cancel(list(futs))
+            raise
+
+    def close(self):
+        if self._client is not None:
+            self._client.close()
+            self._client = None
+        if self._cluster is not None:
+            self._cluster.close()
+            self._cluster = None
+
+
+def make_executor(kind: str = "local", workers: int | None = None, scheduler: str | None = None):
+    if kind not in EXECUTORS:
+        raise ValueError(f"--executor must be one of {', '.join(EXECUTORS)}, got {kind!r}")
+    if scheduler and kind != "dask":
+        raise ValueError("--scheduler needs --executor dask")
+    if workers is not None and workers < 1:
+        raise ValueError(f"--workers must be at least 1, got {workers}")
+    return LocalExecutor(workers) if kind == "local" else DaskExecutor(workers, scheduler)
+
+
+# --- the driver ---------------------------------------------------------------------------------
+
+
+def load_records(out_dir) -> dict:
+    """``{case_id: record}`` of every readable ``cases/*.json``."""
+    out = {}
+    folder = Path(out_dir) / "cases"
+    if not folder.is_dir():
+        return out
+    for p in sorted(folder.glob("*.json")):
+        try:
+            rec = json.loads(p.read_text())
+        except (OSError, ValueError):
+            continue
+        if isinstance(rec, dict) and "case_id" in rec:
+            out[rec["case_id"]] = rec
+    return out
+
+
+def resolve_study_fmus(study, cases) -> dict:
+    """Build every built-in FMU the cases use (once) and return
+    ``{reference: path}`` for every FMU reference."""
+    from . import scenario as scn
+    from .study import case_scenario
+
+    refs = set()
+    for c in cases:
+        sc = case_scenario(study, c)
+        refs |= {e.fmu for e in sc.fmus.values()}
+    builtin = sorted(r for r in refs if r in scn.BUILTIN_FMUS)
+    out = {}
+    if builtin:
+        import build_fmus
+        out.update({k: str(v) for k, v in build_fmus.build(builtin).items()})
+    for r in sorted(refs - set(builtin)):
+        if not Path(r).is_file():
+            raise FileNotFoundError(f"FMU {r} used by the study does not exist")
+        out[r] = str(Path(r).resolve())
+    return out
+
+
+def run_study(study, out_dir, executor=None, retry_failed: bool = False, progress: bool = True,
+              runner=run_case, fmu_files=None, plots: bool = True) -> dict:
+    """Run every unfinished case of ``study`` and write the results into
+    ``out_dir``; returns a summary (counts, wall time, files).
+
+    A case is finished when ``cases/<id>.json`` holds a record with the
+    case's fingerprint and status ``ok`` (or ``failed``, unless
+    ``retry_failed``). ``runner(spec, fmu_files) -> record`` runs one case
+    (default :func:`run_case`); ``fmu_files`` overrides FMU resolution."""
+    from ._common import atomic_write_text, dumps
+    from .study import plot_study, write_table
+
+    out = Path(out_dir)
+    (out / "cases").mkdir(parents=True, exist_ok=True)
+    executor = executor or LocalExecutor()
+    atomic_write_text(out / "study.json", dumps({
+        "title": study.title, "path": str(study.path) if study.path else None, "document": study.raw,
+        "mode": study.mode, "parameters": study.parameters,
+        "cases": [{"case_id": c.case_id, "values": c.values, "fingerprint": c.fingerprint} for c in study.cases],
+    }, indent=1))
+    records = load_records(out)
+    done, todo = {}, []
+    for c in study.cases:
+        rec = records.get(c.case_id)
+        if rec and rec.get("fingerprint") == c.fingerprint and (
+                rec.get("status") == "ok" or (rec.get("status") == "failed" and not retry_failed)):
+            done[c.case_id] = rec
+        else:
+            todo.append(c)
+    skipped = len(done)
+    t0 = time.perf_counter()
+    n_ok = n_failed = 0
+    bar = None
+    interrupted = False
+    try:
+        if todo:
+            if fmu_files is None:
+                fmu_files = resolve_study_fmus(study, todo)
+            specs = [case_spec(study, c) for c in todo]
+            if progress:
+                from tqdm import tqdm
+                bar = tqdm(total=len(todo), desc=study.title[:40], unit="case", file=sys.stderr, dynamic_ncols=True)
+                bar.set_postfix(ok=0, failed=0, skipped=skipped)
+            for rec in executor.run(runner, specs, fmu_files):
+                rec["executor"] = executor.name
+                atomic_write_text(out / "cases" / f"{rec['case_id']}.json", dumps(rec, indent=1))
+                done[rec["case_id"]] = rec
+                if rec.get("status") == "ok":
+                    n_ok += 1
+                else:
+                    n_failed += 1
+                    if bar is not None:
+                        bar.write(f"case {rec['case_id']} failed: {str(rec.get('error'))[:300]}")
+                if bar is not None:
+                    bar.set_postfix(ok=n_ok, failed=n_failed, skipped=skipped)
+                    bar.update(1)
+    except KeyboardInterrupt:
+        interrupted = True
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+        executor.close()
+        table = write_table(study, done, out)
+        summary = {
+            "title": study.title, "cases": len(study.cases), "skipped": skipped, "ran": n_ok + n_failed,
+            "ok_this_run": n_ok, "failed_this_run": n_failed,
+            "ok": sum(r.get("status") == "ok" for r in done.values()),
+            "failed": sum(r.get("status") != "ok" for r in done.values()),
+            "pending": len(study.cases) - len(done), "wall_time_s": time.perf_counter() - t0,
+            "executor": executor.describe(), "interrupted": interrupted, "table": str(table),
+        }
+        summary["plots"] = [str(p) for p in plot_study(study, out)] if plots and summary["ok"] and not interrupted else []
+        atomic_write_text(out / "sweep_summary.json", dumps(summary, indent=1))
+    return summary

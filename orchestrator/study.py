@@ -1,0 +1,857 @@
+"""Parameter studies (TOML): a base scenario and the values to vary, as a
+full grid, a list of cases or random sampling (Monte-Carlo or Latin
+hypercube).
+
+A study::
+
+    [study]
+    title = "Head comfort over speed and road class"
+    base = "class_c_72kmh"     # a shipped scenario name, or a path relative to this file
+    # (or give the whole base scenario inline as a top-level [base] table)
+
+    [study.set]                # changes applied to every case
+    "experiment.stop" = 10.0
+
+    [study.grid]               # every combination (the first key varies slowest)
+    "road.speed_kmh" = [36, 54, 72, 90]
+    "road.road_class" = ["B", "C", "D"]
+
+or a list of cases::
+
+    [[study.cases]]
+    "road.speed_kmh" = 72
+    "fmus.vehicle.fmu" = "quarter_car"
+
+or random sampling::
+
+    [study.random]
+    method = "lhs"             # "lhs" (Latin hypercube, scipy.stats.qmc) or "monte-carlo"
+    samples = 20
+    seed = 7
+    [study.random.parameters]
+    "road.speed_kmh" = { uniform = [30.0, 110.0] }
+    "road.seed" = { integers = [0, 9999] }           # inclusive
+    "road.road_class" = { choice = ["B", "C", "D"] }
+    "fmus.occupant.parameters.backrest_angle" = { normal = [24.0, 3.0] }
+    "occupant_scale.mass" = { loguniform = [0.8, 1.25] }
+
+    [[study.plots]]            # optional; sensible defaults otherwise
+    kind = "line"              # a metric against one varied value
+    x = "road.speed_kmh"
+    metric = "head.z.aw"       # a column of cases.csv
+    group = "road.road_class"  # optional: one line per value
+    [[study.plots]]
+    kind = "map"               # a metric over two varied values, with comfort bands
+    x = "road.speed_kmh"
+    y = "road.road_class"
+    metric = "head.z.aw"
+
+Parameters are addressed by dotted paths into the scenario document
+(``road.road_class``, ``road.speed_kmh``, ``road.seed``, ``experiment.stop``,
+``fmus.<instance>.parameters.<name>``, ``fmus.<instance>.fmu``, ...). The
+paths ``occupant_scale.mass``, ``occupant_scale.stiffness`` and
+``occupant_scale.damping`` are not scenario keys: they scale every mass
+[kg], every stiffness [N/m] or every damping [N.s/m] of the occupant's
+parameter set; the scaled set is written where the case runs and handed
+to the occupant FMU as its ``parameter_set``.
+
+Every case is applied to the base document and checked with
+:func:`orchestrator.scenario.parse`; :func:`validate_file` also checks every
+case against the FMUs' model descriptions. All problems are listed at once.
+
+Results: :func:`write_table` writes ``cases.csv`` (one row per case: id,
+status, every varied value, every ISO 2631-1 result flattened to
+``<signal>.<axis>.<metric>`` columns, error), and :func:`plot_study` the
+line and map plots.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import hashlib
+import io
+import itertools
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from . import scenario as scn
+
+__all__ = ["Case", "Study", "StudyError", "load", "parse", "validate_file", "flatten_results", "table_rows",
+           "write_table", "plot_study", "apply_occupant_scale", "OCCUPANT_SCALE_KEYS", "DISTRIBUTIONS"]
+
+REPO = Path(__file__).resolve().parent.parent
+SCENARIO_DIR = REPO / "scenarios"
+
+#: virtual study parameters: scale factors [1] on the occupant parameter set
+OCCUPANT_SCALE_KEYS = ("mass", "stiffness", "damping")
+#: random distributions and their arguments
+DISTRIBUTIONS = {
+    "uniform": "[low, high] (floats)",
+    "loguniform": "[low, high] (both > 0)",
+    "integers": "[low, high] (inclusive integers)",
+    "choice": "[value, value, ...]",
+    "normal": "[mean, standard deviation]",
+}
+METHODS = ("lhs", "monte-carlo")
+
+_TOP = {"study", "base"}
+_STUDY = {"title", "description", "base", "set", "grid", "cases", "random", "plots"}
+_RANDOM = {"method", "samples", "seed", "parameters"}
+_PLOT = {"kind", "x", "y", "metric", "group", "title", "bands", "file"}
+
+
+class StudyError(ValueError):
+    """A study is invalid; ``problems`` lists every fault found."""
+
+    def __init__(self, problems, where="study"):
+        self.problems = list(problems)
+        super().__init__(f"{where} has {len(self.problems)} problem(s):\n  " + "\n  ".join(self.problems))
+
+
+@dataclass(frozen=True)
+class Case:
+    """One run of a study.
+
+    ``values`` are the varied values as written in the study (path ->
+    value); ``document`` is the base scenario document with every scenario
+    path applied; ``derived`` holds the virtual ``occupant_scale.*`` values;
+    ``fingerprint`` identifies what is computed (resume recomputes a case
+    whose fingerprint changed)."""
+
+    case_id: str
+    index: int
+    values: dict
+    document: dict = field(repr=False)
+    derived: dict
+    fingerprint: str
+
+
+@dataclass
+class Study:
+    path: Path | None
+    title: str
+    description: str
+    base_path: Path | None          # file the base came from (relative FMU paths resolve from it)
+    base: dict = field(repr=False)  # base scenario document (with [study.set] applied)
+    mode: str = "grid"              # grid | cases | random
+    parameters: list = field(default_factory=list)   # varied paths, in order
+    cases: list = field(default_factory=list)
+    plots: list = field(default_factory=list)
+    raw: dict = field(repr=False, default_factory=dict)
+
+    @property
+    def scenario_path(self):
+        """The path relative scenario references resolve from."""
+        return self.base_path if self.base_path is not None else self.path
+
+
+# --- helpers -------------------------------------------------------------------------------------
+
+
+def _num(x):
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _canon(obj) -> str:
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), default=str)
+
+
+def resolve_base(name, study_path):
+    """A path relative to the study file (or the working directory), or a
+    shipped scenario name."""
+    p = Path(name)
+    cands = []
+    if study_path is not None and not p.is_absolute():
+        cands.append(Path(study_path).parent / p)
+    cands.append(p)
+    cands.append(SCENARIO_DIR / f"{name}.toml")
+    for c in cands:
+        if c.is_file():
+            return c.resolve()
+    shipped = ", ".join(sorted(x.stem for x in SCENARIO_DIR.glob("*.toml"))) or "none"
+    raise FileNotFoundError(f"base scenario {name!r} is neither a file (relative to the study) "
+                            f"nor a shipped scenario ({shipped})")
+
+
+def _check_path(path, base: dict):
+    """Problem with a dotted path against the base document, or None."""
+    if not isinstance(path, str) or not path or any(not k for k in path.split(".")):
+        return f"{path!r} is not a dotted path such as 'road.speed_kmh'"
+    keys = path.split(".")
+    if keys[0] == "occupant_scale":
+        if len(keys) != 2 or keys[1] not in OCCUPANT_SCALE_KEYS:
+            return (f"{path!r}: occupant_scale takes one of {', '.join('occupant_scale.' + k for k in OCCUPANT_SCALE_KEYS)}")
+        return None
+    top = scn._TOP
+    if keys[0] not in top:
+        return (f"{path!r}: {keys[0]!r} is not a scenario key; valid first keys: "
+                f"{', '.join(sorted(top | {'occupant_scale'}))}")
+    if keys[0] == "fmus":
+        fmus = base.get("fmus") if isinstance(base.get("fmus"), dict) else {}
+        if len(keys) < 3:
+            return f"{path!r}: address a key of an FMU, e.g. 'fmus.<instance>.parameters.<name>'"
+        if keys[1] not in fmus:
+            return f"{path!r}: the base scenario has no FMU instance {keys[1]!r}; instances: {', '.join(fmus) or 'none'}"
+        if keys[2] not in scn._FMU:
+            return f"{path!r}: {keys[2]!r} is not a key of an FMU entry; valid: {', '.join(sorted(scn._FMU))}"
+        if keys[2] == "parameters" and len(keys) != 4:
+            return f"{path!r}: name one parameter, 'fmus.{keys[1]}.parameters.<name>'"
+    node = base
+    for i, k in enumerate(keys[:-1]):
+        if not isinstance(node, dict):
+            return f"{path!r}: {'.'.join(keys[:i])} is a value, not a table"
+        node = node.get(k, {})
+    if not isinstance(node, dict):
+        return f"{path!r}: {'.'.join(keys[:-1])} is a value, not a table"
+    return None
+
+
+def set_path(doc: dict, path: str, value):
+    """Set ``doc[a][b][c] = value`` for ``path = "a.b.c"``, creating tables."""
+    keys = path.split(".")
+    node = doc
+    for k in keys[:-1]:
+        node = node.setdefault(k, {})
+    node[keys[-1]] = value
+
+
+def _is_value(v):
+    return isinstance(v, (str, bool, int, float)) and (not isinstance(v, float) or math.isfinite(v))
+
+
+# --- random sampling ----------------------------------------------------------------------------
+
+
+def _check_distribution(path, spec):
+    P = []
+    if not isinstance(spec, dict) or len(spec) != 1:
+        return [f"study.random.parameters.{path!r} must be one distribution, e.g. {{ uniform = [low, high] }}; "
+                f"valid: {', '.join(f'{k} = {v}' for k, v in DISTRIBUTIONS.items())}"]
+    (kind, args), = spec.items()
+    where = f"study.random.parameters.{path!r}"
+    if kind not in DISTRIBUTIONS:
+        return [f"{where}: unknown distribution {kind!r}; valid: {', '.join(DISTRIBUTIONS)}"]
+    if not isinstance(args, list):
+        return [f"{where}: {kind} takes {DISTRIBUTIONS[kind]}, got {args!r}"]
+    if kind == "choice":
+        if not args or not all(_is_value(a) for a in args):
+            P.append(f"{where}: choice takes a non-empty list of values, got {args!r}")
+        return P
+    if len(args) != 2 or not all(_num(a) for a in args):
+        return [f"{where}: {kind} takes {DISTRIBUTIONS[kind]}, got {args!r}"]
+    a, b = args
+    if kind in ("uniform", "loguniform") and not a < b:
+        P.append(f"{where}: {kind} needs low < high, got {args!r}")
+    if kind == "loguniform" and a <= 0:
+        P.append(f"{where}: loguniform needs low > 0, got {args!r}")
+    if kind == "integers":
+        if not all(isinstance(x, int) for x in args) or a > b:
+            P.append(f"{where}: integers takes [low, high] integers with low <= high, got {args!r}")
+    if kind == "normal" and not b > 0:
+        P.append(f"{where}: normal needs a standard deviation > 0, got {args!r}")
+    return P
+
+
+def _map_unit(kind, args, u):
+    """A value of the distribution at the probability ``u`` in [0, 1)."""
+    if kind == "uniform":
+        return float(args[0] + u * (args[1] - args[0]))
+    if kind == "loguniform":
+        la, lb = math.log(args[0]), math.log(args[1])
+        return float(math.exp(la + u * (lb - la)))
+    if kind == "integers":
+        lo, hi = args
+        return int(min(hi, lo + math.floor(u * (hi - lo + 1))))
+    if kind == "choice":
+        return args[min(len(args) - 1, int(math.floor(u * len(args))))]
+    if kind == "normal":
+        from scipy.stats import norm
+        return float(norm.ppf(min(max(u, 1e-12), 1 - 1e-12), loc=args[0], scale=args[1]))
+    raise ValueError(kind)  # pragma: no cover - checked before
+
+
+def sample_unit(method: str, n: int, d: int, seed: int):
+    """``n`` points in the unit cube [0, 1)^d: Latin hypercube
+    (``scipy.stats.qmc.LatinHypercube``: each of the n equal strata of every
+    dimension holds exactly one point) or plain Monte-Carlo
+    (``numpy.random.default_rng``)."""
+    import numpy as np
+
+    if method == "lhs":
+        from scipy.stats import qmc
+        return qmc.LatinHypercube(d=d, seed=np.random.default_rng(seed)).random(n)
+    return np.random.default_rng(seed).random((n, d))
+
+
+# --- parsing -------------------------------------------------------------------------------------
+
+
+def _parse_plots(plots, parameters, P):
+    out = []
+    if plots is None:
+        return out
+    if not isinstance(plots, list):
+        P.append("study.plots must be a list of [[study.plots]] tables")
+        return out
+    for i, p in enumerate(plots):
+        where = f"study.plots[{i}]"
+        if not isinstance(p, dict):
+            P.append(f"{where} must be a table")
+            continue
+        for k in sorted(set(p) - _PLOT):
+            P.append(f"{where}: unknown key {k!r}; valid: {', '.join(sorted(_PLOT))}")
+        kind = p.get("kind", "line")
+        if kind not in ("line", "map"):
+            P.append(f"{where}.kind must be 'line' or 'map', got {kind!r}")
+            continue
+        need = ("x", "metric") if kind == "line" else ("x", "y", "metric")
+        for k in need:
+            if not isinstance(p.get(k), str):
+                P.append(f"{where}.{k} is missing (a {'column of cases.csv' if k == 'metric' else 'varied path'})")
+        for k in ("x", "y", "group"):
+            v = p.get(k)
+            if isinstance(v, str) and v not in parameters:
+                P.append(f"{where}.{k} = {v!r} is not a varied parameter; varied: {', '.join(parameters) or 'none'}")
+        out.append({"kind": kind, **p})
+    return out
+
+
+def _expand(mode, st, base, P):
+    """``(parameters, rows)`` of one way of varying; problems go to ``P``."""
+    rows = []            # list of {path: value}
+    parameters = []
+    if mode == "grid":
+        g = st["grid"]
+        if not isinstance(g, dict) or not g:
+            P.append("study.grid must be a table of \"dotted.path\" = [values]")
+        else:
+            axes = []
+            for k, vals in g.items():
+                prob = _check_path(k, base)
+                if prob:
+                    P.append(f"study.grid: {prob}")
+                if not isinstance(vals, list) or not vals:
+                    P.append(f"study.grid.{k!r} must be a non-empty list of values, got {vals!r}")
+                    continue
+                bad = [v for v in vals if not _is_value(v)]
+                if bad:
+                    P.append(f"study.grid.{k!r}: values must be numbers, strings or booleans, got {bad!r}")
+                dup = sorted({_canon(v) for v in vals if sum(_canon(w) == _canon(v) for w in vals) > 1})
+                if dup:
+                    P.append(f"study.grid.{k!r}: repeated value(s) {', '.join(dup)}")
+                axes.append((k, vals))
+            parameters = [k for k, _ in axes]
+            rows = [dict(zip(parameters, combo)) for combo in itertools.product(*[v for _, v in axes])]
+    elif mode == "cases":
+        cl = st["cases"]
+        if not isinstance(cl, list) or not cl:
+            P.append("study.cases must be a non-empty list of [[study.cases]] tables")
+        else:
+            for i, c in enumerate(cl):
+                if not isinstance(c, dict):
+                    P.append(f"study.cases[{i}] must be a table of \"dotted.path\" = value")
+                    continue
+                for k, v in c.items():
+                    if k not in parameters:
+                        prob = _check_path(k, base)
+                        if prob:
+                            P.append(f"study.cases[{i}]: {prob}")
+                        parameters.append(k)
+                    if not _is_value(v):
+                        P.append(f"study.cases[{i}].{k!r}: a value must be a number, string or boolean, got {v!r}")
+                rows.append(dict(c))
+            seen = {}
+            for i, r in enumerate(rows):
+                key = _canon(r)
+                if key in seen:
+                    P.append(f"study.cases[{i}] repeats study.cases[{seen[key]}]")
+                seen.setdefault(key, i)
+    elif mode == "random":
+        r = st["random"]
+        if not isinstance(r, dict):
+            P.append("study.random must be a table: method, samples, seed, [study.random.parameters]")
+            r = {}
+        for k in sorted(set(r) - _RANDOM):
+            P.append(f"study.random: unknown key {k!r}; valid: {', '.join(sorted(_RANDOM))}")
+        method = r.get("method", "lhs")
+        if method not in METHODS:
+            P.append(f"study.random.method must be one of {', '.join(METHODS)}, got {method!r}")
+        n = r.get("samples")
+        if not isinstance(n, int) or isinstance(n, bool) or n < 1:
+            P.append(f"study.random.samples must be a positive integer, got {n!r}")
+        seed = r.get("seed")
+        if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+            P.append(f"study.random.seed must be a non-negative integer (sampling is reproducible), got {seed!r}")
+        dists = r.get("parameters")
+        if not isinstance(dists, dict) or not dists:
+            P.append("study.random.parameters must be a table of \"dotted.path\" = { distribution = [...] }")
+            dists = {}
+        ok = True
+        for k, spec in dists.items():
+            prob = _check_path(k, base)
+            if prob:
+                P.append(f"study.random: {prob}")
+            probs = _check_distribution(k, spec)
+            P += probs
+            ok = ok and not probs and not prob
+        parameters = list(dists)
+        n_ok = isinstance(n, int) and not isinstance(n, bool) and n >= 1
+        seed_ok = isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0
+        if ok and dists and method in METHODS and n_ok and seed_ok:
+            U = sample_unit(method, n, len(dists), seed)
+            specs = [next(iter(s.items())) for s in dists.values()]
+            rows = [{k: _map_unit(kind, args, float(U[i, j])) for j, (k, (kind, args)) in enumerate(zip(dists, specs))}
+                    for i in range(n)]
+
+    return parameters, rows
+
+
+def parse(doc: dict, path=None) -> Study:
+    """Check a study document and expand it into its cases; raises
+    :class:`StudyError` listing every problem (including every case's
+    scenario problems)."""
+    P = []
+    where = str(path) if path else "study"
+    if not isinstance(doc, dict) or not isinstance(doc.get("study"), dict):
+        raise StudyError(["expected a [study] table"], where)
+    for k in sorted(set(doc) - _TOP):
+        P.append(f"unknown top-level key {k!r}; valid: {', '.join(sorted(_TOP))} "
+                 "(the scenario itself goes in [base] or in study.base)")
+    st = doc["study"]
+    for k in sorted(set(st) - _STUDY):
+        P.append(f"study: unknown key {k!r}; valid: {', '.join(sorted(_STUDY))}")
+
+    # base scenario
+    base_path = None
+    base = None
+    if "base" in st and "base" in doc:
+        P.append("give the base scenario either as study.base (a file) or as a [base] table, not both")
+    elif isinstance(doc.get("base"), dict):
+        base = copy.deepcopy(doc["base"])
+    elif "base" in st:
+        if not isinstance(st["base"], str):
+            P.append(f"study.base must be a scenario path or shipped name, got {st['base']!r}")
+        else:
+            try:
+                base_path = resolve_base(st["base"], path)
+                with open(base_path, "rb") as fh:
+                    base = tomllib.load(fh)
+            except FileNotFoundError as exc:
+                P.append(f"study.base: {exc}")
+            except tomllib.TOMLDecodeError as exc:
+                P.append(f"study.base: {base_path} is not valid TOML: {exc}")
+    else:
+        P.append("no base scenario: set study.base = 'scenario.toml' (or a shipped name) or give a [base] table")
+    if base is None:
+        raise StudyError(P, where)
+    scen_path = base_path if base_path is not None else (Path(path) if path else None)
+
+    # fixed changes
+    sets = st.get("set", {})
+    if not isinstance(sets, dict):
+        P.append("study.set must be a table of \"dotted.path\" = value")
+        sets = {}
+    fixed_derived = {}
+    for k, v in sets.items():
+        prob = _check_path(k, base)
+        if prob:
+            P.append(f"study.set: {prob}")
+        elif k.startswith("occupant_scale."):
+            fixed_derived[k] = v
+        else:
+            set_path(base, k, v)
+    try:
+        scn.parse(copy.deepcopy(base), scen_path)
+    except scn.ScenarioError as exc:
+        P += [f"base scenario{' (after study.set)' if sets else ''}: {p}" for p in exc.problems]
+        raise StudyError(P, where) from None
+
+    # the values to vary
+    modes = [m for m in ("grid", "cases", "random") if m in st]
+    if len(modes) != 1:
+        P.append("a study needs exactly one of [study.grid], [[study.cases]] or [study.random]"
+                 + (f"; got {', '.join(modes)}" if modes else ""))
+    mode = modes[0] if modes else None
+    parameters, rows = [], []
+    for i, m in enumerate(modes):
+        pr = _expand(m, st, base, P)
+        if i == 0:
+            parameters, rows = pr
+    fixed_paths = [k for k in sets if k in parameters]
+    if fixed_paths:
+        P.append(f"study.set and the varied parameters both set {', '.join(fixed_paths)}")
+    if any(k.startswith("occupant_scale.") for k in list(parameters) + list(fixed_derived)):
+        b = scn.parse(copy.deepcopy(base), scen_path)
+        if not b.role("occupant"):
+            P.append("occupant_scale.* needs an FMU with role 'occupant' in the base scenario")
+    for k, v in fixed_derived.items():
+        if not _num(v) or v <= 0:
+            P.append(f"study.set.{k!r} must be a positive scale factor, got {v!r}")
+
+    # every case applied to the base and checked as a scenario
+    width = max(4, len(str(max(len(rows) - 1, 0))))
+    cases = []
+    case_problems = {}
+    for i, row in enumerate(rows):
+        cid = f"c{i:0{width}d}"
+        d = copy.deepcopy(base)
+        derived = dict(fixed_derived)
+        for k, v in row.items():
+            if k.startswith("occupant_scale."):
+                derived[k] = v
+                if not _num(v) or v <= 0:
+                    case_problems.setdefault(f"{k} must be a positive scale factor, got {v!r}", []).append(cid)
+            elif _check_path(k, base) is None:
+                set_path(d, k, v)
+        try:
+            scn.parse(copy.deepcopy(d), scen_path)
+        except scn.ScenarioError as exc:
+            for p in exc.problems:
+                case_problems.setdefault(p, []).append(cid)
+        fp = hashlib.sha256(_canon({"document": d, "derived": derived}).encode()).hexdigest()[:16]
+        cases.append(Case(cid, i, dict(row), d, derived, fp))
+    for p, ids in case_problems.items():
+        shown = ", ".join(ids[:5]) + (f" and {len(ids) - 5} more" if len(ids) > 5 else "")
+        P.append(f"case {shown}: {p}")
+
+    plots = _parse_plots(st.get("plots"), parameters, P)
+    title = st.get("title", Path(path).stem if path else "study")
+    if not isinstance(title, str):
+        P.append(f"study.title must be a string, got {title!r}")
+    if P:
+        raise StudyError(P, where)
+    return Study(path=Path(path) if path else None, title=str(title), description=str(st.get("description", "")),
+                 base_path=base_path, base=base, mode=mode, parameters=parameters, cases=cases, plots=plots, raw=doc)
+
+
+def load(path) -> Study:
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"study file {path} does not exist")
+    try:
+        with open(path, "rb") as fh:
+            doc = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise StudyError([f"not valid TOML: {exc}"], str(path)) from None
+    return parse(doc, path)
+
+
+def case_scenario(study: Study, case: Case) -> scn.Scenario:
+    """The case's scenario (virtual occupant scales not applied)."""
+    return scn.parse(copy.deepcopy(case.document), study.scenario_path)
+
+
+def validate_file(path, fmus: bool = True) -> list:
+    """Every problem with a study: its own structure, every case as a
+    scenario and, with ``fmus``, every case against the FMUs' model
+    descriptions (built-in FMUs are built if missing). Empty if valid."""
+    try:
+        st = load(path)
+    except StudyError as exc:
+        return exc.problems
+    except FileNotFoundError as exc:
+        return [str(exc)]
+    if not fmus:
+        return []
+    from .run import resolve_fmus
+
+    problems = {}
+    resolved = {}
+    for case in st.cases:
+        sc = case_scenario(st, case)
+        key = _canon({n: e.fmu for n, e in sc.fmus.items()})
+        if key not in resolved:
+            try:
+                resolved[key] = resolve_fmus(sc)
+            except Exception as exc:  # noqa: BLE001 - a build failure is a problem to list
+                return [f"cannot build the FMUs of case {case.case_id}: {exc}"]
+        for p in scn.validate(sc, resolved[key]):
+            problems.setdefault(p, []).append(case.case_id)
+    out = []
+    for p, ids in problems.items():
+        shown = ", ".join(ids[:5]) + (f" and {len(ids) - 5} more" if len(ids) > 5 else "")
+        out.append(f"case {shown}: {p}")
+    return out
+
+
+# --- occupant parameter scaling (runs where the case runs) --------------------------------------
+
+
+def apply_occupant_scale(sc: scn.Scenario, derived: dict, folder) -> Path | None:
+    """Write the occupant parameter set scaled by ``derived``
+    (``occupant_scale.mass|stiffness|damping`` -> factor [1]) into
+    ``folder`` and point the occupant FMU's ``parameter_set`` at it.
+    Returns the file written, or None when there is nothing to scale."""
+    factors = {k.split(".", 1)[1]: float(v) for k, v in derived.items() if k.startswith("occupant_scale.")}
+    if not factors or all(v == 1.0 for v in factors.values()):
+        return None
+    from ridecomfort.params import resolve
+    from ridecomfort_core.occupant import parameters_from_mapping, parameters_to_toml
+
+    from ._common import atomic_write_text
+
+    occ = sc.role("occupant")[0]
+    entry = sc.fmus[occ]
+    src = entry.parameters.get("parameter_set")
+    if isinstance(src, str) and sc.path is not None and not Path(src).is_absolute() and (sc.path.parent / src).is_file():
+        src = str(sc.path.parent / src)
+    with open(resolve(src or None), "rb") as fh:
+        data = tomllib.load(fh)
+    sm, sk, sc_ = factors.get("mass", 1.0), factors.get("stiffness", 1.0), factors.get("damping", 1.0)
+    data = copy.deepcopy(data)
+    data["masses"] = {g: m * sm for g, m in data["masses"].items()}
+    for g, t in data["connections"].items():
+        data["connections"][g] = {f: v * (sk if f.startswith("k") else sc_) for f, v in t.items()}
+    data.pop("total_mass_kg", None)
+    data.pop("fit", None)
+    label = ", ".join(f"{k} x{v:g}" for k, v in sorted(factors.items()))
+    data["name"] = f"{data.get('name', 'set')} scaled ({label})"
+    data["source"] = f"{data.get('source', '')} -- scaled by a parameter study: {label}"
+    params, _ = parameters_from_mapping(data, where=f"occupant parameter set scaled by {label}")
+    h = hashlib.sha256(_canon(data).encode()).hexdigest()[:12]
+    out = Path(folder) / f"occupant_scaled_{h}.toml"
+    if not out.exists():
+        atomic_write_text(out, parameters_to_toml(params, description=f"scaled by a parameter study: {label}"))
+    entry.parameters["parameter_set"] = str(out)
+    return out
+
+
+# --- results table ------------------------------------------------------------------------------
+
+
+def _scalar(v):
+    return v is None or isinstance(v, (str, bool, int, float))
+
+
+def flatten_results(iso, prefix="") -> dict:
+    """ISO 2631-1 results (nested dicts) as flat ``a.b.c`` -> scalar;
+    lists of scalars are joined with ``;``; other lists are left out."""
+    out = {}
+    if isinstance(iso, dict):
+        for k, v in iso.items():
+            out.update(flatten_results(v, f"{prefix}{k}."))
+    elif isinstance(iso, (list, tuple)):
+        if all(_scalar(x) for x in iso):
+            out[prefix[:-1]] = ";".join(str(x) for x in iso)
+    elif _scalar(iso):
+        out[prefix[:-1]] = iso
+    return out
+
+
+def _iso_columns(record) -> dict:
+    iso = record.get("iso2631") or {}
+    flat = flatten_results(iso)
+    # a per-signal results table nested under "signals"/"segments" gets short names
+    short = {}
+    for k, v in flat.items():
+        for pre in ("signals.", "segments."):
+            if k.startswith(pre):
+                k = k[len(pre):]
+                break
+        short[k] = v
+    return short
+
+
+def table_rows(study: Study, records: dict) -> tuple:
+    """``(columns, rows)`` of the results table: ``case_id``, ``status``,
+    every varied path, every ISO 2631-1 result, ``error``. ``records`` maps
+    case id -> case record (as written to ``cases/<id>.json``). Missing
+    cases are listed with status ``pending``."""
+    rows = []
+    metric_cols = []
+    for case in study.cases:
+        rec = records.get(case.case_id)
+        row = {"case_id": case.case_id, "status": rec["status"] if rec else "pending"}
+        row.update({p: case.values.get(p) for p in study.parameters})
+        if rec:
+            for k, v in _iso_columns(rec).items():
+                if k not in metric_cols:
+                    metric_cols.append(k)
+                row[k] = v
+        row["error"] = (rec or {}).get("error") or ""
+        rows.append(row)
+    cols = ["case_id", "status", *study.parameters, *metric_cols, "error"]
+    return cols, rows
+
+
+def _fmt(v):
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def write_table(study: Study, records: dict, out_dir) -> Path:
+    """Write ``cases.csv`` atomically; returns its path."""
+    from ._common import atomic_write_text
+
+    cols, rows = table_rows(study, records)
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(cols)
+    for r in rows:
+        w.writerow([_fmt(r.get(c)) for c in cols])
+    return atomic_write_text(Path(out_dir) / "cases.csv", buf.getvalue())
+
+
+def read_table(path) -> tuple:
+    """``(columns, rows)`` from a ``cases.csv`` (values as strings)."""
+    with open(path, newline="") as fh:
+        r = csv.reader(fh)
+        cols = next(r)
+        return cols, [dict(zip(cols, row)) for row in r]
+
+
+# --- plots --------------------------------------------------------------------------------------
+
+
+def comfort_bands():
+    """ISO 2631-1:1997 Annex C comfort reactions: ``[(lower, upper, label)]``
+    [m/s2] from ``ridecomfort/data/iso2631_1_annexC_comfort.csv`` (the ranges
+    overlap as in the standard; ``upper`` is inf for the last)."""
+    path = REPO / "ridecomfort" / "data" / "iso2631_1_annexC_comfort.csv"
+    out = []
+    with open(path) as fh:
+        lines = [ln for ln in fh if not ln.startswith("#")]
+    for row in list(csv.DictReader(lines)):
+        lo = float(row["a_v_lower_m_s2"])
+        hi = float(row["a_v_upper_m_s2"]) if row["a_v_upper_m_s2"] else math.inf
+        out.append((lo, hi, row["reaction"]))
+    return out
+
+
+def default_metric(cols) -> str | None:
+    for c in ("head.z.aw", "head.aw", "seat.z.aw"):
+        if c in cols:
+            return c
+    for c in cols:
+        if c.endswith(".aw"):
+            return c
+    return None
+
+
+def default_plots(study: Study, cols) -> list:
+    metric = default_metric(cols)
+    if metric is None:
+        return []
+    ps = [{"kind": "line", "x": p, "metric": metric} for p in study.parameters[:3]]
+    if len(study.parameters) >= 2 and study.mode in ("grid", "cases"):
+        ps.append({"kind": "map", "x": study.parameters[0], "y": study.parameters[1], "metric": metric})
+    return ps
+
+
+def _as_number(s):
+    try:
+        v = float(s)
+    except (TypeError, ValueError):
+        return None
+    return v if math.isfinite(v) else None
+
+
+def _axis(values):
+    """Sorted distinct values, numeric if they all are."""
+    nums = [_as_number(v) for v in values]
+    if all(n is not None for n in nums):
+        return sorted(set(nums)), True
+    return sorted(set(values), key=str), False
+
+
+def plot_study(study: Study, out_dir, plots=None) -> list:
+    """Draw the study's plots (or the defaults) from ``cases.csv`` into
+    ``out_dir``; returns the files written. Only cases with status ``ok``
+    are drawn."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+
+    from ._common import atomic_savefig
+
+    out_dir = Path(out_dir)
+    cols, rows = read_table(out_dir / "cases.csv")
+    rows = [r for r in rows if r["status"] == "ok"]
+    plots = plots if plots is not None else (study.plots or default_plots(study, cols))
+    written = []
+    for i, p in enumerate(plots):
+        metric = p["metric"]
+        if metric not in cols or not rows:
+            continue
+        name = p.get("file") or (f"plot_{i}_{p['kind']}_{_safe(metric)}_vs_{_safe(p['x'])}"
+                                 + (f"_{_safe(p['y'])}" if p["kind"] == "map" else "") + ".png")
+        fig, ax = plt.subplots(figsize=(8, 5.5))
+        unit = " [m/s2]" if metric.endswith(".aw") or metric.endswith(".mtvv") else (
+            " [m/s1.75]" if metric.endswith(".vdv") else "")
+        if p["kind"] == "line":
+            xs, numeric = _axis([r[p["x"]] for r in rows])
+            groups = _axis([r[p["group"]] for r in rows])[0] if p.get("group") else [None]
+            for g in groups:
+                sel = [r for r in rows if g is None or r[p["group"]] == str(g) or _as_number(r[p["group"]]) == g]
+                pts = []
+                for r in sel:
+                    y = _as_number(r.get(metric))
+                    x = _as_number(r[p["x"]]) if numeric else xs.index(r[p["x"]])
+                    if y is not None:
+                        pts.append((x, y))
+                pts.sort()
+                if pts:
+                    ax.plot(*zip(*pts), "o-" if study.mode != "random" or p.get("group") else "o",
+                            label=None if g is None else f"{p['group']} = {g}")
+            if not numeric:
+                ax.set_xticks(range(len(xs)), [str(x) for x in xs])
+            if p.get("group"):
+                ax.legend(fontsize=8)
+            if p.get("bands", True) and unit == " [m/s2]":
+                for lo, hi, lbl in comfort_bands():
+                    if 0 < lo:
+                        ax.axhline(lo, color="0.6", lw=0.6, ls=":")
+                        ax.text(ax.get_xlim()[1], lo, f" {lbl} from {lo:g}", fontsize=6, va="bottom", ha="right",
+                                color="0.4")
+            ax.set_xlabel(p["x"])
+            ax.set_ylabel(metric + unit)
+        else:
+            xs, xnum = _axis([r[p["x"]] for r in rows])
+            ys, ynum = _axis([r[p["y"]] for r in rows])
+            Z = np.full((len(ys), len(xs)), np.nan)
+            for r in rows:
+                xi = xs.index(_as_number(r[p["x"]]) if xnum else r[p["x"]])
+                yi = ys.index(_as_number(r[p["y"]]) if ynum else r[p["y"]])
+                v = _as_number(r.get(metric))
+                if v is not None:
+                    Z[yi, xi] = v if np.isnan(Z[yi, xi]) else np.nanmean([Z[yi, xi], v])  # repeated: mean
+            bands = comfort_bands()
+            if p.get("bands", True) and unit == " [m/s2]":
+                # colour by the lower edges of the Annex C reactions (the ranges overlap in the standard)
+                edges = [b[0] for b in bands] + [max(bands[-1][0] * 2, float(np.nanmax(Z)) * 1.05 if np.isfinite(Z).any() else 1.0)]
+                cmap = ListedColormap(plt.get_cmap("RdYlGn_r")(np.linspace(0.05, 0.95, len(bands))))
+                norm = BoundaryNorm(edges, cmap.N)
+                im = ax.pcolormesh(np.arange(len(xs) + 1) - 0.5, np.arange(len(ys) + 1) - 0.5, Z, cmap=cmap, norm=norm,
+                                   shading="flat")
+                cb = fig.colorbar(im, ax=ax, ticks=[(a + b) / 2 for a, b in zip(edges[:-1], edges[1:])])
+                cb.ax.set_yticklabels([f"{lbl} (>= {lo:g})" for lo, _, lbl in bands], fontsize=7)
+                cb.set_label(f"{metric}{unit}: ISO 2631-1 Annex C comfort reaction")
+            else:
+                im = ax.pcolormesh(np.arange(len(xs) + 1) - 0.5, np.arange(len(ys) + 1) - 0.5, Z, shading="flat")
+                fig.colorbar(im, ax=ax, label=metric + unit)
+            for yi in range(len(ys)):
+                for xi in range(len(xs)):
+                    if np.isfinite(Z[yi, xi]):
+                        ax.text(xi, yi, f"{Z[yi, xi]:.3g}", ha="center", va="center", fontsize=7)
+            ax.set_xticks(range(len(xs)), [f"{x:g}" if xnum else str(x) for x in xs])
+            ax.set_yticks(range(len(ys)), [f"{y:g}" if ynum else str(y) for y in ys])
+            ax.set_xlabel(p["x"])
+            ax.set_ylabel(p["y"])
+        ax.set_title(p.get("title") or f"{study.title}: {metric}", fontsize=10)
+        fig.tight_layout()
+        written.append(atomic_savefig(fig, out_dir / name, dpi=100))
+        plt.close(fig)
+    return written
+
+
+def _safe(s: str) -> str:
+    return "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in s)
