@@ -191,6 +191,11 @@ def _sos(weighting: str, fs: float, method: str):
     return core.design_sos(weighting, fs, method)
 
 
+@lru_cache(maxsize=64)
+def _digital_error(weighting: str, fs: float, method: str):
+    return core.digital_error(weighting, fs, method)
+
+
 def _as_signal(x, name="acceleration") -> np.ndarray:
     a = np.asarray(x, dtype=float)
     if a.ndim != 1:
@@ -574,7 +579,7 @@ def evaluate(
     if prescribed is not None and w != prescribed:
         warnings.append(f"weighting {w} differs from the {prescribed} that ISO 2631-1 prescribes for {ax} at the "
                         f"{loc}; the k factors assume {prescribed}")
-    err = core.digital_error(w, fs, method)
+    err = dict(_digital_error(w, fs, method))
     if err["max_magnitude_error"] > 0.02:
         warnings.append(f"sampling at {fs:g} Hz: the digital {w} filter deviates from Annex A by up to "
                         f"{100 * err['max_magnitude_error']:.1f} % below {err['f_high_hz']:g} Hz")
