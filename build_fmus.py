@@ -367,6 +367,10 @@ def check_fmu(path) -> list:
             problems.append(f"variable {v.name} has no description")
     if md.defaultExperiment is None:
         problems.append("no DefaultExperiment")
+    ident = md.coSimulation.modelIdentifier if md.coSimulation is not None else "?"
+    with zipfile.ZipFile(path) as zf:
+        if f"binaries/linux64/{ident}.so" not in zf.namelist():
+            problems.append(f"binaries/linux64/{ident}.so is missing (pythonfmu without its binaries?)")
     if not (md.version and "+g" in md.version and ".core" in md.version):
         problems.append(f"version {md.version!r} does not carry the core stamp")
     return problems
@@ -420,18 +424,12 @@ def is_stale(name: str, out_dir=DEFAULT_OUT) -> bool:
     return read_build_info(path).get("source_hash") != source_hash(name)
 
 
-def build(names=None, out_dir=DEFAULT_OUT, force: bool = False, verbose: bool = False) -> dict:
-    """Build the FMUs ``names`` (default: all) into ``out_dir`` when missing,
-    stale or ``force``; returns ``{name: Path}``. Raises :class:`BuildError`
-    (every problem listed) if one fails its checks."""
-    selected = _check_names(names)
-    out_dir = Path(out_dir)
-    if not out_dir.is_absolute():
-        out_dir = Path.cwd() / out_dir
+def _build_here(names, out_dir: Path, force: bool, verbose: bool) -> dict:
+    """Build in this process (the command line); takes the folder lock."""
     result = {}
     errors = []
     with _lock(out_dir):
-        for name in selected:
+        for name in names:
             path = out_dir / f"{name}.fmu"
             if force or is_stale(name, out_dir):
                 t0 = time.perf_counter()
@@ -448,6 +446,31 @@ def build(names=None, out_dir=DEFAULT_OUT, force: bool = False, verbose: bool = 
     if errors:
         raise BuildError("\n".join(errors))
     return result
+
+
+def build(names=None, out_dir=DEFAULT_OUT, force: bool = False, verbose: bool = False) -> dict:
+    """Build the FMUs ``names`` (default: all) into ``out_dir`` when missing,
+    stale or ``force``; returns ``{name: Path}``. Raises :class:`BuildError`
+    (every problem listed) if one fails its checks.
+
+    The building itself runs in a child process (``python build_fmus.py``):
+    pythonfmu imports the FMU scripts and the caller's process may hold the
+    copy of pythonfmu embedded in an FMU, which cannot build."""
+    selected = _check_names(names)
+    out_dir = Path(out_dir)
+    if not out_dir.is_absolute():
+        out_dir = Path.cwd() / out_dir
+    todo = [n for n in selected if force or is_stale(n, out_dir)]
+    if todo:
+        cmd = [sys.executable, str(Path(__file__).resolve()), "--out", str(out_dir), *todo]
+        if force:
+            cmd.append("--force")
+        r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+        if verbose and r.stdout:
+            print(r.stdout, end="")
+        if r.returncode != 0:
+            raise BuildError((r.stderr or r.stdout).strip() or f"build_fmus.py exited with {r.returncode}")
+    return {n: out_dir / f"{n}.fmu" for n in selected}
 
 
 def fmu_path(name: str, out_dir=DEFAULT_OUT, ensure: bool = True) -> Path:
@@ -467,7 +490,9 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     try:
-        paths = build(args.names or None, args.out, force=args.force, verbose=True)
+        out_dir = Path(args.out)
+        out_dir = out_dir if out_dir.is_absolute() else Path.cwd() / out_dir
+        paths = _build_here(_check_names(args.names or None), out_dir, args.force, verbose=True)
     except (BuildError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         print(f"build_fmus: FAILED after {time.perf_counter() - t0:.2f} s", file=sys.stderr)

@@ -1,0 +1,97 @@
+"""``python -m orchestrator check [FMU ...]``: the FMU compliance suite.
+
+Each FMU (a path, or the name of a ridecomfort FMU: occupant, road, full_car,
+quarter_car; none = all of them, built first if missing or stale) gets every
+check of :mod:`orchestrator.compliance`, run in a child process so that a
+crashing FMU is reported rather than taking the checker down. Prints one
+PASS/FAIL line per check with the problems found; exit code 1 if any check
+failed.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+NAME = "check"
+HELP = "run the FMU compliance suite on FMUs (paths or built names) and report"
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def add_arguments(p):
+    p.add_argument("fmus", nargs="*", metavar="FMU",
+                   help="FMU files or ridecomfort FMU names (default: every ridecomfort FMU, built if needed)")
+    p.add_argument("--only", action="append", metavar="CHECK",
+                   help="run only this check (repeatable): model description, lifecycle, two instances, "
+                        "fmpy simulate, bad inputs, vehicle contract")
+    p.add_argument("--no-isolate", action="store_true", help="run the checks in this process (faster; a crash "
+                   "then ends the checker)")
+
+
+def _build_fmus_module():
+    if str(ROOT) not in sys.path:
+        sys.path.insert(0, str(ROOT))
+    try:
+        import build_fmus
+    except ImportError as exc:  # not in a source checkout
+        raise ValueError(f"FMU names need build_fmus.py from the source tree ({exc}); pass FMU files instead") from None
+    return build_fmus
+
+
+def resolve(items) -> list:
+    """FMU paths for command-line items (files or ridecomfort FMU names)."""
+    if not items:
+        bf = _build_fmus_module()
+        return list(bf.build().values())
+    out = []
+    names = []
+    for item in items:
+        p = Path(item)
+        if p.suffix == ".fmu" or p.exists():
+            if not p.is_file():
+                raise FileNotFoundError(f"FMU {item!r} does not exist")
+            out.append(p)
+        else:
+            names.append(item)
+    if names:
+        bf = _build_fmus_module()
+        out.extend(bf.build(names).values())  # ValueError lists the known names
+    return out
+
+
+def run(args) -> int:
+    from fmpy import read_model_description
+
+    from orchestrator import compliance
+
+    valid = list(compliance.CHECKS) + ["vehicle contract"]
+    if args.only:
+        bad = [c for c in args.only if c not in valid]
+        if bad:
+            raise ValueError(f"unknown check(s) {', '.join(map(repr, bad))}; valid: {', '.join(valid)}")
+    paths = resolve(args.fmus)
+    n_checks = n_failed = 0
+    t0 = time.perf_counter()
+    for path in paths:
+        try:
+            md = read_model_description(str(path), validate=False)
+            label = f"{md.modelName} {md.version or ''}".strip()
+        except Exception as exc:  # noqa: BLE001 - the checks will say more
+            label = f"unreadable model description: {exc}"
+        print(f"{path}  ({label})")
+        results = compliance.run_checks(path, isolate=not args.no_isolate, names=args.only)
+        for check, problems in results.items():
+            n_checks += 1
+            if problems:
+                n_failed += 1
+                print(f"  FAIL  {check}")
+                for p in problems:
+                    print(f"        - {p}")
+            else:
+                print(f"  PASS  {check}")
+    dt = time.perf_counter() - t0
+    verdict = "OK" if n_failed == 0 else "FAILED"
+    print(f"{verdict}: {len(paths)} FMU(s), {n_checks} check(s), {n_failed} failed ({dt:.1f} s)")
+    return 0 if n_failed == 0 else 1

@@ -1,0 +1,578 @@
+"""FMU compliance checks: what every ridecomfort FMU (and any FMU the
+orchestrator is asked to trust) must pass.
+
+Each check takes an FMU path and returns a list of problems (empty = pass):
+
+* :func:`check_model_description` -- FMPy's ``validate_fmu`` finds nothing,
+  every Real has a unit defined in ``UnitDefinitions``, every variable a
+  description, a ``DefaultExperiment`` exists;
+* :func:`check_lifecycle` -- instantiate, setup, enter/exit initialisation,
+  steps, reset, the same again (same results), terminate, free;
+* :func:`check_two_instances` -- two instances in one process with different
+  parameters give the results each gives alone;
+* :func:`check_fmpy_simulate` -- ``fmpy simulate FMU`` with no options, in a
+  fresh process, gives a finite result over the default experiment (and for
+  known FMUs the expected one);
+* :func:`check_bad_inputs` -- NaN and Inf inputs, zero and negative step
+  sizes and, for known FMUs, a negative mass, an unknown parameter set and a
+  bad profile file, each give a non-OK status with a logged error message;
+* :func:`check_vehicle_contract` (vehicle FMUs) -- the variables of
+  :func:`ridecomfort_core.vehicle.vehicle_contract`.
+
+:func:`run_checks` runs them all, optionally in a child process so that a
+crashing FMU is reported as a failure instead of taking the caller down.
+
+pythonfmu 0.7 can only return fmi2OK, fmi2Discard (a refused step) or
+fmi2Fatal (an escaped exception), so "non-OK status" means Discard or worse;
+the ridecomfort FMUs log the reason with status fmi2Error.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from ctypes import byref
+from pathlib import Path
+
+import numpy as np
+
+__all__ = [
+    "FmuInstance",
+    "CHECKS",
+    "check_model_description",
+    "check_lifecycle",
+    "check_two_instances",
+    "check_fmpy_simulate",
+    "check_bad_inputs",
+    "check_vehicle_contract",
+    "run_checks",
+    "is_vehicle",
+]
+
+FMI_OK = 0
+FMI_ERROR = 3
+
+#: per model: a parameter change that must change the results
+#: (name, value A, value B)
+_VARIANTS = {
+    "RidecomfortOccupant": ("backrest_angle", 24.0, 0.0),
+    "RidecomfortRoad": ("amplitude", 0.025, 0.01),
+    "RidecomfortFullCar": ("sprung_mass", 1730.38, 1200.0),
+    "RidecomfortQuarterCar": ("sprung_mass", 432.6, 300.0),
+}
+
+
+# --- a minimal host over FMPy's FMU2Slave ------------------------------------------------
+
+
+class FmuInstance:
+    """One FMI 2.0 co-simulation instance driven through FMPy, with every
+    logged message kept in :attr:`log` as ``(status, category, message)``.
+
+    Use as a context manager: ``terminate``/``freeInstance`` run on exit.
+    """
+
+    def __init__(self, path, name="instance", unzipdir=None, logging_on=True):
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave
+
+        self.path = Path(path)
+        self._own_dir = unzipdir is None
+        self.unzipdir = unzipdir or extract(str(self.path))
+        self.md = read_model_description(self.unzipdir)
+        self.vars = {v.name: v for v in self.md.modelVariables}
+        self.name = name
+        self.log = []
+        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
+                               modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        self._callbacks = self._make_callbacks()
+        self.slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
+        self._freed = False
+
+    def _make_callbacks(self):
+        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                               fmi2CallbackLoggerTYPE)
+        from fmpy import calloc, free
+
+        log = self.log
+
+        def logger(component, instance_name, status, category, message):
+            log.append((int(status), (category or b"").decode(errors="replace"),
+                        (message or b"").decode(errors="replace")))
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(byref(cb))
+        except Exception:  # noqa: BLE001 - then messages arrive unformatted
+            pass
+        return cb
+
+    # values by name -------------------------------------------------------------
+    def set(self, **values):
+        for name, value in values.items():
+            v = self.vars[name]
+            vr = [v.valueReference]
+            if v.type == "Real":
+                self.slave.setReal(vr, [float(value)])
+            elif v.type in ("Integer", "Enumeration"):
+                self.slave.setInteger(vr, [int(value)])
+            elif v.type == "Boolean":
+                self.slave.setBoolean(vr, [bool(value)])
+            else:
+                self.slave.setString(vr, [str(value)])
+
+    def get(self, *names):
+        out = []
+        for name in names:
+            v = self.vars[name]
+            vr = [v.valueReference]
+            if v.type == "Real":
+                out.append(self.slave.getReal(vr)[0])
+            elif v.type in ("Integer", "Enumeration"):
+                out.append(self.slave.getInteger(vr)[0])
+            elif v.type == "Boolean":
+                out.append(self.slave.getBoolean(vr)[0])
+            else:
+                value = self.slave.getString(vr)[0]
+                out.append(value.decode() if isinstance(value, bytes) else value)
+        return out
+
+    def refs(self, names):
+        return [self.vars[n].valueReference for n in names]
+
+    @property
+    def real_inputs(self):
+        return [v.name for v in self.md.modelVariables if v.causality == "input" and v.type == "Real"]
+
+    @property
+    def real_outputs(self):
+        return [v.name for v in self.md.modelVariables if v.causality == "output" and v.type == "Real"]
+
+    def initialize(self, start_time=0.0, **parameters):
+        self.slave.setupExperiment(startTime=start_time)
+        self.slave.enterInitializationMode()
+        if parameters:
+            self.set(**parameters)
+        self.slave.exitInitializationMode()
+
+    def errors(self):
+        """Messages logged with status error or worse."""
+        return [m for s, _, m in self.log if s >= FMI_ERROR]
+
+    def close(self):
+        if not self._freed:
+            self._freed = True
+            try:
+                self.slave.terminate()
+            except Exception:  # noqa: BLE001 - already failed: free anyway
+                pass
+            self.slave.freeInstance()
+            if self._own_dir:
+                shutil.rmtree(self.unzipdir, ignore_errors=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _status_of(exc) -> int | None:
+    return getattr(exc, "status", None)
+
+
+# --- stimulus ------------------------------------------------------------------------------------
+
+
+_PHASE = {"x": 0.7, "z": 0.0, "fl": 0.0, "fr": 0.7, "rl": 1.3, "rr": 1.9}
+
+
+def _stimulus(md, t):
+    """Input values at time ``t`` [s]: consistent displacement / velocity /
+    acceleration sines of 2 Hz for the ridecomfort port names (``seat_x``,
+    ``seat_vx``, ``seat_ax``; ``zr_fl``, ``vr_fl``; ``seat_force_z``), small
+    distinct sines for any other Real input."""
+    w = 2 * math.pi * 2.0
+    out = {}
+    names = [v.name for v in md.modelVariables if v.causality == "input" and v.type == "Real"]
+    for i, name in enumerate(names):
+        order = key = None
+        if name.startswith("seat_force_"):
+            out[name] = 50.0 * math.sin(w * t + 0.3 * i)
+            continue
+        if name.startswith("seat_") and name[5:-1] in ("", "v", "a") and name[-1] in "xz":
+            order, key = {"": 0, "v": 1, "a": 2}[name[5:-1]], name[-1]
+        elif name[:3] in ("zr_", "vr_") and name[3:] in _PHASE:
+            order, key = (0 if name[0] == "z" else 1), name[3:]
+        if order is None:
+            out[name] = 1e-3 * math.sin(w * t + 0.3 * i)
+            continue
+        a = w * t + _PHASE[key]
+        out[name] = 1e-3 * (math.sin(a), w * math.cos(a), -w * w * math.sin(a))[order]
+    return out
+
+
+def _run(inst, n_steps, h, t0=0.0, outputs=None):
+    outputs = outputs or inst.real_outputs
+    out_refs = inst.refs(outputs)
+    in_names = inst.real_inputs
+    in_refs = inst.refs(in_names)
+    rows = []
+    for k in range(n_steps):
+        t = t0 + k * h
+        if in_refs:
+            stim = _stimulus(inst.md, t)
+            inst.slave.setReal(in_refs, [stim[n] for n in in_names])
+        inst.slave.doStep(t, h)
+        rows.append(inst.slave.getReal(out_refs))
+    return np.array(rows)
+
+
+# --- checks ----------------------------------------------------------------------------------------------
+
+
+def check_model_description(path) -> list:
+    """FMPy's validation plus: a defined unit on every Real, a description on
+    every variable, a DefaultExperiment."""
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+
+    problems = [f"fmpy.validate_fmu: {p}" for p in validate_fmu(str(path))]
+    try:
+        md = read_model_description(str(path))
+    except Exception as exc:  # noqa: BLE001 - reported
+        return problems + [f"cannot read the model description: {exc}"]
+    defined = {u.name for u in md.unitDefinitions}
+    for v in md.modelVariables:
+        if v.type == "Real":
+            unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
+            if not unit:
+                problems.append(f"Real variable {v.name!r} has no unit")
+            elif unit not in defined:
+                problems.append(f"Real variable {v.name!r}: unit {unit!r} is not in UnitDefinitions")
+        if not v.description:
+            problems.append(f"variable {v.name!r} has no description")
+    if md.defaultExperiment is None:
+        problems.append("no DefaultExperiment")
+    if md.coSimulation is None:
+        problems.append("not a co-simulation FMU")
+    return problems
+
+
+def check_lifecycle(path, n_steps=50, h=1e-3) -> list:
+    """Instantiate, setup, enter/exit initialisation, steps, reset, the same
+    steps again (identical results), terminate, free."""
+    problems = []
+    try:
+        with FmuInstance(path, "lifecycle") as inst:
+            inst.initialize()
+            first = _run(inst, n_steps, h)
+            if not np.all(np.isfinite(first)):
+                problems.append("non-finite outputs during the first run")
+            inst.slave.reset()
+            inst.initialize()
+            second = _run(inst, n_steps, h)
+            if not np.array_equal(first, second):
+                d = float(np.max(np.abs(first - second)))
+                problems.append(f"after fmi2Reset the same steps give different outputs (max difference {d:g})")
+            inst.slave.terminate()
+            inst.slave.freeInstance()
+            inst._freed = True
+            shutil.rmtree(inst.unzipdir, ignore_errors=True)
+            errs = inst.errors()
+            if errs:
+                problems.append(f"errors logged during a normal lifecycle: {errs[:3]}")
+    except Exception as exc:  # noqa: BLE001 - reported
+        problems.append(f"lifecycle failed: {type(exc).__name__}: {exc}")
+    return problems
+
+
+def _variant(md):
+    known = _VARIANTS.get(md.modelName)
+    if known:
+        return known, True
+    for v in md.modelVariables:
+        if v.causality == "parameter" and v.type == "Real" and v.start not in (None, "", 0, "0"):
+            a = float(v.start)
+            if a != 0.0:
+                return (v.name, a, a * 1.1), False
+    return None, False
+
+
+def check_two_instances(path, n_steps=200, h=1e-3) -> list:
+    """Two instances with different parameters, stepped interleaved in one
+    process, must each give what they give alone."""
+    from fmpy import extract, read_model_description
+
+    problems = []
+    unzipdir = extract(str(path))
+    try:
+        md = read_model_description(unzipdir)
+        variant, known = _variant(md)
+        if variant is None:
+            return ["no Real parameter to vary: cannot test instance independence"]
+        name, a, b = variant
+
+        def alone(value, label):
+            with FmuInstance(path, label, unzipdir=unzipdir) as inst:
+                inst.initialize(**{name: value})
+                return _run(inst, n_steps, h)
+
+        ref_a = alone(a, "alone_a")
+        ref_b = alone(b, "alone_b")
+        with FmuInstance(path, "pair_a", unzipdir=unzipdir) as ia, FmuInstance(path, "pair_b", unzipdir=unzipdir) as ib:
+            ia.initialize(**{name: a})
+            ib.initialize(**{name: b})
+            ra, rb = [], []
+            outs = ia.real_outputs
+            for k in range(n_steps):
+                t = k * h
+                ra.append(_run_one(ia, t, h, outs))
+                rb.append(_run_one(ib, t, h, outs))
+        ra, rb = np.array(ra), np.array(rb)
+        if not np.array_equal(ra, ref_a):
+            problems.append(f"instance A ({name} = {a}) changed when run beside instance B "
+                            f"(max difference {float(np.max(np.abs(ra - ref_a))):g})")
+        if not np.array_equal(rb, ref_b):
+            problems.append(f"instance B ({name} = {b}) changed when run beside instance A "
+                            f"(max difference {float(np.max(np.abs(rb - ref_b))):g})")
+        if known and np.allclose(ref_a, ref_b, rtol=1e-9, atol=1e-15):
+            problems.append(f"{name} = {a} and {name} = {b} give the same results: the parameter is ignored")
+    except Exception as exc:  # noqa: BLE001 - reported
+        problems.append(f"two-instance run failed: {type(exc).__name__}: {exc}")
+    finally:
+        shutil.rmtree(unzipdir, ignore_errors=True)
+    return problems
+
+
+def _run_one(inst, t, h, outs):
+    in_names = inst.real_inputs
+    if in_names:
+        stim = _stimulus(inst.md, t)
+        inst.slave.setReal(inst.refs(in_names), [stim[n] for n in in_names])
+    inst.slave.doStep(t, h)
+    return inst.slave.getReal(inst.refs(outs))
+
+
+def check_fmpy_simulate(path, timeout=120) -> list:
+    """``fmpy simulate FMU`` (no options) in a fresh process: exit 0, the
+    default experiment's time span, finite values; for the ridecomfort FMUs
+    the expected values at rest (zero) or of the default road."""
+    from fmpy import read_model_description
+
+    problems = []
+    md = read_model_description(str(path))
+    with tempfile.TemporaryDirectory(prefix="rc_fmpy_") as tmp:
+        out = Path(tmp) / "result.csv"
+        cmd = [sys.executable, "-m", "fmpy", "simulate", str(Path(path).resolve()), "--output-file", str(out)]
+        try:
+            r = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=tmp)
+        except subprocess.TimeoutExpired:
+            return [f"fmpy simulate did not finish within {timeout} s"]
+        if r.returncode != 0:
+            return [f"fmpy simulate exited with {r.returncode}: {(r.stderr or r.stdout).strip()[-500:]}"]
+        try:
+            data = np.genfromtxt(out, delimiter=",", names=True)
+        except Exception as exc:  # noqa: BLE001
+            return [f"cannot read fmpy's result file: {exc}"]
+    t = data["time"]
+    de = md.defaultExperiment
+    stop = float(de.stopTime) if de is not None and de.stopTime is not None else 1.0
+    if abs(t[0]) > 1e-12 or abs(t[-1] - stop) > 1e-9 * max(1.0, stop):
+        problems.append(f"result spans {t[0]:g}..{t[-1]:g} s, expected 0..{stop:g} s (DefaultExperiment)")
+    names = [n for n in data.dtype.names if n != "time"]
+    if not names:
+        problems.append("fmpy recorded no outputs")
+    for n in names:
+        if not np.all(np.isfinite(data[n])):
+            problems.append(f"output {n} is not finite")
+    if md.modelName in ("RidecomfortOccupant", "RidecomfortFullCar", "RidecomfortQuarterCar"):
+        # no excitation: the model must stay at its static equilibrium (zero)
+        worst = max(float(np.max(np.abs(data[n]))) for n in names)
+        if worst > 1e-12:
+            problems.append(f"without excitation the outputs leave static equilibrium (max |y| = {worst:g})")
+    if md.modelName == "RidecomfortRoad":
+        amp = float(np.max(np.abs(data["zr_fl"])))
+        if abs(amp - 0.025) > 0.025 * 1e-3:  # the default harmonic road: 0.025 m; 2 Hz sampled at fmpy's interval
+            problems.append(f"default road amplitude is {amp:g} m, expected 0.025 m")
+    return problems
+
+
+def _expect_refusal(inst, what, action, problems, step_after=True, t=0.0, h=1e-3):
+    """``action()`` (and a doStep after it) must give a non-OK status and log
+    an error message."""
+    before = len(inst.log)
+    status = None
+    try:
+        action()
+        if step_after:
+            inst.slave.doStep(t, h)
+        status = FMI_OK
+    except Exception as exc:  # noqa: BLE001 - FMICallException carries the status
+        status = _status_of(exc)
+        if status is None:
+            problems.append(f"{what}: unexpected {type(exc).__name__}: {exc}")
+            return
+    if status == FMI_OK:
+        problems.append(f"{what}: accepted with status OK")
+    errs = [m for s, _, m in inst.log[before:] if s >= FMI_ERROR]
+    if not errs:
+        problems.append(f"{what}: no error message was logged")
+    return errs
+
+
+def check_bad_inputs(path, tmpdir=None) -> list:
+    """Bad inputs give a non-OK status and a logged error, and never crash."""
+    from fmpy import extract, read_model_description
+
+    problems = []
+    unzipdir = extract(str(path))
+    tmp = Path(tmpdir or tempfile.mkdtemp(prefix="rc_bad_"))
+    try:
+        md = read_model_description(unzipdir)
+        inputs = [v.name for v in md.modelVariables if v.causality == "input" and v.type == "Real"]
+        for bad in (math.nan, math.inf, -math.inf):
+            if not inputs:
+                break
+            with FmuInstance(path, "bad_input", unzipdir=unzipdir) as inst:
+                inst.initialize()
+                _expect_refusal(inst, f"input {inputs[0]} = {bad}", lambda: inst.set(**{inputs[0]: bad}), problems)
+        for h in (0.0, -1e-3, math.nan):
+            with FmuInstance(path, "bad_step", unzipdir=unzipdir) as inst:
+                inst.initialize()
+                _expect_refusal(inst, f"doStep with step size {h}", lambda: inst.slave.doStep(0.0, h), problems,
+                                step_after=False)
+                try:  # a refused step must leave the instance usable
+                    inst.slave.doStep(0.0, 1e-3)
+                except Exception as exc:  # noqa: BLE001
+                    problems.append(f"after a refused step of {h} s the instance no longer steps: {exc}")
+        for label, params in _bad_parameters(md.modelName, tmp):
+            with FmuInstance(path, "bad_parameter", unzipdir=unzipdir) as inst:
+                def init(params=params):
+                    inst.initialize(**params)
+                _expect_refusal(inst, label, init, problems)
+    except Exception as exc:  # noqa: BLE001 - reported
+        problems.append(f"bad-input checks failed: {type(exc).__name__}: {exc}")
+    finally:
+        shutil.rmtree(unzipdir, ignore_errors=True)
+        if tmpdir is None:
+            shutil.rmtree(tmp, ignore_errors=True)
+    return problems
+
+
+def _bad_parameters(model_name, tmp: Path):
+    """Model-specific bad parameter values: ``[(label, {name: value})]``."""
+    if model_name == "RidecomfortOccupant":
+        out = [("unknown parameter set 'no_such_set'", {"parameter_set": "no_such_set"})]
+        try:
+            from ridecomfort.params import resolve
+
+            text = Path(resolve("initial")).read_text()
+            lines = text.splitlines()
+            for i, line in enumerate(lines):  # the first mass in [masses] made negative
+                if line.strip().startswith("head ="):
+                    lines[i] = "head = -4.5"
+                    break
+            bad = tmp / "negative_mass.toml"
+            bad.write_text("\n".join(lines) + "\n")
+            out.append(("negative mass in a parameter file", {"parameter_set": str(bad)}))
+        except Exception:  # noqa: BLE001 - the analysis package may be absent
+            pass
+        out.append(("expected_total_mass not matching the set", {"expected_total_mass": 1.0}))
+        return out
+    if model_name == "RidecomfortFullCar":
+        return [("negative sprung mass", {"sprung_mass": -10.0}),
+                ("negative tyre stiffness", {"tyre_stiffness_front": -1.0})]
+    if model_name == "RidecomfortQuarterCar":
+        return [("negative sprung mass", {"sprung_mass": -10.0})]
+    if model_name == "RidecomfortRoad":
+        missing = tmp / "no_such_profile.csv"
+        bad_col = tmp / "bad_columns.csv"
+        bad_col.write_text("# measured profile\ndistance,height\n0,0\n1,0.01\n")
+        bad_num = tmp / "bad_number.csv"
+        bad_num.write_text("distance,left\n0,0\n1,abc\n2,0\n")
+        return [("csv mode with a missing file", {"mode": "csv", "profile_file": str(missing)}),
+                ("csv mode with a file lacking the 'left' column", {"mode": "csv", "profile_file": str(bad_col)}),
+                ("csv mode with a non-numeric value", {"mode": "csv", "profile_file": str(bad_num)}),
+                ("negative bump length", {"mode": "bump", "bump_length": -0.5}),
+                ("unknown ISO 8608 class", {"mode": "iso8608", "road_class": "Z"})]
+    return []
+
+
+def is_vehicle(path) -> bool:
+    from fmpy import read_model_description
+
+    md = read_model_description(str(path))
+    names = {v.name for v in md.modelVariables}
+    return "seat_force_z" in names or "zr_fl" in names and md.modelName != "RidecomfortRoad" and any(
+        v.causality == "input" for v in md.modelVariables)
+
+
+def check_vehicle_contract(path) -> list:
+    from orchestrator.contract import check_vehicle_fmu
+
+    return check_vehicle_fmu(path)
+
+
+#: name -> check, in report order
+CHECKS = {
+    "model description": check_model_description,
+    "lifecycle": check_lifecycle,
+    "two instances": check_two_instances,
+    "fmpy simulate": check_fmpy_simulate,
+    "bad inputs": check_bad_inputs,
+}
+
+
+def _run_in_process(path, names):
+    results = {}
+    for name in names:
+        if name == "vehicle contract":
+            results[name] = check_vehicle_contract(path)
+        else:
+            results[name] = CHECKS[name](path)
+        print(f"done {name}", file=sys.stderr, flush=True)
+    return results
+
+
+def run_checks(path, isolate: bool = True, names=None) -> dict:
+    """All checks on one FMU: ``{check: [problems]}``. ``isolate`` runs them
+    in a child process so a crash (signal) is reported, not suffered."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"FMU {str(path)!r} does not exist")
+    names = list(names or CHECKS)
+    if names == list(CHECKS) and is_vehicle(path):
+        names.append("vehicle contract")
+    if not isolate:
+        return _run_in_process(path, names)
+    code = ("import json, sys; from orchestrator.compliance import _run_in_process; "
+            "print(json.dumps(_run_in_process(sys.argv[1], json.loads(sys.argv[2]))))")
+    env = dict(os.environ)
+    r = subprocess.run([sys.executable, "-c", code, str(path.resolve()), json.dumps(names)], capture_output=True,
+                       text=True, env=env)
+    if r.returncode == 0:
+        try:
+            return json.loads(r.stdout.strip().splitlines()[-1])
+        except (ValueError, IndexError):
+            pass
+    done = [ln[5:] for ln in r.stderr.splitlines() if ln.startswith("done ")]
+    results = {n: [] for n in done}
+    pending = [n for n in names if n not in done]
+    how = f"signal {-r.returncode}" if r.returncode < 0 else f"exit code {r.returncode}"
+    tail = r.stderr.strip().splitlines()[-5:]
+    if pending:
+        results[pending[0]] = [f"the host process died ({how}) during this check: {' | '.join(tail)}"]
+        for n in pending[1:]:
+            results[n] = ["not run: the host process died in an earlier check"]
+    return results

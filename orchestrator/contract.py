@@ -1,0 +1,69 @@
+"""The vehicle FMU contract, checked on an FMU file.
+
+The contract itself (names, causality, units, signs) is data in the core,
+:func:`ridecomfort_core.vehicle.vehicle_contract`, documented in
+``docs/vehicle.md`` and ``fmus/vehicle/README.md``. This module reads an
+FMU's model description and reports every way it falls short.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ridecomfort_core.vehicle import check_vehicle_variables, vehicle_contract
+
+__all__ = ["check_vehicle_fmu", "vehicle_contract"]
+
+
+def check_vehicle_fmu(path, wheels: int | None = None) -> list:
+    """Every missing or wrong variable of the vehicle FMU ``path`` as a
+    readable message (empty list: the FMU satisfies the contract).
+
+    Beyond names, causality and units (the core check) it requires the
+    contract variables to be continuous Reals, the FMU to support
+    co-simulation, and the seat displacement and velocity outputs to have no
+    direct feedthrough (``ModelStructure/Outputs`` dependencies), which keeps
+    the seat interface free of algebraic loops. ``wheels``: 1 or 4, default
+    inferred (4 if any of ``zr_fr``, ``zr_rl``, ``zr_rr`` exists).
+    """
+    from fmpy import read_model_description
+
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"vehicle FMU {str(path)!r} does not exist")
+    try:
+        md = read_model_description(str(path), validate=False)
+    except Exception as exc:  # noqa: BLE001 - a broken FMU is a finding, not a crash
+        return [f"cannot read the model description of {path.name}: {exc}"]
+    variables = {}
+    by_name = {}
+    for v in md.modelVariables:
+        unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
+        variables[v.name] = (v.causality, unit or "")
+        by_name[v.name] = v
+    problems = []
+    if md.coSimulation is None:
+        problems.append("the FMU does not support co-simulation (no <CoSimulation> element)")
+    problems += check_vehicle_variables(variables, wheels)
+    if wheels is None:
+        wheels = 4 if any(f"zr_{w}" in variables for w in ("fr", "rl", "rr")) else 1
+    for name in vehicle_contract(wheels):
+        v = by_name.get(name)
+        if v is None:
+            continue
+        if v.type != "Real":
+            problems.append(f"{name!r} is of type {v.type}, the contract requires Real")
+        if v.variability not in (None, "continuous"):
+            problems.append(f"{name!r} has variability {v.variability!r}, the contract requires 'continuous'")
+    inputs = {v for v in md.modelVariables if v.causality == "input"}
+    for unknown in md.outputs:
+        name = unknown.variable.name
+        if name in ("seat_x", "seat_z", "seat_vx", "seat_vz"):
+            deps = unknown.dependencies
+            if deps is None:
+                problems.append(f"{name!r} declares no dependencies (so it may depend on every input); the "
+                                "contract requires no direct feedthrough for seat displacement and velocity")
+            elif any(d in inputs for d in deps):
+                problems.append(f"{name!r} depends directly on input(s) "
+                                f"{', '.join(d.name for d in deps if d in inputs)}; the contract requires none")
+    return problems

@@ -1,0 +1,266 @@
+"""FMU compliance: every built FMU passes the checks of
+``orchestrator.compliance``, and the checks themselves catch broken FMUs."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import textwrap
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from orchestrator import compliance as cp
+from orchestrator.contract import check_vehicle_fmu
+
+pytestmark = pytest.mark.fmu
+
+FMUS = ["occupant", "road", "full_car", "quarter_car"]
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("name", FMUS)
+def test_model_description_validates_and_every_real_has_a_unit(built_fmus, name):
+    assert cp.check_model_description(built_fmus[name]) == []
+
+
+@pytest.mark.parametrize("name", FMUS)
+def test_full_lifecycle_with_reset(built_fmus, name):
+    assert cp.check_lifecycle(built_fmus[name]) == []
+
+
+@pytest.mark.parametrize("name", FMUS)
+def test_two_instances_with_different_parameters_are_independent(built_fmus, name):
+    assert cp.check_two_instances(built_fmus[name]) == []
+
+
+@pytest.mark.parametrize("name", FMUS)
+def test_fmpy_simulate_without_options_in_a_fresh_process(built_fmus, name):
+    assert cp.check_fmpy_simulate(built_fmus[name]) == []
+
+
+@pytest.mark.parametrize("name", FMUS)
+def test_bad_inputs_give_an_error_status_and_a_logged_message(built_fmus, name, tmp_path):
+    assert cp.check_bad_inputs(built_fmus[name], tmpdir=tmp_path) == []
+
+
+@pytest.mark.parametrize("name", ["full_car", "quarter_car"])
+def test_vehicle_fmus_satisfy_the_contract(built_fmus, name):
+    assert check_vehicle_fmu(built_fmus[name]) == []
+
+
+def test_isolated_run_reports_per_check(built_fmus):
+    res = cp.run_checks(built_fmus["quarter_car"], isolate=True)
+    assert set(res) == set(cp.CHECKS) | {"vehicle contract"}
+    assert all(v == [] for v in res.values()), res
+
+
+# --- the version stamp and incremental builds ----------------------------------------------------
+
+
+def test_version_carries_the_core_stamp_and_builds_are_incremental(built_fmus):
+    import build_fmus
+    from fmpy import read_model_description
+
+    path = built_fmus["road"]
+    info = build_fmus.read_build_info(path)
+    md = read_model_description(str(path))
+    assert md.version == info["version"]
+    assert info["core_hash"] == build_fmus.core_hash()  # built from the core in this tree
+    assert f".core{info['core_hash']}" in md.version and "+g" in md.version
+    assert md.author and md.description
+    mtime = path.stat().st_mtime_ns
+    again = build_fmus.build(["road"])
+    assert again["road"] == path and path.stat().st_mtime_ns == mtime  # up to date: not rebuilt
+    assert not build_fmus.is_stale("road")
+
+
+def test_build_rejects_unknown_names():
+    import build_fmus
+
+    with pytest.raises(ValueError, match="unknown FMU.*known: .*occupant"):
+        build_fmus.build(["no_such_fmu"])
+
+
+def test_build_script_exits_zero_and_prints_its_time():
+    r = subprocess.run([sys.executable, str(ROOT / "build_fmus.py"), "road"], capture_output=True, text=True,
+                       cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    assert "FMU(s) OK in" in r.stdout and " s " in r.stdout
+
+
+def test_output_dependencies_cover_every_direct_feedthrough(built_fmus):
+    """Black box: an output that changes when an input is set (no step in
+    between) must list that input in ModelStructure/Outputs."""
+    from fmpy import read_model_description
+
+    for name in FMUS:
+        path = built_fmus[name]
+        md = read_model_description(str(path))
+        deps = {u.variable.name: (None if u.dependencies is None else {d.name for d in u.dependencies})
+                for u in md.outputs}
+        with cp.FmuInstance(path, "deps") as inst:
+            inst.initialize()
+            cp._run(inst, 20, 1e-3)
+            outs = inst.real_outputs
+            ins = inst.real_inputs
+            if ins:  # outputs read after a step use extrapolated inputs; set them to compare like with like
+                inst.set(**dict(zip(ins, inst.get(*ins))))
+            y0 = np.array(inst.get(*outs))
+            for u in inst.real_inputs:
+                (u0,) = inst.get(u)
+                inst.set(**{u: u0 + (100.0 if u.startswith("seat_force") else 1e-2)})
+                y1 = np.array(inst.get(*outs))
+                inst.set(**{u: u0})
+                for o, a, b in zip(outs, y0, y1):
+                    if a != b:
+                        assert deps[o] is None or u in deps[o], f"{name}: {o} depends on {u} but does not say so"
+
+
+# --- the checks catch broken FMUs ---------------------------------------------------------------
+
+
+def _rewrite_description(src: Path, dst: Path, edit):
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                data = edit(data.decode()).encode()
+            zout.writestr(item, data)
+    return dst
+
+
+def test_model_description_check_flags_a_missing_unit(built_fmus, tmp_path):
+    bad = _rewrite_description(built_fmus["road"], tmp_path / "bad.fmu",
+                               lambda s: s.replace('unit="m/s" ', "", 1).replace(' unit="m/s"', "", 1))
+    problems = cp.check_model_description(bad)
+    assert any("has no unit" in p for p in problems), problems
+
+
+def test_contract_check_names_missing_and_feedthrough_variables(built_fmus, tmp_path):
+    def edit(s):
+        s = s.replace('name="seat_force_z"', 'name="seat_force_vertical"')
+        s = s.replace('name="zr_rr"', 'name="zr_rear_right"')
+        return s
+
+    bad = _rewrite_description(built_fmus["full_car"], tmp_path / "bad_vehicle.fmu", edit)
+    problems = check_vehicle_fmu(bad)
+    assert any("missing required input 'seat_force_z'" in p for p in problems), problems
+    assert any("missing required input 'zr_rr'" in p for p in problems), problems
+    # seat_z depending on an input
+    import re
+
+    def feedthrough(s):
+        md = s
+        idx = [m.start() for m in re.finditer("<ScalarVariable ", md)]
+        names = [re.search(r'name="([^"]+)"', md[i:]).group(1) for i in idx]
+        i_seat_z = names.index("seat_z") + 1
+        i_force = names.index("seat_force_z") + 1
+        return re.sub(rf'<Unknown index="{i_seat_z}" dependencies="[^"]*"',
+                      f'<Unknown index="{i_seat_z}" dependencies="{i_force}"', md, count=1)
+
+    bad2 = _rewrite_description(built_fmus["full_car"], tmp_path / "bad_vehicle2.fmu", feedthrough)
+    problems = check_vehicle_fmu(bad2)
+    assert any("'seat_z' depends directly on input(s) seat_force_z" in p for p in problems), problems
+    assert check_vehicle_fmu(built_fmus["occupant"])  # not a vehicle at all
+
+
+SLOPPY = '''
+from pythonfmu import Fmi2Slave, Fmi2Causality, Real
+
+
+class SloppyCompliance(Fmi2Slave):
+    description = "accepts anything"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.u = 0.0
+        self.y = 0.0
+        self.register_variable(Real("u", causality=Fmi2Causality.input, description="input"))
+        self.register_variable(Real("y", causality=Fmi2Causality.output, description="output"))
+
+    def do_step(self, current_time, step_size):
+        self.y = self.y + self.u * step_size
+        return True
+'''
+
+
+def test_bad_input_check_flags_an_fmu_that_accepts_nan(tmp_path):
+    script = tmp_path / "sloppy_compliance_fmu.py"
+    script.write_text(textwrap.dedent(SLOPPY))
+    # a fresh process: this one may hold the pythonfmu copy embedded in an FMU, which cannot build
+    subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(tmp_path)], check=True,
+                   capture_output=True, cwd=tmp_path)
+    path = tmp_path / "SloppyCompliance.fmu"
+    problems = cp.check_bad_inputs(path, tmpdir=tmp_path)
+    assert any("input u = nan: accepted with status OK" in p for p in problems), problems
+    assert any("step size 0.0: accepted with status OK" in p for p in problems), problems
+    # and pythonfmu 0.7 writes no units
+    assert any("has no unit" in p for p in cp.check_model_description(path))
+
+
+# --- occupant-specific behaviour -----------------------------------------------------------------
+
+
+def test_occupant_lower_limbs_off_zeroes_their_outputs(built_fmus):
+    from ridecomfort_core.occupant import LOWER_LIMB_SEGMENTS
+
+    with cp.FmuInstance(built_fmus["occupant"], "no_limbs") as inst:
+        inst.initialize(lower_limbs=False)
+        cp._run(inst, 50, 1e-3)
+        for seg in LOWER_LIMB_SEGMENTS:
+            assert inst.get(f"{seg}_z", f"{seg}_az", f"{seg}_x", f"{seg}_ax") == [0.0] * 4
+        assert abs(inst.get("head_az")[0]) > 0  # the rest moves
+        assert inst.get("force_floor_z") == [0.0]  # feet gone: nothing on the floor
+
+
+def test_occupant_expected_total_mass_accepts_the_sets_own_total(built_fmus):
+    from ridecomfort.params import load_parameters
+
+    total = load_parameters().total_mass  # the default set, loaded by the analysis layer
+    with cp.FmuInstance(built_fmus["occupant"], "mass") as inst:
+        inst.initialize(expected_total_mass=total)
+        inst.slave.doStep(0.0, 1e-3)
+        assert inst.errors() == []
+    with cp.FmuInstance(built_fmus["occupant"], "mass_off") as inst:
+        inst.initialize(expected_total_mass=total + 1e-5)  # 1e-5 kg off: above the 1e-6 kg tolerance
+        with pytest.raises(Exception):
+            inst.slave.doStep(0.0, 1e-3)
+        assert any("expected_total_mass" in m for m in inst.errors())
+
+
+def test_occupant_outputs_follow_the_current_inputs(built_fmus):
+    """Forces have direct feedthrough: a static seat offset dz with the body
+    at rest pulls the seat pan by the static stiffness path at once."""
+    with cp.FmuInstance(built_fmus["occupant"], "feedthrough") as inst:
+        inst.initialize()
+        assert inst.get("force_total_z") == [0.0]
+        inst.set(seat_z=1e-3)
+        (f1,) = inst.get("force_total_z")
+        inst.set(seat_z=2e-3)
+        (f2,) = inst.get("force_total_z")
+        assert f1 < 0  # seat pushed up into a body at rest: the body pushes the seat down
+        np.testing.assert_allclose(f2, 2 * f1, rtol=1e-12)  # linear in the input, no step taken
+
+
+def test_default_parameter_set_is_the_project_default(built_fmus):
+    from ridecomfort.params import DEFAULT_SET, PARAMS_DIR
+
+    expected = DEFAULT_SET if (PARAMS_DIR / f"{DEFAULT_SET}.toml").exists() else "initial"
+    with cp.FmuInstance(built_fmus["occupant"], "default_set") as inst:
+        assert inst.get("parameter_set") == [expected]
+
+
+def test_nan_never_reaches_the_outputs(built_fmus):
+    with cp.FmuInstance(built_fmus["occupant"], "nan") as inst:
+        inst.initialize()
+        cp._run(inst, 10, 1e-3)
+        before = inst.get("head_az")
+        try:
+            inst.set(seat_z=math.nan)
+        except Exception:  # noqa: BLE001 - status is the point of another test
+            pass
+        assert inst.get("head_az") == before and math.isfinite(before[0])
