@@ -53,7 +53,6 @@ weighted sum picks the returned solution.
 from __future__ import annotations
 
 import csv
-import os
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -314,7 +313,8 @@ class Objective:
     normalisation : {"gof", "raw"}
         See the module docstring.
     workers : int
-        Threads sharing a batch solve (default: up to 2, this machine's cores).
+        Threads sharing a batch solve (default 1; on a loaded 2-core machine
+        2 threads gave no gain).
     """
 
     target: Target
@@ -322,7 +322,7 @@ class Objective:
     lower_limbs: bool = True
     weights: tuple = (1.0, 1.0, 1.0, 1.0)
     normalisation: str = "gof"
-    workers: int = field(default_factory=lambda: min(2, os.cpu_count() or 1))
+    workers: int = 1
     evaluations: int = field(default=0, init=False)
 
     def __post_init__(self):

@@ -55,7 +55,7 @@ class BatchOccupant:
     """
 
     def __init__(self, backrest_angle: float = 24.0, lower_limbs: bool = True, excitation: str = "platform",
-                 max_chunk: int = 500_000):
+                 max_chunk: int = 250_000):
         if not np.isfinite(backrest_angle) or not (-10.0 <= backrest_angle <= 60.0):
             raise ParameterError(f"backrest angle must be within -10..60 deg from vertical, got {backrest_angle!r}")
         if excitation not in ("platform", "seat"):
@@ -103,6 +103,87 @@ class BatchOccupant:
             E = np.vstack([np.eye(2), np.zeros((2 * (len(BASES) - 1), 2))])
         self.E = E
         self._N = N
+        self._build_elimination(idx)
+
+    def _build_elimination(self, idx):
+        """Block (segment) graph of the body matrices and a greedy minimum-degree
+        elimination order with its fill-in, for :meth:`_solve_blocks`."""
+        nodes = range(len(self.segments))
+        adj = {i: set() for i in nodes}
+        for c in self.connections:
+            if not c.to_base:
+                i, j = idx[c.a] // 2, idx[c.b] // 2
+                adj[i].add(j)
+                adj[j].add(i)
+        work = {i: set(a) for i, a in adj.items()}
+        order, steps = [], []
+        left = set(nodes)
+        while left:
+            k = min(left, key=lambda i: (len(work[i] & left), i))
+            nb = sorted(work[k] & left)
+            for i in nb:          # fill-in: the neighbours become a clique
+                work[i].update(j for j in nb if j != i)
+            order.append(k)
+            steps.append((k, tuple(nb)))
+            left.remove(k)
+        self._steps = steps
+        self._pairs = sorted({(i, i) for i in nodes} | {(i, j) for i in nodes for j in work[i]})
+
+    def _solve_blocks(self, Kqq, Cqq, m, w, rhs):
+        """Solve ``(K - w^2 M + i w C) q = rhs`` for every set and frequency by
+        block Gaussian elimination on the segment graph (2x2 blocks, no
+        pivoting, minimum-degree order).
+
+        No pivoting is safe here: ``C`` is positive definite (every direct
+        damping entry >= 100 N.s/m, every segment damped to a base through
+        some path) so ``Im(x^H Z x) = w x^H C x > 0`` for ``x != 0``; every
+        diagonal block and Schur complement inherits this and is nonsingular.
+        Shapes: Kqq, Cqq (b, n, n); m (b, n); w (nf,); rhs (b, nf, n).
+        Returns q (b, nf, n).
+        """
+        b, nf = rhs.shape[:2]
+        S = b * nf
+        # blocks stored as (2, 2, S) and vectors as (2, S): the set-frequency
+        # index last, so each 2x2 product is a few whole-array operations
+        jw = (1j * w)[None, None, None, :]
+        w2 = (w ** 2)[None, :]
+
+        def mm(A, B):
+            return A[:, 0, None] * B[None, 0] + A[:, 1, None] * B[None, 1]
+
+        def mv(A, x):
+            return A[:, 0] * x[0] + A[:, 1] * x[1]
+
+        Z = {}
+        for i, j in self._pairs:
+            kb = np.moveaxis(Kqq[:, 2 * i:2 * i + 2, 2 * j:2 * j + 2], 0, -1)[..., None]   # (2, 2, b, 1)
+            cb = np.moveaxis(Cqq[:, 2 * i:2 * i + 2, 2 * j:2 * j + 2], 0, -1)[..., None]
+            blk = kb + jw * cb                                                               # (2, 2, b, nf)
+            if i == j:
+                for d in (0, 1):
+                    blk[d, d] -= m[:, 2 * i + d, None] * w2
+            Z[i, j] = blk.reshape(2, 2, S)
+        r = {i: np.moveaxis(rhs[:, :, 2 * i:2 * i + 2], -1, 0).reshape(2, S) for i in range(len(self.segments))}
+        inv = {}
+        for k, nb in self._steps:
+            D = Z[k, k]
+            det = D[0, 0] * D[1, 1] - D[0, 1] * D[1, 0]
+            Di = np.empty_like(D)
+            Di[0, 0], Di[0, 1], Di[1, 0], Di[1, 1] = D[1, 1] / det, -D[0, 1] / det, -D[1, 0] / det, D[0, 0] / det
+            inv[k] = Di
+            for i in nb:
+                L = mm(Z[i, k], Di)
+                for j in nb:
+                    Z[i, j] = Z[i, j] - mm(L, Z[k, j])
+                r[i] = r[i] - mv(L, r[k])
+        x = {}
+        for k, nb in reversed(self._steps):
+            acc = r[k]
+            for j in nb:
+                acc = acc - mv(Z[k, j], x[j])
+            x[k] = mv(inv[k], acc)
+        q = np.concatenate([x[i] for i in range(len(self.segments))], axis=0)   # (n, S)
+        return q.T.reshape(b, nf, -1)
 
     def dof(self, segment: str, axis: str = "z") -> int:
         try:
@@ -138,7 +219,7 @@ class BatchOccupant:
 
     # --- frequency response ------------------------------------------------------
 
-    def response(self, vectors, f, direction: str = "z", segments=()) -> dict:
+    def response(self, vectors, f, direction: str = "z", segments=(), solver: str = "blocks") -> dict:
         """Responses of every parameter set to seat-point excitation.
 
         Parameters
@@ -152,6 +233,10 @@ class BatchOccupant:
         segments : iterable of str
             Segments whose transmissibility (z and x per unit seat motion) to
             return as well.
+        solver : {"blocks", "dense"}
+            ``blocks`` (default): block elimination on the segment graph,
+            :meth:`_solve_blocks`; ``dense``: ``numpy.linalg.solve`` on the
+            full (n, n) systems (the reference; a few times slower).
 
         Returns
         -------
@@ -191,17 +276,23 @@ class BatchOccupant:
         am = np.empty((B, nf), complex)
         trans = {s: {"z": np.empty((B, nf), complex), "x": np.empty((B, nf), complex)} for s in segments}
         head = self.dof("head", direction)
-        chunk = max(1, self.max_chunk // max(1, nf * n * n))
+        if solver not in ("blocks", "dense"):
+            raise ModelError(f"solver must be 'blocks' or 'dense', got {solver!r}")
+        per_set = nf * n * n if solver == "dense" else nf * 4 * len(self._pairs)
+        chunk = max(1, self.max_chunk // max(1, per_set))
         diag = np.arange(n)
         for a in range(0, B, chunk):
             b = min(B, a + chunk)
-            # Z = K - w^2 M + i w C, written in place (no complex temporaries)
-            Z = np.empty((b - a, nf, n, n), complex)
-            Z.real[...] = Kqq[a:b, None]
-            np.multiply(w[None, :, None, None], Cqq[a:b, None], out=Z.imag)
-            Z.real[:, :, diag, diag] -= (w ** 2)[None, :, None] * m[a:b, None, :]
             rhs = -(ku[a:b, None, :] + (1j * w)[None, :, None] * cu[a:b, None, :])
-            Q = np.linalg.solve(Z, rhs[..., None])[..., 0]   # (b-a, nf, n)
+            if solver == "blocks":
+                Q = self._solve_blocks(Kqq[a:b], Cqq[a:b], m[a:b], w, rhs)
+            else:
+                # Z = K - w^2 M + i w C, written in place (no complex temporaries)
+                Z = np.empty((b - a, nf, n, n), complex)
+                Z.real[...] = Kqq[a:b, None]
+                np.multiply(w[None, :, None, None], Cqq[a:b, None], out=Z.imag)
+                Z.real[:, :, diag, diag] -= (w ** 2)[None, :, None] * m[a:b, None, :]
+                Q = np.linalg.solve(Z, rhs[..., None])[..., 0]   # (b-a, nf, n)
             stht[a:b] = Q[:, :, head]
             # force on the seat pan = -(Zqu^T q + Zuu u); force on the body is its negative
             F_base = -(np.einsum("bn,bfn->bf", kq_sp[a:b], Q) + 1j * w[None] * np.einsum("bn,bfn->bf", cq_sp[a:b], Q)

@@ -29,9 +29,11 @@ def _perturbed_sets(n=3, seed=1):
 @pytest.mark.parametrize("angle", [0.0, 18.0, 24.0])
 @pytest.mark.parametrize("lower_limbs", [True, False])
 @pytest.mark.parametrize("excitation", ["platform", "seat"])
-def test_batch_equals_single_model(angle, lower_limbs, excitation):
+@pytest.mark.parametrize("solver", ["blocks", "dense"])
+def test_batch_equals_single_model(angle, lower_limbs, excitation, solver):
     V = _perturbed_sets()
-    r = BatchOccupant(angle, lower_limbs, excitation, max_chunk=50_000).response(V, F, segments=("pelvis", "head"))
+    r = BatchOccupant(angle, lower_limbs, excitation, max_chunk=50_000).response(V, F, segments=("pelvis", "head"),
+                                                                                 solver=solver)
     for k, v in enumerate(V):
         ref = OccupantModel(OccupantParameters.from_vector(v), angle, lower_limbs, excitation).response(F)
         # 1e-10 relative to the curve's scale: the same linear algebra up to rounding
@@ -67,6 +69,25 @@ def test_static_apparent_mass_limit():
     b = BatchOccupant(24.0).response(p.to_vector(), [0.01])
     # F / omega^2 at 0.01 Hz cancels ~8 digits, so only 1e-8 is meaningful here
     assert_allclose(b["apparent_mass"][0, 0], r["apparent_mass"][0], rtol=1e-8)
+
+
+def test_block_elimination_near_psd_limit():
+    # cross terms at |rho| = 0.999 (nearly singular connection matrices) and the
+    # Eq. (9) corner values: the unpivoted block elimination still matches LAPACK
+    v = load_parameters("initial").to_vector()
+    rng = np.random.default_rng(7)
+    V = []
+    for _ in range(4):
+        w = v.copy()
+        w[10:] = np.where(rng.random(v.size - 10) < 0.5, 100.0, 300000.0)
+        for o in range(10, N_PARAMETERS, 3):
+            w[o + 1] = 0.999 * rng.choice([-1, 1]) * np.sqrt(w[o] * w[o + 2])
+        V.append(w)
+    b = BatchOccupant(24.0)
+    r1 = b.response(V, F, solver="blocks")
+    r2 = b.response(V, F, solver="dense")
+    for key in ("stht", "apparent_mass"):
+        assert_allclose(r1[key], r2[key], rtol=1e-8, atol=1e-10 * np.max(np.abs(r2[key])))
 
 
 def test_bad_shapes():
