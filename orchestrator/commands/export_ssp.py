@@ -1,0 +1,29 @@
+"""``python -m orchestrator export-ssp SCENARIO OUT.ssp``."""
+
+from __future__ import annotations
+
+NAME = "export-ssp"
+HELP = "write a scenario as an SSP 1.0 archive (system structure, FMUs, parameter values)"
+
+
+def add_arguments(p):
+    p.add_argument("scenario", help="scenario TOML file or shipped name")
+    p.add_argument("out", help="output archive, e.g. ride.ssp")
+
+
+def run(args) -> int:
+    from orchestrator import scenario as scn
+    from orchestrator.commands.run import resolve_scenario
+    from orchestrator.run import resolve_fmus
+    from orchestrator.ssp import export_ssp
+
+    if not args.out.endswith(".ssp"):
+        raise ValueError(f"the output archive must end in .ssp, got {args.out!r}")
+    sc = scn.load(resolve_scenario(args.scenario))
+    paths = resolve_fmus(sc)
+    problems = scn.validate(sc, paths)
+    if problems:
+        raise scn.ScenarioError(problems, str(sc.path))
+    out = export_ssp(sc, paths, args.out)
+    print(f"wrote {out} ({len(paths)} FMUs)")
+    return 0

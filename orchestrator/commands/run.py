@@ -1,0 +1,67 @@
+"""``python -m orchestrator run [SCENARIO] [--out DIR]``: co-simulate a
+scenario, write results, summary and plots, and report ISO 2631-1 values."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+NAME = "run"
+HELP = "co-simulate a scenario (default: ISO 8608 class C road at 72 km/h) and evaluate ISO 2631-1"
+
+SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios"
+
+
+def resolve_scenario(name):
+    from orchestrator.run import DEFAULT_SCENARIO
+    if name is None:
+        return DEFAULT_SCENARIO
+    p = Path(name)
+    if p.is_file():
+        return p
+    cand = SCENARIO_DIR / f"{name}.toml"
+    if cand.is_file():
+        return cand
+    shipped = ", ".join(sorted(x.stem for x in SCENARIO_DIR.glob("*.toml")))
+    raise FileNotFoundError(f"scenario {name!r} is neither a file nor a shipped scenario ({shipped})")
+
+
+def add_arguments(p):
+    p.add_argument("scenario", nargs="?", default=None, help="scenario TOML file or shipped name (default: class_c_72kmh)")
+    p.add_argument("--out", default=None, help="output folder (default: out/<scenario name>)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def print_iso(iso):
+    if not isinstance(iso, dict) or "error" in iso or "skipped" in iso:
+        print(f"ISO 2631-1: {iso.get('error') or iso.get('skipped')}")
+        return
+    segs = iso.get("signals") or iso.get("segments") or {}
+    if segs:
+        print(f"{'signal':12s} {'a_w [m/s2]':>11s} {'VDV [m/s1.75]':>14s} {'MTVV':>8s} {'crest':>6s}  comfort")
+        for name, r in segs.items():
+            comfort = ", ".join(r.get("comfort", [])) if isinstance(r.get("comfort"), list) else r.get("comfort", "")
+            print(f"{name:12s} {r.get('aw', float('nan')):11.4f} {r.get('vdv', float('nan')):14.4f} "
+                  f"{r.get('mtvv', float('nan')):8.4f} {r.get('crest_factor', float('nan')):6.2f}  {comfort}")
+            for w in r.get("warnings", []):
+                print(f"{'':12s} warning: {w}")
+
+
+def run(args) -> int:
+    from orchestrator import scenario as scn
+    from orchestrator.run import run as run_scenario
+
+    path = resolve_scenario(args.scenario)
+    sc = scn.load(path)
+    out = Path(args.out) if args.out else Path("out") / path.stem
+    print(f"scenario: {sc.title} ({path})")
+    res, summary = run_scenario(sc, out, progress=not args.quiet)
+    status = "complete" if res.complete else "INCOMPLETE"
+    print(f"{status}: {res.steps} steps of {sc.step:g} s in {res.wall_time:.2f} s wall time")
+    if not res.complete:
+        print(f"error: {res.error}", file=sys.stderr)
+        print(f"partial results kept in {out / summary['results_file']}", file=sys.stderr)
+        return 1
+    print_iso(summary["iso2631"])
+    print(f"results: {out / 'results.csv'}, summary: {out / 'summary.json'}, plots: {out / 'plots.png'}")
+    return 0

@@ -1,0 +1,49 @@
+"""``python -m orchestrator validate SCENARIO``: list every problem at once."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+NAME = "validate"
+HELP = "check a scenario (or a study) and list every problem at once"
+
+
+def add_arguments(p):
+    p.add_argument("file", help="scenario or study TOML file (or a shipped scenario name)")
+
+
+def run(args) -> int:
+    from orchestrator import scenario as scn
+    from orchestrator.commands.run import resolve_scenario
+    from orchestrator.run import resolve_fmus
+
+    path = resolve_scenario(args.file)
+    try:
+        import tomllib
+        with open(path, "rb") as fh:
+            doc = tomllib.load(fh)
+    except Exception as exc:
+        print(f"{path}: not valid TOML: {exc}", file=sys.stderr)
+        return 1
+    if "study" in doc:
+        try:
+            from orchestrator import study
+        except ImportError:
+            print(f"{path}: studies are not supported by this version", file=sys.stderr)
+            return 1
+        problems = study.validate_file(path)
+    else:
+        problems = []
+        sc = scn.parse(doc, path, collect=problems)
+        usable = {n: e for n, e in sc.fmus.items() if e.fmu and (e.fmu in scn.BUILTIN_FMUS or Path(e.fmu).is_file())}
+        if usable and len(usable) == len(sc.fmus):
+            fmu_problems = scn.validate(sc, resolve_fmus(sc))
+            problems += [p for p in fmu_problems if p not in problems]
+    if problems:
+        print(f"{path}: {len(problems)} problem(s)", file=sys.stderr)
+        for p in problems:
+            print(f"  - {p}", file=sys.stderr)
+        return 1
+    print(f"{path}: OK")
+    return 0

@@ -1,0 +1,489 @@
+"""The co-simulation master: loads FMI 2.0 co-simulation FMUs through FMPy's
+low-level :class:`fmpy.fmi2.FMU2Slave`, connects variables and steps them
+with a fixed communication step.
+
+One function owns the master algorithm: :meth:`Master.run`. Time is always
+``t0 + k h``, never accumulated.
+
+Coupling schemes
+----------------
+``jacobi``
+    At every communication point ``t_k`` all inputs are set from the outputs
+    at ``t_k``; then every FMU steps from ``t_k`` to ``t_k + h``.
+``gauss-seidel`` (default)
+    FMUs step one after the other in ``order``; an FMU's inputs are set just
+    before it steps, from the outputs its sources have *now*: for a source
+    that has already stepped in this macro step, that is its output at
+    ``t_{k+1}``.
+
+The seat interface is a loop (vehicle motion -> occupant force -> vehicle).
+The ridecomfort FMUs read their inputs as the values at the *start* of the
+step and extend them over the step with the derivative inputs (position,
+velocity, acceleration). With that convention the Gauss-Seidel order
+road -> vehicle -> occupant would hand the occupant the seat motion of
+``t_{k+1}`` as if it were that of ``t_k`` (a lead of one step). So a link can
+be declared ``start_of_step``: its destination always receives the source's
+value at ``t_k`` (the value captured before any FMU of the macro step moved),
+whatever the order. The standard couplings of :mod:`orchestrator.scenario`
+mark every road -> vehicle and vehicle <-> occupant link so; this makes the
+seat-interface exchange time-consistent in both schemes, and the remaining
+coupling error is the zero-order hold of the occupant's force inside the
+vehicle's step (first order in ``h``; measured against the monolithic
+reference in ``benchmarks/bench_cosim.py``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import shutil
+import sys
+import tempfile
+import time as _time
+from ctypes import byref
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["CosimError", "FMUInstance", "Link", "Master", "Result", "SCHEMES"]
+
+SCHEMES = ("gauss-seidel", "jacobi")
+
+
+class CosimError(RuntimeError):
+    """A failure during co-simulation, naming the instance, the call and the
+    simulation time."""
+
+    def __init__(self, message, instance=None, call=None, time=None, log=None):
+        super().__init__(message)
+        self.instance = instance
+        self.call = call
+        self.time = time
+        self.log = log or []
+
+
+@dataclass
+class Variable:
+    name: str
+    vr: int
+    type: str
+    causality: str
+    variability: str
+    unit: str | None
+    start: object = None
+
+
+class FMUInstance:
+    """One FMU instance: model description, variables by name, logging.
+
+    Messages the FMU logs are collected in :attr:`log` (and echoed to
+    ``stderr`` when ``echo`` is true)."""
+
+    def __init__(self, name: str, path, echo: bool = True):
+        from fmpy import extract, read_model_description
+
+        self.name = name
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise FileNotFoundError(f"FMU {self.path} for instance {name!r} does not exist")
+        self.md = read_model_description(str(self.path))
+        if self.md.coSimulation is None:
+            raise CosimError(f"{self.path} is not a co-simulation FMU", instance=name)
+        self.variables = {}
+        for v in self.md.modelVariables:
+            unit = None
+            if v.type == "Real":
+                unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
+            self.variables[v.name] = Variable(v.name, v.valueReference, v.type, v.causality, v.variability,
+                                              unit, v.start)
+        self.echo = echo
+        self.log = []
+        self._tmp = tempfile.mkdtemp(prefix=f"ridecomfort-{name}-")
+        self.unzipdir = extract(str(self.path), unzipdir=self._tmp)
+        self.slave = None
+        self._callbacks = None
+        self._instantiated = False
+        self._initialized = False
+
+    # -- lifecycle ------------------------------------------------------------
+
+    def instantiate(self):
+        from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+        from fmpy.fmi1 import calloc, free
+
+        def logger(component, instance_name, status, category, message):
+            label = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"][status] if 0 <= status <= 5 else str(status)
+            text = message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message)
+            self.log.append((label, text))
+            if self.echo and (status > 0 or self.echo == "all"):
+                print(f"[{self.name}] {label}: {text}", file=sys.stderr)
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+            addLoggerProxy(byref(cb))
+        except Exception:  # pragma: no cover - older FMPy
+            pass
+        self._callbacks = cb
+        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
+                               modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self.name)
+        self.call("instantiate", self.slave.instantiate, callbacks=cb, loggingOn=True)
+        self._instantiated = True
+
+    def call(self, what, fn, *args, time=None, **kw):
+        try:
+            return fn(*args, **kw)
+        except Exception as exc:
+            errors = [t for (lbl, t) in self.log if lbl in ("ERROR", "FATAL", "WARNING", "DISCARD")]
+            detail = f"; FMU said: {errors[-1]}" if errors else ""
+            when = f" at t = {time:.6g} s" if time is not None else ""
+            raise CosimError(f"instance {self.name!r}: {what} failed{when}: {exc}{detail}",
+                             instance=self.name, call=what, time=time, log=list(self.log)) from None
+
+    def var(self, name: str) -> Variable:
+        try:
+            return self.variables[name]
+        except KeyError:
+            raise CosimError(f"instance {self.name!r} ({self.path.name}) has no variable {name!r}",
+                             instance=self.name) from None
+
+    def set_value(self, name, value, time=None):
+        v = self.var(name)
+        s = self.slave
+        if v.type == "Real":
+            self.call(f"setReal({name})", s.setReal, [v.vr], [float(value)], time=time)
+        elif v.type in ("Integer", "Enumeration"):
+            self.call(f"setInteger({name})", s.setInteger, [v.vr], [int(value)], time=time)
+        elif v.type == "Boolean":
+            self.call(f"setBoolean({name})", s.setBoolean, [v.vr], [bool(value)], time=time)
+        elif v.type == "String":
+            self.call(f"setString({name})", s.setString, [v.vr], [str(value)], time=time)
+        else:  # pragma: no cover
+            raise CosimError(f"variable {name!r} of type {v.type} cannot be set", instance=self.name)
+
+    def get_value(self, name, time=None):
+        v = self.var(name)
+        s = self.slave
+        fn = {"Real": s.getReal, "Integer": s.getInteger, "Enumeration": s.getInteger,
+              "Boolean": s.getBoolean, "String": s.getString}[v.type]
+        return self.call(f"get{v.type}({name})", fn, [v.vr], time=time)[0]
+
+    def close(self):
+        """Terminate (if initialised) and free; never raises."""
+        s = self.slave
+        if s is not None:
+            if self._initialized:
+                with contextlib.suppress(Exception):
+                    s.terminate()
+            if self._instantiated:
+                with contextlib.suppress(Exception):
+                    s.freeInstance()
+            with contextlib.suppress(Exception):
+                s.freeLibrary()
+        self.slave = None
+        self._instantiated = self._initialized = False
+        shutil.rmtree(self._tmp, ignore_errors=True)
+
+
+@dataclass(frozen=True)
+class Link:
+    """``src.out -> dst.in``; ``start_of_step`` as explained in the module."""
+
+    src: str
+    src_var: str
+    dst: str
+    dst_var: str
+    start_of_step: bool = False
+
+    def __str__(self):
+        return f"{self.src}.{self.src_var} -> {self.dst}.{self.dst_var}"
+
+
+@dataclass
+class Result:
+    time: np.ndarray
+    columns: dict            # "instance.variable" -> ndarray
+    units: dict              # "instance.variable" -> unit string or ""
+    complete: bool
+    steps: int
+    wall_time: float
+    error: str | None = None
+    fmu_info: dict = field(default_factory=dict)
+    messages: dict = field(default_factory=dict)
+
+    def __getitem__(self, name):
+        return self.columns[name]
+
+
+class Master:
+    """Fixed-step co-simulation master.
+
+    Parameters
+    ----------
+    fmus : dict name -> path
+    parameters : dict name -> {variable: value}
+        Set after instantiation, before initialisation.
+    links : list of Link
+    start, stop, step : float
+        Start time, stop time and communication step [s].
+    scheme : "gauss-seidel" or "jacobi"
+    order : list of instance names (Gauss-Seidel order; default: as given)
+    record : list of "instance.variable" (Real outputs) to record
+    record_every : int
+        Record every n-th communication point (decimation); 1 = every step.
+    progress : bool
+        Show a progress bar (tqdm, stderr).
+    """
+
+    def __init__(self, fmus, links, start=0.0, stop=1.0, step=1e-3, parameters=None,
+                 scheme="gauss-seidel", order=None, record=(), record_every=1, progress=False,
+                 echo=True, abort_after=None):
+        if scheme not in SCHEMES:
+            raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
+        if not (step > 0 and math.isfinite(step)):
+            raise ValueError(f"communication step must be > 0 s, got {step!r}")
+        if not stop > start:
+            raise ValueError(f"stop time ({stop}) must be after start time ({start})")
+        self.fmu_paths = dict(fmus)
+        self.links = list(links)
+        self.start, self.stop, self.step = float(start), float(stop), float(step)
+        self.parameters = parameters or {}
+        self.scheme = scheme
+        self.order = list(order) if order else list(self.fmu_paths)
+        if sorted(self.order) != sorted(self.fmu_paths):
+            raise ValueError(f"order {self.order} must list every instance exactly once: {list(self.fmu_paths)}")
+        self.record = list(record)
+        self.record_every = max(1, int(record_every))
+        self.progress = progress
+        self.echo = echo
+        self.abort_after = abort_after  # testing aid: raise KeyboardInterrupt after n steps
+        self.n_steps = int(round((self.stop - self.start) / self.step))
+        if self.n_steps < 1:
+            raise ValueError("the experiment is shorter than one communication step")
+
+    # -- checks ---------------------------------------------------------------
+
+    @staticmethod
+    def check_links(instances, links):
+        """Every problem with the links, as messages (both ends exist,
+        causality, type, units)."""
+        problems = []
+        seen_inputs = {}
+        for ln in links:
+            a, b = instances.get(ln.src), instances.get(ln.dst)
+            if a is None:
+                problems.append(f"connection {ln}: unknown instance {ln.src!r}")
+            if b is None:
+                problems.append(f"connection {ln}: unknown instance {ln.dst!r}")
+            if a is None or b is None:
+                continue
+            va, vb = a.variables.get(ln.src_var), b.variables.get(ln.dst_var)
+            if va is None:
+                problems.append(f"connection {ln}: {ln.src} has no variable {ln.src_var!r}")
+            if vb is None:
+                problems.append(f"connection {ln}: {ln.dst} has no variable {ln.dst_var!r}")
+            if va is None or vb is None:
+                continue
+            if va.causality != "output":
+                problems.append(f"connection {ln}: {ln.src}.{ln.src_var} has causality {va.causality!r}, expected 'output'")
+            if vb.causality != "input":
+                problems.append(f"connection {ln}: {ln.dst}.{ln.dst_var} has causality {vb.causality!r}, expected 'input'")
+            if va.type != vb.type:
+                problems.append(f"connection {ln}: type {va.type} -> {vb.type} differ")
+            if (va.unit or "") != (vb.unit or ""):
+                problems.append(f"connection {ln}: unit {va.unit or '(none)'} -> {vb.unit or '(none)'} differ")
+            key = (ln.dst, ln.dst_var)
+            if key in seen_inputs:
+                problems.append(f"connection {ln}: input {ln.dst}.{ln.dst_var} is already driven by {seen_inputs[key]}")
+            seen_inputs[key] = str(ln)
+        return problems
+
+    # -- the algorithm ------------------------------------------------------------
+
+    def run(self) -> Result:
+        t_wall = _time.perf_counter()
+        h, t0, n = self.step, self.start, self.n_steps
+        rec_names = list(self.record)
+        n_rec = n // self.record_every + 1
+        times = np.full(n_rec, np.nan)
+        data = np.full((n_rec, len(rec_names)), np.nan)
+        k_rec = 0
+        k = 0
+        done = 0  # communication steps completed
+        complete = False
+        error = None
+        instances = {}
+        units = {}
+        info = {}
+        bar = None
+        with contextlib.ExitStack() as stack:
+            try:
+                for name, path in self.fmu_paths.items():
+                    inst = FMUInstance(name, path, echo=self.echo)
+                    stack.callback(inst.close)
+                    instances[name] = inst
+                    info[name] = {"path": str(path), "model": inst.md.modelName,
+                                  "version": inst.md.version, "guid": inst.md.guid,
+                                  "generation_tool": inst.md.generationTool}
+                problems = self.check_links(instances, self.links)
+                for full in rec_names:
+                    iname, _, vname = full.partition(".")
+                    if iname not in instances or vname not in instances[iname].variables:
+                        problems.append(f"record: unknown variable {full!r}")
+                    elif instances[iname].variables[vname].type != "Real":
+                        problems.append(f"record: {full!r} is not a Real")
+                    else:
+                        units[full] = instances[iname].variables[vname].unit or ""
+                for iname, pars in self.parameters.items():
+                    if iname not in instances:
+                        problems.append(f"parameters for unknown instance {iname!r}")
+                        continue
+                    for pname in pars:
+                        v = instances[iname].variables.get(pname)
+                        if v is None:
+                            problems.append(f"{iname}: no variable {pname!r} to set")
+                        elif v.causality not in ("parameter", "input"):
+                            problems.append(f"{iname}.{pname} has causality {v.causality!r}; only parameters and inputs can be set")
+                if problems:
+                    raise CosimError("cannot set up the co-simulation:\n  " + "\n  ".join(problems))
+
+                # instantiate, parameters, initialisation
+                for name in self.order:
+                    inst = instances[name]
+                    inst.instantiate()
+                    for pname, value in self.parameters.get(name, {}).items():
+                        inst.set_value(pname, value, time=t0)
+                    inst.call("setupExperiment", inst.slave.setupExperiment, startTime=t0, stopTime=self.stop, time=t0)
+                    inst.call("enterInitializationMode", inst.slave.enterInitializationMode, time=t0)
+                    inst._initialized = True
+                plan = self._plan(instances)
+                # propagate initial outputs in order, then exit initialisation
+                self._exchange_all(instances, plan, t0)
+                for name in self.order:
+                    inst = instances[name]
+                    inst.call("exitInitializationMode", inst.slave.exitInitializationMode, time=t0)
+                self._exchange_all(instances, plan, t0)
+                rec_plan = self._record_plan(instances, rec_names)
+                times[0] = t0
+                data[0] = self._sample(instances, rec_plan, t0)
+                k_rec = 1
+                if self.progress:
+                    from tqdm import tqdm
+                    bar = tqdm(total=n, unit="step", desc="co-simulation", file=sys.stderr,
+                               mininterval=0.5, leave=False)
+                    stack.callback(bar.close)
+                snapshot = {}
+                for k in range(n):
+                    t = t0 + k * h
+                    # values of every link source at t_k (before anyone moves)
+                    for (iname, vrs, key) in plan["sources"]:
+                        snapshot[key] = instances[iname].slave.getReal(vrs)
+                    if self.scheme == "jacobi":
+                        for name in self.order:
+                            self._set_inputs(instances[name], plan, name, snapshot, instances, t, live=False)
+                        for name in self.order:
+                            inst = instances[name]
+                            inst.call("doStep", inst.slave.doStep, t, h, time=t)
+                    else:
+                        for name in self.order:
+                            inst = instances[name]
+                            self._set_inputs(inst, plan, name, snapshot, instances, t, live=True)
+                            inst.call("doStep", inst.slave.doStep, t, h, time=t)
+                    done = k + 1
+                    if (k + 1) % self.record_every == 0:
+                        t1 = t0 + (k + 1) * h
+                        times[k_rec] = t1
+                        data[k_rec] = self._sample(instances, rec_plan, t1)
+                        k_rec += 1
+                    if bar is not None and (k & 255) == 0:
+                        bar.update(min(256, n - bar.n))
+                    if self.abort_after is not None and k + 1 >= self.abort_after:
+                        raise KeyboardInterrupt
+                complete = True
+            except KeyboardInterrupt:
+                error = f"interrupted at t = {t0 + done * h:.6g} s after {done} of {n} steps"
+            except CosimError as exc:
+                error = str(exc)
+            except Exception as exc:  # an FMU or FMPy failure outside a wrapped call
+                error = f"co-simulation failed at t = {t0 + done * h:.6g} s: {type(exc).__name__}: {exc}"
+        messages = {name: list(inst.log) for name, inst in instances.items()}
+        cols = {nm: data[:k_rec, i].copy() for i, nm in enumerate(rec_names)}
+        return Result(time=times[:k_rec].copy(), columns=cols, units=units, complete=complete,
+                      steps=done, wall_time=_time.perf_counter() - t_wall, error=error,
+                      fmu_info=info, messages=messages)
+
+    # -- plumbing -------------------------------------------------------------------
+
+    def _plan(self, instances):
+        """Pre-resolve value references: per destination, its incoming links."""
+        sources = {}
+        for ln in self.links:
+            sources.setdefault(ln.src, []).append(ln.src_var)
+        src_list = []
+        src_index = {}
+        for iname, vnames in sources.items():
+            vnames = list(dict.fromkeys(vnames))
+            vrs = [instances[iname].var(v).vr for v in vnames]
+            src_list.append((iname, vrs, iname))
+            for j, v in enumerate(vnames):
+                src_index[(iname, v)] = j
+        incoming = {name: [] for name in instances}
+        for ln in self.links:
+            incoming[ln.dst].append((ln.src, src_index[(ln.src, ln.src_var)],
+                                     instances[ln.src].var(ln.src_var).vr,
+                                     instances[ln.dst].var(ln.dst_var).vr, ln.start_of_step))
+        dst = {}
+        for name, lst in incoming.items():
+            dst[name] = ([x[3] for x in lst], lst)
+        return {"sources": src_list, "incoming": dst}
+
+    def _set_inputs(self, inst, plan, name, snapshot, instances, t, live):
+        vrs, lst = plan["incoming"][name]
+        if not vrs:
+            return
+        vals = []
+        cache = {}
+        for (src, j, src_vr, _dst_vr, sos) in lst:
+            if live and not sos:
+                if src not in cache:
+                    cache[src] = dict(zip(*[[x[2] for x in lst if x[0] == src],
+                                            instances[src].slave.getReal([x[2] for x in lst if x[0] == src])]))
+                vals.append(cache[src][src_vr])
+            else:
+                vals.append(snapshot[src][j])
+        for v in vals:
+            if not math.isfinite(v):
+                bad = [f"{src}" for (src, *_r) in lst]
+                raise CosimError(f"instance {name!r}: an input from {sorted(set(bad))} is not finite ({v}) at t = {t:.6g} s",
+                                 instance=name, call="setReal", time=t)
+        inst.call("setReal", inst.slave.setReal, vrs, vals, time=t)
+
+    def _exchange_all(self, instances, plan, t):
+        for name in self.order:
+            vrs, lst = plan["incoming"][name]
+            if not vrs:
+                continue
+            vals = [instances[src].slave.getReal([src_vr])[0] for (src, _j, src_vr, _d, _s) in lst]
+            instances[name].call("setReal", instances[name].slave.setReal, vrs, vals, time=t)
+
+    @staticmethod
+    def _record_plan(instances, names):
+        groups = {}
+        for i, full in enumerate(names):
+            iname, _, vname = full.partition(".")
+            groups.setdefault(iname, ([], []))
+            groups[iname][0].append(instances[iname].var(vname).vr)
+            groups[iname][1].append(i)
+        return [(iname, vrs, np.array(idx)) for iname, (vrs, idx) in groups.items()]
+
+    @staticmethod
+    def _sample(instances, rec_plan, t):
+        row = np.empty(sum(len(v) for _, v, _ in rec_plan))
+        for iname, vrs, idx in rec_plan:
+            row[idx] = instances[iname].call("getReal", instances[iname].slave.getReal, vrs, time=t)
+        return row

@@ -1,0 +1,187 @@
+"""``run(scenario) -> Result``: resolve FMUs, couple, simulate, evaluate and
+write results atomically.
+
+Outputs in ``out_dir``:
+
+* ``results.csv`` — ``time`` and ``instance.variable`` columns; units in the
+  sidecar ``units.json`` (and in ``summary.json``);
+* ``summary.json`` — scenario, FMU versions, steps, wall time, complete or
+  not, and per-segment ISO 2631-1 results;
+* ``plots.png`` — segment accelerations, seat force, road input.
+
+A run that did not finish writes ``results.partial.csv`` and a summary with
+``"complete": false`` instead; nothing half-written carries a complete name.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import time as _time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ._common import atomic_savefig, atomic_write_text, to_jsonable
+from .master import Master, Result
+from .scenario import BUILTIN_FMUS, Scenario, ScenarioError, links_for, validate
+
+__all__ = ["resolve_fmus", "run", "write_outputs", "simulate"]
+
+REPO = Path(__file__).resolve().parent.parent
+DEFAULT_SCENARIO = REPO / "scenarios" / "class_c_72kmh.toml"
+
+
+def resolve_fmus(sc: Scenario, build_dir=None) -> dict:
+    """Instance -> FMU path; built-in names are built (only if missing or stale)."""
+    builtin = sorted({e.fmu for e in sc.fmus.values() if e.fmu in BUILTIN_FMUS})
+    built = {}
+    if builtin:
+        import sys
+        if str(REPO) not in sys.path:  # build_fmus.py lives at the top of the checkout
+            sys.path.insert(0, str(REPO))
+        import build_fmus
+        built = build_fmus.build(builtin, out_dir=build_dir or (REPO / "build" / "fmus"))
+    return {name: Path(built[e.fmu]) if e.fmu in BUILTIN_FMUS else Path(e.fmu) for name, e in sc.fmus.items()}
+
+
+def simulate(sc: Scenario, fmu_paths=None, progress=False, echo=True, step=None, scheme=None,
+             abort_after=None) -> Result:
+    """Validate against the FMUs, then co-simulate. ``step``/``scheme``
+    override the scenario's (for convergence studies)."""
+    fmu_paths = fmu_paths or resolve_fmus(sc)
+    problems = validate(sc, fmu_paths)
+    if problems:
+        raise ScenarioError(problems, str(sc.path or "scenario"))
+    from fmpy import read_model_description
+    from .master import Variable
+    variables = {}
+    for n, p in fmu_paths.items():
+        md = read_model_description(str(p))
+        variables[n] = {v.name: Variable(v.name, v.valueReference, v.type, v.causality, v.variability, None)
+                        for v in md.modelVariables}
+    links = links_for(sc, variables)
+    h = step or sc.step
+    record_every = sc.record_every if step is None else max(1, int(round(sc.record_every * sc.step / h)))
+    m = Master({n: str(p) for n, p in fmu_paths.items()}, links, start=sc.start, stop=sc.stop, step=h,
+               parameters={n: e.parameters for n, e in sc.fmus.items()}, scheme=scheme or sc.scheme,
+               order=sc.order, record=sc.record, record_every=record_every, progress=progress, echo=echo,
+               abort_after=abort_after)
+    return m.run()
+
+
+def evaluate_iso(sc: Scenario, res: Result) -> dict:
+    """ISO 2631-1 results per segment (and the seat input) from a result."""
+    try:
+        from ridecomfort.iso2631 import evaluate_record
+    except ImportError:  # pragma: no cover - module not present
+        return {"error": "ISO 2631-1 module not available"}
+    iso = sc.iso2631
+    t = res.time
+    if len(t) < 3:
+        return {"error": "too few samples to evaluate"}
+    keep = t >= sc.start + iso["discard_initial"] - 1e-12
+    occ = sc.role("occupant")
+    veh = sc.role("vehicle")
+    signals = {}
+    if occ:
+        for s in iso["segments"]:
+            for ax in iso["axes"]:
+                key = f"{occ[0]}.{s}_a{ax}"
+                if key in res.columns:
+                    signals[f"{s}.{ax}"] = res.columns[key][keep]
+    if veh and iso.get("include_seat", True):
+        for ax in iso["axes"]:
+            key = f"{veh[0]}.seat_a{ax}"
+            if key in res.columns:
+                signals[f"seat.{ax}"] = res.columns[key][keep]
+    if not signals:
+        return {"error": "no segment accelerations recorded"}
+    try:
+        return evaluate_record(t[keep], signals, {"exposure_hours": iso["exposure_hours"],
+                                                 "weighting_z": iso["weighting_z"],
+                                                 "weighting_x": iso["weighting_x"]})
+    except ValueError as exc:
+        return {"error": str(exc)}
+
+
+def _csv(res: Result) -> str:
+    names = list(res.columns)
+    buf = io.StringIO()
+    buf.write(",".join(["time"] + names) + "\n")
+    M = np.column_stack([res.time] + [res.columns[n] for n in names]) if names else res.time[:, None]
+    np.savetxt(buf, M, delimiter=",", fmt="%.10g")
+    return buf.getvalue()
+
+
+def write_outputs(sc: Scenario, res: Result, out_dir, plots=True) -> dict:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    name = "results.csv" if res.complete else "results.partial.csv"
+    # a previous complete result in the same folder must not be mistaken for this run's
+    for stale in ("results.csv", "results.partial.csv", "plots.png"):
+        if (out / stale).exists():
+            (out / stale).unlink()
+    atomic_write_text(out / name, _csv(res))
+    units = {"time": "s", **res.units}
+    atomic_write_text(out / "units.json", json.dumps(units, indent=1))
+    iso = evaluate_iso(sc, res) if res.complete else {"skipped": "run incomplete"}
+    summary = {
+        "scenario": {"title": sc.title, "path": str(sc.path) if sc.path else None, "document": sc.raw},
+        "complete": res.complete,
+        "error": res.error,
+        "results_file": name,
+        "experiment": {"start": sc.start, "stop": sc.stop, "step": sc.step, "scheme": sc.scheme,
+                       "order": sc.order},
+        "steps": res.steps,
+        "wall_time_s": res.wall_time,
+        "fmus": res.fmu_info,
+        "units": units,
+        "iso2631": iso,
+        "data_note": "simulation results; the occupant parameter set and any synthetic inputs are named in the scenario",
+    }
+    atomic_write_text(out / "summary.json", json.dumps(to_jsonable(summary), indent=1))
+    if plots and res.complete:
+        plot(sc, res, out / "plots.png")
+    return summary
+
+
+def plot(sc: Scenario, res: Result, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = res.time
+    occ, veh, road = sc.role("occupant"), sc.role("vehicle"), sc.role("road")
+    fig, ax = plt.subplots(3, 1, figsize=(10, 9), sharex=True)
+    for s in sc.iso2631["segments"]:
+        key = f"{occ[0]}.{s}_az" if occ else None
+        if key in res.columns:
+            ax[0].plot(t, res.columns[key], lw=0.8, label=s)
+    if veh and f"{veh[0]}.seat_az" in res.columns:
+        ax[0].plot(t, res.columns[f"{veh[0]}.seat_az"], lw=0.8, color="k", alpha=0.5, label="seat")
+    ax[0].set_ylabel("vertical acceleration [m/s2]"); ax[0].legend(ncol=5, fontsize=8)
+    for key, lbl in ((f"{occ[0]}.force_total_z" if occ else "", "total z"),
+                     (f"{occ[0]}.force_total_x" if occ else "", "total x")):
+        if key in res.columns:
+            ax[1].plot(t, res.columns[key], lw=0.8, label=lbl)
+    ax[1].set_ylabel("occupant force on body [N]"); ax[1].legend(fontsize=8)
+    for key in [c for c in res.columns if road and c.startswith(f"{road[0]}.zr_")]:
+        ax[2].plot(t, 1e3 * res.columns[key], lw=0.8, label=key.split(".", 1)[1])
+    ax[2].set_ylabel("road elevation [mm]"); ax[2].set_xlabel("time [s]")
+    if ax[2].lines:
+        ax[2].legend(fontsize=8)
+    fig.suptitle(sc.title)
+    fig.tight_layout()
+    atomic_savefig(fig, path, dpi=100)
+    plt.close(fig)
+
+
+def run(sc: Scenario, out_dir, progress=True, echo=True, abort_after=None):
+    """Simulate and write the outputs; returns ``(result, summary)``."""
+    t0 = _time.perf_counter()
+    res = simulate(sc, progress=progress, echo=echo, abort_after=abort_after)
+    summary = write_outputs(sc, res, out_dir)
+    summary["total_time_s"] = _time.perf_counter() - t0
+    return res, summary

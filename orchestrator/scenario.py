@@ -1,0 +1,450 @@
+"""Scenario files (TOML): what to simulate, with which FMUs, coupled how,
+recording what, evaluated how.
+
+A scenario::
+
+    title = "ISO 8608 class C road at 72 km/h"
+
+    [experiment]
+    start = 0.0          # s
+    stop = 60.0          # s
+    step = 0.001         # s, communication step
+    scheme = "gauss-seidel"            # or "jacobi"
+    order = ["road", "vehicle", "occupant"]
+    record_interval = 0.001            # s, a multiple of step
+
+    [fmus.road]
+    fmu = "road"                       # built-in name or a path to an .fmu
+    role = "road"                      # road | vehicle | occupant | other
+    [fmus.road.parameters]
+    mode = "iso8608"
+
+    [fmus.vehicle]
+    fmu = "full_car"                   # full_car | quarter_car | path
+    role = "vehicle"
+
+    [fmus.occupant]
+    fmu = "occupant"
+    role = "occupant"
+    [fmus.occupant.parameters]
+    backrest_angle = 24.0
+
+    [road]                             # shorthand for the road FMU's parameters
+    mode = "iso8608"
+    road_class = "C"
+    speed_kmh = 72
+
+    link_timing = "live"               # seat-interface links under Gauss-Seidel: "live" (default) hands
+                                       # each FMU what its sources have now (classic Gauss-Seidel);
+                                       # "start" always the value at t_k (then GS = Jacobi)
+
+    connections = "standard"           # or a list: [[connections]] from = "a.x", to = "b.y", timing = "start"|"live"
+
+    [outputs]
+    record = ["occupant.head_az", "vehicle.seat_az"]   # default: see DEFAULT_RECORD
+
+    [iso2631]
+    segments = ["head", "thorax", "abdomen", "pelvis"]
+    exposure_hours = 8.0
+    discard_initial = 2.0              # s of start-up transient not evaluated
+
+:func:`load` parses and checks the document itself; :func:`validate`
+additionally opens every FMU's model description and checks every variable,
+causality and unit, and returns every problem at once.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .master import SCHEMES, Link
+
+__all__ = ["Scenario", "ScenarioError", "load", "validate", "BUILTIN_FMUS", "standard_links"]
+
+BUILTIN_FMUS = ("occupant", "full_car", "quarter_car", "road")
+ROLES = ("road", "vehicle", "occupant", "other")
+WHEELS = ("fl", "fr", "rl", "rr")
+SEGMENTS_REPORTED = ("head", "thorax", "abdomen", "pelvis")
+
+_TOP = {"title", "description", "experiment", "fmus", "road", "connections", "outputs", "iso2631"}
+_EXPERIMENT = {"start", "stop", "step", "scheme", "order", "record_interval", "link_timing"}
+_FMU = {"fmu", "role", "parameters"}
+_ISO = {"segments", "axes", "exposure_hours", "discard_initial", "weighting_z", "weighting_x", "include_seat"}
+
+
+class ScenarioError(ValueError):
+    """A scenario is invalid; ``problems`` lists every fault found."""
+
+    def __init__(self, problems, where="scenario"):
+        self.problems = list(problems)
+        super().__init__(f"{where} has {len(self.problems)} problem(s):\n  " + "\n  ".join(self.problems))
+
+
+@dataclass
+class FMUEntry:
+    name: str
+    fmu: str
+    role: str
+    parameters: dict
+
+
+@dataclass
+class Scenario:
+    path: Path | None
+    title: str
+    start: float
+    stop: float
+    step: float
+    scheme: str
+    order: list
+    record_every: int
+    fmus: dict                      # name -> FMUEntry
+    connections: object            # "standard" or list of (from, to, timing)
+    record: list
+    iso2631: dict
+    raw: dict = field(repr=False, default_factory=dict)
+    link_timing: str = "live"
+
+    def role(self, role):
+        return [e.name for e in self.fmus.values() if e.role == role]
+
+
+def _num(x):
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def parse(doc: dict, path=None, collect=None) -> Scenario:
+    """Check the document's own structure (no FMU opened).
+
+    Raises :class:`ScenarioError` listing every problem; with ``collect`` (a
+    list), appends the problems to it instead and returns a best-effort
+    scenario, so that a validator can go on to check the FMUs too."""
+    P = []
+    where = str(path) if path else "scenario"
+    if not isinstance(doc, dict):
+        raise ScenarioError(["expected a TOML table"], where)
+    for k in sorted(set(doc) - _TOP):
+        P.append(f"unknown top-level key {k!r}; valid: {', '.join(sorted(_TOP))}")
+    ex = doc.get("experiment")
+    if not isinstance(ex, dict):
+        P.append("missing [experiment] table (start, stop, step)")
+        ex = {}
+    for k in sorted(set(ex) - _EXPERIMENT):
+        P.append(f"experiment: unknown key {k!r}; valid: {', '.join(sorted(_EXPERIMENT))}")
+    start = ex.get("start", 0.0)
+    stop = ex.get("stop")
+    step = ex.get("step")
+    if not _num(start):
+        P.append(f"experiment.start must be a number of seconds, got {start!r}")
+    if stop is None:
+        P.append("experiment.stop is missing (s)")
+    elif not _num(stop):
+        P.append(f"experiment.stop must be a number of seconds, got {stop!r}")
+    if step is None:
+        P.append("experiment.step is missing (communication step, s)")
+    elif not _num(step) or step <= 0:
+        P.append(f"experiment.step must be a positive number of seconds, got {step!r}")
+    if _num(start) and _num(stop) and stop <= start:
+        P.append(f"experiment.stop ({stop}) must be greater than experiment.start ({start})")
+    scheme = ex.get("scheme", "gauss-seidel")
+    link_timing = ex.get("link_timing", "live")
+    if link_timing not in ("start", "live"):
+        P.append(f"experiment.link_timing must be 'start' or 'live', got {link_timing!r}")
+    if scheme not in SCHEMES:
+        P.append(f"experiment.scheme must be one of {', '.join(SCHEMES)}, got {scheme!r}")
+    rec_int = ex.get("record_interval", step)
+    record_every = 1
+    if rec_int is not None and _num(step) and step > 0:
+        if not _num(rec_int) or rec_int <= 0:
+            P.append(f"experiment.record_interval must be a positive number of seconds, got {rec_int!r}")
+        else:
+            ratio = rec_int / step
+            if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+                P.append(f"experiment.record_interval ({rec_int}) must be a whole multiple of experiment.step ({step})")
+            else:
+                record_every = int(round(ratio))
+    if _num(start) and _num(stop) and _num(step) and step > 0 and stop > start:
+        n = (stop - start) / step
+        if abs(n - round(n)) > 1e-6 * max(1.0, n):
+            P.append(f"experiment: (stop - start) / step = {n:g} is not a whole number of steps")
+
+    fm = doc.get("fmus")
+    fmus = {}
+    if not isinstance(fm, dict) or not fm:
+        P.append("missing [fmus.<instance>] tables (at least one FMU)")
+        fm = {}
+    for name, e in fm.items():
+        if not isinstance(e, dict):
+            P.append(f"fmus.{name} must be a table with fmu = ..., role = ...")
+            continue
+        for k in sorted(set(e) - _FMU):
+            P.append(f"fmus.{name}: unknown key {k!r}; valid: {', '.join(sorted(_FMU))}")
+        f = e.get("fmu")
+        if not isinstance(f, str) or not f:
+            P.append(f"fmus.{name}.fmu is missing: a built-in name ({', '.join(BUILTIN_FMUS)}) or a path to an .fmu")
+            f = ""
+        elif f not in BUILTIN_FMUS:
+            fp = Path(f)
+            if path is not None and not fp.is_absolute():
+                fp = Path(path).parent / fp
+            if not fp.suffix == ".fmu":
+                P.append(f"fmus.{name}.fmu = {f!r} is neither a built-in ({', '.join(BUILTIN_FMUS)}) nor an .fmu path")
+            elif not fp.is_file():
+                P.append(f"fmus.{name}.fmu: file {fp} does not exist")
+            f = str(fp)
+        role = e.get("role", {"road": "road", "full_car": "vehicle", "quarter_car": "vehicle",
+                              "occupant": "occupant"}.get(e.get("fmu"), "other"))
+        if role not in ROLES:
+            P.append(f"fmus.{name}.role must be one of {', '.join(ROLES)}, got {role!r}")
+        pars = e.get("parameters", {})
+        if not isinstance(pars, dict):
+            P.append(f"fmus.{name}.parameters must be a table")
+            pars = {}
+        fmus[name] = FMUEntry(name, f, role, dict(pars))
+    for role in ("road", "vehicle", "occupant"):
+        have = [n for n, e in fmus.items() if e.role == role]
+        if len(have) > 1:
+            P.append(f"more than one FMU has role {role!r}: {have}")
+
+    road = doc.get("road")
+    if road is not None:
+        roads = [n for n, e in fmus.items() if e.role == "road"]
+        if not isinstance(road, dict):
+            P.append("[road] must be a table of road-FMU parameters")
+        elif not roads:
+            P.append("[road] is given but no FMU has role 'road'")
+        else:
+            road = dict(road)
+            if "speed_kmh" in road:
+                v = road.pop("speed_kmh")
+                if not _num(v) or v <= 0:
+                    P.append(f"road.speed_kmh must be a positive number, got {v!r}")
+                else:
+                    road["speed"] = v / 3.6
+            for k, v in road.items():
+                fmus[roads[0]].parameters.setdefault(k, v)
+
+    order = ex.get("order")
+    if order is None:
+        order = [n for r in ("road", "vehicle", "occupant", "other") for n, e in fmus.items() if e.role == r]
+    elif not isinstance(order, list) or sorted(order) != sorted(fmus):
+        P.append(f"experiment.order must list every FMU instance exactly once ({', '.join(fmus)}), got {order!r}")
+
+    conns = doc.get("connections", "standard")
+    if conns == "standard":
+        for role in ("vehicle", "occupant"):
+            if not any(e.role == role for e in fmus.values()):
+                P.append(f"connections = 'standard' needs an FMU with role {role!r}")
+    elif isinstance(conns, list):
+        parsed = []
+        for i, c in enumerate(conns):
+            if not isinstance(c, dict) or "from" not in c or "to" not in c:
+                P.append(f"connections[{i}] must be a table with from = 'instance.variable', to = 'instance.variable'")
+                continue
+            bad = [k for k in c if k not in ("from", "to", "timing")]
+            if bad:
+                P.append(f"connections[{i}]: unknown key(s) {bad}; valid: from, to, timing")
+            timing = c.get("timing", "start")
+            if timing not in ("start", "live"):
+                P.append(f"connections[{i}].timing must be 'start' or 'live', got {timing!r}")
+            ok = True
+            for end in ("from", "to"):
+                s = c[end]
+                if not isinstance(s, str) or "." not in s:
+                    P.append(f"connections[{i}].{end} = {s!r} must be 'instance.variable'")
+                    ok = False
+                elif s.split(".", 1)[0] not in fmus:
+                    P.append(f"connections[{i}].{end}: unknown instance {s.split('.', 1)[0]!r}; instances: {', '.join(fmus)}")
+                    ok = False
+            if ok:
+                parsed.append((c["from"], c["to"], timing))
+        conns = parsed
+    else:
+        P.append("connections must be 'standard' or a list of [[connections]] tables")
+        conns = []
+
+    outs = doc.get("outputs", {})
+    record = None
+    if not isinstance(outs, dict):
+        P.append("[outputs] must be a table with record = [...]")
+    else:
+        for k in sorted(set(outs) - {"record"}):
+            P.append(f"outputs: unknown key {k!r}; valid: record")
+        record = outs.get("record")
+        if record is not None:
+            if not isinstance(record, list) or not all(isinstance(r, str) and "." in r for r in record):
+                P.append("outputs.record must be a list of 'instance.variable' strings")
+                record = None
+            else:
+                for r in record:
+                    if r.split(".", 1)[0] not in fmus:
+                        P.append(f"outputs.record: unknown instance in {r!r}; instances: {', '.join(fmus)}")
+    if record is None:
+        record = default_record(fmus)
+
+    iso = doc.get("iso2631", {})
+    if not isinstance(iso, dict):
+        P.append("[iso2631] must be a table")
+        iso = {}
+    for k in sorted(set(iso) - _ISO):
+        P.append(f"iso2631: unknown key {k!r}; valid: {', '.join(sorted(_ISO))}")
+    iso = {"segments": list(SEGMENTS_REPORTED), "axes": ["z", "x"], "exposure_hours": 8.0,
+           "discard_initial": 0.0, "weighting_z": "Wk", "weighting_x": "Wd", "include_seat": True, **iso}
+    if not _num(iso["exposure_hours"]) or iso["exposure_hours"] <= 0:
+        P.append(f"iso2631.exposure_hours must be a positive number of hours, got {iso['exposure_hours']!r}")
+    if not _num(iso["discard_initial"]) or iso["discard_initial"] < 0:
+        P.append(f"iso2631.discard_initial must be >= 0 s, got {iso['discard_initial']!r}")
+    elif _num(start) and _num(stop) and stop > start and iso["discard_initial"] >= stop - start:
+        P.append(f"iso2631.discard_initial ({iso['discard_initial']} s) leaves nothing of the {stop - start} s run to evaluate")
+    from ridecomfort_core.occupant import SEGMENTS
+    for s in iso["segments"]:
+        if s not in SEGMENTS:
+            P.append(f"iso2631.segments: unknown segment {s!r}; valid: {', '.join(SEGMENTS)}")
+    for a in iso["axes"]:
+        if a not in ("x", "z"):
+            P.append(f"iso2631.axes: {a!r} is not 'x' or 'z'")
+
+    if P and collect is None:
+        raise ScenarioError(P, where)
+    if collect is not None:
+        collect.extend(P)
+        start = start if _num(start) else 0.0
+        stop = stop if _num(stop) else start + 1.0
+        step = step if _num(step) and step > 0 else 1e-3
+        if not isinstance(order, list) or sorted(order) != sorted(fmus):
+            order = list(fmus)
+        if not isinstance(conns, (list, str)):
+            conns = []
+    return Scenario(path=Path(path) if path else None, title=str(doc.get("title", Path(path).stem if path else "scenario")),
+                    start=float(start), stop=float(stop), step=float(step), scheme=scheme, order=list(order),
+                    record_every=record_every, fmus=fmus, connections=conns, record=list(record),
+                    iso2631=iso, raw=doc, link_timing=link_timing)
+
+
+def default_record(fmus) -> list:
+    rec = []
+    occ = [n for n, e in fmus.items() if e.role == "occupant"]
+    veh = [n for n, e in fmus.items() if e.role == "vehicle"]
+    road = [n for n, e in fmus.items() if e.role == "road"]
+    for o in occ:
+        for s in SEGMENTS_REPORTED:
+            rec += [f"{o}.{s}_az", f"{o}.{s}_ax"]
+        rec += [f"{o}.force_total_z", f"{o}.force_total_x", f"{o}.force_seat_pan_z"]
+    for v in veh:
+        rec += [f"{v}.seat_az", f"{v}.seat_ax", f"{v}.seat_z"]
+    for r in road:
+        rec += [f"{r}.zr_fl"]
+    return rec
+
+
+def load(path) -> Scenario:
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"scenario file {path} does not exist")
+    try:
+        with open(path, "rb") as fh:
+            doc = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError([f"not valid TOML: {exc}"], str(path)) from None
+    return parse(doc, path)
+
+
+def standard_links(sc: Scenario, variables: dict) -> list:
+    """Road -> vehicle -> occupant -> vehicle by the fixed port names.
+
+    ``variables``: instance -> {name: Variable}; only ports that exist on
+    both sides are linked (a quarter car takes the front-left wheel only).
+    """
+    links = []
+    sos = sc.link_timing == "start"
+    road = sc.role("road")
+    veh = sc.role("vehicle")
+    occ = sc.role("occupant")
+    if road and veh:
+        r, v = road[0], veh[0]
+        for w in WHEELS:
+            for q in ("zr", "vr"):
+                name = f"{q}_{w}"
+                if name in variables[r] and name in variables[v]:
+                    links.append(Link(r, name, v, name, True))  # the road is exogenous: always t_k
+    if veh and occ:
+        v, o = veh[0], occ[0]
+        for q in ("seat_x", "seat_z", "seat_vx", "seat_vz", "seat_ax", "seat_az"):
+            links.append(Link(v, q, o, q, sos))
+        links.append(Link(o, "force_total_x", v, "seat_force_x", sos))
+        links.append(Link(o, "force_total_z", v, "seat_force_z", sos))
+    return links
+
+
+def links_for(sc: Scenario, variables: dict) -> list:
+    if sc.connections == "standard":
+        return standard_links(sc, variables)
+    out = []
+    for frm, to, timing in sc.connections:
+        a, av = frm.split(".", 1)
+        b, bv = to.split(".", 1)
+        out.append(Link(a, av, b, bv, timing == "start"))
+    return out
+
+
+def validate(sc: Scenario, fmu_paths: dict) -> list:
+    """Every problem with the scenario against the FMUs' model descriptions:
+    unknown variables, causality, units, parameter names and values."""
+    from fmpy import read_model_description
+
+    from .master import FMUInstance, Master, Variable
+
+    P = []
+    variables = {}
+    for name, path in fmu_paths.items():
+        try:
+            md = read_model_description(str(path))
+        except Exception as exc:
+            P.append(f"fmus.{name}: cannot read {path}: {exc}")
+            continue
+        vs = {}
+        for v in md.modelVariables:
+            unit = (v.unit or (v.declaredType.unit if v.declaredType is not None else None)) if v.type == "Real" else None
+            vs[v.name] = Variable(v.name, v.valueReference, v.type, v.causality, v.variability, unit, v.start)
+        variables[name] = vs
+        for pname, value in sc.fmus[name].parameters.items():
+            var = vs.get(pname)
+            if var is None:
+                params = sorted(k for k, x in vs.items() if x.causality == "parameter")
+                P.append(f"fmus.{name}.parameters: {pname!r} is not a variable of {Path(path).name}; parameters: {', '.join(params)}")
+                continue
+            if var.causality not in ("parameter", "input"):
+                P.append(f"fmus.{name}.parameters.{pname}: causality is {var.causality!r}, only parameters can be set")
+            expected = {"Real": (int, float), "Integer": (int,), "Enumeration": (int,), "Boolean": (bool,),
+                        "String": (str,)}[var.type]
+            if var.type != "Boolean" and isinstance(value, bool) or not isinstance(value, expected):
+                P.append(f"fmus.{name}.parameters.{pname} = {value!r}: expected a {var.type}")
+            elif var.type == "Real" and not math.isfinite(value):
+                P.append(f"fmus.{name}.parameters.{pname} = {value!r} is not finite")
+    if len(variables) < len(fmu_paths):
+        return P  # an FMU could not be read: its variables cannot be checked
+
+    class _MD:  # light stand-in for FMUInstance in Master.check_links
+        def __init__(self, vs):
+            self.variables = vs
+
+    if sc.role("vehicle"):
+        from ridecomfort_core.vehicle import check_vehicle_variables
+        v = sc.role("vehicle")[0]
+        have = {k: (x.causality, x.unit) for k, x in variables[v].items()}
+        P += [f"fmus.{v} ({Path(fmu_paths[v]).name}) does not satisfy the vehicle contract: {m}"
+              for m in check_vehicle_variables(have)]
+    links = links_for(sc, variables)
+    P += Master.check_links({n: _MD(vs) for n, vs in variables.items()}, links)
+    for r in sc.record:
+        inst, var = r.split(".", 1)
+        vs = variables.get(inst, {})
+        if var not in vs:
+            outs = sorted(k for k, x in vs.items() if x.causality == "output")
+            P.append(f"outputs.record: {inst} has no variable {var!r}; outputs: {', '.join(outs)}")
+        elif vs[var].type != "Real":
+            P.append(f"outputs.record: {r} is a {vs[var].type}, only Real outputs can be recorded")
+    return P

@@ -1,0 +1,198 @@
+"""The co-simulation master, scenarios and `run`: coupling against closed
+forms and the monolithic reference, convergence of both schemes, error
+reporting, partial results, determinism, vehicle swap, SSP export."""
+
+import copy
+import json
+import tomllib
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from orchestrator import scenario as scn
+from orchestrator.cli import main
+from orchestrator.reference import compare, simulate_reference
+from orchestrator.run import run as run_scenario
+from orchestrator.run import simulate
+
+pytestmark = pytest.mark.fmu
+
+ROOT = Path(__file__).resolve().parents[1]
+SCEN = ROOT / "scenarios"
+
+
+def doc(name):
+    with open(SCEN / f"{name}.toml", "rb") as fh:
+        return tomllib.load(fh)
+
+
+def short(name, stop, **experiment):
+    d = copy.deepcopy(doc(name))
+    d["experiment"]["stop"] = stop
+    d["experiment"].update(experiment)
+    d.setdefault("iso2631", {})["discard_initial"] = min(d.get("iso2631", {}).get("discard_initial", 0.0), stop / 2)
+    return scn.parse(d, SCEN / f"{name}.toml")
+
+
+@pytest.fixture(scope="module")
+def fmus(built_fmus):
+    return {"road": built_fmus["road"], "vehicle": built_fmus["full_car"], "occupant": built_fmus["occupant"]}
+
+
+def test_quarter_car_closed_form(built_fmus):
+    """Road -> quarter car (no occupant): steady seat amplitude equals the
+    closed-form 2-DOF base-excitation response, written out by hand."""
+    from ridecomfort_core.vehicle import QuarterCarParameters, SET_A
+
+    p = QuarterCarParameters.from_full_car(SET_A, "front")
+    f0, A = 2.0, 0.01
+    d = {"experiment": {"start": 0.0, "stop": 12.0, "step": 0.001},
+         "fmus": {"road": {"fmu": "road", "parameters": {"mode": "harmonic", "amplitude": A, "frequency": f0}},
+                  "car": {"fmu": "quarter_car", "role": "vehicle"}},
+         "connections": [{"from": "road.zr_fl", "to": "car.zr_fl"}, {"from": "road.vr_fl", "to": "car.vr_fl"}],
+         "outputs": {"record": ["car.seat_z"]}}
+    sc = scn.parse(d)
+    res = simulate(sc, {"road": built_fmus["road"], "car": built_fmus["quarter_car"]}, echo=False)
+    assert res.complete, res.error
+    z = res.columns["car.seat_z"][res.time > 8.0]
+    amp = 0.5 * (z.max() - z.min())
+    w = 2 * np.pi * f0
+    ms, mu, ks, cs, kt, ct = (p.sprung_mass, p.unsprung_mass, p.suspension_stiffness, p.suspension_damping,
+                              p.tyre_stiffness, p.tyre_damping)
+    # [ks + j w cs - ms w^2, -(ks + j w cs); -(ks + j w cs), ks + kt + j w (cs + ct) - mu w^2] q = [0; kt + j w ct]
+    a11 = ks + 1j * w * cs - ms * w ** 2
+    a12 = -(ks + 1j * w * cs)
+    a22 = ks + kt + 1j * w * (cs + ct) - mu * w ** 2
+    zs = -a12 * (kt + 1j * w * ct) / (a11 * a22 - a12 * a12)
+    assert amp == pytest.approx(A * abs(zs), rel=2e-3)
+
+
+@pytest.mark.parametrize("scheme", ["gauss-seidel", "jacobi"])
+def test_schemes_converge_to_monolithic_reference(fmus, scheme):
+    sc = short("harmonic_5hz", 6.0)
+    sc.iso2631["discard_initial"] = 3.0
+    errs = []
+    for h in (0.001, 0.005):
+        res = simulate(sc, fmus, echo=False, step=h, scheme=scheme)
+        assert res.complete, res.error
+        t, ref, _ = simulate_reference(sc, fmus, h=h)
+        c = compare(sc, res, t, ref)
+        errs.append(max(abs(v["relative_error"]) for v in c.values()))
+    assert errs[0] < 0.003  # the issue aims at 0.3 % at 1 ms (1 % required)
+    assert errs[0] < errs[1]
+
+
+def test_class_c_road_coupling_error(fmus):
+    sc = short("class_c_72kmh", 8.0)
+    res = simulate(sc, fmus, echo=False)
+    t, ref, _ = simulate_reference(sc, fmus)
+    c = compare(sc, res, t, ref)
+    for seg, v in c.items():
+        assert abs(v["relative_error"]) < 0.01, (seg, v)
+
+
+def test_scenario_errors_reported_at_once():
+    d = copy.deepcopy(doc("class_c_72kmh"))
+    d["experiment"]["step"] = -1
+    d["experiment"]["scheme"] = "runge-kutta"
+    d["fmus"]["vehicle"]["fmu"] = "tank"
+    d["iso2631"]["segments"] = ["head", "tail"]
+    d["colour"] = 1
+    with pytest.raises(scn.ScenarioError) as e:
+        scn.parse(d)
+    text = str(e.value)
+    for piece in ("experiment.step", "experiment.scheme", "fmus.vehicle.fmu", "'tail'", "'colour'"):
+        assert piece in text
+    assert len(e.value.problems) >= 5
+
+
+def test_validate_against_fmus(fmus):
+    d = copy.deepcopy(doc("harmonic_5hz"))
+    d["fmus"]["occupant"]["parameters"]["backrest_tilt"] = 3.0
+    d["fmus"]["road"]["parameters"] = {"amplitude": "big"}
+    d["outputs"] = {"record": ["occupant.nose_az", "vehicle.seat_az"]}
+    sc = scn.parse(d)
+    problems = scn.validate(sc, fmus)
+    text = "\n".join(problems)
+    assert "backrest_tilt" in text and "amplitude" in text and "nose_az" in text
+    # wrong causality and units in explicit connections
+    d2 = copy.deepcopy(doc("harmonic_5hz"))
+    d2["connections"] = [{"from": "vehicle.seat_z", "to": "occupant.seat_vz"},   # unit m -> m/s
+                         {"from": "occupant.seat_x", "to": "vehicle.seat_force_x"}]  # input as source
+    problems = scn.validate(scn.parse(d2), fmus)
+    text = "\n".join(problems)
+    assert "unit m -> m/s differ" in text and "causality 'input', expected 'output'" in text
+
+
+def test_cli_validate_exit_codes(tmp_path, capsys):
+    assert main(["validate", str(SCEN / "speed_bump.toml")]) == 0
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[experiment]\nstop = 1.0\n[fmus.road]\nfmu = "road"\n[road]\nmode = "harmonic"\nfrequncy = 2\n')
+    assert main(["validate", str(bad)]) == 1
+    err = capsys.readouterr().err
+    assert "experiment.step is missing" in err and "frequncy" in err
+
+
+def test_failure_mid_run_keeps_marked_partial_result(tmp_path):
+    """A bump so high that the road rate overflows when the wheels reach it
+    (t ~ 1.8 s): the run stops there, the partial result is kept and marked."""
+    d = copy.deepcopy(doc("speed_bump"))
+    d["experiment"]["stop"] = 4.0
+    d["road"]["bump_height"] = 1e306
+    sc = scn.parse(d, SCEN / "speed_bump.toml")
+    res, summary = run_scenario(sc, tmp_path, progress=False, echo=False)
+    assert not res.complete
+    assert "t = " in res.error and ("vehicle" in res.error or "road" in res.error)
+    assert 1.0 < res.time[-1] < 3.0
+    assert (tmp_path / "results.partial.csv").exists() and not (tmp_path / "results.csv").exists()
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["complete"] is False and s["results_file"] == "results.partial.csv"
+
+
+def test_interrupt_keeps_partial_and_exit_code(tmp_path, monkeypatch):
+    sc = short("harmonic_5hz", 2.0)
+    res, summary = run_scenario(sc, tmp_path, progress=False, echo=False, abort_after=500)
+    assert not res.complete and "interrupted" in res.error and res.steps == 500
+    data = np.loadtxt(tmp_path / "results.partial.csv", delimiter=",", skiprows=1)
+    assert data.shape[0] == 501  # t0 plus the 500 finished steps
+    assert not (tmp_path / "results.csv").exists()
+
+
+def test_run_outputs_and_determinism(tmp_path):
+    sc = short("class_c_72kmh", 3.0)
+    res1, summary = run_scenario(sc, tmp_path / "a", progress=False, echo=False)
+    res2, _ = run_scenario(sc, tmp_path / "b", progress=False, echo=False)
+    assert res1.complete and res2.complete
+    for k in res1.columns:
+        np.testing.assert_array_equal(res1.columns[k], res2.columns[k])
+    header = (tmp_path / "a" / "results.csv").read_text().splitlines()[0].split(",")
+    assert header[0] == "time" and "occupant.head_az" in header
+    units = json.loads((tmp_path / "a" / "units.json").read_text())
+    assert units["occupant.head_az"] == "m/s2" and units["time"] == "s"
+    s = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert s["complete"] and s["steps"] == 3000 and "aw" in json.dumps(s["iso2631"])
+    assert (tmp_path / "a" / "plots.png").stat().st_size > 10000
+    d = copy.deepcopy(doc("class_c_72kmh"))
+    d["experiment"]["stop"] = 3.0
+    d["road"]["seed"] = 2
+    res3 = simulate(scn.parse(d, SCEN / "class_c_72kmh.toml"), echo=False)
+    assert not np.allclose(res3.columns["occupant.head_az"], res1.columns["occupant.head_az"])
+
+
+def test_quarter_car_swapped_in():
+    sc = short("class_c_72kmh_quarter_car", 2.0)
+    res = simulate(sc, echo=False)
+    assert res.complete, res.error
+    assert np.std(res.columns["occupant.head_az"]) > 0.01
+
+
+def test_export_ssp(tmp_path, fmus):
+    out = tmp_path / "ride.ssp"
+    assert main(["export-ssp", str(SCEN / "harmonic_5hz.toml"), str(out)]) == 0
+    with zipfile.ZipFile(out) as z:
+        names = z.namelist()
+        ssd = z.read("SystemStructure.ssd").decode()
+    assert "SystemStructure.ssd" in names and "resources/occupant.fmu" in names
+    assert 'endConnector="seat_force_z"' in ssd and 'name="amplitude"' in ssd and 'unit="m/s2"' in ssd
