@@ -464,6 +464,14 @@ def _plot_random(res, iso, path):
     return _savefig(fig, path)
 
 
+def _zone(text: str) -> str:
+    """'below the caution zone (...)' -> 'below'."""
+    for word in ("below", "in the", "above"):
+        if text.startswith(word):
+            return {"in the": "in"}.get(word, word)
+    return text
+
+
 def _section_random(params_name, tmp, fast, say, fmu_paths) -> tuple:
     from orchestrator.run import evaluate_iso, resolve_fmus, simulate
     from orchestrator.scenario import parse
@@ -492,25 +500,33 @@ def _section_random(params_name, tmp, fast, say, fmu_paths) -> tuple:
         d = hl.get("directive_2002_44_ec", {})
         rows.append((name, r["weighting"], f"{r['aw']:.3f}", f"{r['vdv']:.3f}", f"{r['mtvv']:.3f}",
                      f"{r['peak']:.2f}", f"{r['crest_factor']:.2f}", f"{r['mtvv_ratio']:.2f}", f"{r['vdv_ratio']:.2f}",
-                     ", ".join(r["comfort"]), hl["eq_B1"]["zone"].split(" (")[0], hl["eq_B2"]["zone"].split(" (")[0],
-                     f"{hl['vdv']['value']:.2f}: " + hl["vdv"]["zone"].split(" (")[0],
+                     ", ".join(r["comfort"]), _zone(hl["eq_B1"]["zone"]), _zone(hl["eq_B2"]["zone"]),
+                     f"{hl['vdv']['value']:.2f}: " + _zone(hl["vdv"]["zone"]),
                      f"{d.get('A8', float('nan')):.3f}: {d.get('A8_status', 'n/a')}",
                      (r.get("fdp_1985") or {}).get("governing", {}).get("allowed_exposure", "-"),
                      "; ".join(r.get("warnings", [])) or "none"))
     h.append("<div style='overflow-x:auto'>" + _table(
         ("signal", "weighting", "a_w [m/s2]", "VDV [m/s1.75]", "MTVV [m/s2]", "peak [m/s2]", "crest factor",
-         "MTVV/a_w", "VDV/(a_w T^1/4)", "comfort (Annex C)", "health B.1", "health B.2", "VDV at 8 h, zone",
+         "MTVV/a_w", "VDV/(a_w T^1/4)", "comfort (Annex C)", "health B.1 zone", "health B.2 zone", "VDV at 8 h, zone",
          "Directive A(8)", "old FDP allowed", "warnings"), rows, tuple(range(2, 9))) + "</div>")
     pts = iso.get("points", {})
     if pts:
         prow = []
         for p, r in pts.items():
-            av = r.get("a_v") or r.get("comfort_value")
-            prow.append((p, _num(av, "{:.3f}"), ", ".join(r.get("comfort", [])) if isinstance(r.get("comfort"), list)
-                         else str(r.get("comfort", "")),
-                         str(((r.get("health") or {}).get("eq_B1") or {}).get("zone", "")).split(" (")[0]))
-        h.append("<p>Per point, axes combined (vibration total value, clause 8.2 / Annex C):</p>")
-        h.append(_table(("point", "a_v [m/s2]", "comfort", "health B.1"), prow, (1,)))
+            hl = r.get("health") or {}
+            d = hl.get("directive_2002_44_ec") or {}
+            prow.append((p, _num(r.get("a_v_comfort"), "{:.3f}"), ", ".join(r.get("comfort", [])),
+                         _num(hl.get("a_v_health"), "{:.3f}"), hl.get("governing_axis_rms", "-"),
+                         _zone((hl.get("eq_B1") or {}).get("zone", "-")),
+                         _zone((hl.get("eq_B2") or {}).get("zone", "-")),
+                         _zone((hl.get("vdv") or {}).get("zone", "-")),
+                         f"{_num(d.get('A8'), '{:.3f}')}: {d.get('A8_status', '-')}",
+                         "; ".join(r.get("warnings", [])) or "none"))
+        h.append("<p>Per point, x and z combined: vibration total value a_v = sqrt(sum k^2 a_w^2) (clause 6.5) with "
+                 "the comfort and the health k factors; the health zones use the axis with the highest k a_w "
+                 "(7.2.3):</p>")
+        h.append(_table(("point", "a_v comfort [m/s2]", "comfort (Annex C)", "a_v health [m/s2]", "governing axis",
+                         "health B.1", "health B.2", "VDV", "Directive A(8) [m/s2]", "warnings"), prow, (1, 3)))
     h.append(_img(_plot_random(res, iso, tmp / "random.png"), "Random road: vertical accelerations and their "
                   "one-third-octave spectra against the old FDP curves.", "random road"))
     h.append(f"<p class='note'>{_e(iso.get('note', ''))}</p>")
