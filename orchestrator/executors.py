@@ -10,10 +10,13 @@ plots. A failing case is recorded with its error and the others go on.
 Executors
 ---------
 :class:`LocalExecutor`
-    ``concurrent.futures.ProcessPoolExecutor`` with the ``spawn`` start
-    method and ``max_tasks_per_child=1``: every case runs in a fresh Python
-    interpreter, so FMU instances (pythonfmu FMUs share one interpreter and
-    one ``sys.modules`` per process) never meet across cases. A worker
+    ``concurrent.futures.ProcessPoolExecutor`` with ``max_tasks_per_child=1``
+    and the ``forkserver`` start method (``spawn`` where there is none):
+    every case runs in a fresh process forked from a server that has
+    imported the libraries but never loaded an FMU, so FMU instances
+    (pythonfmu FMUs share one interpreter and one ``sys.modules`` per
+    process) never meet across cases, and a case does not pay the ~1.8 s of
+    imports a spawned interpreter would. A worker
     process that dies (a crash inside an FMU) breaks the pool; the cases it
     took down with it are then re-run one per pool, so only the culprit is
     recorded as failed.
@@ -30,6 +33,7 @@ Executors
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import hashlib
 import json
@@ -114,31 +118,88 @@ def run_case(spec: dict, fmu_files: dict) -> dict:
 # --- executors ---------------------------------------------------------------------------------
 
 
+#: modules the fork server imports once, so that a case process starts without paying
+#: for them (about 1.8 s per process, mostly scipy.signal, when spawned)
+PRELOAD = ["numpy", "scipy.signal", "fmpy.fmi2", "ridecomfort.iso2631", "orchestrator.run",
+           "orchestrator.study", "orchestrator.executors"]
+
+
+def _local_task(runner, spec, fmu_files, environ):
+    """Run in a case process: take the environment the driver has now (a
+    forked server's copy dates from when the server started)."""
+    os.environ.clear()
+    os.environ.update(environ)
+    return runner(spec, fmu_files)
+
+
+#: one thread per numerical library in a case process: the pool is the parallelism
+#: (the same variables dask's Nanny sets for its workers)
+SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+@contextlib.contextmanager
+def _environ(values):
+    """Set environment variables (those not set already) for the processes
+    started inside the block; restore afterwards."""
+    added = {k: v for k, v in values.items() if k not in os.environ}
+    os.environ.update(added)
+    try:
+        yield
+    finally:
+        for k in added:
+            os.environ.pop(k, None)
+
+
 class LocalExecutor:
-    """One case per fresh spawned process, ``workers`` at a time."""
+    """One case per fresh process, ``workers`` at a time.
+
+    ``start_method``: ``"forkserver"`` (default on POSIX: every case process
+    is forked from a server that has imported :data:`PRELOAD` and never
+    loaded an FMU) or ``"spawn"`` (a new interpreter per case; the default
+    elsewhere). Either way ``max_tasks_per_child=1``: no process runs two
+    cases."""
 
     name = "local"
 
-    def __init__(self, workers: int | None = None):
+    def __init__(self, workers: int | None = None, start_method: str | None = None):
+        import multiprocessing
+
         self.workers = int(workers or os.cpu_count() or 1)
         if self.workers < 1:
             raise ValueError(f"--workers must be at least 1, got {workers}")
+        methods = multiprocessing.get_all_start_methods()
+        self.start_method = start_method or ("forkserver" if "forkserver" in methods else "spawn")
+        if self.start_method not in ("forkserver", "spawn") or self.start_method not in methods:
+            raise ValueError(f"start method must be one of {', '.join(m for m in ('forkserver', 'spawn') if m in methods)}, "
+                             f"got {self.start_method!r}")
 
     def describe(self) -> str:
-        return f"local process pool, {self.workers} worker(s), spawn, one case per process"
+        return f"local process pool, {self.workers} worker(s), {self.start_method}, one case per process"
+
+    def _context(self):
+        import multiprocessing
+
+        ctx = multiprocessing.get_context(self.start_method)
+        if self.start_method == "forkserver":
+            ctx.set_forkserver_preload(PRELOAD)
+        return ctx
 
     def run(self, runner, specs, fmu_files):
         """Yield one record per spec, as they finish."""
-        import multiprocessing
+        with _environ(SINGLE_THREAD_ENV):
+            yield from self._run(runner, specs, fmu_files)
+
+    def _run(self, runner, specs, fmu_files):
         from concurrent.futures import ProcessPoolExecutor, as_completed
         from concurrent.futures.process import BrokenProcessPool
 
-        ctx = multiprocessing.get_context("spawn")
+        ctx = self._context()
         broken = []
         pool = ProcessPoolExecutor(max_workers=min(self.workers, max(1, len(specs))), mp_context=ctx,
                                    max_tasks_per_child=1)
         try:
-            futs = {pool.submit(runner, s, fmu_files): s for s in specs}
+            env = dict(os.environ)
+            futs = {pool.submit(_local_task, runner, s, fmu_files, env): s for s in specs}
             for f in as_completed(futs):
                 s = futs[f]
                 try:
@@ -157,7 +218,7 @@ class LocalExecutor:
         for s in sorted(broken, key=lambda s: s["index"]):
             with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as solo:
                 try:
-                    yield solo.submit(runner, s, fmu_files).result()
+                    yield solo.submit(_local_task, runner, s, fmu_files, dict(os.environ)).result()
                 except BrokenProcessPool:
                     yield failed_record(s, "the worker process running this case died (a crash in an FMU "
                                            "or the interpreter); no result")
@@ -305,7 +366,11 @@ def resolve_study_fmus(study, cases) -> dict:
     builtin = sorted(r for r in refs if r in scn.BUILTIN_FMUS)
     out = {}
     if builtin:
-        import build_fmus
+        try:
+            import build_fmus
+        except ImportError:  # build_fmus.py is at the top of the checkout, not a package module
+            sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+            import build_fmus
         out.update({k: str(v) for k, v in build_fmus.build(builtin).items()})
     for r in sorted(refs - set(builtin)):
         if not Path(r).is_file():

@@ -642,18 +642,74 @@ def flatten_results(iso, prefix="") -> dict:
     return out
 
 
+#: parts of a per-signal ISO 2631-1 result left out of the table: spectra, settings and
+#: metadata that are the same for every case (they stay in each case's JSON record)
+_SKIP_SUBTREES = {"settings", "one_third_octave", "fdp_1985", "signals", "digital_filter", "units"}
+_SKIP_LEAVES = {"edition", "fs_hz", "location", "axis", "weighting", "unit", "lower", "upper", "samples", "tau_s",
+                "discard_s", "duration_s", "measured_duration_s", "exposure_hours", "comfort_note", "note", "k",
+                "k_comfort", "k_health", "A8_action", "A8_limit", "VDV_action", "VDV_limit", "source", "label",
+                "method"}
+
+
+def _table_leaves(node, prefix, out):
+    for k, v in node.items():
+        if isinstance(v, dict):
+            if k not in _SKIP_SUBTREES:
+                _table_leaves(v, f"{prefix}{k}.", out)
+        elif k in _SKIP_LEAVES or v is None:
+            continue
+        elif isinstance(v, (list, tuple)):
+            if all(isinstance(x, str) for x in v):        # comfort reactions, warnings
+                out[prefix + k] = ";".join(v)
+        elif isinstance(v, str):
+            if len(v) <= 120:
+                out[prefix + k] = v
+        elif _scalar(v):
+            out[prefix + k] = v
+
+
 def _iso_columns(record) -> dict:
+    """Table columns of a case's ISO 2631-1 result: every scalar result of
+    every signal (``head.z.aw``, ``head.z.vdv``, ``head.z.comfort``,
+    ``head.z.health.eq_B1.zone`` ...) and of every point's axis combination
+    (``head.a_v_comfort`` ...)."""
     iso = record.get("iso2631") or {}
-    flat = flatten_results(iso)
-    # a per-signal results table nested under "signals"/"segments" gets short names
-    short = {}
-    for k, v in flat.items():
-        for pre in ("signals.", "segments."):
-            if k.startswith(pre):
-                k = k[len(pre):]
-                break
-        short[k] = v
-    return short
+    if not isinstance(iso, dict):
+        return {}
+    out = {}
+    if isinstance(iso.get("signals"), dict):
+        for group in ("signals", "points"):
+            for name, res in (iso.get(group) or {}).items():
+                if isinstance(res, dict):
+                    _table_leaves(res, f"{name}.", out)
+        return out
+    _table_leaves(iso, "", out)  # another layout: every short scalar
+    return out
+
+
+def _iso_units(record) -> dict:
+    """``column -> unit`` from the ``units`` table of each signal result."""
+    iso = record.get("iso2631") or {}
+    out = {}
+    for name, res in (iso.get("signals") or {}).items() if isinstance(iso, dict) else ():
+        if isinstance(res, dict) and isinstance(res.get("units"), dict):
+            for k, u in res["units"].items():
+                out[f"{name}.{k}"] = u
+                if k == "aw":
+                    for kk in ("comfort_value", "health.aw_health", "health.eq_B1.value", "health.eq_B2.value",
+                               "health.directive_2002_44_ec.A8", "rms_unweighted", "mean_unweighted"):
+                        out[f"{name}.{kk}"] = u
+                if k == "vdv":
+                    for kk in ("health.vdv.value", "health.vdv.measured", "health.directive_2002_44_ec.VDV"):
+                        out[f"{name}.{kk}"] = u
+    for name in (iso.get("points") or {}) if isinstance(iso, dict) else ():
+        for kk in ("a_v_comfort", "a_v_health", "health.a_v_health", "health.aw_health", "health.eq_B1.value",
+                   "health.eq_B2.value", "health.directive_2002_44_ec.A8"):
+            out[f"{name}.{kk}"] = "m/s2"
+        for kk in ("health.vdv.value", "health.vdv.measured", "health.vdv_total_health",
+                   "health.directive_2002_44_ec.VDV"):
+            out[f"{name}.{kk}"] = "m/s1.75"
+    return out
 
 
 def table_rows(study: Study, records: dict) -> tuple:
@@ -687,10 +743,16 @@ def _fmt(v):
 
 
 def write_table(study: Study, records: dict, out_dir) -> Path:
-    """Write ``cases.csv`` atomically; returns its path."""
+    """Write ``cases.csv`` atomically (and the units of its ISO 2631-1
+    columns to ``cases_units.json``); returns its path."""
     from ._common import atomic_write_text
 
     cols, rows = table_rows(study, records)
+    units = {}
+    for rec in records.values():
+        units.update(_iso_units(rec))
+    atomic_write_text(Path(out_dir) / "cases_units.json",
+                      json.dumps({c: units[c] for c in cols if c in units}, indent=1))
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(cols)
