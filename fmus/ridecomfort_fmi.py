@@ -93,6 +93,10 @@ def parameter(name, type_, description, start, unit="", choices=(), minimum=None
     return Port(name, type_, "parameter", description, unit, start, (), tuple(choices), minimum, maximum)
 
 
+#: marker: the end-of-step inputs are not computed yet
+_PENDING = object()
+
+
 class _Refused(ValueError):
     """A call the adapter refuses; the message is logged, no traceback."""
 
@@ -139,6 +143,9 @@ class SlaveAdapter:
         self.time = 0.0
         self._y = None  # cached outputs
         self._u_eval = None  # extrapolated inputs after a step, until the next setReal
+        self._ready = False  # initialised, engine built, not failed: doStep takes the hot path
+        self._engine_step = None
+        self._h_last = None
         for p in self.ports:
             self._register(p)
 
@@ -182,6 +189,7 @@ class SlaveAdapter:
             msg = f"{what}: unexpected {type(exc).__name__}: {exc}\n{traceback.format_exc()}"
         if self.failed is None:
             self.failed = msg
+        self._ready = False
         self.log_error(msg)
 
     # --- variable access ---------------------------------------------------------------------
@@ -217,6 +225,7 @@ class SlaveAdapter:
             self.values[name] = v
             if p.causality == "parameter":
                 self.engine = None
+                self._ready = False
                 self._y = None
 
     def _port_index(self, name):
@@ -303,8 +312,13 @@ class SlaveAdapter:
         engine = self._ensure_engine()
         if engine is None:
             return zeros
-        u = self.u if self._u_eval is None else self._u_eval
         try:
+            u = self._u_eval
+            if u is _PENDING:  # the inputs extrapolated to the end of the last step, computed when first needed
+                ex = getattr(engine, "extrapolate", None)
+                u = self._u_eval = ex(self.u, self._h_last) if ex is not None else None
+            if u is None:
+                u = self.u
             y = engine.outputs(self.time, u)
         except Exception as exc:
             self._fail(f"outputs at t = {self.time!r} s", exc)
@@ -337,34 +351,49 @@ class SlaveAdapter:
 
     def do_step(self, current_time, step_size):
         try:
-            if self.failed is not None:
-                self.log_error(f"doStep at t = {current_time!r} s refused: the instance is in the error state "
-                               f"after: {self.failed.splitlines()[0]} (fmi2Reset to start again)")
-                return False
-            h = float(step_size)
-            t = float(current_time)
-            if not (math.isfinite(h) and h > 0):
-                self.log_error(f"doStep refused: communication step size must be a positive finite number of "
-                               f"seconds, got {step_size!r}")
-                return False
-            if not math.isfinite(t):
-                self.log_error(f"doStep refused: current time {current_time!r} is not finite")
-                return False
-            if not self.initialised:
-                self.log_error("doStep refused: call fmi2ExitInitializationMode first")
-                return False
-            engine = self._ensure_engine()
-            if engine is None:
-                return False
-            engine.step(t, h, self.u)
-            self.time = t + h
-            self._y = None
-            ex = getattr(engine, "extrapolate", None)
-            self._u_eval = ex(self.u, h) if ex is not None else None
-            return True
+            # hot path: a healthy, initialised instance and a sane step
+            if 0.0 < step_size < math.inf and self._ready and -math.inf < current_time < math.inf:
+                self._engine_step(current_time, step_size, self.u)
+                self.time = current_time + step_size
+                self._y = None
+                self._u_eval = _PENDING
+                self._h_last = step_size
+                return True
+            return self._do_step_checked(current_time, step_size)
         except Exception as exc:
             self._fail(f"doStep at t = {current_time!r} s", exc)
+            self._ready = False
             return False
+
+    def _do_step_checked(self, current_time, step_size):
+        """The refusals, each with its logged reason; else one step."""
+        if self.failed is not None:
+            self.log_error(f"doStep at t = {current_time!r} s refused: the instance is in the error state "
+                           f"after: {self.failed.splitlines()[0]} (fmi2Reset to start again)")
+            return False
+        h = float(step_size)
+        t = float(current_time)
+        if not (math.isfinite(h) and h > 0):
+            self.log_error(f"doStep refused: communication step size must be a positive finite number of "
+                           f"seconds, got {step_size!r}")
+            return False
+        if not math.isfinite(t):
+            self.log_error(f"doStep refused: current time {current_time!r} is not finite")
+            return False
+        if not self.initialised:
+            self.log_error("doStep refused: call fmi2ExitInitializationMode first")
+            return False
+        engine = self._ensure_engine()
+        if engine is None:
+            return False
+        self._engine_step = engine.step
+        self._ready = self.failed is None
+        engine.step(t, h, self.u)
+        self.time = t + h
+        self._y = None
+        self._u_eval = _PENDING
+        self._h_last = h
+        return True
 
     def terminate(self):
         pass
@@ -477,6 +506,12 @@ class ExactLinearStepper:
 
     ``outputs(u)`` evaluates ``C_sel x + D_sel w`` for the raw inputs ``u``
     with ``rows`` selecting outputs of the state space (``-1``: always 0).
+
+    Hot path: the state and the inputs of the last two steps live in one
+    buffer ``z = [x, u_a, u_b]``; the newest input goes into the slot of the
+    oldest, and one matrix-vector product (with the columns for that slot
+    order) advances the state. The end-of-step inputs (for outputs read
+    before the next ``setReal``) are computed only when asked for.
     """
 
     def __init__(self, ss, extension: InputExtension, rows):
@@ -486,58 +521,94 @@ class ExactLinearStepper:
         self.ss = ss
         self.ext = extension
         n = ss.n_states
+        k = extension.n_raw
         self.n = n
+        self.k = k
         S = extension.current_map()
-        C = np.zeros((len(rows), n + extension.n_raw))
+        C = np.zeros((len(rows), n + k))
         for r, j in enumerate(rows):
             if j >= 0:
                 C[r, :n] = ss.Cy[j]
                 C[r, n:] = ss.Dy[j] @ S
         self.C = C
-        self.x = np.zeros(n)
-        self._z = np.zeros(n + 2 * extension.n_raw)
-        self._xu = np.zeros(n + extension.n_raw)
+        self._z = np.zeros(n + 2 * k)
+        self._xu = np.zeros(n + k)
         self._cache = {}
-        self._prev = None  # (t_k, u_k) of the last step
+        self._slot = 0  # the slot (0: u_a, 1: u_b) holding the newest input
+        self._has_prev = False
         self._t_next = None
-        self.u_end = None
+        self._h = None
+        self._fast = None  # (M, E) per slot order for the current steady step size
+        self._last = None  # (E, slot) of the last step, for u_end
+
+    @property
+    def x(self):
+        return self._z[:self.n]
 
     def _matrices(self, h, h_prev):
+        """``(M, E)`` for ``[x, u_k, u_prev]``, and the same with the two input
+        blocks swapped (for ``[x, u_prev, u_k]``)."""
         key = (h, h_prev)
         got = self._cache.get(key)
         if got is None:
             st = self._stepper_class(self.ss, h, degree=self.ext.degree)
             W, E = self.ext.maps(h, h_prev)
             G = sum(Gj @ Wj for Gj, Wj in zip(st.Gammas, W))
-            got = (np.hstack([st.Phi, G]), E)
+            M = np.hstack([st.Phi, G])
+            n, k = self.n, self.k
+            swap = np.r_[np.arange(n), n + k + np.arange(k), n + np.arange(k)]
+            Ez = np.hstack([np.zeros((k, n)), E])
+            got = ((M, Ez), (M[:, np.argsort(swap)], Ez[:, np.argsort(swap)]))
             if len(self._cache) >= 8:  # variable step sizes: keep a few
                 self._cache.clear()
             self._cache[key] = got
         return got
 
     def step(self, t, h, u):
-        h_prev = None
-        if self.ext.hermite and self._prev is not None and abs(t - self._t_next) <= 1e-9 * max(1.0, abs(t)):
-            h_prev = t - self._prev[0]
-            if not h_prev > 0:
-                h_prev = None
-        M, E = self._matrices(h, h_prev)
+        n, k = self.n, self.k
         z = self._z
-        n = self.n
-        k = self.ext.n_raw
-        z[:n] = self.x
-        z[n:n + k] = u
-        if h_prev is not None:
-            z[n + k:] = self._prev[1]
+        if h == self._h and self._fast is not None and -1e-9 <= t - self._t_next <= 1e-9:
+            # steady stepping: write u over the oldest input, one product
+            slot = 1 - self._slot
+            M, E = self._fast[slot]
         else:
-            z[n + k:] = 0.0
-        self.x = M @ z
-        self.u_end = E @ z[n:]
-        self._prev = (t, u.copy())
+            h_prev = None
+            if self.ext.hermite and self._has_prev and self._t_next is not None and \
+                    abs(t - self._t_next) <= 1e-9 * max(1.0, abs(t)):
+                h_prev = t - self._t_prev
+                if not h_prev > 0:
+                    h_prev = None
+                elif abs(h_prev - h) <= 1e-9 * h:
+                    h_prev = h  # t = k h: the same step up to rounding, one cached matrix
+                else:
+                    h_prev = float(f"{h_prev:.12g}")  # a cache key that rounding noise does not change
+            pair = self._matrices(h, h_prev)
+            slot = 1 - self._slot
+            # pair[0] expects the newest input in slot 0 (u_a), pair[1] in slot 1
+            M, E = pair[slot]
+            if h_prev is None:
+                z[n + (1 - slot) * k:n + (2 - slot) * k] = 0.0  # no history
+            steady = self._matrices(h, h) if self.ext.hermite else pair
+            self._fast = steady
+            self._h = h
+        z[n + slot * k:n + (slot + 1) * k] = u
+        z[:n] = M.dot(z)
+        self._slot = slot
+        self._has_prev = True
+        self._t_prev = t
         self._t_next = t + h
+        self._last = E
+
+    @property
+    def u_end(self):
+        """Raw inputs at the end of the last step (``None`` before one)."""
+        if self._last is None:
+            return None
+        # E multiplies [x, u_a, u_b] with the x block zero; the input slots still hold the step's inputs
+        return self._last.dot(self._z)
 
     def outputs(self, u):
         xu = self._xu
-        xu[:self.n] = self.x
+        xu[:self.n] = self._z[:self.n]
         xu[self.n:] = u
         return (self.C @ xu).tolist()

@@ -151,9 +151,7 @@ class OccupantEngine:
         ext = InputExtension(6, [(0, 2, 4), (1, 3, 5)], [(0, 0), (1, 0), (0, 1), (1, 1)],
                              hermite=settings["input_extension"] == "hermite5")
         self.stepper = ExactLinearStepper(ss, ext, rows)
-
-    def step(self, t, h, u):
-        self.stepper.step(t, h, u)
+        self.step = self.stepper.step  # step(t, h, u): no forwarding call on the hot path
 
     def outputs(self, t, u):
         return self.stepper.outputs(u)

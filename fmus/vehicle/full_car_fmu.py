@@ -132,9 +132,7 @@ class FullCarEngine:
                              + [("held", 2 * nw), ("held", 2 * nw + 1)],
                              hermite=settings["input_extension"] == "hermite3")
         self.stepper = ExactLinearStepper(ss, ext, rows)
-
-    def step(self, t, h, u):
-        self.stepper.step(t, h, u)
+        self.step = self.stepper.step  # step(t, h, u): no forwarding call on the hot path
 
     def outputs(self, t, u):
         return self.stepper.outputs(u)

@@ -83,9 +83,7 @@ class QuarterCarEngine:
         ext = InputExtension(4, [(0, 1)], [(0, 0), (0, 1), ("held", 2), ("held", 3)],
                              hermite=settings["input_extension"] == "hermite3")
         self.stepper = ExactLinearStepper(ss, ext, rows)
-
-    def step(self, t, h, u):
-        self.stepper.step(t, h, u)
+        self.step = self.stepper.step  # step(t, h, u): no forwarding call on the hot path
 
     def outputs(self, t, u):
         return self.stepper.outputs(u)

@@ -1,0 +1,123 @@
+"""Cost of one ``doStep`` of each ridecomfort FMU through FMPy, against an
+EMPTY pythonfmu FMU built and measured in the same run as the baseline.
+
+    .venv/bin/python benchmarks/bench_fmu_step.py [--steps N] [--repeats R]
+
+Two figures per FMU, in microseconds per communication step (best of R
+repeats of N steps, h = 1 ms):
+
+* ``doStep``: the ``fmi2DoStep`` call alone (inputs set once before);
+* ``exchange``: what a master does every step: ``fmi2SetReal`` of every
+  Real input, ``fmi2DoStep``, ``fmi2GetReal`` of every Real output.
+
+The empty FMU has one Real input and one Real output and does nothing in
+``do_step``; its cost is pythonfmu's and FMPy's fixed overhead (ctypes, the
+C++ wrapper, the GIL, a Python method call). Target: the occupant FMU's
+``doStep`` within 2x of the empty FMU's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+EMPTY = '''
+from pythonfmu import Fmi2Slave, Fmi2Causality, Real
+
+
+class BenchEmpty(Fmi2Slave):
+    description = "does nothing: benchmark baseline"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.u = 0.0
+        self.y = 0.0
+        self.register_variable(Real("u", causality=Fmi2Causality.input))
+        self.register_variable(Real("y", causality=Fmi2Causality.output))
+
+    def do_step(self, current_time, step_size):
+        return True
+'''
+
+
+def build_empty(tmp: Path) -> Path:
+    script = tmp / "bench_empty_fmu.py"
+    script.write_text(EMPTY)
+    subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(tmp)], check=True,
+                   capture_output=True, cwd=tmp)
+    return tmp / "BenchEmpty.fmu"
+
+
+def measure(path: Path, steps: int, repeats: int, h: float = 1e-3) -> dict:
+    from orchestrator.compliance import FmuInstance
+
+    with FmuInstance(path, "bench") as inst:
+        inst.initialize()
+        ins = inst.real_inputs
+        outs = inst.real_outputs
+        in_refs, out_refs = inst.refs(ins), inst.refs(outs)
+        values = [1e-3] * len(in_refs)
+        slave = inst.slave
+        if in_refs:
+            slave.setReal(in_refs, values)
+        best_step = best_exchange = math.inf
+        k = 0
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            for _ in range(steps):
+                slave.doStep(k * h, h)
+                k += 1
+            best_step = min(best_step, (time.perf_counter() - t0) / steps)
+            t0 = time.perf_counter()
+            for _ in range(steps):
+                if in_refs:
+                    slave.setReal(in_refs, values)
+                slave.doStep(k * h, h)
+                slave.getReal(out_refs)
+                k += 1
+            best_exchange = min(best_exchange, (time.perf_counter() - t0) / steps)
+    return {"do_step_us": best_step * 1e6, "exchange_us": best_exchange * 1e6, "inputs": len(ins),
+            "outputs": len(outs)}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--steps", type=int, default=5000)
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args(argv)
+    import build_fmus
+
+    t0 = time.perf_counter()
+    paths = build_fmus.build()
+    t_build = time.perf_counter() - t0
+    tmp = Path(tempfile.mkdtemp(prefix="rc_bench_"))
+    try:
+        empty = build_empty(tmp)
+        rows = {"empty pythonfmu FMU": measure(empty, args.steps, args.repeats)}
+        for name, path in paths.items():
+            rows[name] = measure(path, args.steps, args.repeats)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    base = rows["empty pythonfmu FMU"]
+    print(f"FMPy, h = 1 ms, best of {args.repeats} x {args.steps} steps (FMUs ready in {t_build:.2f} s)")
+    print(f"{'FMU':22s} {'in':>3s} {'out':>4s} {'doStep us':>10s} {'x empty':>8s} {'exchange us':>12s} {'x empty':>8s}")
+    for name, r in rows.items():
+        print(f"{name:22s} {r['inputs']:3d} {r['outputs']:4d} {r['do_step_us']:10.1f} "
+              f"{r['do_step_us'] / base['do_step_us']:8.2f} {r['exchange_us']:12.1f} "
+              f"{r['exchange_us'] / base['exchange_us']:8.2f}")
+    ratio = rows["occupant"]["do_step_us"] / base["do_step_us"]
+    print(f"occupant doStep / empty doStep = {ratio:.2f} (target <= 2): {'met' if ratio <= 2 else 'NOT met'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
