@@ -400,6 +400,13 @@ def _section_ride(params_name, tmp, fast, say, fmu_paths) -> tuple:
              f"{_e(fdp['note'])}):</p>")
     h.append(_table(("segment", "max r.m.s. [m/s2]", "4 h curve exceeded", "8 h curve exceeded",
                      "16 h curve exceeded", "allowed exposure", "at [Hz]", "ratio to 8 h curve"), rows, (6, 7)))
+    pb = {s: row["per_band"] for s, row in fdp["segments"].items()}
+    first = next(iter(pb.values()))
+    if first["nominal_hz"]:
+        rows = [[f"{fn:g}"] + [pb[s]["allowed_exposure"][i] for s in pb] for i, fn in enumerate(first["nominal_hz"])]
+        h.append("<details><summary>Allowed exposure per one-third-octave band (the harmonic input at each band "
+                 "centre; ISO 2631 module's <code>fdp_comparison</code>)</summary>" +
+                 _table(["band [Hz]"] + list(pb), rows, (0,)) + "</details>")
     iso = res["iso1997"]
     h.append(_img(plot_weighted(res, tmp / "fig7w.png"),
                   "Wk-weighted r.m.s. against the ISO 2631-1:1997 comfort reactions (Annex C) and the health guidance "

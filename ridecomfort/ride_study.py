@@ -497,6 +497,26 @@ def _fmt_hours(h) -> str:
     return f"{h:.1f} h"
 
 
+def _per_band(f, a) -> dict:
+    """Allowed exposure per one-third-octave band by the ISO 2631 module's
+    :func:`ridecomfort.iso2631.fdp_comparison`: a harmonic input at a band's
+    exact centre puts all its r.m.s. into that band, so the band spectrum of
+    the stepped sine at ``f_m`` is ``a_rms(f_m)`` in that band."""
+    from ridecomfort.iso2631 import fdp_comparison
+    from ridecomfort_core.iso2631 import one_third_octave_bands
+
+    f = np.asarray(f, dtype=float)
+    b = one_third_octave_bands(max(1.0, float(f[0])), float(f[-1]))
+    keep = (b.center_hz >= f[0]) & (b.center_hz <= f[-1])
+    if not keep.any():
+        return {"nominal_hz": [], "rms": [], "allowed_exposure": []}
+    centres = b.center_hz[keep]
+    rms = np.exp(np.interp(np.log(centres), np.log(f), np.log(a)))
+    r = fdp_comparison({"nominal_hz": list(b.nominal_hz[keep]), "rms": [float(x) for x in rms]})
+    return {"nominal_hz": r["nominal_hz"], "rms": r["rms"], "allowed_exposure": r["allowed_exposure"],
+            "allowed_exposure_h": r["allowed_exposure_h"], "governing": r["governing"]}
+
+
 def fdp_assessment(f, rms: dict, curves=None) -> dict:
     """Per segment: the bands where each FDP curve (4 h, 8 h, 16 h) is
     exceeded and the shortest allowed exposure over ``f`` [Hz].
@@ -528,6 +548,7 @@ def fdp_assessment(f, rms: dict, curves=None) -> dict:
             # amplitude scale at which the segment would just reach each curve
             row["amplitude_factor_to_reach"] = {lab: float(1.0 / np.nanmax(
                 a / _interp_loglog(f, c["frequency_hz"], c["levels"][lab]))) for lab in FDP_CURVES}
+        row["per_band"] = _per_band(f, a)
         out[seg] = row
     return {"label": c["label"], "curves": list(FDP_CURVES), "segments": out,
             "note": "assessed only where the old boundaries are defined, 1-80 Hz"}

@@ -130,6 +130,23 @@ def test_fdp_exceedance_band_of_a_flat_spectrum():
     assert 4.0 <= res["worst_frequency_hz"] <= 8.0
 
 
+def test_per_band_exposure_agrees_with_the_iso_module():
+    # two implementations of the FDP interpolation (ours along frequency, the ISO module per band)
+    st = RideStudySettings(cosim=False)
+    m = monolithic_response(st)
+    res = fdp_assessment(m["frequency_hz"], {"head": m["rms"]["head"] * 0.05})["segments"]["head"]
+    pb = res["per_band"]
+    assert pb["nominal_hz"][0] == 1.0 and pb["nominal_hz"][-1] == 20.0
+    checked = 0
+    for fn, h in zip(pb["nominal_hz"], pb["allowed_exposure_h"]):
+        if h is not None and 4.0 <= fn <= 8.0:
+            checked += 1  # flat part: nominal and exact centre share one level
+            fm = 10 ** (round(10 * np.log10(fn)) / 10)
+            a = np.exp(np.interp(np.log(fm), np.log(m["frequency_hz"]), np.log(m["rms"]["head"] * 0.05)))
+            np.testing.assert_allclose(h, allowed_exposure_hours([fm], [a])[0], rtol=1e-6)
+    assert checked >= 3
+
+
 def test_stepped_sine_amplitude_rejects_transient_and_offset():
     t = np.arange(0, 8.0, 1e-3)
     f = 3.0
