@@ -228,3 +228,30 @@ def test_lower_limb_connections_exist():
     labels = par.labels
     assert "m11" not in labels and "kzz4" in labels
     assert len(limb_groups) == 6
+
+
+def test_cli_fit_json_out_and_plots(tmp_path, capsys):
+    import json
+
+    from orchestrator.cli import main
+
+    out = tmp_path / "p.toml"
+    png = tmp_path / "fig.png"
+    rc = main(["fit", "--swarm", "6", "--iterations", "2", "--seed", "3", "--json", "--out", str(out),
+               "--plot", str(png)])
+    assert rc == 0
+    cap = capsys.readouterr()
+    d = json.loads(cap.out)
+    assert d["evaluations"] == 6 * 3 and d["target_synthetic"] is True
+    assert d["target"].endswith("target_stht_am_br1998.csv")
+    assert set(d["gof"]) == {"overall", "stht_magnitude", "stht_phase", "apparent_mass_magnitude",
+                             "apparent_mass_phase"}
+    assert all(0 < v < 1 for v in d["gof"].values())           # fractions, not percent
+    assert len(d["configurations"]) == 8 and d["pareto"]
+    assert "firefly" in cap.err                                  # the progress bar is on stderr
+    p = load_parameters(str(out))
+    _assert_admissible(p)
+    assert_allclose(p.notes["fit"]["gof_overall"], d["gof"]["overall"], rtol=1e-12)
+    assert png.stat().st_size > 10_000 and (tmp_path / "fig_segmental.png").stat().st_size > 10_000
+    assert main(["fit", "--swarm", "1"]) == 2
+    assert "swarm must be an integer >= 2" in capsys.readouterr().err
