@@ -361,48 +361,46 @@ class Master:
                     inst.call("setupExperiment", inst.slave.setupExperiment, startTime=t0, stopTime=self.stop, time=t0)
                     inst.call("enterInitializationMode", inst.slave.enterInitializationMode, time=t0)
                     inst._initialized = True
-                plan = self._plan(instances)
+                io = _FastIO(instances, self.links, rec_names, self.order)
                 # propagate initial outputs in order, then exit initialisation
-                self._exchange_all(instances, plan, t0)
+                io.initial_exchange(t0)
                 for name in self.order:
                     inst = instances[name]
                     inst.call("exitInitializationMode", inst.slave.exitInitializationMode, time=t0)
-                self._exchange_all(instances, plan, t0)
-                rec_plan = self._record_plan(instances, rec_names)
+                io.initial_exchange(t0)
+                io.read_point(t0)
                 times[0] = t0
-                data[0] = self._sample(instances, rec_plan, t0)
+                data[0] = io.record_row()
                 k_rec = 1
                 if self.progress:
                     from tqdm import tqdm
                     bar = tqdm(total=n, unit="step", desc="co-simulation", file=sys.stderr,
                                mininterval=0.5, leave=False)
                     stack.callback(bar.close)
-                snapshot = {}
+                jacobi = self.scheme == "jacobi"
+                order = self.order
                 for k in range(n):
                     t = t0 + k * h
-                    # values of every link source at t_k (before anyone moves)
-                    for (iname, vrs, key) in plan["sources"]:
-                        snapshot[key] = instances[iname].slave.getReal(vrs)
-                    if self.scheme == "jacobi":
-                        for name in self.order:
-                            self._set_inputs(instances[name], plan, name, snapshot, instances, t, live=False)
-                        for name in self.order:
-                            inst = instances[name]
-                            inst.call("doStep", inst.slave.doStep, t, h, time=t)
+                    # io holds every instance's outputs at t_k (read at the end of the last step)
+                    if jacobi:
+                        for name in order:
+                            io.set_inputs(name, t, live=False)
+                        for name in order:
+                            io.do_step(name, t, h)
                     else:
-                        for name in self.order:
-                            inst = instances[name]
-                            self._set_inputs(inst, plan, name, snapshot, instances, t, live=True)
-                            inst.call("doStep", inst.slave.doStep, t, h, time=t)
+                        for name in order:
+                            io.set_inputs(name, t, live=True)
+                            io.do_step(name, t, h)
+                    t1 = t0 + (k + 1) * h
+                    io.read_point(t1)
                     done = k + 1
-                    if (k + 1) % self.record_every == 0:
-                        t1 = t0 + (k + 1) * h
+                    if done % self.record_every == 0:
                         times[k_rec] = t1
-                        data[k_rec] = self._sample(instances, rec_plan, t1)
+                        data[k_rec] = io.record_row()
                         k_rec += 1
                     if bar is not None and (k & 255) == 0:
                         bar.update(min(256, n - bar.n))
-                    if self.abort_after is not None and k + 1 >= self.abort_after:
+                    if self.abort_after is not None and done >= self.abort_after:
                         raise KeyboardInterrupt
                 complete = True
             except KeyboardInterrupt:
@@ -417,73 +415,130 @@ class Master:
                       steps=done, wall_time=_time.perf_counter() - t_wall, error=error,
                       fmu_info=info, messages=messages)
 
-    # -- plumbing -------------------------------------------------------------------
 
-    def _plan(self, instances):
-        """Pre-resolve value references: per destination, its incoming links."""
-        sources = {}
-        for ln in self.links:
-            sources.setdefault(ln.src, []).append(ln.src_var)
-        src_list = []
-        src_index = {}
-        for iname, vnames in sources.items():
-            vnames = list(dict.fromkeys(vnames))
-            vrs = [instances[iname].var(v).vr for v in vnames]
-            src_list.append((iname, vrs, iname))
-            for j, v in enumerate(vnames):
-                src_index[(iname, v)] = j
-        incoming = {name: [] for name in instances}
-        for ln in self.links:
-            incoming[ln.dst].append((ln.src, src_index[(ln.src, ln.src_var)],
-                                     instances[ln.src].var(ln.src_var).vr,
-                                     instances[ln.dst].var(ln.dst_var).vr, ln.start_of_step))
-        dst = {}
-        for name, lst in incoming.items():
-            dst[name] = ([x[3] for x in lst], lst)
-        return {"sources": src_list, "incoming": dst}
 
-    def _set_inputs(self, inst, plan, name, snapshot, instances, t, live):
-        vrs, lst = plan["incoming"][name]
-        if not vrs:
-            return
-        vals = []
-        cache = {}
-        for (src, j, src_vr, _dst_vr, sos) in lst:
-            if live and not sos:
-                if src not in cache:
-                    cache[src] = dict(zip(*[[x[2] for x in lst if x[0] == src],
-                                            instances[src].slave.getReal([x[2] for x in lst if x[0] == src])]))
-                vals.append(cache[src][src_vr])
-            else:
-                vals.append(snapshot[src][j])
-        for v in vals:
-            if not math.isfinite(v):
-                bad = [f"{src}" for (src, *_r) in lst]
-                raise CosimError(f"instance {name!r}: an input from {sorted(set(bad))} is not finite ({v}) at t = {t:.6g} s",
-                                 instance=name, call="setReal", time=t)
-        inst.call("setReal", inst.slave.setReal, vrs, vals, time=t)
+class _FastIO:
+    """The master's hot path: raw ctypes calls of fmi2GetReal / fmi2SetReal /
+    fmi2DoStep with preallocated buffers (FMPy's Python wrappers allocate on
+    every call). At each communication point every instance's link-source and
+    recorded outputs are read once; Gauss-Seidel "live" links read a source
+    again right after it stepped."""
 
-    def _exchange_all(self, instances, plan, t):
-        for name in self.order:
-            vrs, lst = plan["incoming"][name]
-            if not vrs:
-                continue
-            vals = [instances[src].slave.getReal([src_vr])[0] for (src, _j, src_vr, _d, _s) in lst]
-            instances[name].call("setReal", instances[name].slave.setReal, vrs, vals, time=t)
+    def __init__(self, instances, links, record, order):
+        from ctypes import c_double, c_uint
 
-    @staticmethod
-    def _record_plan(instances, names):
-        groups = {}
-        for i, full in enumerate(names):
+        self.instances = instances
+        self.order = order
+        self.fn = {}
+        for name, inst in instances.items():
+            f = inst.slave._functions
+            self.fn[name] = (inst.slave.component, f["fmi2GetReal"], f["fmi2SetReal"], f["fmi2DoStep"])
+        # per instance: the Real outputs read at every point (link sources + recorded)
+        reads = {name: [] for name in instances}
+        for ln in links:
+            if ln.src_var not in reads[ln.src]:
+                reads[ln.src].append(ln.src_var)
+        for full in record:
             iname, _, vname = full.partition(".")
-            groups.setdefault(iname, ([], []))
-            groups[iname][0].append(instances[iname].var(vname).vr)
-            groups[iname][1].append(i)
-        return [(iname, vrs, np.array(idx)) for iname, (vrs, idx) in groups.items()]
+            if vname not in reads[iname]:
+                reads[iname].append(vname)
+        self.read_names = reads
+        self.read_vr, self.read_buf, self.values = {}, {}, {}
+        for name, names in reads.items():
+            m = len(names)
+            self.read_vr[name] = (c_uint * m)(*[instances[name].var(v).vr for v in names])
+            self.read_buf[name] = (c_double * m)()
+            self.values[name] = np.ctypeslib.as_array(self.read_buf[name]) if m else np.zeros(0)
+        self.pos = {name: {v: i for i, v in enumerate(names)} for name, names in reads.items()}
+        # record row gather
+        self.rec = [(iname, self.pos[iname][vname]) for iname, _, vname in (r.partition(".") for r in record)]
+        # inputs per destination
+        self.inputs = {}
+        for name in instances:
+            lst = [ln for ln in links if ln.dst == name]
+            m = len(lst)
+            vr = (c_uint * m)(*[instances[name].var(ln.dst_var).vr for ln in lst])
+            buf = (c_double * m)()
+            src = [(ln.src, self.pos[ln.src][ln.src_var], ln.start_of_step) for ln in lst]
+            groups = {}  # (source, live?) -> (destination positions, source positions)
+            for i, (sname, j, sos) in enumerate(src):
+                d, js = groups.setdefault((sname, not sos), ([], []))
+                d.append(i)
+                js.append(j)
+            groups = [(sname, live, np.array(d), np.array(js)) for (sname, live), (d, js) in groups.items()]
+            self.inputs[name] = (m, vr, buf, np.ctypeslib.as_array(buf) if m else np.zeros(0), src, lst, groups)
+        self.start_values = {}
+        self.stepped = set()
+        self.touched = set()  # instances whose inputs were set after they stepped
+        # Gauss-Seidel live reads: a source's current outputs after it stepped
+        self.live = {}
 
-    @staticmethod
-    def _sample(instances, rec_plan, t):
-        row = np.empty(sum(len(v) for _, v, _ in rec_plan))
-        for iname, vrs, idx in rec_plan:
-            row[idx] = instances[iname].call("getReal", instances[iname].slave.getReal, vrs, time=t)
-        return row
+    def _status(self, name, call, status, t):
+        if status > 1:  # fmi2Warning = 1 is fine
+            inst = self.instances[name]
+            errors = [m for (lbl, m) in inst.log if lbl in ("ERROR", "FATAL", "WARNING", "DISCARD")]
+            label = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"][status] if status <= 5 else str(status)
+            detail = f"; FMU said: {errors[-1]}" if errors else ""
+            raise CosimError(f"instance {name!r}: {call} returned {label} at t = {t:.6g} s{detail}",
+                             instance=name, call=call, time=t, log=list(inst.log))
+
+    def read(self, name, t):
+        c, get, _s, _d = self.fn[name]
+        m = len(self.read_names[name])
+        if m:
+            self._status(name, "fmi2GetReal", get(c, self.read_vr[name], m, self.read_buf[name]), t)
+        return self.values[name]
+
+    def read_point(self, t):
+        """Outputs of every instance at the communication point ``t``. A
+        source read live after its step (Gauss-Seidel) and not touched since
+        already holds them."""
+        for name in self.order:
+            if name in self.live and name not in self.touched:
+                self.values[name][:] = self.live[name]
+            else:
+                self.read(name, t)
+        self.start_values = {name: v.copy() for name, v in self.values.items()}
+        self.stepped.clear()
+        self.live.clear()
+        self.touched.clear()
+
+    def record_row(self):
+        return np.array([self.start_values[i][j] for i, j in self.rec])
+
+    def set_inputs(self, name, t, live):
+        m, vr, buf, arr, src, lst, groups = self.inputs[name]
+        if not m:
+            return
+        for sname, link_live, d, js in groups:
+            if live and link_live and sname in self.stepped:
+                v = self.live.get(sname)
+                if v is None:
+                    v = self.live[sname] = self.read(sname, t).copy()
+                arr[d] = v[js]
+            else:
+                arr[d] = self.start_values[sname][js]
+        if not math.isfinite(float(arr.sum())):
+            bad = [str(lst[i]) for i in range(m) if not np.isfinite(arr[i])]
+            raise CosimError(f"instance {name!r}: input not finite at t = {t:.6g} s: {', '.join(bad)}",
+                             instance=name, call="fmi2SetReal", time=t)
+        c, _g, setr, _d = self.fn[name]
+        self._status(name, "fmi2SetReal", setr(c, vr, m, buf), t)
+        if name in self.stepped:
+            self.touched.add(name)
+
+    def do_step(self, name, t, h):
+        c, _g, _s, step = self.fn[name]
+        self._status(name, "fmi2DoStep", step(c, t, h, 1), t)
+        self.stepped.add(name)
+
+    def initial_exchange(self, t):
+        """During initialisation: propagate outputs to inputs in order."""
+        for name in self.order:
+            m, vr, buf, arr, src, lst, _groups = self.inputs[name]
+            if not m:
+                continue
+            for i, (sname, j, _sos) in enumerate(src):
+                arr[i] = self.read(sname, t)[j]
+            c, _g, setr, _d = self.fn[name]
+            self._status(name, "fmi2SetReal", setr(c, vr, m, buf), t)
