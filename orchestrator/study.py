@@ -869,11 +869,14 @@ def plot_study(study: Study, out_dir, plots=None) -> list:
             if p.get("group"):
                 ax.legend(fontsize=8)
             if p.get("bands", True) and unit == " [m/s2]":
+                ylo, yhi = ax.get_ylim()
+                ylo, yhi = min(ylo, 0.0), yhi
                 for lo, hi, lbl in comfort_bands():
-                    if 0 < lo:
+                    if 0 < lo <= yhi:  # Annex C reactions within the plotted range
                         ax.axhline(lo, color="0.6", lw=0.6, ls=":")
                         ax.text(ax.get_xlim()[1], lo, f" {lbl} from {lo:g}", fontsize=6, va="bottom", ha="right",
                                 color="0.4")
+                ax.set_ylim(ylo, yhi)
             ax.set_xlabel(p["x"])
             ax.set_ylabel(metric + unit)
         else:

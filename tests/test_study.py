@@ -325,3 +325,52 @@ def test_fmu_payload_is_materialised_once(tmp_path):
     mtime = os.stat(a["occupant"]).st_mtime_ns
     b = _materialise(payload, tmp_path)
     assert a == b and Path(a["occupant"]).read_bytes() == data and os.stat(b["occupant"]).st_mtime_ns == mtime
+
+
+# --- with the FMUs ---------------------------------------------------------------------------------
+
+FMU_STUDY = {"base": "class_c_72kmh",
+             "set": {"experiment.stop": 1.5, "iso2631.discard_initial": 0.5},
+             "grid": {"road.speed_kmh": [54.0, 90.0], "road.road_class": ["B", "C"]}}
+
+
+@pytest.mark.fmu
+@pytest.mark.slow
+def test_local_and_dask_executors_give_identical_tables_with_the_fmus(tmp_path):
+    st = S.parse({"study": copy.deepcopy(FMU_STUDY)})
+    a = run_study(st, tmp_path / "local", LocalExecutor(2), progress=False, plots=False)
+    b = run_study(st, tmp_path / "dask", DaskExecutor(2), progress=False, plots=False)
+    assert (a["ok"], b["ok"]) == (4, 4), (load_records(tmp_path / "local"), load_records(tmp_path / "dask"))
+    # byte for byte: every value to the last digit (single-threaded BLAS in both)
+    assert (tmp_path / "local" / "cases.csv").read_text() == (tmp_path / "dask" / "cases.csv").read_text()
+    cols, rows = _read(tmp_path / "local")
+    assert "head.z.aw" in cols and "pelvis.z.vdv" in cols and "seat.z.aw" in cols
+    units = json.loads((tmp_path / "local" / "cases_units.json").read_text())
+    assert units["head.z.aw"] == "m/s2" and units["pelvis.z.vdv"] == "m/s1.75"
+    # independent oracle: ISO 8608 class C has 4x the displacement PSD of class B, i.e. twice the
+    # amplitude for the same seed; the whole chain (road, car, passenger, Wk filter, r.m.s.) is
+    # linear, so every a_w doubles
+    by = {(float(r["road.speed_kmh"]), r["road.road_class"]): r for r in rows}
+    for v in (54.0, 90.0):
+        for metric in ("head.z.aw", "pelvis.z.aw", "seat.z.aw", "head.z.vdv"):
+            ratio = float(by[(v, "C")][metric]) / float(by[(v, "B")][metric])
+            assert ratio == pytest.approx(2.0, rel=1e-9), (v, metric)
+    # a faster ride on the same road is rougher at the head (more energy in the 1-20 Hz band)
+    assert float(by[(90.0, "C")]["head.z.aw"]) > float(by[(54.0, "C")]["head.z.aw"])
+
+
+@pytest.mark.fmu
+def test_shipped_studies_validate_against_the_fmus():
+    folder = Path(__file__).resolve().parents[1] / "studies"
+    files = sorted(folder.glob("*.toml"))
+    assert files
+    for f in files:
+        assert S.validate_file(f) == [], f
+
+
+@pytest.mark.fmu
+def test_validate_finds_unknown_fmu_parameters(tmp_path):
+    f = tmp_path / "bad.toml"
+    f.write_text('[study]\nbase = "class_c_72kmh"\n[study.grid]\n"fmus.vehicle.parameters.spring_rate" = [1.0, 2.0]\n')
+    probs = S.validate_file(f)
+    assert len(probs) == 1 and "case c0000, c0001" in probs[0] and "'spring_rate' is not a variable" in probs[0]
