@@ -196,3 +196,22 @@ def test_export_ssp(tmp_path, fmus):
         ssd = z.read("SystemStructure.ssd").decode()
     assert "SystemStructure.ssd" in names and "resources/occupant.fmu" in names
     assert 'endConnector="seat_force_z"' in ssd and 'name="amplitude"' in ssd and 'unit="m/s2"' in ssd
+
+
+def test_ssp_runs_in_libcosim_and_matches(tmp_path, fmus):
+    """A third-party master (OSP libcosim) loads the exported SSP and its
+    head and pelvis Wk-weighted r.m.s. match the orchestrator within 1 %."""
+    from orchestrator.libcosim import run_ssp
+    from orchestrator.reference import weighted_rms
+    from orchestrator.ssp import export_ssp
+
+    pytest.importorskip("libcosimpy", reason="libcosimpy is in the test extra; install it with pip install -e .[test]")
+    sc = short("harmonic_5hz", 5.0)
+    ssp = export_ssp(sc, fmus, tmp_path / "h.ssp")
+    t, out, _ = run_ssp(ssp, sc.stop, sc.step, ["occupant.head_az", "occupant.pelvis_az"])
+    res = simulate(sc, fmus, echo=False)
+    assert len(t) >= 0.99 * res.steps
+    for seg in ("head", "pelvis"):
+        a = weighted_rms(t, out[f"occupant.{seg}_az"], 2.5)
+        b = weighted_rms(res.time, res.columns[f"occupant.{seg}_az"], 2.5)
+        assert a == pytest.approx(b, rel=0.01)

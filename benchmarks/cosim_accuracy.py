@@ -1,0 +1,38 @@
+"""Coupling error of the co-simulation against the monolithic reference as
+the communication step grows (1, 2, 5, 10 ms), for both schemes.
+
+    python benchmarks/cosim_accuracy.py [SCENARIO] [STOP]
+
+Prints the relative error of the Wk-weighted r.m.s. of head, thorax,
+abdomen and pelvis vertical acceleration.
+"""
+
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from orchestrator import scenario as scn  # noqa: E402
+from orchestrator.reference import compare, simulate_reference  # noqa: E402
+from orchestrator.run import resolve_fmus, simulate  # noqa: E402
+
+
+def main():
+    name = sys.argv[1] if len(sys.argv) > 1 else "harmonic_5hz"
+    sc = scn.load(ROOT / "scenarios" / f"{name}.toml")
+    if len(sys.argv) > 2:
+        sc.stop = float(sys.argv[2])
+    paths = resolve_fmus(sc)
+    print(f"{sc.title}, {sc.stop:g} s; relative error of Wk-weighted r.m.s. vs the monolithic reference")
+    for scheme in ("gauss-seidel", "jacobi"):
+        for h in (0.001, 0.002, 0.005, 0.01):
+            res = simulate(sc, paths, echo=False, step=h, scheme=scheme)
+            t, ref, _ = simulate_reference(sc, paths, h=h)
+            c = compare(sc, res, t, ref)
+            errs = "  ".join(f"{k} {100 * v['relative_error']:+.3f} %" for k, v in c.items())
+            print(f"{scheme:12s} h = {h * 1e3:4.0f} ms  {errs}")
+
+
+if __name__ == "__main__":
+    main()
