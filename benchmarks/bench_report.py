@@ -40,9 +40,13 @@ def main(argv=None):
     for k in full.timings:
         print(f"{k:34s} {full.timings[k]:9.1f} {fast.timings.get(k, float('nan')):9.1f}")
     print(f"{'total':34s} {full.seconds:9.1f} {fast.seconds:9.1f}")
-    print(f"whole report (full): {full.seconds:.1f} s, {size / 1e6:.1f} MB (target < 120 s: "
-          f"{'met' if full.seconds < 120 else 'NOT met'}, {full.seconds / 120:.2f} of the budget)")
-    print(f"baseline, fast mode in the same run: {fast.seconds:.1f} s; full / fast = {full.seconds / fast.seconds:.2f}x")
+    print(
+        f"whole report (full): {full.seconds:.1f} s, {size / 1e6:.1f} MB (target < 120 s: "
+        f"{'met' if full.seconds < 120 else 'NOT met'}, {full.seconds / 120:.2f} of the budget)"
+    )
+    print(
+        f"baseline, fast mode in the same run: {fast.seconds:.1f} s; full / fast = {full.seconds / fast.seconds:.2f}x"
+    )
     cosim = full.timings.get("harmonic ride study", 0) + full.timings.get("random-road ride", 0)
     print(f"co-simulated sections: {cosim:.1f} s = {100 * cosim / full.seconds:.0f} % of the full build")
 

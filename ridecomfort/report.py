@@ -36,7 +36,7 @@ import numpy as np
 
 from ridecomfort.ride_study import SEGMENTS, RideStudySettings, plot_ride_study, plot_weighted, run_ride_study
 
-__all__ = ["build_report", "ReportResult", "STUDY_FIGURES", "random_ride_scenario"]
+__all__ = ["STUDY_FIGURES", "ReportResult", "build_report", "random_ride_scenario"]
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -110,15 +110,25 @@ class _Raw(str):
 
 def _img(path, caption, alt) -> str:
     data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
-    return (f'<figure><img alt="{_e(alt)}" src="data:image/png;base64,{data}">'
-            f"<figcaption>{_e(caption)}</figcaption></figure>")
+    return (
+        f'<figure><img alt="{_e(alt)}" src="data:image/png;base64,{data}">'
+        f"<figcaption>{_e(caption)}</figcaption></figure>"
+    )
 
 
 def _git_commit() -> str:
     try:
-        r = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True, timeout=5)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=REPO,
-                               capture_output=True, text=True, timeout=5).stdout.strip()
+        r = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=REPO, check=False, capture_output=True, text=True, timeout=5
+        )
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=REPO,
+            check=False,
+            capture_output=True,
+            text=True,
+            timeout=5,
+        ).stdout.strip()
         return r.stdout.strip() + (" (with uncommitted changes)" if dirty else "") if r.returncode == 0 else "unknown"
     except (OSError, subprocess.SubprocessError):
         return "unknown"
@@ -146,10 +156,19 @@ def _savefig(fig, path):
 # side-view sketch positions (x forward, z up) [m] of segments and bases; left and
 # right limbs drawn slightly apart so that both are visible
 _POS = {
-    "head": (-0.05, 0.98), "thorax": (-0.10, 0.70), "abdomen": (-0.08, 0.45), "pelvis": (-0.02, 0.22),
-    "upper_arm": (0.02, 0.55), "forearm": (0.18, 0.40), "hand": (0.30, 0.28),
-    "thigh": (0.25, 0.20), "leg": (0.48, -0.05), "foot": (0.62, -0.30),
-    "seat_pan": (0.10, 0.05), "backrest": (-0.30, 0.50), "floor": (0.62, -0.45),
+    "head": (-0.05, 0.98),
+    "thorax": (-0.10, 0.70),
+    "abdomen": (-0.08, 0.45),
+    "pelvis": (-0.02, 0.22),
+    "upper_arm": (0.02, 0.55),
+    "forearm": (0.18, 0.40),
+    "hand": (0.30, 0.28),
+    "thigh": (0.25, 0.20),
+    "leg": (0.48, -0.05),
+    "foot": (0.62, -0.30),
+    "seat_pan": (0.10, 0.05),
+    "backrest": (-0.30, 0.50),
+    "floor": (0.62, -0.45),
 }
 
 
@@ -163,7 +182,8 @@ def _segment_xy(name):
 
 def plot_topology(path):
     """Sketch of the 16 segments, 3 bases and 26 connections (study numbering)."""
-    from ridecomfort_core.occupant import BASES, CONNECTIONS, SEGMENTS as ALL
+    from ridecomfort_core.occupant import BASES, CONNECTIONS
+    from ridecomfort_core.occupant import SEGMENTS as ALL
 
     plt = _plt()
     fig, ax = plt.subplots(figsize=(8, 7))
@@ -171,24 +191,39 @@ def plot_topology(path):
         (x1, z1), (x2, z2) = _segment_xy(c.a), _segment_xy(c.b)
         col = "tab:red" if c.to_base else "0.4"
         ax.plot([x1, x2], [z1, z2], "-", color=col, lw=1.2, zorder=1)
-        ax.text((x1 + x2) / 2, (z1 + z2) / 2, str(c.number), fontsize=7, color=col,
-                bbox={"fc": "white", "lw": 0, "alpha": 0.7, "pad": 0.5})
+        ax.text(
+            (x1 + x2) / 2,
+            (z1 + z2) / 2,
+            str(c.number),
+            fontsize=7,
+            color=col,
+            bbox={"fc": "white", "lw": 0, "alpha": 0.7, "pad": 0.5},
+        )
     for i, s in enumerate(ALL, 1):
         x, z = _segment_xy(s)
         ax.plot(x, z, "o", ms=9, color="tab:blue", zorder=2)
         if not s.startswith("right_"):
-            ax.annotate(f"{i} {s.replace('left_', '')}" + (" (x2)" if s.startswith("left_") else ""), (x, z),
-                        xytext=(7, 4), textcoords="offset points", fontsize=8)
+            ax.annotate(
+                f"{i} {s.replace('left_', '')}" + (" (x2)" if s.startswith("left_") else ""),
+                (x, z),
+                xytext=(7, 4),
+                textcoords="offset points",
+                fontsize=8,
+            )
     for b in BASES:
         x, z = _POS[b]
         ax.plot(x, z, "s", ms=12, color="tab:red", zorder=2)
-        ax.annotate(b.replace("_", " "), (x, z), xytext=(7, -12), textcoords="offset points", fontsize=8, color="tab:red")
+        ax.annotate(
+            b.replace("_", " "), (x, z), xytext=(7, -12), textcoords="offset points", fontsize=8, color="tab:red"
+        )
     ax.set_aspect("equal")
     ax.set_xlabel("x forward [m] (sketch, not to scale)")
     ax.set_ylabel("z up [m]")
-    ax.set_title("32-DOF passenger: 16 segments x (x, z), 26 connections (2x2 stiffness and damping each);\n"
-                 "red: contacts with the vehicle (seat pan, backrest, floor) moving with the car's seat point",
-                 fontsize=9)
+    ax.set_title(
+        "32-DOF passenger: 16 segments x (x, z), 26 connections (2x2 stiffness and damping each);\n"
+        "red: contacts with the vehicle (seat pan, backrest, floor) moving with the car's seat point",
+        fontsize=9,
+    )
     ax.grid(True, alpha=0.2)
     fig.tight_layout()
     return _savefig(fig, path)
@@ -207,43 +242,64 @@ def _section_model(params, tmp) -> tuple:
     lam = cs.ss.poles() if hasattr(cs.ss, "poles") else np.linalg.eigvals(cs.ss.A)
     lam = lam[np.imag(lam) > 1e-9]
     lam = lam[np.argsort(np.abs(lam))]
-    h = ["<h2 id='model'>1. The model and its topology</h2>",
-         f"<p>The passenger is the source study's multi-body model: 16 rigid segments, each moving fore-aft (x) "
-         f"and vertically (z), {occ.n} degrees of freedom in all, joined by 26 connections, each a 2x2 stiffness "
-         "and a 2x2 damping matrix (direct and cross-coupled terms; left and right limbs share values). The "
-         "pelvis and thighs rest on the seat pan, thorax, lumbar region and pelvis on the backrest (inclined "
-         "24 deg; its contacts act normal and along the backrest), the feet on the floor. In the car all three "
-         "move with the seat point of the body. The car is a 7-DOF full car (body heave, pitch, roll, four "
-         "wheels); the occupant's force acts back on the body at the seat point. Road, car and occupant are "
-         "three FMUs (FMI 2.0 co-simulation) coupled by the project's master (Gauss-Seidel, road -&gt; "
-         "vehicle -&gt; occupant); the same physics is also assembled into one linear state space "
-         "(the monolithic reference) to check the co-simulation.</p>",
-         _img(plot_topology(tmp / "topology.png"), "Topology of the passenger model (sketch).", "topology")]
+    h = [
+        "<h2 id='model'>1. The model and its topology</h2>",
+        f"<p>The passenger is the source study's multi-body model: 16 rigid segments, each moving fore-aft (x) "
+        f"and vertically (z), {occ.n} degrees of freedom in all, joined by 26 connections, each a 2x2 stiffness "
+        "and a 2x2 damping matrix (direct and cross-coupled terms; left and right limbs share values). The "
+        "pelvis and thighs rest on the seat pan, thorax, lumbar region and pelvis on the backrest (inclined "
+        "24 deg; its contacts act normal and along the backrest), the feet on the floor. In the car all three "
+        "move with the seat point of the body. The car is a 7-DOF full car (body heave, pitch, roll, four "
+        "wheels); the occupant's force acts back on the body at the seat point. Road, car and occupant are "
+        "three FMUs (FMI 2.0 co-simulation) coupled by the project's master (Gauss-Seidel, road -&gt; "
+        "vehicle -&gt; occupant); the same physics is also assembled into one linear state space "
+        "(the monolithic reference) to check the co-simulation.</p>",
+        _img(plot_topology(tmp / "topology.png"), "Topology of the passenger model (sketch).", "topology"),
+    ]
     rows = [(c.number, c.a, c.b, c.group) for c in CONNECTIONS]
-    h.append("<details><summary>The 26 connections</summary>" +
-             _table(("no.", "from", "to", "parameter group"), rows, (0,)) + "</details>")
+    h.append(
+        "<details><summary>The 26 connections</summary>"
+        + _table(("no.", "from", "to", "parameter group"), rows, (0,))
+        + "</details>"
+    )
     nf = modes["natural_hz"][:8]
     zr = modes["damping_ratio"][:8]
     h.append("<p>Occupant modes with the seat, backrest and floor held fixed (first eight):</p>")
-    h.append(_table(("mode", "natural frequency [Hz]", "damping ratio [-]"),
-                    [(i + 1, f"{a:.2f}", f"{b:.3f}") for i, (a, b) in enumerate(zip(nf, zr))], (0, 1, 2)))
+    h.append(
+        _table(
+            ("mode", "natural frequency [Hz]", "damping ratio [-]"),
+            [(i + 1, f"{a:.2f}", f"{b:.3f}") for i, (a, b) in enumerate(zip(nf, zr))],
+            (0, 1, 2),
+        )
+    )
     p = SET_A
-    vrows = [("sprung mass", f"{p.sprung_mass:.1f}", "kg"), ("pitch / roll inertia",
-             f"{p.pitch_inertia:.0f} / {p.roll_inertia:.0f}", "kg.m2"),
-             ("unsprung mass front / rear", f"{p.unsprung_mass_front:g} / {p.unsprung_mass_rear:g}", "kg"),
-             ("suspension stiffness front / rear", f"{p.suspension_stiffness_front:g} / {p.suspension_stiffness_rear:g}", "N/m"),
-             ("suspension damping front / rear", f"{p.suspension_damping_front:g} / {p.suspension_damping_rear:g}", "N.s/m"),
-             ("tyre stiffness", f"{p.tyre_stiffness_front:g}", "N/m"),
-             ("CG to front / rear axle", f"{p.cg_to_front_axle:g} / {p.cg_to_rear_axle:g}", "m"),
-             ("track front / rear", f"{p.front_track:g} / {p.rear_track:g}", "m"),
-             ("seat point from CG (x, y, h)", f"{p.seat_x:g}, {p.seat_y:g}, {p.seat_h:g}", "m")]
-    h.append(f"<p>Car: {_e(p.name)} &mdash; {_e(p.source)}. The study's own car (its Table A1) is not "
-             "available.</p>")
+    vrows = [
+        ("sprung mass", f"{p.sprung_mass:.1f}", "kg"),
+        ("pitch / roll inertia", f"{p.pitch_inertia:.0f} / {p.roll_inertia:.0f}", "kg.m2"),
+        ("unsprung mass front / rear", f"{p.unsprung_mass_front:g} / {p.unsprung_mass_rear:g}", "kg"),
+        (
+            "suspension stiffness front / rear",
+            f"{p.suspension_stiffness_front:g} / {p.suspension_stiffness_rear:g}",
+            "N/m",
+        ),
+        ("suspension damping front / rear", f"{p.suspension_damping_front:g} / {p.suspension_damping_rear:g}", "N.s/m"),
+        ("tyre stiffness", f"{p.tyre_stiffness_front:g}", "N/m"),
+        ("CG to front / rear axle", f"{p.cg_to_front_axle:g} / {p.cg_to_rear_axle:g}", "m"),
+        ("track front / rear", f"{p.front_track:g} / {p.rear_track:g}", "m"),
+        ("seat point from CG (x, y, h)", f"{p.seat_x:g}, {p.seat_y:g}, {p.seat_h:g}", "m"),
+    ]
+    h.append(f"<p>Car: {_e(p.name)} &mdash; {_e(p.source)}. The study's own car (its Table A1) is not available.</p>")
     h.append(_table(("quantity", "value", "unit"), vrows, (1,)))
-    h.append("<p>Car modes (alone): " + ", ".join(f"{a:.2f} Hz (&zeta; {b:.2f})" for a, b in
-                                                  zip(cm["frequency"], cm["damping_ratio"])) + ".</p>")
-    h.append("<p>Coupled occupant + car, lowest modes: " + ", ".join(
-        f"{abs(x) / (2 * np.pi):.2f} Hz (&zeta; {-x.real / abs(x):.2f})" for x in lam[:8]) + ".</p>")
+    h.append(
+        "<p>Car modes (alone): "
+        + ", ".join(f"{a:.2f} Hz (&zeta; {b:.2f})" for a, b in zip(cm["frequency"], cm["damping_ratio"]))
+        + ".</p>"
+    )
+    h.append(
+        "<p>Coupled occupant + car, lowest modes: "
+        + ", ".join(f"{abs(x) / (2 * np.pi):.2f} Hz (&zeta; {-x.real / abs(x):.2f})" for x in lam[:8])
+        + ".</p>"
+    )
     info = {"occupant_dof": occ.n, "occupant_modes_hz": nf, "car_modes_hz": cm["frequency"]}
     return "\n".join(h), info
 
@@ -281,38 +337,81 @@ def _section_fit(params, params_path, target, tmp) -> tuple:
     res = _stht_resonances(params)
     h = ["<h2 id='fit'>2. Identified parameters and their fit (Fig. 4)</h2>"]
     if target.synthetic:
-        h.append(f"<p class='synthetic'>Target: {_e(target.name)} &mdash; SYNTHETIC (responses of a published "
-                 "4-DOF model), not the measured curves the study fitted (those are not public). Every goodness of "
-                 "fit below is against this synthetic target.</p>")
+        h.append(
+            f"<p class='synthetic'>Target: {_e(target.name)} &mdash; SYNTHETIC (responses of a published "
+            "4-DOF model), not the measured curves the study fitted (those are not public). Every goodness of "
+            "fit below is against this synthetic target.</p>"
+        )
     else:
         h.append(f"<p>Target: {_e(target.name)} (measured data supplied by the user).</p>")
-    h.append(f"<p>Parameter set <code>{_e(params.name)}</code>: {_e(params.source)}. Total mass "
-             f"{params.total_mass:.2f} kg.</p>")
+    h.append(
+        f"<p>Parameter set <code>{_e(params.name)}</code>: {_e(params.source)}. Total mass "
+        f"{params.total_mass:.2f} kg.</p>"
+    )
     if fit:
         rows = [(k, _num(v, "{:.4g}") if isinstance(v, float) else v) for k, v in fit.items()]
-        h.append("<details open><summary>How it was identified (the set's [fit] record)</summary>" +
-                 _table(("item", "value"), rows) + "</details>")
-    h.append(_img(plot_biodynamic_responses(params, target, tmp / "fig4.png"),
-                  f"Fig. 4 analogue: STHT and apparent mass, model at backrest 0/18/21/24 deg with and without lower "
-                  f"limbs against the target {target.label}.", "Fig. 4"))
-    rows = [(f"{r['backrest_angle_deg']:g}", "included" if r["lower_limbs"] else "excluded",
-             f"{100 * r['stht_magnitude']:.1f}", f"{100 * r['stht_phase']:.1f}",
-             f"{100 * r['apparent_mass_magnitude']:.1f}", f"{100 * r['apparent_mass_phase']:.1f}",
-             f"{100 * r['overall']:.2f}", f"{r['deviation_percent']:.2f}",
-             _num(STUDY_FIGURES["deviation_percent"].get(r["backrest_angle_deg"]) if r["lower_limbs"] else None, "{:.2f}"))
-            for r in conf]
-    h.append("<p>Goodness of fit, Eq. (10), per response and overall [%], and the deviation 100 - GOF beside the "
-             "study's (the study's values are against its measured data, ours against the synthetic target):</p>")
-    h.append(_table(("backrest [deg]", "lower limbs", "STHT mag", "STHT phase", "AM mag", "AM phase", "overall",
-                     "deviation (ours)", "deviation (study)"), rows, (2, 3, 4, 5, 6, 7, 8)))
-    h.append(f"<p>Primary STHT resonance at 24 deg: {res['excluded']:.2f} Hz without and {res['included']:.2f} Hz "
-             "with lower limbs (study: about 4 and 5 Hz).</p>")
+        h.append(
+            "<details open><summary>How it was identified (the set's [fit] record)</summary>"
+            + _table(("item", "value"), rows)
+            + "</details>"
+        )
+    h.append(
+        _img(
+            plot_biodynamic_responses(params, target, tmp / "fig4.png"),
+            f"Fig. 4 analogue: STHT and apparent mass, model at backrest 0/18/21/24 deg with and without lower "
+            f"limbs against the target {target.label}.",
+            "Fig. 4",
+        )
+    )
+    rows = [
+        (
+            f"{r['backrest_angle_deg']:g}",
+            "included" if r["lower_limbs"] else "excluded",
+            f"{100 * r['stht_magnitude']:.1f}",
+            f"{100 * r['stht_phase']:.1f}",
+            f"{100 * r['apparent_mass_magnitude']:.1f}",
+            f"{100 * r['apparent_mass_phase']:.1f}",
+            f"{100 * r['overall']:.2f}",
+            f"{r['deviation_percent']:.2f}",
+            _num(
+                STUDY_FIGURES["deviation_percent"].get(r["backrest_angle_deg"]) if r["lower_limbs"] else None, "{:.2f}"
+            ),
+        )
+        for r in conf
+    ]
+    h.append(
+        "<p>Goodness of fit, Eq. (10), per response and overall [%], and the deviation 100 - GOF beside the "
+        "study's (the study's values are against its measured data, ours against the synthetic target):</p>"
+    )
+    h.append(
+        _table(
+            (
+                "backrest [deg]",
+                "lower limbs",
+                "STHT mag",
+                "STHT phase",
+                "AM mag",
+                "AM phase",
+                "overall",
+                "deviation (ours)",
+                "deviation (study)",
+            ),
+            rows,
+            (2, 3, 4, 5, 6, 7, 8),
+        )
+    )
+    h.append(
+        f"<p>Primary STHT resonance at 24 deg: {res['excluded']:.2f} Hz without and {res['included']:.2f} Hz "
+        "with lower limbs (study: about 4 and 5 Hz).</p>"
+    )
     mrows = [(g, f"{params.masses[g]:.3f}") for g in MASS_GROUPS]
     crow = [[g] + [f"{getattr(c, k):.4g}" for k in CONTACT_FIELDS] for g, c in params.contacts.items()]
-    h.append("<details><summary>The identified masses [kg] and connection parameters</summary>" +
-             _table(("segment (left = right)", "mass [kg]"), mrows, (1,)) +
-             _table(["connection group"] + [f"{k} [{CONTACT_UNITS[k]}]" for k in CONTACT_FIELDS], crow,
-                    tuple(range(1, 7))) + "</details>")
+    h.append(
+        "<details><summary>The identified masses [kg] and connection parameters</summary>"
+        + _table(("segment (left = right)", "mass [kg]"), mrows, (1,))
+        + _table(["connection group"] + [f"{k} [{CONTACT_UNITS[k]}]" for k in CONTACT_FIELDS], crow, tuple(range(1, 7)))
+        + "</details>"
+    )
     return "\n".join(h), {"fit": fit, "configurations": conf, "stht_resonance_hz": res}
 
 
@@ -325,18 +424,34 @@ def _section_sensitivity(params, tmp) -> tuple:
 
     res = sensitivity(params)
     by = {r["label"]: r for r in res["parameters"]}
-    h = ["<h2 id='sensitivity'>3. Sensitivity ranking (Fig. 5)</h2>",
-         f"<p>One-at-a-time &plusmn;{100 * res['delta']:g} % on every parameter, effect on the STHT peak value "
-         f"(Eq. (11)); baseline peak {res['baseline_peak']:.3f} at {res['baseline_peak_hz']:.2f} Hz.</p>"]
-    rows = [(by[lab]["rank"], lab, _num(100 * by[lab]["plus"] if by[lab]["plus"] is not None else None, "{:+.2f}"),
-             _num(100 * by[lab]["minus"] if by[lab]["minus"] is not None else None, "{:+.2f}"))
-            for lab in res["ranking"][:12]]
+    h = [
+        "<h2 id='sensitivity'>3. Sensitivity ranking (Fig. 5)</h2>",
+        f"<p>One-at-a-time &plusmn;{100 * res['delta']:g} % on every parameter, effect on the STHT peak value "
+        f"(Eq. (11)); baseline peak {res['baseline_peak']:.3f} at {res['baseline_peak_hz']:.2f} Hz.</p>",
+    ]
+    rows = [
+        (
+            by[lab]["rank"],
+            lab,
+            _num(100 * by[lab]["plus"] if by[lab]["plus"] is not None else None, "{:+.2f}"),
+            _num(100 * by[lab]["minus"] if by[lab]["minus"] is not None else None, "{:+.2f}"),
+        )
+        for lab in res["ranking"][:12]
+    ]
     h.append(_table(("rank", "parameter", "+20 % [%]", "-20 % [%]"), rows, (0, 2, 3)))
     c = res["study_comparison"]
-    h.append("<p>The study's most influential parameters and their rank here: " + ", ".join(
-        f"{_e(lab)} ({c['our_ranks_of_study_parameters'][lab]})" for lab in c["study_most_influential"]) + ".</p>")
-    h.append(_img(plot_sensitivity(res, tmp / "fig5.png"), "Fig. 5 analogue: change of the STHT peak per parameter "
-                  "group.", "Fig. 5"))
+    h.append(
+        "<p>The study's most influential parameters and their rank here: "
+        + ", ".join(f"{_e(lab)} ({c['our_ranks_of_study_parameters'][lab]})" for lab in c["study_most_influential"])
+        + ".</p>"
+    )
+    h.append(
+        _img(
+            plot_sensitivity(res, tmp / "fig5.png"),
+            "Fig. 5 analogue: change of the STHT peak per parameter group.",
+            "Fig. 5",
+        )
+    )
     return "\n".join(h), res
 
 
@@ -344,11 +459,16 @@ def _section_svt(params, tmp) -> tuple:
     from ridecomfort.figures import plot_segmental_transmissibility, segmental_peaks
 
     pk = segmental_peaks(params)
-    h = ["<h2 id='svt'>4. Segmental transmissibility (Fig. 6)</h2>",
-         "<p>Vertical seat-to-segment transmissibility, Eq. (12), backrest 24 deg, lower limbs included.</p>",
-         _table(("segment", "peak frequency [Hz]", "peak value [-]"),
-                [(s, f"{pk[s]['peak_hz']:.2f}", f"{pk[s]['peak_value']:.3f}") for s in SEGMENTS], (1, 2)),
-         _img(plot_segmental_transmissibility(params, tmp / "fig6.png"), "Fig. 6 analogue.", "Fig. 6")]
+    h = [
+        "<h2 id='svt'>4. Segmental transmissibility (Fig. 6)</h2>",
+        "<p>Vertical seat-to-segment transmissibility, Eq. (12), backrest 24 deg, lower limbs included.</p>",
+        _table(
+            ("segment", "peak frequency [Hz]", "peak value [-]"),
+            [(s, f"{pk[s]['peak_hz']:.2f}", f"{pk[s]['peak_value']:.3f}") for s in SEGMENTS],
+            (1, 2),
+        ),
+        _img(plot_segmental_transmissibility(params, tmp / "fig6.png"), "Fig. 6 analogue.", "Fig. 6"),
+    ]
     return "\n".join(h), {s: {"peak_hz": pk[s]["peak_hz"], "peak_value": pk[s]["peak_value"]} for s in SEGMENTS}
 
 
@@ -360,64 +480,137 @@ def _bands(b) -> str:
 
 
 def _section_ride(params_name, tmp, fast, say, fmu_paths) -> tuple:
-    settings = RideStudySettings(params=params_name, n_frequencies=150 if fast else 300,
-                                 cosim_frequencies=FAST_COSIM_FREQUENCIES if fast else
-                                 RideStudySettings.cosim_frequencies)
+    settings = RideStudySettings(
+        params=params_name,
+        n_frequencies=150 if fast else 300,
+        cosim_frequencies=FAST_COSIM_FREQUENCIES if fast else RideStudySettings.cosim_frequencies,
+    )
     res = run_ride_study(settings, progress=lambda m: say("  " + m), fmu_paths=fmu_paths)
     st = res["settings"]
-    h = ["<h2 id='ride'>5. Harmonic ride study (Fig. 7)</h2>",
-         f"<p>Passenger <code>{_e(res['parameter_set'])}</code> at {st['backrest_angle']:g} deg in the 7-DOF car "
-         f"(SET_A), harmonic road of amplitude {1e3 * st['amplitude']:g} mm at the four wheels in phase (as the "
-         f"study), {st['fmin']:g}-{st['fmax']:g} Hz. Lines: the monolithic coupled frequency response; markers: "
-         "stepped-sine co-simulation through the road, vehicle and occupant FMUs (steady-state amplitude, "
-         "least-squares sine fit over whole periods after the transient).</p>"]
+    h = [
+        "<h2 id='ride'>5. Harmonic ride study (Fig. 7)</h2>",
+        f"<p>Passenger <code>{_e(res['parameter_set'])}</code> at {st['backrest_angle']:g} deg in the 7-DOF car "
+        f"(SET_A), harmonic road of amplitude {1e3 * st['amplitude']:g} mm at the four wheels in phase (as the "
+        f"study), {st['fmin']:g}-{st['fmax']:g} Hz. Lines: the monolithic coupled frequency response; markers: "
+        "stepped-sine co-simulation through the road, vehicle and occupant FMUs (steady-state amplitude, "
+        "least-squares sine fit over whole periods after the transient).</p>",
+    ]
     if "agreement" in res:
         a = res["agreement"]
         rows = []
         for i, f in enumerate(res["cosim"]["frequency_hz"]):
             run = res["cosim"]["runs"][i]
-            rows.append([f"{f:g}", f"{1e3 * run['step_s']:g}", f"{run['stop_s']:.1f}"] +
-                        [f"{100 * a['segments'][s]['relative_difference'][i]:+.3f}" for s in a["segments"]])
-        h.append(f"<p>Co-simulation against the monolithic reference: largest difference "
-                 f"<b>{100 * a['max_abs']:.3f} %</b> (tolerance {100 * a['tolerance']:g} %, "
-                 f"{'met' if a['within_tolerance'] else 'NOT met'}).</p>")
-        h.append(_table(["f [Hz]", "step [ms]", "simulated [s]"] + [f"{s} [%]" for s in a["segments"]], rows,
-                        tuple(range(3 + len(a["segments"])))))
-    h.append(_img(plot_ride_study(res, tmp / "fig7.png"),
-                  "Fig. 7 analogue: r.m.s. vertical acceleration of head, thorax, abdomen and pelvis against the old "
-                  "ISO 2631 4 h, 8 h and 16 h fatigue-decreased-proficiency curves (labelled as their data header "
-                  "asks: not verified against the withdrawn text).", "Fig. 7"))
+            rows.append(
+                [f"{f:g}", f"{1e3 * run['step_s']:g}", f"{run['stop_s']:.1f}"]
+                + [f"{100 * a['segments'][s]['relative_difference'][i]:+.3f}" for s in a["segments"]]
+            )
+        h.append(
+            f"<p>Co-simulation against the monolithic reference: largest difference "
+            f"<b>{100 * a['max_abs']:.3f} %</b> (tolerance {100 * a['tolerance']:g} %, "
+            f"{'met' if a['within_tolerance'] else 'NOT met'}).</p>"
+        )
+        h.append(
+            _table(
+                ["f [Hz]", "step [ms]", "simulated [s]"] + [f"{s} [%]" for s in a["segments"]],
+                rows,
+                tuple(range(3 + len(a["segments"]))),
+            )
+        )
+    h.append(
+        _img(
+            plot_ride_study(res, tmp / "fig7.png"),
+            "Fig. 7 analogue: r.m.s. vertical acceleration of head, thorax, abdomen and pelvis against the old "
+            "ISO 2631 4 h, 8 h and 16 h fatigue-decreased-proficiency curves (labelled as their data header "
+            "asks: not verified against the withdrawn text).",
+            "Fig. 7",
+        )
+    )
     fdp = res["fdp"]
     rows = []
     for s, row in fdp["segments"].items():
         pk = res["peaks"][s]
-        rows.append((s, f"{pk['rms_max']:.3f} at {pk['rms_max_hz']:.2f} Hz", _bands(row["exceeded"]["4h"]),
-                     _bands(row["exceeded"]["8h"]), _bands(row["exceeded"]["16h"]),
-                     row.get("allowed_exposure_text", "n/a"),
-                     f"{row.get('worst_frequency_hz', float('nan')):.2f}",
-                     f"{row.get('max_ratio_to_8h', float('nan')):.2f}"))
-    h.append(f"<p>Per segment: where each curve is exceeded, and the shortest allowed exposure ({_e(fdp['label'])}; "
-             f"{_e(fdp['note'])}):</p>")
-    h.append(_table(("segment", "max r.m.s. [m/s2]", "4 h curve exceeded", "8 h curve exceeded",
-                     "16 h curve exceeded", "allowed exposure", "at [Hz]", "ratio to 8 h curve"), rows, (6, 7)))
+        rows.append(
+            (
+                s,
+                f"{pk['rms_max']:.3f} at {pk['rms_max_hz']:.2f} Hz",
+                _bands(row["exceeded"]["4h"]),
+                _bands(row["exceeded"]["8h"]),
+                _bands(row["exceeded"]["16h"]),
+                row.get("allowed_exposure_text", "n/a"),
+                f"{row.get('worst_frequency_hz', float('nan')):.2f}",
+                f"{row.get('max_ratio_to_8h', float('nan')):.2f}",
+            )
+        )
+    h.append(
+        f"<p>Per segment: where each curve is exceeded, and the shortest allowed exposure ({_e(fdp['label'])}; "
+        f"{_e(fdp['note'])}):</p>"
+    )
+    h.append(
+        _table(
+            (
+                "segment",
+                "max r.m.s. [m/s2]",
+                "4 h curve exceeded",
+                "8 h curve exceeded",
+                "16 h curve exceeded",
+                "allowed exposure",
+                "at [Hz]",
+                "ratio to 8 h curve",
+            ),
+            rows,
+            (6, 7),
+        )
+    )
     pb = {s: row["per_band"] for s, row in fdp["segments"].items()}
     first = next(iter(pb.values()))
     if first["nominal_hz"]:
         rows = [[f"{fn:g}"] + [pb[s]["allowed_exposure"][i] for s in pb] for i, fn in enumerate(first["nominal_hz"])]
-        h.append("<details><summary>Allowed exposure per one-third-octave band (the harmonic input at each band "
-                 "centre; ISO 2631 module's <code>fdp_comparison</code>)</summary>" +
-                 _table(["band [Hz]"] + list(pb), rows, (0,)) + "</details>")
+        h.append(
+            "<details><summary>Allowed exposure per one-third-octave band (the harmonic input at each band "
+            "centre; ISO 2631 module's <code>fdp_comparison</code>)</summary>"
+            + _table(["band [Hz]"] + list(pb), rows, (0,))
+            + "</details>"
+        )
     iso = res["iso1997"]
-    h.append(_img(plot_weighted(res, tmp / "fig7w.png"),
-                  "Wk-weighted r.m.s. against the ISO 2631-1:1997 comfort reactions (Annex C) and the health guidance "
-                  "caution zone (Annex B, Eq. (B.1)).", "weighted"))
-    rows = [(s, f"{r['aw_max']:.3f}", f"{r['aw_max_hz']:.2f}", ", ".join(r["comfort_at_max"]),
-             _bands(r["uncomfortable_bands_hz"]), r["health_zone_at_exposure"],
-             f"{60 * r['health_caution_from_h']:.1f} min") for s, r in iso["segments"].items()]
-    h.append(_table(("segment", "max a_w [m/s2]", "at [Hz]", "comfort (Annex C)", "above 0.315 m/s2",
-                     f"health at {iso['exposure_hours']:g} h (B.1)", "caution zone from"), rows, (1, 2)))
-    h.append(f"<p class='note'>{_e(iso['note'])} Exposure times below 10 min are outside Annex B's range and only "
-             "indicate how far beyond the zone the harmonic input is.</p>")
+    h.append(
+        _img(
+            plot_weighted(res, tmp / "fig7w.png"),
+            "Wk-weighted r.m.s. against the ISO 2631-1:1997 comfort reactions (Annex C) and the health guidance "
+            "caution zone (Annex B, Eq. (B.1)).",
+            "weighted",
+        )
+    )
+    rows = [
+        (
+            s,
+            f"{r['aw_max']:.3f}",
+            f"{r['aw_max_hz']:.2f}",
+            ", ".join(r["comfort_at_max"]),
+            _bands(r["uncomfortable_bands_hz"]),
+            r["health_zone_at_exposure"],
+            f"{60 * r['health_caution_from_h']:.1f} min",
+        )
+        for s, r in iso["segments"].items()
+    ]
+    h.append(
+        _table(
+            (
+                "segment",
+                "max a_w [m/s2]",
+                "at [Hz]",
+                "comfort (Annex C)",
+                "above 0.315 m/s2",
+                f"health at {iso['exposure_hours']:g} h (B.1)",
+                "caution zone from",
+            ),
+            rows,
+            (1, 2),
+        )
+    )
+    h.append(
+        f"<p class='note'>{_e(iso['note'])} Exposure times below 10 min are outside Annex B's range and only "
+        "indicate how far beyond the zone the harmonic input is.</p>"
+    )
     return "\n".join(h), res
 
 
@@ -432,11 +625,15 @@ def random_ride_scenario(params_name=None, duration: float = 60.0) -> dict:
     return {
         "title": "ISO 8608 class C road at 72 km/h",
         "experiment": {"start": 0.0, "stop": float(duration), "step": 0.001, "scheme": "gauss-seidel"},
-        "fmus": {"road": {"fmu": "road", "role": "road"},
-                 "vehicle": {"fmu": "full_car", "role": "vehicle"},
-                 "occupant": {"fmu": "occupant", "role": "occupant",
-                              "parameters": {"parameter_set": str(resolve(params_name or "identified")),
-                                             "backrest_angle": 24.0}}},
+        "fmus": {
+            "road": {"fmu": "road", "role": "road"},
+            "vehicle": {"fmu": "full_car", "role": "vehicle"},
+            "occupant": {
+                "fmu": "occupant",
+                "role": "occupant",
+                "parameters": {"parameter_set": str(resolve(params_name or "identified")), "backrest_angle": 24.0},
+            },
+        },
         "road": {"mode": "iso8608", "road_class": "C", "speed_kmh": 72.0, "seed": 0, "fade_in": 5.0},
         "iso2631": {"exposure_hours": 8.0, "discard_initial": 2.0},
     }
@@ -452,8 +649,11 @@ def _plot_random(res, iso, path):
     for s in SEGMENTS:
         ax[0].plot(t[k], res.columns[f"occupant.{s}_az"][k], lw=0.7, label=s)
     ax[0].plot(t[k], res.columns["vehicle.seat_az"][k], "k", lw=0.6, alpha=0.5, label="seat")
-    ax[0].set_xlabel("time [s]"); ax[0].set_ylabel("vertical acceleration [m/s2]")
-    ax[0].set_title("first 10 s", fontsize=9); ax[0].legend(fontsize=7, ncol=5); ax[0].grid(alpha=0.3)
+    ax[0].set_xlabel("time [s]")
+    ax[0].set_ylabel("vertical acceleration [m/s2]")
+    ax[0].set_title("first 10 s", fontsize=9)
+    ax[0].legend(fontsize=7, ncol=5)
+    ax[0].grid(alpha=0.3)
     c = fdp_curves()
     for s in list(SEGMENTS) + ["seat"]:
         sig = iso["signals"].get(f"{s}.z")
@@ -462,10 +662,12 @@ def _plot_random(res, iso, path):
             ax[1].loglog(b["nominal_hz"], b["rms"], "o-" if s != "seat" else "k.:", ms=3, lw=1, label=s)
     for lab, col in (("4h", "tab:orange"), ("8h", "tab:green"), ("16h", "tab:blue")):
         ax[1].loglog(c["frequency_hz"], c["levels"][lab], "--", color=col, lw=1, label=f"{lab} FDP (old ISO 2631)")
-    ax[1].set_xlim(0.5, 80); ax[1].set_xlabel("one-third-octave band [Hz]")
-    ax[1].set_ylabel("band r.m.s., unweighted [m/s2]"); ax[1].grid(True, which="both", alpha=0.3)
-    ax[1].legend(fontsize=7, ncol=2); ax[1].set_title("band spectra against the old FDP curves (not verified data)",
-                                                      fontsize=9)
+    ax[1].set_xlim(0.5, 80)
+    ax[1].set_xlabel("one-third-octave band [Hz]")
+    ax[1].set_ylabel("band r.m.s., unweighted [m/s2]")
+    ax[1].grid(True, which="both", alpha=0.3)
+    ax[1].legend(fontsize=7, ncol=2)
+    ax[1].set_title("band spectra against the old FDP curves (not verified data)", fontsize=9)
     fig.suptitle("Random road: ISO 8608 class C, 72 km/h, co-simulation of the three FMUs", fontsize=10)
     fig.tight_layout()
     return _savefig(fig, path)
@@ -495,50 +697,119 @@ def _section_random(params_name, tmp, fast, say, fmu_paths) -> tuple:
     iso = evaluate_iso(sc, res)
     if "error" in iso:
         raise RuntimeError(f"ISO 2631-1 evaluation failed: {iso['error']}")
-    h = ["<h2 id='random'>6. Random-road ride: ISO 8608 class C at 72 km/h</h2>",
-         f"<p>Co-simulation of the road (class C, seed 0, independent left and right tracks, fade-in over 5 m), "
-         f"the full car and the passenger: {duration:g} s at a 1 ms communication step ({res.steps} steps, "
-         f"{wall:.1f} s wall time); the first {sc.iso2631['discard_initial']:g} s are left out of the evaluation. "
-         f"ISO 2631-1:1997 evaluated at the seat-surface criteria, applied to the segments as the study does, "
-         f"exposure {sc.iso2631['exposure_hours']:g} h.</p>"]
+    h = [
+        "<h2 id='random'>6. Random-road ride: ISO 8608 class C at 72 km/h</h2>",
+        f"<p>Co-simulation of the road (class C, seed 0, independent left and right tracks, fade-in over 5 m), "
+        f"the full car and the passenger: {duration:g} s at a 1 ms communication step ({res.steps} steps, "
+        f"{wall:.1f} s wall time); the first {sc.iso2631['discard_initial']:g} s are left out of the evaluation. "
+        f"ISO 2631-1:1997 evaluated at the seat-surface criteria, applied to the segments as the study does, "
+        f"exposure {sc.iso2631['exposure_hours']:g} h.</p>",
+    ]
     rows = []
     for name, r in iso["signals"].items():
         hl = r["health"]
         d = hl.get("directive_2002_44_ec", {})
-        rows.append((name, r["weighting"], f"{r['aw']:.3f}", f"{r['vdv']:.3f}", f"{r['mtvv']:.3f}",
-                     f"{r['peak']:.2f}", f"{r['crest_factor']:.2f}", f"{r['mtvv_ratio']:.2f}", f"{r['vdv_ratio']:.2f}",
-                     ", ".join(r["comfort"]), _zone(hl["eq_B1"]["zone"]), _zone(hl["eq_B2"]["zone"]),
-                     f"{hl['vdv']['value']:.2f}: " + _zone(hl["vdv"]["zone"]),
-                     f"{d.get('A8', float('nan')):.3f}: {d.get('A8_status', 'n/a')}",
-                     (r.get("fdp_1985") or {}).get("governing", {}).get("allowed_exposure", "-"),
-                     "; ".join(r.get("warnings", [])) or "none"))
-    h.append("<div style='overflow-x:auto'>" + _table(
-        ("signal", "weighting", "a_w [m/s2]", "VDV [m/s1.75]", "MTVV [m/s2]", "peak [m/s2]", "crest factor",
-         "MTVV/a_w", "VDV/(a_w T^1/4)", "comfort (Annex C)", "health B.1 zone", "health B.2 zone", "VDV at 8 h, zone",
-         "Directive A(8)", "old FDP allowed", "warnings"), rows, tuple(range(2, 9))) + "</div>")
+        rows.append(
+            (
+                name,
+                r["weighting"],
+                f"{r['aw']:.3f}",
+                f"{r['vdv']:.3f}",
+                f"{r['mtvv']:.3f}",
+                f"{r['peak']:.2f}",
+                f"{r['crest_factor']:.2f}",
+                f"{r['mtvv_ratio']:.2f}",
+                f"{r['vdv_ratio']:.2f}",
+                ", ".join(r["comfort"]),
+                _zone(hl["eq_B1"]["zone"]),
+                _zone(hl["eq_B2"]["zone"]),
+                f"{hl['vdv']['value']:.2f}: " + _zone(hl["vdv"]["zone"]),
+                f"{d.get('A8', float('nan')):.3f}: {d.get('A8_status', 'n/a')}",
+                (r.get("fdp_1985") or {}).get("governing", {}).get("allowed_exposure", "-"),
+                "; ".join(r.get("warnings", [])) or "none",
+            )
+        )
+    h.append(
+        "<div style='overflow-x:auto'>"
+        + _table(
+            (
+                "signal",
+                "weighting",
+                "a_w [m/s2]",
+                "VDV [m/s1.75]",
+                "MTVV [m/s2]",
+                "peak [m/s2]",
+                "crest factor",
+                "MTVV/a_w",
+                "VDV/(a_w T^1/4)",
+                "comfort (Annex C)",
+                "health B.1 zone",
+                "health B.2 zone",
+                "VDV at 8 h, zone",
+                "Directive A(8)",
+                "old FDP allowed",
+                "warnings",
+            ),
+            rows,
+            tuple(range(2, 9)),
+        )
+        + "</div>"
+    )
     pts = iso.get("points", {})
     if pts:
         prow = []
         for p, r in pts.items():
             hl = r.get("health") or {}
             d = hl.get("directive_2002_44_ec") or {}
-            prow.append((p, _num(r.get("a_v_comfort"), "{:.3f}"), ", ".join(r.get("comfort", [])),
-                         _num(hl.get("a_v_health"), "{:.3f}"), hl.get("governing_axis_rms", "-"),
-                         _zone((hl.get("eq_B1") or {}).get("zone", "-")),
-                         _zone((hl.get("eq_B2") or {}).get("zone", "-")),
-                         _zone((hl.get("vdv") or {}).get("zone", "-")),
-                         f"{_num(d.get('A8'), '{:.3f}')}: {d.get('A8_status', '-')}",
-                         "; ".join(r.get("warnings", [])) or "none"))
-        h.append("<p>Per point, x and z combined: vibration total value a_v = sqrt(sum k^2 a_w^2) (clause 6.5) with "
-                 "the comfort and the health k factors; the health zones use the axis with the highest k a_w "
-                 "(7.2.3):</p>")
-        h.append(_table(("point", "a_v comfort [m/s2]", "comfort (Annex C)", "a_v health [m/s2]", "governing axis",
-                         "health B.1", "health B.2", "VDV", "Directive A(8) [m/s2]", "warnings"), prow, (1, 3)))
-    h.append(_img(_plot_random(res, iso, tmp / "random.png"), "Random road: vertical accelerations and their "
-                  "one-third-octave spectra against the old FDP curves.", "random road"))
+            prow.append(
+                (
+                    p,
+                    _num(r.get("a_v_comfort"), "{:.3f}"),
+                    ", ".join(r.get("comfort", [])),
+                    _num(hl.get("a_v_health"), "{:.3f}"),
+                    hl.get("governing_axis_rms", "-"),
+                    _zone((hl.get("eq_B1") or {}).get("zone", "-")),
+                    _zone((hl.get("eq_B2") or {}).get("zone", "-")),
+                    _zone((hl.get("vdv") or {}).get("zone", "-")),
+                    f"{_num(d.get('A8'), '{:.3f}')}: {d.get('A8_status', '-')}",
+                    "; ".join(r.get("warnings", [])) or "none",
+                )
+            )
+        h.append(
+            "<p>Per point, x and z combined: vibration total value a_v = sqrt(sum k^2 a_w^2) (clause 6.5) with "
+            "the comfort and the health k factors; the health zones use the axis with the highest k a_w "
+            "(7.2.3):</p>"
+        )
+        h.append(
+            _table(
+                (
+                    "point",
+                    "a_v comfort [m/s2]",
+                    "comfort (Annex C)",
+                    "a_v health [m/s2]",
+                    "governing axis",
+                    "health B.1",
+                    "health B.2",
+                    "VDV",
+                    "Directive A(8) [m/s2]",
+                    "warnings",
+                ),
+                prow,
+                (1, 3),
+            )
+        )
+    h.append(
+        _img(
+            _plot_random(res, iso, tmp / "random.png"),
+            "Random road: vertical accelerations and their one-third-octave spectra against the old FDP curves.",
+            "random road",
+        )
+    )
     h.append(f"<p class='note'>{_e(iso.get('note', ''))}</p>")
-    summary = {name: {k: r[k] for k in ("aw", "vdv", "mtvv", "peak", "crest_factor")} | {"comfort": r["comfort"]}
-               for name, r in iso["signals"].items()}
+    summary = {
+        name: {k: r[k] for k in ("aw", "vdv", "mtvv", "peak", "crest_factor")} | {"comfort": r["comfort"]}
+        for name, r in iso["signals"].items()
+    }
     return "\n".join(h), {"duration_s": duration, "steps": res.steps, "wall_s": wall, "signals": summary}
 
 
@@ -551,72 +822,120 @@ def _claims(model, fit, sens, svt, ride) -> list:
     def add(claim, study, ours, agrees, diff=""):
         rows.append({"claim": claim, "study": study, "ours": ours, "agrees": bool(agrees), "difference": diff})
 
-    add("passenger model size", "32 DOF, 224 decision variables (16 masses + 26 x 4 + 26 x 4)",
+    add(
+        "passenger model size",
+        "32 DOF, 224 decision variables (16 masses + 26 x 4 + 26 x 4)",
         f"{model['occupant_dof']} DOF; 112 free values (10 masses, 17 connection groups x 6) after left/right "
-        "equality and kxz = kzx", model["occupant_dof"] == 32,
+        "equality and kxz = kzx",
+        model["occupant_dof"] == 32,
         "same model; we count the decision variables after the Eq. (9) equalities, which the study states as "
-        "constraints on its 224")
+        "constraints on its 224",
+    )
     g = fit["fit"].get("gof_overall")
-    add("goodness of fit at 24 deg (Eq. (10))", "95.10 %", _num(100 * g if g else None, "{:.2f} %") +
-        " (against the SYNTHETIC target)", g is not None and g >= 0.951,
-        "not comparable in substance: our target is a synthetic 4-DOF model response, the study's measured data")
+    add(
+        "goodness of fit at 24 deg (Eq. (10))",
+        "95.10 %",
+        _num(100 * g if g else None, "{:.2f} %") + " (against the SYNTHETIC target)",
+        g is not None and g >= 0.951,
+        "not comparable in substance: our target is a synthetic 4-DOF model response, the study's measured data",
+    )
     dev = {r["backrest_angle_deg"]: r["deviation_percent"] for r in fit["configurations"] if r["lower_limbs"]}
     study_dev = STUDY_FIGURES["deviation_percent"]
     best_ours = min(dev, key=dev.get)
-    add("deviation 100 - GOF at 0 / 18 / 21 / 24 deg",
+    add(
+        "deviation 100 - GOF at 0 / 18 / 21 / 24 deg",
         " / ".join(f"{study_dev[a]:.2f}" for a in (0.0, 18.0, 21.0, 24.0)) + " % (best at 21 deg)",
         " / ".join(f"{dev[a]:.2f}" for a in (0.0, 18.0, 21.0, 24.0)) + f" % (best at {best_ours:g} deg)",
         best_ours in (21.0, 24.0) and dev[0.0] == max(dev.values()),
         "our set was fitted at 24 deg, so 24 deg fits best; both agree that the vertical backrest fits worst"
-        if best_ours != 21.0 else "")
+        if best_ours != 21.0
+        else "",
+    )
     r = fit["stht_resonance_hz"]
     ok = abs(r["excluded"] - 4.0) <= 0.75 and abs(r["included"] - 5.0) <= 0.75
-    add("primary STHT resonance without / with lower limbs", "about 4 Hz / 5 Hz",
-        f"{r['excluded']:.2f} Hz / {r['included']:.2f} Hz", ok,
-        "" if ok else "the resonance shift with the lower limbs differs from the study's")
+    add(
+        "primary STHT resonance without / with lower limbs",
+        "about 4 Hz / 5 Hz",
+        f"{r['excluded']:.2f} Hz / {r['included']:.2f} Hz",
+        ok,
+        "" if ok else "the resonance shift with the lower limbs differs from the study's",
+    )
     top = sens["ranking"][:6]
     both = [lab for lab in top if lab in STUDY_FIGURES["most_influential"]]
     ranks = sens["study_comparison"]["our_ranks_of_study_parameters"]
-    add("most influential parameters on the STHT peak", ", ".join(STUDY_FIGURES["most_influential"]),
-        "our top 6: " + ", ".join(top) + "; our ranks of the study's: " +
-        ", ".join(f"{k} {v}" for k, v in ranks.items()), len(both) >= 4,
-        "" if len(both) >= 4 else f"only {len(both)} of the study's six are in our top six: our parameters were "
-        "identified against a different (synthetic) target, so different connections carry the resonance")
+    add(
+        "most influential parameters on the STHT peak",
+        ", ".join(STUDY_FIGURES["most_influential"]),
+        "our top 6: "
+        + ", ".join(top)
+        + "; our ranks of the study's: "
+        + ", ".join(f"{k} {v}" for k, v in ranks.items()),
+        len(both) >= 4,
+        ""
+        if len(both) >= 4
+        else f"only {len(both)} of the study's six are in our top six: our parameters were "
+        "identified against a different (synthetic) target, so different connections carry the resonance",
+    )
     by = {p["label"]: p for p in sens["parameters"]}
     med = {}
     for grp in ("kzz", "kxx", "kxz", "czz", "cxx", "cxz"):
         med[grp] = float(np.median([p["score"] for p in by.values() if p["group"] == grp]))
     ok = min(med["kzz"], med["czz"]) > max(med["kxx"], med["kxz"], med["cxx"], med["cxz"])
-    add("vertical parameters more influential than fore-aft and cross-coupled", "yes",
-        "median |effect| per group: " + ", ".join(f"{k} {100 * v:.3f} %" for k, v in med.items()), ok,
-        "" if ok else "not in every group: see the Fig. 5 panels")
+    add(
+        "vertical parameters more influential than fore-aft and cross-coupled",
+        "yes",
+        "median |effect| per group: " + ", ".join(f"{k} {100 * v:.3f} %" for k, v in med.items()),
+        ok,
+        "" if ok else "not in every group: see the Fig. 5 panels",
+    )
     band = STUDY_FIGURES["svt_band_hz"]
     inband = all(band[0] <= svt[s]["peak_hz"] <= band[1] for s in SEGMENTS)
-    add("segmental transmissibility peaks between 4 and 6 Hz", "4-6 Hz, all four segments",
-        ", ".join(f"{s} {svt[s]['peak_hz']:.2f} Hz" for s in SEGMENTS), inband)
+    add(
+        "segmental transmissibility peaks between 4 and 6 Hz",
+        "4-6 Hz, all four segments",
+        ", ".join(f"{s} {svt[s]['peak_hz']:.2f} Hz" for s in SEGMENTS),
+        inband,
+    )
     hi = max(SEGMENTS, key=lambda s: svt[s]["peak_value"])
     lo = min(SEGMENTS, key=lambda s: svt[s]["peak_value"])
     add("head highest at resonance", "head", f"{hi} ({svt[hi]['peak_value']:.2f})", hi == "head")
-    add("abdomen lowest at resonance", "abdomen", f"{lo} ({svt[lo]['peak_value']:.2f}); abdomen "
-        f"{svt['abdomen']['peak_value']:.2f}", lo == "abdomen",
-        "" if lo == "abdomen" else f"in our model the {lo}, next to the seat, moves least relative to it; the "
-        "study's abdomen may carry the backrest (lumbar) support more stiffly than ours")
+    add(
+        "abdomen lowest at resonance",
+        "abdomen",
+        f"{lo} ({svt[lo]['peak_value']:.2f}); abdomen {svt['abdomen']['peak_value']:.2f}",
+        lo == "abdomen",
+        ""
+        if lo == "abdomen"
+        else f"in our model the {lo}, next to the seat, moves least relative to it; the "
+        "study's abdomen may carry the backrest (lumbar) support more stiffly than ours",
+    )
     for row in ride["comparison"]:
-        rows.append({"claim": "ride: " + row["claim"], "study": row["study"], "ours": row["ours"],
-                     "agrees": row["agrees"], "difference": row["difference"]})
+        rows.append(
+            {
+                "claim": "ride: " + row["claim"],
+                "study": row["study"],
+                "ours": row["ours"],
+                "agrees": row["agrees"],
+                "difference": row["difference"],
+            }
+        )
     return rows
 
 
 def _section_claims(rows) -> str:
-    h = ["<h2 id='claims'>7. The study's claims against ours</h2>",
-         "<p>Point by point; where we disagree, the difference and its likely reason. Sources: the study's text "
-         "(<code>../shared/source-study</code>) as summarised in the project's reference README.</p>",
-         "<table><tr><th>#</th><th>claim</th><th>study</th><th>ours</th><th>verdict</th><th>difference</th></tr>"]
+    h = [
+        "<h2 id='claims'>7. The study's claims against ours</h2>",
+        "<p>Point by point; where we disagree, the difference and its likely reason. Sources: the study's text "
+        "(<code>../shared/source-study</code>) as summarised in the project's reference README.</p>",
+        "<table><tr><th>#</th><th>claim</th><th>study</th><th>ours</th><th>verdict</th><th>difference</th></tr>",
+    ]
     for i, r in enumerate(rows, 1):
         cls = "agree" if r["agrees"] else "differ"
-        h.append(f"<tr class='{cls}'><td class='num'>{i}</td><td>{_e(r['claim'])}</td><td>{_e(r['study'])}</td>"
-                 f"<td>{_e(r['ours'])}</td><td>{'agrees' if r['agrees'] else 'differs'}</td>"
-                 f"<td>{_e(r['difference'])}</td></tr>")
+        h.append(
+            f"<tr class='{cls}'><td class='num'>{i}</td><td>{_e(r['claim'])}</td><td>{_e(r['study'])}</td>"
+            f"<td>{_e(r['ours'])}</td><td>{'agrees' if r['agrees'] else 'differs'}</td>"
+            f"<td>{_e(r['difference'])}</td></tr>"
+        )
     h.append("</table>")
     n = sum(r["agrees"] for r in rows)
     h.append(f"<p>{n} of {len(rows)} claims agree.</p>")
@@ -626,8 +945,9 @@ def _section_claims(rows) -> str:
 # --- the report --------------------------------------------------------------------------------
 
 
-def build_report(out_dir="build/report", fast: bool = False, progress=print, params=None, target=None,
-                 fmu_paths=None) -> ReportResult:
+def build_report(
+    out_dir="build/report", fast: bool = False, progress=print, params=None, target=None, fmu_paths=None
+) -> ReportResult:
     """Build ``out_dir/report.html``; returns a :class:`ReportResult`.
 
     ``progress``: callable taking a message (default ``print``; ``None``: silent).
@@ -669,14 +989,25 @@ def build_report(out_dir="build/report", fast: bool = False, progress=print, par
         h7 = _section_claims(claims)
         sections = [h1, h2, h3, h4, h5, h6, h7]
     seconds = time.perf_counter() - t_all
-    stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-    toc = "".join(f"<li><a href='#{a}'>{_e(t)}</a></li>" for a, t in (
-        ("model", "Model and topology"), ("fit", "Identified parameters and fit (Fig. 4)"),
-        ("sensitivity", "Sensitivity (Fig. 5)"), ("svt", "Segmental transmissibility (Fig. 6)"),
-        ("ride", "Harmonic ride study (Fig. 7)"), ("random", "Random-road ride, ISO 2631-1"),
-        ("claims", "The study's claims against ours")))
-    flag = (f"<p class='synthetic'>The identification target {_e(tg.name)} is SYNTHETIC: every fit shown is against "
-            "it, not against measured human data.</p>" if tg.synthetic else "")
+    stamp = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
+    toc = "".join(
+        f"<li><a href='#{a}'>{_e(t)}</a></li>"
+        for a, t in (
+            ("model", "Model and topology"),
+            ("fit", "Identified parameters and fit (Fig. 4)"),
+            ("sensitivity", "Sensitivity (Fig. 5)"),
+            ("svt", "Segmental transmissibility (Fig. 6)"),
+            ("ride", "Harmonic ride study (Fig. 7)"),
+            ("random", "Random-road ride, ISO 2631-1"),
+            ("claims", "The study's claims against ours"),
+        )
+    )
+    flag = (
+        f"<p class='synthetic'>The identification target {_e(tg.name)} is SYNTHETIC: every fit shown is against "
+        "it, not against measured human data.</p>"
+        if tg.synthetic
+        else ""
+    )
     timing_rows = [(k, f"{v:.1f}") for k, v in timings.items()] + [("total", f"{seconds:.1f}")]
     doc = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>ridecomfort report</title>
@@ -684,11 +1015,11 @@ def build_report(out_dir="build/report", fast: bool = False, progress=print, par
 <h1>Ride comfort of a seated passenger: the study reproduced</h1>
 <p>Reproduction of <i>Ride comfort and segmental vibration transmissibility analysis of an automobile passenger
 model under whole body vibration</i> (2023) with the open <b>ridecomfort</b> components (FMI co-simulation).
-Built {stamp} from commit {_e(_git_commit())}{' in FAST mode (shorter runs, for tests)' if fast else ''};
+Built {stamp} from commit {_e(_git_commit())}{" in FAST mode (shorter runs, for tests)" if fast else ""};
 occupant parameter set <code>{_e(p.name)}</code>.</p>
 {flag}
 <ol>{toc}</ol>
-{''.join(sections)}
+{"".join(sections)}
 <h2>Build</h2>
 {_table(("section", "seconds"), timing_rows, (1,))}
 <p class="note">All quantities SI. Reference data and their provenance: <code>ridecomfort/data/*.csv</code> headers.
@@ -700,5 +1031,11 @@ reproduced, not checked against the standard's text.</p>
 
     path = atomic_write_text(out_dir / "report.html", doc)
     say(f"report written to {path} ({path.stat().st_size / 1e6:.1f} MB) in {seconds:.1f} s")
-    return ReportResult(path=path, seconds=seconds, timings=timings, claims=claims,
-                        ride={"agreement_max_abs": ride.get("agreement", {}).get("max_abs")}, random_ride=rnd)
+    return ReportResult(
+        path=path,
+        seconds=seconds,
+        timings=timings,
+        claims=claims,
+        ride={"agreement_max_abs": ride.get("agreement", {}).get("max_abs")},
+        random_ride=rnd,
+    )

@@ -63,24 +63,24 @@ from ridecomfort_core.occupant import OccupantModel
 from ridecomfort_core.vehicle import SET_A, FullCar, QuarterCar
 
 __all__ = [
-    "SEGMENTS",
-    "FDP_CURVES",
     "DEFAULT_COSIM_FREQUENCIES",
+    "FDP_CURVES",
+    "SEGMENTS",
     "STUDY_CLAIMS",
     "RideStudySettings",
-    "coupled_system",
-    "monolithic_response",
-    "stepped_sine_plan",
-    "stepped_sine_amplitude",
-    "harmonic_scenario",
     "cosim_stepped_sine",
-    "fdp_curves",
+    "coupled_system",
     "fdp_assessment",
+    "fdp_curves",
+    "harmonic_scenario",
     "iso1997_assessment",
-    "run_ride_study",
-    "study_comparison",
+    "monolithic_response",
     "plot_ride_study",
     "plot_weighted",
+    "run_ride_study",
+    "stepped_sine_amplitude",
+    "stepped_sine_plan",
+    "study_comparison",
 ]
 
 #: the segments of the study's Fig. 7, in its panel order
@@ -199,7 +199,7 @@ class RideStudySettings:
             P.append(f"cosim_frequencies must be positive [Hz], got {self.cosim_frequencies!r}")
         return P
 
-    def check(self) -> "RideStudySettings":
+    def check(self) -> RideStudySettings:
         P = self.problems()
         if P:
             raise ParameterError("ride study settings: " + "; ".join(P))
@@ -312,8 +312,15 @@ def stepped_sine_plan(f: float, step: float | None = None) -> dict:
     n_periods = max(2, math.ceil(2.0 / period - 1e-9))
     window = n_periods * period
     n_steps = math.ceil((settle + window) / h - 1e-9)
-    return {"frequency_hz": float(f), "step_s": h, "settle_s": settle, "window_s": window,
-            "periods": n_periods, "stop_s": n_steps * h, "steps": n_steps}
+    return {
+        "frequency_hz": float(f),
+        "step_s": h,
+        "settle_s": settle,
+        "window_s": window,
+        "periods": n_periods,
+        "stop_s": n_steps * h,
+        "steps": n_steps,
+    }
 
 
 def stepped_sine_amplitude(t, y, f: float, t_from: float) -> float:
@@ -346,9 +353,14 @@ def harmonic_scenario(settings: RideStudySettings, f: float, plan: dict | None =
         "fmus": {
             "road": {"fmu": "road", "role": "road"},
             "vehicle": {"fmu": vehicle, "role": "vehicle"},
-            "occupant": {"fmu": "occupant", "role": "occupant",
-                         "parameters": {"parameter_set": _parameter_set_path(settings.params),
-                                        "backrest_angle": float(settings.backrest_angle)}},
+            "occupant": {
+                "fmu": "occupant",
+                "role": "occupant",
+                "parameters": {
+                    "parameter_set": _parameter_set_path(settings.params),
+                    "backrest_angle": float(settings.backrest_angle),
+                },
+            },
         },
         "road": road,
         "outputs": {"record": record},
@@ -387,10 +399,16 @@ def cosim_stepped_sine(settings: RideStudySettings, frequencies=None, progress=N
             rms[k].append(stepped_sine_amplitude(res.time, res.columns[col], float(f), t_from) / math.sqrt(2.0))
         runs.append({**plan, "wall_s": wall})
         if progress:
-            progress(f"  co-simulation {n}/{len(fs)}: {f:g} Hz, {plan['steps']} steps of {1e3 * plan['step_s']:g} ms, "
-                     f"{wall:.1f} s")
-    return {"frequency_hz": fs, "rms": {k: np.array(v) for k, v in rms.items()}, "runs": runs,
-            "seconds": time.perf_counter() - t_all}
+            progress(
+                f"  co-simulation {n}/{len(fs)}: {f:g} Hz, {plan['steps']} steps of {1e3 * plan['step_s']:g} ms, "
+                f"{wall:.1f} s"
+            )
+    return {
+        "frequency_hz": fs,
+        "rms": {k: np.array(v) for k, v in rms.items()},
+        "runs": runs,
+        "seconds": time.perf_counter() - t_all,
+    }
 
 
 # --- the old standard's FDP curves ----------------------------------------------------
@@ -415,8 +433,12 @@ def fdp_curves() -> dict:
     head = [c.strip() for c in lines[0].split(",")]
     rows = np.array([[float(x) for x in ln.split(",")] for ln in lines[1:]])
     labels = head[1:]
-    return {"frequency_hz": rows[:, 0], "levels": {lab: rows[:, j + 1] for j, lab in enumerate(labels)},
-            "hours": {lab: _duration_hours(lab) for lab in labels}, "label": FDP_LABEL}
+    return {
+        "frequency_hz": rows[:, 0],
+        "levels": {lab: rows[:, j + 1] for j, lab in enumerate(labels)},
+        "hours": {lab: _duration_hours(lab) for lab in labels},
+        "label": FDP_LABEL,
+    }
 
 
 def _interp_loglog(x, xp, yp):
@@ -513,8 +535,13 @@ def _per_band(f, a) -> dict:
     centres = b.center_hz[keep]
     rms = np.exp(np.interp(np.log(centres), np.log(f), np.log(a)))
     r = fdp_comparison({"nominal_hz": list(b.nominal_hz[keep]), "rms": [float(x) for x in rms]})
-    return {"nominal_hz": r["nominal_hz"], "rms": r["rms"], "allowed_exposure": r["allowed_exposure"],
-            "allowed_exposure_h": r["allowed_exposure_h"], "governing": r["governing"]}
+    return {
+        "nominal_hz": r["nominal_hz"],
+        "rms": r["rms"],
+        "allowed_exposure": r["allowed_exposure"],
+        "allowed_exposure_h": r["allowed_exposure_h"],
+        "governing": r["governing"],
+    }
 
 
 def fdp_assessment(f, rms: dict, curves=None) -> dict:
@@ -546,12 +573,18 @@ def fdp_assessment(f, rms: dict, curves=None) -> dict:
             row["allowed_exposure_text"] = _fmt_hours(T)
             row["worst_frequency_hz"] = float(f[j])
             # amplitude scale at which the segment would just reach each curve
-            row["amplitude_factor_to_reach"] = {lab: float(1.0 / np.nanmax(
-                a / _interp_loglog(f, c["frequency_hz"], c["levels"][lab]))) for lab in FDP_CURVES}
+            row["amplitude_factor_to_reach"] = {
+                lab: float(1.0 / np.nanmax(a / _interp_loglog(f, c["frequency_hz"], c["levels"][lab])))
+                for lab in FDP_CURVES
+            }
         row["per_band"] = _per_band(f, a)
         out[seg] = row
-    return {"label": c["label"], "curves": list(FDP_CURVES), "segments": out,
-            "note": "assessed only where the old boundaries are defined, 1-80 Hz"}
+    return {
+        "label": c["label"],
+        "curves": list(FDP_CURVES),
+        "segments": out,
+        "note": "assessed only where the old boundaries are defined, 1-80 Hz",
+    }
 
 
 # --- ISO 2631-1:1997 ------------------------------------------------------------------
@@ -582,8 +615,11 @@ def iso1997_assessment(f, rms: dict, exposure_hours: float = 8.0) -> dict:
         aw = W * np.asarray(a, dtype=float)
         i = int(np.argmax(aw))
         awm = float(aw[i])
-        zone = "below the caution zone" if awm < lo_T else ("in the caution zone" if awm <= hi_T
-                                                             else "above the caution zone (health risk likely)")
+        zone = (
+            "below the caution zone"
+            if awm < lo_T
+            else ("in the caution zone" if awm <= hi_T else "above the caution zone (health risk likely)")
+        )
         out[seg] = {
             "aw": aw,
             "aw_max": awm,
@@ -594,12 +630,17 @@ def iso1997_assessment(f, rms: dict, exposure_hours: float = 8.0) -> dict:
             "health_risk_from_h": 8.0 * (hi8 / awm) ** 2,
             "health_zone_at_exposure": zone,
         }
-    return {"weighting": "Wk", "exposure_hours": float(exposure_hours),
-            "caution_zone_at_exposure_m_s2": [lo_T, hi_T],
-            "comfort_limit_m_s2": _COMFORT_NOT_UNCOMFORTABLE,
-            "segments": out,
-            "note": ("ISO 2631-1:1997 evaluates the seat interface; applying it to body segments follows the study. "
-                     "Eq. (B.1) caution zone anchored at 0.45-0.90 m/s2 for 8 h (Annex B, see data header).")}
+    return {
+        "weighting": "Wk",
+        "exposure_hours": float(exposure_hours),
+        "caution_zone_at_exposure_m_s2": [lo_T, hi_T],
+        "comfort_limit_m_s2": _COMFORT_NOT_UNCOMFORTABLE,
+        "segments": out,
+        "note": (
+            "ISO 2631-1:1997 evaluates the seat interface; applying it to body segments follows the study. "
+            "Eq. (B.1) caution zone anchored at 0.45-0.90 m/s2 for 8 h (Annex B, see data header)."
+        ),
+    }
 
 
 # --- the study ------------------------------------------------------------------------
@@ -619,8 +660,7 @@ def run_ride_study(settings: RideStudySettings | None = None, progress=None, fmu
     say = progress or (lambda msg: None)
     t0 = time.perf_counter()
     params = _load_params(settings.params)
-    out = {"settings": asdict(settings), "parameter_set": params.name,
-           "rear_delay_s": settings.rear_delay}
+    out = {"settings": asdict(settings), "parameter_set": params.name, "rear_delay_s": settings.rear_delay}
     basis = None
     if settings.vehicle in VEHICLES:
         say(f"ride study: monolithic frequency response ({settings.vehicle}, {settings.n_frequencies} frequencies)")
@@ -630,7 +670,9 @@ def run_ride_study(settings: RideStudySettings | None = None, progress=None, fmu
         basis = mono
     if settings.cosim:
         fs = settings.selected_cosim_frequencies()
-        say(f"ride study: stepped-sine co-simulation through the road, vehicle and occupant FMUs at {len(fs)} frequencies")
+        say(
+            f"ride study: stepped-sine co-simulation through the road, vehicle and occupant FMUs at {len(fs)} frequencies"
+        )
         cos = cosim_stepped_sine(settings, fs, progress=say, fmu_paths=fmu_paths)
         out["cosim"] = cos
         if basis is not None:
@@ -640,9 +682,13 @@ def run_ride_study(settings: RideStudySettings | None = None, progress=None, fmu
                 rel = cos["rms"][k] / ref["rms"][k] - 1.0
                 agree[k] = {"relative_difference": rel, "max_abs": float(np.max(np.abs(rel)))}
             worst = max(v["max_abs"] for v in agree.values())
-            out["agreement"] = {"segments": agree, "max_abs": worst, "tolerance": AGREEMENT_TOLERANCE,
-                                "within_tolerance": bool(worst <= AGREEMENT_TOLERANCE),
-                                "reference_rms": ref["rms"]}
+            out["agreement"] = {
+                "segments": agree,
+                "max_abs": worst,
+                "tolerance": AGREEMENT_TOLERANCE,
+                "within_tolerance": bool(worst <= AGREEMENT_TOLERANCE),
+                "reference_rms": ref["rms"],
+            }
             say(f"ride study: co-simulation vs monolithic, largest difference {100 * worst:.3f} %")
         else:
             basis = {"frequency_hz": cos["frequency_hz"], "rms": cos["rms"]}
@@ -670,18 +716,27 @@ def study_comparison(result: dict) -> list:
     worst = {s: fdp[s].get("max_ratio_to_8h_hz", float("nan")) for s in SEGMENTS}
     pk = {s: peaks[s]["rms_max_hz"] for s in SEGMENTS}
     ok = all(_in_band(worst[s], band) for s in SEGMENTS)
-    rows.append({
-        "claim": "segment accelerations most sensitive in 5-10 Hz",
-        "study": "5-10 Hz",
-        "ours": ("closest approach to the 8 h curve at " + ", ".join(f"{s} {worst[s]:.1f} Hz" for s in SEGMENTS)
-                 + "; r.m.s. maximum at " + ", ".join(f"{s} {pk[s]:.1f} Hz" for s in SEGMENTS)),
-        "agrees": ok,
-        "difference": "" if ok else (
-            "outside 5-10 Hz for " + ", ".join(f"{s} ({worst[s]:.1f} Hz)" for s in SEGMENTS
-                                               if not _in_band(worst[s], band))
-            + ": a constant 0.025 m amplitude makes the wheel input acceleration grow as f^2, so the response "
-              "stays large up to the wheel-hop resonance (about 11-12 Hz in SET_A)"),
-    })
+    rows.append(
+        {
+            "claim": "segment accelerations most sensitive in 5-10 Hz",
+            "study": "5-10 Hz",
+            "ours": (
+                "closest approach to the 8 h curve at "
+                + ", ".join(f"{s} {worst[s]:.1f} Hz" for s in SEGMENTS)
+                + "; r.m.s. maximum at "
+                + ", ".join(f"{s} {pk[s]:.1f} Hz" for s in SEGMENTS)
+            ),
+            "agrees": ok,
+            "difference": ""
+            if ok
+            else (
+                "outside 5-10 Hz for "
+                + ", ".join(f"{s} ({worst[s]:.1f} Hz)" for s in SEGMENTS if not _in_band(worst[s], band))
+                + ": a constant 0.025 m amplitude makes the wheel input acceleration grow as f^2, so the response "
+                "stays large up to the wheel-hop resonance (about 11-12 Hz in SET_A)"
+            ),
+        }
+    )
     for s in SEGMENTS:
         claim_h = STUDY_CLAIMS["discomfort_after_h"][s]
         T = fdp[s].get("allowed_exposure_h", float("nan"))
@@ -689,44 +744,61 @@ def study_comparison(result: dict) -> list:
         fac = fdp[s].get("amplitude_factor_to_reach", {}).get(f"{claim_h:g}h")
         diff = ""
         if not agrees and fac is not None:
-            diff = (f"our {s} exceeds the {claim_h:g} h curve by a factor {1 / fac:.1f} at "
-                    f"{fdp[s]['max_ratio_to_8h_hz']:.1f} Hz; the study's verdict would need a road amplitude of "
-                    f"{1e3 * STUDY_CLAIMS['amplitude_m'] * fac:.1f} mm instead of 25 mm in our car. A 25 mm sine "
-                    "at 5-10 Hz is a wheel input of 25-99 m/s2 amplitude; SET_A's suspension passes several m/s2 to "
-                    "the body. The study's car (its Table A1) is not available, and its Fig. 7 levels cannot be "
-                    "read from the text, so the cause (car, input definition or plotted quantity) cannot be "
-                    "pinned down")
-        rows.append({
-            "claim": f"{s}: discomfort after {claim_h:g} h (old ISO 2631 FDP curves)",
-            "study": f"{claim_h:g} h",
-            "ours": f"{fdp[s].get('allowed_exposure_text', 'n/a')} (worst at {fdp[s].get('worst_frequency_hz', float('nan')):.1f} Hz)",
-            "agrees": agrees,
-            "difference": diff,
-        })
+            diff = (
+                f"our {s} exceeds the {claim_h:g} h curve by a factor {1 / fac:.1f} at "
+                f"{fdp[s]['max_ratio_to_8h_hz']:.1f} Hz; the study's verdict would need a road amplitude of "
+                f"{1e3 * STUDY_CLAIMS['amplitude_m'] * fac:.1f} mm instead of 25 mm in our car. A 25 mm sine "
+                "at 5-10 Hz is a wheel input of 25-99 m/s2 amplitude; SET_A's suspension passes several m/s2 to "
+                "the body. The study's car (its Table A1) is not available, and its Fig. 7 levels cannot be "
+                "read from the text, so the cause (car, input definition or plotted quantity) cannot be "
+                "pinned down"
+            )
+        rows.append(
+            {
+                "claim": f"{s}: discomfort after {claim_h:g} h (old ISO 2631 FDP curves)",
+                "study": f"{claim_h:g} h",
+                "ours": f"{fdp[s].get('allowed_exposure_text', 'n/a')} (worst at {fdp[s].get('worst_frequency_hz', float('nan')):.1f} Hz)",
+                "agrees": agrees,
+                "difference": diff,
+            }
+        )
     crit = max(SEGMENTS, key=lambda s: fdp[s].get("max_ratio_to_8h", 0.0))
     agrees = crit == "pelvis"
-    rows.append({
-        "claim": "pelvis the most critical segment (shortest allowed exposure)",
-        "study": "pelvis (4 h against 8 h for the others)",
-        "ours": f"{crit} (largest ratio to the FDP curves: " + ", ".join(
-            f"{s} {fdp[s].get('max_ratio_to_8h', float('nan')):.1f}x the 8 h curve" for s in SEGMENTS) + ")",
-        "agrees": agrees,
-        "difference": "" if agrees else (
-            f"ours ranks the {crit} first: its acceleration peaks in the 4-8 Hz flat (most sensitive) part of the "
-            "curves, where the occupant's own resonance amplifies it above the pelvis; the pelvis's largest "
-            "values lie near wheel hop (about 11 Hz) where the curves allow more"),
-    })
+    rows.append(
+        {
+            "claim": "pelvis the most critical segment (shortest allowed exposure)",
+            "study": "pelvis (4 h against 8 h for the others)",
+            "ours": f"{crit} (largest ratio to the FDP curves: "
+            + ", ".join(f"{s} {fdp[s].get('max_ratio_to_8h', float('nan')):.1f}x the 8 h curve" for s in SEGMENTS)
+            + ")",
+            "agrees": agrees,
+            "difference": ""
+            if agrees
+            else (
+                f"ours ranks the {crit} first: its acceleration peaks in the 4-8 Hz flat (most sensitive) part of the "
+                "curves, where the occupant's own resonance amplifies it above the pelvis; the pelvis's largest "
+                "values lie near wheel hop (about 11 Hz) where the curves allow more"
+            ),
+        }
+    )
     top = max(SEGMENTS, key=lambda s: peaks[s]["rms_max"])
     agrees = top == "pelvis"
-    rows.append({
-        "claim": "pelvis vibration magnitude highest of the four segments",
-        "study": "pelvis",
-        "ours": f"{top} highest (max r.m.s. " + ", ".join(f"{s} {peaks[s]['rms_max']:.2f}" for s in SEGMENTS) + " m/s2)",
-        "agrees": agrees,
-        "difference": (f"agrees only narrowly, at {peaks['pelvis']['rms_max_hz']:.1f} Hz (wheel hop); in 4-8 Hz "
-                       "the head is higher (the occupant's resonance)") if agrees else (
-            f"in our model the {top} is highest; the pelvis leads only near wheel hop, above about 10 Hz"),
-    })
+    rows.append(
+        {
+            "claim": "pelvis vibration magnitude highest of the four segments",
+            "study": "pelvis",
+            "ours": f"{top} highest (max r.m.s. "
+            + ", ".join(f"{s} {peaks[s]['rms_max']:.2f}" for s in SEGMENTS)
+            + " m/s2)",
+            "agrees": agrees,
+            "difference": (
+                f"agrees only narrowly, at {peaks['pelvis']['rms_max_hz']:.1f} Hz (wheel hop); in 4-8 Hz "
+                "the head is higher (the occupant's resonance)"
+            )
+            if agrees
+            else (f"in our model the {top} is highest; the pelvis leads only near wheel hop, above about 10 Hz"),
+        }
+    )
     return rows
 
 
@@ -758,25 +830,41 @@ def plot_ride_study(result: dict, path):
             ax.loglog(m["frequency_hz"], m["rms"][s], "k-", lw=1.5, label="monolithic (coupled FRF)")
         if "cosim" in result:
             cs = result["cosim"]
-            ax.loglog(cs["frequency_hz"], cs["rms"][s], "o", mfc="none", mec="tab:red", ms=7,
-                      label="co-simulation (3 FMUs, stepped sine)")
+            ax.loglog(
+                cs["frequency_hz"],
+                cs["rms"][s],
+                "o",
+                mfc="none",
+                mec="tab:red",
+                ms=7,
+                label="co-simulation (3 FMUs, stepped sine)",
+            )
         for lab, col in zip(FDP_CURVES, ("tab:orange", "tab:green", "tab:blue")):
             ax.loglog(c["frequency_hz"], c["levels"][lab], "--", color=col, lw=1.2, label=f"{lab} FDP (old ISO 2631)")
         ax.set_xlim(st["fmin"], st["fmax"])
         ax.set_title(f"({tag}) {s}", fontsize=10)
         ax.grid(True, which="both", alpha=0.3)
         seg = result["fdp"]["segments"][s]
-        ax.text(0.02, 0.03, f"allowed exposure: {seg.get('allowed_exposure_text', 'n/a')}", transform=ax.transAxes,
-                fontsize=8, bbox={"fc": "white", "alpha": 0.8, "lw": 0})
+        ax.text(
+            0.02,
+            0.03,
+            f"allowed exposure: {seg.get('allowed_exposure_text', 'n/a')}",
+            transform=ax.transAxes,
+            fontsize=8,
+            bbox={"fc": "white", "alpha": 0.8, "lw": 0},
+        )
     for ax in axes[1]:
         ax.set_xlabel("frequency [Hz]")
     for ax in axes[:, 0]:
         ax.set_ylabel("r.m.s. vertical acceleration [m/s2]")
     axes[0, 0].legend(fontsize=7, loc="upper left")
     delay = "rear delayed by wheelbase/speed" if st["rear_delayed"] else "four wheels in phase"
-    fig.suptitle(f"Harmonic ride: {result['parameter_set']} occupant, {st['backrest_angle']:g} deg, {st['vehicle']}, "
-                 f"road {1e3 * st['amplitude']:g} mm ({delay})\nFDP curves: old ISO 2631 (1978/1985), "
-                 "not verified against the withdrawn text", fontsize=9)
+    fig.suptitle(
+        f"Harmonic ride: {result['parameter_set']} occupant, {st['backrest_angle']:g} deg, {st['vehicle']}, "
+        f"road {1e3 * st['amplitude']:g} mm ({delay})\nFDP curves: old ISO 2631 (1978/1985), "
+        "not verified against the withdrawn text",
+        fontsize=9,
+    )
     fig.tight_layout()
     atomic_savefig(fig, path, dpi=100)
     plt.close(fig)
@@ -797,9 +885,16 @@ def plot_weighted(result: dict, path):
     for s in list(SEGMENTS) + ["seat"]:
         ax.loglog(f, iso["segments"][s]["aw"], "-" if s != "seat" else "k:", lw=1.4, label=f"{s} (Wk)")
     lo, hi = iso["caution_zone_at_exposure_m_s2"]
-    ax.axhspan(lo, hi, color="tab:orange", alpha=0.2,
-               label=f"health caution zone, {iso['exposure_hours']:g} h (Annex B, Eq. B.1)")
-    ax.axhline(iso["comfort_limit_m_s2"], color="tab:green", ls="--", label="comfort: 'not uncomfortable' < 0.315 (Annex C)")
+    ax.axhspan(
+        lo,
+        hi,
+        color="tab:orange",
+        alpha=0.2,
+        label=f"health caution zone, {iso['exposure_hours']:g} h (Annex B, Eq. B.1)",
+    )
+    ax.axhline(
+        iso["comfort_limit_m_s2"], color="tab:green", ls="--", label="comfort: 'not uncomfortable' < 0.315 (Annex C)"
+    )
     ax.axhline(1.0, color="tab:red", ls="--", lw=0.8, label="comfort: 'fairly uncomfortable' up to 1.0 (Annex C)")
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel("Wk-weighted r.m.s. acceleration a_w [m/s2]")

@@ -39,9 +39,19 @@ window.addEventListener('load', function () {
 
 
 def _chromium_args(profile, *extra):
-    return [str(CHROMIUM), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-            "--disable-background-networking", "--disable-component-update", "--disable-sync",
-            f"--user-data-dir={profile}", *extra]
+    return [
+        str(CHROMIUM),
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        f"--user-data-dir={profile}",
+        *extra,
+    ]
 
 
 def image_check(html_path: Path) -> list:
@@ -51,23 +61,36 @@ def image_check(html_path: Path) -> list:
         page = tmp / "page.html"
         text = html_path.read_text()
         page.write_text(text.replace("</body>", _CHECK + "</body>"))
-        r = subprocess.run(_chromium_args(tmp / "profile", "--virtual-time-budget=10000", "--dump-dom",
-                                          page.as_uri()), capture_output=True, text=True, timeout=120)
-    m = re.search(r"IMGCHECK(.*?)ENDCHECK", r.stdout, re.S)
+        r = subprocess.run(
+            _chromium_args(tmp / "profile", "--virtual-time-budget=10000", "--dump-dom", page.as_uri()),
+            check=False,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+    m = re.search(r"IMGCHECK(.*?)ENDCHECK", r.stdout, re.DOTALL)
     assert m, f"chromium did not run the image check (exit {r.returncode}): {r.stderr[-2000:]}"
     return json.loads(m.group(1))
 
 
 def screenshot(html_path: Path, png: Path) -> Path:
     with tempfile.TemporaryDirectory(prefix="rc_chromium_") as tmp:
-        r = subprocess.run(_chromium_args(Path(tmp) / "profile", f"--screenshot={png}", "--window-size=1280,4000",
-                                          html_path.resolve().as_uri()), capture_output=True, text=True, timeout=120)
+        r = subprocess.run(
+            _chromium_args(
+                Path(tmp) / "profile", f"--screenshot={png}", "--window-size=1280,4000", html_path.resolve().as_uri()
+            ),
+            check=False,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
     assert png.is_file() and png.stat().st_size > 0, f"no screenshot (exit {r.returncode}): {r.stderr[-2000:]}"
     return png
 
 
-needs_chromium = pytest.mark.skipif(not CHROMIUM.exists(),
-                                    reason="/usr/bin/chromium is missing (Debian package 'chromium'; .ci/run installs it)")
+needs_chromium = pytest.mark.skipif(
+    not CHROMIUM.exists(), reason="/usr/bin/chromium is missing (Debian package 'chromium'; .ci/run installs it)"
+)
 
 
 @pytest.fixture(scope="module")
@@ -94,8 +117,15 @@ def test_report_is_self_contained_and_complete(report):
     # the target is named and flagged as synthetic
     assert "target_stht_am_br1998.csv" in text and "SYNTHETIC" in text
     # every ISO 2631-1 metric of the random ride is shown
-    for word in ("a_w [m/s2]", "VDV [m/s1.75]", "MTVV [m/s2]", "crest factor", "comfort (Annex C)", "health B.1",
-                 "Directive A(8)"):
+    for word in (
+        "a_w [m/s2]",
+        "VDV [m/s1.75]",
+        "MTVV [m/s2]",
+        "crest factor",
+        "comfort (Annex C)",
+        "health B.1",
+        "Directive A(8)",
+    ):
         assert word in text, word
     # claims table: each row says agrees/differs; differing rows state a difference
     assert len(res.claims) >= 12
@@ -129,9 +159,11 @@ def test_report_renders_every_figure_in_chromium(report, tmp_path):
 @needs_chromium
 def test_image_check_catches_a_broken_figure(tmp_path):
     page = tmp_path / "broken.html"
-    good = ("iVBORw0KGgoAAAANSUhEUgAAAAEAAAABCAYAAAAfFcSJAAAADUlEQVR42mP8z8BQDwAEhQGAhKmMIQAAAABJRU5ErkJggg==")
-    page.write_text(f"<html><body><img alt='good' src='data:image/png;base64,{good}'>"
-                    "<img alt='bad' src='data:image/png;base64,AAAAnotapng'></body></html>")
+    good = "iVBORw0KGgoAAAANSUhEUgAAAAEAAAABCAYAAAAfFcSJAAAADUlEQVR42mP8z8BQDwAEhQGAhKmMIQAAAABJRU5ErkJggg=="
+    page.write_text(
+        f"<html><body><img alt='good' src='data:image/png;base64,{good}'>"
+        "<img alt='bad' src='data:image/png;base64,AAAAnotapng'></body></html>"
+    )
     imgs = {i["alt"]: i for i in image_check(page)}
     assert imgs["good"]["w"] == 1
     assert imgs["bad"]["w"] == 0

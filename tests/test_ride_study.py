@@ -59,7 +59,7 @@ def test_claim_segmental_peaks_between_4_and_6_hz(svt):
 
 def test_claim_head_highest_at_resonance(svt):
     # study: "the input vibration has maximum influence on the head ... at the resonance frequency"
-    f, T = svt
+    _, T = svt
     peaks = {s: T[s].max() for s in SEGMENTS}
     assert max(peaks, key=peaks.get) == "head", peaks
     # and at the head's own resonance frequency, the head moves more than every other segment
@@ -175,8 +175,14 @@ def test_settings_errors_name_the_field():
 
 
 def test_cli_rejects_too_few_cosim_frequencies():
-    r = subprocess.run([sys.executable, "-m", "orchestrator", "ride-study", "--cosim-frequencies", "1,2,3"],
-                       cwd=ROOT, capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "orchestrator", "ride-study", "--cosim-frequencies", "1,2,3"],
+        cwd=ROOT,
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 2
     assert "at least 8 frequencies" in r.stderr
 
@@ -184,8 +190,14 @@ def test_cli_rejects_too_few_cosim_frequencies():
 def test_cli_monolithic_json():
     import json
 
-    r = subprocess.run([sys.executable, "-m", "orchestrator", "ride-study", "--no-cosim", "--json"],
-                       cwd=ROOT, capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "orchestrator", "ride-study", "--no-cosim", "--json"],
+        cwd=ROOT,
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
     assert set(SEGMENTS) <= set(d["fdp"]["segments"])

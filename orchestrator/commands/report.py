@@ -17,12 +17,23 @@ DESCRIPTION = (
 
 def add_arguments(p):
     p.add_argument("--out", metavar="DIR", default="build/report", help="output folder (default build/report)")
-    p.add_argument("--params", metavar="FILE", default=None,
-                   help="occupant parameter set name or TOML file (default: the shipped identified set)")
-    p.add_argument("--target", metavar="CSV", default=None,
-                   help="identification target CSV shown with the fit (default: the shipped synthetic target)")
-    p.add_argument("--fast", action="store_true",
-                   help="same report with shorter runs (10 s random ride, 8 co-simulation frequencies); for tests")
+    p.add_argument(
+        "--params",
+        metavar="FILE",
+        default=None,
+        help="occupant parameter set name or TOML file (default: the shipped identified set)",
+    )
+    p.add_argument(
+        "--target",
+        metavar="CSV",
+        default=None,
+        help="identification target CSV shown with the fit (default: the shipped synthetic target)",
+    )
+    p.add_argument(
+        "--fast",
+        action="store_true",
+        help="same report with shorter runs (10 s random ride, 8 co-simulation frequencies); for tests",
+    )
 
 
 def run(args) -> int:
