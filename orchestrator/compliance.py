@@ -576,3 +576,26 @@ def run_checks(path, isolate: bool = True, names=None) -> dict:
         for n in pending[1:]:
             results[n] = ["not run: the host process died in an earlier check"]
     return results
+
+
+def native_host_environment(base=None) -> dict:
+    """Environment for running a pythonfmu FMU in a native (non-Python)
+    FMI host such as the Ecos CLI: the host process has no Python, so the
+    FMU's binary needs libpython preloaded (``LD_PRELOAD``) and the
+    site-packages holding numpy on ``PYTHONPATH``.
+
+    Raises ``FileNotFoundError`` if this Python has no shared libpython."""
+    import sysconfig
+
+    env = dict(os.environ if base is None else base)
+    libdir = sysconfig.get_config_var("LIBDIR") or ""
+    soname = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY") or ""
+    lib = Path(libdir) / soname
+    if not soname.endswith((".so", ".so.1.0")) and ".so" not in soname or not lib.is_file():
+        raise FileNotFoundError(f"no shared libpython for {sys.executable} (looked for {lib}); a native host "
+                                "cannot run pythonfmu FMUs with a statically linked Python")
+    paths = [sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]]
+    old = env.get("PYTHONPATH")
+    env["PYTHONPATH"] = os.pathsep.join(dict.fromkeys(paths + ([old] if old else [])))
+    env["LD_PRELOAD"] = " ".join([str(lib)] + ([env["LD_PRELOAD"]] if env.get("LD_PRELOAD") else []))
+    return env

@@ -1,0 +1,191 @@
+"""Third-party FMI hosts run the occupant and road FMUs and match FMPy:
+
+* OSP libcosim through ``libcosimpy`` (C++ master, in this process);
+* the Ecos command-line simulator from ``ecospy`` (a native executable with
+  no Python of its own: libpython preloaded, site-packages on PYTHONPATH, see
+  ``orchestrator.compliance.native_host_environment``), on an SSP archive
+  wiring the road to the occupant.
+
+Skipped, with the reason, only when a host cannot be installed here.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import stat
+import subprocess
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from orchestrator.compliance import FmuInstance, native_host_environment
+
+pytestmark = pytest.mark.fmu
+
+H = 1e-3  # [s]
+N = 300
+F_SEAT = 5.0  # [Hz] seat sine driving the occupant
+A_SEAT = 1e-3  # [m]
+
+
+def _seat(t):
+    w = 2 * math.pi * F_SEAT
+    s, c = math.sin(w * t), math.cos(w * t)
+    return A_SEAT * s, A_SEAT * w * c, -A_SEAT * w * w * s
+
+
+# --- libcosim ----------------------------------------------------------------------------------------------
+
+
+def test_libcosim_runs_road_and_occupant_like_fmpy(built_fmus):
+    pytest.importorskip("libcosimpy", reason="libcosimpy (OSP libcosim) is not installed: pip install libcosimpy")
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimManipulator import CosimManipulator
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.WARNING)
+    ex = CosimExecution.from_step_size(int(round(H * 1e9)))  # [ns]
+    road = ex.add_local_slave(CosimLocalSlave(fmu_path=str(built_fmus["road"]), instance_name="road"))
+    occ = ex.add_local_slave(CosimLocalSlave(fmu_path=str(built_fmus["occupant"]), instance_name="occupant"))
+    vr = {v.name.decode(): v.reference for v in ex.slave_variables(road)}
+    vo = {v.name.decode(): v.reference for v in ex.slave_variables(occ)}
+    ex.real_initial_value(road, vr["frequency"], 3.0)  # non-default parameters reach the FMU
+    ex.real_initial_value(road, vr["amplitude"], 0.01)
+    ex.boolean_initial_value(road, vr["rear_delayed"], True)
+    ex.real_initial_value(occ, vo["backrest_angle"], 18.0)
+    obs = CosimObserver.create_last_value()
+    ex.add_observer(obs)
+    man = CosimManipulator.create_override()
+    ex.add_manipulator(man)
+    road_out = ["zr_fl", "zr_rl", "vr_fl"]
+    occ_out = ["head_az", "pelvis_z", "force_total_z"]
+    seat = [vo[n] for n in ("seat_z", "seat_vz", "seat_az")]
+    got = []
+    for k in range(N):
+        man.slave_real_values(occ, seat, list(_seat(k * H)))  # applied at the start of this step
+        assert ex.step()
+        got.append(obs.last_real_values(road, [vr[n] for n in road_out])
+                   + obs.last_real_values(occ, [vo[n] for n in occ_out]))
+    assert ex.status().current_time == N * int(round(H * 1e9))
+    want = []
+    with FmuInstance(built_fmus["road"], "road") as r, FmuInstance(built_fmus["occupant"], "occupant") as o:
+        r.initialize(frequency=3.0, amplitude=0.01, rear_delayed=True)
+        o.initialize(backrest_angle=18.0)
+        for k in range(N):
+            z, v, a = _seat(k * H)
+            o.set(seat_z=z, seat_vz=v, seat_az=a)
+            r.slave.doStep(k * H, H)
+            o.slave.doStep(k * H, H)
+            want.append(r.get(*road_out) + o.get(*occ_out))
+    got, want = np.array(got), np.array(want)
+    assert np.max(np.abs(want[:, 1] - want[:, 0])) > 1e-3  # the rear delay is in effect
+    scale = np.max(np.abs(want), axis=0)
+    assert np.all(scale > 0)
+    # same FMUs, same inputs: equal up to rounding (libcosim's integer-nanosecond clock gives h and t that may
+    # differ from FMPy's in the last bit, hence a step matrix differing at the 1e-16 level)
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * float(scale.min()))
+
+
+# --- Ecos (native executable) ------------------------------------------------------------------------------
+
+
+SSD = """<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"
+    xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" version="1.0" name="road_occupant">
+  <ssd:System name="road_occupant">
+    <ssd:Elements>
+      <ssd:Component name="road" source="resources/road.fmu">
+        <ssd:Connectors>
+          <ssd:Connector name="zr_fl" kind="output"><ssc:Real unit="m"/></ssd:Connector>
+          <ssd:Connector name="vr_fl" kind="output"><ssc:Real unit="m/s"/></ssd:Connector>
+        </ssd:Connectors>
+        <ssd:ParameterBindings>
+          <ssd:ParameterBinding>
+            <ssd:ParameterValues>
+              <ssv:ParameterSet version="1.0" name="initialValues">
+                <ssv:Parameters>
+                  <ssv:Parameter name="frequency"><ssv:Real value="{frequency}"/></ssv:Parameter>
+                  <ssv:Parameter name="amplitude"><ssv:Real value="{amplitude}"/></ssv:Parameter>
+                </ssv:Parameters>
+              </ssv:ParameterSet>
+            </ssd:ParameterValues>
+          </ssd:ParameterBinding>
+        </ssd:ParameterBindings>
+      </ssd:Component>
+      <ssd:Component name="occupant" source="resources/occupant.fmu">
+        <ssd:Connectors>
+          <ssd:Connector name="seat_z" kind="input"><ssc:Real unit="m"/></ssd:Connector>
+          <ssd:Connector name="seat_vz" kind="input"><ssc:Real unit="m/s"/></ssd:Connector>
+        </ssd:Connectors>
+      </ssd:Component>
+    </ssd:Elements>
+    <ssd:Connections>
+      <ssd:Connection startElement="road" startConnector="zr_fl" endElement="occupant" endConnector="seat_z"/>
+      <ssd:Connection startElement="road" startConnector="vr_fl" endElement="occupant" endConnector="seat_vz"/>
+    </ssd:Connections>
+  </ssd:System>
+  <ssd:DefaultExperiment startTime="0.0" stopTime="{stop}"/>
+</ssd:SystemStructureDescription>
+"""
+
+
+def _ecos_binary(tmp: Path) -> Path:
+    ecospy = pytest.importorskip("ecospy", reason="ecospy (Ecos) is not installed: pip install ecospy")
+    src = Path(ecospy.__file__).parent / "binaries" / "ecos"
+    if not src.is_file():
+        pytest.skip(f"ecospy ships no Linux ecos binary at {src}")
+    exe = tmp / "ecos"
+    shutil.copy2(src, exe)  # the wheel may not keep the executable bit
+    exe.chmod(exe.stat().st_mode | stat.S_IXUSR)
+    r = subprocess.run([str(exe), "--version"], capture_output=True, text=True)
+    if r.returncode != 0 and "libtbb" in (r.stderr + r.stdout):
+        pytest.skip("the ecos binary needs Debian's libtbb12 (apt-get install -y libtbb12): " + r.stderr.strip())
+    assert r.returncode == 0, r.stderr
+    return exe
+
+
+def test_ecos_cli_runs_road_into_occupant_like_fmpy(built_fmus, tmp_path):
+    exe = _ecos_binary(tmp_path)
+    try:
+        env = native_host_environment()
+    except FileNotFoundError as exc:
+        pytest.skip(str(exc))
+    frequency, amplitude, stop = 4.0, 0.002, N * H
+    ssp = tmp_path / "road_occupant.ssp"
+    with zipfile.ZipFile(ssp, "w") as zf:
+        zf.writestr("SystemStructure.ssd", SSD.format(frequency=frequency, amplitude=amplitude, stop=stop))
+        zf.write(built_fmus["road"], "resources/road.fmu")
+        zf.write(built_fmus["occupant"], "resources/occupant.fmu")
+    r = subprocess.run([str(exe), "simulate", "--path", str(ssp), "--stopTime", repr(stop), "--stepSize", repr(H),
+                        "--noParallel", "--parameterSet", "initialValues", "--logLevel", "warn"],
+                       capture_output=True, text=True, cwd=tmp_path, env=env, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    csv = tmp_path / "road_occupant.csv"
+    assert csv.is_file(), r.stdout + r.stderr
+    data = np.genfromtxt(csv, delimiter=",", names=True, autostrip=True)
+    cols = {n.replace("REAL", ""): n for n in data.dtype.names}
+    names = ["head_az", "force_seat_pan_z", "thorax_ax"]
+    got = np.column_stack([data[cols["roadzr_fl"]]] + [data[cols[f"occupant{n}"]] for n in names])
+    np.testing.assert_allclose(data["time"], np.arange(len(data)) * H, atol=1e-9)
+    # FMPy replica of Ecos's fixed-step loop: outputs of t_k transferred to inputs, recorded, then all step
+    want = []
+    with FmuInstance(built_fmus["road"], "road") as rd, FmuInstance(built_fmus["occupant"], "occupant") as oc:
+        rd.initialize(frequency=frequency, amplitude=amplitude)
+        oc.initialize()
+        for k in range(len(data)):
+            z, v = rd.get("zr_fl", "vr_fl")
+            oc.set(seat_z=z, seat_vz=v)
+            want.append([z] + oc.get(*names))
+            rd.slave.doStep(k * H, H)
+            oc.slave.doStep(k * H, H)
+    want = np.array(want)
+    assert np.max(np.abs(want[:, 1])) > 0.1  # the occupant moves [m/s2]
+    # Ecos writes 6 decimals: agreement to the CSV's rounding (5e-7 absolute)
+    np.testing.assert_allclose(got, want, rtol=0, atol=6e-7)
