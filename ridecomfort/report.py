@@ -807,7 +807,11 @@ def _section_random(params_name, tmp, fast, say, fmu_paths) -> tuple:
     )
     h.append(f"<p class='note'>{_e(iso.get('note', ''))}</p>")
     summary = {
-        name: {k: r[k] for k in ("aw", "vdv", "mtvv", "peak", "crest_factor")} | {"comfort": r["comfort"]}
+        name: {k: r[k] for k in ("aw", "vdv", "mtvv", "peak", "crest_factor")}
+        | {
+            "comfort": r["comfort"],
+            "fdp_allowed": ((r.get("fdp_1985") or {}).get("governing") or {}).get("allowed_exposure"),
+        }
         for name, r in iso["signals"].items()
     }
     return "\n".join(h), {"duration_s": duration, "steps": res.steps, "wall_s": wall, "signals": summary}
@@ -816,7 +820,7 @@ def _section_random(params_name, tmp, fast, say, fmu_paths) -> tuple:
 # --- 7. claims -------------------------------------------------------------------------------
 
 
-def _claims(model, fit, sens, svt, ride) -> list:
+def _claims(model, fit, sens, svt, ride, random_ride=None) -> list:
     rows = []
 
     def add(claim, study, ours, agrees, diff=""):
@@ -909,14 +913,24 @@ def _claims(model, fit, sens, svt, ride) -> list:
         else f"in our model the {lo}, next to the seat, moves least relative to it; the "
         "study's abdomen may carry the backrest (lumbar) support more stiffly than ours",
     )
+    sig = (random_ride or {}).get("signals", {})
     for row in ride["comparison"]:
+        diff = row["difference"]
+        seg = row["claim"].split(":", 1)[0]
+        allowed = (sig.get(f"{seg}.z") or {}).get("fdp_allowed")
+        if "discomfort after" in row["claim"] and not row["agrees"] and allowed:
+            diff += (
+                f". For scale: on the ISO 8608 class C road at 72 km/h (section 6) the same curves allow the {seg} "
+                f"{allowed}, i.e. hours as in the study's verdict - the study's 4-8 h are of the order of a realistic "
+                "road, not of a 25 mm sine"
+            )
         rows.append(
             {
                 "claim": "ride: " + row["claim"],
                 "study": row["study"],
                 "ours": row["ours"],
                 "agrees": row["agrees"],
-                "difference": row["difference"],
+                "difference": diff,
             }
         )
     return rows
@@ -985,7 +999,7 @@ def build_report(
         h5, ride = step(5, "harmonic ride study", _section_ride, params, tmp, fast, say, fmu_paths)
         h6, rnd = step(6, "random-road ride", _section_random, params, tmp, fast, say, fmu_paths)
         say("[7/7] claims table ...")
-        claims = _claims(model, fit, sens, svt, ride)
+        claims = _claims(model, fit, sens, svt, ride, rnd)
         h7 = _section_claims(claims)
         sections = [h1, h2, h3, h4, h5, h6, h7]
     seconds = time.perf_counter() - t_all
