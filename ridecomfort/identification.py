@@ -432,6 +432,8 @@ class FitResult:
     target: Target
     backrest_angle: float = 24.0
     lower_limbs: bool = True
+    #: parameter vectors (n, 112) of the non-dominated archive, in the order of ``pareto``
+    pareto_vectors: np.ndarray = None
 
 
 def initial_swarm(par: Parametrisation, settings: FireflySettings, rng, x_start=None) -> np.ndarray:
@@ -574,10 +576,12 @@ def _result(par, obj, best_x, target, backrest_angle, lower_limbs, evaluations, 
     order = np.argsort(pf[:, 0]) if len(pf) else []
     pareto = [{"stht_error": float(pf[i, 0]), "apparent_mass_error": float(pf[i, 1]),
                "objective": float(pf[i].sum())} for i in order]
+    pareto_vectors = par.decode(px[order]) if len(pf) else np.zeros((0, N_PARAMETERS))
     return FitResult(params=params, x=best_x, objective=float(sum(terms.values())), terms=terms, gof=gof,
                      evaluations=evaluations, iterations=iterations, seconds=seconds, history=history,
                      pareto=pareto, stopped=stopped, seed=seed, settings=settings, target=target,
-                     backrest_angle=float(backrest_angle), lower_limbs=bool(lower_limbs))
+                     backrest_angle=float(backrest_angle), lower_limbs=bool(lower_limbs),
+                     pareto_vectors=pareto_vectors)
 
 
 # --- evaluation at the study's configurations ----------------------------------------

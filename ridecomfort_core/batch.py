@@ -6,7 +6,9 @@ whole swarm (or of every one-at-a-time perturbation) at once; this module
 assembles ``M``, ``K`` and ``C`` for a stack of parameter vectors (the layout
 of :meth:`OccupantParameters.to_vector`: 10 masses, then 17 connection groups
 x ``(kxx, kxz, kzz, cxx, cxz, czz)``) and solves all the
-``(n_sets, n_frequencies, n, n)`` complex systems in one numpy call.
+``(n_sets, n_frequencies, n, n)`` complex systems together: by block Gaussian
+elimination on the segment graph, vectorised over sets and frequencies
+(default), or by ``numpy.linalg.solve`` on the dense systems (reference).
 
 Assembly is linear in the parameters. For each connection and each of its
 three matrix entries a constant "stamp" ``S = (R D)^T E (R D)`` is built once

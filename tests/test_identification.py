@@ -255,3 +255,30 @@ def test_cli_fit_json_out_and_plots(tmp_path, capsys):
     assert png.stat().st_size > 10_000 and (tmp_path / "fig_segmental.png").stat().st_size > 10_000
     assert main(["fit", "--swarm", "1"]) == 2
     assert "swarm must be an integer >= 2" in capsys.readouterr().err
+
+
+def test_apparent_mass_only_target(tmp_path, capsys):
+    import json
+
+    from orchestrator.cli import main
+
+    t = load_target()
+    rows = ["# AM only (test)", "frequency_hz,apparent_mass_kg,apparent_mass_phase_deg"]
+    rows += [f"{f!r},{m!r},{p!r}" for f, m, p in zip(t.frequency_hz.tolist(), t.magnitude["apparent_mass"].tolist(),
+                                                     t.phase_deg["apparent_mass"].tolist())]
+    path = tmp_path / "am.csv"
+    path.write_text("\n".join(rows) + "\n")
+    assert main(["fit", "--target", str(path), "--swarm", "4", "--iterations", "1", "--json",
+                 "--out", str(tmp_path / "am.toml")]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["gof"]["stht_magnitude"] is None and d["gof"]["apparent_mass_magnitude"] is not None
+    assert_allclose(d["gof"]["overall"], (d["gof"]["apparent_mass_magnitude"] + d["gof"]["apparent_mass_phase"]) / 2,
+                    rtol=1e-12)
+    assert "gof_stht_magnitude" not in load_parameters(str(tmp_path / "am.toml")).notes["fit"]
+
+
+def test_pareto_vectors_are_admissible(round_trip_fit):
+    V = round_trip_fit.pareto_vectors
+    assert V.shape == (len(round_trip_fit.pareto), 112)
+    for v in V:
+        _assert_admissible(OccupantParameters.from_vector(v))

@@ -33,6 +33,9 @@ def add_arguments(p):
                         "limbs) to FILE.png and the Fig. 6 analogue (segmental transmissibility) to FILE_segmental.png")
 
 
+GOF_KEYS = ("overall", "stht_magnitude", "stht_phase", "apparent_mass_magnitude", "apparent_mass_phase")
+
+
 def fit_table(res, args_line: str) -> dict:
     """The [fit] table recorded beside an identified set."""
     g = res.gof
@@ -48,11 +51,7 @@ def fit_table(res, args_line: str) -> dict:
         "seed": int(res.seed),
         "evaluations": int(res.evaluations),
         "objective": float(res.objective),
-        "gof_overall": float(g["overall"]),
-        "gof_stht_magnitude": float(g["stht_magnitude"]),
-        "gof_stht_phase": float(g["stht_phase"]),
-        "gof_apparent_mass_magnitude": float(g["apparent_mass_magnitude"]),
-        "gof_apparent_mass_phase": float(g["apparent_mass_phase"]),
+        **{f"gof_{k}": float(g[k]) for k in GOF_KEYS if k in g},   # a response absent from the target has none
         "deviation_percent": float(g["deviation_percent"]),
         "command": args_line,
     }
@@ -106,8 +105,7 @@ def run(args) -> int:
         segmental_path = str(plot_segmental_transmissibility(res.params, p.with_name(f"{p.stem}_segmental.png"),
                                                              args.backrest_angle))
     result = {
-        "gof": {k: res.gof[k] for k in ("overall", "stht_magnitude", "stht_phase", "apparent_mass_magnitude",
-                                        "apparent_mass_phase")},
+        "gof": {k: res.gof.get(k) for k in GOF_KEYS},   # None for a response the target lacks
         "deviation_percent": res.gof["deviation_percent"],
         "evaluations": res.evaluations,
         "seconds": res.seconds,
@@ -137,8 +135,8 @@ def run(args) -> int:
               f"{res.seconds:.1f} s, stopped by {res.stopped}")
         print(f"GOF at {args.backrest_angle:g} deg (lower limbs): overall {g['overall']:.4f} "
               f"(deviation {g['deviation_percent']:.2f} %)")
-        for k in ("stht_magnitude", "stht_phase", "apparent_mass_magnitude", "apparent_mass_phase"):
-            print(f"  {k:<26s} {g[k]:.4f}")
+        for k in GOF_KEYS[1:]:
+            print(f"  {k:<26s} " + (f"{g[k]:.4f}" if k in g else "(not in the target)"))
         print(f"non-dominated (STHT error, AM error) set: {len(res.pareto)} point(s)")
         print("GOF overall at the study's configurations:")
         for row in configs:
