@@ -215,3 +215,21 @@ def test_ssp_runs_in_libcosim_and_matches(tmp_path, fmus):
         a = weighted_rms(t, out[f"occupant.{seg}_az"], 2.5)
         b = weighted_rms(res.time, res.columns[f"occupant.{seg}_az"], 2.5)
         assert a == pytest.approx(b, rel=0.01)
+
+
+def test_external_vehicle_fmu_by_path_and_contract(fmus, built_fmus, tmp_path):
+    """A vehicle given as an FMU path runs; an FMU that does not satisfy the
+    vehicle contract is refused at load time, naming the missing variables."""
+    d = copy.deepcopy(doc("harmonic_5hz"))
+    d["experiment"]["stop"] = 1.0
+    d["iso2631"]["discard_initial"] = 0.0
+    d["fmus"]["vehicle"] = {"fmu": str(built_fmus["quarter_car"]), "role": "vehicle"}
+    sc = scn.parse(d)
+    res = simulate(sc, echo=False)
+    assert res.complete, res.error
+    d["fmus"]["vehicle"] = {"fmu": str(built_fmus["road"]), "role": "vehicle"}
+    sc = scn.parse(d)
+    with pytest.raises(scn.ScenarioError) as e:
+        simulate(sc, echo=False)
+    text = str(e.value)
+    assert "vehicle contract" in text and "seat_force_z" in text and "zr_fl" in text
