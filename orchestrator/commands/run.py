@@ -30,6 +30,8 @@ def add_arguments(p):
     p.add_argument("scenario", nargs="?", default=None, help="scenario TOML file or shipped name (default: class_c_72kmh)")
     p.add_argument("--out", default=None, help="output folder (default: out/<scenario name>)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--verbose", action="store_true",
+                   help="show every FMU log message (by default: warnings and errors only)")
 
 
 def print_iso(iso):
@@ -55,7 +57,7 @@ def run(args) -> int:
     sc = scn.load(path)
     out = Path(args.out) if args.out else Path("out") / path.stem
     print(f"scenario: {sc.title} ({path})")
-    res, summary = run_scenario(sc, out, progress=not args.quiet)
+    res, summary = run_scenario(sc, out, progress=not args.quiet, echo="all" if args.verbose else True)
     status = "complete" if res.complete else "INCOMPLETE"
     print(f"{status}: {res.steps} steps of {sc.step:g} s in {res.wall_time:.2f} s wall time")
     if not res.complete:
