@@ -11,7 +11,8 @@ script's ``PORTS``: a unit on every Real and the ``UnitDefinitions`` they
 use, ``min``/``max`` of bounded parameters, every description,
 ``ModelStructure`` (``Outputs`` with their direct-feedthrough dependencies
 and ``InitialUnknowns``), author, licence and a version stamped with the
-core version, a hash of the core sources and the git commit. Each FMU is then
+core version, a hash of the core sources and the git commit; the FMU folder's
+README goes into the FMU's ``documentation/``. Each FMU is then
 validated with ``fmpy.validate_fmu`` and our own checks; the script exits
 non-zero on any problem and prints its time.
 
@@ -147,8 +148,9 @@ def source_hash(name: str) -> str:
     """Hash of everything that goes into FMU ``name`` (stale check)."""
     script = scripts()[name]
     pf = importlib.metadata.version("pythonfmu")
+    docs = [p for p in [script.parent / "README.md"] if p.exists()]
     return hashlib.sha256(
-        (_hash_paths([script, *project_files(name), Path(__file__).resolve()]) + pf).encode()
+        (_hash_paths([script, *project_files(name), *docs, Path(__file__).resolve()]) + pf).encode()
     ).hexdigest()
 
 
@@ -376,6 +378,13 @@ def check_fmu(path) -> list:
     return problems
 
 
+def _html_page(title: str, markdown: str) -> str:
+    from html import escape
+
+    return (f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{escape(title)}</title></head>\n"
+            f"<body><pre style=\"white-space: pre-wrap\">{escape(markdown)}</pre></body></html>\n")
+
+
 def build_one(name: str, out_dir: Path) -> Path:
     """Build, post-process and check one FMU; write it atomically."""
     version = core_stamp()
@@ -405,6 +414,11 @@ def build_one(name: str, out_dir: Path) -> Path:
                     zout.writestr(item, zin.read(item.filename))
                 zout.writestr("modelDescription.xml", xml)
                 zout.writestr(BUILD_INFO, json.dumps(info, indent=2) + "\n")
+                readme = scripts()[name].parent / "README.md"
+                if readme.exists():  # the FMU's documentation folder (FMI 2.0: documentation/index.html)
+                    text = readme.read_text(encoding="utf-8")
+                    zout.writestr("documentation/README.md", text)
+                    zout.writestr("documentation/index.html", _html_page(f"{name} FMU", text))
         problems += check_fmu(staged)
         if problems:
             raise BuildError(f"FMU {name!r} failed its checks:\n  " + "\n  ".join(problems))
