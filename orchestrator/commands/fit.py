@@ -68,9 +68,12 @@ def run(args) -> int:
     start = load_parameters("initial")
     settings = FireflySettings(swarm=args.swarm, iterations=args.iterations)
     settings.check()
-    bar = tqdm(total=settings.iterations, desc="firefly", unit="it", file=sys.stderr, leave=False)
+    bars = []   # created at the first report, so that input errors print no bar
 
     def callback(it, best, evaluations):
+        if not bars:
+            bars.append(tqdm(total=settings.iterations, desc="firefly", unit="it", file=sys.stderr, leave=False))
+        bar = bars[0]
         bar.n = it
         bar.set_postfix(objective=f"{best:.3e}", evaluations=evaluations, refresh=False)
         bar.refresh()
@@ -79,7 +82,8 @@ def run(args) -> int:
         res = fit(target, start, backrest_angle=args.backrest_angle, settings=settings, seed=args.seed,
                   callback=callback)
     finally:
-        bar.close()
+        for bar in bars:
+            bar.close()
     line = "python -m orchestrator fit" + "".join(
         f" {flag} {val}" for flag, val in (("--target", args.target), ("--backrest-angle", f"{args.backrest_angle:g}"),
                                            ("--swarm", args.swarm), ("--iterations", args.iterations),
