@@ -106,11 +106,11 @@ def plot_biodynamic_responses(params, target, path, angles=ANGLES, f=None):
         ax.set_xlabel("frequency [Hz]")
     for ax in axes.flat:
         ax.grid(True, alpha=0.3)
-    axes[1, 0].legend(*axes[0, 1].get_legend_handles_labels(), fontsize=7, ncol=2, loc="lower left")
+    fig.legend(*axes[0, 1].get_legend_handles_labels(), fontsize=8, ncol=5, loc="lower center")
     flag = " - SYNTHETIC target, not measured data" if target.synthetic else ""
     fig.suptitle(f"{params.name}: STHT and apparent mass vs {target.name}{flag}\n"
                  "'in'/'ex': lower limbs included/excluded (solid/dashed)", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     return _save(fig, path)
 
 
