@@ -145,6 +145,7 @@ def export_ssp(sc: Scenario, fmu_paths: dict, out_path) -> Path:
             z.writestr("SystemStructure.ssd", ssd)
             for arc, path in resources.items():
                 z.write(path, arc)
+        os.chmod(tmp, 0o644)
         os.replace(tmp, out_path)
     except BaseException:
         if os.path.exists(tmp):

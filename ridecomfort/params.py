@@ -75,5 +75,6 @@ def save_parameters(params: OccupantParameters, path, description: str = "", fit
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     with os.fdopen(fd, "w") as fh:
         fh.write(text)
+    os.chmod(tmp, 0o644)  # mkstemp creates 0600; a parameter file is for sharing
     os.replace(tmp, path)
     return path

@@ -75,3 +75,9 @@ def test_bad_files(tmp_path):
     bad.write_text("masses = [1, 2\n")
     with pytest.raises(ParameterError, match="not valid TOML"):
         load_parameters(str(bad))
+
+
+def test_saved_file_is_readable_by_others(tmp_path):
+    import stat
+    path = save_parameters(load_parameters("initial"), tmp_path / "p.toml")
+    assert stat.S_IMODE(path.stat().st_mode) == 0o644
