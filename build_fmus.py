@@ -175,7 +175,7 @@ def core_hash() -> str:
 
 def _git(*args):
     try:
-        r = subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, timeout=10)
+        r = subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, timeout=10, check=False)
     except (OSError, subprocess.SubprocessError):
         return None
     return r.stdout.strip() if r.returncode == 0 else None
@@ -217,17 +217,14 @@ def read_build_info(path) -> dict:
 def _lock(out_dir: Path):
     """Serialise builds into one folder (parallel test sessions)."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    fh = open(out_dir / ".build.lock", "w")
-    try:
+    with open(out_dir / ".build.lock", "w") as fh:
         try:
             import fcntl
-
-            fcntl.flock(fh, fcntl.LOCK_EX)
-        except ImportError:  # pragma: no cover - not on POSIX
-            pass
+        except ImportError:  # pragma: no cover - not on POSIX: no lock
+            fcntl = None
+        if fcntl is not None:
+            fcntl.flock(fh, fcntl.LOCK_EX)  # released when the file is closed
         yield
-    finally:
-        fh.close()
 
 
 def _load_script(name: str):
@@ -381,8 +378,10 @@ def check_fmu(path) -> list:
 def _html_page(title: str, markdown: str) -> str:
     from html import escape
 
-    return (f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{escape(title)}</title></head>\n"
-            f"<body><pre style=\"white-space: pre-wrap\">{escape(markdown)}</pre></body></html>\n")
+    return (
+        f'<!DOCTYPE html>\n<html><head><meta charset="utf-8"><title>{escape(title)}</title></head>\n'
+        f'<body><pre style="white-space: pre-wrap">{escape(markdown)}</pre></body></html>\n'
+    )
 
 
 def build_one(name: str, out_dir: Path) -> Path:
@@ -479,7 +478,7 @@ def build(names=None, out_dir=DEFAULT_OUT, force: bool = False, verbose: bool = 
         cmd = [sys.executable, str(Path(__file__).resolve()), "--out", str(out_dir), *todo]
         if force:
             cmd.append("--force")
-        r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+        r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, check=False)
         if verbose and r.stdout:
             print(r.stdout, end="")
         if r.returncode != 0:

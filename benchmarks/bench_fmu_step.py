@@ -30,7 +30,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-EMPTY = '''
+EMPTY = """
 from pythonfmu import Fmi2Slave, Fmi2Causality, Real
 
 
@@ -46,14 +46,18 @@ class BenchEmpty(Fmi2Slave):
 
     def do_step(self, current_time, step_size):
         return True
-'''
+"""
 
 
 def build_empty(tmp: Path) -> Path:
     script = tmp / "bench_empty_fmu.py"
     script.write_text(EMPTY)
-    subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(tmp)], check=True,
-                   capture_output=True, cwd=tmp)
+    subprocess.run(
+        [sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(tmp)],
+        check=True,
+        capture_output=True,
+        cwd=tmp,
+    )
     return tmp / "BenchEmpty.fmu"
 
 
@@ -85,8 +89,7 @@ def measure(path: Path, steps: int, repeats: int, h: float = 1e-3) -> dict:
                 slave.getReal(out_refs)
                 k += 1
             best_exchange = min(best_exchange, (time.perf_counter() - t0) / steps)
-    return {"do_step_us": best_step * 1e6, "exchange_us": best_exchange * 1e6, "inputs": len(ins),
-            "outputs": len(outs)}
+    return {"do_step_us": best_step * 1e6, "exchange_us": best_exchange * 1e6, "inputs": len(ins), "outputs": len(outs)}
 
 
 def main(argv=None) -> int:
@@ -111,9 +114,11 @@ def main(argv=None) -> int:
     print(f"FMPy, h = 1 ms, best of {args.repeats} x {args.steps} steps (FMUs ready in {t_build:.2f} s)")
     print(f"{'FMU':22s} {'in':>3s} {'out':>4s} {'doStep us':>10s} {'x empty':>8s} {'exchange us':>12s} {'x empty':>8s}")
     for name, r in rows.items():
-        print(f"{name:22s} {r['inputs']:3d} {r['outputs']:4d} {r['do_step_us']:10.1f} "
-              f"{r['do_step_us'] / base['do_step_us']:8.2f} {r['exchange_us']:12.1f} "
-              f"{r['exchange_us'] / base['exchange_us']:8.2f}")
+        print(
+            f"{name:22s} {r['inputs']:3d} {r['outputs']:4d} {r['do_step_us']:10.1f} "
+            f"{r['do_step_us'] / base['do_step_us']:8.2f} {r['exchange_us']:12.1f} "
+            f"{r['exchange_us'] / base['exchange_us']:8.2f}"
+        )
     ratio = rows["occupant"]["do_step_us"] / base["do_step_us"]
     print(f"occupant doStep / empty doStep = {ratio:.2f} (target <= 2): {'met' if ratio <= 2 else 'NOT met'}")
     return 0

@@ -49,7 +49,7 @@ import numpy as np
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
-__all__ = ["Port", "SlaveAdapter", "real_in", "real_out", "parameter", "AUTHOR"]
+__all__ = ["AUTHOR", "Port", "SlaveAdapter", "parameter", "real_in", "real_out"]
 
 AUTHOR = "ridecomfort contributors"
 
@@ -154,7 +154,7 @@ class SlaveAdapter:
     def _register(self, p: Port):
         cls = _TYPES[p.type]
         causality = getattr(Fmi2Causality, p.causality)
-        kw = dict(causality=causality, description=p.description)
+        kw = {"causality": causality, "description": p.description}
         if p.causality == "parameter":
             kw["variability"] = Fmi2Variability.fixed
         elif p.causality == "output":
@@ -164,14 +164,14 @@ class SlaveAdapter:
         vr = len(self.slave.vars)
         kind, key = self._slot[vr]
         if kind == "y":
-            getter = lambda i=key: self._outputs()[i]  # noqa: E731
+            getter = lambda i=key: self._outputs()[i]
             setter = None
         elif kind == "u":
-            getter = lambda i=key: float(self.u[i])  # noqa: E731
-            setter = lambda v, n=p.name: self._set(n, v)  # noqa: E731
+            getter = lambda i=key: float(self.u[i])
+            setter = lambda v, n=p.name: self._set(n, v)
         else:
-            getter = lambda n=key: self.values[n]  # noqa: E731
-            setter = lambda v, n=key: self._set(n, v)  # noqa: E731
+            getter = lambda n=key: self.values[n]
+            setter = lambda v, n=key: self._set(n, v)
         self.slave.register_variable(cls(p.name, getter=getter, setter=setter, **kw))
 
     # --- logging and guarding ------------------------------------------------------------
@@ -249,7 +249,7 @@ class SlaveAdapter:
                     self._y = None
                 else:
                     self._set(p.name, value)
-            except Exception as exc:  # never let an exception reach pythonfmu
+            except Exception as exc:  # noqa: BLE001 - never let an exception reach pythonfmu
                 name = self.ports[vr].name if isinstance(vr, int) and 0 <= vr < len(self.ports) else vr
                 self._fail(f"fmi2Set{type_}({name})", exc)
 
@@ -266,7 +266,7 @@ class SlaveAdapter:
                     v = self.u.item(key)
                 else:
                     v = self.values[key]
-            except Exception as exc:
+            except Exception as exc:  # noqa: BLE001 - pythonfmu would turn it into fmi2Fatal
                 self._fail(f"fmi2Get{type_}({vr})", exc)
                 v = {"Real": 0.0, "Integer": 0, "Boolean": False, "String": ""}[type_]
             out.append(v)
@@ -289,7 +289,7 @@ class SlaveAdapter:
                 else:
                     out.append(float(self.values[key]))
             return out
-        except Exception:
+        except Exception:  # noqa: BLE001 - the slow path logs what went wrong
             return [float(v) for v in self.get_values(vrs, "Real")]
 
     # --- engine and outputs ---------------------------------------------------------------------
@@ -298,7 +298,7 @@ class SlaveAdapter:
         if self.engine is None and self.failed is None:
             try:
                 self.engine = self.engine_class(dict(self.values), self.resources, self.log_warning)
-            except Exception as exc:
+            except Exception as exc:  # noqa: BLE001 - pythonfmu would turn it into fmi2Fatal
                 self._fail("initialisation", exc)
         return self.engine
 
@@ -320,7 +320,7 @@ class SlaveAdapter:
             if u is None:
                 u = self.u
             y = engine.outputs(self.time, u)
-        except Exception as exc:
+        except Exception as exc:  # noqa: BLE001 - pythonfmu would turn it into fmi2Fatal
             self._fail(f"outputs at t = {self.time!r} s", exc)
             return zeros
         self._y = y
@@ -334,7 +334,7 @@ class SlaveAdapter:
             if not math.isfinite(t):
                 raise _Refused(f"start time {start_time!r} is not a finite number of seconds")
             self.time = t
-        except Exception as exc:
+        except Exception as exc:  # noqa: BLE001 - pythonfmu would turn it into fmi2Fatal
             self._fail("fmi2SetupExperiment", exc)
 
     def enter_initialization_mode(self):
@@ -346,7 +346,7 @@ class SlaveAdapter:
             self._ensure_engine()
             self.initialised = True
             self._y = None
-        except Exception as exc:  # pragma: no cover - _ensure_engine guards itself
+        except Exception as exc:  # noqa: BLE001  # pragma: no cover - _ensure_engine guards itself
             self._fail("fmi2ExitInitializationMode", exc)
 
     def do_step(self, current_time, step_size):
@@ -360,7 +360,7 @@ class SlaveAdapter:
                 self._h_last = step_size
                 return True
             return self._do_step_checked(current_time, step_size)
-        except Exception as exc:
+        except Exception as exc:  # noqa: BLE001 - pythonfmu would turn it into fmi2Fatal
             self._fail(f"doStep at t = {current_time!r} s", exc)
             self._ready = False
             return False
@@ -368,14 +368,18 @@ class SlaveAdapter:
     def _do_step_checked(self, current_time, step_size):
         """The refusals, each with its logged reason; else one step."""
         if self.failed is not None:
-            self.log_error(f"doStep at t = {current_time!r} s refused: the instance is in the error state "
-                           f"after: {self.failed.splitlines()[0]} (fmi2Reset to start again)")
+            self.log_error(
+                f"doStep at t = {current_time!r} s refused: the instance is in the error state "
+                f"after: {self.failed.splitlines()[0]} (fmi2Reset to start again)"
+            )
             return False
         h = float(step_size)
         t = float(current_time)
         if not (math.isfinite(h) and h > 0):
-            self.log_error(f"doStep refused: communication step size must be a positive finite number of "
-                           f"seconds, got {step_size!r}")
+            self.log_error(
+                f"doStep refused: communication step size must be a positive finite number of "
+                f"seconds, got {step_size!r}"
+            )
             return False
         if not math.isfinite(t):
             self.log_error(f"doStep refused: current time {current_time!r} is not finite")
@@ -543,7 +547,7 @@ class ExactLinearStepper:
 
     @property
     def x(self):
-        return self._z[:self.n]
+        return self._z[: self.n]
 
     def _matrices(self, h, h_prev):
         """``(M, E)`` for ``[x, u_k, u_prev]``, and the same with the two input
@@ -573,8 +577,12 @@ class ExactLinearStepper:
             M, E = self._fast[slot]
         else:
             h_prev = None
-            if self.ext.hermite and self._has_prev and self._t_next is not None and \
-                    abs(t - self._t_next) <= 1e-9 * max(1.0, abs(t)):
+            if (
+                self.ext.hermite
+                and self._has_prev
+                and self._t_next is not None
+                and abs(t - self._t_next) <= 1e-9 * max(1.0, abs(t))
+            ):
                 h_prev = t - self._t_prev
                 if not h_prev > 0:
                     h_prev = None
@@ -587,11 +595,11 @@ class ExactLinearStepper:
             # pair[0] expects the newest input in slot 0 (u_a), pair[1] in slot 1
             M, E = pair[slot]
             if h_prev is None:
-                z[n + (1 - slot) * k:n + (2 - slot) * k] = 0.0  # no history
+                z[n + (1 - slot) * k : n + (2 - slot) * k] = 0.0  # no history
             steady = self._matrices(h, h) if self.ext.hermite else pair
             self._fast = steady
             self._h = h
-        z[n + slot * k:n + (slot + 1) * k] = u
+        z[n + slot * k : n + (slot + 1) * k] = u
         z[:n] = M.dot(z)
         self._slot = slot
         self._has_prev = True
@@ -609,6 +617,6 @@ class ExactLinearStepper:
 
     def outputs(self, u):
         xu = self._xu
-        xu[:self.n] = self._z[:self.n]
-        xu[self.n:] = u
+        xu[: self.n] = self._z[: self.n]
+        xu[self.n :] = u
         return (self.C @ xu).tolist()

@@ -42,16 +42,16 @@ from pathlib import Path
 import numpy as np
 
 __all__ = [
-    "FmuInstance",
     "CHECKS",
-    "check_model_description",
-    "check_lifecycle",
-    "check_two_instances",
-    "check_fmpy_simulate",
+    "FmuInstance",
     "check_bad_inputs",
+    "check_fmpy_simulate",
+    "check_lifecycle",
+    "check_model_description",
+    "check_two_instances",
     "check_vehicle_contract",
-    "run_checks",
     "is_vehicle",
+    "run_checks",
 ]
 
 FMI_OK = 0
@@ -88,22 +88,31 @@ class FmuInstance:
         self.vars = {v.name: v for v in self.md.modelVariables}
         self.name = name
         self.log = []
-        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
-                               modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        self.slave = FMU2Slave(
+            guid=self.md.guid,
+            unzipDirectory=self.unzipdir,
+            modelIdentifier=self.md.coSimulation.modelIdentifier,
+            instanceName=name,
+        )
         self._callbacks = self._make_callbacks()
         self.slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
         self._freed = False
 
     def _make_callbacks(self):
-        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
-                               fmi2CallbackLoggerTYPE)
         from fmpy import calloc, free
+        from fmpy.fmi2 import (
+            fmi2CallbackAllocateMemoryTYPE,
+            fmi2CallbackFreeMemoryTYPE,
+            fmi2CallbackFunctions,
+            fmi2CallbackLoggerTYPE,
+        )
 
         log = self.log
 
         def logger(component, instance_name, status, category, message):
-            log.append((int(status), (category or b"").decode(errors="replace"),
-                        (message or b"").decode(errors="replace")))
+            log.append(
+                (int(status), (category or b"").decode(errors="replace"), (message or b"").decode(errors="replace"))
+            )
 
         cb = fmi2CallbackFunctions()
         cb.logger = fmi2CallbackLoggerTYPE(logger)
@@ -113,7 +122,7 @@ class FmuInstance:
             from fmpy.logging import addLoggerProxy
 
             addLoggerProxy(byref(cb))
-        except Exception:  # noqa: BLE001 - then messages arrive unformatted
+        except Exception:  # noqa: BLE001, S110 - without the proxy messages arrive unformatted
             pass
         return cb
 
@@ -174,7 +183,7 @@ class FmuInstance:
             self._freed = True
             try:
                 self.slave.terminate()
-            except Exception:  # noqa: BLE001 - already failed: free anyway
+            except Exception:  # noqa: BLE001, S110 - already failed: free it anyway
                 pass
             self.slave.freeInstance()
             if self._own_dir:
@@ -341,11 +350,15 @@ def check_two_instances(path, n_steps=200, h=1e-3) -> list:
                 rb.append(_run_one(ib, t, h, outs))
         ra, rb = np.array(ra), np.array(rb)
         if not np.array_equal(ra, ref_a):
-            problems.append(f"instance A ({name} = {a}) changed when run beside instance B "
-                            f"(max difference {float(np.max(np.abs(ra - ref_a))):g})")
+            problems.append(
+                f"instance A ({name} = {a}) changed when run beside instance B "
+                f"(max difference {float(np.max(np.abs(ra - ref_a))):g})"
+            )
         if not np.array_equal(rb, ref_b):
-            problems.append(f"instance B ({name} = {b}) changed when run beside instance A "
-                            f"(max difference {float(np.max(np.abs(rb - ref_b))):g})")
+            problems.append(
+                f"instance B ({name} = {b}) changed when run beside instance A "
+                f"(max difference {float(np.max(np.abs(rb - ref_b))):g})"
+            )
         if known and np.allclose(ref_a, ref_b, rtol=1e-9, atol=1e-15):
             problems.append(f"{name} = {a} and {name} = {b} give the same results: the parameter is ignored")
     except Exception as exc:  # noqa: BLE001 - reported
@@ -376,7 +389,7 @@ def check_fmpy_simulate(path, timeout=120) -> list:
         out = Path(tmp) / "result.csv"
         cmd = [sys.executable, "-m", "fmpy", "simulate", str(Path(path).resolve()), "--output-file", str(out)]
         try:
-            r = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=tmp)
+            r = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=tmp, check=False)
         except subprocess.TimeoutExpired:
             return [f"fmpy simulate did not finish within {timeout} s"]
         if r.returncode != 0:
@@ -446,20 +459,32 @@ def check_bad_inputs(path, tmpdir=None) -> list:
                 break
             with FmuInstance(path, "bad_input", unzipdir=unzipdir) as inst:
                 inst.initialize()
-                _expect_refusal(inst, f"input {inputs[0]} = {bad}", lambda: inst.set(**{inputs[0]: bad}), problems)
+                _expect_refusal(
+                    inst,
+                    f"input {inputs[0]} = {bad}",
+                    lambda inst=inst, bad=bad: inst.set(**{inputs[0]: bad}),
+                    problems,
+                )
         for h in (0.0, -1e-3, math.nan):
             with FmuInstance(path, "bad_step", unzipdir=unzipdir) as inst:
                 inst.initialize()
-                _expect_refusal(inst, f"doStep with step size {h}", lambda: inst.slave.doStep(0.0, h), problems,
-                                step_after=False)
+                _expect_refusal(
+                    inst,
+                    f"doStep with step size {h}",
+                    lambda inst=inst, h=h: inst.slave.doStep(0.0, h),
+                    problems,
+                    step_after=False,
+                )
                 try:  # a refused step must leave the instance usable
                     inst.slave.doStep(0.0, 1e-3)
                 except Exception as exc:  # noqa: BLE001
                     problems.append(f"after a refused step of {h} s the instance no longer steps: {exc}")
         for label, params in _bad_parameters(md.modelName, tmp):
             with FmuInstance(path, "bad_parameter", unzipdir=unzipdir) as inst:
+
                 def init(params=params):
                     inst.initialize(**params)
+
                 _expect_refusal(inst, label, init, problems)
     except Exception as exc:  # noqa: BLE001 - reported
         problems.append(f"bad-input checks failed: {type(exc).__name__}: {exc}")
@@ -486,13 +511,15 @@ def _bad_parameters(model_name, tmp: Path):
             bad = tmp / "negative_mass.toml"
             bad.write_text("\n".join(lines) + "\n")
             out.append(("negative mass in a parameter file", {"parameter_set": str(bad)}))
-        except Exception:  # noqa: BLE001 - the analysis package may be absent
+        except Exception:  # noqa: BLE001, S110 - the analysis package may be absent: skip this case
             pass
         out.append(("expected_total_mass not matching the set", {"expected_total_mass": 1.0}))
         return out
     if model_name == "RidecomfortFullCar":
-        return [("negative sprung mass", {"sprung_mass": -10.0}),
-                ("negative tyre stiffness", {"tyre_stiffness_front": -1.0})]
+        return [
+            ("negative sprung mass", {"sprung_mass": -10.0}),
+            ("negative tyre stiffness", {"tyre_stiffness_front": -1.0}),
+        ]
     if model_name == "RidecomfortQuarterCar":
         return [("negative sprung mass", {"sprung_mass": -10.0})]
     if model_name == "RidecomfortRoad":
@@ -501,11 +528,13 @@ def _bad_parameters(model_name, tmp: Path):
         bad_col.write_text("# measured profile\ndistance,height\n0,0\n1,0.01\n")
         bad_num = tmp / "bad_number.csv"
         bad_num.write_text("distance,left\n0,0\n1,abc\n2,0\n")
-        return [("csv mode with a missing file", {"mode": "csv", "profile_file": str(missing)}),
-                ("csv mode with a file lacking the 'left' column", {"mode": "csv", "profile_file": str(bad_col)}),
-                ("csv mode with a non-numeric value", {"mode": "csv", "profile_file": str(bad_num)}),
-                ("negative bump length", {"mode": "bump", "bump_length": -0.5}),
-                ("unknown ISO 8608 class", {"mode": "iso8608", "road_class": "Z"})]
+        return [
+            ("csv mode with a missing file", {"mode": "csv", "profile_file": str(missing)}),
+            ("csv mode with a file lacking the 'left' column", {"mode": "csv", "profile_file": str(bad_col)}),
+            ("csv mode with a non-numeric value", {"mode": "csv", "profile_file": str(bad_num)}),
+            ("negative bump length", {"mode": "bump", "bump_length": -0.5}),
+            ("unknown ISO 8608 class", {"mode": "iso8608", "road_class": "Z"}),
+        ]
     return []
 
 
@@ -514,8 +543,12 @@ def is_vehicle(path) -> bool:
 
     md = read_model_description(str(path))
     names = {v.name for v in md.modelVariables}
-    return "seat_force_z" in names or "zr_fl" in names and md.modelName != "RidecomfortRoad" and any(
-        v.causality == "input" for v in md.modelVariables)
+    return (
+        "seat_force_z" in names
+        or "zr_fl" in names
+        and md.modelName != "RidecomfortRoad"
+        and any(v.causality == "input" for v in md.modelVariables)
+    )
 
 
 def check_vehicle_contract(path) -> list:
@@ -556,11 +589,18 @@ def run_checks(path, isolate: bool = True, names=None) -> dict:
         names.append("vehicle contract")
     if not isolate:
         return _run_in_process(path, names)
-    code = ("import json, sys; from orchestrator.compliance import _run_in_process; "
-            "print(json.dumps(_run_in_process(sys.argv[1], json.loads(sys.argv[2]))))")
+    code = (
+        "import json, sys; from orchestrator.compliance import _run_in_process; "
+        "print(json.dumps(_run_in_process(sys.argv[1], json.loads(sys.argv[2]))))"
+    )
     env = dict(os.environ)
-    r = subprocess.run([sys.executable, "-c", code, str(path.resolve()), json.dumps(names)], capture_output=True,
-                       text=True, env=env)
+    r = subprocess.run(
+        [sys.executable, "-c", code, str(path.resolve()), json.dumps(names)],
+        capture_output=True,
+        text=True,
+        env=env,
+        check=False,
+    )
     if r.returncode == 0:
         try:
             return json.loads(r.stdout.strip().splitlines()[-1])
@@ -592,8 +632,10 @@ def native_host_environment(base=None) -> dict:
     soname = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY") or ""
     lib = Path(libdir) / soname
     if not soname.endswith((".so", ".so.1.0")) and ".so" not in soname or not lib.is_file():
-        raise FileNotFoundError(f"no shared libpython for {sys.executable} (looked for {lib}); a native host "
-                                "cannot run pythonfmu FMUs with a statically linked Python")
+        raise FileNotFoundError(
+            f"no shared libpython for {sys.executable} (looked for {lib}); a native host "
+            "cannot run pythonfmu FMUs with a statically linked Python"
+        )
     paths = [sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]]
     old = env.get("PYTHONPATH")
     env["PYTHONPATH"] = os.pathsep.join(dict.fromkeys(paths + ([old] if old else [])))

@@ -61,9 +61,13 @@ def check_vehicle_fmu(path, wheels: int | None = None) -> list:
         if name in ("seat_x", "seat_z", "seat_vx", "seat_vz"):
             deps = unknown.dependencies
             if deps is None:
-                problems.append(f"{name!r} declares no dependencies (so it may depend on every input); the "
-                                "contract requires no direct feedthrough for seat displacement and velocity")
+                problems.append(
+                    f"{name!r} declares no dependencies (so it may depend on every input); the "
+                    "contract requires no direct feedthrough for seat displacement and velocity"
+                )
             elif any(d in inputs for d in deps):
-                problems.append(f"{name!r} depends directly on input(s) "
-                                f"{', '.join(d.name for d in deps if d in inputs)}; the contract requires none")
+                problems.append(
+                    f"{name!r} depends directly on input(s) "
+                    f"{', '.join(d.name for d in deps if d in inputs)}; the contract requires none"
+                )
     return problems

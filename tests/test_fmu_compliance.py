@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import subprocess
 import sys
@@ -12,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fmpy.fmi1 import FMICallException
 
 from orchestrator import compliance as cp
 from orchestrator.contract import check_vehicle_fmu
@@ -62,8 +64,9 @@ def test_isolated_run_reports_per_check(built_fmus):
 
 
 def test_version_carries_the_core_stamp_and_builds_are_incremental(built_fmus):
-    import build_fmus
     from fmpy import read_model_description
+
+    import build_fmus
 
     path = built_fmus["road"]
     info = build_fmus.read_build_info(path)
@@ -86,8 +89,9 @@ def test_build_rejects_unknown_names():
 
 
 def test_build_script_exits_zero_and_prints_its_time():
-    r = subprocess.run([sys.executable, str(ROOT / "build_fmus.py"), "road"], capture_output=True, text=True,
-                       cwd=ROOT)
+    r = subprocess.run(
+        [sys.executable, str(ROOT / "build_fmus.py"), "road"], capture_output=True, text=True, check=False, cwd=ROOT
+    )
     assert r.returncode == 0, r.stderr
     assert "FMU(s) OK in" in r.stdout and " s " in r.stdout
 
@@ -100,8 +104,9 @@ def test_output_dependencies_cover_every_direct_feedthrough(built_fmus):
     for name in FMUS:
         path = built_fmus[name]
         md = read_model_description(str(path))
-        deps = {u.variable.name: (None if u.dependencies is None else {d.name for d in u.dependencies})
-                for u in md.outputs}
+        deps = {
+            u.variable.name: (None if u.dependencies is None else {d.name for d in u.dependencies}) for u in md.outputs
+        }
         with cp.FmuInstance(path, "deps") as inst:
             inst.initialize()
             cp._run(inst, 20, 1e-3)
@@ -134,8 +139,11 @@ def _rewrite_description(src: Path, dst: Path, edit):
 
 
 def test_model_description_check_flags_a_missing_unit(built_fmus, tmp_path):
-    bad = _rewrite_description(built_fmus["road"], tmp_path / "bad.fmu",
-                               lambda s: s.replace('unit="m/s" ', "", 1).replace(' unit="m/s"', "", 1))
+    bad = _rewrite_description(
+        built_fmus["road"],
+        tmp_path / "bad.fmu",
+        lambda s: s.replace('unit="m/s" ', "", 1).replace(' unit="m/s"', "", 1),
+    )
     problems = cp.check_model_description(bad)
     assert any("has no unit" in p for p in problems), problems
 
@@ -159,8 +167,12 @@ def test_contract_check_names_missing_and_feedthrough_variables(built_fmus, tmp_
         names = [re.search(r'name="([^"]+)"', md[i:]).group(1) for i in idx]
         i_seat_z = names.index("seat_z") + 1
         i_force = names.index("seat_force_z") + 1
-        return re.sub(rf'<Unknown index="{i_seat_z}" dependencies="[^"]*"',
-                      f'<Unknown index="{i_seat_z}" dependencies="{i_force}"', md, count=1)
+        return re.sub(
+            rf'<Unknown index="{i_seat_z}" dependencies="[^"]*"',
+            f'<Unknown index="{i_seat_z}" dependencies="{i_force}"',
+            md,
+            count=1,
+        )
 
     bad2 = _rewrite_description(built_fmus["full_car"], tmp_path / "bad_vehicle2.fmu", feedthrough)
     problems = check_vehicle_fmu(bad2)
@@ -168,7 +180,7 @@ def test_contract_check_names_missing_and_feedthrough_variables(built_fmus, tmp_
     assert check_vehicle_fmu(built_fmus["occupant"])  # not a vehicle at all
 
 
-SLOPPY = '''
+SLOPPY = """
 from pythonfmu import Fmi2Slave, Fmi2Causality, Real
 
 
@@ -185,15 +197,19 @@ class SloppyCompliance(Fmi2Slave):
     def do_step(self, current_time, step_size):
         self.y = self.y + self.u * step_size
         return True
-'''
+"""
 
 
 def test_bad_input_check_flags_an_fmu_that_accepts_nan(tmp_path):
     script = tmp_path / "sloppy_compliance_fmu.py"
     script.write_text(textwrap.dedent(SLOPPY))
     # a fresh process: this one may hold the pythonfmu copy embedded in an FMU, which cannot build
-    subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(tmp_path)], check=True,
-                   capture_output=True, cwd=tmp_path)
+    subprocess.run(
+        [sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(tmp_path)],
+        check=True,
+        capture_output=True,
+        cwd=tmp_path,
+    )
     path = tmp_path / "SloppyCompliance.fmu"
     problems = cp.check_bad_inputs(path, tmpdir=tmp_path)
     assert any("input u = nan: accepted with status OK" in p for p in problems), problems
@@ -227,7 +243,7 @@ def test_occupant_expected_total_mass_accepts_the_sets_own_total(built_fmus):
         assert inst.errors() == []
     with cp.FmuInstance(built_fmus["occupant"], "mass_off") as inst:
         inst.initialize(expected_total_mass=total + 1e-5)  # 1e-5 kg off: above the 1e-6 kg tolerance
-        with pytest.raises(Exception):
+        with pytest.raises(FMICallException):
             inst.slave.doStep(0.0, 1e-3)
         assert any("expected_total_mass" in m for m in inst.errors())
 
@@ -259,8 +275,6 @@ def test_nan_never_reaches_the_outputs(built_fmus):
         inst.initialize()
         cp._run(inst, 10, 1e-3)
         before = inst.get("head_az")
-        try:
+        with contextlib.suppress(FMICallException):  # the status is another test's point
             inst.set(seat_z=math.nan)
-        except Exception:  # noqa: BLE001 - status is the point of another test
-            pass
         assert inst.get("head_az") == before and math.isfinite(before[0])

@@ -12,7 +12,6 @@ Skipped, with the reason, only when a host cannot be installed here.
 from __future__ import annotations
 
 import math
-import os
 import shutil
 import stat
 import subprocess
@@ -50,7 +49,7 @@ def test_libcosim_runs_road_and_occupant_like_fmpy(built_fmus):
     from libcosimpy.CosimSlave import CosimLocalSlave
 
     log_output_level(CosimLogLevel.WARNING)
-    ex = CosimExecution.from_step_size(int(round(H * 1e9)))  # [ns]
+    ex = CosimExecution.from_step_size(round(H * 1e9))  # [ns]
     road = ex.add_local_slave(CosimLocalSlave(fmu_path=str(built_fmus["road"]), instance_name="road"))
     occ = ex.add_local_slave(CosimLocalSlave(fmu_path=str(built_fmus["occupant"]), instance_name="occupant"))
     vr = {v.name.decode(): v.reference for v in ex.slave_variables(road)}
@@ -70,9 +69,10 @@ def test_libcosim_runs_road_and_occupant_like_fmpy(built_fmus):
     for k in range(N):
         man.slave_real_values(occ, seat, list(_seat(k * H)))  # applied at the start of this step
         assert ex.step()
-        got.append(obs.last_real_values(road, [vr[n] for n in road_out])
-                   + obs.last_real_values(occ, [vo[n] for n in occ_out]))
-    assert ex.status().current_time == N * int(round(H * 1e9))
+        got.append(
+            obs.last_real_values(road, [vr[n] for n in road_out]) + obs.last_real_values(occ, [vo[n] for n in occ_out])
+        )
+    assert ex.status().current_time == N * round(H * 1e9)
     want = []
     with FmuInstance(built_fmus["road"], "road") as r, FmuInstance(built_fmus["occupant"], "occupant") as o:
         r.initialize(frequency=3.0, amplitude=0.01, rear_delayed=True)
@@ -144,7 +144,7 @@ def _ecos_binary(tmp: Path) -> Path:
     exe = tmp / "ecos"
     shutil.copy2(src, exe)  # the wheel may not keep the executable bit
     exe.chmod(exe.stat().st_mode | stat.S_IXUSR)
-    r = subprocess.run([str(exe), "--version"], capture_output=True, text=True)
+    r = subprocess.run([str(exe), "--version"], capture_output=True, text=True, check=False)
     if r.returncode != 0 and "libtbb" in (r.stderr + r.stdout):
         pytest.skip("the ecos binary needs Debian's libtbb12 (apt-get install -y libtbb12): " + r.stderr.strip())
     assert r.returncode == 0, r.stderr
@@ -163,9 +163,29 @@ def test_ecos_cli_runs_road_into_occupant_like_fmpy(built_fmus, tmp_path):
         zf.writestr("SystemStructure.ssd", SSD.format(frequency=frequency, amplitude=amplitude, stop=stop))
         zf.write(built_fmus["road"], "resources/road.fmu")
         zf.write(built_fmus["occupant"], "resources/occupant.fmu")
-    r = subprocess.run([str(exe), "simulate", "--path", str(ssp), "--stopTime", repr(stop), "--stepSize", repr(H),
-                        "--noParallel", "--parameterSet", "initialValues", "--logLevel", "warn"],
-                       capture_output=True, text=True, cwd=tmp_path, env=env, timeout=300)
+    r = subprocess.run(
+        [
+            str(exe),
+            "simulate",
+            "--path",
+            str(ssp),
+            "--stopTime",
+            repr(stop),
+            "--stepSize",
+            repr(H),
+            "--noParallel",
+            "--parameterSet",
+            "initialValues",
+            "--logLevel",
+            "warn",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        env=env,
+        timeout=300,
+        check=False,
+    )
     assert r.returncode == 0, r.stdout + r.stderr
     csv = tmp_path / "road_occupant.csv"
     assert csv.is_file(), r.stdout + r.stderr

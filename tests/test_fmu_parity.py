@@ -38,8 +38,8 @@ def _sine_run(path, h, f, drive, outputs, t_settle, parameters=None, name="parit
     """Drive an FMU with ``drive(t) -> {input: value}``; returns ``(t, Y)``
     over the fit window (whole periods, at least 1 s, after ``t_settle``)."""
     window = max(1.0, math.ceil(2.0 * f) / f)  # at least 2 periods
-    n = int(round((t_settle + window) / h))
-    n_fit = int(round(window / h))
+    n = round((t_settle + window) / h)
+    n_fit = round(window / h)
     with FmuInstance(path, name) as inst:
         inst.initialize(**(parameters or {}))
         names = list(drive(0.0))
@@ -108,8 +108,15 @@ def test_taylor2_extension_is_exact_only_for_small_steps(built_fmus, occupant_mo
     want = abs(occupant_model.response([f])["stht"][0] * (2 * math.pi * f) ** 2 * AMPLITUDE)
     errs = {}
     for h in STEPS:
-        t, Y = _sine_run(built_fmus["occupant"], h, f, _seat_sine(f), ["head_az"], t_settle,
-                         parameters={"input_extension": "taylor2"})
+        t, Y = _sine_run(
+            built_fmus["occupant"],
+            h,
+            f,
+            _seat_sine(f),
+            ["head_az"],
+            t_settle,
+            parameters={"input_extension": "taylor2"},
+        )
         errs[h] = abs(_phasor(t, Y[:, 0], f)) / want - 1
     assert abs(errs[1e-3]) < 5e-3
     assert abs(errs[5e-3]) > 2e-2  # about 7 %
@@ -154,7 +161,7 @@ def test_occupant_results_do_not_depend_on_the_communication_step(built_fmus):
                     inst.set(seat_z=c * t * t, seat_vz=2 * c * t, seat_az=2 * c)
                     inst.slave.doStep(t, h)
                 t_end = sum(steps)
-                inst.set(seat_z=c * t_end ** 2, seat_vz=2 * c * t_end, seat_az=2 * c)
+                inst.set(seat_z=c * t_end**2, seat_vz=2 * c * t_end, seat_az=2 * c)
                 finals[label] = np.array(inst.get("head_z", "pelvis_z", "head_az", "force_total_z"))
         ref = finals["1 ms"]
         assert np.all(np.abs(ref) > 0)
@@ -221,12 +228,15 @@ def test_full_car_static_seat_force(built_fmus):
 # --- road -------------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("params", [
-    {"mode": "harmonic", "frequency": 3.0, "rear_delayed": True, "speed": 10.0},
-    {"mode": "sweep", "sweep_f0": 0.5, "sweep_f1": 20.0, "sweep_duration": 1.0, "sweep_law": "linear"},
-    {"mode": "iso8608", "road_class": "D", "seed": 7, "speed": 15.0},
-    {"mode": "bump", "bump_height": 0.05, "bump_length": 0.4, "bump_position": 2.0, "speed": 5.0},
-])
+@pytest.mark.parametrize(
+    "params",
+    [
+        {"mode": "harmonic", "frequency": 3.0, "rear_delayed": True, "speed": 10.0},
+        {"mode": "sweep", "sweep_f0": 0.5, "sweep_f1": 20.0, "sweep_duration": 1.0, "sweep_law": "linear"},
+        {"mode": "iso8608", "road_class": "D", "seed": 7, "speed": 15.0},
+        {"mode": "bump", "bump_height": 0.05, "bump_length": 0.4, "bump_position": 2.0, "speed": 5.0},
+    ],
+)
 def test_road_fmu_reproduces_the_core_road(built_fmus, params):
     from ridecomfort_core import road as rd
 
@@ -259,8 +269,10 @@ def test_road_csv_profile(built_fmus, tmp_path):
     left = 0.01 * np.sin(2 * np.pi * x / 8.0)
     right = 0.02 * np.cos(2 * np.pi * x / 5.0)
     path = tmp_path / "profile.csv"
-    path.write_text("# synthetic test profile\ndistance_m,left_m,right_m\n"
-                    + "".join(f"{float(a)!r},{float(b)!r},{float(c)!r}\n" for a, b, c in zip(x, left, right)))
+    path.write_text(
+        "# synthetic test profile\ndistance_m,left_m,right_m\n"
+        + "".join(f"{float(a)!r},{float(b)!r},{float(c)!r}\n" for a, b, c in zip(x, left, right))
+    )
     speed, wb = 10.0, 2.885
     with FmuInstance(built_fmus["road"], "csv") as inst:
         inst.initialize(mode="csv", profile_file=str(path), speed=speed, wheelbase=wb)
@@ -269,8 +281,10 @@ def test_road_csv_profile(built_fmus, tmp_path):
             inst.slave.doStep(k * h, h)
         zfl, zfr, zrl, zrr, vfl = inst.get("zr_fl", "zr_fr", "zr_rl", "zr_rr", "vr_fl")
     xf = wb + speed * 0.5  # default start: first distance + wheelbase
-    np.testing.assert_allclose([zfl, zfr, zrl, zrr],
-                               [np.interp(xf, x, left), np.interp(xf, x, right),
-                                np.interp(xf - wb, x, left), np.interp(xf - wb, x, right)], atol=1e-12)
+    np.testing.assert_allclose(
+        [zfl, zfr, zrl, zrr],
+        [np.interp(xf, x, left), np.interp(xf, x, right), np.interp(xf - wb, x, left), np.interp(xf - wb, x, right)],
+        atol=1e-12,
+    )
     j = np.searchsorted(x, xf) - 1
     np.testing.assert_allclose(vfl, speed * (left[j + 1] - left[j]) / (x[j + 1] - x[j]), rtol=1e-9)

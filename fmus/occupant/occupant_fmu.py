@@ -35,9 +35,9 @@ import tomllib
 from pathlib import Path
 
 from pythonfmu import DefaultExperiment, Fmi2Slave
+from ridecomfort_fmi import AUTHOR, ExactLinearStepper, InputExtension, SlaveAdapter, parameter, real_in, real_out
 
 from ridecomfort_core.occupant import SEGMENTS, OccupantModel, parameters_from_mapping
-from ridecomfort_fmi import AUTHOR, ExactLinearStepper, InputExtension, SlaveAdapter, parameter, real_in, real_out
 
 #: folder of the shipped parameter sets inside the FMU's resources
 PARAMS_FOLDER = "params"
@@ -46,7 +46,12 @@ DEFAULT_SET = "identified"
 FALLBACK_SET = "initial"
 
 _SEAT = ("seat_x", "seat_z", "seat_vx", "seat_vz")
-_BASES = (("seat_pan", "seat pan"), ("backrest", "backrest"), ("floor", "floor"), ("total", "seat pan, backrest and floor together"))
+_BASES = (
+    ("seat_pan", "seat pan"),
+    ("backrest", "backrest"),
+    ("floor", "floor"),
+    ("total", "seat pan, backrest and floor together"),
+)
 
 
 def default_set_name(resources) -> str:
@@ -64,9 +69,7 @@ def resolve_parameter_set(name, resources) -> Path:
     p = Path(s)
     if not p.is_file():
         shipped = ", ".join(sorted(q.stem for q in folder.glob("*.toml"))) or "none"
-        raise FileNotFoundError(
-            f"parameter_set {s!r} is neither a shipped set ({shipped}) nor an existing TOML file"
-        )
+        raise FileNotFoundError(f"parameter_set {s!r} is neither a shipped set ({shipped}) nor an existing TOML file")
     return p
 
 
@@ -78,27 +81,49 @@ def _ports():
         real_in("seat_vz", "m/s", "vertical velocity of the seat point at the start of the step"),
         real_in("seat_ax", "m/s2", "fore-aft acceleration of the seat point at the start of the step"),
         real_in("seat_az", "m/s2", "vertical acceleration of the seat point at the start of the step"),
-        parameter("parameter_set", "String",
-                  "occupant parameter set: a shipped set name (identified, initial) or a path to a TOML file",
-                  None),
+        parameter(
+            "parameter_set",
+            "String",
+            "occupant parameter set: a shipped set name (identified, initial) or a path to a TOML file",
+            None,
+        ),
         parameter("backrest_angle", "Real", "backrest recline from vertical", 24.0, "deg", minimum=-10.0, maximum=60.0),
         parameter("lower_limbs", "Boolean", "model thighs, legs and feet (false: the 20-DOF model)", True),
-        parameter("excitation", "String",
-                  "platform: seat pan, backrest and floor move with the seat point; seat: only the seat pan moves",
-                  "platform", choices=("platform", "seat")),
-        parameter("input_extension", "String",
-                  "how the seat inputs are extended over a step: hermite5 = quintic through the displacement, "
-                  "velocity and acceleration at the start of this and of the previous step; taylor2 = quadratic "
-                  "Taylor polynomial of the start values only",
-                  "hermite5", choices=("hermite5", "taylor2")),
-        parameter("expected_total_mass", "Real",
-                  "refuse a parameter set whose total mass differs from this by more than 1e-6 kg (0: no check)",
-                  0.0, "kg", minimum=0.0),
+        parameter(
+            "excitation",
+            "String",
+            "platform: seat pan, backrest and floor move with the seat point; seat: only the seat pan moves",
+            "platform",
+            choices=("platform", "seat"),
+        ),
+        parameter(
+            "input_extension",
+            "String",
+            "how the seat inputs are extended over a step: hermite5 = quintic through the displacement, "
+            "velocity and acceleration at the start of this and of the previous step; taylor2 = quadratic "
+            "Taylor polynomial of the start values only",
+            "hermite5",
+            choices=("hermite5", "taylor2"),
+        ),
+        parameter(
+            "expected_total_mass",
+            "Real",
+            "refuse a parameter set whose total mass differs from this by more than 1e-6 kg (0: no check)",
+            0.0,
+            "kg",
+            minimum=0.0,
+        ),
     ]
     for base, label in _BASES:
         for ax, word in (("x", "fore-aft"), ("z", "vertical")):
-            ports.append(real_out(f"force_{base}_{ax}", "N",
-                                  f"{word} force the occupant exerts on the vehicle body at the {label}", _SEAT))
+            ports.append(
+                real_out(
+                    f"force_{base}_{ax}",
+                    "N",
+                    f"{word} force the occupant exerts on the vehicle body at the {label}",
+                    _SEAT,
+                )
+            )
     for seg in SEGMENTS:
         label = seg.replace("_", " ")
         ports.append(real_out(f"{seg}_x", "m", f"fore-aft displacement of the {label} from static equilibrium"))
@@ -131,15 +156,19 @@ class OccupantEngine:
                 f"parameter_set {str(path)!r}: total mass is {params.total_mass!r} kg but "
                 f"expected_total_mass = {expected!r} kg (difference above 1e-6 kg)"
             )
-        model = OccupantModel(params, backrest_angle=float(settings["backrest_angle"]),
-                              lower_limbs=bool(settings["lower_limbs"]), excitation=str(settings["excitation"]))
+        model = OccupantModel(
+            params,
+            backrest_angle=float(settings["backrest_angle"]),
+            lower_limbs=bool(settings["lower_limbs"]),
+            excitation=str(settings["excitation"]),
+        )
         ss = model.state_space()
         rows = []
         for p in PORTS:
             if p.causality != "output":
                 continue
             if p.name.startswith("force_"):
-                base, ax = p.name[len("force_"):].rsplit("_", 1)
+                base, ax = p.name[len("force_") :].rsplit("_", 1)
                 key = f"force({base}.{ax})"
             else:
                 seg, q = p.name.rsplit("_", 1)
@@ -148,8 +177,12 @@ class OccupantEngine:
             rows.append(ss.output_names.index(key) if key in ss.output_names else -1)
         # raw inputs seat_x, seat_z, seat_vx, seat_vz, seat_ax, seat_az: channels x = (0, 2, 4), z = (1, 3, 5);
         # the state space takes displacement and velocity: (x, 0), (z, 0), (x, 1), (z, 1)
-        ext = InputExtension(6, [(0, 2, 4), (1, 3, 5)], [(0, 0), (1, 0), (0, 1), (1, 1)],
-                             hermite=settings["input_extension"] == "hermite5")
+        ext = InputExtension(
+            6,
+            [(0, 2, 4), (1, 3, 5)],
+            [(0, 0), (1, 0), (0, 1), (1, 1)],
+            hermite=settings["input_extension"] == "hermite5",
+        )
         self.stepper = ExactLinearStepper(ss, ext, rows)
         self.step = self.stepper.step  # step(t, h, u): no forwarding call on the hot path
 
@@ -164,15 +197,18 @@ class RidecomfortOccupant(Fmi2Slave):
     """32-DOF seated passenger (fore-aft and vertical), exact linear stepping."""
 
     author = AUTHOR
-    description = ("32-DOF seated passenger (16 segments, fore-aft and vertical) driven by the seat-point motion "
-                   "of the vehicle body; outputs the forces on seat pan, backrest and floor and every segment's "
-                   "motion")
+    description = (
+        "32-DOF seated passenger (16 segments, fore-aft and vertical) driven by the seat-point motion "
+        "of the vehicle body; outputs the forces on seat pan, backrest and floor and every segment's "
+        "motion"
+    )
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=2.0, step_size=0.001)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        ports = tuple(p._replace(start=default_set_name(self.resources)) if p.name == "parameter_set" else p
-                      for p in PORTS)
+        ports = tuple(
+            p._replace(start=default_set_name(self.resources)) if p.name == "parameter_set" else p for p in PORTS
+        )
         self.adapter = SlaveAdapter(self, ports, OccupantEngine, self.resources)
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):

@@ -29,9 +29,9 @@ t``.
 from __future__ import annotations
 
 from pythonfmu import DefaultExperiment, Fmi2Slave
+from ridecomfort_fmi import AUTHOR, SlaveAdapter, parameter, real_out
 
 from ridecomfort_core import road as rd
-from ridecomfort_fmi import AUTHOR, SlaveAdapter, parameter, real_out
 
 WHEELS = ("fl", "fr", "rl", "rr")
 _WHEEL_WORDS = {"fl": "front-left", "fr": "front-right", "rl": "rear-left", "rr": "rear-right"}
@@ -40,45 +40,98 @@ MODES = ("harmonic", "sweep", "iso8608", "bump", "csv")
 
 def _ports():
     ports = [
-        parameter("mode", "String", "road: harmonic, sweep, iso8608, bump or csv (a measured profile file)",
-                  "harmonic", choices=MODES),
+        parameter(
+            "mode",
+            "String",
+            "road: harmonic, sweep, iso8608, bump or csv (a measured profile file)",
+            "harmonic",
+            choices=MODES,
+        ),
         parameter("amplitude", "Real", "elevation amplitude of the harmonic and sweep modes", 0.025, "m"),
         parameter("frequency", "Real", "frequency of the harmonic mode", 2.0, "Hz", minimum=0.0),
-        parameter("right_phase", "Real", "phase of the right wheels relative to the left (harmonic, sweep: "
-                  "180 excites roll)", 0.0, "deg"),
-        parameter("rear_delayed", "Boolean", "harmonic and sweep: delay the rear wheels by wheelbase / speed "
-                  "(false: all wheels in phase)", False),
+        parameter(
+            "right_phase",
+            "Real",
+            "phase of the right wheels relative to the left (harmonic, sweep: 180 excites roll)",
+            0.0,
+            "deg",
+        ),
+        parameter(
+            "rear_delayed",
+            "Boolean",
+            "harmonic and sweep: delay the rear wheels by wheelbase / speed (false: all wheels in phase)",
+            False,
+        ),
         parameter("sweep_f0", "Real", "sweep start frequency", 0.5, "Hz", minimum=0.0),
         parameter("sweep_f1", "Real", "sweep end frequency", 20.0, "Hz", minimum=0.0),
-        parameter("sweep_duration", "Real", "sweep duration (the sine continues at sweep_f1 after it)", 60.0, "s",
-                  minimum=0.0),
+        parameter(
+            "sweep_duration", "Real", "sweep duration (the sine continues at sweep_f1 after it)", 60.0, "s", minimum=0.0
+        ),
         parameter("sweep_law", "String", "sweep law: log or linear", "log", choices=("log", "linear")),
         parameter("speed", "Real", "vehicle speed (spatial modes; rear delay)", 20.0, "m/s", minimum=0.0),
         parameter("wheelbase", "Real", "front-to-rear axle distance (SET_A: 2.885 m)", 2.885, "m", minimum=0.0),
-        parameter("start_position", "Real", "road distance of the front axle at t = 0 (iso8608, bump, csv; csv: "
-                  "0 = first distance + wheelbase, every wheel on the profile from the start)", 0.0, "m"),
-        parameter("fade_in", "Real", "iso8608 and csv: length over which the profile fades in from zero "
-                  "elevation (C1), so that every wheel starts at rest (0 = none)", 0.0, "m", minimum=0.0),
-        parameter("road_class", "String", "ISO 8608 class A-H (class value = geometric mean of its limits)", "C",
-                  choices=tuple("ABCDEFGH")),
+        parameter(
+            "start_position",
+            "Real",
+            "road distance of the front axle at t = 0 (iso8608, bump, csv; csv: "
+            "0 = first distance + wheelbase, every wheel on the profile from the start)",
+            0.0,
+            "m",
+        ),
+        parameter(
+            "fade_in",
+            "Real",
+            "iso8608 and csv: length over which the profile fades in from zero "
+            "elevation (C1), so that every wheel starts at rest (0 = none)",
+            0.0,
+            "m",
+            minimum=0.0,
+        ),
+        parameter(
+            "road_class",
+            "String",
+            "ISO 8608 class A-H (class value = geometric mean of its limits)",
+            "C",
+            choices=tuple("ABCDEFGH"),
+        ),
         parameter("seed", "Integer", "seed of the random phases (iso8608); same seed, same road", 0, minimum=0),
-        parameter("length", "Real", "road length to generate (iso8608; 0 = the core's minimum period, the profile "
-                  "repeats after it)", 0.0, "m", minimum=0.0),
+        parameter(
+            "length",
+            "Real",
+            "road length to generate (iso8608; 0 = the core's minimum period, the profile repeats after it)",
+            0.0,
+            "m",
+            minimum=0.0,
+        ),
         parameter("bump_height", "Real", "half-sine bump height (negative: pothole)", 0.08, "m"),
         parameter("bump_length", "Real", "half-sine bump length along the road", 0.5, "m", minimum=0.0),
         parameter("bump_position", "Real", "road distance where the bump starts", 5.0, "m"),
-        parameter("bump_tracks", "String", "tracks with the bump: both, left or right", "both",
-                  choices=("both", "left", "right")),
-        parameter("profile_file", "String", "csv mode: path of the measured profile (distance, left[, right] in m)",
-                  ""),
-        parameter("interpolation", "String", "csv mode: linear or cubic (C1) between the measured points",
-                  "linear", choices=("linear", "cubic")),
+        parameter(
+            "bump_tracks",
+            "String",
+            "tracks with the bump: both, left or right",
+            "both",
+            choices=("both", "left", "right"),
+        ),
+        parameter(
+            "profile_file", "String", "csv mode: path of the measured profile (distance, left[, right] in m)", ""
+        ),
+        parameter(
+            "interpolation",
+            "String",
+            "csv mode: linear or cubic (C1) between the measured points",
+            "linear",
+            choices=("linear", "cubic"),
+        ),
     ]
     for w in WHEELS:
         ports.append(real_out(f"zr_{w}", "m", f"road elevation under the {_WHEEL_WORDS[w]} wheel, up positive"))
     for w in WHEELS:
-        ports.append(real_out(f"vr_{w}", "m/s", f"road elevation rate under the {_WHEEL_WORDS[w]} wheel "
-                              f"(time derivative of zr_{w})"))
+        ports.append(
+            real_out(
+                f"vr_{w}", "m/s", f"road elevation rate under the {_WHEEL_WORDS[w]} wheel (time derivative of zr_{w})"
+            )
+        )
     return tuple(ports)
 
 
@@ -90,21 +143,43 @@ def make_road(s) -> rd.RoadInput:
     """The core road for the parameter values ``s`` (by name)."""
     mode = s["mode"]
     if mode == "harmonic":
-        return rd.harmonic_road(s["amplitude"], s["frequency"], s["rear_delayed"], s["speed"], s["wheelbase"],
-                                s["right_phase"])
+        return rd.harmonic_road(
+            s["amplitude"], s["frequency"], s["rear_delayed"], s["speed"], s["wheelbase"], s["right_phase"]
+        )
     if mode == "sweep":
-        road = rd.sweep_road(s["amplitude"], s["sweep_f0"], s["sweep_f1"], s["sweep_duration"], s["sweep_law"],
-                             s["rear_delayed"], s["speed"], s["wheelbase"])
+        road = rd.sweep_road(
+            s["amplitude"],
+            s["sweep_f0"],
+            s["sweep_f1"],
+            s["sweep_duration"],
+            s["sweep_law"],
+            s["rear_delayed"],
+            s["speed"],
+            s["wheelbase"],
+        )
         if s["right_phase"]:
             raise ValueError("right_phase is not supported in sweep mode; set it to 0")
         return road
     if mode == "iso8608":
-        return rd.iso8608_road(s["road_class"], speed=s["speed"], wheelbase=s["wheelbase"], seed=int(s["seed"]),
-                               length=s["length"] or None, start_position=s["start_position"],
-                               fade_in=s["fade_in"])
+        return rd.iso8608_road(
+            s["road_class"],
+            speed=s["speed"],
+            wheelbase=s["wheelbase"],
+            seed=int(s["seed"]),
+            length=s["length"] or None,
+            start_position=s["start_position"],
+            fade_in=s["fade_in"],
+        )
     if mode == "bump":
-        return rd.bump_road(s["bump_height"], s["bump_length"], s["bump_position"], speed=s["speed"],
-                            wheelbase=s["wheelbase"], tracks=s["bump_tracks"], start_position=s["start_position"])
+        return rd.bump_road(
+            s["bump_height"],
+            s["bump_length"],
+            s["bump_position"],
+            speed=s["speed"],
+            wheelbase=s["wheelbase"],
+            tracks=s["bump_tracks"],
+            start_position=s["start_position"],
+        )
     if mode == "csv":
         name = str(s["profile_file"]).strip()
         if not name:
@@ -116,8 +191,16 @@ def make_road(s) -> rd.RoadInput:
             raise ValueError(f"profile_file {name!r} is not a UTF-8 text file ({exc.reason})") from None
         x, left, right = rd.parse_profile_text(text, source=f"profile_file {name!r}")
         start = s["start_position"] if s["start_position"] != 0 else None
-        return rd.measured_road(x, left, right, speed=s["speed"], wheelbase=s["wheelbase"],
-                                interpolation=s["interpolation"], start_position=start, fade_in=s["fade_in"])
+        return rd.measured_road(
+            x,
+            left,
+            right,
+            speed=s["speed"],
+            wheelbase=s["wheelbase"],
+            interpolation=s["interpolation"],
+            start_position=start,
+            fade_in=s["fade_in"],
+        )
     raise ValueError(f"mode {mode!r} unknown; valid: {', '.join(MODES)}")
 
 
@@ -138,8 +221,10 @@ class RidecomfortRoad(Fmi2Slave):
     """Road elevation and rate at the four wheels."""
 
     author = AUTHOR
-    description = ("Road elevation and rate under the four wheels (fl, fr, rl, rr): harmonic, sine sweep, "
-                   "ISO 8608 random road, half-sine bump or a measured profile from a CSV file")
+    description = (
+        "Road elevation and rate under the four wheels (fl, fr, rl, rr): harmonic, sine sweep, "
+        "ISO 8608 random road, half-sine bump or a measured profile from a CSV file"
+    )
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=2.0, step_size=0.001)
 
     def __init__(self, **kwargs):

@@ -34,9 +34,9 @@ from __future__ import annotations
 from dataclasses import fields
 
 from pythonfmu import DefaultExperiment, Fmi2Slave
+from ridecomfort_fmi import AUTHOR, ExactLinearStepper, InputExtension, SlaveAdapter, parameter, real_in, real_out
 
 from ridecomfort_core.vehicle import SET_A, FullCar, FullCarParameters
-from ridecomfort_fmi import AUTHOR, ExactLinearStepper, InputExtension, SlaveAdapter, parameter, real_in, real_out
 
 WHEELS = ("fl", "fr", "rl", "rr")
 _WORDS = {"fl": "front-left", "fr": "front-right", "rl": "rear-left", "rr": "rear-right"}
@@ -74,30 +74,55 @@ PARAMETER_NAMES = {f: (f"seat_position_{f[5:]}" if f.startswith("seat_") else f)
 def _ports():
     ports = []
     for w in WHEELS:
-        ports.append(real_in(f"zr_{w}", "m", f"road elevation under the {_WORDS[w]} wheel, up positive, at the "
-                             "start of the step"))
+        ports.append(
+            real_in(
+                f"zr_{w}", "m", f"road elevation under the {_WORDS[w]} wheel, up positive, at the start of the step"
+            )
+        )
     for w in WHEELS:
-        ports.append(real_in(f"vr_{w}", "m/s", f"road elevation rate under the {_WORDS[w]} wheel (time derivative "
-                             f"of zr_{w}) at the start of the step"))
-    ports.append(real_in("seat_force_x", "N", "fore-aft force the occupant exerts ON the body at the seat point, "
-                         "+x forward (held over the step)"))
-    ports.append(real_in("seat_force_z", "N", "vertical force the occupant exerts ON the body at the seat point, "
-                         "+z up, dynamic part (held over the step)"))
+        ports.append(
+            real_in(
+                f"vr_{w}",
+                "m/s",
+                f"road elevation rate under the {_WORDS[w]} wheel (time derivative of zr_{w}) at the start of the step",
+            )
+        )
+    ports.append(
+        real_in(
+            "seat_force_x",
+            "N",
+            "fore-aft force the occupant exerts ON the body at the seat point, +x forward (held over the step)",
+        )
+    )
+    ports.append(
+        real_in(
+            "seat_force_z",
+            "N",
+            "vertical force the occupant exerts ON the body at the seat point, "
+            "+z up, dynamic part (held over the step)",
+        )
+    )
     for name in PARAMETER_FIELDS:
         unit, text = _PARAMETER_TEXT[name]
-        ports.append(parameter(PARAMETER_NAMES[name], "Real", f"{text} (SET_A default)", float(getattr(SET_A, name)),
-                               unit))
-    ports.append(parameter("input_extension", "String",
-                           "road inputs within a step: hermite3 = cubic through elevation and rate at the start of "
-                           "this and the previous step; linear = zr + vr t", "hermite3",
-                           choices=("hermite3", "linear")))
+        ports.append(
+            parameter(PARAMETER_NAMES[name], "Real", f"{text} (SET_A default)", float(getattr(SET_A, name)), unit)
+        )
+    ports.append(
+        parameter(
+            "input_extension",
+            "String",
+            "road inputs within a step: hermite3 = cubic through elevation and rate at the start of "
+            "this and the previous step; linear = zr + vr t",
+            "hermite3",
+            choices=("hermite3", "linear"),
+        )
+    )
     for ax, word in (("x", "fore-aft"), ("z", "vertical")):
         ports.append(real_out(f"seat_{ax}", "m", f"{word} seat-point displacement from static equilibrium"))
     for ax, word in (("x", "fore-aft"), ("z", "vertical")):
         ports.append(real_out(f"seat_v{ax}", "m/s", f"{word} seat-point velocity"))
     for ax, word in (("x", "fore-aft"), ("z", "vertical")):
-        ports.append(real_out(f"seat_a{ax}", "m/s2", f"{word} seat-point acceleration (gravity not included)",
-                              _FORCES))
+        ports.append(real_out(f"seat_a{ax}", "m/s2", f"{word} seat-point acceleration (gravity not included)", _FORCES))
     ports.append(real_out("heave", "m", "body heave at the CG, up positive"))
     ports.append(real_out("pitch", "rad", "body pitch, positive lowers the nose"))
     ports.append(real_out("roll", "rad", "body roll, positive lowers the right side"))
@@ -107,8 +132,11 @@ def _ports():
     for w in WHEELS:
         ports.append(real_out(f"suspension_travel_{w}", "m", f"{_WORDS[w]} suspension travel, extension positive"))
     for w in WHEELS:
-        ports.append(real_out(f"tyre_force_{w}", "N", f"{_WORDS[w]} dynamic tyre force, compression positive",
-                              (f"zr_{w}", f"vr_{w}")))
+        ports.append(
+            real_out(
+                f"tyre_force_{w}", "N", f"{_WORDS[w]} dynamic tyre force, compression positive", (f"zr_{w}", f"vr_{w}")
+            )
+        )
     return tuple(ports)
 
 
@@ -121,16 +149,21 @@ class FullCarEngine:
     held seat force."""
 
     def __init__(self, settings, resources, warn):
-        params = FullCarParameters(**{k: float(settings[PARAMETER_NAMES[k]]) for k in PARAMETER_FIELDS}, name="FMU",
-                                   source="full_car FMU parameters")
+        params = FullCarParameters(
+            **{k: float(settings[PARAMETER_NAMES[k]]) for k in PARAMETER_FIELDS},
+            name="FMU",
+            source="full_car FMU parameters",
+        )
         ss = FullCar(params).state_space()
         rows = [ss.output_index(p.name) for p in PORTS if p.causality == "output"]
         nw = len(WHEELS)
         # raw inputs zr_w (i), vr_w (nw + i), seat forces (2 nw, 2 nw + 1) -- the state-space input order
-        ext = InputExtension(2 * nw + 2, [(i, nw + i) for i in range(nw)],
-                             [(i, 0) for i in range(nw)] + [(i, 1) for i in range(nw)]
-                             + [("held", 2 * nw), ("held", 2 * nw + 1)],
-                             hermite=settings["input_extension"] == "hermite3")
+        ext = InputExtension(
+            2 * nw + 2,
+            [(i, nw + i) for i in range(nw)],
+            [(i, 0) for i in range(nw)] + [(i, 1) for i in range(nw)] + [("held", 2 * nw), ("held", 2 * nw + 1)],
+            hermite=settings["input_extension"] == "hermite3",
+        )
         self.stepper = ExactLinearStepper(ss, ext, rows)
         self.step = self.stepper.step  # step(t, h, u): no forwarding call on the hot path
 
@@ -145,9 +178,11 @@ class RidecomfortFullCar(Fmi2Slave):
     """7-DOF full car with a seat port."""
 
     author = AUTHOR
-    description = ("7-DOF full-car ride model (body heave, pitch, roll; four wheels) with a seat port: road "
-                   "elevation and rate in, occupant force at the seat point in, seat-point motion out; SET_A "
-                   "parameters by default")
+    description = (
+        "7-DOF full-car ride model (body heave, pitch, roll; four wheels) with a seat port: road "
+        "elevation and rate in, occupant force at the seat point in, seat-point motion out; SET_A "
+        "parameters by default"
+    )
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=2.0, step_size=0.001)
 
     def __init__(self, **kwargs):

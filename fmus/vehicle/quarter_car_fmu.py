@@ -18,9 +18,9 @@ from __future__ import annotations
 from dataclasses import fields
 
 from pythonfmu import DefaultExperiment, Fmi2Slave
+from ridecomfort_fmi import AUTHOR, ExactLinearStepper, InputExtension, SlaveAdapter, parameter, real_in, real_out
 
 from ridecomfort_core.vehicle import SET_A, QuarterCar, QuarterCarParameters
-from ridecomfort_fmi import AUTHOR, ExactLinearStepper, InputExtension, SlaveAdapter, parameter, real_in, real_out
 
 _DEFAULT = QuarterCarParameters.from_full_car(SET_A, "front")
 _FORCES = ("seat_force_x", "seat_force_z")
@@ -39,26 +39,35 @@ PARAMETER_FIELDS = tuple(f.name for f in fields(QuarterCarParameters) if f.name 
 def _ports():
     ports = [
         real_in("zr_fl", "m", "road elevation under the wheel, up positive, at the start of the step"),
-        real_in("vr_fl", "m/s", "road elevation rate under the wheel (time derivative of zr_fl) at the start "
-                "of the step"),
+        real_in(
+            "vr_fl", "m/s", "road elevation rate under the wheel (time derivative of zr_fl) at the start of the step"
+        ),
         real_in("seat_force_x", "N", "fore-aft force the occupant exerts ON the body (no effect on a quarter car)"),
-        real_in("seat_force_z", "N", "vertical force the occupant exerts ON the body, +z up, dynamic part "
-                "(held over the step)"),
+        real_in(
+            "seat_force_z",
+            "N",
+            "vertical force the occupant exerts ON the body, +z up, dynamic part (held over the step)",
+        ),
     ]
     for name in PARAMETER_FIELDS:
         unit, text = _PARAMETER_TEXT[name]
         ports.append(parameter(name, "Real", text, float(getattr(_DEFAULT, name)), unit))
-    ports.append(parameter("input_extension", "String",
-                           "road input within a step: hermite3 = cubic through elevation and rate at the start of "
-                           "this and the previous step; linear = zr + vr t", "hermite3",
-                           choices=("hermite3", "linear")))
+    ports.append(
+        parameter(
+            "input_extension",
+            "String",
+            "road input within a step: hermite3 = cubic through elevation and rate at the start of "
+            "this and the previous step; linear = zr + vr t",
+            "hermite3",
+            choices=("hermite3", "linear"),
+        )
+    )
     for ax, word in (("x", "fore-aft (always 0)"), ("z", "vertical")):
         ports.append(real_out(f"seat_{ax}", "m", f"{word} seat-point displacement from static equilibrium"))
     for ax, word in (("x", "fore-aft (always 0)"), ("z", "vertical")):
         ports.append(real_out(f"seat_v{ax}", "m/s", f"{word} seat-point velocity"))
     for ax, word in (("x", "fore-aft (always 0)"), ("z", "vertical")):
-        ports.append(real_out(f"seat_a{ax}", "m/s2", f"{word} seat-point acceleration (gravity not included)",
-                              _FORCES))
+        ports.append(real_out(f"seat_a{ax}", "m/s2", f"{word} seat-point acceleration (gravity not included)", _FORCES))
     ports.append(real_out("heave", "m", "body displacement, up positive"))
     ports.append(real_out("heave_acc", "m/s2", "body acceleration", _FORCES))
     ports.append(real_out("suspension_travel_fl", "m", "suspension travel, extension positive"))
@@ -75,13 +84,15 @@ class QuarterCarEngine:
     held seat force."""
 
     def __init__(self, settings, resources, warn):
-        params = QuarterCarParameters(**{k: float(settings[k]) for k in PARAMETER_FIELDS}, name="FMU",
-                                      source="quarter_car FMU parameters")
+        params = QuarterCarParameters(
+            **{k: float(settings[k]) for k in PARAMETER_FIELDS}, name="FMU", source="quarter_car FMU parameters"
+        )
         ss = QuarterCar(params).state_space()
         rows = [ss.output_index(p.name) for p in PORTS if p.causality == "output"]
         # raw inputs zr_fl, vr_fl, seat_force_x, seat_force_z -- the state-space input order
-        ext = InputExtension(4, [(0, 1)], [(0, 0), (0, 1), ("held", 2), ("held", 3)],
-                             hermite=settings["input_extension"] == "hermite3")
+        ext = InputExtension(
+            4, [(0, 1)], [(0, 0), (0, 1), ("held", 2), ("held", 3)], hermite=settings["input_extension"] == "hermite3"
+        )
         self.stepper = ExactLinearStepper(ss, ext, rows)
         self.step = self.stepper.step  # step(t, h, u): no forwarding call on the hot path
 
@@ -96,8 +107,10 @@ class RidecomfortQuarterCar(Fmi2Slave):
     """2-DOF quarter car with the full car's seat port."""
 
     author = AUTHOR
-    description = ("2-DOF quarter-car ride model (body and one wheel) with the full car's seat port; SET_A front "
-                   "corner with a quarter of the sprung mass by default")
+    description = (
+        "2-DOF quarter-car ride model (body and one wheel) with the full car's seat port; SET_A front "
+        "corner with a quarter of the sprung mass by default"
+    )
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=2.0, step_size=0.001)
 
     def __init__(self, **kwargs):

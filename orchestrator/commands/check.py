@@ -21,13 +21,24 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def add_arguments(p):
-    p.add_argument("fmus", nargs="*", metavar="FMU",
-                   help="FMU files or ridecomfort FMU names (default: every ridecomfort FMU, built if needed)")
-    p.add_argument("--only", action="append", metavar="CHECK",
-                   help="run only this check (repeatable): model description, lifecycle, two instances, "
-                        "fmpy simulate, bad inputs, vehicle contract")
-    p.add_argument("--no-isolate", action="store_true", help="run the checks in this process (faster; a crash "
-                   "then ends the checker)")
+    p.add_argument(
+        "fmus",
+        nargs="*",
+        metavar="FMU",
+        help="FMU files or ridecomfort FMU names (default: every ridecomfort FMU, built if needed)",
+    )
+    p.add_argument(
+        "--only",
+        action="append",
+        metavar="CHECK",
+        help="run only this check (repeatable): model description, lifecycle, two instances, "
+        "fmpy simulate, bad inputs, vehicle contract",
+    )
+    p.add_argument(
+        "--no-isolate",
+        action="store_true",
+        help="run the checks in this process (faster; a crash then ends the checker)",
+    )
 
 
 def _build_fmus_module():
