@@ -323,6 +323,14 @@ class SlaveAdapter:
         except Exception as exc:  # noqa: BLE001 - pythonfmu would turn it into fmi2Fatal
             self._fail(f"outputs at t = {self.time!r} s", exc)
             return zeros
+        if not math.isfinite(sum(y)) and self.failed is None:  # overflow: the values stay readable, steps stop
+            self._fail(
+                f"outputs at t = {self.time!r} s",
+                ValueError(
+                    "the model's outputs are no longer finite (overflow): inputs or parameters far outside the "
+                    f"model's range; inputs now {dict(zip(self.input_names, np.asarray(u).tolist()))}"
+                ),
+            )
         self._y = y
         return y
 

@@ -278,3 +278,18 @@ def test_nan_never_reaches_the_outputs(built_fmus):
         with contextlib.suppress(FMICallException):  # the status is another test's point
             inst.set(seat_z=math.nan)
         assert inst.get("head_az") == before and math.isfinite(before[0])
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning", "ignore:invalid value:RuntimeWarning")
+def test_overflow_stops_the_instance_with_a_logged_error(built_fmus):
+    """Finite but absurd inputs overflow the state: the outputs read say so in
+    the log and the next step is refused instead of running on infinities."""
+    with cp.FmuInstance(built_fmus["quarter_car"], "overflow") as inst:
+        inst.initialize()
+        inst.set(zr_fl=1e307, vr_fl=1e307)
+        with contextlib.suppress(FMICallException):
+            inst.slave.doStep(0.0, 1e-3)
+        inst.get("tyre_force_fl")
+        assert any("no longer finite" in m for m in inst.errors()), inst.log
+        with pytest.raises(FMICallException):
+            inst.slave.doStep(1e-3, 1e-3)
