@@ -301,12 +301,16 @@ def stepped_sine_plan(f: float, step: float | None = None) -> dict:
       0.9 Hz, decays at about 0.8 1/s; checked against the exact monolithic
       time response, the residual transient is then below 0.03 %);
     * window: a whole number of periods, at least 2 s and at least 2 periods;
-    * step: 1 ms (at least 50 steps per period at 20 Hz), unless given;
+    * step, unless given: 5 ms below 2.5 Hz, 2 ms below 5 Hz, 1 ms above
+      (at least 50 steps per period at 20 Hz). The coupling error grows
+      about as ``f h``: measured against the monolithic reference it is
+      0.13 % at 1 Hz / 5 ms, 0.09 % at 4 Hz / 2 ms and 0.22 % at 20 Hz / 1 ms
+      (pelvis, the worst segment), against 7.7 % at 20 Hz / 5 ms;
       the stop time is rounded to a whole number of steps.
     """
     if not (isinstance(f, (int, float)) and math.isfinite(f) and f > 0):
         raise ParameterError(f"stepped sine frequency must be a positive number [Hz], got {f!r}")
-    h = 1e-3 if step is None else float(step)
+    h = (5e-3 if f < 2.5 else 2e-3 if f < 5.0 else 1e-3) if step is None else float(step)
     period = 1.0 / f
     settle = 8.0 if f < 2.0 else 5.0
     n_periods = max(2, math.ceil(2.0 / period - 1e-9))
