@@ -84,6 +84,7 @@ def run_case(spec: dict, fmu_files: dict) -> dict:
     from .study import apply_occupant_scale
 
     t0 = time.perf_counter()
+    c0 = time.process_time()
     rec = _base_record(spec)
     rec.update(host=socket.gethostname(), pid=os.getpid())
     try:
@@ -112,6 +113,7 @@ def run_case(spec: dict, fmu_files: dict) -> dict:
         rec["error"] = f"{type(exc).__name__}: {exc}"
         rec["traceback"] = traceback.format_exc()
     rec["wall_time_s"] = time.perf_counter() - t0
+    rec["cpu_time_s"] = time.process_time() - c0
     return rec
 
 
@@ -287,7 +289,7 @@ class DaskExecutor:
                     raise ConnectionError(f"cannot reach the Dask scheduler at {self.scheduler}: {exc}") from None
             else:
                 self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                             dashboard_address=None, silence_logs=logging.ERROR)
+                                             dashboard_address=":0", silence_logs=logging.ERROR)
                 self._client = Client(self._cluster)
         return self._client
 
