@@ -805,6 +805,20 @@ def _section_random(params_name, tmp, fast, say, fmu_paths) -> tuple:
             "random road",
         )
     )
+    zsig = {
+        n: r["one_third_octave"] for n, r in iso["signals"].items() if n.endswith(".z") and r.get("one_third_octave")
+    }
+    if zsig:
+        first = next(iter(zsig.values()))
+        brows = [
+            [f"{fn:g}"] + [f"{zsig[n]['rms'][i]:.4f}" if zsig[n]["rms"][i] is not None else "-" for n in zsig]
+            for i, fn in enumerate(first["nominal_hz"])
+        ]
+        h.append(
+            "<details><summary>One-third-octave band r.m.s., unweighted vertical [m/s2]</summary>"
+            + _table(["band [Hz]"] + list(zsig), brows, tuple(range(len(zsig) + 1)))
+            + "</details>"
+        )
     h.append(f"<p class='note'>{_e(iso.get('note', ''))}</p>")
     summary = {
         name: {k: r[k] for k in ("aw", "vdv", "mtvv", "peak", "crest_factor")}
