@@ -374,3 +374,27 @@ def test_validate_finds_unknown_fmu_parameters(tmp_path):
     f.write_text('[study]\nbase = "class_c_72kmh"\n[study.grid]\n"fmus.vehicle.parameters.spring_rate" = [1.0, 2.0]\n')
     probs = S.validate_file(f)
     assert len(probs) == 1 and "case c0000, c0001" in probs[0] and "'spring_rate' is not a variable" in probs[0]
+
+
+@pytest.mark.fmu
+def test_sweep_command_records_an_fmu_failure_and_resumes(tmp_path, capsys):
+    from orchestrator.cli import main
+    f = tmp_path / "study.toml"
+    f.write_text('[study]\nbase = "class_c_72kmh"\n[study.set]\n"experiment.stop" = 1.5\n'
+                 '"iso2631.discard_initial" = 0.5\n'
+                 '[[study.cases]]\n"fmus.occupant.parameters.backrest_angle" = 24.0\n'
+                 '[[study.cases]]\n"fmus.occupant.parameters.backrest_angle" = 75.0\n'   # outside [-10, 60] deg
+                 '[[study.cases]]\n"fmus.occupant.parameters.backrest_angle" = 10.0\n')
+    out = tmp_path / "out"
+    assert main(["sweep", str(f), "--out", str(out), "--workers", "2", "--quiet", "--no-plots"]) == 1
+    text = capsys.readouterr().out
+    assert "2 ok, 1 failed, 0 pending of 3" in text
+    rows = _read(out)[1]
+    assert [r["status"] for r in rows] == ["ok", "failed", "ok"]
+    assert "backrest_angle = 75.0 deg is outside" in rows[1]["error"]
+    assert float(rows[0]["head.z.aw"]) > 0 and float(rows[2]["head.z.aw"]) > 0
+    before = {p.name: p.stat().st_mtime_ns for p in (out / "cases").iterdir()}
+    assert main(["sweep", str(f), "--out", str(out), "--quiet", "--no-plots"]) == 1
+    again = capsys.readouterr().out
+    assert "this run: 0 case(s) in" in again and "3 skipped as finished" in again
+    assert {p.name: p.stat().st_mtime_ns for p in (out / "cases").iterdir()} == before   # nothing rewritten
