@@ -95,6 +95,7 @@ def parameter(name, type_, description, start, unit="", choices=(), minimum=None
 
 #: marker: the end-of-step inputs are not computed yet
 _PENDING = object()
+_INF = math.inf
 
 
 class _Refused(ValueError):
@@ -360,7 +361,7 @@ class SlaveAdapter:
     def do_step(self, current_time, step_size):
         try:
             # hot path: a healthy, initialised instance and a sane step
-            if 0.0 < step_size < math.inf and self._ready and -math.inf < current_time < math.inf:
+            if 0.0 < step_size < _INF and self._ready and -_INF < current_time < _INF:
                 self._engine_step(current_time, step_size, self.u)
                 self.time = current_time + step_size
                 self._y = None
@@ -548,10 +549,13 @@ class ExactLinearStepper:
         self._cache = {}
         self._slot = 0  # the slot (0: u_a, 1: u_b) holding the newest input
         self._has_prev = False
-        self._t_next = None
+        self._t_prev = math.nan
+        self._t_next = math.nan  # comparisons with NaN are false: the first step takes the setup path
         self._h = None
-        self._fast = None  # (M, E) per slot order for the current steady step size
-        self._last = None  # (E, slot) of the last step, for u_end
+        self._fast_M = self._fast_E = None  # per slot order, for the current steady step size
+        self._last = None  # E of the last step, for u_end
+        self._x_slice = slice(0, n)
+        self._u_slices = (slice(n, n + k), slice(n + k, n + 2 * k))
 
     @property
     def x(self):
@@ -577,43 +581,47 @@ class ExactLinearStepper:
         return got
 
     def step(self, t, h, u):
-        n, k = self.n, self.k
-        z = self._z
-        if h == self._h and self._fast is not None and -1e-9 <= t - self._t_next <= 1e-9:
+        if h == self._h and -1e-9 <= t - self._t_next <= 1e-9:
             # steady stepping: write u over the oldest input, one product
             slot = 1 - self._slot
-            M, E = self._fast[slot]
+            M = self._fast_M[slot]
+            self._last = self._fast_E[slot]
         else:
-            h_prev = None
-            if (
-                self.ext.hermite
-                and self._has_prev
-                and self._t_next is not None
-                and abs(t - self._t_next) <= 1e-9 * max(1.0, abs(t))
-            ):
-                h_prev = t - self._t_prev
-                if not h_prev > 0:
-                    h_prev = None
-                elif abs(h_prev - h) <= 1e-9 * h:
-                    h_prev = h  # t = k h: the same step up to rounding, one cached matrix
-                else:
-                    h_prev = float(f"{h_prev:.12g}")  # a cache key that rounding noise does not change
-            pair = self._matrices(h, h_prev)
-            slot = 1 - self._slot
-            # pair[0] expects the newest input in slot 0 (u_a), pair[1] in slot 1
-            M, E = pair[slot]
-            if h_prev is None:
-                z[n + (1 - slot) * k : n + (2 - slot) * k] = 0.0  # no history
-            steady = self._matrices(h, h) if self.ext.hermite else pair
-            self._fast = steady
-            self._h = h
-        z[n + slot * k : n + (slot + 1) * k] = u
-        z[:n] = M.dot(z)
+            slot, M = self._step_setup(t, h)
+        z = self._z
+        z[self._u_slices[slot]] = u
+        z[self._x_slice] = M.dot(z)
         self._slot = slot
-        self._has_prev = True
         self._t_prev = t
         self._t_next = t + h
+
+    def _step_setup(self, t, h):
+        """First step, a new step size or a jump in time: choose the matrices
+        (Hermite history only if this step continues the last one)."""
+        n, k = self.n, self.k
+        z = self._z
+        h_prev = None
+        if self.ext.hermite and self._has_prev and abs(t - self._t_next) <= 1e-9 * max(1.0, abs(t)):
+            h_prev = t - self._t_prev
+            if not h_prev > 0:
+                h_prev = None
+            elif abs(h_prev - h) <= 1e-9 * h:
+                h_prev = h  # t = k h: the same step up to rounding, one cached matrix
+            else:
+                h_prev = float(f"{h_prev:.12g}")  # a cache key that rounding noise does not change
+        pair = self._matrices(h, h_prev)
+        slot = 1 - self._slot
+        # pair[0] expects the newest input in slot 0 (u_a), pair[1] in slot 1
+        M, E = pair[slot]
+        if h_prev is None:
+            z[n + (1 - slot) * k : n + (2 - slot) * k] = 0.0  # no history
+        steady = self._matrices(h, h) if self.ext.hermite else pair
+        self._fast_M = (steady[0][0], steady[1][0])
+        self._fast_E = (steady[0][1], steady[1][1])
+        self._h = h
+        self._has_prev = True
         self._last = E
+        return slot, M
 
     @property
     def u_end(self):

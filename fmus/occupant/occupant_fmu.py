@@ -210,6 +210,7 @@ class RidecomfortOccupant(Fmi2Slave):
             p._replace(start=default_set_name(self.resources)) if p.name == "parameter_set" else p for p in PORTS
         )
         self.adapter = SlaveAdapter(self, ports, OccupantEngine, self.resources)
+        self.do_step = self.adapter.do_step  # what pythonfmu calls each step: no forwarding frame
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.adapter.setup_experiment(start_time)

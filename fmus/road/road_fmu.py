@@ -230,6 +230,7 @@ class RidecomfortRoad(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.adapter = SlaveAdapter(self, PORTS, RoadEngine, self.resources)
+        self.do_step = self.adapter.do_step  # what pythonfmu calls each step: no forwarding frame
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.adapter.setup_experiment(start_time)

@@ -116,6 +116,7 @@ class RidecomfortQuarterCar(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.adapter = SlaveAdapter(self, PORTS, QuarterCarEngine, self.resources)
+        self.do_step = self.adapter.do_step  # what pythonfmu calls each step: no forwarding frame
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.adapter.setup_experiment(start_time)
