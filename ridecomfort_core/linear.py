@@ -7,8 +7,9 @@
   degree-13 Pade approximant, Higham 2005).
 * :class:`PolynomialInputStepper` -- exact discretisation of a state space
   for inputs that are polynomials in time within each step (zero-order hold
-  is degree 0; the FMUs use degree 2 so that position, velocity and
-  acceleration given at the start of a step are all honoured).
+  is degree 0; the occupant FMU uses degree 5, the quintic through the
+  position, velocity and acceleration given at the start of this and of the
+  previous step, or degree 2 with its ``taylor2`` option).
 
 Frequencies: public functions take ``f`` in Hz; ``omega`` [rad/s] appears
 only inside the linear algebra.
@@ -178,7 +179,7 @@ class PolynomialInputStepper:
     h : float
         Step length [s], > 0.
     degree : int
-        0 = zero-order hold, 1 = first-order, 2 = quadratic.
+        0 = zero-order hold, 1 = first-order, 2 = quadratic, ... up to 5.
     """
 
     def __init__(self, ss: StateSpace, h: float, degree: int = 2):
