@@ -45,10 +45,14 @@ import time
 import traceback
 from pathlib import Path
 
-__all__ = ["LocalExecutor", "DaskExecutor", "make_executor", "run_case", "run_study", "case_spec",
+__all__ = ["ExecutorError", "LocalExecutor", "DaskExecutor", "make_executor", "run_case", "run_study", "case_spec",
            "load_records", "EXECUTORS"]
 
 EXECUTORS = ("local", "dask")
+
+
+class ExecutorError(ValueError):
+    """An executor cannot be set up (bad option, unreachable scheduler)."""
 
 
 def case_spec(study, case) -> dict:
@@ -264,8 +268,9 @@ class DaskExecutor:
 
     name = "dask"
 
-    def __init__(self, workers: int | None = None, scheduler: str | None = None):
+    def __init__(self, workers: int | None = None, scheduler: str | None = None, timeout: float = 20.0):
         self.scheduler = scheduler
+        self.timeout = float(timeout)
         self.workers = int(workers or os.cpu_count() or 1)
         if self.workers < 1:
             raise ValueError(f"--workers must be at least 1, got {workers}")
@@ -284,9 +289,11 @@ class DaskExecutor:
             from distributed import Client, LocalCluster
             if self.scheduler:
                 try:
-                    self._client = Client(self.scheduler, timeout="20s")
-                except OSError as exc:
-                    raise ConnectionError(f"cannot reach the Dask scheduler at {self.scheduler}: {exc}") from None
+                    self._client = Client(self.scheduler, timeout=f"{self.timeout}s")
+                except (OSError, ValueError) as exc:
+                    raise ExecutorError(f"--scheduler {self.scheduler}: cannot reach a Dask scheduler there within "
+                                        f"{self.timeout:g} s ({type(exc).__name__}: {exc}); start one with "
+                                        "'dask scheduler' or leave --scheduler out for a LocalCluster") from None
             else:
                 self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
                                              dashboard_address=":0", silence_logs=logging.ERROR)
@@ -328,9 +335,9 @@ class DaskExecutor:
 
 def make_executor(kind: str = "local", workers: int | None = None, scheduler: str | None = None):
     if kind not in EXECUTORS:
-        raise ValueError(f"--executor must be one of {', '.join(EXECUTORS)}, got {kind!r}")
+        raise ExecutorError(f"--executor must be one of {', '.join(EXECUTORS)}, got {kind!r}")
     if scheduler and kind != "dask":
-        raise ValueError("--scheduler needs --executor dask")
+        raise ExecutorError("--scheduler needs --executor dask")
     if workers is not None and workers < 1:
         raise ValueError(f"--workers must be at least 1, got {workers}")
     return LocalExecutor(workers) if kind == "local" else DaskExecutor(workers, scheduler)

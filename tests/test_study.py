@@ -398,3 +398,22 @@ def test_sweep_command_records_an_fmu_failure_and_resumes(tmp_path, capsys):
     again = capsys.readouterr().out
     assert "this run: 0 case(s) in" in again and "3 skipped as finished" in again
     assert {p.name: p.stat().st_mtime_ns for p in (out / "cases").iterdir()} == before   # nothing rewritten
+
+
+def test_unreachable_scheduler_is_a_clear_error():
+    from orchestrator.executors import ExecutorError
+    ex = DaskExecutor(scheduler="tcp://127.0.0.1:9", timeout=2)
+    with pytest.raises(ExecutorError, match="cannot reach a Dask scheduler"):
+        ex.client()
+
+
+def test_dask_executor_on_a_scheduler_address(tmp_path):
+    from distributed import LocalCluster
+    st = _study(GRID)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster:
+        ex = DaskExecutor(scheduler=cluster.scheduler_address)
+        assert cluster.scheduler_address in ex.describe()
+        s = run_study(st, tmp_path / "out", ex, progress=False, runner=fake_runner, fmu_files={}, plots=False)
+    assert (s["ok"], s["failed"]) == (3, 1)
+    recs = load_records(tmp_path / "out")
+    assert {r["executor"] for r in recs.values()} == {"dask"}
