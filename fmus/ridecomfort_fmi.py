@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import math
 import traceback
+from types import MappingProxyType
 from typing import NamedTuple
 
 import numpy as np
@@ -53,7 +54,7 @@ __all__ = ["AUTHOR", "Port", "SlaveAdapter", "parameter", "real_in", "real_out"]
 
 AUTHOR = "ridecomfort contributors"
 
-_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
+_TYPES = MappingProxyType({"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String})
 
 
 class Port(NamedTuple):

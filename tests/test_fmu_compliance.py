@@ -293,3 +293,29 @@ def test_overflow_stops_the_instance_with_a_logged_error(built_fmus):
         assert any("no longer finite" in m for m in inst.errors()), inst.log
         with pytest.raises(FMICallException):
             inst.slave.doStep(1e-3, 1e-3)
+
+
+def test_fmu_scripts_have_unique_module_names_and_no_mutable_module_state():
+    """Every FMU in one process shares one interpreter and sys.modules: unique
+    module names, and nothing mutable at module level (a list, dict or set, or
+    an array, that two instances could share)."""
+    import importlib.util
+    import inspect
+
+    import build_fmus
+
+    scripts = build_fmus.scripts()
+    stems = [p.stem for p in scripts.values()]
+    assert len(set(stems)) == len(stems) and all(s.endswith("_fmu") for s in stems)
+    for path in [*scripts.values(), build_fmus.GLUE]:
+        spec = importlib.util.spec_from_file_location(f"_state_check_{path.stem}", path)
+        mod = importlib.util.module_from_spec(spec)
+        sys.path.insert(0, str(build_fmus.FMU_SOURCES))
+        try:
+            spec.loader.exec_module(mod)
+        finally:
+            sys.path.remove(str(build_fmus.FMU_SOURCES))
+        for name, value in vars(mod).items():
+            if name.startswith("__") or inspect.ismodule(value) or inspect.isclass(value) or callable(value):
+                continue
+            assert not isinstance(value, (list, dict, set, bytearray, np.ndarray)), f"{path.name}: {name} is mutable"

@@ -28,13 +28,15 @@ t``.
 
 from __future__ import annotations
 
+from types import MappingProxyType
+
 from pythonfmu import DefaultExperiment, Fmi2Slave
 from ridecomfort_fmi import AUTHOR, SlaveAdapter, parameter, real_out
 
 from ridecomfort_core import road as rd
 
 WHEELS = ("fl", "fr", "rl", "rr")
-_WHEEL_WORDS = {"fl": "front-left", "fr": "front-right", "rl": "rear-left", "rr": "rear-right"}
+_WHEEL_WORDS = MappingProxyType({"fl": "front-left", "fr": "front-right", "rl": "rear-left", "rr": "rear-right"})
 MODES = ("harmonic", "sweep", "iso8608", "bump", "csv")
 
 

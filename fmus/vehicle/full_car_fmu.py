@@ -32,6 +32,7 @@ passenger of a left-hand-drive car).
 from __future__ import annotations
 
 from dataclasses import fields
+from types import MappingProxyType
 
 from pythonfmu import DefaultExperiment, Fmi2Slave
 from ridecomfort_fmi import AUTHOR, ExactLinearStepper, InputExtension, SlaveAdapter, parameter, real_in, real_out
@@ -39,36 +40,40 @@ from ridecomfort_fmi import AUTHOR, ExactLinearStepper, InputExtension, SlaveAda
 from ridecomfort_core.vehicle import SET_A, FullCar, FullCarParameters
 
 WHEELS = ("fl", "fr", "rl", "rr")
-_WORDS = {"fl": "front-left", "fr": "front-right", "rl": "rear-left", "rr": "rear-right"}
+_WORDS = MappingProxyType({"fl": "front-left", "fr": "front-right", "rl": "rear-left", "rr": "rear-right"})
 _FORCES = ("seat_force_x", "seat_force_z")
 
-_PARAMETER_TEXT = {
-    "sprung_mass": ("kg", "body (sprung) mass"),
-    "pitch_inertia": ("kg.m2", "body pitch inertia about the CG (Iyy)"),
-    "roll_inertia": ("kg.m2", "body roll inertia about the CG (Ixx)"),
-    "unsprung_mass_front": ("kg", "mass of one front wheel assembly"),
-    "unsprung_mass_rear": ("kg", "mass of one rear wheel assembly"),
-    "suspension_stiffness_front": ("N/m", "front suspension spring rate at the wheel, per corner"),
-    "suspension_stiffness_rear": ("N/m", "rear suspension spring rate at the wheel, per corner"),
-    "suspension_damping_front": ("N.s/m", "front damper rate at the wheel, per corner"),
-    "suspension_damping_rear": ("N.s/m", "rear damper rate at the wheel, per corner"),
-    "tyre_stiffness_front": ("N/m", "front tyre vertical stiffness"),
-    "tyre_stiffness_rear": ("N/m", "rear tyre vertical stiffness"),
-    "tyre_damping_front": ("N.s/m", "front tyre vertical damping"),
-    "tyre_damping_rear": ("N.s/m", "rear tyre vertical damping"),
-    "cg_to_front_axle": ("m", "horizontal distance from the CG to the front axle (a)"),
-    "cg_to_rear_axle": ("m", "horizontal distance from the CG to the rear axle (b)"),
-    "front_track": ("m", "front track width"),
-    "rear_track": ("m", "rear track width"),
-    "antiroll_stiffness_front": ("N.m/rad", "front anti-roll bar rate (0 = none)"),
-    "antiroll_stiffness_rear": ("N.m/rad", "rear anti-roll bar rate (0 = none)"),
-    "seat_x": ("m", "seat point forward of the CG"),
-    "seat_y": ("m", "seat point left of the CG (negative = right)"),
-    "seat_h": ("m", "seat point above the CG"),
-}
+_PARAMETER_TEXT = MappingProxyType(
+    {
+        "sprung_mass": ("kg", "body (sprung) mass"),
+        "pitch_inertia": ("kg.m2", "body pitch inertia about the CG (Iyy)"),
+        "roll_inertia": ("kg.m2", "body roll inertia about the CG (Ixx)"),
+        "unsprung_mass_front": ("kg", "mass of one front wheel assembly"),
+        "unsprung_mass_rear": ("kg", "mass of one rear wheel assembly"),
+        "suspension_stiffness_front": ("N/m", "front suspension spring rate at the wheel, per corner"),
+        "suspension_stiffness_rear": ("N/m", "rear suspension spring rate at the wheel, per corner"),
+        "suspension_damping_front": ("N.s/m", "front damper rate at the wheel, per corner"),
+        "suspension_damping_rear": ("N.s/m", "rear damper rate at the wheel, per corner"),
+        "tyre_stiffness_front": ("N/m", "front tyre vertical stiffness"),
+        "tyre_stiffness_rear": ("N/m", "rear tyre vertical stiffness"),
+        "tyre_damping_front": ("N.s/m", "front tyre vertical damping"),
+        "tyre_damping_rear": ("N.s/m", "rear tyre vertical damping"),
+        "cg_to_front_axle": ("m", "horizontal distance from the CG to the front axle (a)"),
+        "cg_to_rear_axle": ("m", "horizontal distance from the CG to the rear axle (b)"),
+        "front_track": ("m", "front track width"),
+        "rear_track": ("m", "rear track width"),
+        "antiroll_stiffness_front": ("N.m/rad", "front anti-roll bar rate (0 = none)"),
+        "antiroll_stiffness_rear": ("N.m/rad", "rear anti-roll bar rate (0 = none)"),
+        "seat_x": ("m", "seat point forward of the CG"),
+        "seat_y": ("m", "seat point left of the CG (negative = right)"),
+        "seat_h": ("m", "seat point above the CG"),
+    }
+)
 PARAMETER_FIELDS = tuple(f.name for f in fields(FullCarParameters) if f.name not in ("name", "source"))
 #: FMU parameter name of each field (the seat position would clash with the seat_x output)
-PARAMETER_NAMES = {f: (f"seat_position_{f[5:]}" if f.startswith("seat_") else f) for f in PARAMETER_FIELDS}
+PARAMETER_NAMES = MappingProxyType(
+    {f: (f"seat_position_{f[5:]}" if f.startswith("seat_") else f) for f in PARAMETER_FIELDS}
+)
 
 
 def _ports():

@@ -16,6 +16,7 @@ and a quarter of its sprung mass as start values.
 from __future__ import annotations
 
 from dataclasses import fields
+from types import MappingProxyType
 
 from pythonfmu import DefaultExperiment, Fmi2Slave
 from ridecomfort_fmi import AUTHOR, ExactLinearStepper, InputExtension, SlaveAdapter, parameter, real_in, real_out
@@ -25,14 +26,16 @@ from ridecomfort_core.vehicle import SET_A, QuarterCar, QuarterCarParameters
 _DEFAULT = QuarterCarParameters.from_full_car(SET_A, "front")
 _FORCES = ("seat_force_x", "seat_force_z")
 
-_PARAMETER_TEXT = {
-    "sprung_mass": ("kg", "body mass carried by the corner (SET_A sprung mass / 4)"),
-    "unsprung_mass": ("kg", "wheel assembly mass (SET_A front)"),
-    "suspension_stiffness": ("N/m", "suspension spring rate at the wheel (SET_A front)"),
-    "suspension_damping": ("N.s/m", "damper rate at the wheel (SET_A front)"),
-    "tyre_stiffness": ("N/m", "tyre vertical stiffness (SET_A front)"),
-    "tyre_damping": ("N.s/m", "tyre vertical damping (SET_A front)"),
-}
+_PARAMETER_TEXT = MappingProxyType(
+    {
+        "sprung_mass": ("kg", "body mass carried by the corner (SET_A sprung mass / 4)"),
+        "unsprung_mass": ("kg", "wheel assembly mass (SET_A front)"),
+        "suspension_stiffness": ("N/m", "suspension spring rate at the wheel (SET_A front)"),
+        "suspension_damping": ("N.s/m", "damper rate at the wheel (SET_A front)"),
+        "tyre_stiffness": ("N/m", "tyre vertical stiffness (SET_A front)"),
+        "tyre_damping": ("N.s/m", "tyre vertical damping (SET_A front)"),
+    }
+)
 PARAMETER_FIELDS = tuple(f.name for f in fields(QuarterCarParameters) if f.name not in ("name", "source"))
 
 
