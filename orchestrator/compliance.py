@@ -567,14 +567,17 @@ CHECKS = {
 }
 
 
-def _run_in_process(path, names):
+def _run_in_process(path, names, report=False):
+    """Run the checks ``names``; with ``report`` print each result as one JSON
+    line on stdout as soon as it is known (what the isolating parent reads)."""
     results = {}
     for name in names:
         if name == "vehicle contract":
             results[name] = check_vehicle_contract(path)
         else:
             results[name] = CHECKS[name](path)
-        print(f"done {name}", file=sys.stderr, flush=True)
+        if report:
+            print(json.dumps({"check": name, "problems": results[name]}), flush=True)
     return results
 
 
@@ -591,31 +594,30 @@ def run_checks(path, isolate: bool = True, names=None) -> dict:
         return _run_in_process(path, names)
     code = (
         "import json, sys; from orchestrator.compliance import _run_in_process; "
-        "print(json.dumps(_run_in_process(sys.argv[1], json.loads(sys.argv[2]))))"
+        "_run_in_process(sys.argv[1], json.loads(sys.argv[2]), report=True)"
     )
-    env = dict(os.environ)
     r = subprocess.run(
         [sys.executable, "-c", code, str(path.resolve()), json.dumps(names)],
         capture_output=True,
         text=True,
-        env=env,
         check=False,
     )
-    if r.returncode == 0:
+    results = {}
+    for line in r.stdout.splitlines():
         try:
-            return json.loads(r.stdout.strip().splitlines()[-1])
-        except (ValueError, IndexError):
-            pass
-    done = [ln[5:] for ln in r.stderr.splitlines() if ln.startswith("done ")]
-    results = {n: [] for n in done}
-    pending = [n for n in names if n not in done]
-    how = f"signal {-r.returncode}" if r.returncode < 0 else f"exit code {r.returncode}"
-    tail = r.stderr.strip().splitlines()[-5:]
+            item = json.loads(line)
+        except ValueError:
+            continue  # an FMU printed something
+        if isinstance(item, dict) and item.get("check") in names:
+            results[item["check"]] = list(item.get("problems", []))
+    pending = [n for n in names if n not in results]
     if pending:
-        results[pending[0]] = [f"the host process died ({how}) during this check: {' | '.join(tail)}"]
+        how = f"signal {-r.returncode}" if r.returncode < 0 else f"exit code {r.returncode}"
+        tail = " | ".join(r.stderr.strip().splitlines()[-5:])
+        results[pending[0]] = [f"the host process died ({how}) during this check" + (f": {tail}" if tail else "")]
         for n in pending[1:]:
             results[n] = ["not run: the host process died in an earlier check"]
-    return results
+    return {n: results[n] for n in names}
 
 
 def native_host_environment(base=None) -> dict:

@@ -319,3 +319,38 @@ def test_fmu_scripts_have_unique_module_names_and_no_mutable_module_state():
             if name.startswith("__") or inspect.ismodule(value) or inspect.isclass(value) or callable(value):
                 continue
             assert not isinstance(value, (list, dict, set, bytearray, np.ndarray)), f"{path.name}: {name} is mutable"
+
+
+CRASHING = """
+import os
+import signal
+
+from pythonfmu import Fmi2Slave, Fmi2Causality, Real
+
+
+class CrashingCompliance(Fmi2Slave):
+    description = "kills its host in doStep"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.y = 0.0
+        self.register_variable(Real("y", causality=Fmi2Causality.output, description="output"))
+
+    def do_step(self, current_time, step_size):
+        os.kill(os.getpid(), signal.SIGSEGV)
+        return True
+"""
+
+
+def test_isolated_checks_report_a_crashing_fmu(tmp_path):
+    script = tmp_path / "crashing_compliance_fmu.py"
+    script.write_text(textwrap.dedent(CRASHING))
+    subprocess.run(
+        [sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(tmp_path)],
+        check=True,
+        capture_output=True,
+        cwd=tmp_path,
+    )
+    res = cp.run_checks(tmp_path / "CrashingCompliance.fmu", isolate=True, names=["model description", "lifecycle"])
+    assert res["model description"]  # no units, no DefaultExperiment ...
+    assert any("the host process died (signal 11) during this check" in p for p in res["lifecycle"]), res
