@@ -802,7 +802,7 @@ def default_plots(study: Study, cols) -> list:
     if metric is None:
         return []
     ps = [{"kind": "line", "x": p, "metric": metric} for p in study.parameters[:3]]
-    if len(study.parameters) >= 2 and study.mode in ("grid", "cases"):
+    if len(study.parameters) >= 2 and study.mode == "grid":
         ps.append({"kind": "map", "x": study.parameters[0], "y": study.parameters[1], "metric": metric})
     return ps
 
@@ -840,8 +840,11 @@ def plot_study(study: Study, out_dir, plots=None) -> list:
     rows = [r for r in rows if r["status"] == "ok"]
     plots = plots if plots is not None else (study.plots or default_plots(study, cols))
     written = []
+    all_rows = rows
     for i, p in enumerate(plots):
         metric = p["metric"]
+        # a case that does not set a plotted value (a list of cases) is left out of that plot
+        rows = [r for r in all_rows if all(r.get(p[k], "") != "" for k in ("x", "y", "group") if p.get(k))]
         if metric not in cols or not rows:
             continue
         name = p.get("file") or (f"plot_{i}_{p['kind']}_{_safe(metric)}_vs_{_safe(p['x'])}"
