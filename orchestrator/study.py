@@ -229,8 +229,8 @@ def _is_value(v):
 def _check_distribution(path, spec):
     P = []
     if not isinstance(spec, dict) or len(spec) != 1:
-        return [f"study.random.parameters.{path!r} must be one distribution, e.g. {{ uniform = [low, high] }}; "
-                f"valid: {', '.join(f'{k} = {v}' for k, v in DISTRIBUTIONS.items())}"]
+        return [(f"study.random.parameters.{path!r} must be one distribution, e.g. {{ uniform = [low, high] }}; "
+                 f"valid: {', '.join(f'{k} = {v}' for k, v in DISTRIBUTIONS.items())}")]
     (kind, args), = spec.items()
     where = f"study.random.parameters.{path!r}"
     if kind not in DISTRIBUTIONS:
@@ -873,7 +873,7 @@ def plot_study(study: Study, out_dir, plots=None) -> list:
                 ax.legend(fontsize=8)
             if p.get("bands", True) and unit == " [m/s2]":
                 ylo, yhi = ax.get_ylim()
-                ylo, yhi = min(ylo, 0.0), yhi
+                ylo = min(ylo, 0.0)
                 for lo, hi, lbl in comfort_bands():
                     if 0 < lo <= yhi:  # Annex C reactions within the plotted range
                         ax.axhline(lo, color="0.6", lw=0.6, ls=":")

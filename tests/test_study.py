@@ -11,9 +11,7 @@ from __future__ import annotations
 
 import copy
 import json
-import math
 import os
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -274,7 +272,7 @@ def test_resume_skips_finished_cases(tmp_path, monkeypatch):
         p.unlink()
     s = run_study(st, out, LocalExecutor(2), progress=False, runner=fake_runner, fmu_files={})
     assert s["skipped"] == len(first) and s["ran"] == 6 - len(first)
-    assert sorted(_marks(marks)) == sorted(set(c.case_id for c in st.cases) - set(first))
+    assert sorted(_marks(marks)) == sorted({c.case_id for c in st.cases} - set(first))
     assert all(r["status"] == "ok" for r in _read(out)[1])
     # nothing left to do
     for p in marks.iterdir():
@@ -317,8 +315,9 @@ def test_bad_executor_arguments():
 
 
 def test_fmu_payload_is_materialised_once(tmp_path):
-    from orchestrator.executors import _materialise
     import hashlib
+
+    from orchestrator.executors import _materialise
     data = b"not really an fmu"
     payload = {"occupant": ("occupant.fmu", hashlib.sha256(data).hexdigest(), data)}
     a = _materialise(payload, tmp_path)
