@@ -354,3 +354,18 @@ def test_isolated_checks_report_a_crashing_fmu(tmp_path):
     res = cp.run_checks(tmp_path / "CrashingCompliance.fmu", isolate=True, names=["model description", "lifecycle"])
     assert res["model description"]  # no units, no DefaultExperiment ...
     assert any("the host process died (signal 11) during this check" in p for p in res["lifecycle"]), res
+
+
+def test_check_command_report_and_exit_codes(built_fmus, tmp_path, capsys):
+    from orchestrator.cli import main
+
+    assert main(["check", str(built_fmus["road"]), "--only", "lifecycle", "--only", "model-description"]) == 0
+    out = capsys.readouterr().out
+    assert "PASS  lifecycle" in out and "PASS  model description" in out
+    assert "OK: 1 FMU(s), 2 check(s), 0 failed" in out
+    bad = _rewrite_description(built_fmus["road"], tmp_path / "unitless.fmu", lambda s: s.replace(' unit="m/s"', ""))
+    assert main(["check", str(bad), "--only", "model description", "--no-isolate"]) == 1
+    out = capsys.readouterr().out
+    assert "FAIL  model description" in out and "has no unit" in out and "FAILED: 1 FMU(s)" in out
+    assert main(["check", "no_such_fmu"]) == 2
+    assert "unknown FMU(s) no_such_fmu" in capsys.readouterr().err

@@ -31,8 +31,8 @@ def add_arguments(p):
         "--only",
         action="append",
         metavar="CHECK",
-        help="run only this check (repeatable): model description, lifecycle, two instances, "
-        "fmpy simulate, bad inputs, vehicle contract",
+        help="run only this check (repeatable): model-description, lifecycle, two-instances, "
+        "fmpy-simulate, bad-inputs, vehicle-contract",
     )
     p.add_argument(
         "--no-isolate",
@@ -79,6 +79,7 @@ def run(args) -> int:
 
     valid = list(compliance.CHECKS) + ["vehicle contract"]
     if args.only:
+        args.only = [c.replace("-", " ").replace("_", " ").strip().lower() for c in args.only]
         bad = [c for c in args.only if c not in valid]
         if bad:
             raise ValueError(f"unknown check(s) {', '.join(map(repr, bad))}; valid: {', '.join(valid)}")
