@@ -183,8 +183,10 @@ class FMUInstance:
             if self._instantiated:
                 with contextlib.suppress(Exception):
                     s.freeInstance()
-            with contextlib.suppress(Exception):
-                s.freeLibrary()
+            # The shared library is deliberately not unloaded (dlclose): a
+            # pythonfmu binary shares the host's interpreter, and unloading it
+            # while Python objects it created are alive has been seen to
+            # corrupt the heap at process exit.
         self.slave = None
         self._instantiated = self._initialized = False
         shutil.rmtree(self._tmp, ignore_errors=True)
