@@ -388,6 +388,26 @@ def resolve_study_fmus(study, cases) -> dict:
     return out
 
 
+def snapshot_fmus(fmu_files: dict, out_dir) -> tuple:
+    """Copy the FMUs into ``out_dir/fmus/<sha256[:16]>/`` so that every case
+    of a run uses the same files even if ``build/fmus`` is rebuilt meanwhile;
+    returns ``({reference: copied path}, {reference: sha256[:16]})``."""
+    import shutil
+
+    paths, digests = {}, {}
+    for ref, path in fmu_files.items():
+        data = Path(path).read_bytes()
+        digest = hashlib.sha256(data).hexdigest()[:16]
+        dest = Path(out_dir) / "fmus" / digest / Path(path).name
+        if not dest.exists():
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            tmp = dest.with_name(f".{dest.name}.{os.getpid()}.tmp")
+            shutil.copyfile(path, tmp)
+            os.replace(tmp, dest)
+        paths[ref], digests[ref] = str(dest.resolve()), digest
+    return paths, digests
+
+
 def run_study(study, out_dir, executor=None, retry_failed: bool = False, progress: bool = True,
               runner=run_case, fmu_files=None, plots: bool = True) -> dict:
     """Run every unfinished case of ``study`` and write the results into
@@ -396,7 +416,12 @@ def run_study(study, out_dir, executor=None, retry_failed: bool = False, progres
     A case is finished when ``cases/<id>.json`` holds a record with the
     case's fingerprint and status ``ok`` (or ``failed``, unless
     ``retry_failed``). ``runner(spec, fmu_files) -> record`` runs one case
-    (default :func:`run_case`); ``fmu_files`` overrides FMU resolution."""
+    (default :func:`run_case`); ``fmu_files`` overrides FMU resolution.
+
+    The FMUs are copied into ``out_dir/fmus/`` first (:func:`snapshot_fmus`)
+    and each record names the SHA-256 of the FMUs it ran with; the summary's
+    ``fmu_sets`` counts the different sets among the finished cases (more
+    than 1 after a resume across an FMU rebuild)."""
     from ._common import atomic_write_text, dumps
     from .study import plot_study, write_table
 
@@ -426,6 +451,7 @@ def run_study(study, out_dir, executor=None, retry_failed: bool = False, progres
         if todo:
             if fmu_files is None:
                 fmu_files = resolve_study_fmus(study, todo)
+            fmu_files, digests = snapshot_fmus(fmu_files, out)
             specs = [case_spec(study, c) for c in todo]
             if progress:
                 from tqdm import tqdm
@@ -433,6 +459,7 @@ def run_study(study, out_dir, executor=None, retry_failed: bool = False, progres
                 bar.set_postfix(ok=0, failed=0, skipped=skipped)
             for rec in executor.run(runner, specs, fmu_files):
                 rec["executor"] = executor.name
+                rec["fmus"] = digests
                 atomic_write_text(out / "cases" / f"{rec['case_id']}.json", dumps(rec, indent=1))
                 done[rec["case_id"]] = rec
                 if rec.get("status") == "ok":
@@ -444,7 +471,7 @@ def run_study(study, out_dir, executor=None, retry_failed: bool = False, progres
                 if bar is not None:
                     bar.set_postfix(ok=n_ok, failed=n_failed, skipped=skipped)
                     bar.update(1)
-    except KeyboardInterrupt:
+    except BaseException:  # Ctrl-C, a lost cluster...: keep what finished, write the table, re-raise
         interrupted = True
         raise
     finally:
@@ -459,6 +486,7 @@ def run_study(study, out_dir, executor=None, retry_failed: bool = False, progres
             "failed": sum(r.get("status") != "ok" for r in done.values()),
             "pending": len(study.cases) - len(done), "wall_time_s": time.perf_counter() - t0,
             "executor": executor.describe(), "interrupted": interrupted, "table": str(table),
+            "fmu_sets": len({json.dumps(r.get("fmus"), sort_keys=True) for r in done.values() if r.get("fmus")}),
         }
         summary["plots"] = [str(p) for p in plot_study(study, out)] if plots and summary["ok"] and not interrupted else []
         atomic_write_text(out / "sweep_summary.json", dumps(summary, indent=1))

@@ -344,6 +344,8 @@ def test_local_and_dask_executors_give_identical_tables_with_the_fmus(tmp_path):
     assert (tmp_path / "local" / "cases.csv").read_text() == (tmp_path / "dask" / "cases.csv").read_text()
     cols, rows = _read(tmp_path / "local")
     assert "head.z.aw" in cols and "pelvis.z.vdv" in cols and "seat.z.aw" in cols
+    for r in load_records(tmp_path / "dask").values():      # every case names the FMUs it ran with
+        assert set(r["fmus"]) == {"road", "full_car", "occupant"}
     units = json.loads((tmp_path / "local" / "cases_units.json").read_text())
     assert units["head.z.aw"] == "m/s2" and units["pelvis.z.vdv"] == "m/s1.75"
     # independent oracle: ISO 8608 class C has 4x the displacement PSD of class B, i.e. twice the
@@ -416,3 +418,16 @@ def test_dask_executor_on_a_scheduler_address(tmp_path):
     assert (s["ok"], s["failed"]) == (3, 1)
     recs = load_records(tmp_path / "out")
     assert {r["executor"] for r in recs.values()} == {"dask"}
+
+
+def test_fmus_are_snapshot_into_the_output_folder(tmp_path):
+    import hashlib
+
+    from orchestrator.executors import snapshot_fmus
+    src = tmp_path / "road.fmu"
+    src.write_bytes(b"version 1")
+    paths, digests = snapshot_fmus({"road": str(src)}, tmp_path / "out")
+    assert digests["road"] == hashlib.sha256(b"version 1").hexdigest()[:16]
+    src.write_bytes(b"version 2")                      # a rebuild during the study
+    assert Path(paths["road"]).read_bytes() == b"version 1"
+    assert Path(paths["road"]).parent.parent == (tmp_path / "out" / "fmus").resolve()

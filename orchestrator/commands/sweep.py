@@ -56,6 +56,9 @@ def run(args) -> int:
     print(f"{s['ok']} ok, {s['failed']} failed, {s['pending']} pending of {s['cases']}; "
           f"this run: {s['ran']} case(s) in {s['wall_time_s']:.1f} s ({rate:.1f} cases/min), "
           f"{s['skipped']} skipped as finished")
+    if s.get("fmu_sets", 0) > 1:
+        print(f"note: the finished cases were computed with {s['fmu_sets']} different sets of FMUs (a resume across "
+              "an FMU rebuild); the SHA-256 of each case's FMUs is in its record", file=sys.stderr)
     print(f"table: {s['table']}")
     for p in s["plots"]:
         print(f"plot: {p}")
