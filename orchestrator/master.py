@@ -183,10 +183,8 @@ class FMUInstance:
             if self._instantiated:
                 with contextlib.suppress(Exception):
                     s.freeInstance()
-            # The shared library is deliberately not unloaded (dlclose): a
-            # pythonfmu binary shares the host's interpreter, and unloading it
-            # while Python objects it created are alive has been seen to
-            # corrupt the heap at process exit.
+            # FMPy's freeInstance already unloads the shared library; a second
+            # freeLibrary (a double dlclose) was seen to corrupt the heap at exit.
         self.slave = None
         self._instantiated = self._initialized = False
         shutil.rmtree(self._tmp, ignore_errors=True)
