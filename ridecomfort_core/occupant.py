@@ -527,10 +527,14 @@ class OccupantModel:
         return StateSpace(A, np.zeros((2 * n, 0)), np.eye(2 * n), np.zeros((2 * n, 0)), (), tuple(
             [f"{d}" for d in self.dof_names] + [f"der({d})" for d in self.dof_names]))
 
-    def state_space(self) -> StateSpace:
+    def state_space(self, reduced: bool = False) -> StateSpace:
         """State space driven by seat-point motion.
 
-        State ``x = [q, q']`` (body displacement [m] and velocity [m/s]).
+        State ``x = [q, q']`` (body displacement [m] and velocity [m/s]);
+        with ``reduced=True`` the state is that of the left/right-symmetric
+        subspace (one coordinate per mass group and axis, 40 states instead of
+        64), which is exact because the seat point moves in the sagittal
+        plane; the outputs are the same.
         Input ``w = [x_s, z_s, vx_s, vz_s]``: seat-point displacement [m] and
         velocity [m/s]. Outputs: every DOF's displacement [m], velocity [m/s]
         and acceleration [m/s2] (names ``pos(head.z)``, ``vel(...)``,
@@ -569,8 +573,26 @@ class OccupantModel:
             rows_C.append(np.concatenate([Fq[sel].sum(0), Fv[sel].sum(0)]))
             rows_D.append(np.concatenate([Fu[sel].sum(0), Fuv[sel].sum(0)]))
             names.append(f"force(total.{ax})")
-        return StateSpace(A, B, np.array(rows_C), np.array(rows_D), ("x", "z", "vx", "vz"), tuple(names),
-                          tuple(list(self.dof_names) + [f"der({d})" for d in self.dof_names]))
+        Cy, Dy = np.array(rows_C), np.array(rows_D)
+        if not reduced:
+            return StateSpace(A, B, Cy, Dy, ("x", "z", "vx", "vz"), tuple(names),
+                              tuple(list(self.dof_names) + [f"der({d})" for d in self.dof_names]))
+        T = self._T_sym
+        r = T.shape[1]
+        Mr_inv = np.linalg.inv(self._M_sym)
+        Ar = np.zeros((2 * r, 2 * r))
+        Ar[:r, r:] = np.eye(r)
+        Ar[r:, :r] = -Mr_inv @ self._K_sym
+        Ar[r:, r:] = -Mr_inv @ self._C_sym
+        Br = np.zeros((2 * r, 4))
+        Br[r:] = Mr_inv @ T.T @ (self.M @ B[n:])
+        P = np.zeros((2 * n, 2 * r))
+        P[:n, :r] = T
+        P[n:, r:] = T
+        groups = list(dict.fromkeys(SEGMENT_GROUP[sg] for sg in self.segments))
+        rnames = [f"{g}.{ax}" for g in groups for ax in ("x", "z")]
+        return StateSpace(Ar, Br, Cy @ P, Dy, ("x", "z", "vx", "vz"), tuple(names),
+                          tuple(rnames + [f"der({d})" for d in rnames]))
 
 
 # --- parameter documents (mapping <-> parameters; the callers do the file I/O) ---

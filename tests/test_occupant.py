@@ -169,3 +169,14 @@ def test_reject_non_psd():
         contacts = dict(p.contacts)
         contacts["neck"] = ContactParameters(kxx=100, kxz=1000, kzz=100, cxx=100, cxz=0, czz=100)
         OccupantParameters(dict(p.masses), contacts)
+
+
+@pytest.mark.parametrize("lower_limbs", [True, False])
+def test_reduced_state_space_is_exact(params, lower_limbs):
+    """The left/right-symmetric reduced state space gives the same outputs."""
+    m = OccupantModel(params, backrest_angle=21.0, lower_limbs=lower_limbs)
+    full, red = m.state_space(), m.state_space(reduced=True)
+    assert red.n_states == (40 if lower_limbs else 28) and full.n_states == 2 * len(m.dof_names)
+    assert red.output_names == full.output_names
+    f = np.array([0.3, 2.0, 5.0, 9.0, 17.0])
+    np.testing.assert_allclose(frequency_response(red, f), frequency_response(full, f), rtol=1e-9, atol=1e-9)

@@ -162,7 +162,8 @@ class OccupantEngine:
             lower_limbs=bool(settings["lower_limbs"]),
             excitation=str(settings["excitation"]),
         )
-        ss = model.state_space()
+        # the left/right-symmetric reduced state (40 instead of 64 states): exact for seat motion
+        ss = model.state_space(reduced=True)
         rows = []
         for p in PORTS:
             if p.causality != "output":
