@@ -48,10 +48,14 @@ def main(argv=None) -> int:
     ap.add_argument("--executors", nargs="+", default=["local", "dask"], choices=["local", "dask"])
     args = ap.parse_args(argv)
 
-    from orchestrator.executors import DaskExecutor, LocalExecutor, load_records, resolve_study_fmus, run_study
+    from orchestrator.executors import (DaskExecutor, LocalExecutor, load_records, resolve_study_fmus, run_study,
+                                        snapshot_fmus)
 
     st = make_study(args.rides, args.duration)
-    fmu_files = resolve_study_fmus(st, st.cases)  # build once, outside the timings
+    keep = tempfile.TemporaryDirectory(prefix="bench_sweep_fmus_")
+    # build once, outside the timings, and keep one copy: all four runs use the same files
+    # even if build/fmus is rebuilt meanwhile
+    fmu_files, digests = snapshot_fmus(resolve_study_fmus(st, st.cases), keep.name)
     print(f"{args.rides} rides of {args.duration:g} s simulated (1 ms step, 3 FMUs), "
           f"{os.cpu_count()} CPUs, load average before: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
     results = {}
@@ -92,8 +96,21 @@ def main(argv=None) -> int:
     if ("local", 1) in results and ("dask", 1) in results:
         print(f"dask / local, 1 worker: {results[('local', 1)] / results[('dask', 1)]:.2f}x")
     same = len(set(tables.values())) == 1
+    if not same:
+        import csv
+        import io
+        ref_key = next(iter(tables))
+        ref = list(csv.reader(io.StringIO(tables[ref_key])))
+        for key, t in tables.items():
+            rows = list(csv.reader(io.StringIO(t)))
+            diff = sorted({ref[0][j] for i in range(1, min(len(ref), len(rows)))
+                           for j in range(len(ref[0])) if ref[i][j] != rows[i][j]})
+            if diff:
+                print(f"{key} differs from {ref_key} in {len(diff)} column(s), e.g. {', '.join(diff[:5])}")
     any_failed = any(",failed," in t for t in tables.values())
     print(f"tables identical across {len(tables)} runs: {'yes' if same else 'NO'}")
+    keep.cleanup()
+    print(f"FMUs: {', '.join(f'{k} {v}' for k, v in sorted(digests.items()))} (SHA-256 prefixes)")
     print(f"load average after: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
     return 0 if same and not any_failed else 1
 
