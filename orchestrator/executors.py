@@ -90,7 +90,7 @@ def run_case(spec: dict, fmu_files: dict) -> dict:
     t0 = time.perf_counter()
     c0 = time.process_time()
     rec = _base_record(spec)
-    rec.update(host=socket.gethostname(), pid=os.getpid())
+    rec.update(host=socket.gethostname(), pid=os.getpid(), started_unix_s=time.time())
     try:
         sc = scn.parse(copy.deepcopy(spec["document"]), spec.get("scenario_path"))
         with tempfile.TemporaryDirectory(prefix="ridecomfort-case-") as tmp:
