@@ -49,6 +49,8 @@ __all__ = ["ExecutorError", "LocalExecutor", "DaskExecutor", "make_executor", "r
            "load_records", "EXECUTORS"]
 
 EXECUTORS = ("local", "dask")
+#: cases.csv is rewritten at most this often while a study runs [s]
+TABLE_INTERVAL_S = 30.0
 
 
 class ExecutorError(ValueError):
@@ -445,6 +447,7 @@ def run_study(study, out_dir, executor=None, retry_failed: bool = False, progres
     skipped = len(done)
     t0 = time.perf_counter()
     n_ok = n_failed = 0
+    last_table = t0
     bar = None
     interrupted = False
     try:
@@ -471,6 +474,9 @@ def run_study(study, out_dir, executor=None, retry_failed: bool = False, progres
                 if bar is not None:
                     bar.set_postfix(ok=n_ok, failed=n_failed, skipped=skipped)
                     bar.update(1)
+                if time.perf_counter() - last_table > TABLE_INTERVAL_S:  # a long study's table as it grows
+                    write_table(study, done, out)
+                    last_table = time.perf_counter()
     except BaseException:  # Ctrl-C, a lost cluster...: keep what finished, write the table, re-raise
         interrupted = True
         raise

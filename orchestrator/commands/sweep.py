@@ -30,8 +30,8 @@ def add_arguments(p):
     p.add_argument("--out", default=None, help="output folder (default: out/<study name>)")
     p.add_argument("--workers", type=int, default=None,
                    help="parallel cases (default: the number of CPUs; for --scheduler: ignored)")
-    p.add_argument("--executor", choices=("local", "dask"), default="local",
-                   help="local process pool (default) or dask.distributed")
+    p.add_argument("--executor", choices=("local", "dask"), default=None,
+                   help="local process pool (default) or dask.distributed (the default with --scheduler)")
     p.add_argument("--scheduler", default=None,
                    help="Dask scheduler address (tcp://host:8786); without it --executor dask starts a LocalCluster")
     p.add_argument("--retry-failed", action="store_true", help="re-run cases recorded as failed")
@@ -48,7 +48,8 @@ def run(args) -> int:
         raise ValueError(f"--workers must be at least 1, got {args.workers}")
     st = load(path)
     out = Path(args.out) if args.out else Path("out") / path.stem
-    ex = make_executor(args.executor, args.workers, args.scheduler)
+    kind = args.executor or ("dask" if args.scheduler else "local")
+    ex = make_executor(kind, args.workers, args.scheduler)
     print(f"study: {st.title} ({path}): {len(st.cases)} case(s), {st.mode}, varying {', '.join(st.parameters)}")
     print(f"executor: {ex.describe()}; output: {out}")
     s = run_study(st, out, ex, retry_failed=args.retry_failed, progress=not args.quiet, plots=not args.no_plots)
