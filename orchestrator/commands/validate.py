@@ -13,12 +13,24 @@ def add_arguments(p):
     p.add_argument("file", help="scenario or study TOML file (or a shipped scenario name)")
 
 
+def _resolve(name):
+    """A file, a shipped scenario (scenarios/) or a shipped study (studies/)."""
+    from orchestrator.commands.run import SCENARIO_DIR, resolve_scenario
+
+    p = Path(name)
+    if p.is_file():
+        return p
+    study = SCENARIO_DIR.parent / "studies" / f"{name}.toml"
+    if study.is_file() and not (SCENARIO_DIR / f"{name}.toml").is_file():
+        return study
+    return resolve_scenario(name)
+
+
 def run(args) -> int:
     from orchestrator import scenario as scn
-    from orchestrator.commands.run import resolve_scenario
     from orchestrator.run import resolve_fmus
 
-    path = resolve_scenario(args.file)
+    path = _resolve(args.file)
     try:
         import tomllib
         with open(path, "rb") as fh:
