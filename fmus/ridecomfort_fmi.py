@@ -47,10 +47,10 @@ from types import MappingProxyType
 from typing import NamedTuple
 
 import numpy as np
-from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Integer, Real, String
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
-__all__ = ["AUTHOR", "Port", "SlaveAdapter", "parameter", "real_in", "real_out"]
+__all__ = ["AUTHOR", "AdapterSlave", "Port", "SlaveAdapter", "parameter", "real_in", "real_out"]
 
 AUTHOR = "ridecomfort contributors"
 
@@ -637,3 +637,63 @@ class ExactLinearStepper:
         xu[: self.n] = self._z[: self.n]
         xu[self.n :] = u
         return (self.C @ xu).tolist()
+
+
+class AdapterSlave(Fmi2Slave):
+    """An ``Fmi2Slave`` whose every FMI call is forwarded to a
+    :class:`SlaveAdapter`. An FMU script subclasses it and sets ``PORTS`` and
+    ``ENGINE`` (and the usual ``author``, ``description``,
+    ``default_experiment``); :meth:`ports` may adapt the ports to the
+    instance (e.g. a start value that depends on the resources folder).
+    pythonfmu picks the subclass with the longest hierarchy, i.e. the
+    script's class."""
+
+    PORTS: tuple = ()
+    ENGINE = None
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.adapter = SlaveAdapter(self, self.ports(), self.ENGINE, self.resources)
+        self.do_step = self.adapter.do_step  # what pythonfmu calls each step: no forwarding frame
+
+    def ports(self):
+        return self.PORTS
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self.adapter.setup_experiment(start_time)
+
+    def enter_initialization_mode(self):
+        self.adapter.enter_initialization_mode()
+
+    def exit_initialization_mode(self):
+        self.adapter.exit_initialization_mode()
+
+    def do_step(self, current_time, step_size):
+        return self.adapter.do_step(current_time, step_size)
+
+    def terminate(self):
+        self.adapter.terminate()
+
+    def get_real(self, vrs):
+        return self.adapter.get_real(vrs)
+
+    def set_real(self, vrs, values):
+        self.adapter.set_values(vrs, values, "Real")
+
+    def get_integer(self, vrs):
+        return self.adapter.get_values(vrs, "Integer")
+
+    def set_integer(self, vrs, values):
+        self.adapter.set_values(vrs, values, "Integer")
+
+    def get_boolean(self, vrs):
+        return self.adapter.get_values(vrs, "Boolean")
+
+    def set_boolean(self, vrs, values):
+        self.adapter.set_values(vrs, values, "Boolean")
+
+    def get_string(self, vrs):
+        return self.adapter.get_values(vrs, "String")
+
+    def set_string(self, vrs, values):
+        self.adapter.set_values(vrs, values, "String")

@@ -34,8 +34,8 @@ import os
 import tomllib
 from pathlib import Path
 
-from pythonfmu import DefaultExperiment, Fmi2Slave
-from ridecomfort_fmi import AUTHOR, ExactLinearStepper, InputExtension, SlaveAdapter, parameter, real_in, real_out
+from pythonfmu import DefaultExperiment
+from ridecomfort_fmi import AUTHOR, AdapterSlave, ExactLinearStepper, InputExtension, parameter, real_in, real_out
 
 from ridecomfort_core.occupant import SEGMENTS, OccupantModel, parameters_from_mapping
 
@@ -194,7 +194,7 @@ class OccupantEngine:
         return self.stepper.u_end
 
 
-class RidecomfortOccupant(Fmi2Slave):
+class RidecomfortOccupant(AdapterSlave):
     """32-DOF seated passenger (fore-aft and vertical), exact linear stepping."""
 
     author = AUTHOR
@@ -205,49 +205,11 @@ class RidecomfortOccupant(Fmi2Slave):
     )
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=2.0, step_size=0.001)
 
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        ports = tuple(
+    PORTS = PORTS
+    ENGINE = OccupantEngine
+
+    def ports(self):
+        # the default parameter set is the one shipped in this FMU's resources
+        return tuple(
             p._replace(start=default_set_name(self.resources)) if p.name == "parameter_set" else p for p in PORTS
         )
-        self.adapter = SlaveAdapter(self, ports, OccupantEngine, self.resources)
-        self.do_step = self.adapter.do_step  # what pythonfmu calls each step: no forwarding frame
-
-    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        self.adapter.setup_experiment(start_time)
-
-    def enter_initialization_mode(self):
-        self.adapter.enter_initialization_mode()
-
-    def exit_initialization_mode(self):
-        self.adapter.exit_initialization_mode()
-
-    def do_step(self, current_time, step_size):
-        return self.adapter.do_step(current_time, step_size)
-
-    def terminate(self):
-        self.adapter.terminate()
-
-    def get_real(self, vrs):
-        return self.adapter.get_real(vrs)
-
-    def set_real(self, vrs, values):
-        self.adapter.set_values(vrs, values, "Real")
-
-    def get_integer(self, vrs):
-        return self.adapter.get_values(vrs, "Integer")
-
-    def set_integer(self, vrs, values):
-        self.adapter.set_values(vrs, values, "Integer")
-
-    def get_boolean(self, vrs):
-        return self.adapter.get_values(vrs, "Boolean")
-
-    def set_boolean(self, vrs, values):
-        self.adapter.set_values(vrs, values, "Boolean")
-
-    def get_string(self, vrs):
-        return self.adapter.get_values(vrs, "String")
-
-    def set_string(self, vrs, values):
-        self.adapter.set_values(vrs, values, "String")

@@ -18,8 +18,8 @@ from __future__ import annotations
 from dataclasses import fields
 from types import MappingProxyType
 
-from pythonfmu import DefaultExperiment, Fmi2Slave
-from ridecomfort_fmi import AUTHOR, ExactLinearStepper, InputExtension, SlaveAdapter, parameter, real_in, real_out
+from pythonfmu import DefaultExperiment
+from ridecomfort_fmi import AUTHOR, AdapterSlave, ExactLinearStepper, InputExtension, parameter, real_in, real_out
 
 from ridecomfort_core.vehicle import SET_A, QuarterCar, QuarterCarParameters
 
@@ -106,7 +106,7 @@ class QuarterCarEngine:
         return self.stepper.u_end
 
 
-class RidecomfortQuarterCar(Fmi2Slave):
+class RidecomfortQuarterCar(AdapterSlave):
     """2-DOF quarter car with the full car's seat port."""
 
     author = AUTHOR
@@ -116,46 +116,5 @@ class RidecomfortQuarterCar(Fmi2Slave):
     )
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=2.0, step_size=0.001)
 
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        self.adapter = SlaveAdapter(self, PORTS, QuarterCarEngine, self.resources)
-        self.do_step = self.adapter.do_step  # what pythonfmu calls each step: no forwarding frame
-
-    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        self.adapter.setup_experiment(start_time)
-
-    def enter_initialization_mode(self):
-        self.adapter.enter_initialization_mode()
-
-    def exit_initialization_mode(self):
-        self.adapter.exit_initialization_mode()
-
-    def do_step(self, current_time, step_size):
-        return self.adapter.do_step(current_time, step_size)
-
-    def terminate(self):
-        self.adapter.terminate()
-
-    def get_real(self, vrs):
-        return self.adapter.get_real(vrs)
-
-    def set_real(self, vrs, values):
-        self.adapter.set_values(vrs, values, "Real")
-
-    def get_integer(self, vrs):
-        return self.adapter.get_values(vrs, "Integer")
-
-    def set_integer(self, vrs, values):
-        self.adapter.set_values(vrs, values, "Integer")
-
-    def get_boolean(self, vrs):
-        return self.adapter.get_values(vrs, "Boolean")
-
-    def set_boolean(self, vrs, values):
-        self.adapter.set_values(vrs, values, "Boolean")
-
-    def get_string(self, vrs):
-        return self.adapter.get_values(vrs, "String")
-
-    def set_string(self, vrs, values):
-        self.adapter.set_values(vrs, values, "String")
+    PORTS = PORTS
+    ENGINE = QuarterCarEngine
