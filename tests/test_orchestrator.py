@@ -233,3 +233,15 @@ def test_external_vehicle_fmu_by_path_and_contract(fmus, built_fmus, tmp_path):
         simulate(sc, echo=False)
     text = str(e.value)
     assert "vehicle contract" in text and "seat_force_z" in text and "zr_fl" in text
+
+
+def test_cli_run_failure_exit_code(tmp_path, capsys):
+    """`run` exits non-zero on a failure mid-run and names where it stopped."""
+    d = (SCEN / "speed_bump.toml").read_text().replace("bump_height = 0.07", "bump_height = 1e306")
+    d = d.replace("stop = 8.0", "stop = 3.0")
+    path = tmp_path / "bad_bump.toml"
+    path.write_text(d)
+    assert main(["run", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "not finite" in err and "t = " in err and "results.partial.csv" in err
+    assert (tmp_path / "out" / "results.partial.csv").exists()
