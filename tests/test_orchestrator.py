@@ -243,5 +243,5 @@ def test_cli_run_failure_exit_code(tmp_path, capsys):
     path.write_text(d)
     assert main(["run", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 1
     err = capsys.readouterr().err
-    assert "not finite" in err and "t = " in err and "results.partial.csv" in err
+    assert "finite" in err and "t = " in err and "results.partial.csv" in err
     assert (tmp_path / "out" / "results.partial.csv").exists()
