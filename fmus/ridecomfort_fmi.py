@@ -50,7 +50,7 @@ import numpy as np
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
-__all__ = ["AUTHOR", "AdapterSlave", "Port", "SlaveAdapter", "parameter", "real_in", "real_out"]
+__all__ = ["AUTHOR", "AdapterSlave", "LinearEngine", "Port", "SlaveAdapter", "parameter", "real_in", "real_out"]
 
 AUTHOR = "ridecomfort contributors"
 
@@ -697,3 +697,20 @@ class AdapterSlave(Fmi2Slave):
 
     def set_string(self, vrs, values):
         self.adapter.set_values(vrs, values, "String")
+
+
+class LinearEngine:
+    """Base of the engines that step a linear core model exactly: a subclass
+    builds its state space, input extension and output rows and calls
+    :meth:`bind`; stepping, outputs and the end-of-step input extrapolation
+    are then the :class:`ExactLinearStepper`'s."""
+
+    def bind(self, ss, extension, rows):
+        self.stepper = ExactLinearStepper(ss, extension, rows)
+        self.step = self.stepper.step  # step(t, h, u): no forwarding call on the hot path
+
+    def outputs(self, t, u):
+        return self.stepper.outputs(u)
+
+    def extrapolate(self, u, h):
+        return self.stepper.u_end

@@ -35,7 +35,7 @@ import tomllib
 from pathlib import Path
 
 from pythonfmu import DefaultExperiment
-from ridecomfort_fmi import AUTHOR, AdapterSlave, ExactLinearStepper, InputExtension, parameter, real_in, real_out
+from ridecomfort_fmi import AUTHOR, AdapterSlave, InputExtension, LinearEngine, parameter, real_in, real_out
 
 from ridecomfort_core.occupant import SEGMENTS, OccupantModel, parameters_from_mapping
 
@@ -137,7 +137,7 @@ def _ports():
 PORTS = _ports()
 
 
-class OccupantEngine:
+class OccupantEngine(LinearEngine):
     """The assembled model stepped exactly for the extended seat inputs."""
 
     def __init__(self, settings, resources, warn):
@@ -184,14 +184,7 @@ class OccupantEngine:
             [(0, 0), (1, 0), (0, 1), (1, 1)],
             hermite=settings["input_extension"] == "hermite5",
         )
-        self.stepper = ExactLinearStepper(ss, ext, rows)
-        self.step = self.stepper.step  # step(t, h, u): no forwarding call on the hot path
-
-    def outputs(self, t, u):
-        return self.stepper.outputs(u)
-
-    def extrapolate(self, u, h):
-        return self.stepper.u_end
+        self.bind(ss, ext, rows)
 
 
 class RidecomfortOccupant(AdapterSlave):

@@ -35,7 +35,7 @@ from dataclasses import fields
 from types import MappingProxyType
 
 from pythonfmu import DefaultExperiment
-from ridecomfort_fmi import AUTHOR, AdapterSlave, ExactLinearStepper, InputExtension, parameter, real_in, real_out
+from ridecomfort_fmi import AUTHOR, AdapterSlave, InputExtension, LinearEngine, parameter, real_in, real_out
 
 from ridecomfort_core.vehicle import SET_A, FullCar, FullCarParameters
 
@@ -149,7 +149,7 @@ def _ports():
 PORTS = _ports()
 
 
-class FullCarEngine:
+class FullCarEngine(LinearEngine):
     """The 7-DOF model stepped exactly for the extended road inputs and the
     held seat force."""
 
@@ -169,14 +169,7 @@ class FullCarEngine:
             [(i, 0) for i in range(nw)] + [(i, 1) for i in range(nw)] + [("held", 2 * nw), ("held", 2 * nw + 1)],
             hermite=settings["input_extension"] == "hermite3",
         )
-        self.stepper = ExactLinearStepper(ss, ext, rows)
-        self.step = self.stepper.step  # step(t, h, u): no forwarding call on the hot path
-
-    def outputs(self, t, u):
-        return self.stepper.outputs(u)
-
-    def extrapolate(self, u, h):
-        return self.stepper.u_end
+        self.bind(ss, ext, rows)
 
 
 class RidecomfortFullCar(AdapterSlave):

@@ -19,7 +19,7 @@ from dataclasses import fields
 from types import MappingProxyType
 
 from pythonfmu import DefaultExperiment
-from ridecomfort_fmi import AUTHOR, AdapterSlave, ExactLinearStepper, InputExtension, parameter, real_in, real_out
+from ridecomfort_fmi import AUTHOR, AdapterSlave, InputExtension, LinearEngine, parameter, real_in, real_out
 
 from ridecomfort_core.vehicle import SET_A, QuarterCar, QuarterCarParameters
 
@@ -82,7 +82,7 @@ def _ports():
 PORTS = _ports()
 
 
-class QuarterCarEngine:
+class QuarterCarEngine(LinearEngine):
     """The 2-DOF model stepped exactly for the extended road input and the
     held seat force."""
 
@@ -96,14 +96,7 @@ class QuarterCarEngine:
         ext = InputExtension(
             4, [(0, 1)], [(0, 0), (0, 1), ("held", 2), ("held", 3)], hermite=settings["input_extension"] == "hermite3"
         )
-        self.stepper = ExactLinearStepper(ss, ext, rows)
-        self.step = self.stepper.step  # step(t, h, u): no forwarding call on the hot path
-
-    def outputs(self, t, u):
-        return self.stepper.outputs(u)
-
-    def extrapolate(self, u, h):
-        return self.stepper.u_end
+        self.bind(ss, ext, rows)
 
 
 class RidecomfortQuarterCar(AdapterSlave):
