@@ -10,6 +10,21 @@ from pathlib import Path
 import numpy as np
 
 
+def read_toml(path, error_class, what="file"):
+    """Parse a TOML file; a missing file is ``FileNotFoundError``, a syntax
+    error ``error_class([message], path)`` (scenario and study errors)."""
+    import tomllib
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{what} {path} does not exist")
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise error_class([f"not valid TOML: {exc}"], str(path)) from None
+
+
 def to_jsonable(obj):
     if isinstance(obj, dict):
         return {str(k): to_jsonable(v) for k, v in obj.items()}

@@ -56,7 +56,6 @@ causality and unit, and returns every problem at once.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -341,15 +340,10 @@ def default_record(fmus) -> list:
 
 
 def load(path) -> Scenario:
+    from ._common import read_toml
+
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"scenario file {path} does not exist")
-    try:
-        with open(path, "rb") as fh:
-            doc = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError([f"not valid TOML: {exc}"], str(path)) from None
-    return parse(doc, path)
+    return parse(read_toml(path, ScenarioError, "scenario file"), path)
 
 
 def standard_links(sc: Scenario, variables: dict) -> list:

@@ -529,15 +529,10 @@ def parse(doc: dict, path=None) -> Study:
 
 
 def load(path) -> Study:
+    from ._common import read_toml
+
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"study file {path} does not exist")
-    try:
-        with open(path, "rb") as fh:
-            doc = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise StudyError([f"not valid TOML: {exc}"], str(path)) from None
-    return parse(doc, path)
+    return parse(read_toml(path, StudyError, "study file"), path)
 
 
 def case_scenario(study: Study, case: Case) -> scn.Scenario:
