@@ -106,6 +106,24 @@ def evaluate_iso(sc: Scenario, res: Result) -> dict:
         return {"error": str(exc)}
 
 
+def data_note(sc: Scenario) -> str:
+    """Which inputs of this run are synthetic, in one sentence."""
+    notes = ["simulation results"]
+    for e in sc.fmus.values():
+        if e.role == "road":
+            mode = e.parameters.get("mode", "harmonic")
+            if mode == "iso8608":
+                notes.append(f"the road is a SYNTHETIC ISO 8608 class {e.parameters.get('road_class', 'C')} profile "
+                             f"(random phases, seed {e.parameters.get('seed', 0)})")
+            elif mode != "csv":
+                notes.append(f"the road is an idealised {mode} input")
+        if e.role == "occupant":
+            ps = e.parameters.get("parameter_set") or "identified (default)"
+            notes.append(f"occupant parameter set {ps}; the shipped sets were fitted to a SYNTHETIC target "
+                         "(responses of a published 4-DOF model), not to measured passengers")
+    return "; ".join(notes)
+
+
 def _csv(res: Result) -> str:
     names = list(res.columns)
     buf = io.StringIO()
@@ -139,7 +157,7 @@ def write_outputs(sc: Scenario, res: Result, out_dir, plots=True) -> dict:
         "fmus": res.fmu_info,
         "units": units,
         "iso2631": iso,
-        "data_note": "simulation results; the occupant parameter set and any synthetic inputs are named in the scenario",
+        "data_note": data_note(sc),
     }
     atomic_write_text(out / "summary.json", json.dumps(to_jsonable(summary), indent=1))
     if plots and res.complete:

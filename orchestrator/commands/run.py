@@ -65,5 +65,6 @@ def run(args) -> int:
         print(f"partial results kept in {out / summary['results_file']}", file=sys.stderr)
         return 1
     print_iso(summary["iso2631"])
+    print(f"note: {summary['data_note']}")
     print(f"results: {out / 'results.csv'}, summary: {out / 'summary.json'}, plots: {out / 'plots.png'}")
     return 0
