@@ -297,8 +297,14 @@ class DaskExecutor:
                                         f"{self.timeout:g} s ({type(exc).__name__}: {exc}); start one with "
                                         "'dask scheduler' or leave --scheduler out for a LocalCluster") from None
             else:
-                self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                             dashboard_address=":0", silence_logs=logging.ERROR)
+                import dask
+
+                # The worker's statistical profiler samples the task thread every 10 ms and takes the GIL
+                # each time; a co-simulation crosses the GIL on every FMI call, so profiling slows it down
+                # (measured: 0.85 s vs 0.66 s per case with 2 workers). Off for our own LocalCluster.
+                with dask.config.set({"distributed.worker.profile.enabled": False}):
+                    self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
+                                                 dashboard_address=":0", silence_logs=logging.ERROR)
                 self._client = Client(self._cluster)
         return self._client
 
