@@ -31,8 +31,8 @@ a warning message. It provides
   numpy array of Real inputs (port order) at the start of the step;
 * ``outputs(t, u)``: the Real outputs (port order) at time ``t`` for the
   current state and input values ``u``, as a list of floats;
-* optionally ``extrapolate(u, h)``: the inputs expected at the end of a step
-  of length ``h``; used for outputs read after ``doStep`` and before the next
+* optionally ``extrapolate(u)``: the inputs expected at the end of the last
+  step; used for outputs read after ``doStep`` and before the next
   ``setReal`` (an FMI input keeps its set value; this affects only what the
   outputs with direct feedthrough are computed from).
 
@@ -96,6 +96,7 @@ def parameter(name, type_, description, start, unit="", choices=(), minimum=None
 
 #: marker: the end-of-step inputs are not computed yet
 _PENDING = object()
+_STEPPED = object()  # _y after a step: outputs to be computed, from the extrapolated inputs
 _INF = math.inf
 
 
@@ -147,7 +148,6 @@ class SlaveAdapter:
         self._u_eval = None  # extrapolated inputs after a step, until the next setReal
         self._ready = False  # initialised, engine built, not failed: doStep takes the hot path
         self._engine_step = None
-        self._h_last = None
         for p in self.ports:
             self._register(p)
 
@@ -307,7 +307,9 @@ class SlaveAdapter:
     def _outputs(self):
         y = self._y
         if y is not None:
-            return y
+            if y is not _STEPPED:
+                return y
+            self._u_eval = _PENDING  # a step was taken: outputs at the end of it, inputs extrapolated
         zeros = [0.0] * len(self.output_names)
         if not self.initialised and self.engine is None and not self._in_init:
             return zeros  # before initialisation: nothing to compute yet
@@ -318,7 +320,7 @@ class SlaveAdapter:
             u = self._u_eval
             if u is _PENDING:  # the inputs extrapolated to the end of the last step, computed when first needed
                 ex = getattr(engine, "extrapolate", None)
-                u = self._u_eval = ex(self.u, self._h_last) if ex is not None else None
+                u = self._u_eval = ex(self.u) if ex is not None else None
             if u is None:
                 u = self.u
             y = engine.outputs(self.time, u)
@@ -359,15 +361,13 @@ class SlaveAdapter:
         except Exception as exc:  # noqa: BLE001  # pragma: no cover - _ensure_engine guards itself
             self._fail("fmi2ExitInitializationMode", exc)
 
-    def do_step(self, current_time, step_size):
+    def do_step(self, current_time, step_size, _inf=_INF):
         try:
-            # hot path: a healthy, initialised instance and a sane step
-            if 0.0 < step_size < _INF and self._ready and -_INF < current_time < _INF:
+            # hot path: a healthy, initialised instance and a sane step (_inf: a local, not a global lookup)
+            if 0.0 < step_size < _inf and self._ready and -_inf < current_time < _inf:
                 self._engine_step(current_time, step_size, self.u)
                 self.time = current_time + step_size
-                self._y = None
-                self._u_eval = _PENDING
-                self._h_last = step_size
+                self._y = _STEPPED  # outputs stale, inputs to be extrapolated when first read
                 return True
             return self._do_step_checked(current_time, step_size)
         except Exception as exc:  # noqa: BLE001 - pythonfmu would turn it into fmi2Fatal
@@ -404,9 +404,7 @@ class SlaveAdapter:
         self._ready = self.failed is None
         engine.step(t, h, self.u)
         self.time = t + h
-        self._y = None
-        self._u_eval = _PENDING
-        self._h_last = h
+        self._y = _STEPPED
         return True
 
     def terminate(self):
@@ -550,13 +548,15 @@ class ExactLinearStepper:
         self._cache = {}
         self._slot = 0  # the slot (0: u_a, 1: u_b) holding the newest input
         self._has_prev = False
-        self._t_prev = math.nan
         self._t_next = math.nan  # comparisons with NaN are false: the first step takes the setup path
         self._h = None
         self._fast_M = self._fast_E = None  # per slot order, for the current steady step size
-        self._last = None  # E of the last step, for u_end
+        self._last = None  # E of the last setup (non-steady) step, for u_end
+        self._setup_end = math.nan
         self._x_slice = slice(0, n)
         self._u_slices = (slice(n, n + k), slice(n + k, n + 2 * k))
+        self._x_view = self._z[self._x_slice]
+        self._u_views = (self._z[self._u_slices[0]], self._z[self._u_slices[1]])
 
     @property
     def x(self):
@@ -583,17 +583,16 @@ class ExactLinearStepper:
 
     def step(self, t, h, u):
         if h == self._h and -1e-9 <= t - self._t_next <= 1e-9:
-            # steady stepping: write u over the oldest input, one product
+            # steady stepping: write u over the oldest input, one product (views: no slice objects)
             slot = 1 - self._slot
-            M = self._fast_M[slot]
-            self._last = self._fast_E[slot]
+            self._u_views[slot][...] = u
+            self._x_view[...] = self._fast_M[slot].dot(self._z)
         else:
             slot, M = self._step_setup(t, h)
-        z = self._z
-        z[self._u_slices[slot]] = u
-        z[self._x_slice] = M.dot(z)
+            z = self._z
+            z[self._u_slices[slot]] = u
+            z[self._x_slice] = M.dot(z)
         self._slot = slot
-        self._t_prev = t
         self._t_next = t + h
 
     def _step_setup(self, t, h):
@@ -603,7 +602,7 @@ class ExactLinearStepper:
         z = self._z
         h_prev = None
         if self.ext.hermite and self._has_prev and abs(t - self._t_next) <= 1e-9 * max(1.0, abs(t)):
-            h_prev = t - self._t_prev
+            h_prev = self._h  # the last step's size (the steady path keeps h == self._h)
             if not h_prev > 0:
                 h_prev = None
             elif abs(h_prev - h) <= 1e-9 * h:
@@ -622,6 +621,7 @@ class ExactLinearStepper:
         self._h = h
         self._has_prev = True
         self._last = E
+        self._setup_end = t + h  # u_end: the setup step's E applies only to the step ending here
         return slot, M
 
     @property
@@ -629,8 +629,10 @@ class ExactLinearStepper:
         """Raw inputs at the end of the last step (``None`` before one)."""
         if self._last is None:
             return None
-        # E multiplies [x, u_a, u_b] with the x block zero; the input slots still hold the step's inputs
-        return self._last.dot(self._z)
+        # E multiplies [x, u_a, u_b] with the x block zero; the input slots still hold the step's inputs.
+        # After a steady step it is the steady E of the slot (looked up here, not on every doStep).
+        E = self._last if self._t_next == self._setup_end else self._fast_E[self._slot]
+        return E.dot(self._z)
 
     def outputs(self, u):
         xu = self._xu
@@ -712,5 +714,5 @@ class LinearEngine:
     def outputs(self, t, u):
         return self.stepper.outputs(u)
 
-    def extrapolate(self, u, h):
+    def extrapolate(self, u):
         return self.stepper.u_end
