@@ -45,6 +45,8 @@ import time
 import traceback
 from pathlib import Path
 
+from ridecomfort._atomic import atomic_path
+
 __all__ = ["ExecutorError", "LocalExecutor", "DaskExecutor", "make_executor", "run_case", "run_study", "case_spec",
            "load_records", "EXECUTORS"]
 
@@ -252,11 +254,8 @@ def _materialise(payload: dict, folder=None) -> dict:
     for ref, (name, digest, data) in payload.items():
         path = cache / digest[:16] / name
         if not path.exists():
-            path.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{name}.", suffix=".tmp")
-            with os.fdopen(fd, "wb") as fh:
-                fh.write(data)
-            os.replace(tmp, path)
+            with atomic_path(path) as tmp:
+                tmp.write_bytes(data)
         out[ref] = str(path)
     return out
 

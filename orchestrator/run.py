@@ -18,7 +18,6 @@ from __future__ import annotations
 import io
 import json
 import time as _time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np

@@ -389,7 +389,7 @@ def validate(sc: Scenario, fmu_paths: dict) -> list:
     unknown variables, causality, units, parameter names and values."""
     from fmpy import read_model_description
 
-    from .master import FMUInstance, Master, Variable
+    from .master import Master, Variable
 
     P = []
     variables = {}

@@ -11,11 +11,11 @@ third-party master applies its own scheme (libcosim: fixed-step Jacobi).
 
 from __future__ import annotations
 
-import os
-import tempfile
 import zipfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
+
+from ridecomfort._atomic import atomic_path
 
 from .scenario import Scenario, links_for
 
@@ -69,7 +69,7 @@ def build_ssd(sc: Scenario, fmu_paths: dict) -> tuple:
     units = sorted({v.unit for vs in variables.values() for v in vs.values() if v.unit})
     out = ['<?xml version="1.0" encoding="UTF-8"?>',
            f'<ssd:SystemStructureDescription {NS} version="1.0" name={quoteattr(sc.title)}>',
-           f'  <ssd:System name="ridecomfort">',
+           '  <ssd:System name="ridecomfort">',
            '    <ssd:Elements>']
     for name in sc.order:
         src, _ = resources[name]
@@ -137,18 +137,8 @@ def export_ssp(sc: Scenario, fmu_paths: dict, out_path) -> Path:
     if out_path.suffix != ".ssp":
         raise ValueError(f"the SSP archive name must end in .ssp, got {out_path.name}")
     ssd, resources = build_ssd(sc, fmu_paths)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=out_path.parent, prefix=f".{out_path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-            z.writestr("SystemStructure.ssd", ssd)
-            for arc, path in resources.items():
-                z.write(path, arc)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, out_path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_path(out_path) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("SystemStructure.ssd", ssd)
+        for arc, path in resources.items():
+            z.write(path, arc)
     return out_path

@@ -16,12 +16,11 @@ returns its path.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from ridecomfort._atomic import atomic_path
 from ridecomfort_core.batch import BatchOccupant
 
 __all__ = ["plot_biodynamic_responses", "plot_sensitivity", "plot_segmental_transmissibility", "peak"]
@@ -42,19 +41,11 @@ def _save(fig, path) -> Path:
     path = Path(path)
     if path.suffix.lower() != ".png":
         raise ValueError(f"plot file must end in .png, got {str(path)!r}")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".png")
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=120)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)   # mkstemp creates 0600; give the usual permissions
-        os.replace(tmp, path)
+        with atomic_path(path, suffix=".png") as tmp:
+            fig.savefig(tmp, dpi=120)
     finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-    _plt().close(fig)
+        _plt().close(fig)
     return path
 
 

@@ -12,11 +12,11 @@ reads and writes files.
 from __future__ import annotations
 
 import os
-import tempfile
 import tomllib
 import warnings
 from pathlib import Path
 
+from ridecomfort._atomic import atomic_path
 from ridecomfort_core.errors import ParameterError
 from ridecomfort_core.occupant import OccupantParameters, parameters_from_mapping, parameters_to_toml
 
@@ -71,10 +71,6 @@ def save_parameters(params: OccupantParameters, path, description: str = "", fit
     """Write atomically (temporary file, then rename)."""
     path = Path(path)
     text = parameters_to_toml(params, description=description, fit=fit)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.chmod(tmp, 0o644)  # mkstemp creates 0600; a parameter file is for sharing
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
     return path
