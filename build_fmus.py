@@ -344,28 +344,19 @@ def postprocess(xml_bytes: bytes, ports, version: str, problems: list) -> bytes:
 
 
 def check_fmu(path) -> list:
-    """FMPy's validation plus ours (every Real has a defined unit); a list of
-    problems, empty if none."""
+    """The compliance suite's model-description checks (FMPy's validation, a
+    defined unit on every Real, descriptions, DefaultExperiment) plus what a
+    build must add: the binaries and the core stamp. A list of problems,
+    empty if none."""
     from fmpy import read_model_description
-    from fmpy.validation import validate_fmu
 
-    problems = list(validate_fmu(str(path)))
+    from orchestrator.compliance import check_model_description
+
+    problems = check_model_description(path)
     try:
         md = read_model_description(str(path))
-    except Exception as exc:  # noqa: BLE001 - reported, not raised
-        return problems + [f"cannot read model description: {exc}"]
-    defined = {u.name for u in md.unitDefinitions}
-    for v in md.modelVariables:
-        if v.type == "Real":
-            unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
-            if not unit:
-                problems.append(f"Real variable {v.name} has no unit")
-            elif unit not in defined:
-                problems.append(f"Real variable {v.name}: unit {unit!r} is not in UnitDefinitions")
-        if not v.description:
-            problems.append(f"variable {v.name} has no description")
-    if md.defaultExperiment is None:
-        problems.append("no DefaultExperiment")
+    except Exception:  # noqa: BLE001 - already reported by check_model_description
+        return problems
     ident = md.coSimulation.modelIdentifier if md.coSimulation is not None else "?"
     with zipfile.ZipFile(path) as zf:
         if f"binaries/linux64/{ident}.so" not in zf.namelist():
