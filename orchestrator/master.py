@@ -74,6 +74,21 @@ class Variable:
     start: object = None
 
 
+def read_variables(path):
+    """``(model_description, {name: Variable})`` of an FMU; a Real's unit is
+    its own or its declared type's."""
+    from fmpy import read_model_description
+
+    md = read_model_description(str(path))
+    variables = {}
+    for v in md.modelVariables:
+        unit = None
+        if v.type == "Real":
+            unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
+        variables[v.name] = Variable(v.name, v.valueReference, v.type, v.causality, v.variability, unit, v.start)
+    return md, variables
+
+
 class FMUInstance:
     """One FMU instance: model description, variables by name, logging.
 
@@ -81,22 +96,15 @@ class FMUInstance:
     ``stderr`` when ``echo`` is true)."""
 
     def __init__(self, name: str, path, echo: bool = True):
-        from fmpy import extract, read_model_description
+        from fmpy import extract
 
         self.name = name
         self.path = Path(path)
         if not self.path.is_file():
             raise FileNotFoundError(f"FMU {self.path} for instance {name!r} does not exist")
-        self.md = read_model_description(str(self.path))
+        self.md, self.variables = read_variables(self.path)
         if self.md.coSimulation is None:
             raise CosimError(f"{self.path} is not a co-simulation FMU", instance=name)
-        self.variables = {}
-        for v in self.md.modelVariables:
-            unit = None
-            if v.type == "Real":
-                unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
-            self.variables[v.name] = Variable(v.name, v.valueReference, v.type, v.causality, v.variability,
-                                              unit, v.start)
         self.echo = echo
         self.log = []
         self._tmp = tempfile.mkdtemp(prefix=f"ridecomfort-{name}-")

@@ -53,14 +53,9 @@ def simulate(sc: Scenario, fmu_paths=None, progress=False, echo=True, step=None,
     problems = validate(sc, fmu_paths)
     if problems:
         raise ScenarioError(problems, str(sc.path or "scenario"))
-    from fmpy import read_model_description
-    from .master import Variable
-    variables = {}
-    for n, p in fmu_paths.items():
-        md = read_model_description(str(p))
-        variables[n] = {v.name: Variable(v.name, v.valueReference, v.type, v.causality, v.variability, None)
-                        for v in md.modelVariables}
-    links = links_for(sc, variables)
+    from .master import read_variables
+
+    links = links_for(sc, {n: read_variables(p)[1] for n, p in fmu_paths.items()})
     h = step or sc.step
     record_every = sc.record_every if step is None else max(1, int(round(sc.record_every * sc.step / h)))
     m = Master({n: str(p) for n, p in fmu_paths.items()}, links, start=sc.start, stop=sc.stop, step=h,

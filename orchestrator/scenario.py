@@ -387,22 +387,16 @@ def links_for(sc: Scenario, variables: dict) -> list:
 def validate(sc: Scenario, fmu_paths: dict) -> list:
     """Every problem with the scenario against the FMUs' model descriptions:
     unknown variables, causality, units, parameter names and values."""
-    from fmpy import read_model_description
-
-    from .master import Master, Variable
+    from .master import Master, read_variables
 
     P = []
     variables = {}
     for name, path in fmu_paths.items():
         try:
-            md = read_model_description(str(path))
+            _md, vs = read_variables(path)
         except Exception as exc:
             P.append(f"fmus.{name}: cannot read {path}: {exc}")
             continue
-        vs = {}
-        for v in md.modelVariables:
-            unit = (v.unit or (v.declaredType.unit if v.declaredType is not None else None)) if v.type == "Real" else None
-            vs[v.name] = Variable(v.name, v.valueReference, v.type, v.causality, v.variability, unit, v.start)
         variables[name] = vs
         for pname, value in sc.fmus[name].parameters.items():
             var = vs.get(pname)

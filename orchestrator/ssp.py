@@ -45,18 +45,11 @@ def _type_element(var, value=None):
 
 def build_ssd(sc: Scenario, fmu_paths: dict) -> tuple:
     """Returns ``(ssd_xml_text, {resource_name: fmu_path})``."""
-    from fmpy import read_model_description
-
-    from .master import Variable
+    from .master import read_variables
 
     variables, resources = {}, {}
     for name, path in fmu_paths.items():
-        md = read_model_description(str(path))
-        vs = {}
-        for v in md.modelVariables:
-            unit = (v.unit or (v.declaredType.unit if v.declaredType is not None else None)) if v.type == "Real" else None
-            vs[v.name] = Variable(v.name, v.valueReference, v.type, v.causality, v.variability, unit, v.start)
-        variables[name] = vs
+        variables[name] = read_variables(path)[1]
         resources[name] = (f"resources/{Path(path).name}", path)
     links = links_for(sc, variables)
     used = {}
