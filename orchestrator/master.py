@@ -174,13 +174,6 @@ class FMUInstance:
         else:  # pragma: no cover
             raise CosimError(f"variable {name!r} of type {v.type} cannot be set", instance=self.name)
 
-    def get_value(self, name, time=None):
-        v = self.var(name)
-        s = self.slave
-        fn = {"Real": s.getReal, "Integer": s.getInteger, "Enumeration": s.getInteger,
-              "Boolean": s.getBoolean, "String": s.getString}[v.type]
-        return self.call(f"get{v.type}({name})", fn, [v.vr], time=time)[0]
-
     def close(self):
         """Terminate (if initialised) and free; never raises."""
         s = self.slave

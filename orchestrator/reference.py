@@ -43,11 +43,10 @@ def _load_script(rel):
 
 
 def _settings(fmu_path, overrides):
-    from fmpy import read_model_description
+    from .master import read_variables
 
-    md = read_model_description(str(fmu_path))
     s = {}
-    for v in md.modelVariables:
+    for v in read_variables(fmu_path)[1].values():
         if v.causality != "parameter":
             continue
         start = v.start

@@ -32,14 +32,10 @@ __all__ = ["CoupledSystem", "couple"]
 
 
 def _vehicle_matrices(vehicle):
-    for name in ("M", "C", "K", "K_road", "C_road"):
+    for name in ("M", "C", "K", "K_road", "C_road", "T"):
         if not hasattr(vehicle, name):
             raise ModelError(f"vehicle model {type(vehicle).__name__} lacks {name}")
-    T = getattr(vehicle, "T", None)
-    if T is None:
-        T = getattr(vehicle, "seat_map")
-    return (np.asarray(vehicle.M, float), np.asarray(vehicle.C, float), np.asarray(vehicle.K, float),
-            np.asarray(vehicle.K_road, float), np.asarray(vehicle.C_road, float), np.asarray(T, float))
+    return tuple(np.asarray(getattr(vehicle, name), float) for name in ("M", "C", "K", "K_road", "C_road", "T"))
 
 
 @dataclass
