@@ -4,7 +4,8 @@ EMPTY pythonfmu FMU built and measured in the same run as the baseline.
     .venv/bin/python benchmarks/bench_fmu_step.py [--steps N] [--repeats R]
 
 Two figures per FMU, in microseconds per communication step (best of R
-repeats of N steps, h = 1 ms):
+repeats of N steps, h = 1 ms; the repeats go round-robin over the FMUs so
+that every FMU and the baseline see the same machine conditions):
 
 * ``doStep``: the ``fmi2DoStep`` call alone (inputs set once before);
 * ``exchange``: what a master does every step: ``fmi2SetReal`` of every
@@ -61,35 +62,48 @@ def build_empty(tmp: Path) -> Path:
     return tmp / "BenchEmpty.fmu"
 
 
-def measure(path: Path, steps: int, repeats: int, h: float = 1e-3) -> dict:
+def measure(paths: dict, steps: int, repeats: int, h: float = 1e-3) -> dict:
+    """Best-of-``repeats`` figures for every FMU of ``paths`` (name -> path).
+
+    All FMUs are instantiated at once and the repeats go round-robin over
+    them, so a noisy spell of the machine hits every FMU (and the baseline)
+    alike instead of flattering or penalising one ratio."""
+    from contextlib import ExitStack
+
     from orchestrator.compliance import FmuInstance
 
-    with FmuInstance(path, "bench") as inst:
-        inst.initialize()
-        ins = inst.real_inputs
-        outs = inst.real_outputs
-        in_refs, out_refs = inst.refs(ins), inst.refs(outs)
-        values = [1e-3] * len(in_refs)
-        slave = inst.slave
-        if in_refs:
-            slave.setReal(in_refs, values)
-        best_step = best_exchange = math.inf
-        k = 0
+    with ExitStack() as stack:
+        runs = {}
+        for name, path in paths.items():
+            inst = stack.enter_context(FmuInstance(path, "bench"))
+            inst.initialize()
+            ins, outs = inst.real_inputs, inst.real_outputs
+            in_refs, out_refs = inst.refs(ins), inst.refs(outs)
+            values = [1e-3] * len(in_refs)
+            if in_refs:
+                inst.slave.setReal(in_refs, values)
+            runs[name] = {"slave": inst.slave, "in": in_refs, "out": out_refs, "values": values, "k": 0,
+                          "step": math.inf, "exchange": math.inf, "inputs": len(ins), "outputs": len(outs)}
         for _ in range(repeats):
-            t0 = time.perf_counter()
-            for _ in range(steps):
-                slave.doStep(k * h, h)
-                k += 1
-            best_step = min(best_step, (time.perf_counter() - t0) / steps)
-            t0 = time.perf_counter()
-            for _ in range(steps):
-                if in_refs:
-                    slave.setReal(in_refs, values)
-                slave.doStep(k * h, h)
-                slave.getReal(out_refs)
-                k += 1
-            best_exchange = min(best_exchange, (time.perf_counter() - t0) / steps)
-    return {"do_step_us": best_step * 1e6, "exchange_us": best_exchange * 1e6, "inputs": len(ins), "outputs": len(outs)}
+            for r in runs.values():
+                slave, in_refs, out_refs, values, k = r["slave"], r["in"], r["out"], r["values"], r["k"]
+                do_step = slave.doStep
+                t0 = time.perf_counter()
+                for _ in range(steps):
+                    do_step(k * h, h)
+                    k += 1
+                r["step"] = min(r["step"], (time.perf_counter() - t0) / steps)
+                t0 = time.perf_counter()
+                for _ in range(steps):
+                    if in_refs:
+                        slave.setReal(in_refs, values)
+                    do_step(k * h, h)
+                    slave.getReal(out_refs)
+                    k += 1
+                r["exchange"] = min(r["exchange"], (time.perf_counter() - t0) / steps)
+                r["k"] = k
+    return {name: {"do_step_us": r["step"] * 1e6, "exchange_us": r["exchange"] * 1e6, "inputs": r["inputs"],
+                   "outputs": r["outputs"]} for name, r in runs.items()}
 
 
 def main(argv=None) -> int:
@@ -105,9 +119,7 @@ def main(argv=None) -> int:
     tmp = Path(tempfile.mkdtemp(prefix="rc_bench_"))
     try:
         empty = build_empty(tmp)
-        rows = {"empty pythonfmu FMU": measure(empty, args.steps, args.repeats)}
-        for name, path in paths.items():
-            rows[name] = measure(path, args.steps, args.repeats)
+        rows = measure({"empty pythonfmu FMU": empty, **paths}, args.steps, args.repeats)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     base = rows["empty pythonfmu FMU"]

@@ -28,7 +28,10 @@ parameter values by name, the FMU's resources folder and a callable taking
 a warning message. It provides
 
 * ``step(t, h, u)``: advance from ``t`` to ``t + h`` [s]; ``u`` is the
-  numpy array of Real inputs (port order) at the start of the step;
+  numpy array of Real inputs (port order) at the start of the step; returns
+  the numpy array the adapter writes the next inputs into (``u`` itself, or
+  an array of the engine's own holding the same values: it saves the
+  engine a copy per step);
 * ``outputs(t, u)``: the Real outputs (port order) at time ``t`` for the
   current state and input values ``u``, as a list of floats;
 * optionally ``extrapolate(u)``: the inputs expected at the end of the last
@@ -365,7 +368,7 @@ class SlaveAdapter:
         try:
             # hot path: a healthy, initialised instance and a sane step (_inf: a local, not a global lookup)
             if 0.0 < step_size < _inf and self._ready and -_inf < current_time < _inf:
-                self._engine_step(current_time, step_size, self.u)
+                self.u = self._engine_step(current_time, step_size, self.u)
                 self.time = current_time + step_size
                 self._y = _STEPPED  # outputs stale, inputs to be extrapolated when first read
                 return True
@@ -402,7 +405,7 @@ class SlaveAdapter:
             return False
         self._engine_step = engine.step
         self._ready = self.failed is None
-        engine.step(t, h, self.u)
+        self.u = engine.step(t, h, self.u)
         self.time = t + h
         self._y = _STEPPED
         return True
@@ -519,11 +522,14 @@ class ExactLinearStepper:
     ``outputs(u)`` evaluates ``C_sel x + D_sel w`` for the raw inputs ``u``
     with ``rows`` selecting outputs of the state space (``-1``: always 0).
 
-    Hot path: the state and the inputs of the last two steps live in one
-    buffer ``z = [x, u_a, u_b]``; the newest input goes into the slot of the
-    oldest, and one matrix-vector product (with the columns for that slot
-    order) advances the state. The end-of-step inputs (for outputs read
-    before the next ``setReal``) are computed only when asked for.
+    Hot path: two buffers ``z = [x, u_prev, u_k]`` (state, inputs at the
+    start of the last step and of this one). One matrix-vector product
+    written into the other buffer advances the state and shifts the inputs
+    (``u_prev <- u_k``, ``u_k <- u_k``), and the buffers swap roles. The
+    caller writes the next inputs straight into the ``u_k`` slot of the new
+    current buffer: :meth:`step` returns it. The buffer left behind still
+    holds the last step's inputs, from which the end-of-step inputs (for
+    outputs read before the next ``setReal``) are computed when asked for.
     """
 
     def __init__(self, ss, extension: InputExtension, rows):
@@ -543,63 +549,74 @@ class ExactLinearStepper:
                 C[r, :n] = ss.Cy[j]
                 C[r, n:] = ss.Dy[j] @ S
         self.C = C
-        self._z = np.zeros(n + 2 * k)
         self._xu = np.zeros(n + k)
         self._cache = {}
-        self._slot = 0  # the slot (0: u_a, 1: u_b) holding the newest input
         self._has_prev = False
         self._t_next = math.nan  # comparisons with NaN are false: the first step takes the setup path
         self._h = None
-        self._fast_M = self._fast_E = None  # per slot order, for the current steady step size
-        self._last = None  # E of the last setup (non-steady) step, for u_end
-        self._setup_end = math.nan
-        self._x_slice = slice(0, n)
-        self._u_slices = (slice(n, n + k), slice(n + k, n + 2 * k))
-        self._x_view = self._z[self._x_slice]
-        self._u_views = (self._z[self._u_slices[0]], self._z[self._u_slices[1]])
+        self._M = None  # the steady step's matrix, for the current step size
+        self._M_dot = None
+        self._E = None  # its end-of-step input map
+        self._setup_E = None  # E of the last setup (non-steady) step (None before one)
+        self._setup_end = math.nan  # ... which applies only to the step ending here
+        za, zb = np.zeros(n + 2 * k), np.zeros(n + 2 * k)
+        # (current buffer, other buffer, current u_k slot, other u_k slot); swapped after every step
+        self._cur = (za, zb, za[n + k :], zb[n + k :])
+        self._alt = (zb, za, zb[n + k :], za[n + k :])
 
     @property
     def x(self):
-        return self._z[: self.n]
+        return self._cur[0][: self.n]
+
+    @property
+    def inputs(self):
+        """The array the next step's raw inputs are read from."""
+        return self._cur[2]
 
     def _matrices(self, h, h_prev):
-        """``(M, E)`` for ``[x, u_k, u_prev]``, and the same with the two input
-        blocks swapped (for ``[x, u_prev, u_k]``)."""
+        """``(M, E)``: ``[x, u_prev, u_k] <- M [x, u_prev, u_k]`` for one step
+        and ``u_end = E [x, u_prev, u_k]`` (the raw inputs at its end)."""
         key = (h, h_prev)
         got = self._cache.get(key)
         if got is None:
             st = self._stepper_class(self.ss, h, degree=self.ext.degree)
-            W, E = self.ext.maps(h, h_prev)
+            W, E = self.ext.maps(h, h_prev)  # both over [u_k, u_prev]
             G = sum(Gj @ Wj for Gj, Wj in zip(st.Gammas, W))
-            M = np.hstack([st.Phi, G])
             n, k = self.n, self.k
-            swap = np.r_[np.arange(n), n + k + np.arange(k), n + np.arange(k)]
-            Ez = np.hstack([np.zeros((k, n)), E])
-            got = ((M, Ez), (M[:, np.argsort(swap)], Ez[:, np.argsort(swap)]))
+            M = np.zeros((n + 2 * k, n + 2 * k))
+            M[:n, :n] = st.Phi
+            M[:n, n : n + k] = G[:, k:]  # u_prev
+            M[:n, n + k :] = G[:, :k]  # u_k
+            M[n : n + k, n + k :] = np.eye(k)  # u_prev <- u_k
+            M[n + k :, n + k :] = np.eye(k)  # u_k kept (an FMI input keeps its value until set)
+            Ez = np.zeros((k, n + 2 * k))
+            Ez[:, n : n + k] = E[:, k:]
+            Ez[:, n + k :] = E[:, :k]
+            got = (M, Ez)
             if len(self._cache) >= 8:  # variable step sizes: keep a few
                 self._cache.clear()
             self._cache[key] = got
         return got
 
     def step(self, t, h, u):
+        """Advance from ``t`` to ``t + h`` with the raw inputs ``u`` at ``t``;
+        returns the array to write the next step's inputs into."""
+        cur = self._cur
+        nxt = self._alt
+        if u is not cur[2]:
+            cur[2][...] = u
         if h == self._h and -1e-9 <= t - self._t_next <= 1e-9:
-            # steady stepping: write u over the oldest input, one product (views: no slice objects)
-            slot = 1 - self._slot
-            self._u_views[slot][...] = u
-            self._x_view[...] = self._fast_M[slot].dot(self._z)
+            self._M_dot(cur[0], nxt[0])  # steady stepping: one product into the other buffer
         else:
-            slot, M = self._step_setup(t, h)
-            z = self._z
-            z[self._u_slices[slot]] = u
-            z[self._x_slice] = M.dot(z)
-        self._slot = slot
+            self._step_setup(t, h).dot(cur[0], nxt[0])
+        self._cur = nxt
+        self._alt = cur
         self._t_next = t + h
+        return nxt[2]
 
     def _step_setup(self, t, h):
         """First step, a new step size or a jump in time: choose the matrices
         (Hermite history only if this step continues the last one)."""
-        n, k = self.n, self.k
-        z = self._z
         h_prev = None
         if self.ext.hermite and self._has_prev and abs(t - self._t_next) <= 1e-9 * max(1.0, abs(t)):
             h_prev = self._h  # the last step's size (the steady path keeps h == self._h)
@@ -609,35 +626,32 @@ class ExactLinearStepper:
                 h_prev = h  # t = k h: the same step up to rounding, one cached matrix
             else:
                 h_prev = float(f"{h_prev:.12g}")  # a cache key that rounding noise does not change
-        pair = self._matrices(h, h_prev)
-        slot = 1 - self._slot
-        # pair[0] expects the newest input in slot 0 (u_a), pair[1] in slot 1
-        M, E = pair[slot]
+        M, E = self._matrices(h, h_prev)
         if h_prev is None:
-            z[n + (1 - slot) * k : n + (2 - slot) * k] = 0.0  # no history
-        steady = self._matrices(h, h) if self.ext.hermite else pair
-        self._fast_M = (steady[0][0], steady[1][0])
-        self._fast_E = (steady[0][1], steady[1][1])
+            self._cur[0][self.n : self.n + self.k] = 0.0  # no history
+        self._M, self._E = self._matrices(h, h) if self.ext.hermite else (M, E)
+        self._M_dot = self._M.dot  # bound once: cheaper per call than np.dot
         self._h = h
         self._has_prev = True
-        self._last = E
-        self._setup_end = t + h  # u_end: the setup step's E applies only to the step ending here
-        return slot, M
+        self._setup_E = E
+        self._setup_end = t + h
+        return M
 
     @property
     def u_end(self):
-        """Raw inputs at the end of the last step (``None`` before one)."""
-        if self._last is None:
+        """Raw inputs at the end of the last step (``None`` before one): from
+        the buffer the step was taken from, which still holds its inputs."""
+        if self._setup_E is None:
             return None
-        # E multiplies [x, u_a, u_b] with the x block zero; the input slots still hold the step's inputs.
-        # After a steady step it is the steady E of the slot (looked up here, not on every doStep).
-        E = self._last if self._t_next == self._setup_end else self._fast_E[self._slot]
-        return E.dot(self._z)
+        # after a steady step the steady E applies (looked up here, not on every doStep)
+        E = self._setup_E if self._t_next == self._setup_end else self._E
+        return E.dot(self._alt[0])
 
     def outputs(self, u):
         xu = self._xu
-        xu[: self.n] = self._z[: self.n]
-        xu[self.n :] = u
+        n = self.n
+        xu[:n] = self._cur[0][:n]
+        xu[n:] = u
         return (self.C @ xu).tolist()
 
 

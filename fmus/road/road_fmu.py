@@ -213,7 +213,7 @@ class RoadEngine:
         self.road = make_road(settings)
 
     def step(self, t, h, u):
-        pass
+        return u
 
     def outputs(self, t, u):
         return list(self.road.values(t))

@@ -1,0 +1,130 @@
+"""The FMI glue's exact linear stepper (``fmus/ridecomfort_fmi.py``), in
+process: against an independent ODE solution for polynomial inputs, across
+step-size changes and time jumps, and the input-buffer hand-over between
+the stepper and the slave adapter."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "fmus"))
+
+from ridecomfort_fmi import ExactLinearStepper, InputExtension  # noqa: E402
+
+from ridecomfort_core.linear import StateSpace  # noqa: E402
+
+# base-excited 1-DOF oscillator: q'' = -(k/m)(q - y) - (c/m)(q' - y'); w = [y, y']
+WN2, C2 = (2 * np.pi * 3.0) ** 2, 2 * 0.2 * (2 * np.pi * 3.0)
+SS = StateSpace(
+    A=np.array([[0.0, 1.0], [-WN2, -C2]]),
+    B=np.array([[0.0, 0.0], [WN2, C2]]),
+    Cy=np.array([[1.0, 0.0], [-WN2, -C2]]),
+    Dy=np.array([[0.0, 0.0], [WN2, C2]]),
+    input_names=("y", "vy"),
+    output_names=("q", "aq"),
+)
+
+
+def _stepper(hermite=True):
+    # raw inputs y, y', y'' form one channel; the state space takes y and y'
+    return ExactLinearStepper(SS, InputExtension(3, [(0, 1, 2)], [(0, 0), (0, 1)], hermite=hermite), rows=[0, 1, -1])
+
+
+def _poly(coef):
+    p = np.polynomial.Polynomial(coef)
+    return p, p.deriv(1), p.deriv(2)
+
+
+def _reference(x0, t0, t1, p, dp):
+    """x(t1) from x(t0) by a tight-tolerance Runge-Kutta solution."""
+    def f(t, x):
+        return SS.A @ x + SS.B @ np.array([p(t), dp(t)])
+    sol = solve_ivp(f, (t0, t1), x0, method="DOP853", rtol=1e-12, atol=1e-15)
+    return sol.y[:, -1]
+
+
+def _raw(p, dp, ddp, t):
+    return np.array([p(t), dp(t), ddp(t)])
+
+
+def test_hermite_steps_are_exact_for_a_quintic_input_across_step_size_changes():
+    p, dp, ddp = _poly([0.0, 1e-3, -2e-2, 0.5, -1.5, 2.0])
+    st = _stepper()
+    times = [0.0, 0.01]  # first step: Taylor (no history); then Hermite, with two changes of step size
+    for h in [0.01] * 5 + [0.004] * 6 + [0.02] * 4:
+        times.append(times[-1] + h)
+    u = st.inputs
+    u[...] = _raw(p, dp, ddp, 0.0)
+    u = st.step(0.0, times[1], u)
+    x = st.x.copy()  # the Taylor first step is not exact for a quintic: follow the reference from here
+    for t0, t1 in zip(times[1:-1], times[2:]):
+        u[...] = _raw(p, dp, ddp, t0)
+        u = st.step(t0, t1 - t0, u)
+        x = _reference(x, t0, t1, p, dp)
+        np.testing.assert_allclose(st.x, x, rtol=1e-8, atol=1e-12 * np.abs(x).max())
+        # the end-of-step inputs are the quintic's derivatives there (exact: degree 5 Hermite)
+        np.testing.assert_allclose(st.u_end, _raw(p, dp, ddp, t1), rtol=1e-8, atol=1e-12)
+
+
+@pytest.mark.parametrize("hermite", [True, False])
+def test_time_jump_restarts_without_history_and_stays_exact_for_a_quadratic(hermite):
+    p, dp, ddp = _poly([2e-3, -1e-2, 0.3])
+    st = _stepper(hermite)
+    x = np.zeros(2)
+    segments = [(0.0, 0.002, 5), (0.5, 0.002, 4), (0.5 + 8 * 0.002, 0.005, 3)]  # a jump forward, then one more
+    u = st.inputs
+    for start, h, n in segments:
+        x = st.x.copy()  # the state carries over a jump in time; the input history does not
+        for i in range(n):
+            t0 = start + i * h
+            u[...] = _raw(p, dp, ddp, t0)
+            u = st.step(t0, h, u)
+            x = _reference(x, t0, t0 + h, p, dp)
+            np.testing.assert_allclose(st.x, x, rtol=1e-9, atol=1e-13)
+            np.testing.assert_allclose(st.u_end, _raw(p, dp, ddp, t0 + h), rtol=1e-7, atol=1e-12)
+
+
+def test_returned_buffer_holds_the_inputs_and_a_foreign_array_is_copied():
+    a, b = _stepper(), _stepper()
+    values = np.array([1e-3, 2e-2, -0.4])
+    ua = a.inputs
+    ua[...] = values
+    ub = values.copy()
+    for k in range(6):
+        ua = a.step(k * 1e-3, 1e-3, ua)  # not written again: the input keeps its value
+        np.testing.assert_array_equal(ua, values)
+        b.step(k * 1e-3, 1e-3, ub)  # an array of the caller's: copied in every step
+    np.testing.assert_array_equal(a.x, b.x)
+    assert a.outputs(ua) == b.outputs(ub)
+
+
+def test_adapter_keeps_unset_inputs_through_the_buffer_swaps():
+    pytest.importorskip("pythonfmu")
+    sys.path.insert(0, str(ROOT / "fmus" / "occupant"))
+    import occupant_fmu
+
+    resources = str(ROOT / "ridecomfort" / "data")  # holds params/, as an FMU's resources folder does
+    one, every = (occupant_fmu.RidecomfortOccupant(instance_name=n, resources=resources) for n in ("a", "b"))
+    for s in (one, every):
+        s.adapter.setup_experiment(0.0)
+        s.enter_initialization_mode()
+        s.exit_initialization_mode()
+    names = [p.name for p in one.adapter.ports]
+    vr_in = [names.index(n) for n in ("seat_x", "seat_z", "seat_vx", "seat_vz", "seat_ax", "seat_az")]
+    vr_out = [names.index(n) for n in ("head_az", "pelvis_z", "force_total_z")]
+    held = [1e-3, 2e-3, 0.01, 0.02, 0.1, 0.2]
+    one.set_real(vr_in, held)
+    for k in range(20):
+        z = 2e-3 + 1e-4 * k
+        one.set_real([vr_in[1]], [z])  # only seat_z each step: the other five keep their values
+        every.set_real(vr_in, held[:1] + [z] + held[2:])
+        assert one.do_step(k * 1e-3, 1e-3) and every.do_step(k * 1e-3, 1e-3)
+        assert one.get_real(vr_in) == held[:1] + [z] + held[2:]
+        assert one.get_real(vr_out) == every.get_real(vr_out)
+    assert one.adapter.failed is None and every.adapter.failed is None
