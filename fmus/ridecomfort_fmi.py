@@ -45,6 +45,7 @@ No module-level mutable state: several FMUs share one interpreter.
 from __future__ import annotations
 
 import math
+import operator
 import traceback
 from types import MappingProxyType
 from typing import NamedTuple
@@ -151,6 +152,7 @@ class SlaveAdapter:
         self._u_eval = None  # extrapolated inputs after a step, until the next setReal
         self._ready = False  # initialised, engine built, not failed: doStep takes the hot path
         self._engine_step = None
+        self._pickers = {}  # get_real: tuple of value references -> picker (see _picker)
         for p in self.ports:
             self._register(p)
 
@@ -278,8 +280,15 @@ class SlaveAdapter:
         return out
 
     def get_real(self, vrs):
-        # fast path: the cached output vector, inputs and parameters
+        # fast path: a request for outputs only (what a master asks every step) is answered by one
+        # picker per distinct request, built once; anything else by the loop below
         try:
+            key = tuple(vrs)
+            pick = self._pickers.get(key)
+            if pick is None:
+                pick = self._picker(key)
+            if pick is not False:
+                return pick(self._outputs())
             y = None
             out = []
             slot = self._slot
@@ -296,6 +305,30 @@ class SlaveAdapter:
             return out
         except Exception:  # noqa: BLE001 - the slow path logs what went wrong
             return [float(v) for v in self.get_values(vrs, "Real")]
+
+    def _picker(self, vrs):
+        """A function ``y -> [y[i] ...]`` for a request of Real outputs only;
+        ``False`` for any other request (inputs, parameters, a bad reference)."""
+        n = len(self.ports)
+        idx = []
+        for vr in vrs:
+            if not (isinstance(vr, int) and 0 <= vr < n) or self._slot[vr][0] != "y":
+                pick = False
+                break
+            idx.append(self._slot[vr][1])
+        else:
+            if len(idx) == 1:
+                i = idx[0]
+                pick = lambda y: [y[i]]  # noqa: E731
+            elif idx:
+                g = operator.itemgetter(*idx)
+                pick = lambda y: list(g(y))  # noqa: E731
+            else:
+                pick = lambda y: []  # noqa: E731
+        if len(self._pickers) >= 64:  # a master asks a few distinct requests; keep memory bounded
+            self._pickers.clear()
+        self._pickers[vrs] = pick
+        return pick
 
     # --- engine and outputs ---------------------------------------------------------------------
 
@@ -560,13 +593,15 @@ class ExactLinearStepper:
         self._setup_E = None  # E of the last setup (non-steady) step (None before one)
         self._setup_end = math.nan  # ... which applies only to the step ending here
         za, zb = np.zeros(n + 2 * k), np.zeros(n + 2 * k)
-        # (current buffer, other buffer, current u_k slot, other u_k slot); swapped after every step
-        self._cur = (za, zb, za[n + k :], zb[n + k :])
-        self._alt = (zb, za, zb[n + k :], za[n + k :])
+        # (current buffer, other buffer, current u_k slot, other u_k slot, current x); swapped after every step
+        self._cur = (za, zb, za[n + k :], zb[n + k :], za[:n])
+        self._alt = (zb, za, zb[n + k :], za[n + k :], zb[:n])
+        self._xu_x, self._xu_u = self._xu[:n], self._xu[n:]
+        self._C_dot = C.dot
 
     @property
     def x(self):
-        return self._cur[0][: self.n]
+        return self._cur[4]
 
     @property
     def inputs(self):
@@ -648,11 +683,9 @@ class ExactLinearStepper:
         return E.dot(self._alt[0])
 
     def outputs(self, u):
-        xu = self._xu
-        n = self.n
-        xu[:n] = self._cur[0][:n]
-        xu[n:] = u
-        return (self.C @ xu).tolist()
+        self._xu_x[...] = self._cur[4]
+        self._xu_u[...] = u
+        return self._C_dot(self._xu).tolist()
 
 
 class AdapterSlave(Fmi2Slave):

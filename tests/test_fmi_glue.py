@@ -128,3 +128,35 @@ def test_adapter_keeps_unset_inputs_through_the_buffer_swaps():
         assert one.get_real(vr_in) == held[:1] + [z] + held[2:]
         assert one.get_real(vr_out) == every.get_real(vr_out)
     assert one.adapter.failed is None and every.adapter.failed is None
+
+
+def test_get_real_answers_every_kind_of_request_alike():
+    """The per-request pickers (outputs only) and the general loop (inputs,
+    parameters, mixed) give the same values; a bad reference is logged."""
+    pytest.importorskip("pythonfmu")
+    sys.path.insert(0, str(ROOT / "fmus" / "occupant"))
+    import occupant_fmu
+
+    s = occupant_fmu.RidecomfortOccupant(instance_name="g", resources=str(ROOT / "ridecomfort" / "data"))
+    logged = []
+    s.adapter.log_error = logged.append
+    s.adapter.setup_experiment(0.0)
+    s.enter_initialization_mode()
+    s.exit_initialization_mode()
+    names = [p.name for p in s.adapter.ports]
+    vr = {n: i for i, n in enumerate(names)}
+    s.set_real([vr["seat_z"], vr["seat_vz"]], [1e-3, 0.05])
+    assert s.do_step(0.0, 1e-3)
+    outs = [vr[n] for n in ("head_az", "pelvis_z", "force_total_z", "thorax_ax")]
+    every = s.get_real(outs)
+    assert len(set(every)) == 4 and all(v != 0.0 for v in every[:3])
+    for _ in range(2):  # the second request of the same references takes the cached picker
+        assert s.get_real(outs) == every
+        assert s.get_real(outs[::-1]) == every[::-1]
+        assert s.get_real([outs[2]]) == [every[2]]
+        assert s.get_real([]) == []
+    mixed = s.get_real([outs[0], vr["seat_z"], vr["backrest_angle"], outs[1]])
+    assert mixed == [every[0], 1e-3, s.get_real([vr["backrest_angle"]])[0], every[1]]
+    assert not logged
+    assert s.get_real([outs[0], len(names) + 5]) == [every[0], 0.0]
+    assert len(logged) == 1 and f"{len(names) + 5} is not a Real variable" in logged[0]
