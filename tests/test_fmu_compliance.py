@@ -369,3 +369,49 @@ def test_check_command_report_and_exit_codes(built_fmus, tmp_path, capsys):
     assert "FAIL  model description" in out and "has no unit" in out and "FAILED: 1 FMU(s)" in out
     assert main(["check", "no_such_fmu"]) == 2
     assert "unknown FMU(s) no_such_fmu" in capsys.readouterr().err
+
+
+_SHARED_CODE_PROBE = textwrap.dedent(
+    """
+    import contextlib, sys
+    from orchestrator.compliance import FmuInstance
+    if sys.argv[1] == "host-core":
+        import ridecomfort_core  # the host's own copy, as in the orchestrator's process
+    with contextlib.ExitStack() as stack:  # all instances stay open: their unpacked folders stay
+        for i, path in enumerate(sys.argv[2:]):
+            inst = stack.enter_context(FmuInstance(path, f"i{i}"))
+            inst.initialize()
+            for status, _, msg in inst.log:
+                if "already loaded other versions" in msg:
+                    print(f"{i}: {msg}")
+    """
+)
+
+
+def _probe_shared_code(mode, *paths):
+    r = subprocess.run([sys.executable, "-c", _SHARED_CODE_PROBE, mode, *map(str, paths)], capture_output=True,
+                       text=True, cwd=ROOT, timeout=120, check=False)
+    assert r.returncode == 0, r.stderr
+    return r.stdout
+
+
+def test_fmu_warns_when_the_process_runs_another_build_of_its_code(built_fmus, tmp_path):
+    """FMUs share one interpreter: a second build's core is not loaded again.
+    The FMU says so (warning) when the loaded copy differs from its own."""
+    other = tmp_path / "occupant_other_build.fmu"
+    with zipfile.ZipFile(built_fmus["occupant"]) as zin, zipfile.ZipFile(other, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "resources/ridecomfort_core/linear.py":
+                data += b"\n# a later build\n"
+            zout.writestr(item, data)
+    # the same build as the host's core, and the same build as an FMU loaded before: silent
+    assert _probe_shared_code("host-core", built_fmus["occupant"]) == ""
+    assert _probe_shared_code("fmus-only", built_fmus["road"], built_fmus["occupant"]) == ""
+    # another build: the warning names the file and where the code that runs came from
+    out = _probe_shared_code("host-core", other)
+    assert out.startswith("0: ") and "ridecomfort_core/linear.py (runs " in out and "occupant.py" not in out
+    out = _probe_shared_code("fmus-only", built_fmus["road"], other)
+    assert out.startswith("1: ") and "ridecomfort_core/linear.py" in out, out
+    # loaded first, the other build runs its own code: nothing to say
+    assert _probe_shared_code("fmus-only", other) == ""
