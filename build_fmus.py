@@ -245,7 +245,14 @@ def _pythonfmu_build(name: str, dest: Path) -> Path:
     script = scripts()[name]
     module = _load_script(name)
     with contextlib.redirect_stdout(io.StringIO()):
-        path = FmuBuilder.build_FMU(script, dest=dest, project_files=[str(p) for p in project_files(name)])
+        path = FmuBuilder.build_FMU(
+            script,
+            dest=dest,
+            project_files=[str(p) for p in project_files(name)],
+            # the glue implements fmi2Get/SetFMUstate and their serialisation (ridecomfort_fmi.SlaveAdapter)
+            canGetAndSetFMUstate=True,
+            canSerializeFMUstate=True,
+        )
     return Path(path), module
 
 

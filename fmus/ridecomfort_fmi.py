@@ -37,13 +37,19 @@ a warning message. It provides
 * optionally ``extrapolate(u)``: the inputs expected at the end of the last
   step; used for outputs read after ``doStep`` and before the next
   ``setReal`` (an FMI input keeps its set value; this affects only what the
-  outputs with direct feedthrough are computed from).
+  outputs with direct feedthrough are computed from);
+* optionally ``get_state()`` and ``set_state(state)``: the engine's state as
+  JSON-compatible data, and its restoration (returning the array the next
+  inputs go into, or ``None``), for ``fmi2GetFMUstate``/``fmi2SetFMUstate``
+  and their serialisation. An engine without them has no state beyond its
+  parameters (the road: a function of time).
 
 No module-level mutable state: several FMUs share one interpreter.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import operator
 import traceback
@@ -108,6 +114,9 @@ def real_out(name, unit, description, depends=()):
 def parameter(name, type_, description, start, unit="", choices=(), minimum=None, maximum=None):
     return Port(name, type_, "parameter", description, unit, start, (), tuple(choices), minimum, maximum)
 
+
+#: tag of the FMU states this glue writes (fmi2GetFMUstate); bumped when their layout changes
+STATE_FORMAT = "ridecomfort-fmu-state/1"
 
 #: marker: the end-of-step inputs are not computed yet
 _PENDING = object()
@@ -508,6 +517,89 @@ class SlaveAdapter:
         self._y = _STEPPED
         return True
 
+    # --- FMU state (fmi2GetFMUstate / fmi2SetFMUstate / serialisation) ------------------------------
+
+    def get_state(self):
+        """The instance's whole state as JSON-compatible data (pythonfmu keeps
+        it for fmi2SetFMUstate and serialises it with ``json``)."""
+        try:
+            engine = None
+            if self.engine is not None:
+                engine = self.engine.get_state() if hasattr(self.engine, "get_state") else {}
+            return {
+                "format": STATE_FORMAT,
+                "fmu": type(self.slave).__name__,
+                "variables": [p.name for p in self.ports],
+                "values": dict(self.values),
+                "u": self.u.tolist(),
+                "time": self.time,
+                "initialised": self.initialised,
+                "in_init": self._in_init,
+                "failed": self.failed,
+                # outputs read now use the inputs extrapolated to the end of the last step
+                "after_step": self._y is _STEPPED or self._u_eval is not None,
+                "engine": engine,
+            }
+        except Exception as exc:  # noqa: BLE001 - pythonfmu would turn it into fmi2Fatal
+            self._fail("fmi2GetFMUstate", exc)
+            return {"format": STATE_FORMAT, "invalid": f"the state could not be taken: {exc}"}
+
+    def set_state(self, state):
+        """Restore a state of :meth:`get_state` (possibly taken by another
+        instance of the same FMU, in another process). A state that does not
+        fit is refused with a logged error and stops the instance."""
+        try:
+            self._check_state(state)
+            values = state["values"]
+            rebuild = self.engine is None or any(
+                values[p.name] != self.values.get(p.name) for p in self.ports if p.causality == "parameter"
+            )
+            self.values = dict(values)
+            self.time = float(state["time"])
+            self.initialised = bool(state["initialised"])
+            self._in_init = bool(state["in_init"])
+            self.failed = None
+            self._ready = False  # the next doStep takes the checked path and re-binds the engine
+            self._engine_step = None
+            self._y = self._u_eval = None
+            if rebuild:
+                self.engine = None
+            if state["engine"] is None:
+                self.engine = None
+                self.u = np.array(state["u"], dtype=float)
+            else:
+                engine = self._ensure_engine()
+                if engine is None:
+                    return  # logged by _ensure_engine
+                inputs = engine.set_state(state["engine"]) if hasattr(engine, "set_state") else None
+                if inputs is not None:
+                    self.u = inputs
+                else:
+                    self.u = np.array(self.u, dtype=float)
+                self.u[...] = state["u"]
+            if state["after_step"]:
+                self._y = _STEPPED
+            self.failed = state["failed"]  # restored last: a failed state keeps its engine and values readable
+        except Exception as exc:  # noqa: BLE001 - pythonfmu would turn it into fmi2Fatal
+            self._fail("fmi2SetFMUstate", exc)
+
+    def _check_state(self, state):
+        if not isinstance(state, dict) or state.get("format") != STATE_FORMAT:
+            got = state.get("format") if isinstance(state, dict) else type(state).__name__
+            raise _Refused(f"not an FMU state of this FMU (format {got!r}, expected {STATE_FORMAT!r})")
+        if "invalid" in state:
+            raise _Refused(f"the FMU state is unusable: {state['invalid']}")
+        if state.get("fmu") != type(self.slave).__name__:
+            raise _Refused(f"the FMU state belongs to {state.get('fmu')!r}, not to {type(self.slave).__name__!r}")
+        if state.get("variables") != [p.name for p in self.ports]:
+            raise _Refused("the FMU state was taken from another version of this FMU (its variables differ)")
+        missing = [k for k in ("values", "u", "time", "initialised", "in_init", "failed", "after_step", "engine")
+                   if k not in state]
+        if missing:
+            raise _Refused(f"the FMU state lacks {', '.join(missing)}")
+        if len(state["u"]) != len(self.input_names) or set(state["values"]) != set(self.values):
+            raise _Refused("the FMU state does not match this FMU's inputs and parameters")
+
     def terminate(self):
         pass
 
@@ -656,6 +748,7 @@ class ExactLinearStepper:
         self._M_dot = None
         self._E = None  # its end-of-step input map
         self._setup_E = None  # E of the last setup (non-steady) step (None before one)
+        self._setup_key = None  # its (h, h_prev)
         self._setup_end = math.nan  # ... which applies only to the step ending here
         za, zb = np.zeros(n + 2 * k), np.zeros(n + 2 * k)
         # (current buffer, other buffer, current u_k slot, other u_k slot, current x); swapped after every step
@@ -734,6 +827,7 @@ class ExactLinearStepper:
         self._h = h
         self._has_prev = True
         self._setup_E = E
+        self._setup_key = (h, h_prev)
         self._setup_end = t + h
         return M
 
@@ -746,6 +840,55 @@ class ExactLinearStepper:
         # after a steady step the steady E applies (looked up here, not on every doStep)
         E = self._setup_E if self._t_next == self._setup_end else self._E
         return E.dot(self._alt[0])
+
+    def get_state(self):
+        """Buffers, step size and history as JSON-compatible data."""
+        key = self._setup_key
+        return {
+            "n": self.n,
+            "k": self.k,
+            "current": self._cur[0].tolist(),
+            "other": self._alt[0].tolist(),
+            "h": self._h,
+            "t_next": self._t_next,
+            "has_prev": self._has_prev,
+            "setup_key": None if key is None else list(key),
+            "setup_end": self._setup_end,
+        }
+
+    def set_state(self, state):
+        """Restore :meth:`get_state`; returns the array the next inputs go into."""
+        size = self.n + 2 * self.k
+        if (state.get("n"), state.get("k")) != (self.n, self.k):
+            raise ValueError(
+                f"the FMU state's model has {state.get('n')} states and {state.get('k')} inputs, this instance "
+                f"{self.n} and {self.k} (other parameters, e.g. lower limbs)"
+            )
+        cur = np.asarray(state["current"], dtype=float)
+        alt = np.asarray(state["other"], dtype=float)
+        if cur.shape != (size,) or alt.shape != (size,):
+            raise ValueError(f"the FMU state's buffers must hold {size} values each")
+        h = state["h"]
+        key = state["setup_key"]
+        if h is not None:
+            h = float(h)
+            steady = self._matrices(h, h) if self.ext.hermite else self._matrices(h, None)
+            self._M, self._E = steady
+            self._M_dot = self._M.dot
+        else:
+            self._M = self._E = self._M_dot = None
+        self._h = h
+        if key is not None:
+            self._setup_key = (float(key[0]), None if key[1] is None else float(key[1]))
+            self._setup_E = self._matrices(*self._setup_key)[1]
+        else:
+            self._setup_key = self._setup_E = None
+        self._setup_end = float(state["setup_end"])
+        self._t_next = float(state["t_next"])
+        self._has_prev = bool(state["has_prev"])
+        self._cur[0][...] = cur
+        self._alt[0][...] = alt
+        return self._cur[2]
 
     def outputs(self, u):
         self._xu_x[...] = self._cur[4]
@@ -812,6 +955,25 @@ class AdapterSlave(Fmi2Slave):
     def set_string(self, vrs, values):
         self.adapter.set_values(vrs, values, "String")
 
+    # FMU state: pythonfmu calls these for fmi2GetFMUstate / fmi2SetFMUstate and (de)serialisation
+
+    def _get_fmu_state(self):
+        return self.adapter.get_state()
+
+    def _set_fmu_state(self, state):
+        self.adapter.set_state(state)
+
+    @staticmethod
+    def _fmu_state_to_bytes(state):
+        return json.dumps(state).encode("utf-8")
+
+    @staticmethod
+    def _fmu_state_from_bytes(data):
+        try:
+            return json.loads(bytes(data).decode("utf-8"))
+        except Exception as exc:  # noqa: BLE001 - set_state refuses it with this reason
+            return {"format": STATE_FORMAT, "invalid": f"the serialised FMU state cannot be read ({exc})"}
+
 
 class LinearEngine:
     """Base of the engines that step a linear core model exactly: a subclass
@@ -828,3 +990,9 @@ class LinearEngine:
 
     def extrapolate(self, u):
         return self.stepper.u_end
+
+    def get_state(self):
+        return self.stepper.get_state()
+
+    def set_state(self, state):
+        return self.stepper.set_state(state)

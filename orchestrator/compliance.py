@@ -10,6 +10,10 @@ Each check takes an FMU path and returns a list of problems (empty = pass):
   steps, reset, the same again (same results), terminate, free;
 * :func:`check_two_instances` -- two instances in one process with different
   parameters give the results each gives alone;
+* :func:`check_fmu_state` -- for FMUs declaring ``canGetAndSetFMUstate``
+  (run by default only for those):
+  restoring a state repeats the steps exactly; a serialised state restored
+  into another instance gives the same steps; unreadable bytes are refused;
 * :func:`check_fmpy_simulate` -- ``fmpy simulate FMU`` with no options, in a
   fresh process, gives a finite result over the default experiment (and for
   known FMUs the expected one);
@@ -36,7 +40,6 @@ import shutil
 import subprocess
 import sys
 import tempfile
-from ctypes import byref
 from pathlib import Path
 
 import numpy as np
@@ -46,6 +49,7 @@ __all__ = [
     "FmuInstance",
     "check_bad_inputs",
     "check_fmpy_simulate",
+    "check_fmu_state",
     "check_lifecycle",
     "check_model_description",
     "check_two_instances",
@@ -99,31 +103,15 @@ class FmuInstance:
         self._freed = False
 
     def _make_callbacks(self):
-        from fmpy import calloc, free
-        from fmpy.fmi2 import (
-            fmi2CallbackAllocateMemoryTYPE,
-            fmi2CallbackFreeMemoryTYPE,
-            fmi2CallbackFunctions,
-            fmi2CallbackLoggerTYPE,
-        )
+        from orchestrator import fmilog
 
         log = self.log
 
-        def logger(component, instance_name, status, category, message):
-            log.append(
-                (int(status), (category or b"").decode(errors="replace"), (message or b"").decode(errors="replace"))
-            )
+        def handler(status, category, message):
+            log.append((status, category, message))
 
-        cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(logger)
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from fmpy.logging import addLoggerProxy
-
-            addLoggerProxy(byref(cb))
-        except Exception:  # noqa: BLE001, S110 - without the proxy messages arrive unformatted
-            pass
+        # routed by instance: FMPy's logger proxy alone would send every FMU's messages to the last one
+        cb, self._log_token = fmilog.make_callbacks(handler, self.name)
         return cb
 
     # values by name -------------------------------------------------------------
@@ -186,8 +174,14 @@ class FmuInstance:
             except Exception:  # noqa: BLE001, S110 - already failed: free it anyway
                 pass
             self.slave.freeInstance()
+            self._release_log()
             if self._own_dir:
                 shutil.rmtree(self.unzipdir, ignore_errors=True)
+
+    def _release_log(self):
+        from orchestrator import fmilog
+
+        fmilog.release(self._log_token)
 
     def __enter__(self):
         return self
@@ -296,6 +290,7 @@ def check_lifecycle(path, n_steps=50, h=1e-3) -> list:
                 problems.append(f"after fmi2Reset the same steps give different outputs (max difference {d:g})")
             inst.slave.terminate()
             inst.slave.freeInstance()
+            inst._release_log()
             inst._freed = True
             shutil.rmtree(inst.unzipdir, ignore_errors=True)
             errs = inst.errors()
@@ -363,6 +358,71 @@ def check_two_instances(path, n_steps=200, h=1e-3) -> list:
             problems.append(f"{name} = {a} and {name} = {b} give the same results: the parameter is ignored")
     except Exception as exc:  # noqa: BLE001 - reported
         problems.append(f"two-instance run failed: {type(exc).__name__}: {exc}")
+    finally:
+        shutil.rmtree(unzipdir, ignore_errors=True)
+    return problems
+
+
+def check_fmu_state(path, n_steps=40, h=1e-3) -> list:
+    """``fmi2GetFMUstate``/``fmi2SetFMUstate`` (if the FMU declares
+    ``canGetAndSetFMUstate``): steps after restoring a state repeat exactly
+    the steps taken after it was got; with ``canSerializeFMUstate`` the
+    serialised state, restored into a second instance set up with different
+    parameters, gives the same steps again (the state carries everything),
+    and unreadable bytes give a logged error, not a crash."""
+    from fmpy import extract, read_model_description
+
+    md = read_model_description(str(path))
+    cs = md.coSimulation
+    if not cs.canGetAndSetFMUstate:
+        return ["the FMU does not declare canGetAndSetFMUstate (a master cannot save and restore its state)"]
+    problems = []
+    unzipdir = extract(str(path))
+    try:
+        variant, _ = _variant(md)
+        with FmuInstance(path, "state_a", unzipdir=unzipdir) as ia:
+            ia.initialize()
+            _run(ia, n_steps, h)
+            state = ia.slave.getFMUstate()
+            t1 = n_steps * h
+            after = _run(ia, n_steps, h, t0=t1)
+            ia.slave.setFMUstate(state)
+            again = _run(ia, n_steps, h, t0=t1)
+            if not np.array_equal(after, again):
+                problems.append(
+                    "after fmi2SetFMUstate the same steps give different outputs "
+                    f"(max difference {float(np.max(np.abs(after - again))):g})"
+                )
+            if cs.canSerializeFMUstate:
+                data = ia.slave.serializeFMUstate(state)
+                with FmuInstance(path, "state_b", unzipdir=unzipdir) as ib:
+                    ib.initialize(**({variant[0]: variant[2]} if variant else {}))
+                    restored = ib.slave.deSerializeFMUstate(data)
+                    ib.slave.setFMUstate(restored)
+                    other = _run(ib, n_steps, h, t0=t1)
+                    ib.slave.freeFMUstate(restored)
+                    if not np.array_equal(after, other):
+                        problems.append(
+                            "a serialised FMU state restored into another instance (other parameters) gives "
+                            f"different outputs (max difference {float(np.max(np.abs(after - other))):g})"
+                        )
+                    if ib.errors():
+                        problems.append(f"errors logged while restoring a serialised state: {ib.errors()[:2]}")
+                with FmuInstance(path, "state_bad", unzipdir=unzipdir) as ic:
+                    ic.initialize()
+                    try:
+                        junk = ic.slave.deSerializeFMUstate(b"\x00not a state\xff" * 4)
+                        ic.slave.setFMUstate(junk)
+                        refused = False
+                    except Exception:  # noqa: BLE001 - an error status is the right answer
+                        refused = True
+                    if not refused and not ic.errors():
+                        problems.append("an unreadable serialised FMU state was accepted without an error")
+            ia.slave.freeFMUstate(state)
+            if ia.errors():
+                problems.append(f"errors logged while getting and setting FMU states: {ia.errors()[:2]}")
+    except Exception as exc:  # noqa: BLE001 - reported
+        problems.append(f"FMU state check failed: {type(exc).__name__}: {exc}")
     finally:
         shutil.rmtree(unzipdir, ignore_errors=True)
     return problems
@@ -538,6 +598,17 @@ def _bad_parameters(model_name, tmp: Path):
     return []
 
 
+def declares_fmu_state(path) -> bool:
+    """Whether the FMU declares ``canGetAndSetFMUstate``."""
+    from fmpy import read_model_description
+
+    try:
+        cs = read_model_description(str(path), validate=False).coSimulation
+    except Exception:  # noqa: BLE001 - the model-description check reports it
+        return False
+    return bool(cs is not None and cs.canGetAndSetFMUstate)
+
+
 def is_vehicle(path) -> bool:
     from fmpy import read_model_description
 
@@ -562,6 +633,7 @@ CHECKS = {
     "model description": check_model_description,
     "lifecycle": check_lifecycle,
     "two instances": check_two_instances,
+    "FMU state": check_fmu_state,
     "fmpy simulate": check_fmpy_simulate,
     "bad inputs": check_bad_inputs,
 }
@@ -581,15 +653,23 @@ def _run_in_process(path, names, report=False):
     return results
 
 
+def default_checks(path) -> list:
+    """The checks :func:`run_checks` runs when none are named: every check,
+    the FMU-state one only if the FMU declares the capability, and the
+    vehicle contract for vehicle FMUs."""
+    names = [n for n in CHECKS if n != "FMU state" or declares_fmu_state(path)]
+    if is_vehicle(path):
+        names.append("vehicle contract")
+    return names
+
+
 def run_checks(path, isolate: bool = True, names=None) -> dict:
     """All checks on one FMU: ``{check: [problems]}``. ``isolate`` runs them
     in a child process so a crash (signal) is reported, not suffered."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"FMU {str(path)!r} does not exist")
-    names = list(names or CHECKS)
-    if names == list(CHECKS) and is_vehicle(path):
-        names.append("vehicle contract")
+    names = default_checks(path) if names is None else list(names)
     if not isolate:
         return _run_in_process(path, names)
     code = (

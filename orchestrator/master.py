@@ -40,7 +40,6 @@ import shutil
 import sys
 import tempfile
 import time as _time
-from ctypes import byref
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -111,36 +110,30 @@ class FMUInstance:
         self.unzipdir = extract(str(self.path), unzipdir=self._tmp)
         self.slave = None
         self._callbacks = None
+        self._log_token = None
         self._instantiated = False
         self._initialized = False
 
     # -- lifecycle ------------------------------------------------------------
 
     def instantiate(self):
-        from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-        from fmpy.fmi1 import calloc, free
+        from fmpy.fmi2 import FMU2Slave
 
-        def logger(component, instance_name, status, category, message):
-            label = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"][status] if 0 <= status <= 5 else str(status)
-            text = message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message)
+        from orchestrator import fmilog
+
+        labels = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
+
+        def handler(status, category, text):
+            label = labels[status] if 0 <= status <= 5 else str(status)
             self.log.append((label, text))
             if self.echo and (status > 0 or self.echo == "all"):
                 print(f"[{self.name}] {label}: {text}", file=sys.stderr)
 
-        cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(logger)
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from fmpy.logging import addLoggerProxy
-            addLoggerProxy(byref(cb))
-        except Exception:  # pragma: no cover - older FMPy
-            pass
-        self._callbacks = cb
+        # messages reach this instance's log even with several FMUs in the process (see orchestrator.fmilog)
+        self._callbacks, self._log_token = fmilog.make_callbacks(handler, self.name)
         self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
                                modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self.name)
-        self.call("instantiate", self.slave.instantiate, callbacks=cb, loggingOn=True)
+        self.call("instantiate", self.slave.instantiate, callbacks=self._callbacks, loggingOn=True)
         self._instantiated = True
 
     def call(self, what, fn, *args, time=None, **kw):
@@ -186,6 +179,11 @@ class FMUInstance:
                     s.freeInstance()
             # FMPy's freeInstance already unloads the shared library; a second
             # freeLibrary (a double dlclose) was seen to corrupt the heap at exit.
+        if self._log_token is not None:
+            from orchestrator import fmilog
+
+            fmilog.release(self._log_token)
+            self._log_token = None
         self.slave = None
         self._instantiated = self._initialized = False
         shutil.rmtree(self._tmp, ignore_errors=True)

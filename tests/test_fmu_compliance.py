@@ -49,6 +49,12 @@ def test_bad_inputs_give_an_error_status_and_a_logged_message(built_fmus, name, 
     assert cp.check_bad_inputs(built_fmus[name], tmpdir=tmp_path) == []
 
 
+@pytest.mark.parametrize("name", FMUS)
+def test_fmu_state_get_set_and_serialise_restore_exactly(built_fmus, name):
+    assert cp.declares_fmu_state(built_fmus[name])
+    assert cp.check_fmu_state(built_fmus[name]) == []
+
+
 @pytest.mark.parametrize("name", ["full_car", "quarter_car"])
 def test_vehicle_fmus_satisfy_the_contract(built_fmus, name):
     assert check_vehicle_fmu(built_fmus[name]) == []
@@ -56,7 +62,7 @@ def test_vehicle_fmus_satisfy_the_contract(built_fmus, name):
 
 def test_isolated_run_reports_per_check(built_fmus):
     res = cp.run_checks(built_fmus["quarter_car"], isolate=True)
-    assert set(res) == set(cp.CHECKS) | {"vehicle contract"}
+    assert set(res) == set(cp.CHECKS) | {"vehicle contract"}  # FMU state included: the FMU declares it
     assert all(v == [] for v in res.values()), res
 
 
@@ -216,6 +222,102 @@ def test_bad_input_check_flags_an_fmu_that_accepts_nan(tmp_path):
     assert any("step size 0.0: accepted with status OK" in p for p in problems), problems
     # and pythonfmu 0.7 writes no units
     assert any("has no unit" in p for p in cp.check_model_description(path))
+
+
+def test_each_instance_gets_its_own_log_messages(built_fmus):
+    """FMPy's logger proxy keeps one logger per process; the callbacks of
+    orchestrator.fmilog still deliver every message to its own instance,
+    whichever was set up last and whichever has been freed."""
+    with cp.FmuInstance(built_fmus["occupant"], "occ") as occ:
+        occ.initialize()
+        with cp.FmuInstance(built_fmus["road"], "road") as road:
+            road.initialize()
+            last = cp.FmuInstance(built_fmus["full_car"], "car")
+            last.initialize()
+            last.close()  # the callback registered last is gone: messages must still arrive, and not crash
+            occ.set(seat_z=math.nan)
+            assert any("seat_z = nan" in m for m in occ.errors()), occ.log
+            assert road.log == [] and last.log == []
+            with pytest.raises(FMICallException):
+                road.slave.doStep(0.0, -1.0)
+            assert any("step size must be a positive" in m for m in road.errors()), road.log
+            assert not any("step size" in m for m in occ.errors())
+
+
+FORGETFUL = """
+import math
+
+from pythonfmu import Fmi2Slave, Fmi2Causality, Real
+
+
+class ForgetfulState(Fmi2Slave):
+    description = "declares FMU state support but forgets its step counter"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.y = 0.0
+        self.n = 0  # not a variable: pythonfmu's default FMU state does not hold it
+        self.register_variable(Real("y", causality=Fmi2Causality.output, description="output"))
+
+    def do_step(self, current_time, step_size):
+        self.n += 1
+        self.y = math.sin(0.1 * self.n)
+        return True
+"""
+
+
+def test_fmu_state_check_flags_a_state_that_misses_part_of_the_model(tmp_path):
+    script = tmp_path / "forgetful_state_fmu.py"
+    script.write_text(textwrap.dedent(FORGETFUL))
+    subprocess.run(
+        [sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(tmp_path), "--handle-state",
+         "--serialize-state"],
+        check=True,
+        capture_output=True,
+        cwd=tmp_path,
+    )
+    path = tmp_path / "ForgetfulState.fmu"
+    assert cp.declares_fmu_state(path) and "FMU state" in cp.default_checks(path)
+    # in a child process: pythonfmu's own deserialiser raises on the junk bytes (fmi2Fatal), which can
+    # leave a process unusable
+    problems = cp.run_checks(path, isolate=True, names=["FMU state"])["FMU state"]
+    assert any("after fmi2SetFMUstate the same steps give different outputs" in p for p in problems), problems
+    # an FMU without the capability: not run by default, and a failure when asked for
+    script.write_text(textwrap.dedent(SLOPPY))
+    subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(tmp_path)],
+                   check=True, capture_output=True, cwd=tmp_path)
+    sloppy = tmp_path / "SloppyCompliance.fmu"
+    assert not cp.declares_fmu_state(sloppy) and "FMU state" not in cp.default_checks(sloppy)
+    assert "does not declare canGetAndSetFMUstate" in cp.check_fmu_state(sloppy)[0]
+
+
+def test_occupant_state_restores_mid_run_in_another_instance(built_fmus):
+    """A serialised state taken mid-run (Hermite history, extrapolated
+    outputs pending) continues bit for bit in a fresh instance, whose own
+    parameters it replaces; a state of another FMU is refused."""
+    occ = built_fmus["occupant"]
+    with cp.FmuInstance(occ, "a") as a, cp.FmuInstance(occ, "b") as b, cp.FmuInstance(built_fmus["road"], "r") as r:
+        a.initialize(backrest_angle=18.0)
+        b.initialize(backrest_angle=0.0, lower_limbs=False)
+        r.initialize()
+        outs = ["head_az", "pelvis_z", "force_total_z", "left_thigh_az"]
+        cp._run(a, 30, 2e-3)  # 2 ms steps: the state carries the step size and the input history
+        data = a.slave.serializeFMUstate(a.slave.getFMUstate())
+        before = a.get(*outs)  # outputs right after a step (inputs extrapolated)
+        want = cp._run(a, 30, 2e-3, t0=0.06, outputs=outs)
+        state = b.slave.deSerializeFMUstate(data)
+        b.slave.setFMUstate(state)
+        assert b.get(*outs) == before
+        assert b.get("backrest_angle", "lower_limbs") == [18.0, True]
+        got = cp._run(b, 30, 2e-3, t0=0.06, outputs=outs)
+        np.testing.assert_array_equal(got, want)
+        assert a.errors() == [] and b.errors() == []
+        # the road's state in the occupant: refused, named, and the instance stops stepping
+        road_state = r.slave.deSerializeFMUstate(r.slave.serializeFMUstate(r.slave.getFMUstate()))
+        b.slave.setFMUstate(road_state)
+        assert any("belongs to 'RidecomfortRoad'" in m for m in b.errors()), b.errors()
+        with pytest.raises(FMICallException):
+            b.slave.doStep(0.12, 2e-3)
 
 
 # --- occupant-specific behaviour -----------------------------------------------------------------

@@ -145,6 +145,9 @@ def test_failure_mid_run_keeps_marked_partial_result(tmp_path):
     res, summary = run_scenario(sc, tmp_path, progress=False, echo=False)
     assert not res.complete
     assert "t = " in res.error and ("vehicle" in res.error or "road" in res.error)
+    # the failing instance's own message (three FMUs in one process: each message reaches its instance)
+    failed = "vehicle" if res.error.startswith("instance 'vehicle'") else "road"
+    assert "FMU said: " in res.error and ("zr_fl" in res.error) == (failed == "vehicle"), res.error
     assert 1.0 < res.time[-1] < 3.0
     assert (tmp_path / "results.partial.csv").exists() and not (tmp_path / "results.csv").exists()
     s = json.loads((tmp_path / "summary.json").read_text())

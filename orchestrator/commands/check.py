@@ -32,7 +32,7 @@ def add_arguments(p):
         action="append",
         metavar="CHECK",
         help="run only this check (repeatable): model-description, lifecycle, two-instances, "
-        "fmpy-simulate, bad-inputs, vehicle-contract",
+        "fmu-state, fmpy-simulate, bad-inputs, vehicle-contract",
     )
     p.add_argument(
         "--no-isolate",
@@ -78,9 +78,11 @@ def run(args) -> int:
     from orchestrator import compliance
 
     valid = list(compliance.CHECKS) + ["vehicle contract"]
+    canonical = {c.lower(): c for c in valid}
     if args.only:
-        args.only = [c.replace("-", " ").replace("_", " ").strip().lower() for c in args.only]
-        bad = [c for c in args.only if c not in valid]
+        given = [c.replace("-", " ").replace("_", " ").strip().lower() for c in args.only]
+        bad = [c for c in given if c not in canonical]
+        args.only = [canonical[c] for c in given if c in canonical]
         if bad:
             raise ValueError(f"unknown check(s) {', '.join(map(repr, bad))}; valid: {', '.join(valid)}")
     paths = resolve(args.fmus)
