@@ -20,6 +20,9 @@ Each check takes an FMU path and returns a list of problems (empty = pass):
 * :func:`check_bad_inputs` -- NaN and Inf inputs, zero and negative step
   sizes and, for known FMUs, a negative mass, an unknown parameter set and a
   bad profile file, each give a non-OK status with a logged error message;
+* :func:`check_random_calls` -- a seeded random mix of good and bad FMI
+  calls (inputs, steps, reads, parameter changes, FMU states, resets): no
+  crash, no fmi2Fatal, and a reset instance then matches a fresh one;
 * :func:`check_vehicle_contract` (vehicle FMUs) -- the variables of
   :func:`ridecomfort_core.vehicle.vehicle_contract`.
 
@@ -52,6 +55,7 @@ __all__ = [
     "check_fmu_state",
     "check_lifecycle",
     "check_model_description",
+    "check_random_calls",
     "check_two_instances",
     "check_vehicle_contract",
     "is_vehicle",
@@ -555,6 +559,126 @@ def check_bad_inputs(path, tmpdir=None) -> list:
     return problems
 
 
+def check_random_calls(path, seeds=(0, 1), n_calls=600, h=1e-3) -> list:
+    """A seeded random sequence of FMI calls, good and bad mixed: inputs
+    (mostly sane, sometimes NaN, infinite or huge), steps (sometimes of zero,
+    negative or non-finite size, or jumping in time), output reads (some with
+    an unknown value reference), parameter changes after initialisation,
+    FMU states (saved, serialised, truncated, restored) and resets. The host
+    must survive (the suite runs in a child process, so a crash is reported),
+    no call may return fmi2Fatal, and afterwards ``fmi2Reset`` must give
+    exactly the results of a fresh instance. For the ridecomfort FMUs no
+    unexpected exception may have been logged either."""
+    import random
+
+    from fmpy import extract
+
+    problems = []
+    unzipdir = extract(str(path))
+    try:
+        with FmuInstance(path, "clean", unzipdir=unzipdir) as ref:
+            ref.initialize()
+            want = _run(ref, 50, h)
+        for seed in seeds:
+            rng = random.Random(seed)
+            with FmuInstance(path, f"random{seed}", unzipdir=unzipdir) as inst:
+                fatal = _random_calls(inst, rng, n_calls, h)
+                if fatal:
+                    problems.append(f"seed {seed}: fmi2Fatal from {fatal[0]} ({len(fatal)} fatal call(s))")
+                    continue
+                if inst.md.modelName in _VARIANTS:
+                    odd = [m for _, _, m in inst.log if "unexpected" in m or "Traceback" in m]
+                    if odd:
+                        problems.append(f"seed {seed}: an unexpected exception was logged: {odd[0].splitlines()[0]}")
+                inst.slave.reset()
+                inst.initialize()
+                got = _run(inst, 50, h)
+                if not np.array_equal(got, want):
+                    problems.append(
+                        f"seed {seed}: after the random calls and fmi2Reset the results differ from a fresh "
+                        f"instance's (max difference {float(np.nanmax(np.abs(got - want))):g})"
+                    )
+    except Exception as exc:  # noqa: BLE001 - reported
+        problems.append(f"random-call check failed: {type(exc).__name__}: {exc}")
+    finally:
+        shutil.rmtree(unzipdir, ignore_errors=True)
+    return problems
+
+
+def _random_calls(inst, rng, n_calls, h):
+    """Drive ``inst`` with ``n_calls`` random FMI calls; the calls that
+    returned fmi2Fatal."""
+    from fmpy.fmi1 import FMICallException
+
+    md = inst.md
+    ins, outs = inst.real_inputs, inst.real_outputs
+    params = [v for v in md.modelVariables if v.causality == "parameter"]
+    n_vars = len(md.modelVariables)
+    cs = md.coSimulation
+    fatal, states = [], []
+    t = 0.0
+
+    def call(label, fn, *args):
+        try:
+            return fn(*args)
+        except FMICallException as exc:
+            if _status_of(exc) == 4:
+                fatal.append(label)
+        return None
+
+    inst.initialize()
+    for _ in range(n_calls):
+        r = rng.random()
+        if r < 0.3 and ins:
+            names = rng.sample(ins, rng.randint(1, len(ins)))
+            pool = [1e300, -1e300, math.nan, math.inf] if rng.random() < 0.15 else [0.0]
+            values = [rng.choice([rng.gauss(0.0, 1e-2), rng.gauss(0.0, 1e-2), *pool]) for _ in names]
+            call("fmi2SetReal", inst.slave.setReal, inst.refs(names), values)
+        elif r < 0.6:
+            step = rng.choice([h, h, 2 * h, h / 2, 0.0, -h, math.nan, math.inf])
+            at = t if rng.random() < 0.85 else rng.choice([t + 1.0, max(t - 0.5, 0.0), math.nan])
+            call("fmi2DoStep", inst.slave.doStep, at, step)
+            if math.isfinite(at) and math.isfinite(step) and step > 0:
+                t = at + step
+        elif r < 0.75 and outs:
+            refs = inst.refs(rng.sample(outs, rng.randint(1, min(8, len(outs)))))
+            if rng.random() < 0.2:
+                refs.append(n_vars + 3)  # no such variable
+            call("fmi2GetReal", inst.slave.getReal, refs)
+        elif r < 0.8 and params:
+            v = rng.choice(params)
+            setter = {"Real": (inst.slave.setReal, [-1.0, 1e9, 0.5]), "Integer": (inst.slave.setInteger, [-5, 7]),
+                      "Boolean": (inst.slave.setBoolean, [True, False]), "String": (inst.slave.setString, ["x", ""])}
+            fn, choices = setter[v.type]
+            call(f"fmi2Set{v.type}({v.name})", fn, [v.valueReference], [rng.choice(choices)])
+        elif r < 0.9 and cs.canGetAndSetFMUstate:
+            state = call("fmi2GetFMUstate", inst.slave.getFMUstate)
+            if state is not None:
+                states.append(state)
+                if cs.canSerializeFMUstate and rng.random() < 0.5:
+                    data = call("fmi2SerializeFMUstate", inst.slave.serializeFMUstate, state)
+                    if data is not None:
+                        data = bytes(data)
+                        if rng.random() < 0.3:
+                            data = data[: rng.randint(0, len(data))]  # truncated
+                        back = call("fmi2DeSerializeFMUstate", inst.slave.deSerializeFMUstate, data)
+                        if back is not None:
+                            states.append(back)
+            if states and rng.random() < 0.5:
+                call("fmi2SetFMUstate", inst.slave.setFMUstate, rng.choice(states))
+        elif r < 0.95:
+            call("fmi2Reset", inst.slave.reset)
+            try:
+                inst.initialize()
+            except FMICallException as exc:
+                if _status_of(exc) == 4:
+                    fatal.append("initialisation after fmi2Reset")
+            t = 0.0
+    for state in states:
+        call("fmi2FreeFMUstate", inst.slave.freeFMUstate, state)
+    return fatal
+
+
 def _bad_parameters(model_name, tmp: Path):
     """Model-specific bad parameter values: ``[(label, {name: value})]``."""
     if model_name == "RidecomfortOccupant":
@@ -636,6 +760,7 @@ CHECKS = {
     "FMU state": check_fmu_state,
     "fmpy simulate": check_fmpy_simulate,
     "bad inputs": check_bad_inputs,
+    "random calls": check_random_calls,
 }
 
 

@@ -224,6 +224,43 @@ def test_bad_input_check_flags_an_fmu_that_accepts_nan(tmp_path):
     assert any("has no unit" in p for p in cp.check_model_description(path))
 
 
+@pytest.mark.parametrize("name", FMUS)
+def test_random_call_sequences_neither_crash_nor_leave_a_trace(built_fmus, name):
+    assert cp.check_random_calls(built_fmus[name], seeds=(0, 1, 2)) == []
+
+
+BRITTLE = """
+from pythonfmu import Fmi2Slave, Fmi2Causality, Real
+
+
+class BrittleSteps(Fmi2Slave):
+    description = "raises on a step size it does not like"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.u = 0.0
+        self.y = 0.0
+        self.register_variable(Real("u", causality=Fmi2Causality.input, description="input"))
+        self.register_variable(Real("y", causality=Fmi2Causality.output, description="output"))
+
+    def do_step(self, current_time, step_size):
+        if not step_size > 0:
+            raise ValueError("bad step")
+        self.y += self.u * step_size
+        return True
+"""
+
+
+def test_random_call_check_flags_an_fmu_that_fails_fatally(tmp_path):
+    script = tmp_path / "brittle_steps_fmu.py"
+    script.write_text(textwrap.dedent(BRITTLE))
+    subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(tmp_path)],
+                   check=True, capture_output=True, cwd=tmp_path)
+    # isolated: after pythonfmu's fmi2Fatal the process may not survive further calls
+    problems = cp.run_checks(tmp_path / "BrittleSteps.fmu", isolate=True, names=["random calls"])["random calls"]
+    assert problems and ("fmi2Fatal from fmi2DoStep" in problems[0] or "the host process died" in problems[0]), problems
+
+
 def test_each_instance_gets_its_own_log_messages(built_fmus):
     """FMPy's logger proxy keeps one logger per process; the callbacks of
     orchestrator.fmilog still deliver every message to its own instance,

@@ -32,7 +32,7 @@ def add_arguments(p):
         action="append",
         metavar="CHECK",
         help="run only this check (repeatable): model-description, lifecycle, two-instances, "
-        "fmu-state, fmpy-simulate, bad-inputs, vehicle-contract",
+        "fmu-state, fmpy-simulate, bad-inputs, random-calls, vehicle-contract",
     )
     p.add_argument(
         "--no-isolate",
