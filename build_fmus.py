@@ -12,7 +12,10 @@ use, ``min``/``max`` of bounded parameters, every description,
 ``ModelStructure`` (``Outputs`` with their direct-feedthrough dependencies
 and ``InitialUnknowns``), author, licence and a version stamped with the
 core version, a hash of the core sources and the git commit; the FMU folder's
-README goes into the FMU's ``documentation/``. Each FMU is then
+README goes into the FMU's ``documentation/``. The core, the glue and the
+script are renamed inside the FMU to private module names
+(:func:`bundle_modules`) so that FMUs in one host process never share code.
+Each FMU is then
 validated with ``fmpy.validate_fmu`` and our own checks; the script exits
 non-zero on any problem and prints its time.
 
@@ -38,6 +41,7 @@ import io
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -208,6 +212,61 @@ def read_build_info(path) -> dict:
             return json.loads(zf.read(BUILD_INFO))
     except (KeyError, OSError, zipfile.BadZipFile, ValueError):
         return {}
+
+
+# --- private module names inside an FMU --------------------------------------------------
+
+
+_IMPORT = re.compile(r"^(?P<indent>[ \t]*)(?P<kw>from|import)[ \t]+(?P<mod>ridecomfort_core|ridecomfort_fmi)\b", re.M)
+
+
+def bundle_modules(name: str) -> tuple:
+    """``(core package, glue module, script module)``: the names the physics
+    core, the FMI glue and the FMU script carry inside FMU ``name``, unique
+    to this FMU and to its sources.
+
+    A host loads an FMU's Python code into its own interpreter, where a
+    module name is loaded once per process. Under the plain names every FMU
+    in a process would run whichever copy was imported first (from another
+    FMU, another build, or the host's own installation) and could need files
+    from a folder the host has already deleted. Under private names each FMU
+    runs the code it was built with."""
+    h = source_hash(name)[:10]
+    return f"ridecomfort_core_{name}_{h}", f"ridecomfort_fmi_{name}_{h}", f"{scripts()[name].stem}_{h}"
+
+
+def rewrite_imports(text: str, core_pkg: str, glue_mod: str, where: str, problems: list) -> str:
+    """Point the imports of ``ridecomfort_core`` and ``ridecomfort_fmi`` in one
+    bundled file at the private names; a form that cannot be rewritten
+    safely (a bare ``import x`` binds the name the code then uses) is a
+    problem."""
+    def sub(m):
+        new = core_pkg if m.group("mod") == "ridecomfort_core" else glue_mod
+        return f"{m.group('indent')}{m.group('kw')} {new}"
+
+    for m in _IMPORT.finditer(text):
+        if m.group("kw") == "import":
+            line = text[m.start() : text.find("\n", m.start())]
+            if " as " not in line:
+                problems.append(f"{where}: {line.strip()!r}: use 'from ... import' or 'import ... as' in FMU code")
+    return _IMPORT.sub(sub, text)
+
+
+def _bundle_member(filename: str, data: bytes, modules: tuple, problems: list):
+    """``(new name, new data)`` of one file of pythonfmu's FMU, or ``None``
+    for a file that stays as it is."""
+    core_pkg, glue_mod, script_mod = modules
+    old_core = "resources/ridecomfort_core/"
+    if filename.startswith(old_core):  # relative imports inside the package: only the folder moves
+        return f"resources/{core_pkg}/" + filename[len(old_core) :], data
+    if filename == "resources/slavemodule.txt":  # the module pythonfmu's binary imports
+        return filename, script_mod.encode()
+    if filename.startswith("resources/") and filename.count("/") == 1 and filename.endswith(".py"):
+        text = rewrite_imports(data.decode("utf-8"), core_pkg, glue_mod, filename, problems).encode("utf-8")
+        if filename == "resources/ridecomfort_fmi.py":
+            return f"resources/{glue_mod}.py", text
+        return f"resources/{script_mod}.py", text
+    return None
 
 
 # --- building ------------------------------------------------------------------------------
@@ -403,12 +462,22 @@ def build_one(name: str, out_dir: Path) -> Path:
                 "pythonfmu": importlib.metadata.version("pythonfmu"),
                 "built_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             }
+            modules = bundle_modules(name)
+            info["python_modules"] = dict(zip(("ridecomfort_core", "ridecomfort_fmi", "script"), modules))
             staged = tmp / f"{name}.staged.fmu"
             with zipfile.ZipFile(staged, "w", zipfile.ZIP_DEFLATED) as zout:
                 for item in zin.infolist():
                     if item.filename in ("modelDescription.xml", BUILD_INFO):
                         continue
-                    zout.writestr(item, zin.read(item.filename))
+                    data = zin.read(item.filename)
+                    member = _bundle_member(item.filename, data, modules, problems)
+                    if member is None:
+                        zout.writestr(item, data)
+                        continue
+                    renamed = zipfile.ZipInfo(member[0], date_time=item.date_time)
+                    renamed.external_attr = item.external_attr
+                    renamed.compress_type = zipfile.ZIP_DEFLATED
+                    zout.writestr(renamed, member[1])
                 zout.writestr("modelDescription.xml", xml)
                 zout.writestr(BUILD_INFO, json.dumps(info, indent=2) + "\n")
                 readme = scripts()[name].parent / "README.md"

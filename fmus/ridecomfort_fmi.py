@@ -53,13 +53,16 @@ import json
 import math
 import operator
 import traceback
-from pathlib import Path
 from types import MappingProxyType
 from typing import NamedTuple
 
 import numpy as np
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
+
+# imported here, not where first needed: a host may delete an FMU's unpacked folder while the
+# modules stay loaded, and a later instance must not need a file from it
+from ridecomfort_core.linear import PolynomialInputStepper
 
 __all__ = [
     "AUTHOR",
@@ -70,7 +73,6 @@ __all__ = [
     "parameter",
     "real_in",
     "real_out",
-    "shared_code_mismatch",
 ]
 
 AUTHOR = "ridecomfort contributors"
@@ -126,54 +128,6 @@ _INF = math.inf
 
 class _Refused(ValueError):
     """A call the adapter refuses; the message is logged, no traceback."""
-
-
-def _read(path):
-    try:
-        return Path(path).read_bytes()
-    except OSError:
-        return None
-
-
-#: this glue's source as imported (the file may be gone later: hosts delete an FMU's unpacked folder)
-_OWN_SOURCE = _read(__file__)
-
-
-def shared_code_mismatch(resources):
-    """``None``, or a message naming how the code this instance runs differs
-    from the FMU's own copy.
-
-    pythonfmu imports an FMU's Python code into the host's interpreter, where
-    a module is loaded once per process: if another ridecomfort FMU (or the
-    host itself) has already imported ``ridecomfort_core`` or this glue from
-    elsewhere, this instance runs that copy, not the one in its resources.
-    Identical copies are harmless; different ones (FMUs of two builds in one
-    process) would silently change the results, so the sources are compared
-    (a loaded core whose files have since been deleted cannot be compared and
-    is passed over)."""
-    import sys
-
-    res = Path(resources or ".").resolve()
-    differ = []
-    own_glue = _read(res / "ridecomfort_fmi.py")
-    if own_glue is not None and _OWN_SOURCE is not None and own_glue != _OWN_SOURCE:
-        differ.append(f"ridecomfort_fmi.py (runs {__file__})")
-    core = sys.modules.get("ridecomfort_core")
-    own_core = res / "ridecomfort_core"
-    if core is not None and getattr(core, "__file__", None) and own_core.is_dir():
-        loaded = Path(core.__file__).resolve().parent
-        if loaded != own_core:
-            for f in sorted(own_core.glob("*.py")):
-                used = _read(loaded / f.name)
-                if used is not None and used != _read(f):
-                    differ.append(f"ridecomfort_core/{f.name} (runs {loaded / f.name})")
-    if not differ:
-        return None
-    return (
-        "this process had already loaded other versions of this FMU's Python code, and this instance runs "
-        f"those: {', '.join(differ)}. Results may differ from this FMU's own build; load FMUs of one build "
-        "together, or run this FMU in a process of its own"
-    )
 
 
 class SlaveAdapter:
@@ -458,12 +412,6 @@ class SlaveAdapter:
 
     def exit_initialization_mode(self):
         try:
-            try:
-                mismatch = shared_code_mismatch(self.resources)
-            except Exception:  # noqa: BLE001 - a diagnostic must not stop the instance
-                mismatch = None
-            if mismatch:
-                self.log_warning(mismatch)
             self._in_init = False
             self._ensure_engine()
             self.initialised = True
@@ -723,8 +671,6 @@ class ExactLinearStepper:
     """
 
     def __init__(self, ss, extension: InputExtension, rows):
-        from ridecomfort_core.linear import PolynomialInputStepper
-
         self._stepper_class = PolynomialInputStepper
         self.ss = ss
         self.ext = extension

@@ -510,47 +510,79 @@ def test_check_command_report_and_exit_codes(built_fmus, tmp_path, capsys):
     assert "unknown FMU(s) no_such_fmu" in capsys.readouterr().err
 
 
-_SHARED_CODE_PROBE = textwrap.dedent(
+_BARE_HOST = textwrap.dedent(
     """
-    import contextlib, sys
-    from orchestrator.compliance import FmuInstance
-    if sys.argv[1] == "host-core":
-        import ridecomfort_core  # the host's own copy, as in the orchestrator's process
-    with contextlib.ExitStack() as stack:  # all instances stay open: their unpacked folders stay
-        for i, path in enumerate(sys.argv[2:]):
-            inst = stack.enter_context(FmuInstance(path, f"i{i}"))
-            inst.initialize()
-            for status, _, msg in inst.log:
-                if "already loaded other versions" in msg:
-                    print(f"{i}: {msg}")
+    import importlib.abc, sys
+
+    class NoProject(importlib.abc.MetaPathFinder):  # a host where only numpy and FMPy are installed
+        def find_spec(self, name, path=None, target=None):
+            if name.split(".")[0] in ("ridecomfort", "ridecomfort_core", "ridecomfort_fmi", "orchestrator"):
+                raise ModuleNotFoundError(name)
+            return None
+
+    sys.meta_path.insert(0, NoProject())
+    from fmpy import simulate_fmu
+
+    for path, params in zip(sys.argv[1::2], sys.argv[2::2]):
+        start = dict(item.split("=") for item in params.split(",") if item)
+        r = simulate_fmu(path, stop_time=0.05, start_values={k: float(v) for k, v in start.items()})
+        print(path, len(r), r[r.dtype.names[-1]][-1])
+    print("plain names loaded:", sorted(m for m in sys.modules if m in ("ridecomfort_core", "ridecomfort_fmi")))
     """
 )
 
 
-def _probe_shared_code(mode, *paths):
-    r = subprocess.run([sys.executable, "-c", _SHARED_CODE_PROBE, mode, *map(str, paths)], capture_output=True,
-                       text=True, cwd=ROOT, timeout=120, check=False)
-    assert r.returncode == 0, r.stderr
-    return r.stdout
+def test_fmus_run_one_after_another_in_a_host_without_the_project(built_fmus):
+    """FMPy deletes an FMU's unpacked folder after each run while its modules
+    stay loaded: every FMU carries its code under private module names (and
+    imports it whole), so the next FMU, or the same one again, still runs."""
+    runs = [("road", ""), ("occupant", ""), ("full_car", ""), ("occupant", "backrest_angle=0"),
+            ("quarter_car", ""), ("road", "amplitude=0.01")]
+    args = [x for name, params in runs for x in (str(built_fmus[name]), params)]
+    r = subprocess.run([sys.executable, "-c", _BARE_HOST, *args], capture_output=True, text=True, cwd="/",
+                       timeout=300, check=False)
+    assert r.returncode == 0, r.stderr[-2000:]
+    lines = r.stdout.splitlines()
+    assert len(lines) == len(runs) + 1 and lines[-1] == "plain names loaded: []", r.stdout
 
 
-def test_fmu_warns_when_the_process_runs_another_build_of_its_code(built_fmus, tmp_path):
-    """FMUs share one interpreter: a second build's core is not loaded again.
-    The FMU says so (warning) when the loaded copy differs from its own."""
-    other = tmp_path / "occupant_other_build.fmu"
-    with zipfile.ZipFile(built_fmus["occupant"]) as zin, zipfile.ZipFile(other, "w") as zout:
-        for item in zin.infolist():
-            data = zin.read(item.filename)
-            if item.filename == "resources/ridecomfort_core/linear.py":
-                data += b"\n# a later build\n"
-            zout.writestr(item, data)
-    # the same build as the host's core, and the same build as an FMU loaded before: silent
-    assert _probe_shared_code("host-core", built_fmus["occupant"]) == ""
-    assert _probe_shared_code("fmus-only", built_fmus["road"], built_fmus["occupant"]) == ""
-    # another build: the warning names the file and where the code that runs came from
-    out = _probe_shared_code("host-core", other)
-    assert out.startswith("0: ") and "ridecomfort_core/linear.py (runs " in out and "occupant.py" not in out
-    out = _probe_shared_code("fmus-only", built_fmus["road"], other)
-    assert out.startswith("1: ") and "ridecomfort_core/linear.py" in out, out
-    # loaded first, the other build runs its own code: nothing to say
-    assert _probe_shared_code("fmus-only", other) == ""
+def _other_build(src: Path, dst: Path, tag: str, patch):
+    """A copy of a built FMU as another build would be: its private module
+    names carry another suffix; ``patch(glue source) -> source`` changes it."""
+    import json as _json
+
+    with zipfile.ZipFile(src) as zin:
+        info = _json.loads(zin.read("resources/build_info.json"))
+        mods = info["python_modules"]
+        core, glue, script = mods["ridecomfort_core"], mods["ridecomfort_fmi"], mods["script"]
+
+        def retag(text):
+            return text.replace(core, core + tag).replace(glue, glue + tag).replace(script, script + tag)
+
+        with zipfile.ZipFile(dst, "w") as zout:
+            for item in zin.infolist():
+                data = zin.read(item.filename)
+                name = retag(item.filename)
+                if (name.endswith(".py") and name.count("/") == 1) or name.endswith("slavemodule.txt"):
+                    text = retag(data.decode())
+                    data = (patch(text) if name.endswith(f"{glue}{tag}.py") else text).encode()
+                zout.writestr(name, data)
+    return dst
+
+
+def test_two_builds_of_an_fmu_run_their_own_code_side_by_side(built_fmus, tmp_path):
+    """One process, two builds of the occupant (the other one's outputs
+    doubled): each instance runs its own build's code."""
+    marker = "        return self._C_dot(self._xu).tolist()"
+    other = _other_build(built_fmus["occupant"], tmp_path / "occupant_other.fmu", "x2",
+                         lambda t: t.replace(marker, "        return (2.0 * self._C_dot(self._xu)).tolist()"))
+    with cp.FmuInstance(built_fmus["occupant"], "this") as a, cp.FmuInstance(other, "other") as b:
+        a.initialize()
+        b.initialize()
+        ya = cp._run(a, 40, 1e-3)
+        yb = cp._run(b, 40, 1e-3)
+    assert np.abs(ya).max() > 0
+    np.testing.assert_array_equal(yb, 2.0 * ya)
+    with cp.FmuInstance(built_fmus["occupant"], "again") as c:
+        c.initialize()
+        np.testing.assert_array_equal(cp._run(c, 40, 1e-3), ya)
