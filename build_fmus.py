@@ -217,7 +217,7 @@ def read_build_info(path) -> dict:
 # --- private module names inside an FMU --------------------------------------------------
 
 
-_IMPORT = re.compile(r"^(?P<indent>[ \t]*)(?P<kw>from|import)[ \t]+(?P<mod>ridecomfort_core|ridecomfort_fmi)\b", re.M)
+_IMPORT = re.compile(r"^(?P<indent>[ \t]*)(?P<kw>from|import)[ \t]+(?P<mod>ridecomfort_core|ridecomfort_fmi)\b", re.MULTILINE)
 
 
 def bundle_modules(name: str) -> tuple:

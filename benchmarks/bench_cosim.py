@@ -17,11 +17,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from orchestrator import scenario as scn  # noqa: E402
-from orchestrator.libcosim import available, run_ssp  # noqa: E402
-from orchestrator.reference import compare, simulate_reference, weighted_rms  # noqa: E402
-from orchestrator.run import resolve_fmus, simulate  # noqa: E402
-from orchestrator.ssp import export_ssp  # noqa: E402
+from orchestrator import scenario as scn
+from orchestrator.libcosim import available, run_ssp
+from orchestrator.reference import compare, simulate_reference, weighted_rms
+from orchestrator.run import resolve_fmus, simulate
+from orchestrator.ssp import export_ssp
 
 
 def main():

@@ -60,7 +60,7 @@ def main():
 
     t_all, r = best(lambda: ev.evaluate(a, fs, weighting="Wk", axis="z", location="seat", exposure_hours=8.0),
                     args.repeat)
-    t_conv, run = best(lambda: np.sqrt(np.convolve(a * a, np.full(1000, 1e-3), "valid")), args.repeat)
+    t_conv, _run = best(lambda: np.sqrt(np.convolve(a * a, np.full(1000, 1e-3), "valid")), args.repeat)
     t_rms, _ = best(lambda: np.sqrt(np.mean(a * a)), args.repeat)
     print(f"record: {n} samples at {fs:g} Hz ({args.hours:g} h), synthetic; best of {args.repeat}")
     print(f"all ISO 2631-1 metrics (evaluate):           {t_all:7.3f} s   (target < 5 s)")

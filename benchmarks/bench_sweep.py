@@ -48,8 +48,14 @@ def main(argv=None) -> int:
     ap.add_argument("--executors", nargs="+", default=["local", "dask"], choices=["local", "dask"])
     args = ap.parse_args(argv)
 
-    from orchestrator.executors import (DaskExecutor, LocalExecutor, load_records, resolve_study_fmus, run_study,
-                                        snapshot_fmus)
+    from orchestrator.executors import (
+        DaskExecutor,
+        LocalExecutor,
+        load_records,
+        resolve_study_fmus,
+        run_study,
+        snapshot_fmus,
+    )
 
     st = make_study(args.rides, args.duration)
     keep = tempfile.TemporaryDirectory(prefix="bench_sweep_fmus_")

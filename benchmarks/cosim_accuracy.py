@@ -13,9 +13,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from orchestrator import scenario as scn  # noqa: E402
-from orchestrator.reference import compare, simulate_reference  # noqa: E402
-from orchestrator.run import resolve_fmus, simulate  # noqa: E402
+from orchestrator import scenario as scn
+from orchestrator.reference import compare, simulate_reference
+from orchestrator.run import resolve_fmus, simulate
 
 
 def main():

@@ -340,13 +340,11 @@ class SlaveAdapter:
             idx.append(self._slot[vr][1])
         else:
             if len(idx) == 1:
-                i = idx[0]
-                pick = lambda y: [y[i]]  # noqa: E731
+                pick = lambda y, i=idx[0]: [y[i]]
             elif idx:
-                g = operator.itemgetter(*idx)
-                pick = lambda y: list(g(y))  # noqa: E731
+                pick = lambda y, g=operator.itemgetter(*idx): list(g(y))
             else:
-                pick = lambda y: []  # noqa: E731
+                pick = lambda y: []
         if len(self._pickers) >= 64:  # a master asks a few distinct requests; keep memory bounded
             self._pickers.clear()
         self._pickers[vrs] = pick

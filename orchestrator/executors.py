@@ -47,8 +47,17 @@ from pathlib import Path
 
 from ridecomfort._atomic import atomic_path
 
-__all__ = ["ExecutorError", "LocalExecutor", "DaskExecutor", "make_executor", "run_case", "run_study", "case_spec",
-           "load_records", "EXECUTORS"]
+__all__ = [
+    "EXECUTORS",
+    "DaskExecutor",
+    "ExecutorError",
+    "LocalExecutor",
+    "case_spec",
+    "load_records",
+    "make_executor",
+    "run_case",
+    "run_study",
+]
 
 EXECUTORS = ("local", "dask")
 #: cases.csv is rewritten at most this often while a study runs [s]

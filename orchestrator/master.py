@@ -45,7 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["CosimError", "FMUInstance", "Link", "Master", "Result", "SCHEMES"]
+__all__ = ["SCHEMES", "CosimError", "FMUInstance", "Link", "Master", "Result"]
 
 SCHEMES = ("gauss-seidel", "jacobi")
 
@@ -139,7 +139,7 @@ class FMUInstance:
     def call(self, what, fn, *args, time=None, **kw):
         try:
             return fn(*args, **kw)
-        except Exception as exc:
+        except Exception as exc:  # noqa: BLE001 - every FMI failure is re-raised with instance and time
             errors = [t for (lbl, t) in self.log if lbl in ("ERROR", "FATAL", "WARNING", "DISCARD")]
             detail = f"; FMU said: {errors[-1]}" if errors else ""
             when = f" at t = {time:.6g} s" if time is not None else ""
@@ -406,7 +406,7 @@ class Master:
                 error = f"interrupted at t = {t0 + done * h:.6g} s after {done} of {n} steps"
             except CosimError as exc:
                 error = str(exc)
-            except Exception as exc:  # an FMU or FMPy failure outside a wrapped call
+            except Exception as exc:  # noqa: BLE001 - an FMU or FMPy failure outside a wrapped call
                 error = f"co-simulation failed at t = {t0 + done * h:.6g} s: {type(exc).__name__}: {exc}"
         messages = {name: list(inst.log) for name, inst in instances.items()}
         cols = {nm: data[:k_rec, i].copy() for i, nm in enumerate(rec_names)}
@@ -506,7 +506,7 @@ class _FastIO:
         return np.array([self.start_values[i][j] for i, j in self.rec])
 
     def set_inputs(self, name, t, live):
-        m, vr, buf, arr, src, lst, groups = self.inputs[name]
+        m, vr, buf, arr, _src, lst, groups = self.inputs[name]
         if not m:
             return
         for sname, link_live, d, js in groups:
@@ -534,7 +534,7 @@ class _FastIO:
     def initial_exchange(self, t):
         """During initialisation: propagate outputs to inputs in order."""
         for name in self.order:
-            m, vr, buf, arr, src, lst, _groups = self.inputs[name]
+            m, vr, buf, arr, src, _lst, _groups = self.inputs[name]
             if not m:
                 continue
             for i, (sname, j, _sos) in enumerate(src):

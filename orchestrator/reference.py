@@ -24,7 +24,7 @@ from .scenario import Scenario
 REPO = Path(__file__).resolve().parent.parent
 FMU_DIR = REPO / "fmus"
 
-__all__ = ["reference_models", "simulate_reference", "compare"]
+__all__ = ["compare", "reference_models", "simulate_reference"]
 
 
 def _load_script(rel):

@@ -26,7 +26,7 @@ from ._common import atomic_savefig, atomic_write_text, to_jsonable
 from .master import Master, Result
 from .scenario import BUILTIN_FMUS, Scenario, ScenarioError, links_for, validate
 
-__all__ = ["resolve_fmus", "run", "write_outputs", "simulate"]
+__all__ = ["resolve_fmus", "run", "simulate", "write_outputs"]
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_SCENARIO = REPO / "scenarios" / "class_c_72kmh.toml"

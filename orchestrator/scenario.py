@@ -61,7 +61,7 @@ from pathlib import Path
 
 from .master import SCHEMES, Link
 
-__all__ = ["Scenario", "ScenarioError", "load", "validate", "BUILTIN_FMUS", "standard_links"]
+__all__ = ["BUILTIN_FMUS", "Scenario", "ScenarioError", "load", "standard_links", "validate"]
 
 BUILTIN_FMUS = ("occupant", "full_car", "quarter_car", "road")
 ROLES = ("road", "vehicle", "occupant", "other")
@@ -189,7 +189,7 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
             fp = Path(f)
             if path is not None and not fp.is_absolute():
                 fp = Path(path).parent / fp
-            if not fp.suffix == ".fmu":
+            if fp.suffix != ".fmu":
                 P.append(f"fmus.{name}.fmu = {f!r} is neither a built-in ({', '.join(BUILTIN_FMUS)}) nor an .fmu path")
             elif not fp.is_file():
                 P.append(f"fmus.{name}.fmu: file {fp} does not exist")
@@ -394,7 +394,7 @@ def validate(sc: Scenario, fmu_paths: dict) -> list:
     for name, path in fmu_paths.items():
         try:
             _md, vs = read_variables(path)
-        except Exception as exc:
+        except Exception as exc:  # noqa: BLE001 - any unreadable FMU is one listed problem
             P.append(f"fmus.{name}: cannot read {path}: {exc}")
             continue
         variables[name] = vs

@@ -80,8 +80,21 @@ from pathlib import Path
 
 from . import scenario as scn
 
-__all__ = ["Case", "Study", "StudyError", "load", "parse", "validate_file", "flatten_results", "table_rows",
-           "write_table", "plot_study", "apply_occupant_scale", "OCCUPANT_SCALE_KEYS", "DISTRIBUTIONS"]
+__all__ = [
+    "DISTRIBUTIONS",
+    "OCCUPANT_SCALE_KEYS",
+    "Case",
+    "Study",
+    "StudyError",
+    "apply_occupant_scale",
+    "flatten_results",
+    "load",
+    "parse",
+    "plot_study",
+    "table_rows",
+    "validate_file",
+    "write_table",
+]
 
 REPO = Path(__file__).resolve().parent.parent
 SCENARIO_DIR = REPO / "scenarios"
@@ -248,9 +261,8 @@ def _check_distribution(path, spec):
         P.append(f"{where}: {kind} needs low < high, got {args!r}")
     if kind == "loguniform" and a <= 0:
         P.append(f"{where}: loguniform needs low > 0, got {args!r}")
-    if kind == "integers":
-        if not all(isinstance(x, int) for x in args) or a > b:
-            P.append(f"{where}: integers takes [low, high] integers with low <= high, got {args!r}")
+    if kind == "integers" and (not all(isinstance(x, int) for x in args) or a > b):
+        P.append(f"{where}: integers takes [low, high] integers with low <= high, got {args!r}")
     if kind == "normal" and not b > 0:
         P.append(f"{where}: normal needs a standard deviation > 0, got {args!r}")
     return P
@@ -845,7 +857,7 @@ def plot_study(study: Study, out_dir, plots=None) -> list:
         name = p.get("file") or (f"plot_{i}_{p['kind']}_{_safe(metric)}_vs_{_safe(p['x'])}"
                                  + (f"_{_safe(p['y'])}" if p["kind"] == "map" else "") + ".png")
         fig, ax = plt.subplots(figsize=(8, 5.5))
-        unit = " [m/s2]" if metric.endswith(".aw") or metric.endswith(".mtvv") else (
+        unit = " [m/s2]" if metric.endswith((".aw", ".mtvv")) else (
             " [m/s1.75]" if metric.endswith(".vdv") else "")
         if p["kind"] == "line":
             xs, numeric = _axis([r[p["x"]] for r in rows])
@@ -895,7 +907,7 @@ def plot_study(study: Study, out_dir, plots=None) -> list:
                 norm = BoundaryNorm(edges, cmap.N)
                 im = ax.pcolormesh(np.arange(len(xs) + 1) - 0.5, np.arange(len(ys) + 1) - 0.5, Z, cmap=cmap, norm=norm,
                                    shading="flat")
-                cb = fig.colorbar(im, ax=ax, ticks=[(a + b) / 2 for a, b in zip(edges[:-1], edges[1:])])
+                cb = fig.colorbar(im, ax=ax, ticks=[(a + b) / 2 for a, b in itertools.pairwise(edges)])
                 cb.ax.set_yticklabels([f"{lbl} (>= {lo:g})" for lo, _, lbl in bands], fontsize=7)
                 cb.set_label(f"{metric}{unit}: ISO 2631-1 Annex C comfort reaction")
             else:

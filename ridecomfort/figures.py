@@ -23,7 +23,7 @@ import numpy as np
 from ridecomfort._atomic import atomic_path
 from ridecomfort_core.batch import BatchOccupant
 
-__all__ = ["plot_biodynamic_responses", "plot_sensitivity", "plot_segmental_transmissibility", "peak"]
+__all__ = ["peak", "plot_biodynamic_responses", "plot_segmental_transmissibility", "plot_sensitivity"]
 
 ANGLES = (0.0, 18.0, 21.0, 24.0)
 

@@ -63,16 +63,34 @@ import numpy as np
 from ridecomfort_core.batch import N_PARAMETERS, BatchOccupant
 from ridecomfort_core.errors import ParameterError
 from ridecomfort_core.occupant import (
-    CONNECTION_GROUPS, DAMPING_BOUNDS, DEFAULT_TOTAL_MASS, LOWER_LIMB_SEGMENTS, MASS_GROUPS, SEGMENT_GROUP,
-    SEGMENTS, STIFFNESS_BOUNDS, CONNECTIONS, OccupantParameters, vector_labels,
+    CONNECTION_GROUPS,
+    CONNECTIONS,
+    DAMPING_BOUNDS,
+    DEFAULT_TOTAL_MASS,
+    LOWER_LIMB_SEGMENTS,
+    MASS_GROUPS,
+    SEGMENT_GROUP,
+    SEGMENTS,
+    STIFFNESS_BOUNDS,
+    OccupantParameters,
+    vector_labels,
 )
 
 from .targets import Target
 
 __all__ = [
-    "Parametrisation", "Objective", "FireflySettings", "FitResult", "fit", "goodness_of_fit",
-    "evaluate_configurations", "compare_with_differential_evolution", "TERMS", "STUDY_ANGLES",
-    "segment_counts", "check_constraints",
+    "STUDY_ANGLES",
+    "TERMS",
+    "FireflySettings",
+    "FitResult",
+    "Objective",
+    "Parametrisation",
+    "check_constraints",
+    "compare_with_differential_evolution",
+    "evaluate_configurations",
+    "fit",
+    "goodness_of_fit",
+    "segment_counts",
 ]
 
 #: the four Eq. (8) terms in order alpha1..alpha4
@@ -119,11 +137,13 @@ def _inactive(lower_limbs: bool) -> set:
         return set()
     out = {MASS_GROUPS.index(g) for g in ("thigh", "leg", "foot")}
     for c in CONNECTIONS:
-        if c.a in LOWER_LIMB_SEGMENTS or c.b in LOWER_LIMB_SEGMENTS:
-            # a group is inactive only if every connection of it touches a limb
-            if all(cc.a in LOWER_LIMB_SEGMENTS or cc.b in LOWER_LIMB_SEGMENTS for cc in CONNECTIONS if cc.group == c.group):
-                g = CONNECTION_GROUPS.index(c.group)
-                out.update(_NM + 6 * g + k for k in range(6))
+        touches = c.a in LOWER_LIMB_SEGMENTS or c.b in LOWER_LIMB_SEGMENTS
+        # a group is inactive only if every connection of it touches a limb
+        if touches and all(
+            cc.a in LOWER_LIMB_SEGMENTS or cc.b in LOWER_LIMB_SEGMENTS for cc in CONNECTIONS if cc.group == c.group
+        ):
+            g = CONNECTION_GROUPS.index(c.group)
+            out.update(_NM + 6 * g + k for k in range(6))
     return out
 
 

@@ -29,7 +29,7 @@ from __future__ import annotations
 import csv
 import math
 import re
-from functools import lru_cache
+from functools import cache, lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -40,23 +40,23 @@ from ridecomfort_core import iso2631 as core
 from ridecomfort_core.errors import ParameterError
 
 __all__ = [
-    "RecordError",
     "EDITION",
     "STANDARD_GRAVITY",
-    "weighting_for",
-    "k_factor",
-    "frequency_weighted",
-    "running_rms",
-    "vdv",
-    "one_third_octave_spectrum",
-    "fdp_comparison",
+    "RecordError",
     "comfort_reactions",
-    "health_guidance",
     "directive_2002_44",
     "evaluate",
     "evaluate_axes",
     "evaluate_record",
+    "fdp_comparison",
+    "frequency_weighted",
+    "health_guidance",
+    "k_factor",
+    "one_third_octave_spectrum",
+    "running_rms",
     "sampling_rate_from_time",
+    "vdv",
+    "weighting_for",
 ]
 
 EDITION = core.EDITION
@@ -98,7 +98,7 @@ class RecordError(ValueError):
 # --- reference tables -----------------------------------------------------------
 
 
-@lru_cache(maxsize=None)
+@cache
 def _table(name: str):
     path = DATA_DIR / name
     with open(path, newline="") as fh:
@@ -108,7 +108,7 @@ def _table(name: str):
     return tuple(header), tuple(rows)
 
 
-@lru_cache(maxsize=None)
+@cache
 def _axis_factors():
     _, rows = _table("iso2631_1_axis_factors.csv")
     out = {}
@@ -153,7 +153,7 @@ def k_factor(purpose: str, axis="z", location="seat"):
     return None if entry is None else entry[1]
 
 
-@lru_cache(maxsize=None)
+@cache
 def _comfort_table():
     _, rows = _table("iso2631_1_annexC_comfort.csv")
     return tuple(
@@ -162,7 +162,7 @@ def _comfort_table():
     )
 
 
-@lru_cache(maxsize=None)
+@cache
 def _fdp_table():
     header, rows = _table("iso2631_1985_fdp_boundary_vertical.csv")
     cols = [c for c in rows[0] if c != "f_Hz"]

@@ -29,7 +29,7 @@ from ridecomfort_core.batch import N_PARAMETERS, BatchOccupant
 from ridecomfort_core.errors import ParameterError
 from ridecomfort_core.occupant import MASS_GROUPS, OccupantParameters, vector_labels
 
-__all__ = ["sensitivity", "STUDY_MOST_INFLUENTIAL", "GROUP_TITLES", "stht_peak"]
+__all__ = ["GROUP_TITLES", "STUDY_MOST_INFLUENTIAL", "sensitivity", "stht_peak"]
 
 #: the study's most influential parameters on the STHT peak (its Fig. 5 text)
 STUDY_MOST_INFLUENTIAL = ("m4", "m3", "kzz4", "kzz11", "kzz12", "czz4")

@@ -34,7 +34,7 @@ import numpy as np
 
 from ridecomfort_core.errors import ParameterError
 
-__all__ = ["Target", "TargetError", "load_target", "DEFAULT_TARGET", "COLUMNS", "RESPONSES"]
+__all__ = ["COLUMNS", "DEFAULT_TARGET", "RESPONSES", "Target", "TargetError", "load_target"]
 
 DATA_DIR = Path(__file__).parent / "data"
 #: the shipped (synthetic) target
@@ -117,7 +117,7 @@ def load_target(path=None) -> Target:
     body = [(i + 1, ln) for i, ln in enumerate(lines) if ln.strip() and not ln.lstrip().startswith("#")]
     if not body:
         raise TargetError(f"target file {path} has no header row; expected columns {', '.join(COLUMNS)}")
-    header_line, header = body[0]
+    _header_line, header = body[0]
     names = [c.strip() for c in next(csv.reader([header]))]
     problems = []
     dup = sorted({c for c in names if names.count(c) > 1})

@@ -27,10 +27,17 @@ import numpy as np
 
 from .errors import ModelError, ParameterError
 from .occupant import (
-    BASES, CONNECTION_GROUPS, CONNECTIONS, LOWER_LIMB_SEGMENTS, MASS_GROUPS, SEGMENT_GROUP, SEGMENTS, rotation,
+    BASES,
+    CONNECTION_GROUPS,
+    CONNECTIONS,
+    LOWER_LIMB_SEGMENTS,
+    MASS_GROUPS,
+    SEGMENT_GROUP,
+    SEGMENTS,
+    rotation,
 )
 
-__all__ = ["BatchOccupant", "N_PARAMETERS"]
+__all__ = ["N_PARAMETERS", "BatchOccupant"]
 
 #: length of a parameter vector (10 masses + 17 x 6 connection entries)
 N_PARAMETERS = len(MASS_GROUPS) + 6 * len(CONNECTION_GROUPS)

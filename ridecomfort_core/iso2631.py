@@ -55,8 +55,8 @@ Digital design (documented choice, see ``docs/iso2631.md``)
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -65,22 +65,22 @@ from .errors import ParameterError
 __all__ = [
     "EDITION",
     "FILTER_STANDARD",
-    "WeightingParameters",
     "WEIGHTINGS",
-    "weighting_names",
-    "get_weighting",
-    "analog_sections",
-    "frequency_response",
-    "magnitude",
-    "phase_deg",
-    "design_sos",
-    "sos_frequency_response",
-    "digital_error",
     "SosFilter",
-    "WeightingFilter",
-    "WeightedMetricsAccumulator",
     "ThirdOctaveBands",
+    "WeightedMetricsAccumulator",
+    "WeightingFilter",
+    "WeightingParameters",
+    "analog_sections",
+    "design_sos",
+    "digital_error",
+    "frequency_response",
+    "get_weighting",
+    "magnitude",
     "one_third_octave_bands",
+    "phase_deg",
+    "sos_frequency_response",
+    "weighting_names",
 ]
 
 EDITION = "ISO 2631-1:1997 (incl. Amd 1:2010)"
@@ -194,9 +194,9 @@ def get_weighting(name) -> WeightingParameters:
     if isinstance(name, WeightingParameters):
         return name
     key = str(name).strip()
-    for k in WEIGHTINGS:
+    for k, w in WEIGHTINGS.items():
         if k.lower() == key.lower():
-            return WEIGHTINGS[k]
+            return w
     raise ParameterError(f"unknown frequency weighting {name!r}; known: {', '.join(WEIGHTINGS)}")
 
 
@@ -212,7 +212,7 @@ def analog_sections(name) -> list:
     carried by the low-pass.
     """
     p = get_weighting(name)
-    w = lambda f: 2.0 * math.pi * f  # noqa: E731
+    w = lambda f: 2.0 * math.pi * f
     secs = []
     w1 = w(p.f1)
     secs.append((np.array([1.0, 0.0, 0.0]), np.array([1.0, w1 / Q1, w1 * w1])))

@@ -18,15 +18,16 @@ only inside the linear algebra.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+
 import numpy as np
 
 from .errors import ModelError
 
 __all__ = [
+    "PolynomialInputStepper",
     "SecondOrderSystem",
     "StateSpace",
     "expm",
-    "PolynomialInputStepper",
     "frequency_response",
 ]
 

@@ -35,10 +35,20 @@ from .errors import ModelError, ParameterError
 from .linear import SecondOrderSystem, StateSpace
 
 __all__ = [
-    "SEGMENTS", "MASS_GROUPS", "SEGMENT_GROUP", "CONNECTIONS", "CONNECTION_GROUPS",
-    "BASES", "LOWER_LIMB_SEGMENTS", "STIFFNESS_BOUNDS", "DAMPING_BOUNDS",
-    "ContactParameters", "OccupantParameters", "OccupantModel",
-    "rotation", "DEFAULT_TOTAL_MASS",
+    "BASES",
+    "CONNECTIONS",
+    "CONNECTION_GROUPS",
+    "DAMPING_BOUNDS",
+    "DEFAULT_TOTAL_MASS",
+    "LOWER_LIMB_SEGMENTS",
+    "MASS_GROUPS",
+    "SEGMENTS",
+    "SEGMENT_GROUP",
+    "STIFFNESS_BOUNDS",
+    "ContactParameters",
+    "OccupantModel",
+    "OccupantParameters",
+    "rotation",
 ]
 
 DEFAULT_TOTAL_MASS = 77.3  # [kg] the study's passenger
@@ -264,7 +274,7 @@ class OccupantParameters:
         return np.array(v, dtype=float)
 
     @classmethod
-    def from_vector(cls, v, name="unnamed", source="", notes=None) -> "OccupantParameters":
+    def from_vector(cls, v, name="unnamed", source="", notes=None) -> OccupantParameters:
         v = np.asarray(v, dtype=float)
         n = len(MASS_GROUPS) + 6 * len(CONNECTION_GROUPS)
         if v.shape != (n,):
@@ -276,7 +286,7 @@ class OccupantParameters:
             contacts[g] = ContactParameters(*v[o:o + 6])
         return cls(masses, contacts, name=name, source=source, notes=notes or {})
 
-    def with_updates(self, **kw) -> "OccupantParameters":
+    def with_updates(self, **kw) -> OccupantParameters:
         return replace(self, **kw)
 
 

@@ -32,6 +32,7 @@ header and in ``/work/shared/reference/README.md``).
 from __future__ import annotations
 
 import inspect
+import itertools
 import math
 from types import MappingProxyType
 
@@ -178,7 +179,7 @@ def octave_bands(n_min: float, n_max: float) -> list:
     if len(edges) > 1 and n_max / edges[-1] < math.sqrt(2):
         edges.pop()
     edges.append(n_max)
-    return list(zip(edges[:-1], edges[1:]))
+    return list(itertools.pairwise(edges))
 
 
 # --- spatial profiles -----------------------------------------------------------

@@ -52,5 +52,5 @@ def test_plot_and_modes(tmp_path, capsys):
 
 def test_module_entry_point():
     r = subprocess.run([sys.executable, "-m", "orchestrator", "response", "--points", "3"],
-                       capture_output=True, text=True, timeout=120)
+                       capture_output=True, text=True, timeout=120, check=False)
     assert r.returncode == 0 and "STHT peak" in r.stdout

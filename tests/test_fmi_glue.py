@@ -5,6 +5,7 @@ the stepper and the slave adapter."""
 
 from __future__ import annotations
 
+import itertools
 import sys
 from pathlib import Path
 
@@ -15,9 +16,9 @@ from scipy.integrate import solve_ivp
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "fmus"))
 
-from ridecomfort_fmi import ExactLinearStepper, InputExtension  # noqa: E402
+from ridecomfort_fmi import ExactLinearStepper, InputExtension
 
-from ridecomfort_core.linear import StateSpace  # noqa: E402
+from ridecomfort_core.linear import StateSpace
 
 # base-excited 1-DOF oscillator: q'' = -(k/m)(q - y) - (c/m)(q' - y'); w = [y, y']
 WN2, C2 = (2 * np.pi * 3.0) ** 2, 2 * 0.2 * (2 * np.pi * 3.0)
@@ -63,7 +64,7 @@ def test_hermite_steps_are_exact_for_a_quintic_input_across_step_size_changes():
     u[...] = _raw(p, dp, ddp, 0.0)
     u = st.step(0.0, times[1], u)
     x = st.x.copy()  # the Taylor first step is not exact for a quintic: follow the reference from here
-    for t0, t1 in zip(times[1:-1], times[2:]):
+    for t0, t1 in itertools.pairwise(times[1:]):  # the first step (Taylor) is taken above
         u[...] = _raw(p, dp, ddp, t0)
         u = st.step(t0, t1 - t0, u)
         x = _reference(x, t0, t1, p, dp)

@@ -6,14 +6,24 @@ import pytest
 from numpy.testing import assert_allclose
 
 from ridecomfort.identification import (
-    FireflySettings, Objective, Parametrisation, check_constraints, compare_with_differential_evolution,
-    evaluate_configurations, fit, goodness_of_fit,
+    FireflySettings,
+    Objective,
+    Parametrisation,
+    check_constraints,
+    compare_with_differential_evolution,
+    evaluate_configurations,
+    fit,
+    goodness_of_fit,
 )
 from ridecomfort.params import load_parameters
 from ridecomfort.targets import Target, load_target
 from ridecomfort_core.errors import ParameterError
 from ridecomfort_core.occupant import (
-    CONNECTIONS, DAMPING_BOUNDS, STIFFNESS_BOUNDS, OccupantModel, OccupantParameters,
+    CONNECTIONS,
+    DAMPING_BOUNDS,
+    STIFFNESS_BOUNDS,
+    OccupantModel,
+    OccupantParameters,
 )
 
 START = load_parameters("initial")

@@ -60,7 +60,7 @@ def test_sine_gives_A_W_over_sqrt2(name):
     picks = [i for i, f in enumerate(f_tab) if lo * 0.99 <= f <= hi * 1.01][::4]
     assert len(picks) >= 5
     for i in picks:
-        x, T = _sine(f_tab[i], A, fs, settle=10.0)
+        x, _T = _sine(f_tab[i], A, fs, settle=10.0)
         r = ev.evaluate(x, fs, weighting=name, discard_s=10.0)
         assert_allclose(r["aw"], A * w_tab[i] / math.sqrt(2), rtol=RTOL_1K, err_msg=f"{name} at {f_tab[i]} Hz")
         # and against the analog definition itself
@@ -72,7 +72,7 @@ def test_sine_motion_sickness_weighting():
     fs = 20.0
     for f, w in zip(f_tab, w_tab):
         if 0.1 <= f <= 0.5:
-            x, T = _sine(f, 1.0, fs, settle=120.0, cycles_time=200.0)
+            x, _T = _sine(f, 1.0, fs, settle=120.0, cycles_time=200.0)
             r = ev.evaluate(x, fs, weighting="Wf", discard_s=120.0)
             assert_allclose(r["aw"], w / math.sqrt(2), rtol=1e-3 + 1e-4)
 
@@ -197,7 +197,7 @@ def test_axis_factors_match_the_csv():
 
 def test_vibration_total_value_two_axes():
     fs, f = 1000.0, 4.0
-    ax_, T = _sine(f, 1.0, fs, settle=10.0)
+    ax_, _T = _sine(f, 1.0, fs, settle=10.0)
     az_, _ = _sine(f, 0.8, fs, settle=10.0, phase=1.0)
     r = ev.evaluate_axes({"x": ax_, "z": az_}, fs, exposure_hours=4.0, discard_s=10.0)
     awx = core.magnitude("Wd", f)[0] / math.sqrt(2)
@@ -248,7 +248,7 @@ def test_health_zones_match_the_csv():
 
 def test_health_vdv_is_scaled_to_the_exposure():
     fs, f, A = 1000.0, 5.0, 1.2
-    x, T = _sine(f, A, fs, settle=10.0)
+    x, _T = _sine(f, A, fs, settle=10.0)
     r = ev.evaluate(x, fs, discard_s=10.0, exposure_hours=2.0)
     W = core.magnitude("Wk", f)[0]
     # a steady sine for the whole exposure: VDV = A W (3 T_exp / 8)^(1/4)

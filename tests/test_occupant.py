@@ -7,7 +7,12 @@ import pytest
 from ridecomfort.params import load_parameters
 from ridecomfort_core.linear import PolynomialInputStepper, frequency_response
 from ridecomfort_core.occupant import (
-    CONNECTIONS, SEGMENTS, ContactParameters, OccupantModel, OccupantParameters, rotation,
+    CONNECTIONS,
+    SEGMENTS,
+    ContactParameters,
+    OccupantModel,
+    OccupantParameters,
+    rotation,
 )
 
 

@@ -44,7 +44,7 @@ def fmus(built_fmus):
 def test_quarter_car_closed_form(built_fmus):
     """Road -> quarter car (no occupant): steady seat amplitude equals the
     closed-form 2-DOF base-excitation response, written out by hand."""
-    from ridecomfort_core.vehicle import QuarterCarParameters, SET_A
+    from ridecomfort_core.vehicle import SET_A, QuarterCarParameters
 
     p = QuarterCarParameters.from_full_car(SET_A, "front")
     f0, A = 2.0, 0.01
@@ -142,7 +142,7 @@ def test_failure_mid_run_keeps_marked_partial_result(tmp_path):
     d["experiment"]["stop"] = 4.0
     d["road"]["bump_height"] = 1e306
     sc = scn.parse(d, SCEN / "speed_bump.toml")
-    res, summary = run_scenario(sc, tmp_path, progress=False, echo=False)
+    res, _summary = run_scenario(sc, tmp_path, progress=False, echo=False)
     assert not res.complete
     assert "t = " in res.error and ("vehicle" in res.error or "road" in res.error)
     # the failing instance's own message (three FMUs in one process: each message reaches its instance)
@@ -156,7 +156,7 @@ def test_failure_mid_run_keeps_marked_partial_result(tmp_path):
 
 def test_interrupt_keeps_partial_and_exit_code(tmp_path, monkeypatch):
     sc = short("harmonic_5hz", 2.0)
-    res, summary = run_scenario(sc, tmp_path, progress=False, echo=False, abort_after=500)
+    res, _summary = run_scenario(sc, tmp_path, progress=False, echo=False, abort_after=500)
     assert not res.complete and "interrupted" in res.error and res.steps == 500
     data = np.loadtxt(tmp_path / "results.partial.csv", delimiter=",", skiprows=1)
     assert data.shape[0] == 501  # t0 plus the 500 finished steps
@@ -165,7 +165,7 @@ def test_interrupt_keeps_partial_and_exit_code(tmp_path, monkeypatch):
 
 def test_run_outputs_and_determinism(tmp_path):
     sc = short("class_c_72kmh", 3.0)
-    res1, summary = run_scenario(sc, tmp_path / "a", progress=False, echo=False)
+    res1, _summary = run_scenario(sc, tmp_path / "a", progress=False, echo=False)
     res2, _ = run_scenario(sc, tmp_path / "b", progress=False, echo=False)
     assert res1.complete and res2.complete
     for k in res1.columns:

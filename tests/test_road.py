@@ -4,6 +4,7 @@ measured profiles, the scalar and vector evaluation paths."""
 from __future__ import annotations
 
 import csv
+import itertools
 import math
 from pathlib import Path
 
@@ -59,7 +60,7 @@ def test_band_variance_closed_form_matches_quadrature():
 def test_octave_bands_tile_the_range():
     bands = rd.octave_bands(0.011, 2.83)
     assert bands[0][0] == 0.011 and bands[-1][1] == 2.83
-    for (a, b), (c, _) in zip(bands[:-1], bands[1:]):
+    for (a, b), (c, _) in itertools.pairwise(bands):
         assert b == c
     for lo, hi in bands:
         assert 1.4 < hi / lo < 2.9  # octaves, the last possibly widened by a short fragment

@@ -301,7 +301,7 @@ def _plot(path, results, series, fs, t0, combined):
         v = np.array([np.nan if x is None else x for x in b["rms"]])
         ax2.loglog(f, v, "o-", ms=3, label=f"{c} (unweighted)")
         if r.get("fdp_1985") and not drawn:
-            f_tab, hours, levels, cols, _ = iso._fdp_table()
+            f_tab, _hours, levels, cols, _ = iso._fdp_table()
             for j, name in enumerate(cols):
                 if name in ("24h", "16h", "8h", "4h", "1h"):
                     ax2.loglog(f_tab, levels[:, j], "--", lw=0.8, color="grey")

@@ -35,7 +35,7 @@ def run(args) -> int:
         import tomllib
         with open(path, "rb") as fh:
             doc = tomllib.load(fh)
-    except Exception as exc:
+    except Exception as exc:  # noqa: BLE001 - unreadable or not TOML: reported, exit 1
         print(f"{path}: not valid TOML: {exc}", file=sys.stderr)
         return 1
     if "study" in doc:
