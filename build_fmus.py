@@ -217,7 +217,9 @@ def read_build_info(path) -> dict:
 # --- private module names inside an FMU --------------------------------------------------
 
 
-_IMPORT = re.compile(r"^(?P<indent>[ \t]*)(?P<kw>from|import)[ \t]+(?P<mod>ridecomfort_core|ridecomfort_fmi)\b", re.MULTILINE)
+_IMPORT = re.compile(
+    r"^(?P<indent>[ \t]*)(?P<kw>from|import)[ \t]+(?P<mod>ridecomfort_core|ridecomfort_fmi)\b", re.MULTILINE
+)
 
 
 def bundle_modules(name: str) -> tuple:
@@ -240,6 +242,7 @@ def rewrite_imports(text: str, core_pkg: str, glue_mod: str, where: str, problem
     bundled file at the private names; a form that cannot be rewritten
     safely (a bare ``import x`` binds the name the code then uses) is a
     problem."""
+
     def sub(m):
         new = core_pkg if m.group("mod") == "ridecomfort_core" else glue_mod
         return f"{m.group('indent')}{m.group('kw')} {new}"

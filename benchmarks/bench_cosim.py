@@ -35,16 +35,22 @@ def main():
     res = simulate(sc, paths, echo=False)
     t_ref, ref, wall_ref = simulate_reference(sc, paths)
     c = compare(sc, res, t_ref, ref)
-    print(f"orchestrator (FMPy, 3 FMUs, {sc.step * 1e3:g} ms, {sc.stop:g} s): {res.wall_time:.2f} s wall "
-          f"({res.wall_time / res.steps * 1e6:.0f} us per communication step)")
-    print(f"monolithic reference (numpy, exact stepping):       {wall_ref:.2f} s wall; "
-          f"orchestrator / reference = {res.wall_time / wall_ref:.1f}x (target <= 20x)")
+    print(
+        f"orchestrator (FMPy, 3 FMUs, {sc.step * 1e3:g} ms, {sc.stop:g} s): {res.wall_time:.2f} s wall "
+        f"({res.wall_time / res.steps * 1e6:.0f} us per communication step)"
+    )
+    print(
+        f"monolithic reference (numpy, exact stepping):       {wall_ref:.2f} s wall; "
+        f"orchestrator / reference = {res.wall_time / wall_ref:.1f}x (target <= 20x)"
+    )
     if available():
         with tempfile.TemporaryDirectory() as d:
             ssp = export_ssp(sc, paths, Path(d) / "ride.ssp")
             t_lc, lc, wall_lc = run_ssp(ssp, sc.stop, sc.step, ["occupant.head_az"])
-        print(f"libcosim (same FMUs via SSP, same step):            {wall_lc:.2f} s wall; "
-              f"libcosim / orchestrator = {wall_lc / res.wall_time:.2f}x (target >= 3x)")
+        print(
+            f"libcosim (same FMUs via SSP, same step):            {wall_lc:.2f} s wall; "
+            f"libcosim / orchestrator = {wall_lc / res.wall_time:.2f}x (target >= 3x)"
+        )
         a_lc = weighted_rms(t_lc, lc["occupant.head_az"], sc.iso2631["discard_initial"])
         a_o = weighted_rms(res.time, res.columns["occupant.head_az"], sc.iso2631["discard_initial"])
         print(f"head a_w: libcosim {a_lc:.4f}, orchestrator {a_o:.4f} m/s2 ({100 * (a_lc - a_o) / a_o:+.3f} %)")

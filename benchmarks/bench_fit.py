@@ -36,21 +36,25 @@ def main():
     fa = fit(target, start, settings=settings, seed=args.seed)
     fa_cpu = time.process_time() - c0
     g = fa.gof
-    print(f"firefly   swarm 100 x 50 iterations: {fa.seconds:6.1f} s wall, {fa_cpu:6.1f} s CPU (target < 60 s), "
-          f"{fa.evaluations} evaluations, "
-          f"GOF overall {g['overall']:.4f} (STHT mag {g['stht_magnitude']:.4f}, phase {g['stht_phase']:.4f}; "
-          f"AM mag {g['apparent_mass_magnitude']:.4f}, phase {g['apparent_mass_phase']:.4f}), "
-          f"objective {fa.objective:.3e}")
+    print(
+        f"firefly   swarm 100 x 50 iterations: {fa.seconds:6.1f} s wall, {fa_cpu:6.1f} s CPU (target < 60 s), "
+        f"{fa.evaluations} evaluations, "
+        f"GOF overall {g['overall']:.4f} (STHT mag {g['stht_magnitude']:.4f}, phase {g['stht_phase']:.4f}; "
+        f"AM mag {g['apparent_mass_magnitude']:.4f}, phase {g['apparent_mass_phase']:.4f}), "
+        f"objective {fa.objective:.3e}"
+    )
 
     c0 = time.process_time()
     de = compare_with_differential_evolution(target, start, settings=settings, seed=args.seed)
     de_cpu = time.process_time() - c0
     g = de.gof
-    print(f"diff. ev. population 100, 50 gen.:  {de.seconds:6.1f} s wall, {de_cpu:6.1f} s CPU,                 "
-          f"{de.evaluations} evaluations, "
-          f"GOF overall {g['overall']:.4f} (STHT mag {g['stht_magnitude']:.4f}, phase {g['stht_phase']:.4f}; "
-          f"AM mag {g['apparent_mass_magnitude']:.4f}, phase {g['apparent_mass_phase']:.4f}), "
-          f"objective {de.objective:.3e}")
+    print(
+        f"diff. ev. population 100, 50 gen.:  {de.seconds:6.1f} s wall, {de_cpu:6.1f} s CPU,                 "
+        f"{de.evaluations} evaluations, "
+        f"GOF overall {g['overall']:.4f} (STHT mag {g['stht_magnitude']:.4f}, phase {g['stht_phase']:.4f}; "
+        f"AM mag {g['apparent_mass_magnitude']:.4f}, phase {g['apparent_mass_phase']:.4f}), "
+        f"objective {de.objective:.3e}"
+    )
 
     # baseline: single-model responses in a Python loop, perturbed sets as a swarm would give
     n = fa.evaluations // (10 if args.quick else 1)
@@ -69,12 +73,18 @@ def main():
     t_loop = (time.perf_counter() - t0) * (fa.evaluations / n)
     c_loop = (time.process_time() - c0) * (fa.evaluations / n)
     note = " (1/10 timed, scaled)" if args.quick else ""
-    print(f"baseline: {fa.evaluations} single-model OccupantModel.response calls in a loop: {t_loop:6.1f} s wall, "
-          f"{c_loop:6.1f} s CPU{note}")
-    print(f"ratio baseline loop / whole firefly run: {t_loop / fa.seconds:.2f}x wall, {c_loop / fa_cpu:.2f}x CPU "
-          "(CPU time is the steadier figure on a shared machine)")
-    print(f"firefly vs differential evolution at {fa.evaluations} evaluations: objective "
-          f"{fa.objective:.3e} vs {de.objective:.3e}, GOF {fa.gof['overall']:.4f} vs {de.gof['overall']:.4f}")
+    print(
+        f"baseline: {fa.evaluations} single-model OccupantModel.response calls in a loop: {t_loop:6.1f} s wall, "
+        f"{c_loop:6.1f} s CPU{note}"
+    )
+    print(
+        f"ratio baseline loop / whole firefly run: {t_loop / fa.seconds:.2f}x wall, {c_loop / fa_cpu:.2f}x CPU "
+        "(CPU time is the steadier figure on a shared machine)"
+    )
+    print(
+        f"firefly vs differential evolution at {fa.evaluations} evaluations: objective "
+        f"{fa.objective:.3e} vs {de.objective:.3e}, GOF {fa.gof['overall']:.4f} vs {de.gof['overall']:.4f}"
+    )
 
 
 if __name__ == "__main__":

@@ -82,8 +82,17 @@ def measure(paths: dict, steps: int, repeats: int, h: float = 1e-3) -> dict:
             values = [1e-3] * len(in_refs)
             if in_refs:
                 inst.slave.setReal(in_refs, values)
-            runs[name] = {"slave": inst.slave, "in": in_refs, "out": out_refs, "values": values, "k": 0,
-                          "step": math.inf, "exchange": math.inf, "inputs": len(ins), "outputs": len(outs)}
+            runs[name] = {
+                "slave": inst.slave,
+                "in": in_refs,
+                "out": out_refs,
+                "values": values,
+                "k": 0,
+                "step": math.inf,
+                "exchange": math.inf,
+                "inputs": len(ins),
+                "outputs": len(outs),
+            }
         for _ in range(repeats):
             for r in runs.values():
                 slave, in_refs, out_refs, values, k = r["slave"], r["in"], r["out"], r["values"], r["k"]
@@ -102,8 +111,15 @@ def measure(paths: dict, steps: int, repeats: int, h: float = 1e-3) -> dict:
                     k += 1
                 r["exchange"] = min(r["exchange"], (time.perf_counter() - t0) / steps)
                 r["k"] = k
-    return {name: {"do_step_us": r["step"] * 1e6, "exchange_us": r["exchange"] * 1e6, "inputs": r["inputs"],
-                   "outputs": r["outputs"]} for name, r in runs.items()}
+    return {
+        name: {
+            "do_step_us": r["step"] * 1e6,
+            "exchange_us": r["exchange"] * 1e6,
+            "inputs": r["inputs"],
+            "outputs": r["outputs"],
+        }
+        for name, r in runs.items()
+    }
 
 
 def main(argv=None) -> int:

@@ -35,7 +35,7 @@ def synthetic(n, fs, seed=0):
     t = np.arange(n) / fs
     a += 0.4 * np.sin(2 * np.pi * 5.0 * t)
     for k in rng.integers(0, n - 500, size=20):
-        a[k:k + 250] += 5.0 * np.sin(2 * np.pi * 4.0 * np.arange(250) / fs)
+        a[k : k + 250] += 5.0 * np.sin(2 * np.pi * 4.0 * np.arange(250) / fs)
     return a
 
 
@@ -58,17 +58,21 @@ def main():
     a = synthetic(n, fs)
     ev.evaluate(a[: int(10 * fs)], fs)  # warm the filter-design cache and imports
 
-    t_all, r = best(lambda: ev.evaluate(a, fs, weighting="Wk", axis="z", location="seat", exposure_hours=8.0),
-                    args.repeat)
+    t_all, r = best(
+        lambda: ev.evaluate(a, fs, weighting="Wk", axis="z", location="seat", exposure_hours=8.0), args.repeat
+    )
     t_conv, _run = best(lambda: np.sqrt(np.convolve(a * a, np.full(1000, 1e-3), "valid")), args.repeat)
     t_rms, _ = best(lambda: np.sqrt(np.mean(a * a)), args.repeat)
     print(f"record: {n} samples at {fs:g} Hz ({args.hours:g} h), synthetic; best of {args.repeat}")
     print(f"all ISO 2631-1 metrics (evaluate):           {t_all:7.3f} s   (target < 5 s)")
-    print(f"baseline np.convolve 1 s running r.m.s.:     {t_conv:7.3f} s   -> ratio all/baseline = "
-          f"{t_all / t_conv:.2f}")
+    print(
+        f"baseline np.convolve 1 s running r.m.s.:     {t_conv:7.3f} s   -> ratio all/baseline = {t_all / t_conv:.2f}"
+    )
     print(f"plain numpy r.m.s. (np.sqrt(np.mean(a**2))): {t_rms:7.3f} s   -> ratio all/plain = {t_all / t_rms:.0f}")
-    print(f"a_w {r['aw']:.4f} m/s2, VDV {r['vdv']:.3f} m/s1.75, MTVV {r['mtvv']:.4f}, crest {r['crest_factor']:.2f}, "
-          f"comfort {r['comfort']}, FDP governing {r['fdp_1985']['governing']['allowed_exposure']}")
+    print(
+        f"a_w {r['aw']:.4f} m/s2, VDV {r['vdv']:.3f} m/s1.75, MTVV {r['mtvv']:.4f}, crest {r['crest_factor']:.2f}, "
+        f"comfort {r['comfort']}, FDP governing {r['fdp_1985']['governing']['allowed_exposure']}"
+    )
     print(f"warnings: {len(r['warnings'])}")
 
     print("\ndigital weighting error vs Annex A (method 'matched'; bilinear in brackets), max over the range:")
@@ -79,12 +83,16 @@ def main():
         for w in names:
             e = core.digital_error(w, fs_)
             b = core.digital_error(w, fs_, method="bilinear")
-            cells.append(f"{100 * e['max_magnitude_error']:.3f}% {e['max_phase_error_deg']:.2f}d "
-                         f"({100 * b['max_magnitude_error']:.2f}%)")
+            cells.append(
+                f"{100 * e['max_magnitude_error']:.3f}% {e['max_phase_error_deg']:.2f}d "
+                f"({100 * b['max_magnitude_error']:.2f}%)"
+            )
         print(f"{fs_:7g}  " + "  ".join(f"{c:>22s}" for c in cells))
     e = core.digital_error("Wh", 5000.0)
-    print(f"Wh (hand-arm, 6.3-1250 Hz) at 5 kHz: {100 * e['max_magnitude_error']:.3f} %, "
-          f"{e['max_phase_error_deg']:.2f} deg")
+    print(
+        f"Wh (hand-arm, 6.3-1250 Hz) at 5 kHz: {100 * e['max_magnitude_error']:.3f} %, "
+        f"{e['max_phase_error_deg']:.2f} deg"
+    )
 
 
 if __name__ == "__main__":

@@ -32,12 +32,16 @@ sys.path.insert(0, str(ROOT))
 def make_study(rides: int, duration: float):
     from orchestrator import study as S
 
-    return S.parse({"study": {
-        "title": f"bench: {rides} rides of {duration:g} s",
-        "base": "class_c_72kmh",
-        "set": {"experiment.stop": float(duration), "iso2631.discard_initial": min(2.0, duration / 2)},
-        "grid": {"road.seed": list(range(1, rides + 1))},
-    }})
+    return S.parse(
+        {
+            "study": {
+                "title": f"bench: {rides} rides of {duration:g} s",
+                "base": "class_c_72kmh",
+                "set": {"experiment.stop": float(duration), "iso2631.discard_initial": min(2.0, duration / 2)},
+                "grid": {"road.seed": list(range(1, rides + 1))},
+            }
+        }
+    )
 
 
 def main(argv=None) -> int:
@@ -62,8 +66,10 @@ def main(argv=None) -> int:
     # build once, outside the timings, and keep one copy: all four runs use the same files
     # even if build/fmus is rebuilt meanwhile
     fmu_files, digests = snapshot_fmus(resolve_study_fmus(st, st.cases), keep.name)
-    print(f"{args.rides} rides of {args.duration:g} s simulated (1 ms step, 3 FMUs), "
-          f"{os.cpu_count()} CPUs, load average before: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print(
+        f"{args.rides} rides of {args.duration:g} s simulated (1 ms step, 3 FMUs), "
+        f"{os.cpu_count()} CPUs, load average before: {', '.join(f'{x:.2f}' for x in os.getloadavg())}"
+    )
     results = {}
     tables = {}
     with tempfile.TemporaryDirectory(prefix="bench_sweep_") as tmp:
@@ -86,31 +92,43 @@ def main(argv=None) -> int:
                 results[(kind, w)] = wall
                 tables[(kind, w)] = (out / "cases.csv").read_text()
                 rate = s["ran"] / wall * 60
-                print(f"{kind:5s} {w} worker(s): {s['ok']:3d} ok {s['failed']:2d} failed in {wall:7.2f} s = "
-                      f"{rate:6.1f} cases/min  (per case: {case / max(1, s['ran']):.2f} s in the worker, "
-                      f"{sim / max(1, s['ran']):.2f} s co-simulating, {cpu / max(1, s['ran']):.2f} s CPU; "
-                      f"CPU share of {w} core(s) over the run: {cpu / (wall * w):.0%}"
-                      + (f"; cluster start-up {startup:.1f} s, not counted" if kind == "dask" else "") + ")")
+                print(
+                    f"{kind:5s} {w} worker(s): {s['ok']:3d} ok {s['failed']:2d} failed in {wall:7.2f} s = "
+                    f"{rate:6.1f} cases/min  (per case: {case / max(1, s['ran']):.2f} s in the worker, "
+                    f"{sim / max(1, s['ran']):.2f} s co-simulating, {cpu / max(1, s['ran']):.2f} s CPU; "
+                    f"CPU share of {w} core(s) over the run: {cpu / (wall * w):.0%}"
+                    + (f"; cluster start-up {startup:.1f} s, not counted" if kind == "dask" else "")
+                    + ")"
+                )
     print()
     for kind in args.executors:
         base = results.get((kind, min(args.workers)))
         for w in args.workers:
             if w != min(args.workers) and base:
                 sp = base / results[(kind, w)]
-                print(f"speed-up {kind} {w} vs {min(args.workers)} worker(s): {sp:.2f}x"
-                      + ("  (target >= 1.7x)" if w == 2 and min(args.workers) == 1 else ""))
+                print(
+                    f"speed-up {kind} {w} vs {min(args.workers)} worker(s): {sp:.2f}x"
+                    + ("  (target >= 1.7x)" if w == 2 and min(args.workers) == 1 else "")
+                )
     if ("local", 1) in results and ("dask", 1) in results:
         print(f"dask / local, 1 worker: {results[('local', 1)] / results[('dask', 1)]:.2f}x")
     same = len(set(tables.values())) == 1
     if not same:
         import csv
         import io
+
         ref_key = next(iter(tables))
         ref = list(csv.reader(io.StringIO(tables[ref_key])))
         for key, t in tables.items():
             rows = list(csv.reader(io.StringIO(t)))
-            diff = sorted({ref[0][j] for i in range(1, min(len(ref), len(rows)))
-                           for j in range(len(ref[0])) if ref[i][j] != rows[i][j]})
+            diff = sorted(
+                {
+                    ref[0][j]
+                    for i in range(1, min(len(ref), len(rows)))
+                    for j in range(len(ref[0]))
+                    if ref[i][j] != rows[i][j]
+                }
+            )
             if diff:
                 print(f"{key} differs from {ref_key} in {len(diff)} column(s), e.g. {', '.join(diff[:5])}")
     any_failed = any(",failed," in t for t in tables.values())

@@ -539,8 +539,11 @@ class SlaveAdapter:
             raise _Refused(f"the FMU state belongs to {state.get('fmu')!r}, not to {type(self.slave).__name__!r}")
         if state.get("variables") != [p.name for p in self.ports]:
             raise _Refused("the FMU state was taken from another version of this FMU (its variables differ)")
-        missing = [k for k in ("values", "u", "time", "initialised", "in_init", "failed", "after_step", "engine")
-                   if k not in state]
+        missing = [
+            k
+            for k in ("values", "u", "time", "initialised", "in_init", "failed", "after_step", "engine")
+            if k not in state
+        ]
         if missing:
             raise _Refused(f"the FMU state lacks {', '.join(missing)}")
         if len(state["u"]) != len(self.input_names) or set(state["values"]) != set(self.values):

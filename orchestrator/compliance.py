@@ -647,8 +647,12 @@ def _random_calls(inst, rng, n_calls, h):
             call("fmi2GetReal", inst.slave.getReal, refs)
         elif r < 0.8 and params:
             v = rng.choice(params)
-            setter = {"Real": (inst.slave.setReal, [-1.0, 1e9, 0.5]), "Integer": (inst.slave.setInteger, [-5, 7]),
-                      "Boolean": (inst.slave.setBoolean, [True, False]), "String": (inst.slave.setString, ["x", ""])}
+            setter = {
+                "Real": (inst.slave.setReal, [-1.0, 1e9, 0.5]),
+                "Integer": (inst.slave.setInteger, [-5, 7]),
+                "Boolean": (inst.slave.setBoolean, [True, False]),
+                "String": (inst.slave.setString, ["x", ""]),
+            }
             fn, choices = setter[v.type]
             call(f"fmi2Set{v.type}({v.name})", fn, [v.valueReference], [rng.choice(choices)])
         elif r < 0.9 and cs.canGetAndSetFMUstate:

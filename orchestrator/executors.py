@@ -71,15 +71,27 @@ class ExecutorError(ValueError):
 def case_spec(study, case) -> dict:
     """Everything a worker needs for one case (picklable, no paths to the
     study's folder other than the scenario's own for relative references)."""
-    return {"case_id": case.case_id, "index": case.index, "values": case.values, "document": case.document,
-            "derived": case.derived, "fingerprint": case.fingerprint,
-            "scenario_path": str(study.scenario_path) if study.scenario_path else None}
+    return {
+        "case_id": case.case_id,
+        "index": case.index,
+        "values": case.values,
+        "document": case.document,
+        "derived": case.derived,
+        "fingerprint": case.fingerprint,
+        "scenario_path": str(study.scenario_path) if study.scenario_path else None,
+    }
 
 
 def _base_record(spec) -> dict:
-    return {"case_id": spec["case_id"], "index": spec["index"], "values": spec["values"],
-            "derived": spec.get("derived", {}), "fingerprint": spec["fingerprint"], "status": "failed",
-            "error": None}
+    return {
+        "case_id": spec["case_id"],
+        "index": spec["index"],
+        "values": spec["values"],
+        "derived": spec.get("derived", {}),
+        "fingerprint": spec["fingerprint"],
+        "status": "failed",
+        "error": None,
+    }
 
 
 def failed_record(spec, error: str, tb: str | None = None) -> dict:
@@ -139,8 +151,15 @@ def run_case(spec: dict, fmu_files: dict) -> dict:
 
 #: modules the fork server imports once, so that a case process starts without paying
 #: for them (about 1.8 s per process, mostly scipy.signal, when spawned)
-PRELOAD = ["numpy", "scipy.signal", "fmpy.fmi2", "ridecomfort.iso2631", "orchestrator.run",
-           "orchestrator.study", "orchestrator.executors"]
+PRELOAD = [
+    "numpy",
+    "scipy.signal",
+    "fmpy.fmi2",
+    "ridecomfort.iso2631",
+    "orchestrator.run",
+    "orchestrator.study",
+    "orchestrator.executors",
+]
 
 
 def _local_task(runner, spec, fmu_files, environ):
@@ -189,8 +208,10 @@ class LocalExecutor:
         methods = multiprocessing.get_all_start_methods()
         self.start_method = start_method or ("forkserver" if "forkserver" in methods else "spawn")
         if self.start_method not in ("forkserver", "spawn") or self.start_method not in methods:
-            raise ValueError(f"start method must be one of {', '.join(m for m in ('forkserver', 'spawn') if m in methods)}, "
-                             f"got {self.start_method!r}")
+            raise ValueError(
+                f"start method must be one of {', '.join(m for m in ('forkserver', 'spawn') if m in methods)}, "
+                f"got {self.start_method!r}"
+            )
 
     def describe(self) -> str:
         return f"local process pool, {self.workers} worker(s), {self.start_method}, one case per process"
@@ -214,8 +235,9 @@ class LocalExecutor:
 
         ctx = self._context()
         broken = []
-        pool = ProcessPoolExecutor(max_workers=min(self.workers, max(1, len(specs))), mp_context=ctx,
-                                   max_tasks_per_child=1)
+        pool = ProcessPoolExecutor(
+            max_workers=min(self.workers, max(1, len(specs))), mp_context=ctx, max_tasks_per_child=1
+        )
         try:
             env = dict(os.environ)
             futs = {pool.submit(_local_task, runner, s, fmu_files, env): s for s in specs}
@@ -239,8 +261,9 @@ class LocalExecutor:
                 try:
                     yield solo.submit(_local_task, runner, s, fmu_files, dict(os.environ)).result()
                 except BrokenProcessPool:
-                    yield failed_record(s, "the worker process running this case died (a crash in an FMU "
-                                           "or the interpreter); no result")
+                    yield failed_record(
+                        s, "the worker process running this case died (a crash in an FMU or the interpreter); no result"
+                    )
                 except Exception as exc:  # noqa: BLE001
                     yield failed_record(s, f"{type(exc).__name__}: {exc}", traceback.format_exc())
 
@@ -254,6 +277,7 @@ def _materialise(payload: dict, folder=None) -> dict:
     if folder is None:
         try:
             from distributed import get_worker
+
             folder = Path(get_worker().local_directory)
         except (ImportError, ValueError):
             folder = Path(tempfile.gettempdir())
@@ -297,13 +321,16 @@ class DaskExecutor:
             import logging
 
             from distributed import Client, LocalCluster
+
             if self.scheduler:
                 try:
                     self._client = Client(self.scheduler, timeout=f"{self.timeout}s")
                 except (OSError, ValueError) as exc:
-                    raise ExecutorError(f"--scheduler {self.scheduler}: cannot reach a Dask scheduler there within "
-                                        f"{self.timeout:g} s ({type(exc).__name__}: {exc}); start one with "
-                                        "'dask scheduler' or leave --scheduler out for a LocalCluster") from None
+                    raise ExecutorError(
+                        f"--scheduler {self.scheduler}: cannot reach a Dask scheduler there within "
+                        f"{self.timeout:g} s ({type(exc).__name__}: {exc}); start one with "
+                        "'dask scheduler' or leave --scheduler out for a LocalCluster"
+                    ) from None
             else:
                 import dask
 
@@ -311,8 +338,13 @@ class DaskExecutor:
                 # each time; a co-simulation crosses the GIL on every FMI call, so profiling slows it down
                 # (measured: 0.85 s vs 0.66 s per case with 2 workers). Off for our own LocalCluster.
                 with dask.config.set({"distributed.worker.profile.enabled": False}):
-                    self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                                 dashboard_address=":0", silence_logs=logging.ERROR)
+                    self._cluster = LocalCluster(
+                        n_workers=self.workers,
+                        threads_per_worker=1,
+                        processes=True,
+                        dashboard_address=":0",
+                        silence_logs=logging.ERROR,
+                    )
                 self._client = Client(self._cluster)
         return self._client
 
@@ -325,8 +357,12 @@ class DaskExecutor:
             data = Path(path).read_bytes()
             payload[ref] = (Path(path).name, hashlib.sha256(data).hexdigest(), data)
         [shipped] = client.scatter([payload], broadcast=True)  # FMUs to every worker, once
-        futs = {client.submit(_dask_task, runner, s, shipped, pure=False, key=f"case-{s['case_id']}-{os.urandom(4).hex()}"): s
-                for s in specs}
+        futs = {
+            client.submit(
+                _dask_task, runner, s, shipped, pure=False, key=f"case-{s['case_id']}-{os.urandom(4).hex()}"
+            ): s
+            for s in specs
+        }
         try:
             for f in as_completed(list(futs)):
                 s = futs[f]
@@ -424,8 +460,16 @@ def snapshot_fmus(fmu_files: dict, out_dir) -> tuple:
     return paths, digests
 
 
-def run_study(study, out_dir, executor=None, retry_failed: bool = False, progress: bool = True,
-              runner=run_case, fmu_files=None, plots: bool = True) -> dict:
+def run_study(
+    study,
+    out_dir,
+    executor=None,
+    retry_failed: bool = False,
+    progress: bool = True,
+    runner=run_case,
+    fmu_files=None,
+    plots: bool = True,
+) -> dict:
     """Run every unfinished case of ``study`` and write the results into
     ``out_dir``; returns a summary (counts, wall time, files).
 
@@ -444,17 +488,31 @@ def run_study(study, out_dir, executor=None, retry_failed: bool = False, progres
     out = Path(out_dir)
     (out / "cases").mkdir(parents=True, exist_ok=True)
     executor = executor or LocalExecutor()
-    atomic_write_text(out / "study.json", dumps({
-        "title": study.title, "path": str(study.path) if study.path else None, "document": study.raw,
-        "mode": study.mode, "parameters": study.parameters,
-        "cases": [{"case_id": c.case_id, "values": c.values, "fingerprint": c.fingerprint} for c in study.cases],
-    }, indent=1))
+    atomic_write_text(
+        out / "study.json",
+        dumps(
+            {
+                "title": study.title,
+                "path": str(study.path) if study.path else None,
+                "document": study.raw,
+                "mode": study.mode,
+                "parameters": study.parameters,
+                "cases": [
+                    {"case_id": c.case_id, "values": c.values, "fingerprint": c.fingerprint} for c in study.cases
+                ],
+            },
+            indent=1,
+        ),
+    )
     records = load_records(out)
     done, todo = {}, []
     for c in study.cases:
         rec = records.get(c.case_id)
-        if rec and rec.get("fingerprint") == c.fingerprint and (
-                rec.get("status") == "ok" or (rec.get("status") == "failed" and not retry_failed)):
+        if (
+            rec
+            and rec.get("fingerprint") == c.fingerprint
+            and (rec.get("status") == "ok" or (rec.get("status") == "failed" and not retry_failed))
+        ):
             done[c.case_id] = rec
         else:
             todo.append(c)
@@ -472,6 +530,7 @@ def run_study(study, out_dir, executor=None, retry_failed: bool = False, progres
             specs = [case_spec(study, c) for c in todo]
             if progress:
                 from tqdm import tqdm
+
                 bar = tqdm(total=len(todo), desc=study.title[:40], unit="case", file=sys.stderr, dynamic_ncols=True)
                 bar.set_postfix(ok=0, failed=0, skipped=skipped)
             for rec in executor.run(runner, specs, fmu_files):
@@ -500,14 +559,23 @@ def run_study(study, out_dir, executor=None, retry_failed: bool = False, progres
         executor.close()
         table = write_table(study, done, out)
         summary = {
-            "title": study.title, "cases": len(study.cases), "skipped": skipped, "ran": n_ok + n_failed,
-            "ok_this_run": n_ok, "failed_this_run": n_failed,
+            "title": study.title,
+            "cases": len(study.cases),
+            "skipped": skipped,
+            "ran": n_ok + n_failed,
+            "ok_this_run": n_ok,
+            "failed_this_run": n_failed,
             "ok": sum(r.get("status") == "ok" for r in done.values()),
             "failed": sum(r.get("status") != "ok" for r in done.values()),
-            "pending": len(study.cases) - len(done), "wall_time_s": time.perf_counter() - t0,
-            "executor": executor.describe(), "interrupted": interrupted, "table": str(table),
+            "pending": len(study.cases) - len(done),
+            "wall_time_s": time.perf_counter() - t0,
+            "executor": executor.describe(),
+            "interrupted": interrupted,
+            "table": str(table),
             "fmu_sets": len({json.dumps(r.get("fmus"), sort_keys=True) for r in done.values() if r.get("fmus")}),
         }
-        summary["plots"] = [str(p) for p in plot_study(study, out)] if plots and summary["ok"] and not interrupted else []
+        summary["plots"] = (
+            [str(p) for p in plot_study(study, out)] if plots and summary["ok"] and not interrupted else []
+        )
         atomic_write_text(out / "sweep_summary.json", dumps(summary, indent=1))
     return summary

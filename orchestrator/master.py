@@ -131,8 +131,12 @@ class FMUInstance:
 
         # messages reach this instance's log even with several FMUs in the process (see orchestrator.fmilog)
         self._callbacks, self._log_token = fmilog.make_callbacks(handler, self.name)
-        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
-                               modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self.name)
+        self.slave = FMU2Slave(
+            guid=self.md.guid,
+            unzipDirectory=self.unzipdir,
+            modelIdentifier=self.md.coSimulation.modelIdentifier,
+            instanceName=self.name,
+        )
         self.call("instantiate", self.slave.instantiate, callbacks=self._callbacks, loggingOn=True)
         self._instantiated = True
 
@@ -143,15 +147,21 @@ class FMUInstance:
             errors = [t for (lbl, t) in self.log if lbl in ("ERROR", "FATAL", "WARNING", "DISCARD")]
             detail = f"; FMU said: {errors[-1]}" if errors else ""
             when = f" at t = {time:.6g} s" if time is not None else ""
-            raise CosimError(f"instance {self.name!r}: {what} failed{when}: {exc}{detail}",
-                             instance=self.name, call=what, time=time, log=list(self.log)) from None
+            raise CosimError(
+                f"instance {self.name!r}: {what} failed{when}: {exc}{detail}",
+                instance=self.name,
+                call=what,
+                time=time,
+                log=list(self.log),
+            ) from None
 
     def var(self, name: str) -> Variable:
         try:
             return self.variables[name]
         except KeyError:
-            raise CosimError(f"instance {self.name!r} ({self.path.name}) has no variable {name!r}",
-                             instance=self.name) from None
+            raise CosimError(
+                f"instance {self.name!r} ({self.path.name}) has no variable {name!r}", instance=self.name
+            ) from None
 
     def set_value(self, name, value, time=None):
         v = self.var(name)
@@ -206,8 +216,8 @@ class Link:
 @dataclass
 class Result:
     time: np.ndarray
-    columns: dict            # "instance.variable" -> ndarray
-    units: dict              # "instance.variable" -> unit string or ""
+    columns: dict  # "instance.variable" -> ndarray
+    units: dict  # "instance.variable" -> unit string or ""
     complete: bool
     steps: int
     wall_time: float
@@ -239,9 +249,22 @@ class Master:
         Show a progress bar (tqdm, stderr).
     """
 
-    def __init__(self, fmus, links, start=0.0, stop=1.0, step=1e-3, parameters=None,
-                 scheme="gauss-seidel", order=None, record=(), record_every=1, progress=False,
-                 echo=True, abort_after=None):
+    def __init__(
+        self,
+        fmus,
+        links,
+        start=0.0,
+        stop=1.0,
+        step=1e-3,
+        parameters=None,
+        scheme="gauss-seidel",
+        order=None,
+        record=(),
+        record_every=1,
+        progress=False,
+        echo=True,
+        abort_after=None,
+    ):
         if scheme not in SCHEMES:
             raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
         if not (step > 0 and math.isfinite(step)):
@@ -289,9 +312,13 @@ class Master:
             if va is None or vb is None:
                 continue
             if va.causality != "output":
-                problems.append(f"connection {ln}: {ln.src}.{ln.src_var} has causality {va.causality!r}, expected 'output'")
+                problems.append(
+                    f"connection {ln}: {ln.src}.{ln.src_var} has causality {va.causality!r}, expected 'output'"
+                )
             if vb.causality != "input":
-                problems.append(f"connection {ln}: {ln.dst}.{ln.dst_var} has causality {vb.causality!r}, expected 'input'")
+                problems.append(
+                    f"connection {ln}: {ln.dst}.{ln.dst_var} has causality {vb.causality!r}, expected 'input'"
+                )
             if va.type != vb.type:
                 problems.append(f"connection {ln}: type {va.type} -> {vb.type} differ")
             if (va.unit or "") != (vb.unit or ""):
@@ -326,9 +353,13 @@ class Master:
                     inst = FMUInstance(name, path, echo=self.echo)
                     stack.callback(inst.close)
                     instances[name] = inst
-                    info[name] = {"path": str(path), "model": inst.md.modelName,
-                                  "version": inst.md.version, "guid": inst.md.guid,
-                                  "generation_tool": inst.md.generationTool}
+                    info[name] = {
+                        "path": str(path),
+                        "model": inst.md.modelName,
+                        "version": inst.md.version,
+                        "guid": inst.md.guid,
+                        "generation_tool": inst.md.generationTool,
+                    }
                 problems = self.check_links(instances, self.links)
                 for full in rec_names:
                     iname, _, vname = full.partition(".")
@@ -347,7 +378,9 @@ class Master:
                         if v is None:
                             problems.append(f"{iname}: no variable {pname!r} to set")
                         elif v.causality not in ("parameter", "input"):
-                            problems.append(f"{iname}.{pname} has causality {v.causality!r}; only parameters and inputs can be set")
+                            problems.append(
+                                f"{iname}.{pname} has causality {v.causality!r}; only parameters and inputs can be set"
+                            )
                 if problems:
                     raise CosimError("cannot set up the co-simulation:\n  " + "\n  ".join(problems))
 
@@ -373,8 +406,10 @@ class Master:
                 k_rec = 1
                 if self.progress:
                     from tqdm import tqdm
-                    bar = tqdm(total=n, unit="step", desc="co-simulation", file=sys.stderr,
-                               mininterval=0.5, leave=False)
+
+                    bar = tqdm(
+                        total=n, unit="step", desc="co-simulation", file=sys.stderr, mininterval=0.5, leave=False
+                    )
                     stack.callback(bar.close)
                 jacobi = self.scheme == "jacobi"
                 order = self.order
@@ -410,10 +445,17 @@ class Master:
                 error = f"co-simulation failed at t = {t0 + done * h:.6g} s: {type(exc).__name__}: {exc}"
         messages = {name: list(inst.log) for name, inst in instances.items()}
         cols = {nm: data[:k_rec, i].copy() for i, nm in enumerate(rec_names)}
-        return Result(time=times[:k_rec].copy(), columns=cols, units=units, complete=complete,
-                      steps=done, wall_time=_time.perf_counter() - t_wall, error=error,
-                      fmu_info=info, messages=messages)
-
+        return Result(
+            time=times[:k_rec].copy(),
+            columns=cols,
+            units=units,
+            complete=complete,
+            steps=done,
+            wall_time=_time.perf_counter() - t_wall,
+            error=error,
+            fmu_info=info,
+            messages=messages,
+        )
 
 
 class _FastIO:
@@ -478,8 +520,13 @@ class _FastIO:
             errors = [m for (lbl, m) in inst.log if lbl in ("ERROR", "FATAL", "WARNING", "DISCARD")]
             label = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"][status] if status <= 5 else str(status)
             detail = f"; FMU said: {errors[-1]}" if errors else ""
-            raise CosimError(f"instance {name!r}: {call} returned {label} at t = {t:.6g} s{detail}",
-                             instance=name, call=call, time=t, log=list(inst.log))
+            raise CosimError(
+                f"instance {name!r}: {call} returned {label} at t = {t:.6g} s{detail}",
+                instance=name,
+                call=call,
+                time=t,
+                log=list(inst.log),
+            )
 
     def read(self, name, t):
         c, get, _s, _d = self.fn[name]
@@ -519,8 +566,12 @@ class _FastIO:
                 arr[d] = self.start_values[sname][js]
         if not math.isfinite(float(arr.sum())):
             bad = [str(lst[i]) for i in range(m) if not np.isfinite(arr[i])]
-            raise CosimError(f"instance {name!r}: input not finite at t = {t:.6g} s: {', '.join(bad)}",
-                             instance=name, call="fmi2SetReal", time=t)
+            raise CosimError(
+                f"instance {name!r}: input not finite at t = {t:.6g} s: {', '.join(bad)}",
+                instance=name,
+                call="fmi2SetReal",
+                time=t,
+            )
         c, _g, setr, _d = self.fn[name]
         self._status(name, "fmi2SetReal", setr(c, vr, m, buf), t)
         if name in self.stepped:

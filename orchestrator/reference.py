@@ -87,8 +87,12 @@ def reference_models(sc: Scenario, fmu_paths: dict):
         raise ValueError(f"the monolithic reference needs a built-in vehicle (full_car or quarter_car), got {kind!r}")
     os_ = _settings(fmu_paths[o], sc.fmus[o].parameters)
     params = load_parameters(os_.get("parameter_set") or None)
-    occ = OccupantModel(params, backrest_angle=float(os_["backrest_angle"]), lower_limbs=bool(os_["lower_limbs"]),
-                        excitation=str(os_["excitation"]))
+    occ = OccupantModel(
+        params,
+        backrest_angle=float(os_["backrest_angle"]),
+        lower_limbs=bool(os_["lower_limbs"]),
+        excitation=str(os_["excitation"]),
+    )
     return road, vehicle, occ
 
 
@@ -115,8 +119,14 @@ def simulate_reference(sc: Scenario, fmu_paths: dict, h=None, segments=("head", 
     keys = [f"{s}_az" for s in segments] + [f"{s}_ax" for s in segments] + ["seat_az", "force_total_z"]
     t0 = _time.perf_counter()
     record_every = max(1, int(round(sc.record_every * sc.step / h)))
-    t, Y = cs.simulate(_RoadAdapter(road, vehicle.K_road.shape[1]), t_end=sc.stop, t0=sc.start, h=h,
-                       outputs=names, record_every=record_every)
+    t, Y = cs.simulate(
+        _RoadAdapter(road, vehicle.K_road.shape[1]),
+        t_end=sc.stop,
+        t0=sc.start,
+        h=h,
+        outputs=names,
+        record_every=record_every,
+    )
     wall = _time.perf_counter() - t0
     return t, {k: Y[:, i] for i, k in enumerate(keys)}, wall
 

@@ -38,15 +38,18 @@ def resolve_fmus(sc: Scenario, build_dir=None) -> dict:
     built = {}
     if builtin:
         import sys
+
         if str(REPO) not in sys.path:  # build_fmus.py lives at the top of the checkout
             sys.path.insert(0, str(REPO))
         import build_fmus
+
         built = build_fmus.build(builtin, out_dir=build_dir or (REPO / "build" / "fmus"))
     return {name: Path(built[e.fmu]) if e.fmu in BUILTIN_FMUS else Path(e.fmu) for name, e in sc.fmus.items()}
 
 
-def simulate(sc: Scenario, fmu_paths=None, progress=False, echo=True, step=None, scheme=None,
-             abort_after=None) -> Result:
+def simulate(
+    sc: Scenario, fmu_paths=None, progress=False, echo=True, step=None, scheme=None, abort_after=None
+) -> Result:
     """Validate against the FMUs, then co-simulate. ``step``/``scheme``
     override the scenario's (for convergence studies)."""
     fmu_paths = fmu_paths or resolve_fmus(sc)
@@ -58,10 +61,21 @@ def simulate(sc: Scenario, fmu_paths=None, progress=False, echo=True, step=None,
     links = links_for(sc, {n: read_variables(p)[1] for n, p in fmu_paths.items()})
     h = step or sc.step
     record_every = sc.record_every if step is None else max(1, int(round(sc.record_every * sc.step / h)))
-    m = Master({n: str(p) for n, p in fmu_paths.items()}, links, start=sc.start, stop=sc.stop, step=h,
-               parameters={n: e.parameters for n, e in sc.fmus.items()}, scheme=scheme or sc.scheme,
-               order=sc.order, record=sc.record, record_every=record_every, progress=progress, echo=echo,
-               abort_after=abort_after)
+    m = Master(
+        {n: str(p) for n, p in fmu_paths.items()},
+        links,
+        start=sc.start,
+        stop=sc.stop,
+        step=h,
+        parameters={n: e.parameters for n, e in sc.fmus.items()},
+        scheme=scheme or sc.scheme,
+        order=sc.order,
+        record=sc.record,
+        record_every=record_every,
+        progress=progress,
+        echo=echo,
+        abort_after=abort_after,
+    )
     return m.run()
 
 
@@ -93,9 +107,15 @@ def evaluate_iso(sc: Scenario, res: Result) -> dict:
     if not signals:
         return {"error": "no segment accelerations recorded"}
     try:
-        return evaluate_record(t[keep], signals, {"exposure_hours": iso["exposure_hours"],
-                                                 "weighting_z": iso["weighting_z"],
-                                                 "weighting_x": iso["weighting_x"]})
+        return evaluate_record(
+            t[keep],
+            signals,
+            {
+                "exposure_hours": iso["exposure_hours"],
+                "weighting_z": iso["weighting_z"],
+                "weighting_x": iso["weighting_x"],
+            },
+        )
     except ValueError as exc:
         return {"error": str(exc)}
 
@@ -107,14 +127,18 @@ def data_note(sc: Scenario) -> str:
         if e.role == "road":
             mode = e.parameters.get("mode", "harmonic")
             if mode == "iso8608":
-                notes.append(f"the road is a SYNTHETIC ISO 8608 class {e.parameters.get('road_class', 'C')} profile "
-                             f"(random phases, seed {e.parameters.get('seed', 0)})")
+                notes.append(
+                    f"the road is a SYNTHETIC ISO 8608 class {e.parameters.get('road_class', 'C')} profile "
+                    f"(random phases, seed {e.parameters.get('seed', 0)})"
+                )
             elif mode != "csv":
                 notes.append(f"the road is an idealised {mode} input")
         if e.role == "occupant":
             ps = e.parameters.get("parameter_set") or "identified (default)"
-            notes.append(f"occupant parameter set {ps}; the shipped sets were fitted to a SYNTHETIC target "
-                         "(responses of a published 4-DOF model), not to measured passengers")
+            notes.append(
+                f"occupant parameter set {ps}; the shipped sets were fitted to a SYNTHETIC target "
+                "(responses of a published 4-DOF model), not to measured passengers"
+            )
     return "; ".join(notes)
 
 
@@ -144,8 +168,7 @@ def write_outputs(sc: Scenario, res: Result, out_dir, plots=True) -> dict:
         "complete": res.complete,
         "error": res.error,
         "results_file": name,
-        "experiment": {"start": sc.start, "stop": sc.stop, "step": sc.step, "scheme": sc.scheme,
-                       "order": sc.order},
+        "experiment": {"start": sc.start, "stop": sc.stop, "step": sc.step, "scheme": sc.scheme, "order": sc.order},
         "steps": res.steps,
         "wall_time_s": res.wall_time,
         "fmus": res.fmu_info,
@@ -161,6 +184,7 @@ def write_outputs(sc: Scenario, res: Result, out_dir, plots=True) -> dict:
 
 def plot(sc: Scenario, res: Result, path):
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -173,15 +197,20 @@ def plot(sc: Scenario, res: Result, path):
             ax[0].plot(t, res.columns[key], lw=0.8, label=s)
     if veh and f"{veh[0]}.seat_az" in res.columns:
         ax[0].plot(t, res.columns[f"{veh[0]}.seat_az"], lw=0.8, color="k", alpha=0.5, label="seat")
-    ax[0].set_ylabel("vertical acceleration [m/s2]"); ax[0].legend(ncol=5, fontsize=8)
-    for key, lbl in ((f"{occ[0]}.force_total_z" if occ else "", "total z"),
-                     (f"{occ[0]}.force_total_x" if occ else "", "total x")):
+    ax[0].set_ylabel("vertical acceleration [m/s2]")
+    ax[0].legend(ncol=5, fontsize=8)
+    for key, lbl in (
+        (f"{occ[0]}.force_total_z" if occ else "", "total z"),
+        (f"{occ[0]}.force_total_x" if occ else "", "total x"),
+    ):
         if key in res.columns:
             ax[1].plot(t, res.columns[key], lw=0.8, label=lbl)
-    ax[1].set_ylabel("occupant force on body [N]"); ax[1].legend(fontsize=8)
+    ax[1].set_ylabel("occupant force on body [N]")
+    ax[1].legend(fontsize=8)
     for key in [c for c in res.columns if road and c.startswith(f"{road[0]}.zr_")]:
         ax[2].plot(t, 1e3 * res.columns[key], lw=0.8, label=key.split(".", 1)[1])
-    ax[2].set_ylabel("road elevation [mm]"); ax[2].set_xlabel("time [s]")
+    ax[2].set_ylabel("road elevation [mm]")
+    ax[2].set_xlabel("time [s]")
     if ax[2].lines:
         ax[2].legend(fontsize=8)
     fig.suptitle(sc.title)

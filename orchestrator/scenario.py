@@ -100,8 +100,8 @@ class Scenario:
     scheme: str
     order: list
     record_every: int
-    fmus: dict                      # name -> FMUEntry
-    connections: object            # "standard" or list of (from, to, timing)
+    fmus: dict  # name -> FMUEntry
+    connections: object  # "standard" or list of (from, to, timing)
     record: list
     iso2631: dict
     raw: dict = field(repr=False, default_factory=dict)
@@ -194,8 +194,12 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
             elif not fp.is_file():
                 P.append(f"fmus.{name}.fmu: file {fp} does not exist")
             f = str(fp)
-        role = e.get("role", {"road": "road", "full_car": "vehicle", "quarter_car": "vehicle",
-                              "occupant": "occupant"}.get(e.get("fmu"), "other"))
+        role = e.get(
+            "role",
+            {"road": "road", "full_car": "vehicle", "quarter_car": "vehicle", "occupant": "occupant"}.get(
+                e.get("fmu"), "other"
+            ),
+        )
         if role not in ROLES:
             P.append(f"fmus.{name}.role must be one of {', '.join(ROLES)}, got {role!r}")
         pars = e.get("parameters", {})
@@ -256,7 +260,9 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
                     P.append(f"connections[{i}].{end} = {s!r} must be 'instance.variable'")
                     ok = False
                 elif s.split(".", 1)[0] not in fmus:
-                    P.append(f"connections[{i}].{end}: unknown instance {s.split('.', 1)[0]!r}; instances: {', '.join(fmus)}")
+                    P.append(
+                        f"connections[{i}].{end}: unknown instance {s.split('.', 1)[0]!r}; instances: {', '.join(fmus)}"
+                    )
                     ok = False
             if ok:
                 parsed.append((c["from"], c["to"], timing))
@@ -290,15 +296,26 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
         iso = {}
     for k in sorted(set(iso) - _ISO):
         P.append(f"iso2631: unknown key {k!r}; valid: {', '.join(sorted(_ISO))}")
-    iso = {"segments": list(SEGMENTS_REPORTED), "axes": ["z", "x"], "exposure_hours": 8.0,
-           "discard_initial": 0.0, "weighting_z": "Wk", "weighting_x": "Wd", "include_seat": True, **iso}
+    iso = {
+        "segments": list(SEGMENTS_REPORTED),
+        "axes": ["z", "x"],
+        "exposure_hours": 8.0,
+        "discard_initial": 0.0,
+        "weighting_z": "Wk",
+        "weighting_x": "Wd",
+        "include_seat": True,
+        **iso,
+    }
     if not _num(iso["exposure_hours"]) or iso["exposure_hours"] <= 0:
         P.append(f"iso2631.exposure_hours must be a positive number of hours, got {iso['exposure_hours']!r}")
     if not _num(iso["discard_initial"]) or iso["discard_initial"] < 0:
         P.append(f"iso2631.discard_initial must be >= 0 s, got {iso['discard_initial']!r}")
     elif _num(start) and _num(stop) and stop > start and iso["discard_initial"] >= stop - start:
-        P.append(f"iso2631.discard_initial ({iso['discard_initial']} s) leaves nothing of the {stop - start} s run to evaluate")
+        P.append(
+            f"iso2631.discard_initial ({iso['discard_initial']} s) leaves nothing of the {stop - start} s run to evaluate"
+        )
     from ridecomfort_core.occupant import SEGMENTS
+
     for s in iso["segments"]:
         if s not in SEGMENTS:
             P.append(f"iso2631.segments: unknown segment {s!r}; valid: {', '.join(SEGMENTS)}")
@@ -317,10 +334,22 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
             order = list(fmus)
         if not isinstance(conns, (list, str)):
             conns = []
-    return Scenario(path=Path(path) if path else None, title=str(doc.get("title", Path(path).stem if path else "scenario")),
-                    start=float(start), stop=float(stop), step=float(step), scheme=scheme, order=list(order),
-                    record_every=record_every, fmus=fmus, connections=conns, record=list(record),
-                    iso2631=iso, raw=doc, link_timing=link_timing)
+    return Scenario(
+        path=Path(path) if path else None,
+        title=str(doc.get("title", Path(path).stem if path else "scenario")),
+        start=float(start),
+        stop=float(stop),
+        step=float(step),
+        scheme=scheme,
+        order=list(order),
+        record_every=record_every,
+        fmus=fmus,
+        connections=conns,
+        record=list(record),
+        iso2631=iso,
+        raw=doc,
+        link_timing=link_timing,
+    )
 
 
 def default_record(fmus) -> list:
@@ -402,12 +431,19 @@ def validate(sc: Scenario, fmu_paths: dict) -> list:
             var = vs.get(pname)
             if var is None:
                 params = sorted(k for k, x in vs.items() if x.causality == "parameter")
-                P.append(f"fmus.{name}.parameters: {pname!r} is not a variable of {Path(path).name}; parameters: {', '.join(params)}")
+                P.append(
+                    f"fmus.{name}.parameters: {pname!r} is not a variable of {Path(path).name}; parameters: {', '.join(params)}"
+                )
                 continue
             if var.causality not in ("parameter", "input"):
                 P.append(f"fmus.{name}.parameters.{pname}: causality is {var.causality!r}, only parameters can be set")
-            expected = {"Real": (int, float), "Integer": (int,), "Enumeration": (int,), "Boolean": (bool,),
-                        "String": (str,)}[var.type]
+            expected = {
+                "Real": (int, float),
+                "Integer": (int,),
+                "Enumeration": (int,),
+                "Boolean": (bool,),
+                "String": (str,),
+            }[var.type]
             if var.type != "Boolean" and isinstance(value, bool) or not isinstance(value, expected):
                 P.append(f"fmus.{name}.parameters.{pname} = {value!r}: expected a {var.type}")
             elif var.type == "Real" and not math.isfinite(value):
@@ -421,10 +457,13 @@ def validate(sc: Scenario, fmu_paths: dict) -> list:
 
     if sc.role("vehicle"):
         from ridecomfort_core.vehicle import check_vehicle_variables
+
         v = sc.role("vehicle")[0]
         have = {k: (x.causality, x.unit) for k, x in variables[v].items()}
-        P += [f"fmus.{v} ({Path(fmu_paths[v]).name}) does not satisfy the vehicle contract: {m}"
-              for m in check_vehicle_variables(have)]
+        P += [
+            f"fmus.{v} ({Path(fmu_paths[v]).name}) does not satisfy the vehicle contract: {m}"
+            for m in check_vehicle_variables(have)
+        ]
     links = links_for(sc, variables)
     P += Master.check_links({n: _MD(vs) for n, vs in variables.items()}, links)
     for r in sc.record:

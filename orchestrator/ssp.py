@@ -19,9 +19,11 @@ from ridecomfort._atomic import atomic_path
 
 from .scenario import Scenario, links_for
 
-NS = ('xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
-      'xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
-      'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"')
+NS = (
+    'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
+    'xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
+    'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"'
+)
 
 __all__ = ["build_ssd", "export_ssp"]
 
@@ -60,56 +62,87 @@ def build_ssd(sc: Scenario, fmu_paths: dict) -> tuple:
         i, v = r.split(".", 1)
         used.setdefault(i, set()).add(v)
     units = sorted({v.unit for vs in variables.values() for v in vs.values() if v.unit})
-    out = ['<?xml version="1.0" encoding="UTF-8"?>',
-           f'<ssd:SystemStructureDescription {NS} version="1.0" name={quoteattr(sc.title)}>',
-           '  <ssd:System name="ridecomfort">',
-           '    <ssd:Elements>']
+    out = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        f'<ssd:SystemStructureDescription {NS} version="1.0" name={quoteattr(sc.title)}>',
+        '  <ssd:System name="ridecomfort">',
+        "    <ssd:Elements>",
+    ]
     for name in sc.order:
         src, _ = resources[name]
         vs = variables[name]
-        out.append(f'      <ssd:Component name={quoteattr(name)} source={quoteattr(src)} '
-                   f'type="application/x-fmu-sharedlibrary">')
-        out.append('        <ssd:Connectors>')
+        out.append(
+            f"      <ssd:Component name={quoteattr(name)} source={quoteattr(src)} "
+            f'type="application/x-fmu-sharedlibrary">'
+        )
+        out.append("        <ssd:Connectors>")
         for vname in sorted(used.get(name, ())):
             v = vs[vname]
             t, attrs = _type_element(v)
-            out.append(f'          <ssd:Connector name={quoteattr(vname)} kind="{v.causality}"><ssc:{t}{attrs}/></ssd:Connector>')
-        out.append('        </ssd:Connectors>')
+            out.append(
+                f'          <ssd:Connector name={quoteattr(vname)} kind="{v.causality}"><ssc:{t}{attrs}/></ssd:Connector>'
+            )
+        out.append("        </ssd:Connectors>")
         pars = sc.fmus[name].parameters
         if pars:
-            out += ['        <ssd:ParameterBindings>', '          <ssd:ParameterBinding>',
-                    '            <ssd:ParameterValues>',
-                    f'              <ssv:ParameterSet version="1.0" name={quoteattr(name + "-parameters")}>',
-                    '                <ssv:Parameters>']
+            out += [
+                "        <ssd:ParameterBindings>",
+                "          <ssd:ParameterBinding>",
+                "            <ssd:ParameterValues>",
+                f'              <ssv:ParameterSet version="1.0" name={quoteattr(name + "-parameters")}>',
+                "                <ssv:Parameters>",
+            ]
             for pname, value in pars.items():
                 t, attrs = _type_element(vs[pname], value)
-                out.append(f'                  <ssv:Parameter name={quoteattr(pname)}><ssv:{t}{attrs}/></ssv:Parameter>')
-            out += ['                </ssv:Parameters>', '              </ssv:ParameterSet>',
-                    '            </ssd:ParameterValues>', '          </ssd:ParameterBinding>',
-                    '        </ssd:ParameterBindings>']
-        out.append('      </ssd:Component>')
-    out.append('    </ssd:Elements>')
-    out.append('    <ssd:Connections>')
+                out.append(
+                    f"                  <ssv:Parameter name={quoteattr(pname)}><ssv:{t}{attrs}/></ssv:Parameter>"
+                )
+            out += [
+                "                </ssv:Parameters>",
+                "              </ssv:ParameterSet>",
+                "            </ssd:ParameterValues>",
+                "          </ssd:ParameterBinding>",
+                "        </ssd:ParameterBindings>",
+            ]
+        out.append("      </ssd:Component>")
+    out.append("    </ssd:Elements>")
+    out.append("    <ssd:Connections>")
     for ln in links:
-        out.append(f'      <ssd:Connection startElement={quoteattr(ln.src)} startConnector={quoteattr(ln.src_var)} '
-                   f'endElement={quoteattr(ln.dst)} endConnector={quoteattr(ln.dst_var)}/>')
-    out.append('    </ssd:Connections>')
-    out.append('  </ssd:System>')
+        out.append(
+            f"      <ssd:Connection startElement={quoteattr(ln.src)} startConnector={quoteattr(ln.src_var)} "
+            f"endElement={quoteattr(ln.dst)} endConnector={quoteattr(ln.dst_var)}/>"
+        )
+    out.append("    </ssd:Connections>")
+    out.append("  </ssd:System>")
     if units:
-        out.append('  <ssd:Units>')
+        out.append("  <ssd:Units>")
         for u in units:
-            out.append(f'    <ssc:Unit name={quoteattr(u)}>{_base_unit(u)}</ssc:Unit>')
-        out.append('  </ssd:Units>')
+            out.append(f"    <ssc:Unit name={quoteattr(u)}>{_base_unit(u)}</ssc:Unit>")
+        out.append("  </ssd:Units>")
     out.append(f'  <ssd:DefaultExperiment startTime="{sc.start!r}" stopTime="{sc.stop!r}"/>')
-    out.append('</ssd:SystemStructureDescription>')
+    out.append("</ssd:SystemStructureDescription>")
     return "\n".join(out) + "\n", {src: path for (src, path) in resources.values()}
 
 
 _BASE = {  # SI base-unit exponents (kg, m, s) of the units the FMUs use
-    "m": dict(m=1), "m/s": dict(m=1, s=-1), "m/s2": dict(m=1, s=-2), "N": dict(kg=1, m=1, s=-2),
-    "rad": dict(), "rad/s": dict(s=-1), "rad/s2": dict(s=-2), "s": dict(s=1), "Hz": dict(s=-1),
-    "kg": dict(kg=1), "N/m": dict(kg=1, s=-2), "N.s/m": dict(kg=1, s=-1), "deg": dict(), "1": dict(),
-    "kg.m2": dict(kg=1, m=2), "N.m/rad": dict(kg=1, m=2, s=-2), "m3": dict(m=3), "km/h": dict(m=1, s=-1),
+    "m": dict(m=1),
+    "m/s": dict(m=1, s=-1),
+    "m/s2": dict(m=1, s=-2),
+    "N": dict(kg=1, m=1, s=-2),
+    "rad": dict(),
+    "rad/s": dict(s=-1),
+    "rad/s2": dict(s=-2),
+    "s": dict(s=1),
+    "Hz": dict(s=-1),
+    "kg": dict(kg=1),
+    "N/m": dict(kg=1, s=-2),
+    "N.s/m": dict(kg=1, s=-1),
+    "deg": dict(),
+    "1": dict(),
+    "kg.m2": dict(kg=1, m=2),
+    "N.m/rad": dict(kg=1, m=2, s=-2),
+    "m3": dict(m=3),
+    "km/h": dict(m=1, s=-1),
 }
 
 

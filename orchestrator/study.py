@@ -148,10 +148,10 @@ class Study:
     path: Path | None
     title: str
     description: str
-    base_path: Path | None          # file the base came from (relative FMU paths resolve from it)
+    base_path: Path | None  # file the base came from (relative FMU paths resolve from it)
     base: dict = field(repr=False)  # base scenario document (with [study.set] applied)
-    mode: str = "grid"              # grid | cases | random
-    parameters: list = field(default_factory=list)   # varied paths, in order
+    mode: str = "grid"  # grid | cases | random
+    parameters: list = field(default_factory=list)  # varied paths, in order
     cases: list = field(default_factory=list)
     plots: list = field(default_factory=list)
     raw: dict = field(repr=False, default_factory=dict)
@@ -186,8 +186,9 @@ def resolve_base(name, study_path):
         if c.is_file():
             return c.resolve()
     shipped = ", ".join(sorted(x.stem for x in SCENARIO_DIR.glob("*.toml"))) or "none"
-    raise FileNotFoundError(f"base scenario {name!r} is neither a file (relative to the study) "
-                            f"nor a shipped scenario ({shipped})")
+    raise FileNotFoundError(
+        f"base scenario {name!r} is neither a file (relative to the study) nor a shipped scenario ({shipped})"
+    )
 
 
 def _check_path(path, base: dict):
@@ -197,18 +198,24 @@ def _check_path(path, base: dict):
     keys = path.split(".")
     if keys[0] == "occupant_scale":
         if len(keys) != 2 or keys[1] not in OCCUPANT_SCALE_KEYS:
-            return (f"{path!r}: occupant_scale takes one of {', '.join('occupant_scale.' + k for k in OCCUPANT_SCALE_KEYS)}")
+            return (
+                f"{path!r}: occupant_scale takes one of {', '.join('occupant_scale.' + k for k in OCCUPANT_SCALE_KEYS)}"
+            )
         return None
     top = scn._TOP
     if keys[0] not in top:
-        return (f"{path!r}: {keys[0]!r} is not a scenario key; valid first keys: "
-                f"{', '.join(sorted(top | {'occupant_scale'}))}")
+        return (
+            f"{path!r}: {keys[0]!r} is not a scenario key; valid first keys: "
+            f"{', '.join(sorted(top | {'occupant_scale'}))}"
+        )
     if keys[0] == "fmus":
         fmus = base.get("fmus") if isinstance(base.get("fmus"), dict) else {}
         if len(keys) < 3:
             return f"{path!r}: address a key of an FMU, e.g. 'fmus.<instance>.parameters.<name>'"
         if keys[1] not in fmus:
-            return f"{path!r}: the base scenario has no FMU instance {keys[1]!r}; instances: {', '.join(fmus) or 'none'}"
+            return (
+                f"{path!r}: the base scenario has no FMU instance {keys[1]!r}; instances: {', '.join(fmus) or 'none'}"
+            )
         if keys[2] not in scn._FMU:
             return f"{path!r}: {keys[2]!r} is not a key of an FMU entry; valid: {', '.join(sorted(scn._FMU))}"
         if keys[2] == "parameters" and len(keys) != 4:
@@ -242,9 +249,13 @@ def _is_value(v):
 def _check_distribution(path, spec):
     P = []
     if not isinstance(spec, dict) or len(spec) != 1:
-        return [(f"study.random.parameters.{path!r} must be one distribution, e.g. {{ uniform = [low, high] }}; "
-                 f"valid: {', '.join(f'{k} = {v}' for k, v in DISTRIBUTIONS.items())}")]
-    (kind, args), = spec.items()
+        return [
+            (
+                f"study.random.parameters.{path!r} must be one distribution, e.g. {{ uniform = [low, high] }}; "
+                f"valid: {', '.join(f'{k} = {v}' for k, v in DISTRIBUTIONS.items())}"
+            )
+        ]
+    ((kind, args),) = spec.items()
     where = f"study.random.parameters.{path!r}"
     if kind not in DISTRIBUTIONS:
         return [f"{where}: unknown distribution {kind!r}; valid: {', '.join(DISTRIBUTIONS)}"]
@@ -282,6 +293,7 @@ def _map_unit(kind, args, u):
         return args[min(len(args) - 1, int(math.floor(u * len(args))))]
     if kind == "normal":
         from scipy.stats import norm
+
         return float(norm.ppf(min(max(u, 1e-12), 1 - 1e-12), loc=args[0], scale=args[1]))
     raise ValueError(kind)  # pragma: no cover - checked before
 
@@ -295,6 +307,7 @@ def sample_unit(method: str, n: int, d: int, seed: int):
 
     if method == "lhs":
         from scipy.stats import qmc
+
         return qmc.LatinHypercube(d=d, seed=np.random.default_rng(seed)).random(n)
     return np.random.default_rng(seed).random((n, d))
 
@@ -334,12 +347,12 @@ def _parse_plots(plots, parameters, P):
 
 def _expand(mode, st, base, P):
     """``(parameters, rows)`` of one way of varying; problems go to ``P``."""
-    rows = []            # list of {path: value}
+    rows = []  # list of {path: value}
     parameters = []
     if mode == "grid":
         g = st["grid"]
         if not isinstance(g, dict) or not g:
-            P.append("study.grid must be a table of \"dotted.path\" = [values]")
+            P.append('study.grid must be a table of "dotted.path" = [values]')
         else:
             axes = []
             for k, vals in g.items():
@@ -365,7 +378,7 @@ def _expand(mode, st, base, P):
         else:
             for i, c in enumerate(cl):
                 if not isinstance(c, dict):
-                    P.append(f"study.cases[{i}] must be a table of \"dotted.path\" = value")
+                    P.append(f'study.cases[{i}] must be a table of "dotted.path" = value')
                     continue
                 for k, v in c.items():
                     if k not in parameters:
@@ -400,7 +413,7 @@ def _expand(mode, st, base, P):
             P.append(f"study.random.seed must be a non-negative integer (sampling is reproducible), got {seed!r}")
         dists = r.get("parameters")
         if not isinstance(dists, dict) or not dists:
-            P.append("study.random.parameters must be a table of \"dotted.path\" = { distribution = [...] }")
+            P.append('study.random.parameters must be a table of "dotted.path" = { distribution = [...] }')
             dists = {}
         ok = True
         for k, spec in dists.items():
@@ -416,8 +429,10 @@ def _expand(mode, st, base, P):
         if ok and dists and method in METHODS and n_ok and seed_ok:
             U = sample_unit(method, n, len(dists), seed)
             specs = [next(iter(s.items())) for s in dists.values()]
-            rows = [{k: _map_unit(kind, args, float(U[i, j])) for j, (k, (kind, args)) in enumerate(zip(dists, specs))}
-                    for i in range(n)]
+            rows = [
+                {k: _map_unit(kind, args, float(U[i, j])) for j, (k, (kind, args)) in enumerate(zip(dists, specs))}
+                for i in range(n)
+            ]
 
     return parameters, rows
 
@@ -431,8 +446,10 @@ def parse(doc: dict, path=None) -> Study:
     if not isinstance(doc, dict) or not isinstance(doc.get("study"), dict):
         raise StudyError(["expected a [study] table"], where)
     for k in sorted(set(doc) - _TOP):
-        P.append(f"unknown top-level key {k!r}; valid: {', '.join(sorted(_TOP))} "
-                 "(the scenario itself goes in [base] or in study.base)")
+        P.append(
+            f"unknown top-level key {k!r}; valid: {', '.join(sorted(_TOP))} "
+            "(the scenario itself goes in [base] or in study.base)"
+        )
     st = doc["study"]
     for k in sorted(set(st) - _STUDY):
         P.append(f"study: unknown key {k!r}; valid: {', '.join(sorted(_STUDY))}")
@@ -465,7 +482,7 @@ def parse(doc: dict, path=None) -> Study:
     # fixed changes
     sets = st.get("set", {})
     if not isinstance(sets, dict):
-        P.append("study.set must be a table of \"dotted.path\" = value")
+        P.append('study.set must be a table of "dotted.path" = value')
         sets = {}
     fixed_derived = {}
     for k, v in sets.items():
@@ -485,8 +502,10 @@ def parse(doc: dict, path=None) -> Study:
     # the values to vary
     modes = [m for m in ("grid", "cases", "random") if m in st]
     if len(modes) != 1:
-        P.append("a study needs exactly one of [study.grid], [[study.cases]] or [study.random]"
-                 + (f"; got {', '.join(modes)}" if modes else ""))
+        P.append(
+            "a study needs exactly one of [study.grid], [[study.cases]] or [study.random]"
+            + (f"; got {', '.join(modes)}" if modes else "")
+        )
     mode = modes[0] if modes else None
     parameters, rows = [], []
     for i, m in enumerate(modes):
@@ -536,8 +555,18 @@ def parse(doc: dict, path=None) -> Study:
         P.append(f"study.title must be a string, got {title!r}")
     if P:
         raise StudyError(P, where)
-    return Study(path=Path(path) if path else None, title=str(title), description=str(st.get("description", "")),
-                 base_path=base_path, base=base, mode=mode, parameters=parameters, cases=cases, plots=plots, raw=doc)
+    return Study(
+        path=Path(path) if path else None,
+        title=str(title),
+        description=str(st.get("description", "")),
+        base_path=base_path,
+        base=base,
+        mode=mode,
+        parameters=parameters,
+        cases=cases,
+        plots=plots,
+        raw=doc,
+    )
 
 
 def load(path) -> Study:
@@ -604,7 +633,12 @@ def apply_occupant_scale(sc: scn.Scenario, derived: dict, folder) -> Path | None
     occ = sc.role("occupant")[0]
     entry = sc.fmus[occ]
     src = entry.parameters.get("parameter_set")
-    if isinstance(src, str) and sc.path is not None and not Path(src).is_absolute() and (sc.path.parent / src).is_file():
+    if (
+        isinstance(src, str)
+        and sc.path is not None
+        and not Path(src).is_absolute()
+        and (sc.path.parent / src).is_file()
+    ):
         src = str(sc.path.parent / src)
     with open(resolve(src or None), "rb") as fh:
         data = tomllib.load(fh)
@@ -652,10 +686,34 @@ def flatten_results(iso, prefix="") -> dict:
 #: parts of a per-signal ISO 2631-1 result left out of the table: spectra, settings and
 #: metadata that are the same for every case (they stay in each case's JSON record)
 _SKIP_SUBTREES = {"settings", "one_third_octave", "fdp_1985", "signals", "digital_filter", "units"}
-_SKIP_LEAVES = {"edition", "fs_hz", "location", "axis", "weighting", "unit", "lower", "upper", "samples", "tau_s",
-                "discard_s", "duration_s", "measured_duration_s", "exposure_hours", "comfort_note", "note", "k",
-                "k_comfort", "k_health", "A8_action", "A8_limit", "VDV_action", "VDV_limit", "source", "label",
-                "method"}
+_SKIP_LEAVES = {
+    "edition",
+    "fs_hz",
+    "location",
+    "axis",
+    "weighting",
+    "unit",
+    "lower",
+    "upper",
+    "samples",
+    "tau_s",
+    "discard_s",
+    "duration_s",
+    "measured_duration_s",
+    "exposure_hours",
+    "comfort_note",
+    "note",
+    "k",
+    "k_comfort",
+    "k_health",
+    "A8_action",
+    "A8_limit",
+    "VDV_action",
+    "VDV_limit",
+    "source",
+    "label",
+    "method",
+}
 
 
 def _table_leaves(node, prefix, out):
@@ -666,7 +724,7 @@ def _table_leaves(node, prefix, out):
         elif k in _SKIP_LEAVES or v is None:
             continue
         elif isinstance(v, (list, tuple)):
-            if all(isinstance(x, str) for x in v):        # comfort reactions, warnings
+            if all(isinstance(x, str) for x in v):  # comfort reactions, warnings
                 out[prefix + k] = ";".join(v)
         elif isinstance(v, str):
             if len(v) <= 120:
@@ -703,18 +761,36 @@ def _iso_units(record) -> dict:
             for k, u in res["units"].items():
                 out[f"{name}.{k}"] = u
                 if k == "aw":
-                    for kk in ("comfort_value", "health.aw_health", "health.eq_B1.value", "health.eq_B2.value",
-                               "health.directive_2002_44_ec.A8", "rms_unweighted", "mean_unweighted"):
+                    for kk in (
+                        "comfort_value",
+                        "health.aw_health",
+                        "health.eq_B1.value",
+                        "health.eq_B2.value",
+                        "health.directive_2002_44_ec.A8",
+                        "rms_unweighted",
+                        "mean_unweighted",
+                    ):
                         out[f"{name}.{kk}"] = u
                 if k == "vdv":
                     for kk in ("health.vdv.value", "health.vdv.measured", "health.directive_2002_44_ec.VDV"):
                         out[f"{name}.{kk}"] = u
     for name in (iso.get("points") or {}) if isinstance(iso, dict) else ():
-        for kk in ("a_v_comfort", "a_v_health", "health.a_v_health", "health.aw_health", "health.eq_B1.value",
-                   "health.eq_B2.value", "health.directive_2002_44_ec.A8"):
+        for kk in (
+            "a_v_comfort",
+            "a_v_health",
+            "health.a_v_health",
+            "health.aw_health",
+            "health.eq_B1.value",
+            "health.eq_B2.value",
+            "health.directive_2002_44_ec.A8",
+        ):
             out[f"{name}.{kk}"] = "m/s2"
-        for kk in ("health.vdv.value", "health.vdv.measured", "health.vdv_total_health",
-                   "health.directive_2002_44_ec.VDV"):
+        for kk in (
+            "health.vdv.value",
+            "health.vdv.measured",
+            "health.vdv_total_health",
+            "health.directive_2002_44_ec.VDV",
+        ):
             out[f"{name}.{kk}"] = "m/s1.75"
     return out
 
@@ -758,8 +834,9 @@ def write_table(study: Study, records: dict, out_dir) -> Path:
     units = {}
     for rec in records.values():
         units.update(_iso_units(rec))
-    atomic_write_text(Path(out_dir) / "cases_units.json",
-                      json.dumps({c: units[c] for c in cols if c in units}, indent=1))
+    atomic_write_text(
+        Path(out_dir) / "cases_units.json", json.dumps({c: units[c] for c in cols if c in units}, indent=1)
+    )
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(cols)
@@ -835,6 +912,7 @@ def plot_study(study: Study, out_dir, plots=None) -> list:
     ``out_dir``; returns the files written. Only cases with status ``ok``
     are drawn."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
@@ -854,11 +932,13 @@ def plot_study(study: Study, out_dir, plots=None) -> list:
         rows = [r for r in all_rows if all(r.get(p[k], "") != "" for k in ("x", "y", "group") if p.get(k))]
         if metric not in cols or not rows:
             continue
-        name = p.get("file") or (f"plot_{i}_{p['kind']}_{_safe(metric)}_vs_{_safe(p['x'])}"
-                                 + (f"_{_safe(p['y'])}" if p["kind"] == "map" else "") + ".png")
+        name = p.get("file") or (
+            f"plot_{i}_{p['kind']}_{_safe(metric)}_vs_{_safe(p['x'])}"
+            + (f"_{_safe(p['y'])}" if p["kind"] == "map" else "")
+            + ".png"
+        )
         fig, ax = plt.subplots(figsize=(8, 5.5))
-        unit = " [m/s2]" if metric.endswith((".aw", ".mtvv")) else (
-            " [m/s1.75]" if metric.endswith(".vdv") else "")
+        unit = " [m/s2]" if metric.endswith((".aw", ".mtvv")) else (" [m/s1.75]" if metric.endswith(".vdv") else "")
         if p["kind"] == "line":
             xs, numeric = _axis([r[p["x"]] for r in rows])
             groups = _axis([r[p["group"]] for r in rows])[0] if p.get("group") else [None]
@@ -872,8 +952,11 @@ def plot_study(study: Study, out_dir, plots=None) -> list:
                         pts.append((x, y))
                 pts.sort()
                 if pts:
-                    ax.plot(*zip(*pts), "o-" if study.mode != "random" or p.get("group") else "o",
-                            label=None if g is None else f"{p['group']} = {g}")
+                    ax.plot(
+                        *zip(*pts),
+                        "o-" if study.mode != "random" or p.get("group") else "o",
+                        label=None if g is None else f"{p['group']} = {g}",
+                    )
             if not numeric:
                 ax.set_xticks(range(len(xs)), [str(x) for x in xs])
             if p.get("group"):
@@ -884,8 +967,15 @@ def plot_study(study: Study, out_dir, plots=None) -> list:
                 for lo, hi, lbl in comfort_bands():
                     if 0 < lo <= yhi:  # Annex C reactions within the plotted range
                         ax.axhline(lo, color="0.6", lw=0.6, ls=":")
-                        ax.text(ax.get_xlim()[1], lo, f" {lbl} from {lo:g}", fontsize=6, va="bottom", ha="right",
-                                color="0.4")
+                        ax.text(
+                            ax.get_xlim()[1],
+                            lo,
+                            f" {lbl} from {lo:g}",
+                            fontsize=6,
+                            va="bottom",
+                            ha="right",
+                            color="0.4",
+                        )
                 ax.set_ylim(ylo, yhi)
             ax.set_xlabel(p["x"])
             ax.set_ylabel(metric + unit)
@@ -902,11 +992,14 @@ def plot_study(study: Study, out_dir, plots=None) -> list:
             bands = comfort_bands()
             if p.get("bands", True) and unit == " [m/s2]":
                 # colour by the lower edges of the Annex C reactions (the ranges overlap in the standard)
-                edges = [b[0] for b in bands] + [max(bands[-1][0] * 2, float(np.nanmax(Z)) * 1.05 if np.isfinite(Z).any() else 1.0)]
+                edges = [b[0] for b in bands] + [
+                    max(bands[-1][0] * 2, float(np.nanmax(Z)) * 1.05 if np.isfinite(Z).any() else 1.0)
+                ]
                 cmap = ListedColormap(plt.get_cmap("RdYlGn_r")(np.linspace(0.05, 0.95, len(bands))))
                 norm = BoundaryNorm(edges, cmap.N)
-                im = ax.pcolormesh(np.arange(len(xs) + 1) - 0.5, np.arange(len(ys) + 1) - 0.5, Z, cmap=cmap, norm=norm,
-                                   shading="flat")
+                im = ax.pcolormesh(
+                    np.arange(len(xs) + 1) - 0.5, np.arange(len(ys) + 1) - 0.5, Z, cmap=cmap, norm=norm, shading="flat"
+                )
                 cb = fig.colorbar(im, ax=ax, ticks=[(a + b) / 2 for a, b in itertools.pairwise(edges)])
                 cb.ax.set_yticklabels([f"{lbl} (>= {lo:g})" for lo, _, lbl in bands], fontsize=7)
                 cb.set_label(f"{metric}{unit}: ISO 2631-1 Annex C comfort reaction")

@@ -99,8 +99,11 @@ def plot_biodynamic_responses(params, target, path, angles=ANGLES, f=None):
         ax.grid(True, alpha=0.3)
     fig.legend(*axes[0, 1].get_legend_handles_labels(), fontsize=8, ncol=5, loc="lower center")
     flag = " - SYNTHETIC target, not measured data" if target.synthetic else ""
-    fig.suptitle(f"{params.name}: STHT and apparent mass vs {target.name}{flag}\n"
-                 "'in'/'ex': lower limbs included/excluded (solid/dashed)", fontsize=10)
+    fig.suptitle(
+        f"{params.name}: STHT and apparent mass vs {target.name}{flag}\n"
+        "'in'/'ex': lower limbs included/excluded (solid/dashed)",
+        fontsize=10,
+    )
     fig.tight_layout(rect=(0, 0.07, 1, 1))
     return _save(fig, path)
 
@@ -125,9 +128,12 @@ def plot_sensitivity(result, path):
         ax.axhline(0, color="k", lw=0.5)
         ax.grid(True, axis="y", alpha=0.3)
     axes[0].legend(fontsize=8)
-    fig.suptitle(f"One-at-a-time sensitivity of the STHT peak (Eq. (11)), {result['params']}, "
-                 f"backrest {result['backrest_angle_deg']:g} deg; baseline peak {result['baseline_peak']:.3f} at "
-                 f"{result['baseline_peak_hz']:.2f} Hz", fontsize=10)
+    fig.suptitle(
+        f"One-at-a-time sensitivity of the STHT peak (Eq. (11)), {result['params']}, "
+        f"backrest {result['backrest_angle_deg']:g} deg; baseline peak {result['baseline_peak']:.3f} at "
+        f"{result['baseline_peak_hz']:.2f} Hz",
+        fontsize=10,
+    )
     fig.tight_layout()
     return _save(fig, path)
 
@@ -157,14 +163,22 @@ def plot_segmental_transmissibility(params, path, backrest_angle=24.0, lower_lim
         d = data[s]
         ax.plot(d["frequency_hz"], d["magnitude"], "k-", lw=1.3)
         ax.plot([d["peak_hz"]], [d["peak_value"]], "ro")
-        ax.annotate(f"peak {d['peak_value']:.2f} at {d['peak_hz']:.2f} Hz", (d["peak_hz"], d["peak_value"]),
-                    xytext=(10, -15), textcoords="offset points", fontsize=9)
+        ax.annotate(
+            f"peak {d['peak_value']:.2f} at {d['peak_hz']:.2f} Hz",
+            (d["peak_hz"], d["peak_value"]),
+            xytext=(10, -15),
+            textcoords="offset points",
+            fontsize=9,
+        )
         ax.set_title(f"seat to {s} (z{SVT_SEGMENTS.index(s) + 1}/z0)", fontsize=10)
         ax.set_ylabel("transmissibility [-]")
         ax.grid(True, alpha=0.3)
     for ax in axes[1]:
         ax.set_xlabel("frequency [Hz]")
-    fig.suptitle(f"Segmental vertical transmissibility, {params.name}, backrest {backrest_angle:g} deg, "
-                 f"lower limbs {'included' if lower_limbs else 'excluded'}", fontsize=10)
+    fig.suptitle(
+        f"Segmental vertical transmissibility, {params.name}, backrest {backrest_angle:g} deg, "
+        f"lower limbs {'included' if lower_limbs else 'excluded'}",
+        fontsize=10,
+    )
     fig.tight_layout()
     return _save(fig, path)

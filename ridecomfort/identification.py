@@ -164,8 +164,14 @@ class Parametrisation:
         mass before the common rescaling [-].
     """
 
-    def __init__(self, start: OccupantParameters, free=None, total_mass: float = DEFAULT_TOTAL_MASS,
-                 mass_range: float = 0.5, lower_limbs: bool = True):
+    def __init__(
+        self,
+        start: OccupantParameters,
+        free=None,
+        total_mass: float = DEFAULT_TOTAL_MASS,
+        mass_range: float = 0.5,
+        lower_limbs: bool = True,
+    ):
         if not isinstance(start, OccupantParameters):
             raise ParameterError(f"start must be OccupantParameters, got {type(start).__name__}")
         if not (np.isfinite(total_mass) and total_mass > 0):
@@ -191,8 +197,10 @@ class Parametrisation:
                 elif item in LABELS:
                     idx.append(LABELS.index(item))
                 else:
-                    raise ParameterError(f"unknown parameter label {item!r}; valid labels look like "
-                                         f"m4, kzz4, cxz11: {', '.join(LABELS[:14])}, ...")
+                    raise ParameterError(
+                        f"unknown parameter label {item!r}; valid labels look like "
+                        f"m4, kzz4, cxz11: {', '.join(LABELS[:14])}, ..."
+                    )
             idx = sorted(set(idx))
         if not idx:
             raise ParameterError("no free parameters")
@@ -275,6 +283,7 @@ def check_constraints(params: OccupantParameters, total_mass: float = DEFAULT_TO
 
 # --- goodness of fit and objective ------------------------------------------------
 
+
 def _wrap_deg(d):
     return (np.asarray(d) + 180.0) % 360.0 - 180.0
 
@@ -287,8 +296,10 @@ def _curves(target: Target, stht, am) -> dict:
         out["stht_phase"] = (_wrap_deg(np.angle(stht, deg=True) - target.phase_deg["stht"]), target.phase_deg["stht"])
     if "apparent_mass" in target.magnitude:
         out["apparent_mass_magnitude"] = (np.abs(am), target.magnitude["apparent_mass"])
-        out["apparent_mass_phase"] = (_wrap_deg(np.angle(am, deg=True) - target.phase_deg["apparent_mass"]),
-                                      target.phase_deg["apparent_mass"])
+        out["apparent_mass_phase"] = (
+            _wrap_deg(np.angle(am, deg=True) - target.phase_deg["apparent_mass"]),
+            target.phase_deg["apparent_mass"],
+        )
     return out
 
 
@@ -310,7 +321,7 @@ def goodness_of_fit(target: Target, stht, apparent_mass) -> dict:
     for term, (model, tgt) in _curves(target, np.asarray(stht), np.asarray(apparent_mass)).items():
         e = _errors(term, model, tgt)
         N = tgt.shape[-1]
-        out[term] = 1.0 - np.sqrt(np.sum(e ** 2, axis=-1) / (N - 2)) / np.mean(np.abs(tgt))
+        out[term] = 1.0 - np.sqrt(np.sum(e**2, axis=-1) / (N - 2)) / np.mean(np.abs(tgt))
     vals = list(out.values())
     out["overall"] = sum(vals) / len(vals)
     out["deviation_percent"] = 100.0 - 100.0 * out["overall"]
@@ -382,7 +393,7 @@ class Objective:
         out = {t: np.zeros(V.shape[0]) for t in TERMS}
         for term, (model, tgt) in _curves(self.target, stht, am).items():
             e = _errors(term, model, tgt)
-            out[term] = self.weights[TERMS.index(term)] * np.sum(e ** 2, axis=-1) / self._scale[term]
+            out[term] = self.weights[TERMS.index(term)] * np.sum(e**2, axis=-1) / self._scale[term]
         return out
 
     def __call__(self, V):
@@ -394,6 +405,7 @@ class Objective:
 
 
 # --- firefly ---------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class FireflySettings:
@@ -463,7 +475,7 @@ def initial_swarm(par: Parametrisation, settings: FireflySettings, rng, x_start=
     X = np.clip(x0 + settings.init_spread * rng.standard_normal((S, d)), 0, 1)
     n_rand = int(round(settings.random_fraction * (S - 1)))
     if n_rand:
-        X[S - n_rand:] = rng.random((n_rand, d))
+        X[S - n_rand :] = rng.random((n_rand, d))
     X[0] = x0
     return X
 
@@ -510,10 +522,21 @@ def _update_pareto(archive_f, archive_x, fs, fa, X):
     return F[uniq], Xa[uniq]
 
 
-def fit(target: Target, start: OccupantParameters, backrest_angle: float = 24.0, lower_limbs: bool = True,
-        settings: FireflySettings = FireflySettings(), seed: int = 0, free=None,
-        total_mass: float = DEFAULT_TOTAL_MASS, weights=(1.0, 1.0, 1.0, 1.0), normalisation: str = "gof",
-        callback=None, x_start=None, name: str = "identified") -> FitResult:
+def fit(
+    target: Target,
+    start: OccupantParameters,
+    backrest_angle: float = 24.0,
+    lower_limbs: bool = True,
+    settings: FireflySettings = FireflySettings(),
+    seed: int = 0,
+    free=None,
+    total_mass: float = DEFAULT_TOTAL_MASS,
+    weights=(1.0, 1.0, 1.0, 1.0),
+    normalisation: str = "gof",
+    callback=None,
+    x_start=None,
+    name: str = "identified",
+) -> FitResult:
     """Identify the parameters by the firefly algorithm.
 
     Parameters
@@ -578,36 +601,89 @@ def fit(target: Target, start: OccupantParameters, backrest_angle: float = 24.0,
         if best_f < settings.tol:
             stopped = "tolerance"
     seconds = time.perf_counter() - t0
-    return _result(par, obj, best_x, target, backrest_angle, lower_limbs, obj.evaluations, it, seconds, history,
-                   pf, px, stopped, seed, settings, name)
+    return _result(
+        par,
+        obj,
+        best_x,
+        target,
+        backrest_angle,
+        lower_limbs,
+        obj.evaluations,
+        it,
+        seconds,
+        history,
+        pf,
+        px,
+        stopped,
+        seed,
+        settings,
+        name,
+    )
 
 
-def _result(par, obj, best_x, target, backrest_angle, lower_limbs, evaluations, iterations, seconds, history, pf, px,
-            stopped, seed, settings, name):
+def _result(
+    par,
+    obj,
+    best_x,
+    target,
+    backrest_angle,
+    lower_limbs,
+    evaluations,
+    iterations,
+    seconds,
+    history,
+    pf,
+    px,
+    stopped,
+    seed,
+    settings,
+    name,
+):
     v = par.decode(best_x)
     terms = {k: float(x[0]) for k, x in obj.terms(v).items()}
     stht, am = obj.responses(v)
     gof = goodness_of_fit(target, stht[0], am[0])
     params = OccupantParameters.from_vector(
-        v[0], name=name,
-        source=(f"identified by the firefly algorithm (ridecomfort.identification) against {target.label} at "
-                f"backrest {backrest_angle:g} deg, lower limbs {'on' if lower_limbs else 'off'}"),
+        v[0],
+        name=name,
+        source=(
+            f"identified by the firefly algorithm (ridecomfort.identification) against {target.label} at "
+            f"backrest {backrest_angle:g} deg, lower limbs {'on' if lower_limbs else 'off'}"
+        ),
     )
     order = np.argsort(pf[:, 0]) if len(pf) else []
-    pareto = [{"stht_error": float(pf[i, 0]), "apparent_mass_error": float(pf[i, 1]),
-               "objective": float(pf[i].sum())} for i in order]
+    pareto = [
+        {"stht_error": float(pf[i, 0]), "apparent_mass_error": float(pf[i, 1]), "objective": float(pf[i].sum())}
+        for i in order
+    ]
     pareto_vectors = par.decode(px[order]) if len(pf) else np.zeros((0, N_PARAMETERS))
-    return FitResult(params=params, x=best_x, objective=float(sum(terms.values())), terms=terms, gof=gof,
-                     evaluations=evaluations, iterations=iterations, seconds=seconds, history=history,
-                     pareto=pareto, stopped=stopped, seed=seed, settings=settings, target=target,
-                     backrest_angle=float(backrest_angle), lower_limbs=bool(lower_limbs),
-                     pareto_vectors=pareto_vectors)
+    return FitResult(
+        params=params,
+        x=best_x,
+        objective=float(sum(terms.values())),
+        terms=terms,
+        gof=gof,
+        evaluations=evaluations,
+        iterations=iterations,
+        seconds=seconds,
+        history=history,
+        pareto=pareto,
+        stopped=stopped,
+        seed=seed,
+        settings=settings,
+        target=target,
+        backrest_angle=float(backrest_angle),
+        lower_limbs=bool(lower_limbs),
+        pareto_vectors=pareto_vectors,
+    )
 
 
 # --- evaluation at the study's configurations ----------------------------------------
 
-def evaluate_configurations(params: OccupantParameters, target: Target, angles=STUDY_ANGLES,
-                            lower_limbs=(True, False)) -> list:
+
+def evaluate_configurations(
+    params: OccupantParameters, target: Target, angles=STUDY_ANGLES, lower_limbs=(True, False)
+) -> list:
     """Eq. (10) GOF of one parameter set at each backrest angle, with and
     without lower limbs. Returns a list of dicts (angle, lower_limbs, gof...)."""
     v = params.to_vector()
@@ -622,10 +698,19 @@ def evaluate_configurations(params: OccupantParameters, target: Target, angles=S
 
 # --- differential evolution at the same budget ------------------------------------------
 
-def compare_with_differential_evolution(target: Target, start: OccupantParameters, backrest_angle: float = 24.0,
-                                        lower_limbs: bool = True, settings: FireflySettings = FireflySettings(),
-                                        seed: int = 0, free=None, total_mass: float = DEFAULT_TOTAL_MASS,
-                                        weights=(1.0, 1.0, 1.0, 1.0), normalisation: str = "gof") -> FitResult:
+
+def compare_with_differential_evolution(
+    target: Target,
+    start: OccupantParameters,
+    backrest_angle: float = 24.0,
+    lower_limbs: bool = True,
+    settings: FireflySettings = FireflySettings(),
+    seed: int = 0,
+    free=None,
+    total_mass: float = DEFAULT_TOTAL_MASS,
+    weights=(1.0, 1.0, 1.0, 1.0),
+    normalisation: str = "gof",
+) -> FitResult:
     """``scipy.optimize.differential_evolution`` on the same objective and
     decision box, started from the same initial swarm, with ``maxiter`` equal
     to the firefly's iterations, so that both spend ``swarm x (iterations+1)``
@@ -650,10 +735,35 @@ def compare_with_differential_evolution(target: Target, start: OccupantParameter
         history.append(float(min(f.min(), history[-1] if history else np.inf)))
         return f
 
-    res = differential_evolution(func, [(0.0, 1.0)] * par.dimension, maxiter=settings.iterations, init=X0,
-                                 polish=False, tol=0.0, atol=0.0, seed=seed, vectorized=True, updating="deferred")
+    res = differential_evolution(
+        func,
+        [(0.0, 1.0)] * par.dimension,
+        maxiter=settings.iterations,
+        init=X0,
+        polish=False,
+        tol=0.0,
+        atol=0.0,
+        seed=seed,
+        vectorized=True,
+        updating="deferred",
+    )
     seconds = time.perf_counter() - t0
     evaluations = obj.evaluations
-    return _result(par, obj, res.x, target, backrest_angle, lower_limbs, evaluations, int(res.nit), seconds, history,
-                   pareto["f"], pareto["x"], "differential_evolution: " + str(res.message), seed, settings,
-                   "differential_evolution")
+    return _result(
+        par,
+        obj,
+        res.x,
+        target,
+        backrest_angle,
+        lower_limbs,
+        evaluations,
+        int(res.nit),
+        seconds,
+        history,
+        pareto["f"],
+        pareto["x"],
+        "differential_evolution: " + str(res.message),
+        seed,
+        settings,
+        "differential_evolution",
+    )

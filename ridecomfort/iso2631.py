@@ -82,9 +82,16 @@ ANNEX_B_RANGE_H = (10.0 / 60.0, 24.0)
 DIRECTIVE = {"A8_action": 0.5, "A8_limit": 1.15, "VDV_action": 9.1, "VDV_limit": 21.0}
 
 _LOCATIONS = {
-    "seat": "seat surface", "seat surface": "seat surface", "seat-pan": "seat surface", "seat_pan": "seat surface",
-    "seat-back": "seat-back", "seatback": "seat-back", "backrest": "seat-back", "back": "seat-back",
-    "feet": "feet", "floor": "feet",
+    "seat": "seat surface",
+    "seat surface": "seat surface",
+    "seat-pan": "seat surface",
+    "seat_pan": "seat surface",
+    "seat-back": "seat-back",
+    "seatback": "seat-back",
+    "backrest": "seat-back",
+    "back": "seat-back",
+    "feet": "feet",
+    "floor": "feet",
 }
 AXES = ("x", "y", "z", "rx", "ry", "rz")
 
@@ -357,11 +364,17 @@ def fdp_comparison(spectrum: dict, boundary: str = "fdp") -> dict:
     shortest = min(numeric) if numeric else None
     below_1min = [f for f, t in zip(nominal, text) if t.startswith("<")]
     if below_1min:
-        governing = {"allowed_exposure": f"< {_fmt_hours(hours[-1])}", "allowed_exposure_h": None,
-                     "band_hz": below_1min[0]}
+        governing = {
+            "allowed_exposure": f"< {_fmt_hours(hours[-1])}",
+            "allowed_exposure_h": None,
+            "band_hz": below_1min[0],
+        }
     elif shortest:
-        governing = {"allowed_exposure": _fmt_hours(shortest[0]), "allowed_exposure_h": shortest[0],
-                     "band_hz": shortest[1]}
+        governing = {
+            "allowed_exposure": _fmt_hours(shortest[0]),
+            "allowed_exposure_h": shortest[0],
+            "band_hz": shortest[1],
+        }
     else:
         governing = {"allowed_exposure": f"> {_fmt_hours(hours[0])}", "allowed_exposure_h": None, "band_hz": None}
     return {
@@ -419,11 +432,23 @@ def health_guidance(aw_health: float, vdv_health: float, duration_s: float, expo
     out = {
         "exposure_hours": T,
         "aw_health": aw_health,
-        "eq_B1": {"lower": lo1 * s, "upper": hi1 * s, "value": aw_health, "zone": _zone(aw_health, lo1 * s, hi1 * s),
-                  "unit": "m/s2"},
+        "eq_B1": {
+            "lower": lo1 * s,
+            "upper": hi1 * s,
+            "value": aw_health,
+            "zone": _zone(aw_health, lo1 * s, hi1 * s),
+            "unit": "m/s2",
+        },
         "eq_B2": {"lower": lo2, "upper": hi2, "value": aw_health, "zone": _zone(aw_health, lo2, hi2), "unit": "m/s2"},
-        "vdv": {"lower": VDV_ZONE[0], "upper": VDV_ZONE[1], "value": vdv_T, "zone": _zone(vdv_T, *VDV_ZONE),
-                "unit": "m/s1.75", "measured": vdv_health, "measured_duration_s": duration_s},
+        "vdv": {
+            "lower": VDV_ZONE[0],
+            "upper": VDV_ZONE[1],
+            "value": vdv_T,
+            "zone": _zone(vdv_T, *VDV_ZONE),
+            "unit": "m/s1.75",
+            "measured": vdv_health,
+            "measured_duration_s": duration_s,
+        },
         "warnings": [],
     }
     if not (ANNEX_B_RANGE_H[0] - 1e-9 <= T <= ANNEX_B_RANGE_H[1] + 1e-9):
@@ -450,9 +475,13 @@ def directive_2002_44(a8_axis_value: float, vdv_axis_value: float, duration_s: f
         return "below the exposure action value"
 
     return {
-        "A8": a8, "A8_action": DIRECTIVE["A8_action"], "A8_limit": DIRECTIVE["A8_limit"],
+        "A8": a8,
+        "A8_action": DIRECTIVE["A8_action"],
+        "A8_limit": DIRECTIVE["A8_limit"],
         "A8_status": status(a8, DIRECTIVE["A8_action"], DIRECTIVE["A8_limit"]),
-        "VDV": v, "VDV_action": DIRECTIVE["VDV_action"], "VDV_limit": DIRECTIVE["VDV_limit"],
+        "VDV": v,
+        "VDV_action": DIRECTIVE["VDV_action"],
+        "VDV_limit": DIRECTIVE["VDV_limit"],
         "VDV_status": status(v, DIRECTIVE["VDV_action"], DIRECTIVE["VDV_limit"]),
         "exposure_hours": T,
     }
@@ -464,7 +493,7 @@ def directive_2002_44(a8_axis_value: float, vdv_axis_value: float, duration_s: f
 def _basic(a, fs, weighting, tau, method, discard_s=0.0):
     if not (discard_s >= 0):
         raise ParameterError(f"discard_s must be >= 0 s, got {discard_s!r}")
-    aw_t = frequency_weighted(a, fs, weighting, method)[int(round(discard_s * fs)):]
+    aw_t = frequency_weighted(a, fs, weighting, method)[int(round(discard_s * fs)) :]
     n = aw_t.size
     duration = n / fs
     if duration < tau - 1e-12:
@@ -483,14 +512,20 @@ def _basic(a, fs, weighting, tau, method, discard_s=0.0):
     ratio_vdv = v / (aw * duration**0.25) if aw > 0 else None
     warnings = []
     if crest is not None and crest > CREST_FACTOR_LIMIT:
-        warnings.append(f"crest factor {crest:.2f} > {CREST_FACTOR_LIMIT:g}: the basic r.m.s. method may underestimate "
-                        "the effects; use the running r.m.s. (MTVV) and VDV (clause 6.3)")
+        warnings.append(
+            f"crest factor {crest:.2f} > {CREST_FACTOR_LIMIT:g}: the basic r.m.s. method may underestimate "
+            "the effects; use the running r.m.s. (MTVV) and VDV (clause 6.3)"
+        )
     if ratio_mtvv is not None and ratio_mtvv > MTVV_RATIO_LIMIT:
-        warnings.append(f"MTVV/a_w = {ratio_mtvv:.2f} > {MTVV_RATIO_LIMIT:g}: the basic method may underestimate "
-                        "(clause 6.3.3); report MTVV")
+        warnings.append(
+            f"MTVV/a_w = {ratio_mtvv:.2f} > {MTVV_RATIO_LIMIT:g}: the basic method may underestimate "
+            "(clause 6.3.3); report MTVV"
+        )
     if ratio_vdv is not None and ratio_vdv > VDV_RATIO_LIMIT:
-        warnings.append(f"VDV/(a_w T^1/4) = {ratio_vdv:.2f} > {VDV_RATIO_LIMIT:g}: the basic method may underestimate "
-                        "(clause 6.3.3); report VDV")
+        warnings.append(
+            f"VDV/(a_w T^1/4) = {ratio_vdv:.2f} > {VDV_RATIO_LIMIT:g}: the basic method may underestimate "
+            "(clause 6.3.3); report VDV"
+        )
     return aw_t, {
         "aw": aw,
         "vdv": v,
@@ -577,12 +612,16 @@ def evaluate(
     run_lin = res.pop("_run_lin")
     warnings = res["warnings"]
     if prescribed is not None and w != prescribed:
-        warnings.append(f"weighting {w} differs from the {prescribed} that ISO 2631-1 prescribes for {ax} at the "
-                        f"{loc}; the k factors assume {prescribed}")
+        warnings.append(
+            f"weighting {w} differs from the {prescribed} that ISO 2631-1 prescribes for {ax} at the "
+            f"{loc}; the k factors assume {prescribed}"
+        )
     err = dict(_digital_error(w, fs, method))
     if err["max_magnitude_error"] > 0.02:
-        warnings.append(f"sampling at {fs:g} Hz: the digital {w} filter deviates from Annex A by up to "
-                        f"{100 * err['max_magnitude_error']:.1f} % below {err['f_high_hz']:g} Hz")
+        warnings.append(
+            f"sampling at {fs:g} Hz: the digital {w} filter deviates from Annex A by up to "
+            f"{100 * err['max_magnitude_error']:.1f} % below {err['f_high_hz']:g} Hz"
+        )
     k_c = k_factor("comfort", ax, location)
     k_h = k_factor("health", ax, location)
     comfort_value = (k_c if k_c is not None else 1.0) * res["aw"]
@@ -607,16 +646,24 @@ def evaluate(
         "one_third_octave": spectrum,
         "fdp_1985": None,
         "digital_filter": {"method": method, **err},
-        "units": {"aw": "m/s2", "vdv": "m/s1.75", "mtvv": "m/s2", "peak": "m/s2", "one_third_octave": "m/s2",
-                  "duration_s": "s", "fs_hz": "Hz"},
+        "units": {
+            "aw": "m/s2",
+            "vdv": "m/s1.75",
+            "mtvv": "m/s2",
+            "peak": "m/s2",
+            "one_third_octave": "m/s2",
+            "duration_s": "s",
+            "fs_hz": "Hz",
+        },
     }
     if ax.startswith("r"):
         out["units"] = {k: v.replace("m/s", "rad/s") for k, v in out["units"].items()}
     if k_h is not None:
         h = health_guidance(k_h * res["aw"], k_h * res["vdv"], res["duration_s"], exposure_hours)
         h["k"] = k_h
-        h["directive_2002_44_ec"] = directive_2002_44(k_h * res["aw"], k_h * res["vdv"], res["duration_s"],
-                                                      exposure_hours)
+        h["directive_2002_44_ec"] = directive_2002_44(
+            k_h * res["aw"], k_h * res["vdv"], res["duration_s"], exposure_hours
+        )
         warnings.extend(h.pop("warnings"))
         out["health"] = h
     if ax == "z":
@@ -662,8 +709,17 @@ def evaluate_axes(
         raise RecordError(f"all axes must have the same number of samples, got {lens}")
     axes = {}
     for ax, acc in accelerations.items():
-        axes[_axis(ax)] = evaluate(acc, fs, weightings.get(ax), ax, location, exposure_hours, tau,
-                                   discard_s=discard_s, _keep_series=_keep_series)
+        axes[_axis(ax)] = evaluate(
+            acc,
+            fs,
+            weightings.get(ax),
+            ax,
+            location,
+            exposure_hours,
+            tau,
+            discard_s=discard_s,
+            _keep_series=_keep_series,
+        )
     any_r = next(iter(axes.values()))
     duration = any_r["duration_s"]
     a_v_c = math.sqrt(sum((r["k_comfort"] or 0.0) ** 2 * r["aw"] ** 2 for r in axes.values()))
@@ -727,8 +783,19 @@ def sampling_rate_from_time(time, rtol: float = 0.01) -> float:
 
 _NAME_RE = re.compile(r"^(.*?)[._\-\s]a?(rx|ry|rz|x|y|z)$", re.IGNORECASE)
 _BARE_RE = re.compile(r"^a?(rx|ry|rz|x|y|z)$", re.IGNORECASE)
-_SETTINGS = {"exposure_hours", "location", "weighting_x", "weighting_y", "weighting_z", "weightings", "axes", "tau",
-             "fdp_boundary", "locations", "discard_s"}
+_SETTINGS = {
+    "exposure_hours",
+    "location",
+    "weighting_x",
+    "weighting_y",
+    "weighting_z",
+    "weightings",
+    "axes",
+    "tau",
+    "fdp_boundary",
+    "locations",
+    "discard_s",
+}
 
 
 def _split_name(name: str, axes: dict):
@@ -812,8 +879,15 @@ def evaluate_record(time, accelerations: dict, settings: dict | None = None) -> 
     for (point, loc), members in groups.items():
         if len(members) < 2:
             continue
-        comb = evaluate_axes({ax: v[1] for ax, v in members.items()}, fs, loc, exposure,
-                             {ax: v[2] for ax, v in members.items() if v[2]}, tau, discard)
+        comb = evaluate_axes(
+            {ax: v[1] for ax, v in members.items()},
+            fs,
+            loc,
+            exposure,
+            {ax: v[2] for ax, v in members.items() if v[2]},
+            tau,
+            discard,
+        )
         comb.pop("axes")
         comb["signals"] = {ax: v[0] for ax, v in members.items()}
         points[point] = comb
@@ -821,11 +895,16 @@ def evaluate_record(time, accelerations: dict, settings: dict | None = None) -> 
         "edition": EDITION,
         "fs_hz": fs,
         "duration_s": n / fs,
-        "settings": {"exposure_hours": exposure, "location": loc_default, "tau": tau, "fdp_boundary": boundary,
-                     "discard_s": discard,
-                     **{f"weighting_{a}": w for a, w in per_axis_w.items() if w}},
+        "settings": {
+            "exposure_hours": exposure,
+            "location": loc_default,
+            "tau": tau,
+            "fdp_boundary": boundary,
+            "discard_s": discard,
+            **{f"weighting_{a}": w for a, w in per_axis_w.items() if w},
+        },
         "signals": signals,
         "points": points,
         "note": "Body-segment accelerations are not ISO 2631-1 measurement points; the seat-surface criteria are "
-                "applied to them for comparison, as the source study does.",
+        "applied to them for comparison, as the source study does.",
     }

@@ -75,8 +75,9 @@ def _psd(v) -> bool:
     return bool(np.all(v[: len(MASS_GROUPS)] > 0))
 
 
-def sensitivity(params: OccupantParameters, delta: float = 0.2, backrest_angle: float = 24.0,
-                lower_limbs: bool = True, f=None) -> dict:
+def sensitivity(
+    params: OccupantParameters, delta: float = 0.2, backrest_angle: float = 24.0, lower_limbs: bool = True, f=None
+) -> dict:
     """OAT sensitivity of the STHT peak to every parameter.
 
     Parameters
@@ -129,8 +130,10 @@ def sensitivity(params: OccupantParameters, delta: float = 0.2, backrest_angle: 
             else:
                 out[s] = None
                 out[f"{s}_peak_hz"] = None
-                out["note"] = (f"{'+' if k == 0 else '-'}{100 * delta:g} % makes a connection matrix indefinite "
-                               "(kxz^2 > kxx kzz); not evaluated")
+                out["note"] = (
+                    f"{'+' if k == 0 else '-'}{100 * delta:g} % makes a connection matrix indefinite "
+                    "(kxz^2 > kxx kzz); not evaluated"
+                )
         vals = [abs(x) for x in (out["plus"], out["minus"]) if x is not None]
         out["score"] = max(vals) if vals else 0.0
         if v0[i] == 0:

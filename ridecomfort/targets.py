@@ -46,8 +46,13 @@ RESPONSES = {
     "apparent_mass": ("apparent_mass_kg", "apparent_mass_phase_deg"),
 }
 COLUMNS = ("frequency_hz",) + tuple(c for pair in RESPONSES.values() for c in pair)
-_UNITS = {"frequency_hz": "Hz", "stht_magnitude": "-", "stht_phase_deg": "deg", "apparent_mass_kg": "kg",
-          "apparent_mass_phase_deg": "deg"}
+_UNITS = {
+    "frequency_hz": "Hz",
+    "stht_magnitude": "-",
+    "stht_phase_deg": "deg",
+    "apparent_mass_kg": "kg",
+    "apparent_mass_phase_deg": "deg",
+}
 
 #: phases whose largest absolute value is at most this are "essentially zero"
 #: and not judged for radians [deg]
@@ -135,11 +140,15 @@ def load_target(path=None) -> Target:
             present.append(resp)
         elif any(has):
             missing = pha if has[0] else mag
-            problems.append(f"missing column {missing!r} [{_UNITS[missing]}]: {resp} needs both {mag!r} and {pha!r}"
-                            " (or neither, to leave that response out)")
+            problems.append(
+                f"missing column {missing!r} [{_UNITS[missing]}]: {resp} needs both {mag!r} and {pha!r}"
+                " (or neither, to leave that response out)"
+            )
     if not present and not any(c in names for pair in RESPONSES.values() for c in pair):
-        problems.append("no response columns: give stht_magnitude + stht_phase_deg and/or "
-                        "apparent_mass_kg + apparent_mass_phase_deg")
+        problems.append(
+            "no response columns: give stht_magnitude + stht_phase_deg and/or "
+            "apparent_mass_kg + apparent_mass_phase_deg"
+        )
     if problems:
         _fail(path, problems)
     cols = {c: [] for c in names}
@@ -172,8 +181,10 @@ def load_target(path=None) -> Target:
     d = np.diff(f)
     if np.any(d <= 0):
         i = int(np.argmax(d <= 0))
-        problems.append(f"frequency_hz must be strictly increasing; row {i + 2} ({f[i + 1]:g} Hz) does not exceed "
-                        f"row {i + 1} ({f[i]:g} Hz)")
+        problems.append(
+            f"frequency_hz must be strictly increasing; row {i + 2} ({f[i + 1]:g} Hz) does not exceed "
+            f"row {i + 1} ({f[i]:g} Hz)"
+        )
     for resp in present:
         mag, pha = RESPONSES[resp]
         if np.any(arr[mag] < 0):
@@ -181,11 +192,14 @@ def load_target(path=None) -> Target:
             problems.append(f"{mag} must be >= 0 [{_UNITS[mag]}]; row {i + 1} has {arr[mag][i]:g}")
         pmax = float(np.max(np.abs(arr[pha]))) if len(arr[pha]) else 0.0
         if _PHASE_TRIVIAL_DEG < pmax <= 2 * math.pi + 1e-9:
-            problems.append(f"{pha} looks like radians (largest |phase| = {pmax:.4g}, within 2 pi); "
-                            "phases must be in degrees: multiply by 180/pi")
+            problems.append(
+                f"{pha} looks like radians (largest |phase| = {pmax:.4g}, within 2 pi); "
+                "phases must be in degrees: multiply by 180/pi"
+            )
         if pmax > 720:
-            problems.append(f"{pha} reaches |phase| = {pmax:.4g} deg, more than two turns; expected degrees "
-                            "in about -360..360")
+            problems.append(
+                f"{pha} reaches |phase| = {pmax:.4g} deg, more than two turns; expected degrees in about -360..360"
+            )
     if problems:
         _fail(path, problems)
     text = " ".join(comments)
@@ -193,6 +207,8 @@ def load_target(path=None) -> Target:
         frequency_hz=f,
         magnitude={r: arr[RESPONSES[r][0]] for r in present},
         phase_deg={r: arr[RESPONSES[r][1]] for r in present},
-        name=path.name, path=str(path), provenance=text,
+        name=path.name,
+        path=str(path),
+        provenance=text,
         synthetic="synthetic" in text.lower(),
     )

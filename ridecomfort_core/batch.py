@@ -42,9 +42,11 @@ __all__ = ["N_PARAMETERS", "BatchOccupant"]
 #: length of a parameter vector (10 masses + 17 x 6 connection entries)
 N_PARAMETERS = len(MASS_GROUPS) + 6 * len(CONNECTION_GROUPS)
 
-_ENTRY_UNITS = (np.array([[1.0, 0.0], [0.0, 0.0]]),   # xx
-                np.array([[0.0, 1.0], [1.0, 0.0]]),   # xz = zx
-                np.array([[0.0, 0.0], [0.0, 1.0]]))   # zz
+_ENTRY_UNITS = (
+    np.array([[1.0, 0.0], [0.0, 0.0]]),  # xx
+    np.array([[0.0, 1.0], [1.0, 0.0]]),  # xz = zx
+    np.array([[0.0, 0.0], [0.0, 1.0]]),
+)  # zz
 
 
 class BatchOccupant:
@@ -63,8 +65,13 @@ class BatchOccupant:
         swarm is split into chunks of sets to bound memory [-].
     """
 
-    def __init__(self, backrest_angle: float = 24.0, lower_limbs: bool = True, excitation: str = "platform",
-                 max_chunk: int = 250_000):
+    def __init__(
+        self,
+        backrest_angle: float = 24.0,
+        lower_limbs: bool = True,
+        excitation: str = "platform",
+        max_chunk: int = 250_000,
+    ):
         if not np.isfinite(backrest_angle) or not (-10.0 <= backrest_angle <= 60.0):
             raise ParameterError(f"backrest angle must be within -10..60 deg from vertical, got {backrest_angle!r}")
         if excitation not in ("platform", "seat"):
@@ -75,8 +82,7 @@ class BatchOccupant:
         self.max_chunk = int(max_chunk)
         self.segments = tuple(s for s in SEGMENTS if lower_limbs or s not in LOWER_LIMB_SEGMENTS)
         self.connections = tuple(
-            c for c in CONNECTIONS
-            if lower_limbs or (c.a not in LOWER_LIMB_SEGMENTS and c.b not in LOWER_LIMB_SEGMENTS)
+            c for c in CONNECTIONS if lower_limbs or (c.a not in LOWER_LIMB_SEGMENTS and c.b not in LOWER_LIMB_SEGMENTS)
         )
         self.dof_names = tuple(f"{s}.{ax}" for s in self.segments for ax in ("x", "z"))
         n = 2 * len(self.segments)
@@ -90,8 +96,8 @@ class BatchOccupant:
         gindex = {g: i for i, g in enumerate(CONNECTION_GROUPS)}
         for c in self.connections:
             D = np.zeros((2, N))
-            D[:, idx[c.a]:idx[c.a] + 2] = np.eye(2)
-            D[:, idx[c.b]:idx[c.b] + 2] -= np.eye(2)
+            D[:, idx[c.a] : idx[c.a] + 2] = np.eye(2)
+            D[:, idx[c.b] : idx[c.b] + 2] -= np.eye(2)
             RD = R.T @ D if c.on_backrest else D
             # local force = A (R^T d) with d the vehicle-frame relative motion;
             # vehicle-frame stiffness R A R^T, so the stamp is (R^T D)^T E (R^T D)
@@ -99,11 +105,13 @@ class BatchOccupant:
                 stamps_k[gindex[c.group], e] += RD.T @ E @ RD
         self._stamps = stamps_k.reshape(3 * len(CONNECTION_GROUPS), N * N)
         cols = np.arange(len(MASS_GROUPS))
-        self._k_columns = np.concatenate([len(MASS_GROUPS) + 6 * g + np.arange(3) for g in range(len(CONNECTION_GROUPS))])
+        self._k_columns = np.concatenate(
+            [len(MASS_GROUPS) + 6 * g + np.arange(3) for g in range(len(CONNECTION_GROUPS))]
+        )
         self._c_columns = self._k_columns + 3
         G = np.zeros((len(MASS_GROUPS), n))
         for i, s in enumerate(self.segments):
-            G[MASS_GROUPS.index(SEGMENT_GROUP[s]), 2 * i:2 * i + 2] = 1.0
+            G[MASS_GROUPS.index(SEGMENT_GROUP[s]), 2 * i : 2 * i + 2] = 1.0
         self._mass_map = G
         self._mass_columns = cols
         if excitation == "platform":
@@ -130,7 +138,7 @@ class BatchOccupant:
         while left:
             k = min(left, key=lambda i: (len(work[i] & left), i))
             nb = sorted(work[k] & left)
-            for i in nb:          # fill-in: the neighbours become a clique
+            for i in nb:  # fill-in: the neighbours become a clique
                 work[i].update(j for j in nb if j != i)
             order.append(k)
             steps.append((k, tuple(nb)))
@@ -155,7 +163,7 @@ class BatchOccupant:
         # blocks stored as (2, 2, S) and vectors as (2, S): the set-frequency
         # index last, so each 2x2 product is a few whole-array operations
         jw = (1j * w)[None, None, None, :]
-        w2 = (w ** 2)[None, :]
+        w2 = (w**2)[None, :]
 
         def mm(A, B):
             return A[:, 0, None] * B[None, 0] + A[:, 1, None] * B[None, 1]
@@ -165,14 +173,14 @@ class BatchOccupant:
 
         Z = {}
         for i, j in self._pairs:
-            kb = np.moveaxis(Kqq[:, 2 * i:2 * i + 2, 2 * j:2 * j + 2], 0, -1)[..., None]   # (2, 2, b, 1)
-            cb = np.moveaxis(Cqq[:, 2 * i:2 * i + 2, 2 * j:2 * j + 2], 0, -1)[..., None]
-            blk = kb + jw * cb                                                               # (2, 2, b, nf)
+            kb = np.moveaxis(Kqq[:, 2 * i : 2 * i + 2, 2 * j : 2 * j + 2], 0, -1)[..., None]  # (2, 2, b, 1)
+            cb = np.moveaxis(Cqq[:, 2 * i : 2 * i + 2, 2 * j : 2 * j + 2], 0, -1)[..., None]
+            blk = kb + jw * cb  # (2, 2, b, nf)
             if i == j:
                 for d in (0, 1):
                     blk[d, d] -= m[:, 2 * i + d, None] * w2
             Z[i, j] = blk.reshape(2, 2, S)
-        r = {i: np.moveaxis(rhs[:, :, 2 * i:2 * i + 2], -1, 0).reshape(2, S) for i in range(len(self.segments))}
+        r = {i: np.moveaxis(rhs[:, :, 2 * i : 2 * i + 2], -1, 0).reshape(2, S) for i in range(len(self.segments))}
         inv = {}
         for k, nb in self._steps:
             D = Z[k, k]
@@ -191,7 +199,7 @@ class BatchOccupant:
             for j in nb:
                 acc = acc - mv(Z[k, j], x[j])
             x[k] = mv(inv[k], acc)
-        q = np.concatenate([x[i] for i in range(len(self.segments))], axis=0)   # (n, S)
+        q = np.concatenate([x[i] for i in range(len(self.segments))], axis=0)  # (n, S)
         return q.T.reshape(b, nf, -1)
 
     def dof(self, segment: str, axis: str = "z") -> int:
@@ -273,10 +281,10 @@ class BatchOccupant:
         Kqq, Cqq = Kf[:, :n, :n], Cf[:, :n, :n]
         Kqu, Cqu = Kf[:, :n, n:], Cf[:, :n, n:]
         Kuu, Cuu = Kf[:, n:, n:], Cf[:, n:, n:]
-        ku = Kqu @ U            # (B, n)
+        ku = Kqu @ U  # (B, n)
         cu = Cqu @ U
         base_col = 2 * BASES.index("seat_pan") + col
-        kq_sp = Kqu[:, :, base_col]   # (B, n): coupling of body DOFs to the seat-pan DOF
+        kq_sp = Kqu[:, :, base_col]  # (B, n): coupling of body DOFs to the seat-pan DOF
         cq_sp = Cqu[:, :, base_col]
         kuu_sp = Kuu[:, base_col] @ U  # (B,)
         cuu_sp = Cuu[:, base_col] @ U
@@ -300,13 +308,17 @@ class BatchOccupant:
                 Z = np.empty((b - a, nf, n, n), complex)
                 Z.real[...] = Kqq[a:b, None]
                 np.multiply(w[None, :, None, None], Cqq[a:b, None], out=Z.imag)
-                Z.real[:, :, diag, diag] -= (w ** 2)[None, :, None] * m[a:b, None, :]
-                Q = np.linalg.solve(Z, rhs[..., None])[..., 0]   # (b-a, nf, n)
+                Z.real[:, :, diag, diag] -= (w**2)[None, :, None] * m[a:b, None, :]
+                Q = np.linalg.solve(Z, rhs[..., None])[..., 0]  # (b-a, nf, n)
             stht[a:b] = Q[:, :, head]
             # force on the seat pan = -(Zqu^T q + Zuu u); force on the body is its negative
-            F_base = -(np.einsum("bn,bfn->bf", kq_sp[a:b], Q) + 1j * w[None] * np.einsum("bn,bfn->bf", cq_sp[a:b], Q)
-                       + kuu_sp[a:b, None] + 1j * w[None] * cuu_sp[a:b, None])
-            am[a:b] = F_base / (w ** 2)[None]
+            F_base = -(
+                np.einsum("bn,bfn->bf", kq_sp[a:b], Q)
+                + 1j * w[None] * np.einsum("bn,bfn->bf", cq_sp[a:b], Q)
+                + kuu_sp[a:b, None]
+                + 1j * w[None] * cuu_sp[a:b, None]
+            )
+            am[a:b] = F_base / (w**2)[None]
             for s in segments:
                 trans[s]["z"][a:b] = Q[:, :, self.dof(s, "z")]
                 trans[s]["x"][a:b] = Q[:, :, self.dof(s, "x")]

@@ -89,8 +89,8 @@ class CoupledSystem:
         Cy, Dy = ss.Cy[idx], ss.Dy[idx]
         # Hermite cubic per step -> Taylor coefficients of the road position
         dz = z[1:] - z[:-1]
-        a2 = (6 * dz / h - 4 * v[:-1] - 2 * v[1:]) / h          # second derivative at step start
-        a3 = (-12 * dz / h + 6 * v[:-1] + 6 * v[1:]) / (h * h)   # third derivative
+        a2 = (6 * dz / h - 4 * v[:-1] - 2 * v[1:]) / h  # second derivative at step start
+        a3 = (-12 * dz / h + 6 * v[:-1] + 6 * v[1:]) / (h * h)  # third derivative
         rec = np.arange(0, n + 1, record_every)
         Y = np.empty((len(rec), len(idx)))
         x = np.zeros(ss.n_states)
@@ -122,11 +122,15 @@ def couple(occupant: OccupantModel, vehicle) -> CoupledSystem:
     E = occupant.E
     ET = E @ T  # (6, nv)
     N = nv + no
-    M = np.zeros((N, N)); K = np.zeros((N, N)); C = np.zeros((N, N))
+    M = np.zeros((N, N))
+    K = np.zeros((N, N))
+    C = np.zeros((N, N))
     M[:nv, :nv] = Mv
     M[nv:, nv:] = occupant.M
-    for A, Av, Aqq, Aqu, Auu in ((K, Kv, occupant.K, occupant.K_qu, occupant.K_uu),
-                                 (C, Cv, occupant.C, occupant.C_qu, occupant.C_uu)):
+    for A, Av, Aqq, Aqu, Auu in (
+        (K, Kv, occupant.K, occupant.K_qu, occupant.K_uu),
+        (C, Cv, occupant.C, occupant.C_qu, occupant.C_uu),
+    ):
         A[:nv, :nv] = Av + ET.T @ Auu @ ET
         A[:nv, nv:] = ET.T @ Aqu.T
         A[nv:, :nv] = Aqu @ ET
@@ -143,7 +147,9 @@ def couple(occupant: OccupantModel, vehicle) -> CoupledSystem:
     rows_C, rows_D, names = [], [], []
 
     def add(name, c, d=None):
-        rows_C.append(c); rows_D.append(np.zeros(2 * nr) if d is None else d); names.append(name)
+        rows_C.append(c)
+        rows_D.append(np.zeros(2 * nr) if d is None else d)
+        names.append(name)
 
     I = np.eye(2 * N)
     for i, dn in enumerate(occupant.dof_names):
@@ -156,16 +162,22 @@ def couple(occupant: OccupantModel, vehicle) -> CoupledSystem:
     for r, ax in enumerate(("x", "z")):
         add(f"seat.{ax}", np.concatenate([T[r], np.zeros(no), np.zeros(N)]))
         add(f"seat.v{ax}", np.concatenate([np.zeros(N), T[r], np.zeros(no)]))
-        add(f"seat.a{ax}", T[r] @ A_[N:N + nv], T[r] @ B[N:N + nv])
+        add(f"seat.a{ax}", T[r] @ A_[N : N + nv], T[r] @ B[N : N + nv])
     # force of the occupant on the vehicle body at the seat point: the
     # generalised base force -(K_uq q_o + K_uu u) - (C_uq q_o' + C_uu u'), summed over bases per axis
     for r, ax in enumerate(("x", "z")):
         S = E[:, r]  # sum over the three bases of axis ax
-        kq = -(S @ occupant.K_qu.T)            # (no,)
+        kq = -(S @ occupant.K_qu.T)  # (no,)
         cq = -(S @ occupant.C_qu.T)
-        ku = -(S @ occupant.K_uu @ ET)          # (nv,)
+        ku = -(S @ occupant.K_uu @ ET)  # (nv,)
         cu = -(S @ occupant.C_uu @ ET)
         add(f"force(total.{ax})", np.concatenate([ku, kq, cu, cq]))
-    ss = StateSpace(A_, B, np.array(rows_C), np.array(rows_D),
-                    tuple([f"zr{i}" for i in range(nr)] + [f"vr{i}" for i in range(nr)]), tuple(names))
+    ss = StateSpace(
+        A_,
+        B,
+        np.array(rows_C),
+        np.array(rows_D),
+        tuple([f"zr{i}" for i in range(nr)] + [f"vr{i}" for i in range(nr)]),
+        tuple(names),
+    )
     return CoupledSystem(ss, nv, no, nr)

@@ -144,9 +144,7 @@ class WeightingParameters:
 
 
 def _w(name, f1, f2, f3, f4, Q4, f5, Q5, f6, Q6, K, use, source, frange, fit):
-    return WeightingParameters(
-        name, f1, f2, f3, f4, Q4, f5, Q5, f6, Q6, K, use, source, frange, fit, 2.5 * frange[1]
-    )
+    return WeightingParameters(name, f1, f2, f3, f4, Q4, f5, Q5, f6, Q6, K, use, source, frange, fit, 2.5 * frange[1])
 
 
 _A2 = "ISO 2631-1:1997 Annex A.2 parameter table (= ISO 8041-1:2017)"
@@ -160,25 +158,144 @@ _WB_FIT = (0.1, 100.0)
 WEIGHTINGS = {
     w.name: w
     for w in (
-        _w("Wk", 0.4, 100.0, 12.5, 12.5, 0.63, 2.37, 0.91, 3.35, 0.91, 1.0,
-           "vertical z: seat surface, standing, recumbent (not head), feet z", _A2, _WB, _WB_FIT),
-        _w("Wd", 0.4, 100.0, 2.0, 2.0, 0.63, _INF, 1.0, _INF, 1.0, 1.0,
-           "horizontal x, y: seat surface; seat-back y, z", _A2, _WB, _WB_FIT),
+        _w(
+            "Wk",
+            0.4,
+            100.0,
+            12.5,
+            12.5,
+            0.63,
+            2.37,
+            0.91,
+            3.35,
+            0.91,
+            1.0,
+            "vertical z: seat surface, standing, recumbent (not head), feet z",
+            _A2,
+            _WB,
+            _WB_FIT,
+        ),
+        _w(
+            "Wd",
+            0.4,
+            100.0,
+            2.0,
+            2.0,
+            0.63,
+            _INF,
+            1.0,
+            _INF,
+            1.0,
+            1.0,
+            "horizontal x, y: seat surface; seat-back y, z",
+            _A2,
+            _WB,
+            _WB_FIT,
+        ),
         # motion sickness, clause 9 / Annex D: range 0.1-0.5 Hz
-        _w("Wf", 0.08, 0.63, _INF, 0.25, 0.86, 0.0625, 0.80, 0.1, 0.80, 1.0,
-           "motion sickness z", _A2, (0.1, 0.5), (0.005, 4.0)),
-        _w("Wc", 0.4, 100.0, 8.0, 8.0, 0.63, _INF, 1.0, _INF, 1.0, 1.0,
-           "seat-back x (seated)", _A2, _WB, _WB_FIT),
-        _w("We", 0.4, 100.0, 1.0, 1.0, 0.63, _INF, 1.0, _INF, 1.0, 1.0,
-           "rotational rx, ry, rz: seat surface", _A2, _WB, _WB_FIT),
-        _w("Wj", 0.4, 100.0, _INF, _INF, 1.0, 3.75, 0.91, 5.32, 0.91, 1.0,
-           "vertical, head of recumbent person", _A2, _WB, _WB_FIT),
-        _w("Wb", 0.4, 100.0, 16.0, 16.0, 0.55, 2.5, 0.90, 4.0, 0.95, 1.024,
-           "vertical, rail vehicles (ISO 2631-4, BS 6841)", "ISO 2631-4:2001 / ISO 8041-1:2017", _WB, _WB_FIT),
-        _w("Wh", 6.30957, 1258.93, 15.9155, 15.9155, 0.64, _INF, 1.0, _INF, 1.0, 1.0,
-           "hand-arm (ISO 5349-1)", "ISO 5349-1:2001 / ISO 8041-1:2017", (6.3, 1250.0), (1.0, 1500.0)),
-        _w("Wm", 0.794328, 100.0, 5.68411, 5.68411, 0.50, _INF, 1.0, _INF, 1.0, 1.0,
-           "buildings, all axes (ISO 2631-2)", "ISO 2631-2:2003 / ISO 8041-1:2017", (1.0, 80.0), _WB_FIT),
+        _w(
+            "Wf",
+            0.08,
+            0.63,
+            _INF,
+            0.25,
+            0.86,
+            0.0625,
+            0.80,
+            0.1,
+            0.80,
+            1.0,
+            "motion sickness z",
+            _A2,
+            (0.1, 0.5),
+            (0.005, 4.0),
+        ),
+        _w("Wc", 0.4, 100.0, 8.0, 8.0, 0.63, _INF, 1.0, _INF, 1.0, 1.0, "seat-back x (seated)", _A2, _WB, _WB_FIT),
+        _w(
+            "We",
+            0.4,
+            100.0,
+            1.0,
+            1.0,
+            0.63,
+            _INF,
+            1.0,
+            _INF,
+            1.0,
+            1.0,
+            "rotational rx, ry, rz: seat surface",
+            _A2,
+            _WB,
+            _WB_FIT,
+        ),
+        _w(
+            "Wj",
+            0.4,
+            100.0,
+            _INF,
+            _INF,
+            1.0,
+            3.75,
+            0.91,
+            5.32,
+            0.91,
+            1.0,
+            "vertical, head of recumbent person",
+            _A2,
+            _WB,
+            _WB_FIT,
+        ),
+        _w(
+            "Wb",
+            0.4,
+            100.0,
+            16.0,
+            16.0,
+            0.55,
+            2.5,
+            0.90,
+            4.0,
+            0.95,
+            1.024,
+            "vertical, rail vehicles (ISO 2631-4, BS 6841)",
+            "ISO 2631-4:2001 / ISO 8041-1:2017",
+            _WB,
+            _WB_FIT,
+        ),
+        _w(
+            "Wh",
+            6.30957,
+            1258.93,
+            15.9155,
+            15.9155,
+            0.64,
+            _INF,
+            1.0,
+            _INF,
+            1.0,
+            1.0,
+            "hand-arm (ISO 5349-1)",
+            "ISO 5349-1:2001 / ISO 8041-1:2017",
+            (6.3, 1250.0),
+            (1.0, 1500.0),
+        ),
+        _w(
+            "Wm",
+            0.794328,
+            100.0,
+            5.68411,
+            5.68411,
+            0.50,
+            _INF,
+            1.0,
+            _INF,
+            1.0,
+            1.0,
+            "buildings, all axes (ISO 2631-2)",
+            "ISO 2631-2:2003 / ISO 8041-1:2017",
+            (1.0, 80.0),
+            _WB_FIT,
+        ),
     )
 }
 
@@ -324,9 +441,7 @@ def _matched(p, secs, fs, n_grid=600):
     for r_ in cplx:
         q = 1.0 - r_
         quads.append(np.array([abs(q) ** 2, -2.0 * q.real, 1.0]))
-    reals = sorted(
-        [r_.real for r_ in roots if abs(r_.imag) <= 1e-12 * max(1.0, abs(r_))], key=lambda v: abs(1 - v)
-    )
+    reals = sorted([r_.real for r_ in roots if abs(r_.imag) <= 1e-12 * max(1.0, abs(r_))], key=lambda v: abs(1 - v))
     while len(reals) >= 2:
         q1, q2 = 1.0 - reals.pop(), 1.0 - reals.pop()
         quads.append(np.array([q1 * q2, -(q1 + q2), 1.0]))

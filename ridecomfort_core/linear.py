@@ -68,8 +68,7 @@ class SecondOrderSystem:
 
     def is_symmetric(self, rtol: float = 1e-12) -> bool:
         return all(
-            np.allclose(a, a.T, rtol=rtol, atol=rtol * max(1.0, np.abs(a).max()))
-            for a in (self.M, self.C, self.K)
+            np.allclose(a, a.T, rtol=rtol, atol=rtol * max(1.0, np.abs(a).max())) for a in (self.M, self.C, self.K)
         )
 
 
@@ -134,9 +133,20 @@ def frequency_response(ss: StateSpace, f) -> np.ndarray:
 # --- matrix exponential -------------------------------------------------------
 
 _PADE13 = (
-    64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0,
-    129060195264000.0, 10559470521600.0, 670442572800.0, 33522128640.0,
-    1323241920.0, 40840800.0, 960960.0, 16380.0, 182.0, 1.0,
+    64764752532480000.0,
+    32382376266240000.0,
+    7771770303897600.0,
+    1187353796428800.0,
+    129060195264000.0,
+    10559470521600.0,
+    670442572800.0,
+    33522128640.0,
+    1323241920.0,
+    40840800.0,
+    960960.0,
+    16380.0,
+    182.0,
+    1.0,
 )
 _THETA13 = 5.371920351148152
 
@@ -151,7 +161,7 @@ def expm(A: np.ndarray) -> np.ndarray:
     n = A.shape[0]
     norm = np.abs(A).sum(axis=0).max() if n else 0.0
     s = max(0, int(np.ceil(np.log2(norm / _THETA13)))) if norm > _THETA13 else 0
-    A = A / (2.0 ** s)
+    A = A / (2.0**s)
     b = _PADE13
     I = np.eye(n)
     A2 = A @ A
@@ -195,13 +205,13 @@ class PolynomialInputStepper:
         d = degree + 1
         big = np.zeros((n + d * m, n + d * m))
         big[:n, :n] = ss.A
-        big[:n, n:n + m] = ss.B
+        big[:n, n : n + m] = ss.B
         for j in range(degree):
-            big[n + j * m:n + (j + 1) * m, n + (j + 1) * m:n + (j + 2) * m] = np.eye(m)
+            big[n + j * m : n + (j + 1) * m, n + (j + 1) * m : n + (j + 2) * m] = np.eye(m)
         E = expm(big * self.h)
         self.Phi = E[:n, :n]
         # E[:n, n + j m : n + (j+1) m] = int_0^h e^{A(h-s)} B s^j / j! ds
-        self.Gammas = [E[:n, n + j * m:n + (j + 1) * m] for j in range(d)]
+        self.Gammas = [E[:n, n + j * m : n + (j + 1) * m] for j in range(d)]
         self.x = np.zeros(n)
 
     def reset(self, x0=None):
@@ -219,4 +229,3 @@ class PolynomialInputStepper:
     def output(self, w) -> np.ndarray:
         """Outputs at the current state for input value ``w``."""
         return self.ss.Cy @ self.x + self.ss.Dy @ w
-

@@ -55,11 +55,22 @@ DEFAULT_TOTAL_MASS = 77.3  # [kg] the study's passenger
 
 #: Segments in the study's numbering (index + 1 = study number).
 SEGMENTS = (
-    "head", "thorax", "abdomen", "pelvis",
-    "left_upper_arm", "left_forearm", "left_hand",
-    "right_upper_arm", "right_forearm", "right_hand",
-    "left_thigh", "left_leg", "left_foot",
-    "right_thigh", "right_leg", "right_foot",
+    "head",
+    "thorax",
+    "abdomen",
+    "pelvis",
+    "left_upper_arm",
+    "left_forearm",
+    "left_hand",
+    "right_upper_arm",
+    "right_forearm",
+    "right_hand",
+    "left_thigh",
+    "left_leg",
+    "left_foot",
+    "right_thigh",
+    "right_leg",
+    "right_foot",
 )
 
 #: Mass groups: one mass per group, shared by left and right.
@@ -75,10 +86,10 @@ BASES = ("seat_pan", "backrest", "floor")
 
 @dataclass(frozen=True)
 class Connection:
-    number: int       # the study's / issue's connection number, 1..26
-    a: str            # a segment
-    b: str            # a segment or a base
-    group: str        # parameter group (left/right share one)
+    number: int  # the study's / issue's connection number, 1..26
+    a: str  # a segment
+    b: str  # a segment or a base
+    group: str  # parameter group (left/right share one)
     study_group: int  # the lowest connection number of the group (names kzz4 etc.)
 
     @property
@@ -173,22 +184,28 @@ class ContactParameters:
                 out.append(f"{where}: {name} = {v} is not a finite number")
         if out:
             return out
-        for kind, (a, b, c), unit in (("stiffness", (self.kxx, self.kxz, self.kzz), "N/m"),
-                                      ("damping", (self.cxx, self.cxz, self.czz), "N.s/m")):
+        for kind, (a, b, c), unit in (
+            ("stiffness", (self.kxx, self.kxz, self.kzz), "N/m"),
+            ("damping", (self.cxx, self.cxz, self.czz), "N.s/m"),
+        ):
             if a < 0 or c < 0:
                 out.append(f"{where}: direct {kind} entries must be >= 0 {unit}, got xx={a:g}, zz={c:g}")
             elif b * b > a * c * (1 + 1e-12):
                 out.append(
                     f"{where}: {kind} matrix is not positive semidefinite "
-                    f"(xz^2 = {b*b:.6g} > xx*zz = {a*c:.6g}); |xz| must be <= sqrt(xx*zz) = {np.sqrt(a*c):.6g} {unit}"
+                    f"(xz^2 = {b * b:.6g} > xx*zz = {a * c:.6g}); |xz| must be <= sqrt(xx*zz) = {np.sqrt(a * c):.6g} {unit}"
                 )
         return out
 
     def bound_warnings(self, where: str) -> list:
         """Direct entries outside the Eq. (9) bounds, as messages."""
         out = []
-        for name, (lo, hi), unit in (("kxx", STIFFNESS_BOUNDS, "N/m"), ("kzz", STIFFNESS_BOUNDS, "N/m"),
-                                     ("cxx", DAMPING_BOUNDS, "N.s/m"), ("czz", DAMPING_BOUNDS, "N.s/m")):
+        for name, (lo, hi), unit in (
+            ("kxx", STIFFNESS_BOUNDS, "N/m"),
+            ("kzz", STIFFNESS_BOUNDS, "N/m"),
+            ("cxx", DAMPING_BOUNDS, "N.s/m"),
+            ("czz", DAMPING_BOUNDS, "N.s/m"),
+        ):
             v = getattr(self, name)
             if not (lo <= v <= hi):
                 out.append(f"{where}: {name} = {v:g} {unit} is outside the Eq. (9) bounds [{lo:g}, {hi:g}] {unit}")
@@ -279,11 +296,11 @@ class OccupantParameters:
         n = len(MASS_GROUPS) + 6 * len(CONNECTION_GROUPS)
         if v.shape != (n,):
             raise ParameterError(f"parameter vector must have {n} entries, got shape {v.shape}")
-        masses = dict(zip(MASS_GROUPS, v[:len(MASS_GROUPS)]))
+        masses = dict(zip(MASS_GROUPS, v[: len(MASS_GROUPS)]))
         contacts = {}
         for i, g in enumerate(CONNECTION_GROUPS):
             o = len(MASS_GROUPS) + 6 * i
-            contacts[g] = ContactParameters(*v[o:o + 6])
+            contacts[g] = ContactParameters(*v[o : o + 6])
         return cls(masses, contacts, name=name, source=source, notes=notes or {})
 
     def with_updates(self, **kw) -> OccupantParameters:
@@ -330,8 +347,13 @@ class OccupantModel:
         moves; backrest and floor are fixed.
     """
 
-    def __init__(self, params: OccupantParameters, backrest_angle: float = 24.0,
-                 lower_limbs: bool = True, excitation: str = "platform"):
+    def __init__(
+        self,
+        params: OccupantParameters,
+        backrest_angle: float = 24.0,
+        lower_limbs: bool = True,
+        excitation: str = "platform",
+    ):
         if not isinstance(params, OccupantParameters):
             raise ParameterError(f"params must be OccupantParameters, got {type(params).__name__}")
         if not np.isfinite(backrest_angle) or not (-10.0 <= backrest_angle <= 60.0):
@@ -344,8 +366,7 @@ class OccupantModel:
         self.excitation = excitation
         self.segments = tuple(s for s in SEGMENTS if lower_limbs or s not in LOWER_LIMB_SEGMENTS)
         self.connections = tuple(
-            c for c in CONNECTIONS
-            if lower_limbs or (c.a not in LOWER_LIMB_SEGMENTS and c.b not in LOWER_LIMB_SEGMENTS)
+            c for c in CONNECTIONS if lower_limbs or (c.a not in LOWER_LIMB_SEGMENTS and c.b not in LOWER_LIMB_SEGMENTS)
         )
         self.dof_names = tuple(f"{s}.{ax}" for s in self.segments for ax in ("x", "z"))
         self.base_names = tuple(f"{b}.{ax}" for b in BASES for ax in ("x", "z"))
@@ -369,10 +390,10 @@ class OccupantModel:
             i = idx[c.a]
             j = bidx[c.b] if c.to_base else idx[c.b]
             for A, Ac in ((Kf, Kc), (Cf, Cc)):
-                A[i:i + 2, i:i + 2] += Ac
-                A[j:j + 2, j:j + 2] += Ac
-                A[i:i + 2, j:j + 2] -= Ac
-                A[j:j + 2, i:i + 2] -= Ac
+                A[i : i + 2, i : i + 2] += Ac
+                A[j : j + 2, j : j + 2] += Ac
+                A[i : i + 2, j : j + 2] -= Ac
+                A[j : j + 2, i : i + 2] -= Ac
         m = np.repeat([self.params.segment_mass(s) for s in self.segments], 2)
         self.M = np.diag(m)
         self.K = Kf[:n, :n]
@@ -436,7 +457,7 @@ class OccupantModel:
         U = self.E[:, col]
         w = 2 * np.pi * f
         T = self._T_sym
-        Z = self._K_sym[None] - (w ** 2)[:, None, None] * self._M_sym[None] + 1j * w[:, None, None] * self._C_sym[None]
+        Z = self._K_sym[None] - (w**2)[:, None, None] * self._M_sym[None] + 1j * w[:, None, None] * self._C_sym[None]
         rhs = -(T.T @ self.K_qu @ U)[None, :] - 1j * w[:, None] * (T.T @ self.C_qu @ U)[None, :]
         Q = np.linalg.solve(Z, rhs[..., None])[..., 0] @ T.T
         return Q, U, w
@@ -471,7 +492,7 @@ class OccupantModel:
         Q, U, w = self.base_response(f, direction)
         F = self.base_forces(Q, U, w)
         ax = 1 if direction == "z" else 0
-        acc = -(w ** 2)  # seat acceleration per unit displacement
+        acc = -(w**2)  # seat acceleration per unit displacement
         with np.errstate(divide="ignore", invalid="ignore"):
             # force the base applies to the body = -force on base
             am = {b: -F[:, 2 * i + ax] / acc for i, b in enumerate(BASES)}
@@ -534,8 +555,14 @@ class OccupantModel:
         A[:n, n:] = np.eye(n)
         A[n:, :n] = -Minv[:, None] * self.K
         A[n:, n:] = -Minv[:, None] * self.C
-        return StateSpace(A, np.zeros((2 * n, 0)), np.eye(2 * n), np.zeros((2 * n, 0)), (), tuple(
-            [f"{d}" for d in self.dof_names] + [f"der({d})" for d in self.dof_names]))
+        return StateSpace(
+            A,
+            np.zeros((2 * n, 0)),
+            np.eye(2 * n),
+            np.zeros((2 * n, 0)),
+            (),
+            tuple([f"{d}" for d in self.dof_names] + [f"der({d})" for d in self.dof_names]),
+        )
 
     def state_space(self, reduced: bool = False) -> StateSpace:
         """State space driven by seat-point motion.
@@ -564,11 +591,17 @@ class OccupantModel:
         rows_C, rows_D, names = [], [], []
         I = np.eye(n)
         for i, d in enumerate(self.dof_names):
-            rows_C.append(np.concatenate([I[i], np.zeros(n)])); rows_D.append(np.zeros(4)); names.append(f"pos({d})")
+            rows_C.append(np.concatenate([I[i], np.zeros(n)]))
+            rows_D.append(np.zeros(4))
+            names.append(f"pos({d})")
         for i, d in enumerate(self.dof_names):
-            rows_C.append(np.concatenate([np.zeros(n), I[i]])); rows_D.append(np.zeros(4)); names.append(f"vel({d})")
+            rows_C.append(np.concatenate([np.zeros(n), I[i]]))
+            rows_D.append(np.zeros(4))
+            names.append(f"vel({d})")
         for i, d in enumerate(self.dof_names):
-            rows_C.append(A[n + i]); rows_D.append(B[n + i]); names.append(f"acc({d})")
+            rows_C.append(A[n + i])
+            rows_D.append(B[n + i])
+            names.append(f"acc({d})")
         # base forces: F_u = -(K_uq q + K_uu u) - (C_uq q' + C_uu u'), u = E w_pos
         Fq = -self.K_qu.T
         Fv = -self.C_qu.T
@@ -585,8 +618,15 @@ class OccupantModel:
             names.append(f"force(total.{ax})")
         Cy, Dy = np.array(rows_C), np.array(rows_D)
         if not reduced:
-            return StateSpace(A, B, Cy, Dy, ("x", "z", "vx", "vz"), tuple(names),
-                              tuple(list(self.dof_names) + [f"der({d})" for d in self.dof_names]))
+            return StateSpace(
+                A,
+                B,
+                Cy,
+                Dy,
+                ("x", "z", "vx", "vz"),
+                tuple(names),
+                tuple(list(self.dof_names) + [f"der({d})" for d in self.dof_names]),
+            )
         T = self._T_sym
         r = T.shape[1]
         Mr_inv = np.linalg.inv(self._M_sym)
@@ -601,8 +641,9 @@ class OccupantModel:
         P[n:, r:] = T
         groups = list(dict.fromkeys(SEGMENT_GROUP[sg] for sg in self.segments))
         rnames = [f"{g}.{ax}" for g in groups for ax in ("x", "z")]
-        return StateSpace(Ar, Br, Cy @ P, Dy, ("x", "z", "vx", "vz"), tuple(names),
-                          tuple(rnames + [f"der({d})" for d in rnames]))
+        return StateSpace(
+            Ar, Br, Cy @ P, Dy, ("x", "z", "vx", "vz"), tuple(names), tuple(rnames + [f"der({d})" for d in rnames])
+        )
 
 
 # --- parameter documents (mapping <-> parameters; the callers do the file I/O) ---
@@ -693,14 +734,20 @@ def parameters_from_mapping(data, where: str = "parameter set"):
             errors.append(f"total_mass_kg = {tm!r} but the segment masses add up to {total:.6g} kg")
     if errors:
         raise ParameterError(f"{where} has {len(errors)} problem(s):\n  " + "\n  ".join(errors))
-    params = OccupantParameters(mass_values, contacts, name=str(data.get("name", "unnamed")),
-                                source=str(data.get("source", "")), notes={"fit": data.get("fit", {})})
+    params = OccupantParameters(
+        mass_values,
+        contacts,
+        name=str(data.get("name", "unnamed")),
+        source=str(data.get("source", "")),
+        notes={"fit": data.get("fit", {})},
+    )
     return params, params.bound_warnings()
 
 
 def parameters_to_toml(params: OccupantParameters, description: str = "", fit: dict | None = None) -> str:
     """Serialise a parameter set to the TOML document that
     :func:`parameters_from_mapping` reads."""
+
     def q(s):
         return '"' + str(s).replace("\\", "\\\\").replace('"', '\\"').replace("\n", " ") + '"'
 

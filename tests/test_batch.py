@@ -32,8 +32,9 @@ def _perturbed_sets(n=3, seed=1):
 @pytest.mark.parametrize("solver", ["blocks", "dense"])
 def test_batch_equals_single_model(angle, lower_limbs, excitation, solver):
     V = _perturbed_sets()
-    r = BatchOccupant(angle, lower_limbs, excitation, max_chunk=50_000).response(V, F, segments=("pelvis", "head"),
-                                                                                 solver=solver)
+    r = BatchOccupant(angle, lower_limbs, excitation, max_chunk=50_000).response(
+        V, F, segments=("pelvis", "head"), solver=solver
+    )
     for k, v in enumerate(V):
         ref = OccupantModel(OccupantParameters.from_vector(v), angle, lower_limbs, excitation).response(F)
         # 1e-10 relative to the curve's scale: the same linear algebra up to rounding
@@ -43,8 +44,9 @@ def test_batch_equals_single_model(angle, lower_limbs, excitation, solver):
         for s in ("pelvis", "head"):
             for ax in ("x", "z"):
                 scale = np.max(np.abs(ref["transmissibility"][s][ax])) + 1e-30
-                assert_allclose(r["transmissibility"][s][ax][k], ref["transmissibility"][s][ax],
-                                rtol=0, atol=1e-10 * scale)
+                assert_allclose(
+                    r["transmissibility"][s][ax][k], ref["transmissibility"][s][ax], rtol=0, atol=1e-10 * scale
+                )
 
 
 def test_fore_aft_direction_matches():
@@ -52,8 +54,9 @@ def test_fore_aft_direction_matches():
     r = BatchOccupant(21.0).response(V, F, direction="x")
     ref = OccupantModel(OccupantParameters.from_vector(V[1]), 21.0).response(F, direction="x")
     assert_allclose(r["stht"][1], ref["stht"], rtol=0, atol=1e-10 * np.max(np.abs(ref["stht"])))
-    assert_allclose(r["apparent_mass"][1], ref["apparent_mass"], rtol=0,
-                    atol=1e-10 * np.max(np.abs(ref["apparent_mass"])))
+    assert_allclose(
+        r["apparent_mass"][1], ref["apparent_mass"], rtol=0, atol=1e-10 * np.max(np.abs(ref["apparent_mass"]))
+    )
 
 
 def test_static_apparent_mass_limit():

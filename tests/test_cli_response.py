@@ -21,20 +21,39 @@ def test_response_json(capsys):
 
 
 def test_single_frequency(capsys):
-    assert main(["response", "--points", "1", "--fmin", "5", "--fmax", "5", "--json",
-                 "--exclude-lower-limbs", "--backrest-angle", "0"]) == 0
+    assert (
+        main(
+            [
+                "response",
+                "--points",
+                "1",
+                "--fmin",
+                "5",
+                "--fmax",
+                "5",
+                "--json",
+                "--exclude-lower-limbs",
+                "--backrest-angle",
+                "0",
+            ]
+        )
+        == 0
+    )
     out = json.loads(capsys.readouterr().out)
     assert out["frequency_hz"] == [5.0] and out["model"]["dofs"] == 20
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["response", "--points", "1"], "--points 1 needs"),
-    (["response", "--fmin", "-1"], "positive"),
-    (["response", "--fmin", "10", "--fmax", "2"], "must be >="),
-    (["response", "--params", "nonexistent"], "neither a shipped set"),
-    (["response", "--backrest-angle", "95"], "backrest angle"),
-    (["response", "--plot", "x.jpg"], ".png"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["response", "--points", "1"], "--points 1 needs"),
+        (["response", "--fmin", "-1"], "positive"),
+        (["response", "--fmin", "10", "--fmax", "2"], "must be >="),
+        (["response", "--params", "nonexistent"], "neither a shipped set"),
+        (["response", "--backrest-angle", "95"], "backrest angle"),
+        (["response", "--plot", "x.jpg"], ".png"),
+    ],
+)
 def test_errors(capsys, argv, message):
     assert main(argv) == 2
     err = capsys.readouterr().err
@@ -51,6 +70,11 @@ def test_plot_and_modes(tmp_path, capsys):
 
 
 def test_module_entry_point():
-    r = subprocess.run([sys.executable, "-m", "orchestrator", "response", "--points", "3"],
-                       capture_output=True, text=True, timeout=120, check=False)
+    r = subprocess.run(
+        [sys.executable, "-m", "orchestrator", "response", "--points", "3"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
     assert r.returncode == 0 and "STHT peak" in r.stdout

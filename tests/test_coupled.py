@@ -40,15 +40,17 @@ def test_coupled_matches_substructure_derivation(occupant, vehicle_cls):
     D = seat_dynamic_stiffness(occupant, f)
     T = veh.T
     for i, wi in enumerate(w):
-        Zv = veh.K - wi ** 2 * veh.M + 1j * wi * veh.C - T.T @ D[i] @ T
+        Zv = veh.K - wi**2 * veh.M + 1j * wi * veh.C - T.T @ D[i] @ T
         rhs = (veh.K_road + 1j * wi * veh.C_road) @ np.ones(nr)
         qv = np.linalg.solve(Zv, rhs)
         seat = T @ qv
         assert H[i, cs.ss.output_index("seat.z")] == pytest.approx(seat[1], rel=1e-8)
         # occupant head: seat motion through the occupant's own transmissibilities
         # head z = (head z per seat x) x_seat + (head z per seat z) z_seat
-        head = (occupant.response([f[i]], "x")["transmissibility"]["head"]["z"][0] * seat[0]
-                + occupant.response([f[i]], "z")["transmissibility"]["head"]["z"][0] * seat[1])
+        head = (
+            occupant.response([f[i]], "x")["transmissibility"]["head"]["z"][0] * seat[0]
+            + occupant.response([f[i]], "z")["transmissibility"]["head"]["z"][0] * seat[1]
+        )
         assert H[i, cs.ss.output_index("pos(head.z)")] == pytest.approx(head, rel=1e-8)
         force = D[i] @ seat
         assert H[i, cs.ss.output_index("force(total.z)")] == pytest.approx(force[1], rel=1e-8)

@@ -44,8 +44,10 @@ def _poly(coef):
 
 def _reference(x0, t0, t1, p, dp):
     """x(t1) from x(t0) by a tight-tolerance Runge-Kutta solution."""
+
     def f(t, x):
         return SS.A @ x + SS.B @ np.array([p(t), dp(t)])
+
     sol = solve_ivp(f, (t0, t1), x0, method="DOP853", rtol=1e-12, atol=1e-15)
     return sol.y[:, -1]
 

@@ -254,8 +254,12 @@ class BrittleSteps(Fmi2Slave):
 def test_random_call_check_flags_an_fmu_that_fails_fatally(tmp_path):
     script = tmp_path / "brittle_steps_fmu.py"
     script.write_text(textwrap.dedent(BRITTLE))
-    subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(tmp_path)],
-                   check=True, capture_output=True, cwd=tmp_path)
+    subprocess.run(
+        [sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(tmp_path)],
+        check=True,
+        capture_output=True,
+        cwd=tmp_path,
+    )
     # isolated: after pythonfmu's fmi2Fatal the process may not survive further calls
     problems = cp.run_checks(tmp_path / "BrittleSteps.fmu", isolate=True, names=["random calls"])["random calls"]
     assert problems and ("fmi2Fatal from fmi2DoStep" in problems[0] or "the host process died" in problems[0]), problems
@@ -307,8 +311,18 @@ def test_fmu_state_check_flags_a_state_that_misses_part_of_the_model(tmp_path):
     script = tmp_path / "forgetful_state_fmu.py"
     script.write_text(textwrap.dedent(FORGETFUL))
     subprocess.run(
-        [sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(tmp_path), "--handle-state",
-         "--serialize-state"],
+        [
+            sys.executable,
+            "-m",
+            "pythonfmu",
+            "build",
+            "-f",
+            str(script),
+            "-d",
+            str(tmp_path),
+            "--handle-state",
+            "--serialize-state",
+        ],
         check=True,
         capture_output=True,
         cwd=tmp_path,
@@ -321,8 +335,12 @@ def test_fmu_state_check_flags_a_state_that_misses_part_of_the_model(tmp_path):
     assert any("after fmi2SetFMUstate the same steps give different outputs" in p for p in problems), problems
     # an FMU without the capability: not run by default, and a failure when asked for
     script.write_text(textwrap.dedent(SLOPPY))
-    subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(tmp_path)],
-                   check=True, capture_output=True, cwd=tmp_path)
+    subprocess.run(
+        [sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(tmp_path)],
+        check=True,
+        capture_output=True,
+        cwd=tmp_path,
+    )
     sloppy = tmp_path / "SloppyCompliance.fmu"
     assert not cp.declares_fmu_state(sloppy) and "FMU state" not in cp.default_checks(sloppy)
     assert "does not declare canGetAndSetFMUstate" in cp.check_fmu_state(sloppy)[0]
@@ -536,11 +554,18 @@ def test_fmus_run_one_after_another_in_a_host_without_the_project(built_fmus):
     """FMPy deletes an FMU's unpacked folder after each run while its modules
     stay loaded: every FMU carries its code under private module names (and
     imports it whole), so the next FMU, or the same one again, still runs."""
-    runs = [("road", ""), ("occupant", ""), ("full_car", ""), ("occupant", "backrest_angle=0"),
-            ("quarter_car", ""), ("road", "amplitude=0.01")]
+    runs = [
+        ("road", ""),
+        ("occupant", ""),
+        ("full_car", ""),
+        ("occupant", "backrest_angle=0"),
+        ("quarter_car", ""),
+        ("road", "amplitude=0.01"),
+    ]
     args = [x for name, params in runs for x in (str(built_fmus[name]), params)]
-    r = subprocess.run([sys.executable, "-c", _BARE_HOST, *args], capture_output=True, text=True, cwd="/",
-                       timeout=300, check=False)
+    r = subprocess.run(
+        [sys.executable, "-c", _BARE_HOST, *args], capture_output=True, text=True, cwd="/", timeout=300, check=False
+    )
     assert r.returncode == 0, r.stderr[-2000:]
     lines = r.stdout.splitlines()
     assert len(lines) == len(runs) + 1 and lines[-1] == "plain names loaded: []", r.stdout
@@ -574,8 +599,12 @@ def test_two_builds_of_an_fmu_run_their_own_code_side_by_side(built_fmus, tmp_pa
     """One process, two builds of the occupant (the other one's outputs
     doubled): each instance runs its own build's code."""
     marker = "        return self._C_dot(self._xu).tolist()"
-    other = _other_build(built_fmus["occupant"], tmp_path / "occupant_other.fmu", "x2",
-                         lambda t: t.replace(marker, "        return (2.0 * self._C_dot(self._xu)).tolist()"))
+    other = _other_build(
+        built_fmus["occupant"],
+        tmp_path / "occupant_other.fmu",
+        "x2",
+        lambda t: t.replace(marker, "        return (2.0 * self._C_dot(self._xu)).tolist()"),
+    )
     with cp.FmuInstance(built_fmus["occupant"], "this") as a, cp.FmuInstance(other, "other") as b:
         a.initialize()
         b.initialize()

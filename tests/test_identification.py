@@ -36,7 +36,7 @@ def _assert_admissible(p: OccupantParameters, total=77.3):
         for Mx, (lo, hi) in ((c.K, STIFFNESS_BOUNDS), (c.C, DAMPING_BOUNDS)):
             assert Mx[0, 1] == Mx[1, 0]
             assert lo <= Mx[0, 0] <= hi and lo <= Mx[1, 1] <= hi, g
-            assert Mx[0, 1] ** 2 <= Mx[0, 0] * Mx[1, 1], g          # PSD, no tolerance
+            assert Mx[0, 1] ** 2 <= Mx[0, 0] * Mx[1, 1], g  # PSD, no tolerance
             assert np.linalg.eigvalsh(Mx).min() >= -1e-9 * np.trace(Mx)
     # left/right equality, as assembled: every mirrored pair carries the same matrices
     m = OccupantModel(p)
@@ -49,9 +49,15 @@ def _assert_admissible(p: OccupantParameters, total=77.3):
 def test_decoded_points_are_admissible_everywhere():
     par = Parametrisation(START)
     rng = np.random.default_rng(3)
-    X = np.vstack([rng.random((40, par.dimension)), np.zeros(par.dimension), np.ones(par.dimension),
-                   rng.integers(0, 2, (5, par.dimension)).astype(float),
-                   rng.normal(0.5, 2.0, (5, par.dimension))])  # outside the box: clipped
+    X = np.vstack(
+        [
+            rng.random((40, par.dimension)),
+            np.zeros(par.dimension),
+            np.ones(par.dimension),
+            rng.integers(0, 2, (5, par.dimension)).astype(float),
+            rng.normal(0.5, 2.0, (5, par.dimension)),
+        ]
+    )  # outside the box: clipped
     for v in par.decode(X):
         _assert_admissible(OccupantParameters.from_vector(v))
 
@@ -60,7 +66,7 @@ def test_cross_terms_reach_the_psd_limit_and_bounds_the_box():
     par = Parametrisation(START, free=["kxx4", "kxz4", "kzz4"])
     v = par.decode([[1.0, 1.0, 1.0]])[0]
     assert v[par.free[0]] == STIFFNESS_BOUNDS[1] and v[par.free[2]] == STIFFNESS_BOUNDS[1]
-    assert_allclose(v[par.free[1]], STIFFNESS_BOUNDS[1], rtol=1e-11)   # rho = 1 - 1e-12
+    assert_allclose(v[par.free[1]], STIFFNESS_BOUNDS[1], rtol=1e-11)  # rho = 1 - 1e-12
     v = par.decode([[0.0, 0.0, 0.0]])[0]
     assert v[par.free[0]] == STIFFNESS_BOUNDS[0]
     assert_allclose(v[par.free[1]], -STIFFNESS_BOUNDS[0], rtol=1e-11)
@@ -90,7 +96,7 @@ def test_gof_hand_example():
     t = Target(f, {"stht": np.array([1.0, 2.0, 3.0, 4.0])}, {"stht": phase})
     g = goodness_of_fit(t, np.array([1.0, 2.0, 3.0, 6.0]) * np.exp(1j * np.deg2rad(phase)), None)
     assert_allclose(g["stht_magnitude"], 1 - np.sqrt(2.0) / 2.5, rtol=1e-14)
-    assert_allclose(g["stht_phase"], 1.0, rtol=0, atol=1e-14)   # same phases
+    assert_allclose(g["stht_phase"], 1.0, rtol=0, atol=1e-14)  # same phases
     assert_allclose(g["overall"], (1 - np.sqrt(2.0) / 2.5 + 1) / 2, rtol=1e-14)
     assert_allclose(g["deviation_percent"], 100 - 100 * g["overall"], rtol=1e-14)
 
@@ -98,7 +104,7 @@ def test_gof_hand_example():
 def test_phase_difference_is_wrapped():
     f = np.array([1.0, 2.0, 3.0])
     t = Target(f, {"stht": np.ones(3)}, {"stht": np.array([-179.0, -179.0, -179.0])})
-    model = np.exp(1j * np.deg2rad(179.0)) * np.ones(3)    # 2 deg away across the cut
+    model = np.exp(1j * np.deg2rad(179.0)) * np.ones(3)  # 2 deg away across the cut
     g = goodness_of_fit(t, model, None)
     assert_allclose(g["stht_phase"], 1 - np.sqrt(3 * 4.0 / 1) / 179.0, rtol=1e-9)
 
@@ -115,8 +121,11 @@ def test_normalised_terms_are_gof_defects():
         assert_allclose(terms[k][0], (1 - g[k]) ** 2 * (p - 2) / p, rtol=1e-10)
     raw = Objective(t, normalisation="raw").terms(v)
     # raw AM magnitude term is a sum of kg^2: scale = p * mean|AM|^2
-    assert_allclose(raw["apparent_mass_magnitude"][0],
-                    terms["apparent_mass_magnitude"][0] * p * np.mean(t.magnitude["apparent_mass"]) ** 2, rtol=1e-10)
+    assert_allclose(
+        raw["apparent_mass_magnitude"][0],
+        terms["apparent_mass_magnitude"][0] * p * np.mean(t.magnitude["apparent_mass"]) ** 2,
+        rtol=1e-10,
+    )
     with pytest.raises(ParameterError, match="normalisation"):
         Objective(t, normalisation="log")
 
@@ -140,13 +149,20 @@ def _known_set():
 def round_trip_target(tmp_path_factory):
     known = _known_set()
     f = np.arange(0.5, 15.01, 0.25)
-    r = OccupantModel(known, 24.0).response(f)   # the single-model path, not the batch
+    r = OccupantModel(known, 24.0).response(f)  # the single-model path, not the batch
     path = tmp_path_factory.mktemp("rt") / "known.csv"
-    rows = ["# synthetic: responses of a known 32-DOF set (test)",
-            "frequency_hz,stht_magnitude,stht_phase_deg,apparent_mass_kg,apparent_mass_phase_deg"]
+    rows = [
+        "# synthetic: responses of a known 32-DOF set (test)",
+        "frequency_hz,stht_magnitude,stht_phase_deg,apparent_mass_kg,apparent_mass_phase_deg",
+    ]
     for k in range(len(f)):
-        vals = (f[k], abs(r["stht"][k]), np.angle(r["stht"][k], deg=True), abs(r["apparent_mass"][k]),
-                np.angle(r["apparent_mass"][k], deg=True))
+        vals = (
+            f[k],
+            abs(r["stht"][k]),
+            np.angle(r["stht"][k], deg=True),
+            abs(r["apparent_mass"][k]),
+            np.angle(r["apparent_mass"][k], deg=True),
+        )
         rows.append(",".join(repr(float(x)) for x in vals))
     path.write_text("\n".join(rows) + "\n")
     return load_target(path)
@@ -162,7 +178,7 @@ def round_trip_fit(round_trip_target):
 
 def test_round_trip_fit(round_trip_target, round_trip_fit):
     start_gof = evaluate_configurations(START, round_trip_target, angles=(24,), lower_limbs=(True,))[0]
-    assert start_gof["overall"] < 0.95          # the start is genuinely off
+    assert start_gof["overall"] < 0.95  # the start is genuinely off
     g = round_trip_fit.gof
     print("round trip GOF", start_gof["overall"], "->", g)
     for k in ("stht_magnitude", "stht_phase", "apparent_mass_magnitude", "apparent_mass_phase", "overall"):
@@ -190,14 +206,15 @@ def test_full_dimension_fit_is_admissible_and_improves():
     s = FireflySettings(swarm=12, iterations=4)
     res = fit(t, START, settings=s, seed=0)
     _assert_admissible(res.params)
-    assert res.history == sorted(res.history, reverse=True)      # elitist: never worse
+    assert res.history == sorted(res.history, reverse=True)  # elitist: never worse
     assert res.history[-1] < res.history[0]
     assert res.evaluations == 12 * 5
 
 
 def test_tolerance_stops(round_trip_target):
-    res = fit(round_trip_target, _known_set(), settings=FireflySettings(swarm=4, iterations=10, tol=1e-6), seed=0,
-              free=FREE)
+    res = fit(
+        round_trip_target, _known_set(), settings=FireflySettings(swarm=4, iterations=10, tol=1e-6), seed=0, free=FREE
+    )
     # the start is the known set itself: the first swarm already meets SSE < 1e-6
     assert res.stopped == "tolerance"
     assert res.iterations == 0 and res.evaluations == 4
@@ -247,18 +264,24 @@ def test_cli_fit_json_out_and_plots(tmp_path, capsys):
 
     out = tmp_path / "p.toml"
     png = tmp_path / "fig.png"
-    rc = main(["fit", "--swarm", "6", "--iterations", "2", "--seed", "3", "--json", "--out", str(out),
-               "--plot", str(png)])
+    rc = main(
+        ["fit", "--swarm", "6", "--iterations", "2", "--seed", "3", "--json", "--out", str(out), "--plot", str(png)]
+    )
     assert rc == 0
     cap = capsys.readouterr()
     d = json.loads(cap.out)
     assert d["evaluations"] == 6 * 3 and d["target_synthetic"] is True
     assert d["target"].endswith("target_stht_am_br1998.csv")
-    assert set(d["gof"]) == {"overall", "stht_magnitude", "stht_phase", "apparent_mass_magnitude",
-                             "apparent_mass_phase"}
-    assert all(0 < v < 1 for v in d["gof"].values())           # fractions, not percent
+    assert set(d["gof"]) == {
+        "overall",
+        "stht_magnitude",
+        "stht_phase",
+        "apparent_mass_magnitude",
+        "apparent_mass_phase",
+    }
+    assert all(0 < v < 1 for v in d["gof"].values())  # fractions, not percent
     assert len(d["configurations"]) == 8 and d["pareto"]
-    assert "firefly" in cap.err                                  # the progress bar is on stderr
+    assert "firefly" in cap.err  # the progress bar is on stderr
     p = load_parameters(str(out))
     _assert_admissible(p)
     assert_allclose(p.notes["fit"]["gof_overall"], d["gof"]["overall"], rtol=1e-12)
@@ -274,16 +297,36 @@ def test_apparent_mass_only_target(tmp_path, capsys):
 
     t = load_target()
     rows = ["# AM only (test)", "frequency_hz,apparent_mass_kg,apparent_mass_phase_deg"]
-    rows += [f"{f!r},{m!r},{p!r}" for f, m, p in zip(t.frequency_hz.tolist(), t.magnitude["apparent_mass"].tolist(),
-                                                     t.phase_deg["apparent_mass"].tolist())]
+    rows += [
+        f"{f!r},{m!r},{p!r}"
+        for f, m, p in zip(
+            t.frequency_hz.tolist(), t.magnitude["apparent_mass"].tolist(), t.phase_deg["apparent_mass"].tolist()
+        )
+    ]
     path = tmp_path / "am.csv"
     path.write_text("\n".join(rows) + "\n")
-    assert main(["fit", "--target", str(path), "--swarm", "4", "--iterations", "1", "--json",
-                 "--out", str(tmp_path / "am.toml")]) == 0
+    assert (
+        main(
+            [
+                "fit",
+                "--target",
+                str(path),
+                "--swarm",
+                "4",
+                "--iterations",
+                "1",
+                "--json",
+                "--out",
+                str(tmp_path / "am.toml"),
+            ]
+        )
+        == 0
+    )
     d = json.loads(capsys.readouterr().out)
     assert d["gof"]["stht_magnitude"] is None and d["gof"]["apparent_mass_magnitude"] is not None
-    assert_allclose(d["gof"]["overall"], (d["gof"]["apparent_mass_magnitude"] + d["gof"]["apparent_mass_phase"]) / 2,
-                    rtol=1e-12)
+    assert_allclose(
+        d["gof"]["overall"], (d["gof"]["apparent_mass_magnitude"] + d["gof"]["apparent_mass_phase"]) / 2, rtol=1e-12
+    )
     assert "gof_stht_magnitude" not in load_parameters(str(tmp_path / "am.toml")).notes["fit"]
 
 

@@ -180,7 +180,13 @@ def test_error_argument_mismatches(capsys, record, tmp_path):
 
 def test_module_entry_point(record):
     """The documented command line, in a fresh interpreter."""
-    p = subprocess.run([sys.executable, "-m", "orchestrator", "iso2631", str(record), "--column", "az", "--json"],
-                       capture_output=True, text=True, cwd=ROOT, timeout=120, check=False)
+    p = subprocess.run(
+        [sys.executable, "-m", "orchestrator", "iso2631", str(record), "--column", "az", "--json"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=120,
+        check=False,
+    )
     assert p.returncode == 0, p.stderr
     assert json.loads(p.stdout)["weighting"] == "Wk"

@@ -178,7 +178,7 @@ def test_weighted_band_sum_equals_time_domain_aw():
     t = np.arange(int((T + 10) * fs)) / fs
     rng = np.random.default_rng(11)
     x = sum(rng.uniform(0.2, 1.0) * np.sin(2 * np.pi * f * t + rng.uniform(0, 6)) for f in bands.center_hz[3:])
-    r = ev.evaluate(x[int(10 * fs):], fs, discard_s=0.0)
+    r = ev.evaluate(x[int(10 * fs) :], fs, discard_s=0.0)
     r2 = ev.evaluate(x, fs, discard_s=10.0)
     assert_allclose(r["one_third_octave"]["aw_from_bands"], r2["aw"], rtol=2e-3)
 
@@ -265,8 +265,10 @@ def test_fdp_interpolation_between_curves():
     rows = _rows("iso2631_1985_fdp_boundary_vertical.csv")
     at5 = next(r for r in rows if r["f_Hz"] == "5")
     at10 = next(r for r in rows if r["f_Hz"] == "10")
-    spec = {"nominal_hz": [0.5, 5.0, 10.0, 80.0],
-            "rms": [1.0, math.sqrt(float(at5["8h"]) * float(at5["4h"])), float(at10["16h"]), 100.0]}
+    spec = {
+        "nominal_hz": [0.5, 5.0, 10.0, 80.0],
+        "rms": [1.0, math.sqrt(float(at5["8h"]) * float(at5["4h"])), float(at10["16h"]), 100.0],
+    }
     out = ev.fdp_comparison(spec)
     assert out["nominal_hz"] == [5.0, 10.0, 80.0]  # 0.5 Hz is not tabulated
     # geometric mean of the 8 h and 4 h levels -> sqrt(8 * 4) h in log-log
@@ -309,8 +311,11 @@ def test_evaluate_record_as_run_calls_it():
         assert isinstance(r["comfort"], list)
     assert_allclose(out["signals"]["pelvis.z"]["aw"], 1.2 * out["signals"]["head.z"]["aw"], rtol=1e-9)
     assert out["signals"]["head.x"]["weighting"] == "Wd"
-    assert_allclose(out["points"]["head"]["a_v_comfort"],
-                    math.hypot(out["signals"]["head.z"]["aw"], out["signals"]["head.x"]["aw"]), rtol=1e-12)
+    assert_allclose(
+        out["points"]["head"]["a_v_comfort"],
+        math.hypot(out["signals"]["head.z"]["aw"], out["signals"]["head.x"]["aw"]),
+        rtol=1e-12,
+    )
     # other spellings of the same names
     alt = ev.evaluate_record(t, {"acc(head.z)": z, "pelvis_az": z}, None)
     assert {r["axis"] for r in alt["signals"].values()} == {"z"}

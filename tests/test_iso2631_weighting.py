@@ -187,7 +187,7 @@ def test_one_third_octave_bands_0p5_to_80_hz():
     assert list(b.index) == list(range(-3, 20))
     assert_allclose(b.center_hz, 10.0 ** (np.arange(-3, 20) / 10), rtol=1e-14)
     assert_allclose(b.upper_hz[:-1], b.lower_hz[1:], rtol=1e-14)  # contiguous
-    assert_allclose(b.upper_hz / b.lower_hz, 10 ** 0.1, rtol=1e-14)
+    assert_allclose(b.upper_hz / b.lower_hz, 10**0.1, rtol=1e-14)
     assert_allclose(b.center_hz, np.sqrt(b.lower_hz * b.upper_hz), rtol=1e-14)
     # nominal and exact centres differ by less than 3 % (IEC 61260-1 Annex E)
     assert np.all(np.abs(b.nominal_hz / b.center_hz - 1) < 0.03)

@@ -13,7 +13,9 @@ from ridecomfort_core.linear import PolynomialInputStepper, StateSpace, expm, fr
 def test_expm_matches_scipy(scale):
     rng = np.random.default_rng(1)
     A = rng.normal(size=(12, 12)) * scale / 12
-    np.testing.assert_allclose(expm(A), scipy.linalg.expm(A), rtol=1e-9, atol=1e-12 * np.abs(scipy.linalg.expm(A)).max())
+    np.testing.assert_allclose(
+        expm(A), scipy.linalg.expm(A), rtol=1e-9, atol=1e-12 * np.abs(scipy.linalg.expm(A)).max()
+    )
 
 
 def one_dof(m=10.0, c=200.0, k=40000.0):
@@ -33,7 +35,7 @@ def test_one_dof_base_transmissibility_closed_form():
     H = frequency_response(ss, f)
     # input u and u' = j w u: transmissibility q/u
     T = H[:, 0, 0] + 1j * w * H[:, 0, 1]
-    closed = (k + 1j * w * c) / (k - m * w ** 2 + 1j * w * c)
+    closed = (k + 1j * w * c) / (k - m * w**2 + 1j * w * c)
     np.testing.assert_allclose(T, closed, rtol=1e-12)
 
 
@@ -45,7 +47,7 @@ def test_stepper_exact_for_quadratic_input():
 
     def exact(t):
         # x = b * (t^2/(2a) - t/a^2 + 1/a^3 - e^{-a t}/a^3)
-        return b * (t ** 2 / (2 * a) - t / a ** 2 + 1 / a ** 3 - np.exp(-a * t) / a ** 3)
+        return b * (t**2 / (2 * a) - t / a**2 + 1 / a**3 - np.exp(-a * t) / a**3)
 
     for h in (0.1, 0.017):
         st = PolynomialInputStepper(ss, h, degree=2)

@@ -42,7 +42,12 @@ def test_matrices_symmetric_and_mass_positive_definite(model):
 def test_hand_derived_entries(params, model):
     """Entries of K and C written out from the topology, literally."""
     c = params.contacts
-    hz, tz, pz, px = model.dof("head", "z"), model.dof("thorax", "z"), model.dof("pelvis", "z"), model.dof("pelvis", "x")
+    hz, tz, pz, px = (
+        model.dof("head", "z"),
+        model.dof("thorax", "z"),
+        model.dof("pelvis", "z"),
+        model.dof("pelvis", "x"),
+    )
     hx = model.dof("head", "x")
     # head: only the neck
     assert model.K[hz, hz] == pytest.approx(c["neck"].kzz)
@@ -54,12 +59,10 @@ def test_hand_derived_entries(params, model):
     kb = c["pelvis_backrest"]
     # R K R^T, (z, z) entry: sin^2 kxx + 2 sin cos kxz + cos^2 kzz
     kzz_back = np.sin(t) ** 2 * kb.kxx + 2 * np.sin(t) * np.cos(t) * kb.kxz + np.cos(t) ** 2 * kb.kzz
-    expected = (c["abdomen_pelvis"].kzz + c["pelvis_seat"].kzz + 2 * c["hip"].kzz
-                + c["thorax_pelvis"].kzz + kzz_back)
+    expected = c["abdomen_pelvis"].kzz + c["pelvis_seat"].kzz + 2 * c["hip"].kzz + c["thorax_pelvis"].kzz + kzz_back
     assert model.K[pz, pz] == pytest.approx(expected, rel=1e-12)
     kxz_back = np.sin(t) * np.cos(t) * (kb.kxx - kb.kzz) + (np.cos(t) ** 2 - np.sin(t) ** 2) * kb.kxz
-    expected_xz = (c["abdomen_pelvis"].kxz + c["pelvis_seat"].kxz + 2 * c["hip"].kxz
-                   + c["thorax_pelvis"].kxz + kxz_back)
+    expected_xz = c["abdomen_pelvis"].kxz + c["pelvis_seat"].kxz + 2 * c["hip"].kxz + c["thorax_pelvis"].kxz + kxz_back
     assert model.K[px, pz] == pytest.approx(expected_xz, rel=1e-12)
     # seat-pan coupling of the pelvis: -kzz of connection 4
     assert model.K_qu[pz, model.base_names.index("seat_pan.z")] == pytest.approx(-c["pelvis_seat"].kzz)
@@ -82,8 +85,12 @@ def test_left_right_symmetric(model):
     r = model.response(f)
     for part in ("upper_arm", "forearm", "hand", "thigh", "leg", "foot"):
         for ax in ("x", "z"):
-            np.testing.assert_allclose(r["transmissibility"][f"left_{part}"][ax],
-                                       r["transmissibility"][f"right_{part}"][ax], rtol=1e-10, atol=1e-12)
+            np.testing.assert_allclose(
+                r["transmissibility"][f"left_{part}"][ax],
+                r["transmissibility"][f"right_{part}"][ax],
+                rtol=1e-10,
+                atol=1e-12,
+            )
 
 
 @pytest.mark.parametrize("theta", [0.0, 18.0, 21.0, 24.0, 37.0])
@@ -130,10 +137,10 @@ def test_state_space_matches_frequency_response(model):
     head_pos = H[:, ss.output_index("pos(head.z)"), iz] + 1j * w * H[:, ss.output_index("pos(head.z)"), ivz]
     np.testing.assert_allclose(head_pos, r["stht"], rtol=1e-9)
     head_acc = H[:, ss.output_index("acc(head.z)"), iz] + 1j * w * H[:, ss.output_index("acc(head.z)"), ivz]
-    np.testing.assert_allclose(head_acc, -(w ** 2) * r["stht"], rtol=1e-9)
+    np.testing.assert_allclose(head_acc, -(w**2) * r["stht"], rtol=1e-9)
     fz = H[:, ss.output_index("force(seat_pan.z)"), iz] + 1j * w * H[:, ss.output_index("force(seat_pan.z)"), ivz]
     # apparent mass = force on the body / acceleration = -(force on the seat) / (-w^2)
-    np.testing.assert_allclose(fz / (w ** 2), r["apparent_mass"], rtol=1e-9)
+    np.testing.assert_allclose(fz / (w**2), r["apparent_mass"], rtol=1e-9)
 
 
 def test_time_domain_sine_matches_frequency_response(model):
@@ -152,9 +159,9 @@ def test_time_domain_sine_matches_frequency_response(model):
         t1 = t + h
         st_out = st.output(np.array([0, np.sin(w * t1), 0, w * np.cos(w * t1)]))
         acc[k] = st_out[out]
-    tail = acc[-int(1 / f0 / h) * 4:]
+    tail = acc[-int(1 / f0 / h) * 4 :]
     amp = 0.5 * (tail.max() - tail.min())
-    expected = w ** 2 * abs(model.response([f0])["stht"][0])
+    expected = w**2 * abs(model.response([f0])["stht"][0])
     assert amp == pytest.approx(expected, rel=2e-3)
 
 

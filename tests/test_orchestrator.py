@@ -48,23 +48,33 @@ def test_quarter_car_closed_form(built_fmus):
 
     p = QuarterCarParameters.from_full_car(SET_A, "front")
     f0, A = 2.0, 0.01
-    d = {"experiment": {"start": 0.0, "stop": 12.0, "step": 0.001},
-         "fmus": {"road": {"fmu": "road", "parameters": {"mode": "harmonic", "amplitude": A, "frequency": f0}},
-                  "car": {"fmu": "quarter_car", "role": "vehicle"}},
-         "connections": [{"from": "road.zr_fl", "to": "car.zr_fl"}, {"from": "road.vr_fl", "to": "car.vr_fl"}],
-         "outputs": {"record": ["car.seat_z"]}}
+    d = {
+        "experiment": {"start": 0.0, "stop": 12.0, "step": 0.001},
+        "fmus": {
+            "road": {"fmu": "road", "parameters": {"mode": "harmonic", "amplitude": A, "frequency": f0}},
+            "car": {"fmu": "quarter_car", "role": "vehicle"},
+        },
+        "connections": [{"from": "road.zr_fl", "to": "car.zr_fl"}, {"from": "road.vr_fl", "to": "car.vr_fl"}],
+        "outputs": {"record": ["car.seat_z"]},
+    }
     sc = scn.parse(d)
     res = simulate(sc, {"road": built_fmus["road"], "car": built_fmus["quarter_car"]}, echo=False)
     assert res.complete, res.error
     z = res.columns["car.seat_z"][res.time > 8.0]
     amp = 0.5 * (z.max() - z.min())
     w = 2 * np.pi * f0
-    ms, mu, ks, cs, kt, ct = (p.sprung_mass, p.unsprung_mass, p.suspension_stiffness, p.suspension_damping,
-                              p.tyre_stiffness, p.tyre_damping)
+    ms, mu, ks, cs, kt, ct = (
+        p.sprung_mass,
+        p.unsprung_mass,
+        p.suspension_stiffness,
+        p.suspension_damping,
+        p.tyre_stiffness,
+        p.tyre_damping,
+    )
     # [ks + j w cs - ms w^2, -(ks + j w cs); -(ks + j w cs), ks + kt + j w (cs + ct) - mu w^2] q = [0; kt + j w ct]
-    a11 = ks + 1j * w * cs - ms * w ** 2
+    a11 = ks + 1j * w * cs - ms * w**2
     a12 = -(ks + 1j * w * cs)
-    a22 = ks + kt + 1j * w * (cs + ct) - mu * w ** 2
+    a22 = ks + kt + 1j * w * (cs + ct) - mu * w**2
     zs = -a12 * (kt + 1j * w * ct) / (a11 * a22 - a12 * a12)
     assert amp == pytest.approx(A * abs(zs), rel=2e-3)
 
@@ -119,8 +129,10 @@ def test_validate_against_fmus(fmus):
     assert "backrest_tilt" in text and "amplitude" in text and "nose_az" in text
     # wrong causality and units in explicit connections
     d2 = copy.deepcopy(doc("harmonic_5hz"))
-    d2["connections"] = [{"from": "vehicle.seat_z", "to": "occupant.seat_vz"},   # unit m -> m/s
-                         {"from": "occupant.seat_x", "to": "vehicle.seat_force_x"}]  # input as source
+    d2["connections"] = [
+        {"from": "vehicle.seat_z", "to": "occupant.seat_vz"},  # unit m -> m/s
+        {"from": "occupant.seat_x", "to": "vehicle.seat_force_x"},
+    ]  # input as source
     problems = scn.validate(scn.parse(d2), fmus)
     text = "\n".join(problems)
     assert "unit m -> m/s differ" in text and "causality 'input', expected 'output'" in text

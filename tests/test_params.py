@@ -29,19 +29,22 @@ def test_vector_round_trip():
     assert q.to_vector().tolist() == p.to_vector().tolist()
 
 
-@pytest.mark.parametrize("mutate, message", [
-    (lambda d: d.update(colour="red"), "unknown top-level key"),
-    (lambda d: d["masses"].pop("pelvis"), "masses.pelvis is missing"),
-    (lambda d: d["masses"].update(pelvis=-3.0), "masses.pelvis must be a positive number"),
-    (lambda d: d["masses"].update(tail=1.0), "unknown mass group"),
-    (lambda d: d["connections"].pop("neck"), "connections.neck"),
-    (lambda d: d["connections"]["hip"].pop("kzz"), r"connections.hip .*kzz is missing"),
-    (lambda d: d["connections"]["hip"].update(kyy=1.0), "unknown key"),
-    (lambda d: d["connections"]["neck"].update(kxz=1e9), r"connections.neck .*not positive semidefinite"),
-    (lambda d: d["connections"]["neck"].update(czz=float("nan")), "finite number"),
-    (lambda d: d["units"].update(stiffness="kN/m"), "units.stiffness must be 'N/m'"),
-    (lambda d: d.update(total_mass_kg=80.0), "add up to"),
-])
+@pytest.mark.parametrize(
+    "mutate, message",
+    [
+        (lambda d: d.update(colour="red"), "unknown top-level key"),
+        (lambda d: d["masses"].pop("pelvis"), "masses.pelvis is missing"),
+        (lambda d: d["masses"].update(pelvis=-3.0), "masses.pelvis must be a positive number"),
+        (lambda d: d["masses"].update(tail=1.0), "unknown mass group"),
+        (lambda d: d["connections"].pop("neck"), "connections.neck"),
+        (lambda d: d["connections"]["hip"].pop("kzz"), r"connections.hip .*kzz is missing"),
+        (lambda d: d["connections"]["hip"].update(kyy=1.0), "unknown key"),
+        (lambda d: d["connections"]["neck"].update(kxz=1e9), r"connections.neck .*not positive semidefinite"),
+        (lambda d: d["connections"]["neck"].update(czz=float("nan")), "finite number"),
+        (lambda d: d["units"].update(stiffness="kN/m"), "units.stiffness must be 'N/m'"),
+        (lambda d: d.update(total_mass_kg=80.0), "add up to"),
+    ],
+)
 def test_bad_documents(doc, mutate, message):
     mutate(doc)
     with pytest.raises(ParameterError, match=message):
@@ -79,5 +82,6 @@ def test_bad_files(tmp_path):
 
 def test_saved_file_is_readable_by_others(tmp_path):
     import stat
+
     path = save_parameters(load_parameters("initial"), tmp_path / "p.toml")
     assert stat.S_IMODE(path.stat().st_mode) == 0o644

@@ -28,9 +28,9 @@ def test_peak_of_one_dof_base_transmissibility():
     c = 2 * zeta * m * wn
     f = np.linspace(0.5, 20, 391)
     w = 2 * np.pi * f
-    T = (k + 1j * c * w) / (k - m * w ** 2 + 1j * c * w)
-    wp = wn * np.sqrt(np.sqrt(1 + 8 * zeta ** 2) - 1) / (2 * zeta)
-    Tp = abs((k + 1j * c * wp) / (k - m * wp ** 2 + 1j * c * wp))
+    T = (k + 1j * c * w) / (k - m * w**2 + 1j * c * w)
+    wp = wn * np.sqrt(np.sqrt(1 + 8 * zeta**2) - 1) / (2 * zeta)
+    Tp = abs((k + 1j * c * wp) / (k - m * wp**2 + 1j * c * wp))
     value, hz = stht_peak(T[None], f)
     # a parabola through 0.05 Hz samples: value to 1e-4, frequency to 1 % of a sample
     assert_allclose(value[0], Tp, rtol=1e-4)
@@ -41,7 +41,7 @@ def _independent_peak(params):
     model = OccupantModel(params, 24.0)
     coarse = np.arange(0.5, 20.0, 0.1)
     fc = coarse[np.argmax(np.abs(model.response(coarse)["stht"]))]
-    fine = np.linspace(fc - 0.2, fc + 0.2, 2001)    # 0.0002 Hz: no interpolation needed
+    fine = np.linspace(fc - 0.2, fc + 0.2, 2001)  # 0.0002 Hz: no interpolation needed
     return np.max(np.abs(model.response(fine)["stht"]))
 
 
@@ -82,7 +82,7 @@ def test_indefinite_perturbation_is_flagged():
     v = P.to_vector()
     labels = vector_labels()
     i = labels.index("kxz4")
-    v[i] = 0.95 * np.sqrt(v[i - 1] * v[i + 1])      # +20 % would give 1.14 sqrt(kxx kzz)
+    v[i] = 0.95 * np.sqrt(v[i - 1] * v[i + 1])  # +20 % would give 1.14 sqrt(kxx kzz)
     r = sensitivity(OccupantParameters.from_vector(v, name="near-limit"))
     row = next(x for x in r["parameters"] if x["label"] == "kxz4")
     assert row["plus"] is None and "indefinite" in row["note"]

@@ -56,9 +56,15 @@ def fake_runner(spec, fmu_files):
     if v.get("road.road_class") == "B" and os.environ.get("RC_TEST_INTERRUPT"):
         raise KeyboardInterrupt
     aw = _closed_form(v)
-    return {"case_id": spec["case_id"], "index": spec["index"], "values": v, "fingerprint": spec["fingerprint"],
-            "status": "ok", "error": None,
-            "iso2631": {"signals": {"head.z": {"aw": aw, "comfort": ["a", "b"]}, "seat.z": {"aw": aw / 2}}}}
+    return {
+        "case_id": spec["case_id"],
+        "index": spec["index"],
+        "values": v,
+        "fingerprint": spec["fingerprint"],
+        "status": "ok",
+        "error": None,
+        "iso2631": {"signals": {"head.z": {"aw": aw, "comfort": ["a", "b"]}, "seat.z": {"aw": aw / 2}}},
+    }
 
 
 def _marks(folder):
@@ -69,31 +75,45 @@ def _marks(folder):
 
 
 def test_grid_expands_to_every_combination_first_key_slowest():
-    st = _study({"set": {"experiment.stop": 2.0},
-                 "grid": {"road.speed_kmh": [36, 72], "road.road_class": ["A", "B", "C"]}})
+    st = _study(
+        {"set": {"experiment.stop": 2.0}, "grid": {"road.speed_kmh": [36, 72], "road.road_class": ["A", "B", "C"]}}
+    )
     assert st.mode == "grid"
     assert st.parameters == ["road.speed_kmh", "road.road_class"]
     got = [(c.case_id, c.values["road.speed_kmh"], c.values["road.road_class"]) for c in st.cases]
-    assert got == [("c0000", 36, "A"), ("c0001", 36, "B"), ("c0002", 36, "C"),
-                   ("c0003", 72, "A"), ("c0004", 72, "B"), ("c0005", 72, "C")]
+    assert got == [
+        ("c0000", 36, "A"),
+        ("c0001", 36, "B"),
+        ("c0002", 36, "C"),
+        ("c0003", 72, "A"),
+        ("c0004", 72, "B"),
+        ("c0005", 72, "C"),
+    ]
     for c in st.cases:
         assert c.document["road"]["speed_kmh"] == c.values["road.speed_kmh"]
         assert c.document["road"]["road_class"] == c.values["road.road_class"]
-        assert c.document["experiment"]["stop"] == 2.0          # study.set applied to every case
-    assert BASE["road"]["speed_kmh"] == 72                      # the base itself is not modified
+        assert c.document["experiment"]["stop"] == 2.0  # study.set applied to every case
+    assert BASE["road"]["speed_kmh"] == 72  # the base itself is not modified
     assert len({c.fingerprint for c in st.cases}) == 6
 
 
 def test_list_of_cases_sets_only_the_given_keys():
-    st = _study({"cases": [{"road.speed_kmh": 50}, {"road.speed_kmh": 80, "fmus.vehicle.fmu": "quarter_car"},
-                           {"fmus.occupant.parameters.backrest_angle": 10.0}]})
+    st = _study(
+        {
+            "cases": [
+                {"road.speed_kmh": 50},
+                {"road.speed_kmh": 80, "fmus.vehicle.fmu": "quarter_car"},
+                {"fmus.occupant.parameters.backrest_angle": 10.0},
+            ]
+        }
+    )
     assert st.mode == "cases"
     assert st.parameters == ["road.speed_kmh", "fmus.vehicle.fmu", "fmus.occupant.parameters.backrest_angle"]
     a, b, c = st.cases
     assert a.document["road"]["speed_kmh"] == 50 and a.document["fmus"]["vehicle"]["fmu"] == "full_car"
     assert b.document["fmus"]["vehicle"]["fmu"] == "quarter_car"
     assert c.document["road"]["speed_kmh"] == 72
-    assert c.document["fmus"]["occupant"]["parameters"] == {"backrest_angle": 10.0}   # table created
+    assert c.document["fmus"]["occupant"]["parameters"] == {"backrest_angle": 10.0}  # table created
     sc = S.case_scenario(st, b)
     assert sc.fmus["vehicle"].fmu == "quarter_car"
     assert sc.fmus["road"].parameters["speed"] == pytest.approx(80 / 3.6, rel=1e-15)
@@ -101,10 +121,20 @@ def test_list_of_cases_sets_only_the_given_keys():
 
 @pytest.mark.parametrize("method", ["lhs", "monte-carlo"])
 def test_random_sampling_is_reproducible_and_within_bounds(method):
-    spec = {"random": {"method": method, "samples": 16, "seed": 3, "parameters": {
-        "road.speed_kmh": {"uniform": [30.0, 110.0]}, "road.seed": {"integers": [0, 4]},
-        "road.road_class": {"choice": ["B", "C", "D"]}, "occupant_scale.mass": {"loguniform": [0.8, 1.25]},
-        "fmus.occupant.parameters.backrest_angle": {"normal": [24.0, 3.0]}}}}
+    spec = {
+        "random": {
+            "method": method,
+            "samples": 16,
+            "seed": 3,
+            "parameters": {
+                "road.speed_kmh": {"uniform": [30.0, 110.0]},
+                "road.seed": {"integers": [0, 4]},
+                "road.road_class": {"choice": ["B", "C", "D"]},
+                "occupant_scale.mass": {"loguniform": [0.8, 1.25]},
+                "fmus.occupant.parameters.backrest_angle": {"normal": [24.0, 3.0]},
+            },
+        }
+    }
     st = _study(spec)
     assert len(st.cases) == 16
     again = _study(spec)
@@ -118,23 +148,42 @@ def test_random_sampling_is_reproducible_and_within_bounds(method):
         assert v["road.road_class"] in ("B", "C", "D")
         assert 0.8 <= v["occupant_scale.mass"] < 1.25
         assert c.derived == {"occupant_scale.mass": v["occupant_scale.mass"]}
-        assert "occupant_scale" not in c.document                     # virtual: not a scenario key
+        assert "occupant_scale" not in c.document  # virtual: not a scenario key
         assert c.document["road"]["seed"] == v["road.seed"]
 
 
 def test_latin_hypercube_puts_one_sample_in_every_stratum():
     n = 10
-    st = _study({"random": {"method": "lhs", "samples": n, "seed": 11, "parameters": {
-        "road.speed_kmh": {"uniform": [20.0, 120.0]}, "fmus.occupant.parameters.backrest_angle": {"uniform": [0.0, 40.0]}}}})
+    st = _study(
+        {
+            "random": {
+                "method": "lhs",
+                "samples": n,
+                "seed": 11,
+                "parameters": {
+                    "road.speed_kmh": {"uniform": [20.0, 120.0]},
+                    "fmus.occupant.parameters.backrest_angle": {"uniform": [0.0, 40.0]},
+                },
+            }
+        }
+    )
     for path, (lo, hi) in (("road.speed_kmh", (20.0, 120.0)), ("fmus.occupant.parameters.backrest_angle", (0.0, 40.0))):
         x = np.array([c.values[path] for c in st.cases])
         strata = np.floor((x - lo) / (hi - lo) * n).astype(int)
-        assert sorted(strata) == list(range(n))       # the defining property of a Latin hypercube
+        assert sorted(strata) == list(range(n))  # the defining property of a Latin hypercube
 
 
 def test_normal_samples_follow_the_distribution():
-    st = _study({"random": {"method": "lhs", "samples": 400, "seed": 1, "parameters": {
-        "fmus.occupant.parameters.backrest_angle": {"normal": [24.0, 3.0]}}}})
+    st = _study(
+        {
+            "random": {
+                "method": "lhs",
+                "samples": 400,
+                "seed": 1,
+                "parameters": {"fmus.occupant.parameters.backrest_angle": {"normal": [24.0, 3.0]}},
+            }
+        }
+    )
     x = np.array([c.values["fmus.occupant.parameters.backrest_angle"] for c in st.cases])
     # stratified sampling of a normal: mean and sd within a few percent of the parameters
     np.testing.assert_allclose([x.mean(), x.std()], [24.0, 3.0], rtol=0.03)
@@ -142,17 +191,33 @@ def test_normal_samples_follow_the_distribution():
 
 def test_every_problem_is_listed_at_once():
     with pytest.raises(S.StudyError) as ei:
-        S.parse({"base": copy.deepcopy(BASE), "extra": 1, "study": {
-            "titel": "typo",
-            "grid": {"road.speed_kmh": [-3, 5, 5], "fmus.vehicl.parameters.k": [1], "nonsense.key": [1]},
-            "random": {"method": "sobol", "samples": 0, "parameters": {"road.seed": {"gauss": [1, 2]}}},
-            "plots": [{"kind": "bar"}]}})
+        S.parse(
+            {
+                "base": copy.deepcopy(BASE),
+                "extra": 1,
+                "study": {
+                    "titel": "typo",
+                    "grid": {"road.speed_kmh": [-3, 5, 5], "fmus.vehicl.parameters.k": [1], "nonsense.key": [1]},
+                    "random": {"method": "sobol", "samples": 0, "parameters": {"road.seed": {"gauss": [1, 2]}}},
+                    "plots": [{"kind": "bar"}],
+                },
+            }
+        )
     text = "\n".join(ei.value.problems)
-    for needle in ("unknown top-level key 'extra'", "unknown key 'titel'", "exactly one of",
-                   "repeated value(s) 5", "no FMU instance 'vehicl'", "'nonsense' is not a scenario key",
-                   "method must be one of lhs, monte-carlo", "samples must be a positive integer",
-                   "seed must be a non-negative integer", "unknown distribution 'gauss'",
-                   "road.speed_kmh must be a positive number, got -3", "kind must be 'line' or 'map'"):
+    for needle in (
+        "unknown top-level key 'extra'",
+        "unknown key 'titel'",
+        "exactly one of",
+        "repeated value(s) 5",
+        "no FMU instance 'vehicl'",
+        "'nonsense' is not a scenario key",
+        "method must be one of lhs, monte-carlo",
+        "samples must be a positive integer",
+        "seed must be a non-negative integer",
+        "unknown distribution 'gauss'",
+        "road.speed_kmh must be a positive number, got -3",
+        "kind must be 'line' or 'map'",
+    ):
         assert needle in text, needle
     assert len(ei.value.problems) >= 12
 
@@ -167,8 +232,10 @@ def test_case_problems_name_the_cases():
 
 def test_base_from_a_file_and_validate_file(tmp_path):
     base = tmp_path / "base.toml"
-    base.write_text('[experiment]\nstop = 1.0\nstep = 0.001\n[fmus.road]\nfmu = "road"\n[fmus.vehicle]\n'
-                    'fmu = "full_car"\n[fmus.occupant]\nfmu = "occupant"\n[road]\nmode = "iso8608"\nspeed_kmh = 72\n')
+    base.write_text(
+        '[experiment]\nstop = 1.0\nstep = 0.001\n[fmus.road]\nfmu = "road"\n[fmus.vehicle]\n'
+        'fmu = "full_car"\n[fmus.occupant]\nfmu = "occupant"\n[road]\nmode = "iso8608"\nspeed_kmh = 72\n'
+    )
     good = tmp_path / "good.toml"
     good.write_text('[study]\nbase = "base.toml"\n[study.grid]\n"road.speed_kmh" = [40, 80]\n')
     st = S.load(good)
@@ -182,6 +249,7 @@ def test_base_from_a_file_and_validate_file(tmp_path):
 
 def test_validate_command_dispatches_a_study(tmp_path, capsys):
     from orchestrator.cli import main
+
     bad = tmp_path / "bad.toml"
     bad.write_text('[study]\n[study.grid]\n"road.speed_kmh" = []\n')
     assert main(["validate", str(bad)]) == 1
@@ -190,6 +258,7 @@ def test_validate_command_dispatches_a_study(tmp_path, capsys):
 
 def test_occupant_scale_scales_the_parameter_set(tmp_path):
     from ridecomfort.params import load_parameters
+
     st = _study({"cases": [{"occupant_scale.mass": 1.1, "occupant_scale.stiffness": 0.5}]})
     sc = S.case_scenario(st, st.cases[0])
     path = S.apply_occupant_scale(sc, st.cases[0].derived, tmp_path)
@@ -204,8 +273,7 @@ def test_occupant_scale_scales_the_parameter_set(tmp_path):
 
 
 def test_flatten_results():
-    flat = S.flatten_results({"signals": {"head.z": {"aw": 0.5, "comfort": ["x", "y"], "series": [[1, 2]]}},
-                              "n": 3})
+    flat = S.flatten_results({"signals": {"head.z": {"aw": 0.5, "comfort": ["x", "y"], "series": [[1, 2]]}}, "n": 3})
     assert flat == {"signals.head.z.aw": 0.5, "signals.head.z.comfort": "x;y", "n": 3}
 
 
@@ -239,7 +307,7 @@ def test_local_pool_writes_every_case_and_a_failure_does_not_stop_the_others(tmp
     # one fresh process per case (max_tasks_per_child=1)
     pids = {m.split(".")[1] for m in os.listdir(tmp_path / "marks")}
     assert len(pids) == 4
-    assert not list((tmp_path / "out" / "cases").glob(".*tmp"))   # no temporary left behind
+    assert not list((tmp_path / "out" / "cases").glob(".*tmp"))  # no temporary left behind
 
 
 def test_a_crashing_worker_process_is_recorded_and_the_rest_complete(tmp_path, monkeypatch):
@@ -267,7 +335,7 @@ def test_resume_skips_finished_cases(tmp_path, monkeypatch):
     first = load_records(out)
     assert "c0000" in first and first["c0000"]["status"] == "ok"
     status = {r["case_id"]: r["status"] for r in _read(out)[1]}
-    assert status["c0000"] == "ok" and "pending" in status.values()   # table written at the interruption
+    assert status["c0000"] == "ok" and "pending" in status.values()  # table written at the interruption
     for p in marks.iterdir():
         p.unlink()
     s = run_study(st, out, LocalExecutor(2), progress=False, runner=fake_runner, fmu_files={})
@@ -280,7 +348,9 @@ def test_resume_skips_finished_cases(tmp_path, monkeypatch):
     s = run_study(st, out, LocalExecutor(2), progress=False, runner=fake_runner, fmu_files={})
     assert (s["ran"], s["skipped"]) == (0, 6) and _marks(marks) == []
     # a changed case (different fingerprint) is recomputed, the others are not
-    st2 = _study({"set": {"experiment.stop": 2.0}, "grid": {"road.speed_kmh": [36, 72, 108], "road.road_class": ["A", "B"]}})
+    st2 = _study(
+        {"set": {"experiment.stop": 2.0}, "grid": {"road.speed_kmh": [36, 72, 108], "road.road_class": ["A", "B"]}}
+    )
     s = run_study(st2, out, LocalExecutor(2), progress=False, runner=fake_runner, fmu_files={})
     assert s["ran"] == 6
 
@@ -297,10 +367,8 @@ def test_retry_failed(tmp_path):
 
 def test_dask_local_cluster_gives_the_same_table_as_the_local_pool(tmp_path):
     st = _study(GRID)
-    run_study(st, tmp_path / "local", LocalExecutor(2), progress=False, runner=fake_runner, fmu_files={},
-              plots=False)
-    s = run_study(st, tmp_path / "dask", DaskExecutor(2), progress=False, runner=fake_runner, fmu_files={},
-                  plots=False)
+    run_study(st, tmp_path / "local", LocalExecutor(2), progress=False, runner=fake_runner, fmu_files={}, plots=False)
+    s = run_study(st, tmp_path / "dask", DaskExecutor(2), progress=False, runner=fake_runner, fmu_files={}, plots=False)
     assert (s["ok"], s["failed"]) == (3, 1)
     assert (tmp_path / "local" / "cases.csv").read_text() == (tmp_path / "dask" / "cases.csv").read_text()
 
@@ -318,6 +386,7 @@ def test_fmu_payload_is_materialised_once(tmp_path):
     import hashlib
 
     from orchestrator.executors import _materialise
+
     data = b"not really an fmu"
     payload = {"occupant": ("occupant.fmu", hashlib.sha256(data).hexdigest(), data)}
     a = _materialise(payload, tmp_path)
@@ -328,9 +397,11 @@ def test_fmu_payload_is_materialised_once(tmp_path):
 
 # --- with the FMUs ---------------------------------------------------------------------------------
 
-FMU_STUDY = {"base": "class_c_72kmh",
-             "set": {"experiment.stop": 1.5, "iso2631.discard_initial": 0.5},
-             "grid": {"road.speed_kmh": [54.0, 90.0], "road.road_class": ["B", "C"]}}
+FMU_STUDY = {
+    "base": "class_c_72kmh",
+    "set": {"experiment.stop": 1.5, "iso2631.discard_initial": 0.5},
+    "grid": {"road.speed_kmh": [54.0, 90.0], "road.road_class": ["B", "C"]},
+}
 
 
 @pytest.mark.fmu
@@ -344,7 +415,7 @@ def test_local_and_dask_executors_give_identical_tables_with_the_fmus(tmp_path):
     assert (tmp_path / "local" / "cases.csv").read_text() == (tmp_path / "dask" / "cases.csv").read_text()
     cols, rows = _read(tmp_path / "local")
     assert "head.z.aw" in cols and "pelvis.z.vdv" in cols and "seat.z.aw" in cols
-    for r in load_records(tmp_path / "dask").values():      # every case names the FMUs it ran with
+    for r in load_records(tmp_path / "dask").values():  # every case names the FMUs it ran with
         assert set(r["fmus"]) == {"road", "full_car", "occupant"}
     units = json.loads((tmp_path / "local" / "cases_units.json").read_text())
     assert units["head.z.aw"] == "m/s2" and units["pelvis.z.vdv"] == "m/s1.75"
@@ -380,12 +451,15 @@ def test_validate_finds_unknown_fmu_parameters(tmp_path):
 @pytest.mark.fmu
 def test_sweep_command_records_an_fmu_failure_and_resumes(tmp_path, capsys):
     from orchestrator.cli import main
+
     f = tmp_path / "study.toml"
-    f.write_text('[study]\nbase = "class_c_72kmh"\n[study.set]\n"experiment.stop" = 1.5\n'
-                 '"iso2631.discard_initial" = 0.5\n'
-                 '[[study.cases]]\n"fmus.occupant.parameters.backrest_angle" = 24.0\n'
-                 '[[study.cases]]\n"fmus.occupant.parameters.backrest_angle" = 75.0\n'   # outside [-10, 60] deg
-                 '[[study.cases]]\n"fmus.occupant.parameters.backrest_angle" = 10.0\n')
+    f.write_text(
+        '[study]\nbase = "class_c_72kmh"\n[study.set]\n"experiment.stop" = 1.5\n'
+        '"iso2631.discard_initial" = 0.5\n'
+        '[[study.cases]]\n"fmus.occupant.parameters.backrest_angle" = 24.0\n'
+        '[[study.cases]]\n"fmus.occupant.parameters.backrest_angle" = 75.0\n'  # outside [-10, 60] deg
+        '[[study.cases]]\n"fmus.occupant.parameters.backrest_angle" = 10.0\n'
+    )
     out = tmp_path / "out"
     assert main(["sweep", str(f), "--out", str(out), "--workers", "2", "--quiet", "--no-plots"]) == 1
     text = capsys.readouterr().out
@@ -398,11 +472,12 @@ def test_sweep_command_records_an_fmu_failure_and_resumes(tmp_path, capsys):
     assert main(["sweep", str(f), "--out", str(out), "--quiet", "--no-plots"]) == 1
     again = capsys.readouterr().out
     assert "this run: 0 case(s) in" in again and "3 skipped as finished" in again
-    assert {p.name: p.stat().st_mtime_ns for p in (out / "cases").iterdir()} == before   # nothing rewritten
+    assert {p.name: p.stat().st_mtime_ns for p in (out / "cases").iterdir()} == before  # nothing rewritten
 
 
 def test_unreachable_scheduler_is_a_clear_error():
     from orchestrator.executors import ExecutorError
+
     ex = DaskExecutor(scheduler="tcp://127.0.0.1:9", timeout=2)
     with pytest.raises(ExecutorError, match="cannot reach a Dask scheduler"):
         ex.client()
@@ -410,6 +485,7 @@ def test_unreachable_scheduler_is_a_clear_error():
 
 def test_dask_executor_on_a_scheduler_address(tmp_path):
     from distributed import LocalCluster
+
     st = _study(GRID)
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster:
         ex = DaskExecutor(scheduler=cluster.scheduler_address)
@@ -424,10 +500,11 @@ def test_fmus_are_snapshot_into_the_output_folder(tmp_path):
     import hashlib
 
     from orchestrator.executors import snapshot_fmus
+
     src = tmp_path / "road.fmu"
     src.write_bytes(b"version 1")
     paths, digests = snapshot_fmus({"road": str(src)}, tmp_path / "out")
     assert digests["road"] == hashlib.sha256(b"version 1").hexdigest()[:16]
-    src.write_bytes(b"version 2")                      # a rebuild during the study
+    src.write_bytes(b"version 2")  # a rebuild during the study
     assert Path(paths["road"]).read_bytes() == b"version 1"
     assert Path(paths["road"]).parent.parent == (tmp_path / "out" / "fmus").resolve()

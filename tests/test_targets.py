@@ -8,8 +8,7 @@ from orchestrator.cli import main
 from ridecomfort.targets import DEFAULT_TARGET, TargetError, load_target
 
 HEADER = "frequency_hz,stht_magnitude,stht_phase_deg,apparent_mass_kg,apparent_mass_phase_deg"
-ROWS = ["1.0,1.05,-2.0,60.0,-1.5", "2.0,1.20,-8.0,66.0,-6.0", "4.0,1.70,-30.0,85.0,-25.0",
-        "6.0,1.40,-75.0,70.0,-65.0"]
+ROWS = ["1.0,1.05,-2.0,60.0,-1.5", "2.0,1.20,-8.0,66.0,-6.0", "4.0,1.70,-30.0,85.0,-25.0", "6.0,1.40,-75.0,70.0,-65.0"]
 
 
 def _write(tmp_path, lines, name="t.csv"):
@@ -46,23 +45,36 @@ def test_either_response_may_be_absent(tmp_path):
     assert t.responses == ("stht",)
 
 
-@pytest.mark.parametrize("header, rows, message", [
-    ("frequency_hz,stht_magnitude,apparent_mass_kg,apparent_mass_phase_deg",
-     [",".join(r.split(",")[i] for i in (0, 1, 3, 4)) for r in ROWS], r"missing column 'stht_phase_deg'"),
-    ("stht_magnitude,stht_phase_deg", [",".join(r.split(",")[1:3]) for r in ROWS], r"missing column 'frequency_hz'"),
-    ("frequency_hz", [r.split(",")[0] for r in ROWS], "no response columns"),
-    (HEADER + ",colour", [r + ",red" for r in ROWS], r"unknown column\(s\) \['colour'\]"),
-    (HEADER, ROWS[:2] + ["1.5,1.1,-5,62,-4"] + ROWS[2:], r"strictly increasing; row 3 \(1.5 Hz\)"),
-    (HEADER, ROWS[:3] + ["6.0,1.40,-75.0,70.0,-65.0"] * 2, "strictly increasing"),
-    (HEADER, ROWS[:2] + ["4.0,nan,-30.0,85.0,-25.0"] + ROWS[3:], r"line 5, column 'stht_magnitude'.*NaN"),
-    (HEADER, ROWS[:2] + ["4.0,1.7,abc,85.0,-25.0"] + ROWS[3:], r"'abc' is not a number"),
-    (HEADER, ROWS[:2] + ["4.0,1.7,-30.0"] + ROWS[3:], r"line 5: 3 value\(s\), expected 5"),
-    (HEADER, [",".join(r.split(",")[:2] + [str(float(r.split(",")[2]) * np.pi / 180)] + r.split(",")[3:])
-              for r in ROWS], r"stht_phase_deg looks like radians.*multiply by 180/pi"),
-    (HEADER, ROWS[:2], "at least 3 are needed"),
-    (HEADER, ["0.0,1.0,0.0,60.0,0.0"] + ROWS, r"frequency_hz must be > 0 Hz"),
-    (HEADER, ROWS[:1] + ["2.0,-1.20,-8.0,66.0,-6.0"] + ROWS[2:], r"stht_magnitude must be >= 0"),
-])
+@pytest.mark.parametrize(
+    "header, rows, message",
+    [
+        (
+            "frequency_hz,stht_magnitude,apparent_mass_kg,apparent_mass_phase_deg",
+            [",".join(r.split(",")[i] for i in (0, 1, 3, 4)) for r in ROWS],
+            r"missing column 'stht_phase_deg'",
+        ),
+        (
+            "stht_magnitude,stht_phase_deg",
+            [",".join(r.split(",")[1:3]) for r in ROWS],
+            r"missing column 'frequency_hz'",
+        ),
+        ("frequency_hz", [r.split(",")[0] for r in ROWS], "no response columns"),
+        (HEADER + ",colour", [r + ",red" for r in ROWS], r"unknown column\(s\) \['colour'\]"),
+        (HEADER, ROWS[:2] + ["1.5,1.1,-5,62,-4"] + ROWS[2:], r"strictly increasing; row 3 \(1.5 Hz\)"),
+        (HEADER, ROWS[:3] + ["6.0,1.40,-75.0,70.0,-65.0"] * 2, "strictly increasing"),
+        (HEADER, ROWS[:2] + ["4.0,nan,-30.0,85.0,-25.0"] + ROWS[3:], r"line 5, column 'stht_magnitude'.*NaN"),
+        (HEADER, ROWS[:2] + ["4.0,1.7,abc,85.0,-25.0"] + ROWS[3:], r"'abc' is not a number"),
+        (HEADER, ROWS[:2] + ["4.0,1.7,-30.0"] + ROWS[3:], r"line 5: 3 value\(s\), expected 5"),
+        (
+            HEADER,
+            [",".join(r.split(",")[:2] + [str(float(r.split(",")[2]) * np.pi / 180)] + r.split(",")[3:]) for r in ROWS],
+            r"stht_phase_deg looks like radians.*multiply by 180/pi",
+        ),
+        (HEADER, ROWS[:2], "at least 3 are needed"),
+        (HEADER, ["0.0,1.0,0.0,60.0,0.0"] + ROWS, r"frequency_hz must be > 0 Hz"),
+        (HEADER, ROWS[:1] + ["2.0,-1.20,-8.0,66.0,-6.0"] + ROWS[2:], r"stht_magnitude must be >= 0"),
+    ],
+)
 def test_malformed_files(tmp_path, header, rows, message):
     with pytest.raises(TargetError, match=message):
         load_target(_write(tmp_path, ["# provenance", header] + rows))

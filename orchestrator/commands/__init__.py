@@ -2,5 +2,17 @@
 and ``run(args) -> int``; ``orchestrator.cli`` discovers them."""
 
 #: order in which ``--help`` lists the commands (others follow alphabetically)
-ORDER = ["run", "validate", "response", "modes", "fit", "sensitivity", "iso2631",
-         "ride-study", "report", "sweep", "check", "export-ssp"]
+ORDER = [
+    "run",
+    "validate",
+    "response",
+    "modes",
+    "fit",
+    "sensitivity",
+    "iso2631",
+    "ride-study",
+    "report",
+    "sweep",
+    "check",
+    "export-ssp",
+]

@@ -17,20 +17,37 @@ DESCRIPTION = (
 
 
 def add_arguments(p):
-    p.add_argument("--target", metavar="CSV", default=None,
-                   help="target CSV (frequency_hz, stht_magnitude, stht_phase_deg, apparent_mass_kg, "
-                        "apparent_mass_phase_deg); default: the shipped synthetic target")
-    p.add_argument("--backrest-angle", type=float, default=24.0, metavar="DEG",
-                   help="backrest angle from vertical fitted at [deg] (default 24)")
+    p.add_argument(
+        "--target",
+        metavar="CSV",
+        default=None,
+        help="target CSV (frequency_hz, stht_magnitude, stht_phase_deg, apparent_mass_kg, "
+        "apparent_mass_phase_deg); default: the shipped synthetic target",
+    )
+    p.add_argument(
+        "--backrest-angle",
+        type=float,
+        default=24.0,
+        metavar="DEG",
+        help="backrest angle from vertical fitted at [deg] (default 24)",
+    )
     p.add_argument("--swarm", type=int, default=100, help="number of fireflies (default 100)")
     p.add_argument("--iterations", type=int, default=50, help="firefly iterations (default 50)")
     p.add_argument("--seed", type=int, default=0, help="random seed; the run is deterministic for a seed (default 0)")
-    p.add_argument("--out", metavar="PARAMS_FILE", default=None,
-                   help="write the identified set (TOML, with its GOF in [fit]) to this file")
+    p.add_argument(
+        "--out",
+        metavar="PARAMS_FILE",
+        default=None,
+        help="write the identified set (TOML, with its GOF in [fit]) to this file",
+    )
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
-    p.add_argument("--plot", metavar="FILE.png", default=None,
-                   help="write the Fig. 4 analogue (target vs model at four backrest angles, with/without lower "
-                        "limbs) to FILE.png and the Fig. 6 analogue (segmental transmissibility) to FILE_segmental.png")
+    p.add_argument(
+        "--plot",
+        metavar="FILE.png",
+        default=None,
+        help="write the Fig. 4 analogue (target vs model at four backrest angles, with/without lower "
+        "limbs) to FILE.png and the Fig. 6 analogue (segmental transmissibility) to FILE_segmental.png",
+    )
 
 
 GOF_KEYS = ("overall", "stht_magnitude", "stht_phase", "apparent_mass_magnitude", "apparent_mass_phase")
@@ -51,7 +68,7 @@ def fit_table(res, args_line: str) -> dict:
         "seed": int(res.seed),
         "evaluations": int(res.evaluations),
         "objective": float(res.objective),
-        **{f"gof_{k}": float(g[k]) for k in GOF_KEYS if k in g},   # a response absent from the target has none
+        **{f"gof_{k}": float(g[k]) for k in GOF_KEYS if k in g},  # a response absent from the target has none
         "deviation_percent": float(g["deviation_percent"]),
         "command": args_line,
     }
@@ -68,7 +85,7 @@ def run(args) -> int:
     start = load_parameters("initial")
     settings = FireflySettings(swarm=args.swarm, iterations=args.iterations)
     settings.check()
-    bars = []   # created at the first report, so that input errors print no bar
+    bars = []  # created at the first report, so that input errors print no bar
 
     def callback(it, best, evaluations):
         if not bars:
@@ -79,25 +96,38 @@ def run(args) -> int:
         bar.refresh()
 
     try:
-        res = fit(target, start, backrest_angle=args.backrest_angle, settings=settings, seed=args.seed,
-                  callback=callback)
+        res = fit(
+            target, start, backrest_angle=args.backrest_angle, settings=settings, seed=args.seed, callback=callback
+        )
     finally:
         for bar in bars:
             bar.close()
     line = "python -m orchestrator fit" + "".join(
-        f" {flag} {val}" for flag, val in (("--target", args.target), ("--backrest-angle", f"{args.backrest_angle:g}"),
-                                           ("--swarm", args.swarm), ("--iterations", args.iterations),
-                                           ("--seed", args.seed)) if val is not None)
+        f" {flag} {val}"
+        for flag, val in (
+            ("--target", args.target),
+            ("--backrest-angle", f"{args.backrest_angle:g}"),
+            ("--swarm", args.swarm),
+            ("--iterations", args.iterations),
+            ("--seed", args.seed),
+        )
+        if val is not None
+    )
     table = fit_table(res, line)
     configs = evaluate_configurations(res.params, target)
     out_path = None
     if args.out:
-        out_path = str(save_parameters(res.params, args.out,
-                                       description=f"identified against {target.label}; GOF in [fit]", fit=table))
+        out_path = str(
+            save_parameters(
+                res.params, args.out, description=f"identified against {target.label}; GOF in [fit]", fit=table
+            )
+        )
     from ridecomfort.figures import segmental_peaks
 
-    peaks = {s: {"peak_hz": d["peak_hz"], "peak_value": d["peak_value"]}
-             for s, d in segmental_peaks(res.params, args.backrest_angle).items()}
+    peaks = {
+        s: {"peak_hz": d["peak_hz"], "peak_value": d["peak_value"]}
+        for s, d in segmental_peaks(res.params, args.backrest_angle).items()
+    }
     plot_path = segmental_path = None
     if args.plot:
         from pathlib import Path
@@ -106,10 +136,11 @@ def run(args) -> int:
 
         plot_path = str(plot_biodynamic_responses(res.params, target, args.plot))
         p = Path(args.plot)
-        segmental_path = str(plot_segmental_transmissibility(res.params, p.with_name(f"{p.stem}_segmental.png"),
-                                                             args.backrest_angle))
+        segmental_path = str(
+            plot_segmental_transmissibility(res.params, p.with_name(f"{p.stem}_segmental.png"), args.backrest_angle)
+        )
     result = {
-        "gof": {k: res.gof.get(k) for k in GOF_KEYS},   # None for a response the target lacks
+        "gof": {k: res.gof.get(k) for k in GOF_KEYS},  # None for a response the target lacks
         "deviation_percent": res.gof["deviation_percent"],
         "evaluations": res.evaluations,
         "seconds": res.seconds,
@@ -135,19 +166,27 @@ def run(args) -> int:
     else:
         g = res.gof
         print(f"target: {target.label}")
-        print(f"firefly: swarm {settings.swarm}, {res.iterations} iterations, {res.evaluations} evaluations, "
-              f"{res.seconds:.1f} s, stopped by {res.stopped}")
-        print(f"GOF at {args.backrest_angle:g} deg (lower limbs): overall {g['overall']:.4f} "
-              f"(deviation {g['deviation_percent']:.2f} %)")
+        print(
+            f"firefly: swarm {settings.swarm}, {res.iterations} iterations, {res.evaluations} evaluations, "
+            f"{res.seconds:.1f} s, stopped by {res.stopped}"
+        )
+        print(
+            f"GOF at {args.backrest_angle:g} deg (lower limbs): overall {g['overall']:.4f} "
+            f"(deviation {g['deviation_percent']:.2f} %)"
+        )
         for k in GOF_KEYS[1:]:
             print(f"  {k:<26s} " + (f"{g[k]:.4f}" if k in g else "(not in the target)"))
         print(f"non-dominated (STHT error, AM error) set: {len(res.pareto)} point(s)")
         print("GOF overall at the study's configurations:")
         for row in configs:
-            print(f"  {row['backrest_angle_deg']:4.0f} deg, lower limbs {'in' if row['lower_limbs'] else 'ex'}: "
-                  f"{row['overall']:.4f} (deviation {row['deviation_percent']:.2f} %)")
-        print("segmental transmissibility peaks (z): " + ", ".join(
-            f"{s} {d['peak_value']:.2f} at {d['peak_hz']:.2f} Hz" for s, d in peaks.items()))
+            print(
+                f"  {row['backrest_angle_deg']:4.0f} deg, lower limbs {'in' if row['lower_limbs'] else 'ex'}: "
+                f"{row['overall']:.4f} (deviation {row['deviation_percent']:.2f} %)"
+            )
+        print(
+            "segmental transmissibility peaks (z): "
+            + ", ".join(f"{s} {d['peak_value']:.2f} at {d['peak_hz']:.2f} Hz" for s, d in peaks.items())
+        )
         for path in (out_path, plot_path, segmental_path):
             if path:
                 print(f"wrote {path}")

@@ -38,22 +38,48 @@ DESCRIPTION = __doc__.split("\n\n")[0].replace("``", "")
 
 def add_arguments(p):
     p.add_argument("file", metavar="FILE.csv", help="CSV file with a header line of column names")
-    p.add_argument("--column", action="append", required=True, metavar="NAME",
-                   help="acceleration column to evaluate (repeat for several axes)")
+    p.add_argument(
+        "--column",
+        action="append",
+        required=True,
+        metavar="NAME",
+        help="acceleration column to evaluate (repeat for several axes)",
+    )
     src = p.add_mutually_exclusive_group()
-    src.add_argument("--time-column", default=None, metavar="NAME",
-                     help="time column [s] (default: 'time' if present)")
-    src.add_argument("--fs", type=float, default=None, metavar="HZ", help="sampling rate [Hz] if there is no time column")
-    p.add_argument("--weighting", action="append", default=None, metavar="W",
-                   help="frequency weighting (Wk, Wd, Wc, We, Wj, Wf, Wb ...); default: as ISO 2631-1 prescribes")
-    p.add_argument("--axis", action="append", default=None, metavar="AXIS",
-                   help="x, y, z, rx, ry or rz (default: from the column name, else z)")
-    p.add_argument("--location", default="seat", choices=("seat", "seat-back", "feet"),
-                   help="measurement location (default seat)")
-    p.add_argument("--exposure-hours", type=float, default=8.0, metavar="H",
-                   help="daily exposure for Annex B and Directive 2002/44/EC [h] (default 8)")
-    p.add_argument("--units", default="m/s2", choices=("m/s2", "g"),
-                   help="units of the acceleration columns; g is converted with 9.80665 m/s2 (default m/s2)")
+    src.add_argument("--time-column", default=None, metavar="NAME", help="time column [s] (default: 'time' if present)")
+    src.add_argument(
+        "--fs", type=float, default=None, metavar="HZ", help="sampling rate [Hz] if there is no time column"
+    )
+    p.add_argument(
+        "--weighting",
+        action="append",
+        default=None,
+        metavar="W",
+        help="frequency weighting (Wk, Wd, Wc, We, Wj, Wf, Wb ...); default: as ISO 2631-1 prescribes",
+    )
+    p.add_argument(
+        "--axis",
+        action="append",
+        default=None,
+        metavar="AXIS",
+        help="x, y, z, rx, ry or rz (default: from the column name, else z)",
+    )
+    p.add_argument(
+        "--location", default="seat", choices=("seat", "seat-back", "feet"), help="measurement location (default seat)"
+    )
+    p.add_argument(
+        "--exposure-hours",
+        type=float,
+        default=8.0,
+        metavar="H",
+        help="daily exposure for Annex B and Directive 2002/44/EC [h] (default 8)",
+    )
+    p.add_argument(
+        "--units",
+        default="m/s2",
+        choices=("m/s2", "g"),
+        help="units of the acceleration columns; g is converted with 9.80665 m/s2 (default m/s2)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object (SI units)")
     p.add_argument("--plot", default=None, metavar="FILE.png", help="write a figure (time history and bands)")
 
@@ -83,7 +109,7 @@ def read_header(path):
     header = lines[start]
     delim = next((d for d in (",", ";", "\t") if d in header), None)
     cols = _split(header, delim)
-    body = [ln for ln in lines[start + 1:] if ln.strip() and not ln.lstrip().startswith("#")]
+    body = [ln for ln in lines[start + 1 :] if ln.strip() and not ln.lstrip().startswith("#")]
     if not body:
         raise ValueError(f"{path}: no data rows below the header")
     return cols, delim, body
@@ -172,8 +198,9 @@ def run(args) -> int:
         time_col = args.time_column or "time"
         if time_col not in table[0]:
             hint = "" if args.time_column else "; give --time-column NAME or --fs HZ"
-            raise ValueError(f"{args.file}: no time column {time_col!r} (available columns: "
-                             f"{', '.join(table[0])}){hint}")
+            raise ValueError(
+                f"{args.file}: no time column {time_col!r} (available columns: {', '.join(table[0])}){hint}"
+            )
         if time_col in wanted:
             raise ValueError(f"column {time_col!r} is the time column; it cannot also be an acceleration --column")
         wanted.append(time_col)
@@ -181,7 +208,9 @@ def run(args) -> int:
     if time_col:
         t = data.pop(time_col)
         if np.isnan(t).any():
-            raise ValueError(f"{args.file}: time column {time_col!r} has NaN at data row {int(np.argmax(np.isnan(t))) + 1}")
+            raise ValueError(
+                f"{args.file}: time column {time_col!r} has NaN at data row {int(np.argmax(np.isnan(t))) + 1}"
+            )
         fs = iso.sampling_rate_from_time(t)
         t0 = float(t[0])
     else:
@@ -191,31 +220,44 @@ def run(args) -> int:
         bad = ~np.isfinite(data[c])
         if bad.any():
             r = int(np.argmax(bad))
-            raise ValueError(f"{args.file}: column {c!r} has {int(bad.sum())} NaN/missing value(s), first at data row "
-                             f"{r + 1} (t = {t0 + r / fs:.6g} s); fill or cut them before evaluating")
+            raise ValueError(
+                f"{args.file}: column {c!r} has {int(bad.sum())} NaN/missing value(s), first at data row "
+                f"{r + 1} (t = {t0 + r / fs:.6g} s); fill or cut them before evaluating"
+            )
         data[c] = data[c] * scale
     n = len(data[columns[0]])
     if n / fs < 1.0:
-        raise ValueError(f"{args.file}: the record is {n / fs:.4g} s long ({n} samples at {fs:.6g} Hz); the 1 s "
-                         "running r.m.s. window of ISO 2631-1 clause 6.3.1 needs at least 1 s")
+        raise ValueError(
+            f"{args.file}: the record is {n / fs:.4g} s long ({n} samples at {fs:.6g} Hz); the 1 s "
+            "running r.m.s. window of ISO 2631-1 clause 6.3.1 needs at least 1 s"
+        )
     from ridecomfort_core import iso2631 as core
 
     for c, a, w in zip(columns, axes, weightings):
         name = core.get_weighting(w).name if w else iso.weighting_for(a, args.location)
         need = core.get_weighting(name).min_sampling_rate
         if fs < need:
-            raise ValueError(f"{args.file}: sampling rate {fs:.6g} Hz is too low for {name} (column {c!r}): it needs "
-                             f"at least {need:g} Hz; record at a higher rate")
+            raise ValueError(
+                f"{args.file}: sampling rate {fs:.6g} Hz is too low for {name} (column {c!r}): it needs "
+                f"at least {need:g} Hz; record at a higher rate"
+            )
 
     keep = args.plot is not None
     if len(columns) == 1:
-        res = iso.evaluate(data[columns[0]], fs, weightings[0], axes[0], args.location, args.exposure_hours,
-                           _keep_series=keep)
+        res = iso.evaluate(
+            data[columns[0]], fs, weightings[0], axes[0], args.location, args.exposure_hours, _keep_series=keep
+        )
         results = {columns[0]: res}
         combined = None
     else:
-        comb = iso.evaluate_axes({a: data[c] for c, a in zip(columns, axes)}, fs, args.location, args.exposure_hours,
-                                 {a: w for a, w in zip(axes, weightings) if w}, _keep_series=keep)
+        comb = iso.evaluate_axes(
+            {a: data[c] for c, a in zip(columns, axes)},
+            fs,
+            args.location,
+            args.exposure_hours,
+            {a: w for a, w in zip(axes, weightings) if w},
+            _keep_series=keep,
+        )
         results = {c: comb["axes"][a] for c, a in zip(columns, axes)}
         combined = {k: v for k, v in comb.items() if k != "axes"}
         combined["columns"] = dict(zip(columns, axes))
@@ -242,28 +284,38 @@ def _f(v, fmt=".4g"):
 
 
 def _print_text(args, results, combined, fs):
-    print(f"{args.file}: {next(iter(results.values()))['duration_s']:.6g} s at {fs:.6g} Hz, "
-          f"{args.location}, exposure {args.exposure_hours:g} h ({next(iter(results.values()))['edition']})")
-    print(f"{'column':14s} {'axis':4s} {'W':3s} {'a_w m/s2':>9s} {'VDV':>8s} {'MTVV':>8s} {'peak':>8s} "
-          f"{'crest':>6s}  comfort")
+    print(
+        f"{args.file}: {next(iter(results.values()))['duration_s']:.6g} s at {fs:.6g} Hz, "
+        f"{args.location}, exposure {args.exposure_hours:g} h ({next(iter(results.values()))['edition']})"
+    )
+    print(
+        f"{'column':14s} {'axis':4s} {'W':3s} {'a_w m/s2':>9s} {'VDV':>8s} {'MTVV':>8s} {'peak':>8s} "
+        f"{'crest':>6s}  comfort"
+    )
     for c, r in results.items():
-        print(f"{c:14s} {r['axis']:4s} {r['weighting']:3s} {_f(r['aw']):>9s} {_f(r['vdv']):>8s} {_f(r['mtvv']):>8s} "
-              f"{_f(r['peak']):>8s} {_f(r['crest_factor'], '.3g'):>6s}  {', '.join(r['comfort'])}")
+        print(
+            f"{c:14s} {r['axis']:4s} {r['weighting']:3s} {_f(r['aw']):>9s} {_f(r['vdv']):>8s} {_f(r['mtvv']):>8s} "
+            f"{_f(r['peak']):>8s} {_f(r['crest_factor'], '.3g'):>6s}  {', '.join(r['comfort'])}"
+        )
     for c, r in results.items():
         for w in r["warnings"]:
             print(f"warning ({c}): {w}")
     health = combined["health"] if combined else next(iter(results.values()))["health"]
     if combined:
-        print(f"vibration total value a_v (comfort) = {combined['a_v_comfort']:.4g} m/s2: "
-              f"{', '.join(combined['comfort'])}")
+        print(
+            f"vibration total value a_v (comfort) = {combined['a_v_comfort']:.4g} m/s2: "
+            f"{', '.join(combined['comfort'])}"
+        )
     if health:
         print(f"health (Annex B, {health['exposure_hours']:g} h): k a_w = {health['aw_health']:.4g} m/s2")
         for key, title in (("eq_B1", "Eq. (B.1)"), ("eq_B2", "Eq. (B.2)"), ("vdv", "VDV")):
             z = health[key]
             print(f"  {title:9s} zone {z['lower']:.3g}-{z['upper']:.3g} {z['unit']}: {z['value']:.4g} -> {z['zone']}")
         d = health["directive_2002_44_ec"]
-        print(f"  Directive 2002/44/EC: A(8) = {d['A8']:.3g} m/s2 ({d['A8_status']}); "
-              f"VDV = {d['VDV']:.3g} m/s1.75 ({d['VDV_status']})")
+        print(
+            f"  Directive 2002/44/EC: A(8) = {d['A8']:.3g} m/s2 ({d['A8_status']}); "
+            f"VDV = {d['VDV']:.3g} m/s1.75 ({d['VDV_status']})"
+        )
     for c, r in results.items():
         fdp = r.get("fdp_1985")
         if fdp:

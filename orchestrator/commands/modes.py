@@ -30,21 +30,34 @@ def compute(params, backrest_angle=24.0, lower_limbs=True):
         i = int(np.argmax(np.abs(shape)))
         shape = shape / shape[i]  # normalise: dominant DOF = 1, phase 0
         dom = sorted(range(len(names)), key=lambda j: -abs(shape[j]))[:3]
-        modes.append({
-            "natural_hz": md["natural_hz"][k], "damped_hz": md["damped_hz"][k],
-            "damping_ratio": md["damping_ratio"][k],
-            "dominant": [{"dof": names[j], "amplitude": float(abs(shape[j]))} for j in dom],
-            "shape": {names[j]: {"magnitude": float(abs(shape[j])), "phase_deg": float(np.degrees(np.angle(shape[j])))}
-                      for j in range(len(names))},
-        })
+        modes.append(
+            {
+                "natural_hz": md["natural_hz"][k],
+                "damped_hz": md["damped_hz"][k],
+                "damping_ratio": md["damping_ratio"][k],
+                "dominant": [{"dof": names[j], "amplitude": float(abs(shape[j]))} for j in dom],
+                "shape": {
+                    names[j]: {"magnitude": float(abs(shape[j])), "phase_deg": float(np.degrees(np.angle(shape[j])))}
+                    for j in range(len(names))
+                },
+            }
+        )
     undamped = []
     for k, fk in enumerate(md["undamped_hz"]):
         v = md["undamped_shapes"][:, k]
         v = v / v[np.argmax(np.abs(v))]
         undamped.append({"frequency_hz": fk, "shape": dict(zip(names, v))})
-    return {"model": {"dofs": len(names), "backrest_angle_deg": backrest_angle, "lower_limbs": lower_limbs,
-                      "parameter_set": params.name},
-            "undamped": undamped, "damped": modes, "overdamped_count": md["overdamped_count"]}
+    return {
+        "model": {
+            "dofs": len(names),
+            "backrest_angle_deg": backrest_angle,
+            "lower_limbs": lower_limbs,
+            "parameter_set": params.name,
+        },
+        "undamped": undamped,
+        "damped": modes,
+        "overdamped_count": md["overdamped_count"],
+    }
 
 
 def run(args) -> int:
@@ -56,13 +69,14 @@ def run(args) -> int:
         print(dumps(out))
         return 0
     m = out["model"]
-    print(f"{m['dofs']}-DOF passenger, set '{m['parameter_set']}', backrest {m['backrest_angle_deg']:g} deg; "
-          f"bases fixed")
+    print(
+        f"{m['dofs']}-DOF passenger, set '{m['parameter_set']}', backrest {m['backrest_angle_deg']:g} deg; bases fixed"
+    )
     print("undamped natural frequencies [Hz]: " + ", ".join(f"{u['frequency_hz']:.2f}" for u in out["undamped"]))
     print(f"{'#':>3} {'damped Hz':>10} {'natural Hz':>10} {'zeta':>6}  dominant DOFs (|shape|, dominant = 1)")
     for k, d in enumerate(out["damped"]):
         dom = ", ".join(f"{x['dof']} {x['amplitude']:.2f}" for x in d["dominant"])
-        print(f"{k+1:>3} {d['damped_hz']:10.3f} {d['natural_hz']:10.3f} {d['damping_ratio']:6.3f}  {dom}")
+        print(f"{k + 1:>3} {d['damped_hz']:10.3f} {d['natural_hz']:10.3f} {d['damping_ratio']:6.3f}  {dom}")
     if out["overdamped_count"]:
         print(f"({out['overdamped_count']} overdamped real eigenvalues not listed)")
     return 0

@@ -17,10 +17,16 @@ REPORTED_SEGMENTS = ("head", "thorax", "abdomen", "pelvis")
 
 def add_arguments(p):
     p.add_argument("--params", default=None, help="parameter set name or TOML file (default: the shipped default set)")
-    p.add_argument("--backrest-angle", type=float, default=24.0, help="backrest recline from vertical [deg] (default 24)")
+    p.add_argument(
+        "--backrest-angle", type=float, default=24.0, help="backrest recline from vertical [deg] (default 24)"
+    )
     p.add_argument("--exclude-lower-limbs", action="store_true", help="drop thighs, legs and feet (20-DOF model)")
-    p.add_argument("--excitation", choices=("platform", "seat"), default="platform",
-                   help="platform: seat pan, backrest and floor move together (default); seat: seat pan only")
+    p.add_argument(
+        "--excitation",
+        choices=("platform", "seat"),
+        default="platform",
+        help="platform: seat pan, backrest and floor move together (default); seat: seat pan only",
+    )
     p.add_argument("--fmin", type=float, default=0.5, help="lowest frequency [Hz]")
     p.add_argument("--fmax", type=float, default=20.0, help="highest frequency [Hz]")
     p.add_argument("--points", type=int, default=200, help="number of frequencies (linear spacing)")
@@ -52,15 +58,24 @@ def compute(params, backrest_angle, lower_limbs, excitation, f):
         return {"magnitude": np.abs(h), "phase_deg": np.degrees(np.unwrap(np.angle(h)))}
 
     out = {
-        "model": {"dofs": len(model.dof_names), "total_mass_kg": model.total_mass,
-                  "backrest_angle_deg": float(backrest_angle), "lower_limbs": bool(lower_limbs),
-                  "excitation": excitation, "parameter_set": params.name},
+        "model": {
+            "dofs": len(model.dof_names),
+            "total_mass_kg": model.total_mass,
+            "backrest_angle_deg": float(backrest_angle),
+            "lower_limbs": bool(lower_limbs),
+            "excitation": excitation,
+            "parameter_set": params.name,
+        },
         "frequency_hz": f,
         "stht": mp(r["stht"]),
-        "apparent_mass": {"magnitude_kg": np.abs(r["apparent_mass"]),
-                          "phase_deg": np.degrees(np.unwrap(np.angle(r["apparent_mass"])))},
-        "apparent_mass_total": {"magnitude_kg": np.abs(r["apparent_mass_total"]),
-                                "phase_deg": np.degrees(np.unwrap(np.angle(r["apparent_mass_total"])))},
+        "apparent_mass": {
+            "magnitude_kg": np.abs(r["apparent_mass"]),
+            "phase_deg": np.degrees(np.unwrap(np.angle(r["apparent_mass"]))),
+        },
+        "apparent_mass_total": {
+            "magnitude_kg": np.abs(r["apparent_mass_total"]),
+            "phase_deg": np.degrees(np.unwrap(np.angle(r["apparent_mass_total"]))),
+        },
         "transmissibility": {s: mp(r["transmissibility"][s]["z"]) for s in REPORTED_SEGMENTS},
     }
     return out
@@ -68,6 +83,7 @@ def compute(params, backrest_angle, lower_limbs, excitation, f):
 
 def plot(out, path):
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -76,17 +92,23 @@ def plot(out, path):
     ax[0, 0].plot(f, out["stht"]["magnitude"], label="STHT")
     for s in REPORTED_SEGMENTS[1:]:
         ax[0, 0].plot(f, out["transmissibility"][s]["magnitude"], label=s, lw=1)
-    ax[0, 0].set_ylabel("|z_i / z_seat| [-]"); ax[0, 0].legend()
-    ax[1, 0].plot(f, out["stht"]["phase_deg"]); ax[1, 0].set_ylabel("STHT phase [deg]")
+    ax[0, 0].set_ylabel("|z_i / z_seat| [-]")
+    ax[0, 0].legend()
+    ax[1, 0].plot(f, out["stht"]["phase_deg"])
+    ax[1, 0].set_ylabel("STHT phase [deg]")
     ax[0, 1].plot(f, out["apparent_mass"]["magnitude_kg"], label="seat pan")
     ax[0, 1].plot(f, out["apparent_mass_total"]["magnitude_kg"], label="total (seat+backrest+floor)")
-    ax[0, 1].set_ylabel("apparent mass [kg]"); ax[0, 1].legend()
-    ax[1, 1].plot(f, out["apparent_mass"]["phase_deg"]); ax[1, 1].set_ylabel("AM phase [deg]")
+    ax[0, 1].set_ylabel("apparent mass [kg]")
+    ax[0, 1].legend()
+    ax[1, 1].plot(f, out["apparent_mass"]["phase_deg"])
+    ax[1, 1].set_ylabel("AM phase [deg]")
     for a in ax[1]:
         a.set_xlabel("frequency [Hz]")
     m = out["model"]
-    fig.suptitle(f"32-DOF passenger, set '{m['parameter_set']}', backrest {m['backrest_angle_deg']:g} deg, "
-                 f"lower limbs {'in' if m['lower_limbs'] else 'out'}, {m['excitation']} excitation")
+    fig.suptitle(
+        f"32-DOF passenger, set '{m['parameter_set']}', backrest {m['backrest_angle_deg']:g} deg, "
+        f"lower limbs {'in' if m['lower_limbs'] else 'out'}, {m['excitation']} excitation"
+    )
     fig.tight_layout()
     atomic_savefig(fig, path, dpi=110)
     plt.close(fig)
@@ -107,8 +129,10 @@ def run(args) -> int:
         s = out["stht"]["magnitude"]
         am = out["apparent_mass"]["magnitude_kg"]
         m = out["model"]
-        print(f"model: {m['dofs']} DOF, {m['total_mass_kg']:.3f} kg, backrest {m['backrest_angle_deg']:g} deg, "
-              f"lower limbs {'included' if m['lower_limbs'] else 'excluded'}, set '{m['parameter_set']}'")
+        print(
+            f"model: {m['dofs']} DOF, {m['total_mass_kg']:.3f} kg, backrest {m['backrest_angle_deg']:g} deg, "
+            f"lower limbs {'included' if m['lower_limbs'] else 'excluded'}, set '{m['parameter_set']}'"
+        )
         i = int(np.argmax(s))
         print(f"STHT peak {s[i]:.3f} at {f[i]:.2f} Hz")
         j = int(np.argmax(am))

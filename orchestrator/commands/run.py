@@ -14,6 +14,7 @@ SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios"
 
 def resolve_scenario(name):
     from orchestrator.run import DEFAULT_SCENARIO
+
     if name is None:
         return DEFAULT_SCENARIO
     p = Path(name)
@@ -27,11 +28,14 @@ def resolve_scenario(name):
 
 
 def add_arguments(p):
-    p.add_argument("scenario", nargs="?", default=None, help="scenario TOML file or shipped name (default: class_c_72kmh)")
+    p.add_argument(
+        "scenario", nargs="?", default=None, help="scenario TOML file or shipped name (default: class_c_72kmh)"
+    )
     p.add_argument("--out", default=None, help="output folder (default: out/<scenario name>)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--verbose", action="store_true",
-                   help="show every FMU log message (by default: warnings and errors only)")
+    p.add_argument(
+        "--verbose", action="store_true", help="show every FMU log message (by default: warnings and errors only)"
+    )
 
 
 def print_iso(iso):
@@ -43,8 +47,10 @@ def print_iso(iso):
         print(f"{'signal':12s} {'a_w [m/s2]':>11s} {'VDV [m/s1.75]':>14s} {'MTVV':>8s} {'crest':>6s}  comfort")
         for name, r in segs.items():
             comfort = ", ".join(r.get("comfort", [])) if isinstance(r.get("comfort"), list) else r.get("comfort", "")
-            print(f"{name:12s} {r.get('aw', float('nan')):11.4f} {r.get('vdv', float('nan')):14.4f} "
-                  f"{r.get('mtvv', float('nan')):8.4f} {r.get('crest_factor', float('nan')):6.2f}  {comfort}")
+            print(
+                f"{name:12s} {r.get('aw', float('nan')):11.4f} {r.get('vdv', float('nan')):14.4f} "
+                f"{r.get('mtvv', float('nan')):8.4f} {r.get('crest_factor', float('nan')):6.2f}  {comfort}"
+            )
             for w in r.get("warnings", []):
                 print(f"{'':12s} warning: {w}")
 

@@ -16,8 +16,12 @@ DESCRIPTION = (
 
 
 def add_arguments(p):
-    p.add_argument("--params", metavar="FILE", default=None,
-                   help="parameter set name or TOML file (default: the shipped default set)")
+    p.add_argument(
+        "--params",
+        metavar="FILE",
+        default=None,
+        help="parameter set name or TOML file (default: the shipped default set)",
+    )
     p.add_argument("--delta", type=float, default=0.2, help="relative change, 0.2 = +/-20 %% (default 0.2)")
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     p.add_argument("--plot", metavar="FILE.png", default=None, help="write the Fig. 5 analogue (one panel per group)")
@@ -37,8 +41,10 @@ def run(args) -> int:
         print(json.dumps(res, indent=2))
         return 0
     print(f"parameter set: {params.name}; backrest {res['backrest_angle_deg']:g} deg, lower limbs included")
-    print(f"baseline STHT peak {res['baseline_peak']:.4f} at {res['baseline_peak_hz']:.2f} Hz; "
-          f"delta +/-{100 * res['delta']:g} %")
+    print(
+        f"baseline STHT peak {res['baseline_peak']:.4f} at {res['baseline_peak_hz']:.2f} Hz; "
+        f"delta +/-{100 * res['delta']:g} %"
+    )
     by = {r["label"]: r for r in res["parameters"]}
     print("rank  parameter    +delta [%]  -delta [%]")
 
@@ -49,8 +55,12 @@ def run(args) -> int:
         r = by[lab]
         print(f"{r['rank']:4d}  {lab:<10s} {pct(r['plus'])}   {pct(r['minus'])}")
     c = res["study_comparison"]
-    print("study's most influential: " + ", ".join(
-        f"{lab} (our rank {c['our_ranks_of_study_parameters'][lab]})" for lab in c["study_most_influential"]))
+    print(
+        "study's most influential: "
+        + ", ".join(
+            f"{lab} (our rank {c['our_ranks_of_study_parameters'][lab]})" for lab in c["study_most_influential"]
+        )
+    )
     print("our top 6: " + ", ".join(c["our_top"]))
     if "plot" in res:
         print(f"wrote {res['plot']}")

@@ -8,8 +8,10 @@ from pathlib import Path
 
 NAME = "sweep"
 HELP = "run a parameter study (grid, list of cases or random sampling) on a process pool or a Dask cluster"
-DESCRIPTION = (HELP + ". Finished cases in DIR/cases/ are skipped (resume); each case's record is written "
-               "atomically; the table DIR/cases.csv and the plots are written at the end.")
+DESCRIPTION = (
+    HELP + ". Finished cases in DIR/cases/ are skipped (resume); each case's record is written "
+    "atomically; the table DIR/cases.csv and the plots are written at the end."
+)
 
 STUDY_DIR = Path(__file__).resolve().parents[2] / "studies"
 
@@ -28,12 +30,23 @@ def resolve_study(name) -> Path:
 def add_arguments(p):
     p.add_argument("study", help="study TOML file or shipped study name (studies/*.toml)")
     p.add_argument("--out", default=None, help="output folder (default: out/<study name>)")
-    p.add_argument("--workers", type=int, default=None,
-                   help="parallel cases (default: the number of CPUs; for --scheduler: ignored)")
-    p.add_argument("--executor", choices=("local", "dask"), default=None,
-                   help="local process pool (default) or dask.distributed (the default with --scheduler)")
-    p.add_argument("--scheduler", default=None,
-                   help="Dask scheduler address (tcp://host:8786); without it --executor dask starts a LocalCluster")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="parallel cases (default: the number of CPUs; for --scheduler: ignored)",
+    )
+    p.add_argument(
+        "--executor",
+        choices=("local", "dask"),
+        default=None,
+        help="local process pool (default) or dask.distributed (the default with --scheduler)",
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        help="Dask scheduler address (tcp://host:8786); without it --executor dask starts a LocalCluster",
+    )
     p.add_argument("--retry-failed", action="store_true", help="re-run cases recorded as failed")
     p.add_argument("--no-plots", action="store_true", help="write the table only")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -54,17 +67,24 @@ def run(args) -> int:
     print(f"executor: {ex.describe()}; output: {out}")
     s = run_study(st, out, ex, retry_failed=args.retry_failed, progress=not args.quiet, plots=not args.no_plots)
     rate = s["ran"] / s["wall_time_s"] * 60 if s["ran"] and s["wall_time_s"] > 0 else float("nan")
-    print(f"{s['ok']} ok, {s['failed']} failed, {s['pending']} pending of {s['cases']}; "
-          f"this run: {s['ran']} case(s) in {s['wall_time_s']:.1f} s ({rate:.1f} cases/min), "
-          f"{s['skipped']} skipped as finished")
+    print(
+        f"{s['ok']} ok, {s['failed']} failed, {s['pending']} pending of {s['cases']}; "
+        f"this run: {s['ran']} case(s) in {s['wall_time_s']:.1f} s ({rate:.1f} cases/min), "
+        f"{s['skipped']} skipped as finished"
+    )
     if s.get("fmu_sets", 0) > 1:
-        print(f"note: the finished cases were computed with {s['fmu_sets']} different sets of FMUs (a resume across "
-              "an FMU rebuild); the SHA-256 of each case's FMUs is in its record", file=sys.stderr)
+        print(
+            f"note: the finished cases were computed with {s['fmu_sets']} different sets of FMUs (a resume across "
+            "an FMU rebuild); the SHA-256 of each case's FMUs is in its record",
+            file=sys.stderr,
+        )
     print(f"table: {s['table']}")
     for p in s["plots"]:
         print(f"plot: {p}")
     if s["failed"]:
-        print(f"{s['failed']} case(s) failed; their errors are in {out / 'cases'} and in the table's error column",
-              file=sys.stderr)
+        print(
+            f"{s['failed']} case(s) failed; their errors are in {out / 'cases'} and in the table's error column",
+            file=sys.stderr,
+        )
         return 1
     return 0

@@ -33,6 +33,7 @@ def run(args) -> int:
     path = _resolve(args.file)
     try:
         import tomllib
+
         with open(path, "rb") as fh:
             doc = tomllib.load(fh)
     except Exception as exc:  # noqa: BLE001 - unreadable or not TOML: reported, exit 1
