@@ -200,8 +200,9 @@ def git_stamp() -> str:
 def core_stamp() -> str:
     """The version string written into every FMU: ``<core version>+g<git>.core<hash>``.
 
-    The orchestrator compares it across the FMUs of a scenario and against
-    its own core (:func:`read_build_info`)."""
+    ``run`` compares the core hash of a scenario's FMUs with the core it
+    uses itself and warns on a difference (``orchestrator.run.build_warnings``;
+    ``summary.json`` keeps the warnings)."""
     return f"{core_version()}+g{git_stamp()}.core{core_hash()}"
 
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import io
 import json
+import re
 import time as _time
 from pathlib import Path
 
@@ -151,6 +152,53 @@ def _csv(res: Result) -> str:
     return buf.getvalue()
 
 
+_CORE_TAG = re.compile(r"\.core([0-9a-f]{12})\b")
+
+
+def host_core_hash() -> str:
+    """First 12 hex digits of the hash of this process's ``ridecomfort_core``
+    sources, computed as ``build_fmus.core_hash`` stamps it into each FMU."""
+    import hashlib
+
+    import ridecomfort_core
+
+    pkg = Path(ridecomfort_core.__file__).resolve().parent
+    h = hashlib.sha256()
+    for f in sorted(pkg.rglob("*")):
+        if f.is_file() and "__pycache__" not in f.parts and not f.name.endswith(".pyc"):
+            h.update(str(f.relative_to(pkg.parent)).encode())
+            h.update(b"\0")
+            h.update(f.read_bytes())
+            h.update(b"\0")
+    return h.hexdigest()[:12]
+
+
+def build_warnings(fmu_info: dict) -> list:
+    """Warnings about ridecomfort FMUs (version ``...core<hash>``) built from
+    another physics core than the one this orchestrator uses for the
+    reference and the evaluation (FMUs of different cores among themselves
+    cannot all match it, so they are caught too). Each FMU runs its own copy, so such a set still runs; the warning says
+    that its results and this orchestrator's frequency-domain figures come
+    from different code."""
+    stamped = {}
+    for name, info in fmu_info.items():
+        m = _CORE_TAG.search(str(info.get("version") or ""))
+        if m:
+            stamped[name] = m.group(1)
+    if not stamped:
+        return []
+    host = host_core_hash()
+    out = []
+    other = {n: h for n, h in stamped.items() if h != host}
+    if other:
+        listed = ", ".join(f"{n} (core{h})" for n, h in other.items())
+        out.append(
+            f"FMU(s) {listed} were built from another physics core than this orchestrator's (core{host}); "
+            "rebuild them (python build_fmus.py) for results that match its reference and reports"
+        )
+    return out
+
+
 def write_outputs(sc: Scenario, res: Result, out_dir, plots=True) -> dict:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -172,6 +220,7 @@ def write_outputs(sc: Scenario, res: Result, out_dir, plots=True) -> dict:
         "steps": res.steps,
         "wall_time_s": res.wall_time,
         "fmus": res.fmu_info,
+        "build_warnings": build_warnings(res.fmu_info),
         "units": units,
         "iso2631": iso,
         "data_note": data_note(sc),

@@ -188,6 +188,7 @@ def test_run_outputs_and_determinism(tmp_path):
     assert units["occupant.head_az"] == "m/s2" and units["time"] == "s"
     s = json.loads((tmp_path / "a" / "summary.json").read_text())
     assert s["complete"] and s["steps"] == 3000 and "aw" in json.dumps(s["iso2631"])
+    assert s["build_warnings"] == []  # FMUs built from this tree
     assert (tmp_path / "a" / "plots.png").stat().st_size > 10000
     d = copy.deepcopy(doc("class_c_72kmh"))
     d["experiment"]["stop"] = 3.0
@@ -260,3 +261,17 @@ def test_cli_run_failure_exit_code(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "finite" in err and "t = " in err and "results.partial.csv" in err
     assert (tmp_path / "out" / "results.partial.csv").exists()
+
+
+def test_build_warnings_name_fmus_of_another_core(built_fmus):
+    from fmpy import read_model_description
+
+    from orchestrator.run import build_warnings, host_core_hash
+
+    version = read_model_description(str(built_fmus["occupant"])).version
+    assert f".core{host_core_hash()}" in version  # the built FMUs carry this process's core
+    same = {"occupant": {"version": version}, "road": {"version": version}, "foreign": {"version": "2.1"}}
+    assert build_warnings(same) == []
+    other = dict(same, road={"version": version.replace(host_core_hash(), "0123456789ab")})
+    (w,) = build_warnings(other)
+    assert "road (core0123456789ab)" in w and "occupant" not in w and "python build_fmus.py" in w

@@ -70,6 +70,8 @@ def run(args) -> int:
         print(f"error: {res.error}", file=sys.stderr)
         print(f"partial results kept in {out / summary['results_file']}", file=sys.stderr)
         return 1
+    for w in summary.get("build_warnings", []):
+        print(f"warning: {w}", file=sys.stderr)
     print_iso(summary["iso2631"])
     print(f"note: {summary['data_note']}")
     print(f"results: {out / 'results.csv'}, summary: {out / 'summary.json'}, plots: {out / 'plots.png'}")
