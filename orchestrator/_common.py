@@ -69,3 +69,23 @@ def check_plot_path(path):
         raise ValueError(f"--plot {path}: the file name must end in .png, .svg or .pdf")
     if p.parent and not p.parent.exists():
         raise ValueError(f"--plot {path}: folder {p.parent} does not exist")
+
+
+def forget_unpacked_fmu(unzipdir) -> int:
+    """Drop the ``sys.path`` entries under ``unzipdir`` (an unpacked FMU
+    that is freed and about to be deleted); returns how many.
+
+    pythonfmu puts each instance's ``resources`` folder on ``sys.path`` and
+    never takes it off: a long sweep would otherwise collect thousands of
+    entries pointing at deleted folders, which every later import then
+    searches. The FMU's modules stay loaded; ridecomfort FMUs need no
+    further file from the folder."""
+    import sys
+
+    root = str(Path(unzipdir).resolve())
+    stale = [p for p in sys.path if isinstance(p, str) and p and str(Path(p).resolve()).startswith(root)]
+    for p in stale:
+        while p in sys.path:
+            sys.path.remove(p)
+        sys.path_importer_cache.pop(p, None)
+    return len(stale)

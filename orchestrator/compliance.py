@@ -47,6 +47,8 @@ from pathlib import Path
 
 import numpy as np
 
+from orchestrator._common import forget_unpacked_fmu
+
 __all__ = [
     "CHECKS",
     "FmuInstance",
@@ -179,6 +181,7 @@ class FmuInstance:
                 pass
             self.slave.freeInstance()
             self._release_log()
+            forget_unpacked_fmu(self.unzipdir)
             if self._own_dir:
                 shutil.rmtree(self.unzipdir, ignore_errors=True)
 
@@ -295,6 +298,7 @@ def check_lifecycle(path, n_steps=50, h=1e-3) -> list:
             inst.slave.terminate()
             inst.slave.freeInstance()
             inst._release_log()
+            forget_unpacked_fmu(inst.unzipdir)
             inst._freed = True
             shutil.rmtree(inst.unzipdir, ignore_errors=True)
             errs = inst.errors()

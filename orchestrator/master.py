@@ -45,6 +45,8 @@ from pathlib import Path
 
 import numpy as np
 
+from orchestrator._common import forget_unpacked_fmu
+
 __all__ = ["SCHEMES", "CosimError", "FMUInstance", "Link", "Master", "Result"]
 
 SCHEMES = ("gauss-seidel", "jacobi")
@@ -196,6 +198,7 @@ class FMUInstance:
             self._log_token = None
         self.slave = None
         self._instantiated = self._initialized = False
+        forget_unpacked_fmu(self._tmp)
         shutil.rmtree(self._tmp, ignore_errors=True)
 
 

@@ -265,6 +265,19 @@ def test_random_call_check_flags_an_fmu_that_fails_fatally(tmp_path):
     assert problems and ("fmi2Fatal from fmi2DoStep" in problems[0] or "the host process died" in problems[0]), problems
 
 
+def test_freed_instances_leave_no_sys_path_entries(built_fmus):
+    """pythonfmu puts each instance's resources folder on sys.path for good;
+    the hosts take it off again when the folder goes."""
+    before = list(sys.path)
+    for k in range(5):
+        for name in ("occupant", "road"):
+            with cp.FmuInstance(built_fmus[name], f"{name}{k}") as inst:
+                inst.initialize()
+                inst.slave.doStep(0.0, 1e-3)
+                assert any(str(inst.unzipdir) in p for p in sys.path)  # what pythonfmu did
+    assert sys.path == before
+
+
 def test_each_instance_gets_its_own_log_messages(built_fmus):
     """FMPy's logger proxy keeps one logger per process; the callbacks of
     orchestrator.fmilog still deliver every message to its own instance,

@@ -4,6 +4,7 @@ reporting, partial results, determinism, vehicle swap, SSP export."""
 
 import copy
 import json
+import sys
 import tomllib
 import zipfile
 from pathlib import Path
@@ -189,6 +190,7 @@ def test_run_outputs_and_determinism(tmp_path):
     s = json.loads((tmp_path / "a" / "summary.json").read_text())
     assert s["complete"] and s["steps"] == 3000 and "aw" in json.dumps(s["iso2631"])
     assert s["build_warnings"] == []  # FMUs built from this tree
+    assert not [p for p in sys.path if "ridecomfort-" in p and "/resources" in p]  # unpacked FMUs forgotten
     assert (tmp_path / "a" / "plots.png").stat().st_size > 10000
     d = copy.deepcopy(doc("class_c_72kmh"))
     d["experiment"]["stop"] = 3.0
