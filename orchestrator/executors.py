@@ -334,10 +334,20 @@ class DaskExecutor:
             else:
                 import dask
 
-                # The worker's statistical profiler samples the task thread every 10 ms and takes the GIL
-                # each time; a co-simulation crosses the GIL on every FMI call, so profiling slows it down
-                # (measured: 0.85 s vs 0.66 s per case with 2 workers). Off for our own LocalCluster.
-                with dask.config.set({"distributed.worker.profile.enabled": False}):
+                # A co-simulation crosses the GIL on every FMI call, and every wake-up of a worker's own
+                # threads takes the GIL from it. The statistical profiler samples every 10 ms (off:
+                # measured 0.85 s vs 0.66 s per case with 2 workers); the event-loop health tick runs every
+                # 20 ms, the memory monitor every 100 ms and the system monitor every 500 ms (slowed to 200
+                # ms, 1 s and 2 s: 0.78 -> 0.69 s per case, 130 -> 147 cases/min with 2 workers; they only
+                # feed diagnostics, the dashboard and memory limits). For our own LocalCluster only.
+                with dask.config.set(
+                    {
+                        "distributed.worker.profile.enabled": False,
+                        "distributed.admin.tick.interval": "200ms",
+                        "distributed.worker.memory.monitor-interval": "1s",
+                        "distributed.admin.system-monitor.interval": "2s",
+                    }
+                ):
                     self._cluster = LocalCluster(
                         n_workers=self.workers,
                         threads_per_worker=1,
