@@ -690,7 +690,8 @@ class ExactLinearStepper:
         self._cache = {}
         self._has_prev = False
         self._t_next = math.nan  # comparisons with NaN are false: the first step takes the setup path
-        self._h = None
+        self._h = None  # the last step's size
+        self._fast_h = None  # the step size the steady product below is armed for (None: not armed)
         self._M = None  # the steady step's matrix, for the current step size
         self._M_dot = None
         self._E = None  # its end-of-step input map
@@ -745,7 +746,7 @@ class ExactLinearStepper:
         nxt = self._alt
         if u is not cur[2]:
             cur[2][...] = u
-        if h == self._h and -1e-9 <= t - self._t_next <= 1e-9:
+        if h == self._fast_h and -1e-9 <= t - self._t_next <= 1e-9:
             self._M_dot(cur[0], nxt[0])  # steady stepping: one product into the other buffer
         else:
             self._step_setup(t, h).dot(cur[0], nxt[0])
@@ -769,8 +770,14 @@ class ExactLinearStepper:
         M, E = self._matrices(h, h_prev)
         if h_prev is None:
             self._cur[0][self.n : self.n + self.k] = 0.0  # no history
-        self._M, self._E = self._matrices(h, h) if self.ext.hermite else (M, E)
-        self._M_dot = self._M.dot  # bound once: cheaper per call than np.dot
+        if not self.ext.hermite or h_prev == h:
+            # this step's matrices are the steady ones: arm the one-product path for the next steps
+            self._M, self._E, self._fast_h = M, E, h
+            self._M_dot = M.dot  # bound once: cheaper per call than np.dot
+        else:
+            # a change of step size: the steady (h, h) matrices are made only if the next step keeps h
+            # (then it comes here with h_prev == h); a master that varies h every step never pays for them
+            self._fast_h = None
         self._h = h
         self._has_prev = True
         self._setup_E = E
@@ -797,6 +804,7 @@ class ExactLinearStepper:
             "current": self._cur[0].tolist(),
             "other": self._alt[0].tolist(),
             "h": self._h,
+            "fast_h": self._fast_h,
             "t_next": self._t_next,
             "has_prev": self._has_prev,
             "setup_key": None if key is None else list(key),
@@ -815,16 +823,16 @@ class ExactLinearStepper:
         alt = np.asarray(state["other"], dtype=float)
         if cur.shape != (size,) or alt.shape != (size,):
             raise ValueError(f"the FMU state's buffers must hold {size} values each")
-        h = state["h"]
+        h = None if state["h"] is None else float(state["h"])
+        fast_h = None if state.get("fast_h") is None else float(state["fast_h"])
         key = state["setup_key"]
-        if h is not None:
-            h = float(h)
-            steady = self._matrices(h, h) if self.ext.hermite else self._matrices(h, None)
-            self._M, self._E = steady
+        if fast_h is not None:
+            self._M, self._E = self._matrices(fast_h, fast_h) if self.ext.hermite else self._matrices(fast_h, None)
             self._M_dot = self._M.dot
         else:
             self._M = self._E = self._M_dot = None
         self._h = h
+        self._fast_h = fast_h
         if key is not None:
             self._setup_key = (float(key[0]), None if key[1] is None else float(key[1]))
             self._setup_E = self._matrices(*self._setup_key)[1]

@@ -163,3 +163,27 @@ def test_get_real_answers_every_kind_of_request_alike():
     assert not logged
     assert s.get_real([outs[0], len(names) + 5]) == [every[0], 0.0]
     assert len(logged) == 1 and f"{len(names) + 5} is not a Real variable" in logged[0]
+
+
+def test_state_round_trip_through_step_size_changes():
+    """A stepper restored from get_state at any point (just after a change of
+    step size, with the steady product not yet armed, or in steady stepping)
+    continues exactly like the one it was taken from, through JSON."""
+    import json
+
+    p, dp, ddp = _poly([1e-3, 2e-2, -0.3, 1.0])
+    steps = [2e-3] * 4 + [1e-3] + [1e-3] * 3 + [5e-4, 2e-3, 2e-3]
+    for cut in range(1, len(steps)):
+        a, b = _stepper(), _stepper()
+        ua, t = a.inputs, 0.0
+        for i, h in enumerate(steps):
+            if i == cut:
+                ub = b.set_state(json.loads(json.dumps(a.get_state())))
+            ua[...] = _raw(p, dp, ddp, t)
+            ua = a.step(t, h, ua)
+            if i >= cut:
+                ub[...] = _raw(p, dp, ddp, t)
+                ub = b.step(t, h, ub)
+                np.testing.assert_array_equal(b.x, a.x)
+                np.testing.assert_array_equal(b.u_end, a.u_end)
+            t += h
