@@ -1,5 +1,7 @@
 """Coupling error of the co-simulation against the monolithic reference as
-the communication step grows (1, 2, 5, 10 ms), for both schemes.
+the communication step grows (1, 2, 5, 10 ms), for both schemes with the
+vehicle holding the seat force over a step, and for Jacobi with the force
+extended linearly (``seat_force_extension = "linear"``).
 
     python benchmarks/cosim_accuracy.py [SCENARIO] [STOP]
 
@@ -25,13 +27,15 @@ def main():
         sc.stop = float(sys.argv[2])
     paths = resolve_fmus(sc)
     print(f"{sc.title}, {sc.stop:g} s; relative error of Wk-weighted r.m.s. vs the monolithic reference")
-    for scheme in ("gauss-seidel", "jacobi"):
+    vehicle = sc.role("vehicle")[0]
+    for scheme, force in (("gauss-seidel", "hold"), ("jacobi", "hold"), ("jacobi", "linear")):
+        sc.fmus[vehicle].parameters["seat_force_extension"] = force
         for h in (0.001, 0.002, 0.005, 0.01):
             res = simulate(sc, paths, echo=False, step=h, scheme=scheme)
             t, ref, _ = simulate_reference(sc, paths, h=h)
             c = compare(sc, res, t, ref)
             errs = "  ".join(f"{k} {100 * v['relative_error']:+.3f} %" for k, v in c.items())
-            print(f"{scheme:12s} h = {h * 1e3:4.0f} ms  {errs}")
+            print(f"{scheme:12s} force {force:6s} h = {h * 1e3:4.0f} ms  {errs}")
 
 
 if __name__ == "__main__":

@@ -66,10 +66,12 @@ from ridecomfort_core.linear import PolynomialInputStepper
 
 __all__ = [
     "AUTHOR",
+    "SEAT_FORCE_EXTENSION",
     "AdapterSlave",
     "LinearEngine",
     "Port",
     "SlaveAdapter",
+    "linear_seat_force",
     "parameter",
     "real_in",
     "real_out",
@@ -115,6 +117,32 @@ def real_out(name, unit, description, depends=()):
 
 def parameter(name, type_, description, start, unit="", choices=(), minimum=None, maximum=None):
     return Port(name, type_, "parameter", description, unit, start, (), tuple(choices), minimum, maximum)
+
+
+# --- shared by the vehicle FMUs -------------------------------------------------------------
+
+#: how a vehicle FMU extends the occupant's seat force over a step
+SEAT_FORCE_EXTENSION = parameter(
+    "seat_force_extension",
+    "String",
+    "occupant force within a step: hold = its value at the start of the step; linear = the line "
+    "through its values at the start of this and the previous step (needs input_extension "
+    "hermite3; with the Jacobi scheme this makes the seat coupling second order)",
+    "hold",
+    choices=("hold", "linear"),
+)
+
+
+def linear_seat_force(settings) -> bool:
+    """``True`` if a vehicle FMU's settings ask for the linear seat-force
+    extension; a clear error if its road-input extension cannot give it."""
+    linear = settings["seat_force_extension"] == "linear"
+    if linear and settings["input_extension"] != "hermite3":
+        raise ValueError(
+            "seat_force_extension = 'linear' needs input_extension = 'hermite3' (the line goes through this "
+            f"and the previous step's force), got input_extension = {settings['input_extension']!r}"
+        )
+    return linear
 
 
 #: tag of the FMU states this glue writes (fmi2GetFMUstate); bumped when their layout changes

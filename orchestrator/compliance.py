@@ -707,13 +707,18 @@ def _bad_parameters(model_name, tmp: Path):
             pass
         out.append(("expected_total_mass not matching the set", {"expected_total_mass": 1.0}))
         return out
+    no_history = (
+        "a linear seat force without the input history it needs",
+        {"seat_force_extension": "linear", "input_extension": "linear"},
+    )
     if model_name == "RidecomfortFullCar":
         return [
             ("negative sprung mass", {"sprung_mass": -10.0}),
             ("negative tyre stiffness", {"tyre_stiffness_front": -1.0}),
+            no_history,
         ]
     if model_name == "RidecomfortQuarterCar":
-        return [("negative sprung mass", {"sprung_mass": -10.0})]
+        return [("negative sprung mass", {"sprung_mass": -10.0}), no_history]
     if model_name == "RidecomfortRoad":
         missing = tmp / "no_such_profile.csv"
         bad_col = tmp / "bad_columns.csv"

@@ -13,7 +13,11 @@ Inputs, values at the START of each communication step:
   first step); ``"linear"`` always uses ``zr + vr tau`` with ``vr`` held.
 * ``seat_force_x``, ``seat_force_z`` [N]: the force the occupant exerts ON
   the body at the seat point (dynamic part), held constant over the step
-  (zero-order hold).
+  (``seat_force_extension = "hold"``, default) or extended along the line
+  through its values at the start of this and the previous step
+  (``"linear"``, with ``input_extension = "hermite3"``; with a Jacobi master
+  the seat coupling is then second order in the step, see
+  ``docs/orchestrator.md``).
 
 The model is linear and stepped exactly for these inputs
 (``PolynomialInputStepper``). Outputs: seat-point motion for the occupant,
@@ -35,7 +39,17 @@ from dataclasses import fields
 from types import MappingProxyType
 
 from pythonfmu import DefaultExperiment
-from ridecomfort_fmi import AUTHOR, AdapterSlave, InputExtension, LinearEngine, parameter, real_in, real_out
+from ridecomfort_fmi import (
+    AUTHOR,
+    SEAT_FORCE_EXTENSION,
+    AdapterSlave,
+    InputExtension,
+    LinearEngine,
+    linear_seat_force,
+    parameter,
+    real_in,
+    real_out,
+)
 
 from ridecomfort_core.vehicle import SET_A, FullCar, FullCarParameters
 
@@ -122,6 +136,7 @@ def _ports():
             choices=("hermite3", "linear"),
         )
     )
+    ports.append(SEAT_FORCE_EXTENSION)
     for ax, word in (("x", "fore-aft"), ("z", "vertical")):
         ports.append(real_out(f"seat_{ax}", "m", f"{word} seat-point displacement from static equilibrium"))
     for ax, word in (("x", "fore-aft"), ("z", "vertical")):
@@ -163,10 +178,15 @@ class FullCarEngine(LinearEngine):
         rows = [ss.output_index(p.name) for p in PORTS if p.causality == "output"]
         nw = len(WHEELS)
         # raw inputs zr_w (i), vr_w (nw + i), seat forces (2 nw, 2 nw + 1) -- the state-space input order
+        channels = [(i, nw + i) for i in range(nw)]
+        forces = [("held", 2 * nw), ("held", 2 * nw + 1)]
+        if linear_seat_force(settings):  # each force a channel of its own: the line through two steps
+            channels += [(2 * nw,), (2 * nw + 1,)]
+            forces = [(nw, 0), (nw + 1, 0)]
         ext = InputExtension(
             2 * nw + 2,
-            [(i, nw + i) for i in range(nw)],
-            [(i, 0) for i in range(nw)] + [(i, 1) for i in range(nw)] + [("held", 2 * nw), ("held", 2 * nw + 1)],
+            channels,
+            [(i, 0) for i in range(nw)] + [(i, 1) for i in range(nw)] + forces,
             hermite=settings["input_extension"] == "hermite3",
         )
         self.bind(ss, ext, rows)

@@ -6,7 +6,9 @@ vehicle contract (``fmus/vehicle/README.md``).
 Inputs at the START of each step: ``zr_fl`` [m], ``vr_fl`` [m/s] (extended
 within the step as for the full car: ``input_extension`` ``hermite3`` or
 ``linear``) and the occupant's force on the body ``seat_force_x``,
-``seat_force_z`` [N], held over the step. The seat is the body mass:
+``seat_force_z`` [N], held over the step or, with ``seat_force_extension =
+"linear"``, extended along the line through this and the previous step's
+value (as for the full car). The seat is the body mass:
 ``seat_z = heave`` and ``seat_x = 0`` (``seat_force_x`` does nothing).
 
 Parameters: ``QuarterCarParameters`` fields with the front corner of SET_A
@@ -19,7 +21,17 @@ from dataclasses import fields
 from types import MappingProxyType
 
 from pythonfmu import DefaultExperiment
-from ridecomfort_fmi import AUTHOR, AdapterSlave, InputExtension, LinearEngine, parameter, real_in, real_out
+from ridecomfort_fmi import (
+    AUTHOR,
+    SEAT_FORCE_EXTENSION,
+    AdapterSlave,
+    InputExtension,
+    LinearEngine,
+    linear_seat_force,
+    parameter,
+    real_in,
+    real_out,
+)
 
 from ridecomfort_core.vehicle import SET_A, QuarterCar, QuarterCarParameters
 
@@ -65,6 +77,7 @@ def _ports():
             choices=("hermite3", "linear"),
         )
     )
+    ports.append(SEAT_FORCE_EXTENSION)
     for ax, word in (("x", "fore-aft (always 0)"), ("z", "vertical")):
         ports.append(real_out(f"seat_{ax}", "m", f"{word} seat-point displacement from static equilibrium"))
     for ax, word in (("x", "fore-aft (always 0)"), ("z", "vertical")):
@@ -93,9 +106,11 @@ class QuarterCarEngine(LinearEngine):
         ss = QuarterCar(params).state_space()
         rows = [ss.output_index(p.name) for p in PORTS if p.causality == "output"]
         # raw inputs zr_fl, vr_fl, seat_force_x, seat_force_z -- the state-space input order
-        ext = InputExtension(
-            4, [(0, 1)], [(0, 0), (0, 1), ("held", 2), ("held", 3)], hermite=settings["input_extension"] == "hermite3"
-        )
+        if linear_seat_force(settings):  # each force a channel of its own: the line through two steps
+            channels, forces = [(0, 1), (2,), (3,)], [(1, 0), (2, 0)]
+        else:
+            channels, forces = [(0, 1)], [("held", 2), ("held", 3)]
+        ext = InputExtension(4, channels, [(0, 0), (0, 1), *forces], hermite=settings["input_extension"] == "hermite3")
         self.bind(ss, ext, rows)
 
 
