@@ -464,6 +464,8 @@ def build_one(name: str, out_dir: Path) -> Path:
                 "git": git_stamp(),
                 "source_hash": source_hash(name),
                 "pythonfmu": importlib.metadata.version("pythonfmu"),
+                # String parameters' valid values (FMI 2.0 cannot declare them; `validate` reads them here)
+                "string_choices": {p.name: list(p.choices) for p in ports if p.choices},
                 "built_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             }
             modules = bundle_modules(name)

@@ -413,20 +413,38 @@ def links_for(sc: Scenario, variables: dict) -> list:
     return out
 
 
+def _string_choices(path) -> dict:
+    """The valid values of an FMU's String parameters where it lists them
+    (the ridecomfort FMUs: ``resources/build_info.json``); ``{}`` otherwise."""
+    import json
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            info = json.loads(z.read("resources/build_info.json"))
+    except (KeyError, OSError, ValueError, zipfile.BadZipFile):
+        return {}
+    got = info.get("string_choices")
+    return {k: [str(c) for c in v] for k, v in got.items()} if isinstance(got, dict) else {}
+
+
 def validate(sc: Scenario, fmu_paths: dict) -> list:
     """Every problem with the scenario against the FMUs' model descriptions:
-    unknown variables, causality, units, parameter names and values."""
+    unknown variables, causality, units, parameter names and values (types,
+    the declared ``min``/``max``, and String values the FMU lists)."""
     from .master import Master, read_variables
 
     P = []
     variables = {}
     for name, path in fmu_paths.items():
         try:
-            _md, vs = read_variables(path)
+            md, vs = read_variables(path)
         except Exception as exc:  # noqa: BLE001 - any unreadable FMU is one listed problem
             P.append(f"fmus.{name}: cannot read {path}: {exc}")
             continue
         variables[name] = vs
+        bounds = {v.name: (v.min, v.max) for v in md.modelVariables if v.type in ("Real", "Integer")}
+        choices = _string_choices(path)
         for pname, value in sc.fmus[name].parameters.items():
             var = vs.get(pname)
             if var is None:
@@ -448,6 +466,16 @@ def validate(sc: Scenario, fmu_paths: dict) -> list:
                 P.append(f"fmus.{name}.parameters.{pname} = {value!r}: expected a {var.type}")
             elif var.type == "Real" and not math.isfinite(value):
                 P.append(f"fmus.{name}.parameters.{pname} = {value!r} is not finite")
+            elif var.type in ("Real", "Integer") and pname in bounds:
+                lo, hi = (None if b in (None, "") else float(b) for b in bounds[pname])
+                if lo is not None and value < lo or hi is not None and value > hi:
+                    unit = f" {var.unit}" if var.unit else ""
+                    P.append(
+                        f"fmus.{name}.parameters.{pname} = {value!r}{unit} is outside the FMU's range "
+                        f"[{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]{unit}"
+                    )
+            elif var.type == "String" and pname in choices and value not in choices[pname]:
+                P.append(f"fmus.{name}.parameters.{pname} = {value!r} is not valid; valid: {', '.join(choices[pname])}")
     if len(variables) < len(fmu_paths):
         return P  # an FMU could not be read: its variables cannot be checked
 

@@ -145,6 +145,26 @@ def test_scenario_errors_reported_at_once():
     assert len(e.value.problems) >= 5
 
 
+def test_validate_checks_parameter_ranges_and_choices(fmus):
+    """Declared min/max of Real and Integer parameters, and the valid values
+    of String parameters the FMU lists, are checked before any FMU runs;
+    values inside them pass."""
+    d = copy.deepcopy(doc("harmonic_5hz"))
+    d["fmus"]["occupant"]["parameters"].update(backrest_angle=75.0, parameter_set="identified")
+    d["fmus"]["vehicle"]["parameters"] = {"seat_force_extension": "cubic", "input_extension": "hermite3"}
+    d["fmus"]["road"]["parameters"] = {"seed": -1, "frequency": -2.0, "mode": "harmonic"}
+    problems = scn.validate(scn.parse(d), fmus)
+    text = "\n".join(problems)
+    assert "backrest_angle = 75.0 deg is outside the FMU's range [-10, 60] deg" in text
+    assert "seat_force_extension = 'cubic' is not valid; valid: hold, linear" in text
+    assert "seed = -1 is outside" in text and "frequency = -2.0 Hz is outside" in text
+    assert len(problems) == 4, problems  # nothing about the valid values
+    d["fmus"]["occupant"]["parameters"]["backrest_angle"] = 60.0  # the bound itself is valid
+    d["fmus"]["vehicle"]["parameters"]["seat_force_extension"] = "linear"
+    d["fmus"]["road"]["parameters"] = {"seed": 3, "frequency": 0.0}
+    assert scn.validate(scn.parse(d), fmus) == []
+
+
 def test_validate_against_fmus(fmus):
     d = copy.deepcopy(doc("harmonic_5hz"))
     d["fmus"]["occupant"]["parameters"]["backrest_tilt"] = 3.0
