@@ -539,6 +539,11 @@ def test_check_command_report_and_exit_codes(built_fmus, tmp_path, capsys):
     assert "FAIL  model description" in out and "has no unit" in out and "FAILED: 1 FMU(s)" in out
     assert main(["check", "no_such_fmu"]) == 2
     assert "unknown FMU(s) no_such_fmu" in capsys.readouterr().err
+    not_fmu = tmp_path / "notes.fmu"
+    not_fmu.write_text("not a zip archive")
+    assert main(["check", str(not_fmu), str(built_fmus["road"]), "--only", "lifecycle"]) == 1
+    out = capsys.readouterr().out
+    assert "cannot read it as an FMU (BadZipFile" in out and "PASS  lifecycle" in out  # the next FMU still checked
 
 
 _BARE_HOST = textwrap.dedent(

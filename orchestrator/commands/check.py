@@ -92,10 +92,16 @@ def run(args) -> int:
         try:
             md = read_model_description(str(path), validate=False)
             label = f"{md.modelName} {md.version or ''}".strip()
-        except Exception as exc:  # noqa: BLE001 - the checks will say more
-            label = f"unreadable model description: {exc}"
+            results = compliance.run_checks(path, isolate=not args.no_isolate, names=args.only)
+        except Exception as exc:  # noqa: BLE001 - not an FMU at all: one failed check, then the next FMU
+            label = "not a readable FMU"
+            results = {
+                "model description": [
+                    f"cannot read it as an FMU ({type(exc).__name__}: {exc}); an FMU is a zip archive "
+                    "with a modelDescription.xml at its root"
+                ]
+            }
         print(f"{path}  ({label})")
-        results = compliance.run_checks(path, isolate=not args.no_isolate, names=args.only)
         for check, problems in results.items():
             n_checks += 1
             if problems:
