@@ -89,3 +89,21 @@ def forget_unpacked_fmu(unzipdir) -> int:
             sys.path.remove(p)
         sys.path_importer_cache.pop(p, None)
     return len(stale)
+
+
+def ensure_writable_folder(path, what="folder") -> Path:
+    """Create ``path`` (and its parents) and check a file can be written in
+    it; a ``ValueError`` naming the folder otherwise. Called before long work
+    whose results go there."""
+    import tempfile
+
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"{what} {path} exists and is not a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path, prefix=".write-test-"):
+            pass
+    except OSError as exc:
+        raise ValueError(f"{what} {path} cannot be created or written: {exc}") from None
+    return path

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._common import atomic_savefig, atomic_write_text, to_jsonable
+from ._common import atomic_savefig, atomic_write_text, ensure_writable_folder, to_jsonable
 from .master import Master, Result
 from .scenario import BUILTIN_FMUS, Scenario, ScenarioError, links_for, validate
 
@@ -271,6 +271,7 @@ def plot(sc: Scenario, res: Result, path):
 def run(sc: Scenario, out_dir, progress=True, echo=True, abort_after=None):
     """Simulate and write the outputs; returns ``(result, summary)``."""
     t0 = _time.perf_counter()
+    ensure_writable_folder(out_dir, "output folder")  # before the simulation, not after it
     res = simulate(sc, progress=progress, echo=echo, abort_after=abort_after)
     summary = write_outputs(sc, res, out_dir)
     summary["total_time_s"] = _time.perf_counter() - t0

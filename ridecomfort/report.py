@@ -987,9 +987,9 @@ def build_report(
 
     say = progress or (lambda m: None)
     t_all = time.perf_counter()
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise ValueError(f"report output {out_dir} exists and is not a folder")
+    from orchestrator._common import ensure_writable_folder
+
+    out_dir = ensure_writable_folder(out_dir, "report output folder")  # before the work, not after it
     timings = {}
     p = load_parameters(params)
     p_path = resolve(params) if params is not None else resolve("identified")

@@ -323,3 +323,19 @@ def test_build_warnings_name_fmus_of_another_core(built_fmus):
     other = dict(same, road={"version": version.replace(host_core_hash(), "0123456789ab")})
     (w,) = build_warnings(other)
     assert "road (core0123456789ab)" in w and "occupant" not in w and "python build_fmus.py" in w
+
+
+def test_unwritable_output_folder_fails_before_the_work(tmp_path, capsys):
+    """run and report check their output folder first: a clear error, exit
+    code 2, no simulation started, nothing written."""
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    for argv in (
+        ["run", "harmonic_5hz", "--quiet", "--out", str(blocker / "out")],
+        ["report", "--fast", "--out", str(blocker / "report")],
+    ):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert f"{blocker / argv[-1].split('/')[-1]} cannot be created or written" in err, err
+        assert "Not a directory" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]
