@@ -128,24 +128,10 @@ def project_files(name: str) -> list:
 # --- stamps -----------------------------------------------------------------------------
 
 
-def _files_under(path: Path):
-    if path.is_file():
-        yield path
-    else:
-        for p in sorted(path.rglob("*")):
-            if p.is_file() and "__pycache__" not in p.parts and not p.name.endswith(".pyc"):
-                yield p
-
-
 def _hash_paths(paths) -> str:
-    h = hashlib.sha256()
-    for base in paths:
-        for f in _files_under(Path(base)):
-            h.update(str(f.relative_to(ROOT)).encode())
-            h.update(b"\0")
-            h.update(f.read_bytes())
-            h.update(b"\0")
-    return h.hexdigest()
+    from orchestrator._common import hash_sources
+
+    return hash_sources(paths, ROOT)
 
 
 def source_hash(name: str) -> str:

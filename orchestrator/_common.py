@@ -107,3 +107,23 @@ def ensure_writable_folder(path, what="folder") -> Path:
     except OSError as exc:
         raise ValueError(f"{what} {path} cannot be created or written: {exc}") from None
     return path
+
+
+def hash_sources(paths, root) -> str:
+    """SHA-256 (hex) over the files under ``paths`` (files or folders; no
+    ``__pycache__`` or ``.pyc``), each named by its path relative to
+    ``root``. ``build_fmus`` stamps FMUs with it; ``run`` recomputes it for
+    the core it imported, so both must use this one definition."""
+    import hashlib
+
+    root = Path(root)
+    h = hashlib.sha256()
+    for base in map(Path, paths):
+        files = [base] if base.is_file() else sorted(base.rglob("*"))
+        for f in files:
+            if f.is_file() and "__pycache__" not in f.parts and not f.name.endswith(".pyc"):
+                h.update(str(f.relative_to(root)).encode())
+                h.update(b"\0")
+                h.update(f.read_bytes())
+                h.update(b"\0")
+    return h.hexdigest()

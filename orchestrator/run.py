@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._common import atomic_savefig, atomic_write_text, ensure_writable_folder, to_jsonable
+from ._common import atomic_savefig, atomic_write_text, ensure_writable_folder, hash_sources, to_jsonable
 from .master import Master, Result
 from .scenario import BUILTIN_FMUS, Scenario, ScenarioError, links_for, validate
 
@@ -157,20 +157,11 @@ _CORE_TAG = re.compile(r"\.core([0-9a-f]{12})\b")
 
 def host_core_hash() -> str:
     """First 12 hex digits of the hash of this process's ``ridecomfort_core``
-    sources, computed as ``build_fmus.core_hash`` stamps it into each FMU."""
-    import hashlib
-
+    sources, as ``build_fmus.core_hash`` stamps it into each FMU."""
     import ridecomfort_core
 
     pkg = Path(ridecomfort_core.__file__).resolve().parent
-    h = hashlib.sha256()
-    for f in sorted(pkg.rglob("*")):
-        if f.is_file() and "__pycache__" not in f.parts and not f.name.endswith(".pyc"):
-            h.update(str(f.relative_to(pkg.parent)).encode())
-            h.update(b"\0")
-            h.update(f.read_bytes())
-            h.update(b"\0")
-    return h.hexdigest()[:12]
+    return hash_sources([pkg], pkg.parent)[:12]
 
 
 def build_warnings(fmu_info: dict) -> list:
