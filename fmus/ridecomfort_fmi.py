@@ -71,10 +71,10 @@ __all__ = [
     "LinearEngine",
     "Port",
     "SlaveAdapter",
-    "linear_seat_force",
     "parameter",
     "real_in",
     "real_out",
+    "vehicle_input_extension",
 ]
 
 AUTHOR = "ridecomfort contributors"
@@ -133,16 +133,28 @@ SEAT_FORCE_EXTENSION = parameter(
 )
 
 
-def linear_seat_force(settings) -> bool:
-    """``True`` if a vehicle FMU's settings ask for the linear seat-force
-    extension; a clear error if its road-input extension cannot give it."""
-    linear = settings["seat_force_extension"] == "linear"
-    if linear and settings["input_extension"] != "hermite3":
-        raise ValueError(
-            "seat_force_extension = 'linear' needs input_extension = 'hermite3' (the line goes through this "
-            f"and the previous step's force), got input_extension = {settings['input_extension']!r}"
-        )
-    return linear
+def vehicle_input_extension(n_wheels, settings):
+    """The :class:`InputExtension` of a vehicle FMU whose raw inputs are, in
+    this order, ``zr_<w>`` and ``vr_<w>`` for ``n_wheels`` wheels and
+    ``seat_force_x``, ``seat_force_z`` (the state-space input order of
+    ``ridecomfort_core.vehicle``): each road elevation extended with its
+    rate, the seat forces held or, with ``seat_force_extension = "linear"``,
+    each a channel of its own (the line through two steps). A linear force
+    without the Hermite road extension is refused with the reason."""
+    nw = int(n_wheels)
+    hermite = settings["input_extension"] == "hermite3"
+    channels = [(i, nw + i) for i in range(nw)]
+    forces = [("held", 2 * nw), ("held", 2 * nw + 1)]
+    if settings["seat_force_extension"] == "linear":
+        if not hermite:
+            raise ValueError(
+                "seat_force_extension = 'linear' needs input_extension = 'hermite3' (the line goes through this "
+                f"and the previous step's force), got input_extension = {settings['input_extension']!r}"
+            )
+        channels += [(2 * nw,), (2 * nw + 1,)]
+        forces = [(nw, 0), (nw + 1, 0)]
+    stepper_inputs = [(i, 0) for i in range(nw)] + [(i, 1) for i in range(nw)] + forces
+    return InputExtension(2 * nw + 2, channels, stepper_inputs, hermite=hermite)
 
 
 #: tag of the FMU states this glue writes (fmi2GetFMUstate); bumped when their layout changes

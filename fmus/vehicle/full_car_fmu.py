@@ -43,12 +43,11 @@ from ridecomfort_fmi import (
     AUTHOR,
     SEAT_FORCE_EXTENSION,
     AdapterSlave,
-    InputExtension,
     LinearEngine,
-    linear_seat_force,
     parameter,
     real_in,
     real_out,
+    vehicle_input_extension,
 )
 
 from ridecomfort_core.vehicle import SET_A, FullCar, FullCarParameters
@@ -176,20 +175,7 @@ class FullCarEngine(LinearEngine):
         )
         ss = FullCar(params).state_space()
         rows = [ss.output_index(p.name) for p in PORTS if p.causality == "output"]
-        nw = len(WHEELS)
-        # raw inputs zr_w (i), vr_w (nw + i), seat forces (2 nw, 2 nw + 1) -- the state-space input order
-        channels = [(i, nw + i) for i in range(nw)]
-        forces = [("held", 2 * nw), ("held", 2 * nw + 1)]
-        if linear_seat_force(settings):  # each force a channel of its own: the line through two steps
-            channels += [(2 * nw,), (2 * nw + 1,)]
-            forces = [(nw, 0), (nw + 1, 0)]
-        ext = InputExtension(
-            2 * nw + 2,
-            channels,
-            [(i, 0) for i in range(nw)] + [(i, 1) for i in range(nw)] + forces,
-            hermite=settings["input_extension"] == "hermite3",
-        )
-        self.bind(ss, ext, rows)
+        self.bind(ss, vehicle_input_extension(len(WHEELS), settings), rows)
 
 
 class RidecomfortFullCar(AdapterSlave):

@@ -25,12 +25,11 @@ from ridecomfort_fmi import (
     AUTHOR,
     SEAT_FORCE_EXTENSION,
     AdapterSlave,
-    InputExtension,
     LinearEngine,
-    linear_seat_force,
     parameter,
     real_in,
     real_out,
+    vehicle_input_extension,
 )
 
 from ridecomfort_core.vehicle import SET_A, QuarterCar, QuarterCarParameters
@@ -105,13 +104,7 @@ class QuarterCarEngine(LinearEngine):
         )
         ss = QuarterCar(params).state_space()
         rows = [ss.output_index(p.name) for p in PORTS if p.causality == "output"]
-        # raw inputs zr_fl, vr_fl, seat_force_x, seat_force_z -- the state-space input order
-        if linear_seat_force(settings):  # each force a channel of its own: the line through two steps
-            channels, forces = [(0, 1), (2,), (3,)], [(1, 0), (2, 0)]
-        else:
-            channels, forces = [(0, 1)], [("held", 2), ("held", 3)]
-        ext = InputExtension(4, channels, [(0, 0), (0, 1), *forces], hermite=settings["input_extension"] == "hermite3")
-        self.bind(ss, ext, rows)
+        self.bind(ss, vehicle_input_extension(1, settings), rows)
 
 
 class RidecomfortQuarterCar(AdapterSlave):
