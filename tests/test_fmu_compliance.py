@@ -186,6 +186,21 @@ def test_contract_check_names_missing_and_feedthrough_variables(built_fmus, tmp_
     assert check_vehicle_fmu(built_fmus["occupant"])  # not a vehicle at all
 
 
+def _build_test_fmu(tmp_path, source, stem, model, *options):
+    """Build the pythonfmu script ``source`` (saved as ``<stem>.py``) into
+    ``tmp_path/<model>.fmu``. In a fresh process: this one may hold the
+    pythonfmu copy embedded in an FMU, which cannot build."""
+    script = tmp_path / f"{stem}.py"
+    script.write_text(textwrap.dedent(source))
+    subprocess.run(
+        [sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(tmp_path), *options],
+        check=True,
+        capture_output=True,
+        cwd=tmp_path,
+    )
+    return tmp_path / f"{model}.fmu"
+
+
 SLOPPY = """
 from pythonfmu import Fmi2Slave, Fmi2Causality, Real
 
@@ -207,16 +222,7 @@ class SloppyCompliance(Fmi2Slave):
 
 
 def test_bad_input_check_flags_an_fmu_that_accepts_nan(tmp_path):
-    script = tmp_path / "sloppy_compliance_fmu.py"
-    script.write_text(textwrap.dedent(SLOPPY))
-    # a fresh process: this one may hold the pythonfmu copy embedded in an FMU, which cannot build
-    subprocess.run(
-        [sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(tmp_path)],
-        check=True,
-        capture_output=True,
-        cwd=tmp_path,
-    )
-    path = tmp_path / "SloppyCompliance.fmu"
+    path = _build_test_fmu(tmp_path, SLOPPY, "sloppy_compliance_fmu", "SloppyCompliance")
     problems = cp.check_bad_inputs(path, tmpdir=tmp_path)
     assert any("input u = nan: accepted with status OK" in p for p in problems), problems
     assert any("step size 0.0: accepted with status OK" in p for p in problems), problems
@@ -252,16 +258,9 @@ class BrittleSteps(Fmi2Slave):
 
 
 def test_random_call_check_flags_an_fmu_that_fails_fatally(tmp_path):
-    script = tmp_path / "brittle_steps_fmu.py"
-    script.write_text(textwrap.dedent(BRITTLE))
-    subprocess.run(
-        [sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(tmp_path)],
-        check=True,
-        capture_output=True,
-        cwd=tmp_path,
-    )
+    path = _build_test_fmu(tmp_path, BRITTLE, "brittle_steps_fmu", "BrittleSteps")
     # isolated: after pythonfmu's fmi2Fatal the process may not survive further calls
-    problems = cp.run_checks(tmp_path / "BrittleSteps.fmu", isolate=True, names=["random calls"])["random calls"]
+    problems = cp.run_checks(path, isolate=True, names=["random calls"])["random calls"]
     assert problems and ("fmi2Fatal from fmi2DoStep" in problems[0] or "the host process died" in problems[0]), problems
 
 
@@ -321,40 +320,16 @@ class ForgetfulState(Fmi2Slave):
 
 
 def test_fmu_state_check_flags_a_state_that_misses_part_of_the_model(tmp_path):
-    script = tmp_path / "forgetful_state_fmu.py"
-    script.write_text(textwrap.dedent(FORGETFUL))
-    subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "pythonfmu",
-            "build",
-            "-f",
-            str(script),
-            "-d",
-            str(tmp_path),
-            "--handle-state",
-            "--serialize-state",
-        ],
-        check=True,
-        capture_output=True,
-        cwd=tmp_path,
+    path = _build_test_fmu(
+        tmp_path, FORGETFUL, "forgetful_state_fmu", "ForgetfulState", "--handle-state", "--serialize-state"
     )
-    path = tmp_path / "ForgetfulState.fmu"
     assert cp.declares_fmu_state(path) and "FMU state" in cp.default_checks(path)
     # in a child process: pythonfmu's own deserialiser raises on the junk bytes (fmi2Fatal), which can
     # leave a process unusable
     problems = cp.run_checks(path, isolate=True, names=["FMU state"])["FMU state"]
     assert any("after fmi2SetFMUstate the same steps give different outputs" in p for p in problems), problems
     # an FMU without the capability: not run by default, and a failure when asked for
-    script.write_text(textwrap.dedent(SLOPPY))
-    subprocess.run(
-        [sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(tmp_path)],
-        check=True,
-        capture_output=True,
-        cwd=tmp_path,
-    )
-    sloppy = tmp_path / "SloppyCompliance.fmu"
+    sloppy = _build_test_fmu(tmp_path, SLOPPY, "sloppy_compliance_fmu", "SloppyCompliance")
     assert not cp.declares_fmu_state(sloppy) and "FMU state" not in cp.default_checks(sloppy)
     assert "does not declare canGetAndSetFMUstate" in cp.check_fmu_state(sloppy)[0]
 
@@ -513,15 +488,8 @@ class CrashingCompliance(Fmi2Slave):
 
 
 def test_isolated_checks_report_a_crashing_fmu(tmp_path):
-    script = tmp_path / "crashing_compliance_fmu.py"
-    script.write_text(textwrap.dedent(CRASHING))
-    subprocess.run(
-        [sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(tmp_path)],
-        check=True,
-        capture_output=True,
-        cwd=tmp_path,
-    )
-    res = cp.run_checks(tmp_path / "CrashingCompliance.fmu", isolate=True, names=["model description", "lifecycle"])
+    path = _build_test_fmu(tmp_path, CRASHING, "crashing_compliance_fmu", "CrashingCompliance")
+    res = cp.run_checks(path, isolate=True, names=["model description", "lifecycle"])
     assert res["model description"]  # no units, no DefaultExperiment ...
     assert any("the host process died (signal 11) during this check" in p for p in res["lifecycle"]), res
 
