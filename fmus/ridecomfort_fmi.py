@@ -560,8 +560,6 @@ class SlaveAdapter:
                 inputs = engine.set_state(state["engine"]) if hasattr(engine, "set_state") else None
                 if inputs is not None:
                     self.u = inputs
-                else:
-                    self.u = np.array(self.u, dtype=float)
                 self.u[...] = state["u"]
             if state["after_step"]:
                 self._y = _STEPPED
@@ -950,17 +948,14 @@ class AdapterSlave(Fmi2Slave):
     def set_string(self, vrs, values):
         self.adapter.set_values(vrs, values, "String")
 
-    # FMU state: pythonfmu calls these for fmi2GetFMUstate / fmi2SetFMUstate and (de)serialisation
+    # FMU state: pythonfmu calls these for fmi2GetFMUstate / fmi2SetFMUstate and deserialisation (its own
+    # _fmu_state_to_bytes, json.dumps, serialises the JSON-compatible state as it is)
 
     def _get_fmu_state(self):
         return self.adapter.get_state()
 
     def _set_fmu_state(self, state):
         self.adapter.set_state(state)
-
-    @staticmethod
-    def _fmu_state_to_bytes(state):
-        return json.dumps(state).encode("utf-8")
 
     @staticmethod
     def _fmu_state_from_bytes(data):
