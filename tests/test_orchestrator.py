@@ -326,13 +326,14 @@ def test_build_warnings_name_fmus_of_another_core(built_fmus):
 
 
 def test_unwritable_output_folder_fails_before_the_work(tmp_path, capsys):
-    """run and report check their output folder first: a clear error, exit
-    code 2, no simulation started, nothing written."""
+    """run, report and ride-study check their output folder first: a clear
+    error, exit code 2, no simulation started, nothing written."""
     blocker = tmp_path / "a_file"
     blocker.write_text("")
     for argv in (
         ["run", "harmonic_5hz", "--quiet", "--out", str(blocker / "out")],
         ["report", "--fast", "--out", str(blocker / "report")],
+        ["ride-study", "--out", str(blocker / "ride")],
     ):
         assert main(argv) == 2
         err = capsys.readouterr().err

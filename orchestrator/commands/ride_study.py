@@ -4,7 +4,6 @@ study (its "Ride comfort analysis" and Fig. 7), monolithic and co-simulated."""
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 NAME = "ride-study"
 HELP = "harmonic ride study (Fig. 7): segment accelerations vs frequency against the old ISO 2631 curves"
@@ -137,12 +136,11 @@ def print_table(res, out=sys.stdout):
 
 
 def run(args) -> int:
-    from orchestrator._common import atomic_write_text, dumps
+    from orchestrator._common import atomic_write_text, dumps, ensure_writable_folder
     from ridecomfort.ride_study import RideStudySettings, plot_ride_study, plot_weighted, run_ride_study
 
-    out_dir = Path(args.out) if args.out else None
-    if out_dir is not None and out_dir.exists() and not out_dir.is_dir():
-        raise ValueError(f"--out {out_dir}: exists and is not a folder")
+    # checked before the study runs: not a folder, or one that cannot be created or written
+    out_dir = ensure_writable_folder(args.out, "--out folder") if args.out else None
     fs = _frequencies(args.cosim_frequencies)
     settings = RideStudySettings(
         params=args.params,
@@ -167,7 +165,6 @@ def run(args) -> int:
     log = (lambda m: print(m, file=sys.stderr)) if args.json else print
     res = run_ride_study(settings, progress=log)
     if out_dir is not None:
-        out_dir.mkdir(parents=True, exist_ok=True)
         res["files"] = {
             "fig7": str(plot_ride_study(res, out_dir / "fig7_ride_study.png")),
             "weighted": str(plot_weighted(res, out_dir / "fig7_weighted.png")),
