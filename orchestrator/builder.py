@@ -89,6 +89,11 @@ DATA_FILES = {
     "occupant_supports": (package_folder("ridecomfort") / "data" / "params",),
     # the seat computes the occupant's contact impedance from its parameter set
     "seat": (package_folder("ridecomfort") / "data" / "params",),
+    # the evaluator reads the ISO 2631-1 axis factors and the Annex C comfort ranges
+    "iso2631": (
+        package_folder("ridecomfort") / "data" / "iso2631_1_axis_factors.csv",
+        package_folder("ridecomfort") / "data" / "iso2631_1_annexC_comfort.csv",
+    ),
 }
 ENV_OUT = "RIDECOMFORT_FMU_DIR"
 
@@ -140,6 +145,11 @@ UNITS = {
     "deg": {"rad": 1, "factor": math.pi / 180.0},
     "m3": {"m": 3},
     "1/m": {"m": -1},
+    "h": {"s": 1, "factor": 3600.0},
+    # vibration dose values: a fractional power of the second, which FMI's integer BaseUnit exponents cannot
+    # state, so these units are declared by name only (no BaseUnit)
+    "m/s1.75": None,
+    "rad/s1.75": None,
 }
 
 
@@ -447,6 +457,8 @@ def postprocess(xml_bytes: bytes, ports, version: str, problems: list) -> bytes:
         ud = ET.Element("UnitDefinitions")
         for u in sorted(used_units):
             el = ET.SubElement(ud, "Unit", name=u)
+            if UNITS[u] is None:
+                continue
             spec = dict(UNITS[u])
             factor = spec.pop("factor", None)
             attrs = {k: str(v) for k, v in spec.items()}

@@ -37,6 +37,7 @@ from scipy import fft as _fft
 from scipy import signal as _signal
 
 from ridecomfort_core import iso2631 as core
+from ridecomfort_core import iso2631_meter as meter
 from ridecomfort_core.errors import ParameterError
 
 __all__ = [
@@ -77,16 +78,17 @@ MTVV_RATIO_LIMIT = 1.5
 VDV_RATIO_LIMIT = 1.75
 
 #: Annex B anchors: Eq. (B.1) zone 0.45-0.90 m/s2 at 8 h; VDV zone
-#: 8.5-17 m/s1.75 (Eq. (B.2)); see iso2631_1_annexB_health_zones.csv
-B1_ANCHOR = (0.45, 0.90, 8.0)
-VDV_ZONE = (8.5, 17.0)
+#: 8.5-17 m/s1.75 (Eq. (B.2)); see iso2631_1_annexB_health_zones.csv (one home:
+#: ridecomfort_core.iso2631_meter, which the evaluator FMU carries)
+B1_ANCHOR = meter.B1_ANCHOR
+VDV_ZONE = meter.VDV_ZONE
 #: estimated VDV of a signal of r.m.s. a_w over T: eVDV = 1.4 a_w T^(1/4);
 #: used to draw the Eq. (B.2) zone in r.m.s. terms (reproduces the CSV)
 EVDV_FACTOR = 1.4
 #: Figure B.1 covers 10 min to 24 h
 ANNEX_B_RANGE_H = (10.0 / 60.0, 24.0)
 #: Directive 2002/44/EC Art. 3: A(8) action/limit [m/s2], VDV action/limit [m/s1.75]
-DIRECTIVE = {"A8_action": 0.5, "A8_limit": 1.15, "VDV_action": 9.1, "VDV_limit": 21.0}
+DIRECTIVE = meter.DIRECTIVE
 
 #: a body segment's own acceleration evaluated by the source study's method
 BODY_SEGMENT = "body segment"

@@ -1,0 +1,274 @@
+"""ISO 2631-1 evaluation as a signal flows (numpy only): the evaluator FMU's engine.
+
+The offline evaluation (``ridecomfort.iso2631.evaluate``) filters a whole
+record with the digital weighting filter of :func:`ridecomfort_core.iso2631.design_sos`
+at the record's sampling rate and then computes its metrics. This module does
+the same sample by sample, so that a co-simulation host can read the verdict
+while the simulation runs:
+
+* :class:`SampleClock` turns communication points ``(t, value)`` into samples
+  on a uniform grid ``t0 + k / fs``: a sample that falls between two
+  communication points is the straight line between them (at ``fs`` = 1 /
+  communication step the samples *are* the communication points);
+* :class:`ChannelMeter` weights one axis's samples with exactly the digital
+  filter the offline evaluation uses at that rate and keeps, from the discard
+  time on, the sums behind a_w (Eq. (1)), VDV (Eq. (5)), the peak, and the
+  linear running r.m.s. over the integration time (Eq. (2)) with its maximum,
+  the MTVV (Eq. (4));
+* :func:`comfort_class`, :func:`zone_index`, :func:`daily_exposure`: Annex C,
+  Annex B and Directive 2002/44/EC on the accumulated values.
+
+Because the filter and the sums are those of the offline evaluation, the
+final values equal ``evaluate`` on the same samples to rounding; what a host
+adds is which samples it hands over (see ``fmus/iso2631/README.md``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .errors import ParameterError
+from .iso2631 import SosFilter, design_sos, get_weighting
+
+__all__ = [
+    "B1_ANCHOR",
+    "DIRECTIVE",
+    "VDV_ZONE",
+    "ChannelMeter",
+    "SampleClock",
+    "comfort_class",
+    "daily_exposure",
+    "zone_index",
+]
+
+#: Annex B anchors: Eq. (B.1) caution zone 0.45-0.90 m/s2 at 8 h
+B1_ANCHOR = (0.45, 0.90, 8.0)
+#: Annex B Eq. (B.2): VDV caution zone 8.5-17 m/s1.75
+VDV_ZONE = (8.5, 17.0)
+#: Directive 2002/44/EC Art. 3: A(8) action/limit [m/s2], VDV action/limit [m/s1.75]
+DIRECTIVE = {"A8_action": 0.5, "A8_limit": 1.15, "VDV_action": 9.1, "VDV_limit": 21.0}
+
+
+class SampleClock:
+    """Samples on the grid ``t0 + k / fs`` [s] from communication points.
+
+    :meth:`feed` takes the values at a communication time ``t`` and returns
+    the samples of every grid time in ``(t_last, t]`` (the first call: the
+    grid times in ``[t0, t]``), each the straight line between the previous
+    communication point and this one (the first communication point's
+    values before it). Grid times are computed as ``t0 + k / fs``, never
+    accumulated; a grid time within ``1e-9 / fs`` of ``t`` counts as ``t``.
+    """
+
+    def __init__(self, fs: float, t0: float = 0.0):
+        fs = float(fs)
+        if not (math.isfinite(fs) and fs > 0):
+            raise ParameterError(f"sample rate must be a positive number of Hz, got {fs!r}")
+        self.fs = fs
+        self.t0 = float(t0)
+        self.k = 0  # next sample index
+        self.t_prev = None
+        self.v_prev = None
+
+    def feed(self, t: float, values) -> list:
+        v = np.asarray(values, dtype=float)
+        last = math.floor((float(t) - self.t0) * self.fs + 1e-9)
+        out = []
+        if self.t_prev is None:
+            self.t_prev, self.v_prev = float(t), v.copy()
+        span = float(t) - self.t_prev
+        while self.k <= last:
+            tk = self.t0 + self.k / self.fs
+            if span > 0:
+                w = min(max((tk - self.t_prev) / span, 0.0), 1.0)
+                out.append(self.v_prev + w * (v - self.v_prev))
+            else:
+                out.append(v.copy())
+            self.k += 1
+        self.t_prev, self.v_prev = float(t), v.copy()
+        return out
+
+    def get_state(self) -> dict:
+        return {
+            "k": self.k,
+            "t_prev": self.t_prev,
+            "v_prev": None if self.v_prev is None else [float(x) for x in self.v_prev],
+        }
+
+    def set_state(self, state: dict) -> None:
+        self.k = int(state["k"])
+        self.t_prev = state["t_prev"]
+        self.v_prev = None if state["v_prev"] is None else np.asarray(state["v_prev"], dtype=float)
+
+
+class ChannelMeter:
+    """One axis: the weighting filter and the metrics accumulated so far.
+
+    Parameters
+    ----------
+    weighting : str
+        ``"Wk"``, ``"Wd"``, ``"Wc"``, ``"We"``, ``"Wj"``, ``"Wf"``, ``"Wb"`` ...
+        (:data:`ridecomfort_core.iso2631.WEIGHTINGS`).
+    fs : float
+        Sample rate [Hz]; at least the weighting's minimum (2.5 x the upper
+        end of its range).
+    tau : float
+        Integration time of the linear running r.m.s. [s] (1 s for MTVV,
+        clause 6.3.1): a window of ``round(tau fs)`` samples.
+    discard : int
+        Samples filtered but left out of every metric (the filter's start).
+    method : str
+        Digital design (``"matched"``, as the offline evaluation).
+    """
+
+    def __init__(self, weighting, fs: float, tau: float = 1.0, discard: int = 0, method: str = "matched"):
+        self.weighting = get_weighting(weighting).name
+        self.fs = float(fs)
+        if not (math.isfinite(tau) and tau > 0):
+            raise ParameterError(f"integration time must be a positive number of seconds, got {tau!r}")
+        self.window = max(1, int(round(tau * self.fs)))
+        self.discard = int(discard)
+        self.filter = SosFilter(design_sos(self.weighting, self.fs, method))
+        self.reset()
+
+    def reset(self) -> None:
+        self.filter.reset()
+        self.seen = 0  # samples filtered
+        self.n = 0  # samples counted
+        self.s2 = 0.0
+        self.s4 = 0.0
+        self.peak = 0.0
+        self.last = 0.0  # the latest weighted sample
+        self.ring = [0.0] * self.window  # squares of the last `window` counted samples
+        self.win_sum = 0.0
+        self.mtvv = 0.0
+
+    def push(self, x: float) -> float:
+        """Weight one sample [m/s2 or rad/s2]; returns the weighted value."""
+        y = self.filter.step(x)
+        self.last = y
+        self.seen += 1
+        if self.seen <= self.discard:
+            return y
+        y2 = y * y
+        self.s2 += y2
+        self.s4 += y2 * y2
+        a = abs(y)
+        if a > self.peak:
+            self.peak = a
+        i = self.n % self.window
+        self.win_sum += y2 - self.ring[i]
+        self.ring[i] = y2
+        self.n += 1
+        if i == self.window - 1:  # once per window: the sum afresh, so that rounding cannot drift
+            self.win_sum = math.fsum(self.ring)
+        if self.n >= self.window:
+            r = math.sqrt(max(self.win_sum, 0.0) / self.window)
+            if r > self.mtvv:
+                self.mtvv = r
+        return y
+
+    # --- the metrics so far ---------------------------------------------------------
+
+    @property
+    def duration(self) -> float:
+        """Time counted [s]: samples from the discard on, over ``fs``."""
+        return self.n / self.fs
+
+    @property
+    def aw(self) -> float:
+        """r.m.s. of the weighted signal since the discard [m/s2] (0 before it)."""
+        return math.sqrt(self.s2 / self.n) if self.n else 0.0
+
+    @property
+    def vdv(self) -> float:
+        """Fourth-power vibration dose value so far [m/s1.75]."""
+        return (self.s4 / self.fs) ** 0.25
+
+    @property
+    def running_rms(self) -> float:
+        """r.m.s. over the last integration time (over the samples so far
+        until a whole window has been counted) [m/s2]."""
+        m = min(self.n, self.window)
+        return math.sqrt(max(self.win_sum, 0.0) / m) if m else 0.0
+
+    @property
+    def crest_factor(self) -> float:
+        """Peak over a_w [-] (0 before any sample counted)."""
+        aw = self.aw
+        return self.peak / aw if aw > 0 else 0.0
+
+    def get_state(self) -> dict:
+        return {
+            "z": [list(map(float, z)) for z in self.filter.state],
+            "seen": self.seen,
+            "n": self.n,
+            "s2": self.s2,
+            "s4": self.s4,
+            "peak": self.peak,
+            "last": self.last,
+            "ring": list(self.ring),
+            "win_sum": self.win_sum,
+            "mtvv": self.mtvv,
+        }
+
+    def set_state(self, state: dict) -> None:
+        self.filter.state = np.asarray(state["z"], dtype=float)
+        for key in ("seen", "n"):
+            setattr(self, key, int(state[key]))
+        for key in ("s2", "s4", "peak", "last", "win_sum", "mtvv"):
+            setattr(self, key, float(state[key]))
+        ring = [float(v) for v in state["ring"]]
+        if len(ring) != self.window:
+            raise ParameterError(f"meter state has a window of {len(ring)} samples, this meter {self.window}")
+        self.ring = ring
+
+
+def comfort_class(a_v: float, lower_bounds) -> int:
+    """Annex C: the index of the most severe reaction whose range holds
+    ``a_v`` [m/s2], for reactions ordered from the mildest with these lower
+    bounds (their ranges overlap and leave no gap, so that is the last lower
+    bound not above ``a_v``); -1 for a value that is not a number."""
+    if not math.isfinite(a_v):
+        return -1
+    k = 0
+    for i, lo in enumerate(lower_bounds):
+        if a_v >= lo:
+            k = i
+    return k
+
+
+def zone_index(value: float, lower: float, upper: float) -> int:
+    """Annex B caution zone: 0 below, 1 in (both ends inclusive), 2 above; -1 for NaN."""
+    if not math.isfinite(value):
+        return -1
+    if value < lower:
+        return 0
+    return 1 if value <= upper else 2
+
+
+def daily_exposure(aw_axis: float, vdv_axis: float, duration_s: float, exposure_hours: float) -> dict:
+    """Annex B zones and Directive 2002/44/EC for the governing axis (its
+    k-weighted a_w [m/s2] and VDV [m/s1.75] over ``duration_s`` [s]) at a
+    daily exposure of ``exposure_hours`` [h]: ``{"A8", "daily_vdv",
+    "zone_rms", "zone_vdv", "A8_action", "A8_limit", "VDV_action",
+    "VDV_limit"}`` (flags: exceeded). Eq. (B.1) zone 0.45-0.90 m/s2 at 8 h
+    scaled by (8 h / T)^(1/2); the daily VDV is the record's scaled by
+    (T / duration)^(1/4) against 8.5-17 m/s1.75."""
+    T = float(exposure_hours)
+    lo, hi, t8 = B1_ANCHOR
+    s = math.sqrt(t8 / T)
+    a8 = aw_axis * math.sqrt(T / 8.0)
+    vdv_T = vdv_axis * (T * 3600.0 / duration_s) ** 0.25 if duration_s > 0 else math.nan
+    return {
+        "A8": a8,
+        "daily_vdv": vdv_T,
+        "zone_rms": zone_index(aw_axis, lo * s, hi * s),
+        "zone_vdv": zone_index(vdv_T, *VDV_ZONE),
+        "A8_action": a8 > DIRECTIVE["A8_action"],
+        "A8_limit": a8 > DIRECTIVE["A8_limit"],
+        "VDV_action": vdv_T > DIRECTIVE["VDV_action"],
+        "VDV_limit": vdv_T > DIRECTIVE["VDV_limit"],
+    }
