@@ -156,8 +156,7 @@ class ChannelMeter:
         self.s2 += y2
         self.s4 += y2 * y2
         a = abs(y)
-        if a > self.peak:
-            self.peak = a
+        self.peak = max(self.peak, a)
         i = self.n % self.window
         self.win_sum += y2 - self.ring[i]
         self.ring[i] = y2
@@ -166,8 +165,7 @@ class ChannelMeter:
             self.win_sum = math.fsum(self.ring)
         if self.n >= self.window:
             r = math.sqrt(max(self.win_sum, 0.0) / self.window)
-            if r > self.mtvv:
-                self.mtvv = r
+            self.mtvv = max(self.mtvv, r)
         return y
 
     # --- the metrics so far ---------------------------------------------------------

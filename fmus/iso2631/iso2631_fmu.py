@@ -336,7 +336,7 @@ class EvaluatorEngine:
     def set_state(self, state):
         if state["clock"] is None:
             self.clock = self.meters = None
-            return None
+            return
         fs = float(state["fs"])
         discard = int(round(self.discard_time * fs))
         self.meters = [meter.ChannelMeter(c[2], fs, self.tau, discard) for c in self.channels]
@@ -344,7 +344,7 @@ class EvaluatorEngine:
         self.clock.set_state(state["clock"])
         for m, s in zip(self.meters, state["meters"]):
             m.set_state(s)
-        return None
+        return
 
 
 class RidecomfortIso2631(AdapterSlave):
