@@ -50,6 +50,7 @@ from ridecomfort.atomic import atomic_write_text
 from ridecomfort.outputs import OutputFolder
 from ridecomfort_core.naming import evaluation_key
 
+from . import evaluator
 from ._common import hash_sources, to_jsonable
 from .master import Master, Result
 from .scenario import BUILTIN_FMUS, Scenario, ScenarioError, links_for, occupant_seat_suffix, seat_of, validate
@@ -115,7 +116,8 @@ def simulate(
         raise ScenarioError(problems, str(sc.path or "scenario"))
     from .fmuhost import read_variables
 
-    links = links_for(sc, {n: read_variables(p)[1] for n, p in fmu_paths.items()})
+    variables = {n: read_variables(p)[1] for n, p in fmu_paths.items()}
+    links = links_for(sc, variables)
     h = step or sc.step
     record_every = sc.record_every if step is None else max(1, int(round(sc.record_every * sc.step / h)))
     m = Master(
@@ -127,7 +129,7 @@ def simulate(
         parameters={n: e.parameters for n, e in sc.fmus.items()},
         scheme=scheme or sc.scheme,
         order=sc.order,
-        record=sc.record,
+        record=sc.record + evaluator.extra_records(sc, variables),
         record_every=record_every,
         progress=progress,
         echo=echo,
@@ -457,6 +459,7 @@ def _write_outputs(sc, res, folder, plots, input_warnings, fmu_paths=None) -> di
         "transmissibility": None if stht is None else stht["summary"],
         "seats": seats,
         "occupants": occupants,
+        "evaluators": evaluator.results(sc, res) if res.complete else None,
     }
     atomic_write_text(out / "summary.json", json.dumps(to_jsonable(summary), indent=1))
     if figures:

@@ -89,8 +89,8 @@ __all__ = [
 
 #: the FMUs the builder makes (orchestrator.builder.names()), by name: the occupant (on one seat point, or
 #: on separate supports), the road, the built-in vehicles of the core and the seat
-BUILTIN_FMUS = ("occupant", "occupant_supports", *BUILTIN_VEHICLES, "road", "seat")
-ROLES = ("road", "vehicle", "seat", "occupant", "other")
+BUILTIN_FMUS = ("occupant", "occupant_supports", *BUILTIN_VEHICLES, "road", "seat", "iso2631")
+ROLES = ("road", "vehicle", "seat", "occupant", "evaluator", "other")
 WHEELS = ("fl", "fr", "rl", "rr")
 SEGMENTS_REPORTED = ("head", "thorax", "abdomen", "pelvis")
 #: String parameters of the built-in FMUs that name a file: relative to the working directory, or to the
@@ -114,7 +114,7 @@ _EXPERIMENT = {
     "coupling_tolerance",
     "coupling_relaxation",
 }
-_FMU = {"fmu", "role", "parameters", "seat_point"}
+_FMU = {"fmu", "role", "parameters", "seat_point", "signal"}
 _ISO = {"segments", "axes", "exposure_hours", "discard_initial", "weighting_z", "weighting_x", "include_seat"}
 
 
@@ -138,6 +138,9 @@ class FMUEntry:
     #: an occupant's seat point on a vehicle with several (``full_car_4seats``: 1 driver, 2 front
     #: passenger, 3 rear left, 4 rear right); ``None``: the vehicle's only seat point
     seat_point: int | None = None
+    #: an ISO 2631-1 evaluator's signal: ``"<instance>.<prefix>"`` (``<prefix>_a<axis>``) or a pattern with
+    #: ``{axis}`` (:mod:`orchestrator.evaluator`)
+    signal: str | None = None
 
     def builtin(self) -> str | None:
         """The built-in FMU (:data:`BUILTIN_FMUS`) this entry is, by its name or its ``kind``; else ``None``."""
@@ -483,9 +486,13 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
             "role",
             "vehicle"
             if e.get("fmu") in BUILTIN_VEHICLES
-            else {"road": "road", "occupant": "occupant", "occupant_supports": "occupant", "seat": "seat"}.get(
-                e.get("fmu"), "other"
-            ),
+            else {
+                "road": "road",
+                "occupant": "occupant",
+                "occupant_supports": "occupant",
+                "seat": "seat",
+                "iso2631": "evaluator",
+            }.get(e.get("fmu"), "other"),
         )
         if role not in ROLES:
             P.append(f"fmus.{name}.role must be one of {', '.join(ROLES)}, got {role!r}")
@@ -502,7 +509,17 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
                 f"fmus.{name}.seat_point is for an occupant or a seat (role 'occupant' or 'seat'), not for role {role!r}"
             )
             point = None
-        fmus[name] = FMUEntry(name, f, role, dict(pars), seat_point=point)
+        signal = e.get("signal")
+        if signal is not None and (not isinstance(signal, str) or "." not in signal or signal.startswith(".")):
+            P.append(
+                f"fmus.{name}.signal = {signal!r} must be '<instance>.<prefix>' (the outputs <prefix>_ax, _ay, "
+                "_az, e.g. 'occupant.head') or a pattern with {axis} ('vehicle.seat_a{axis}_1')"
+            )
+            signal = None
+        elif signal is not None and role != "evaluator":
+            P.append(f"fmus.{name}.signal is for an ISO 2631-1 evaluator (role 'evaluator'), not for role {role!r}")
+            signal = None
+        fmus[name] = FMUEntry(name, f, role, dict(pars), seat_point=point, signal=signal)
     for role in ("road", "vehicle"):
         have = [n for n, e in fmus.items() if e.role == role]
         if len(have) > 1:
@@ -794,6 +811,8 @@ def seat_links(sc: Scenario, v: str, st: str, o: str, sos: bool, point: str = ""
 
 
 def links_for(sc: Scenario, variables: dict) -> list:
+    from . import evaluator
+
     if sc.connections == "standard":
         out = standard_links(sc, variables)
     else:
@@ -802,6 +821,7 @@ def links_for(sc: Scenario, variables: dict) -> list:
             a, av = frm.split(".", 1)
             b, bv = to.split(".", 1)
             out.append(Link(a, av, b, bv, timing == "start"))
+    out += evaluator.links(sc, variables)  # an ISO 2631-1 evaluator on its signal
     # into an FMU that reads its inputs at the end of the step: end-of-step links (live where their source
     # has stepped, else iterated; never the start value)
     ends = {n for n, e in sc.fmus.items() if e.parameters.get("input_timing") == "end"}
@@ -1083,6 +1103,9 @@ def validate(sc: Scenario, fmu_paths: dict, warnings=None) -> list:
             for m in check_vehicle_variables(have)
         ]
         P += seat_point_problems(sc, v, Path(fmu_paths[v]).name, have)
+    from . import evaluator
+
+    P += evaluator.problems(sc, variables)
     links = links_for(sc, variables)
     P += Master.check_links({n: _MD(vs) for n, vs in variables.items()}, links)
     for r in sc.record:
