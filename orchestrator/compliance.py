@@ -79,7 +79,8 @@ _VARIANTS = {
     "RidecomfortFullCar4Seats": ("sprung_mass", 1730.38, 1200.0),
     "RidecomfortQuarterCar": ("sprung_mass", 432.6, 300.0),
     "RidecomfortHalfCar": ("sprung_mass", 1730.38, 1200.0),
-    "RidecomfortSeat": ("preset", "rigid", "cushion"),  # the default preset is rigid: its stiffness does nothing
+    "RidecomfortSeat": ("preset", "rigid", "cushion"),
+    "RidecomfortIso2631": ("integration_time", 1.0, 0.05),  # short enough to change MTVV within the check  # the default preset is rigid: its stiffness does nothing
 }
 
 
@@ -366,7 +367,8 @@ def check_fmpy_simulate(path, timeout=120) -> list:
         if r.returncode != 0:
             return [f"fmpy simulate exited with {r.returncode}: {(r.stderr or r.stdout).strip()[-500:]}"]
         try:
-            data = np.genfromtxt(out, delimiter=",", names=True)
+            # dtype None: a Boolean output is written True/False, which a float reading would make NaN
+            data = np.genfromtxt(out, delimiter=",", names=True, dtype=None, encoding="utf-8")
         except Exception as exc:  # noqa: BLE001
             return [f"cannot read fmpy's result file: {exc}"]
     t = data["time"]
@@ -378,7 +380,10 @@ def check_fmpy_simulate(path, timeout=120) -> list:
     if not names:
         problems.append("fmpy recorded no outputs")
     for n in names:
-        if not np.all(np.isfinite(data[n])):
+        col = data[n]
+        if col.dtype.kind == "b":
+            continue
+        if col.dtype.kind not in "fiu" or not np.all(np.isfinite(col)):
             problems.append(f"output {n} is not finite")
     at_rest = ("RidecomfortOccupant", "RidecomfortFullCar", "RidecomfortFullCar4Seats", "RidecomfortHalfCar")
     if md.modelName in (*at_rest, "RidecomfortQuarterCar"):
