@@ -80,7 +80,11 @@ _VARIANTS = {
     "RidecomfortQuarterCar": ("sprung_mass", 432.6, 300.0),
     "RidecomfortHalfCar": ("sprung_mass", 1730.38, 1200.0),
     "RidecomfortSeat": ("preset", "rigid", "cushion"),
-    "RidecomfortIso2631": ("integration_time", 1.0, 0.05),  # short enough to change MTVV within the check  # the default preset is rigid: its stiffness does nothing
+    "RidecomfortIso2631": (
+        "integration_time",
+        1.0,
+        0.05,
+    ),  # short enough to change MTVV within the check  # the default preset is rigid: its stiffness does nothing
 }
 
 

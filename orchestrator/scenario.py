@@ -889,6 +889,11 @@ def core_problems(sc: Scenario, variables: dict, warnings: list, fmu_paths=None)
             elif kind in ("occupant", "occupant_supports"):
                 supports = "separate" if kind == "occupant_supports" else "seat_point"
                 warnings += [f"fmus.{name}: {w}" for w in _check_occupant(s, supports)]
+            elif kind == "iso2631":  # the evaluator's own check, on the tables it carries
+                from ridecomfort.iso2631 import axis_factor_table
+                from ridecomfort_core.iso2631_meter import evaluation_plan
+
+                evaluation_plan(s, axis_factor_table())
         except (ValueError, OSError) as exc:
             P.append(f"fmus.{name}: {exc}")
     return P

@@ -45,6 +45,7 @@ __all__ = [
     "STANDARD_GRAVITY",
     "RecordError",
     "allowed_exposure_hours",
+    "axis_factor_table",
     "comfort_reactions",
     "comfort_table",
     "default_location",
@@ -150,12 +151,13 @@ def _table(name: str):
 
 @cache
 def _axis_factors():
-    _, rows = _table("iso2631_1_axis_factors.csv")
-    out = {}
-    for r in rows:
-        axis = r["axis"].split()[0]
-        out[(r["purpose"], r["location"], axis)] = (r["weighting"], float(r["k"]))
-    return out
+    return meter.factor_table(_table("iso2631_1_axis_factors.csv")[1])
+
+
+def axis_factor_table() -> dict:
+    """``{(purpose, location, axis): (weighting, k)}``: the ISO 2631-1 health
+    (7.2.3) and comfort (8.2) factors of ``data/iso2631_1_axis_factors.csv``."""
+    return dict(_axis_factors())
 
 
 def _location(location) -> str:

@@ -33,13 +33,19 @@ from .errors import ParameterError
 from .iso2631 import SosFilter, design_sos, get_weighting
 
 __all__ = [
+    "AUTO_K",
+    "AXES",
     "B1_ANCHOR",
     "DIRECTIVE",
+    "EVALUATOR_WEIGHTINGS",
+    "LOCATIONS",
     "VDV_ZONE",
     "ChannelMeter",
     "SampleClock",
     "comfort_class",
     "daily_exposure",
+    "evaluation_plan",
+    "factor_table",
     "zone_index",
 ]
 
@@ -270,3 +276,114 @@ def daily_exposure(aw_axis: float, vdv_axis: float, duration_s: float, exposure_
         "VDV_action": vdv_T > DIRECTIVE["VDV_action"],
         "VDV_limit": vdv_T > DIRECTIVE["VDV_limit"],
     }
+
+
+#: the axes an evaluator takes, in input order
+AXES = ("x", "y", "z", "rx", "ry", "rz")
+#: the evaluator's location parameter -> the place the ISO 2631-1 tables name
+LOCATIONS = {"seat": "seat surface", "seat-back": "seat-back", "feet": "feet", "segment": "body segment"}
+#: weightings an evaluator axis may name
+EVALUATOR_WEIGHTINGS = ("Wk", "Wd", "Wc", "We", "Wj", "Wf", "Wb", "Wm")
+#: a k factor of this value means "the standard's"
+AUTO_K = -1.0
+
+
+def evaluation_plan(settings: dict, factors: dict) -> dict:
+    """What an evaluator with these parameter values (by name, as the FMU's
+    variables) evaluates, or :class:`ParameterError` naming the setting
+    that cannot be used and what would be right.
+
+    ``factors``: ``{(purpose, location, axis): (weighting, k)}`` from the
+    ISO 2631-1 axis-factor table (``purpose`` ``"health"`` or
+    ``"comfort"``). Returns ``{"location", "health" (bool), "channels":
+    [(axis, weighting, k_comfort, k_health or None)], "integration_time",
+    "exposure_duration", "discard_time", "sample_rate", "min_sample_rate"}``.
+    A body segment takes the seat surface's weightings and comfort factors
+    (the source study's method) and has no health factors."""
+    loc_key = settings.get("location", "seat")
+    if loc_key not in LOCATIONS:
+        raise ParameterError(f"location = {loc_key!r} is not valid; valid: {', '.join(LOCATIONS)}")
+    location = LOCATIONS[loc_key]
+    crit = "seat surface" if location == "body segment" else location
+    health = location == "seat surface"
+    channels = []
+    for ax in AXES:
+        choice = settings.get(f"weighting_{ax}", "auto" if ax in ("x", "y", "z") else "off")
+        if choice == "off":
+            continue
+        entry = factors.get(("comfort", crit, ax))
+        if choice == "auto":
+            if entry is None:
+                raise ParameterError(
+                    f"weighting_{ax} = 'auto': ISO 2631-1 prescribes no weighting for axis {ax} at the {crit}; "
+                    f"set weighting_{ax} to one of {', '.join(EVALUATOR_WEIGHTINGS)} (and k_{ax}) or to 'off'"
+                )
+            weighting = entry[0]
+        elif choice in EVALUATOR_WEIGHTINGS:
+            weighting = choice
+        else:
+            raise ParameterError(
+                f"weighting_{ax} = {choice!r} is not valid; valid: auto, off, {', '.join(EVALUATOR_WEIGHTINGS)}"
+            )
+        k = float(settings.get(f"k_{ax}", AUTO_K))
+        if k == AUTO_K:
+            if entry is None:
+                raise ParameterError(
+                    f"k_{ax} = -1 (the standard's): ISO 2631-1 gives no comfort factor for axis {ax} at the {crit}; "
+                    f"set k_{ax} to a factor >= 0"
+                )
+            k = entry[1]
+        elif not k >= 0:
+            raise ParameterError(f"k_{ax} = {k!r} is not a factor >= 0 (or -1 for the standard's)")
+        kh = None
+        if ax in ("x", "y", "z"):
+            kh_set = float(settings.get(f"k_health_{ax}", AUTO_K))
+            if not health:
+                if kh_set != AUTO_K:
+                    raise ParameterError(
+                        f"k_health_{ax} = {kh_set!r} is set, but ISO 2631-1 gives health guidance at the seat "
+                        f"surface only, not at the {location}; leave it at -1 or set location = 'seat'"
+                    )
+            elif kh_set == AUTO_K:
+                kh = factors[("health", "seat surface", ax)][1]
+            elif not kh_set >= 0:
+                raise ParameterError(f"k_health_{ax} = {kh_set!r} is not a factor >= 0 (or -1 for the standard's)")
+            else:
+                kh = kh_set
+        channels.append((ax, weighting, k, kh))
+    tau = float(settings.get("integration_time", 1.0))
+    if not (math.isfinite(tau) and tau > 0):
+        raise ParameterError(f"integration_time = {tau!r} s must be > 0 (1 s for MTVV, clause 6.3.1)")
+    exposure = float(settings.get("exposure_duration", 8.0))
+    if not (math.isfinite(exposure) and exposure > 0):
+        raise ParameterError(f"exposure_duration = {exposure!r} h must be > 0 (8 h for A(8))")
+    discard = float(settings.get("discard_time", 0.0))
+    if not (math.isfinite(discard) and discard >= 0):
+        raise ParameterError(f"discard_time = {discard!r} s must be >= 0")
+    fs = float(settings.get("sample_rate", 0.0))
+    fs_min = max((get_weighting(c[1]).min_sampling_rate for c in channels), default=0.0)
+    if fs and fs < fs_min:
+        raise ParameterError(
+            f"sample_rate = {fs:g} Hz is too low for the weightings used: at least {fs_min:g} Hz (2.5 x the upper "
+            "end of their range), or 0 to choose it from the communication step"
+        )
+    if not channels:
+        raise ParameterError("every weighting_<axis> is 'off': nothing to evaluate; give at least one axis a weighting")
+    return {
+        "location": location,
+        "health": health,
+        "channels": channels,
+        "integration_time": tau,
+        "exposure_duration": exposure,
+        "discard_time": discard,
+        "sample_rate": fs,
+        "min_sample_rate": fs_min,
+    }
+
+
+def factor_table(rows) -> dict:
+    """``{(purpose, location, axis): (weighting, k)}`` from the rows (dicts
+    with ``purpose, location, axis, weighting, k``) of the ISO 2631-1
+    axis-factor table (``ridecomfort/data/iso2631_1_axis_factors.csv``; an
+    axis written ``rx (roll)`` is ``rx``)."""
+    return {(r["purpose"], r["location"], r["axis"].split()[0]): (r["weighting"], float(r["k"])) for r in rows}

@@ -21,11 +21,10 @@ import os
 from pythonfmu import DefaultExperiment
 from ridecomfort_fmi import AUTHOR, AdapterSlave, Port, parameter, real_in, real_out
 
-from ridecomfort_core import iso2631 as w8
 from ridecomfort_core import iso2631_meter as meter
 from ridecomfort_core.textfiles import parse_csv_text, read_text_file, split_line
 
-AXES = ("x", "y", "z", "rx", "ry", "rz")
+AXES = meter.AXES
 AXIS_WORDS = {
     "x": "fore-aft (x)",
     "y": "lateral (y)",
@@ -34,9 +33,8 @@ AXIS_WORDS = {
     "ry": "pitch (ry)",
     "rz": "yaw (rz)",
 }
-#: location parameter -> the name the ISO 2631-1 tables use
-LOCATIONS = {"seat": "seat surface", "seat-back": "seat-back", "feet": "feet", "segment": "body segment"}
-WEIGHTINGS = ("Wk", "Wd", "Wc", "We", "Wj", "Wf", "Wb", "Wm")
+LOCATIONS = meter.LOCATIONS
+WEIGHTINGS = meter.EVALUATOR_WEIGHTINGS
 AXIS_FACTORS_CSV = "iso2631_1_axis_factors.csv"
 COMFORT_CSV = "iso2631_1_annexC_comfort.csv"
 #: the Annex C reactions in the order of comfort_class
@@ -48,7 +46,7 @@ COMFORT_WORDS = (
     "very uncomfortable",
     "extremely uncomfortable",
 )
-AUTO_K = -1.0
+AUTO_K = meter.AUTO_K
 
 
 def _unit(ax):
@@ -204,10 +202,8 @@ def read_tables(resources):
     """``(factors, comfort_lower_bounds)`` from the ISO 2631-1 tables the FMU carries:
     ``factors[(purpose, location, axis)] = (weighting, k)``."""
     folder = str(resources or "")
-    factors = {}
     path = os.path.join(folder, AXIS_FACTORS_CSV)
-    for r in _rows(read_text_file(path, "ISO 2631-1 axis factor table"), path):
-        factors[(r["purpose"], r["location"], r["axis"].split()[0])] = (r["weighting"], float(r["k"]))
+    factors = meter.factor_table(_rows(read_text_file(path, "ISO 2631-1 axis factor table"), path))
     path = os.path.join(folder, COMFORT_CSV)
     lower = tuple(float(r["a_v_lower_m_s2"]) for r in _rows(read_text_file(path, "Annex C comfort table"), path))
     if len(lower) != len(COMFORT_WORDS):
@@ -221,64 +217,15 @@ class EvaluatorEngine:
 
     def __init__(self, settings, resources, warn):
         self.factors, self.comfort_lower = read_tables(resources)
-        self.location = LOCATIONS[settings["location"]]
-        crit = "seat surface" if self.location == "body segment" else self.location
-        self.health = self.location == "seat surface"
-        self.channels = []  # (input index, axis, weighting, k comfort, k health or None)
-        for i, ax in enumerate(AXES):
-            choice = settings[f"weighting_{ax}"]
-            if choice == "off":
-                continue
-            entry = self.factors.get(("comfort", crit, ax))
-            if choice == "auto":
-                if entry is None:
-                    raise ValueError(
-                        f"weighting_{ax} = 'auto': ISO 2631-1 prescribes no weighting for axis {ax} at the {crit}; "
-                        f"set weighting_{ax} to one of {', '.join(WEIGHTINGS)} (and k_{ax}) or to 'off'"
-                    )
-                weighting = entry[0]
-            else:
-                weighting = choice
-            k = float(settings[f"k_{ax}"])
-            if k == AUTO_K:
-                if entry is None:
-                    raise ValueError(
-                        f"k_{ax} = -1 (auto): ISO 2631-1 gives no comfort factor for axis {ax} at the {crit}; "
-                        f"set k_{ax} to a factor >= 0"
-                    )
-                k = entry[1]
-            elif k < 0:
-                raise ValueError(f"k_{ax} = {k!r} is negative; give a factor >= 0, or -1 for the standard's")
-            kh = None
-            if ax in ("x", "y", "z"):
-                kh_set = float(settings[f"k_health_{ax}"])
-                if not self.health:
-                    if kh_set != AUTO_K:
-                        raise ValueError(
-                            f"k_health_{ax} = {kh_set!r} is set, but ISO 2631-1 gives health guidance at the seat "
-                            f"surface only, not at the {self.location}; leave it at -1 or set location = 'seat'"
-                        )
-                elif kh_set == AUTO_K:
-                    kh = self.factors[("health", "seat surface", ax)][1]
-                elif kh_set < 0:
-                    raise ValueError(f"k_health_{ax} = {kh_set!r} is negative; give a factor >= 0, or -1")
-                else:
-                    kh = kh_set
-            self.channels.append((i, ax, weighting, k, kh))
-        self.tau = float(settings["integration_time"])
-        if not self.tau > 0:
-            raise ValueError(f"integration_time = {self.tau!r} s must be > 0 (1 s for MTVV, clause 6.3.1)")
-        self.exposure = float(settings["exposure_duration"])
-        if not self.exposure > 0:
-            raise ValueError(f"exposure_duration = {self.exposure!r} h must be > 0 (8 h for A(8))")
-        self.discard_time = float(settings["discard_time"])
-        self.fs_setting = float(settings["sample_rate"])
-        self.fs_min = max((w8.get_weighting(c[2]).min_sampling_rate for c in self.channels), default=0.0)
-        if self.fs_setting and self.fs_setting < self.fs_min:
-            raise ValueError(
-                f"sample_rate = {self.fs_setting:g} Hz is too low for the weightings used: at least "
-                f"{self.fs_min:g} Hz (2.5 x the upper end of their range), or 0 to choose it from the step"
-            )
+        plan = meter.evaluation_plan(settings, self.factors)
+        self.location = plan["location"]
+        self.health = plan["health"]
+        self.channels = [(AXES.index(ax), ax, w, k, kh) for ax, w, k, kh in plan["channels"]]
+        self.tau = plan["integration_time"]
+        self.exposure = plan["exposure_duration"]
+        self.discard_time = plan["discard_time"]
+        self.fs_setting = plan["sample_rate"]
+        self.fs_min = plan["min_sample_rate"]
         self.meters = None
         self.clock = None
         self.idx = [c[0] for c in self.channels]
