@@ -79,34 +79,40 @@ class SampleClock:
         self.v_prev = None
 
     def feed(self, t: float, values) -> list:
-        v = np.asarray(values, dtype=float)
-        last = math.floor((float(t) - self.t0) * self.fs + 1e-9)
+        t = float(t)
+        v = [float(x) for x in values]
+        last = math.floor((t - self.t0) * self.fs + 1e-9)
+        k = self.k
+        if last == k and abs(self.t0 + k / self.fs - t) <= 1e-9 / self.fs:  # one sample, at t itself
+            self.k, self.t_prev, self.v_prev = k + 1, t, v
+            return [v]
         out = []
         if self.t_prev is None:
-            self.t_prev, self.v_prev = float(t), v.copy()
-        span = float(t) - self.t_prev
-        while self.k <= last:
-            tk = self.t0 + self.k / self.fs
+            self.t_prev, self.v_prev = t, v
+        span = t - self.t_prev
+        prev = self.v_prev
+        while k <= last:
+            tk = self.t0 + k / self.fs
             if span > 0:
                 w = min(max((tk - self.t_prev) / span, 0.0), 1.0)
-                out.append(self.v_prev + w * (v - self.v_prev))
+                out.append([a + w * (b - a) for a, b in zip(prev, v)])
             else:
-                out.append(v.copy())
-            self.k += 1
-        self.t_prev, self.v_prev = float(t), v.copy()
+                out.append(list(v))
+            k += 1
+        self.k, self.t_prev, self.v_prev = k, t, v
         return out
 
     def get_state(self) -> dict:
         return {
             "k": self.k,
             "t_prev": self.t_prev,
-            "v_prev": None if self.v_prev is None else [float(x) for x in self.v_prev],
+            "v_prev": None if self.v_prev is None else list(self.v_prev),
         }
 
     def set_state(self, state: dict) -> None:
         self.k = int(state["k"])
         self.t_prev = state["t_prev"]
-        self.v_prev = None if state["v_prev"] is None else np.asarray(state["v_prev"], dtype=float)
+        self.v_prev = None if state["v_prev"] is None else [float(x) for x in state["v_prev"]]
 
 
 class ChannelMeter:
@@ -153,7 +159,12 @@ class ChannelMeter:
 
     def push(self, x: float) -> float:
         """Weight one sample [m/s2 or rad/s2]; returns the weighted value."""
-        y = self.filter.step(x)
+        y = float(x)
+        for (b0, b1, b2, _, a1, a2), z in zip(self.filter._coef, self.filter._z):  # SosFilter.step, inlined
+            xin = y
+            y = b0 * xin + z[0]
+            z[0] = b1 * xin - a1 * y + z[1]
+            z[1] = b2 * xin - a2 * y
         self.last = y
         self.seen += 1
         if self.seen <= self.discard:
