@@ -26,6 +26,7 @@ adds is which samples it hands over (see ``fmus/iso2631/README.md``).
 from __future__ import annotations
 
 import math
+from types import MappingProxyType
 
 import numpy as np
 
@@ -54,7 +55,7 @@ B1_ANCHOR = (0.45, 0.90, 8.0)
 #: Annex B Eq. (B.2): VDV caution zone 8.5-17 m/s1.75
 VDV_ZONE = (8.5, 17.0)
 #: Directive 2002/44/EC Art. 3: A(8) action/limit [m/s2], VDV action/limit [m/s1.75]
-DIRECTIVE = {"A8_action": 0.5, "A8_limit": 1.15, "VDV_action": 9.1, "VDV_limit": 21.0}
+DIRECTIVE = MappingProxyType({"A8_action": 0.5, "A8_limit": 1.15, "VDV_action": 9.1, "VDV_limit": 21.0})
 
 
 class SampleClock:
@@ -292,7 +293,9 @@ def daily_exposure(aw_axis: float, vdv_axis: float, duration_s: float, exposure_
 #: the axes an evaluator takes, in input order
 AXES = ("x", "y", "z", "rx", "ry", "rz")
 #: the evaluator's location parameter -> the place the ISO 2631-1 tables name
-LOCATIONS = {"seat": "seat surface", "seat-back": "seat-back", "feet": "feet", "segment": "body segment"}
+LOCATIONS = MappingProxyType(
+    {"seat": "seat surface", "seat-back": "seat-back", "feet": "feet", "segment": "body segment"}
+)
 #: weightings an evaluator axis may name
 EVALUATOR_WEIGHTINGS = ("Wk", "Wd", "Wc", "We", "Wj", "Wf", "Wb", "Wm")
 #: a k factor of this value means "the standard's"

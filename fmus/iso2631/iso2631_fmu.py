@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import os
+from types import MappingProxyType
 
 from pythonfmu import DefaultExperiment
 from ridecomfort_fmi import AUTHOR, AdapterSlave, Port, parameter, real_in, real_out
@@ -25,14 +26,16 @@ from ridecomfort_core import iso2631_meter as meter
 from ridecomfort_core.textfiles import parse_csv_text, read_text_file, split_line
 
 AXES = meter.AXES
-AXIS_WORDS = {
-    "x": "fore-aft (x)",
-    "y": "lateral (y)",
-    "z": "vertical (z)",
-    "rx": "roll (rx)",
-    "ry": "pitch (ry)",
-    "rz": "yaw (rz)",
-}
+AXIS_WORDS = MappingProxyType(
+    {
+        "x": "fore-aft (x)",
+        "y": "lateral (y)",
+        "z": "vertical (z)",
+        "rx": "roll (rx)",
+        "ry": "pitch (ry)",
+        "rz": "yaw (rz)",
+    }
+)
 LOCATIONS = meter.LOCATIONS
 WEIGHTINGS = meter.EVALUATOR_WEIGHTINGS
 AXIS_FACTORS_CSV = "iso2631_1_axis_factors.csv"
