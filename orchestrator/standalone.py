@@ -693,6 +693,10 @@ NOT_EXPORTED = {
         "(the surfaces' accelerations are their mean over the step, the suspension preset switches between "
         "end-stop regimes within a step); use seat.fmu"
     ),
+    "iso2631": (
+        "the ISO 2631-1 evaluator FMU has no standalone export yet: its engine (weighting filters and running "
+        "metrics, ridecomfort_core.iso2631_meter) is not a linear model or a road the C runtime knows; use iso2631.fmu"
+    ),
 }
 
 
