@@ -15,6 +15,32 @@ import numpy as np
 #: compressed in a way Python does not read
 ZIP_READ_ERRORS = (zipfile.BadZipFile, zlib.error, OSError, EOFError, RuntimeError, NotImplementedError, ValueError)
 
+#: the mode of each member of an archive the project writes (an FMU, an SSP): readable by every user, and
+#: executable as well under ``binaries/``, where a host loads the shared libraries (zipfile's ``writestr`` of a
+#: bare name stores 0600, which a host run by another user than the one who unpacked it cannot read)
+MEMBER_MODE, BINARY_MEMBER_MODE = 0o644, 0o755
+
+
+def archive_member(name: str, date_time=None) -> zipfile.ZipInfo:
+    """The :class:`zipfile.ZipInfo` of archive member ``name`` (deflated), its
+    mode :data:`BINARY_MEMBER_MODE` under ``binaries/`` and for a folder entry
+    (a name ending in ``/``), :data:`MEMBER_MODE` otherwise, stored as a Unix
+    mode so that unzip and the FMI hosts' unpackers restore it. ``date_time``:
+    the member's time stamp (default now)."""
+    import stat
+    import time
+
+    info = zipfile.ZipInfo(name, date_time=tuple(date_time or time.localtime()[:6]))
+    folder = name.endswith("/")
+    mode = BINARY_MEMBER_MODE if folder or name.startswith("binaries/") else MEMBER_MODE
+    info.external_attr = ((stat.S_IFDIR if folder else stat.S_IFREG) | mode) << 16
+    if folder:
+        info.external_attr |= 0x10  # the MS-DOS directory flag, as zipfile writes for a folder
+    info.create_system = 3  # Unix: the mode above is read
+    info.compress_type = zipfile.ZIP_STORED if folder else zipfile.ZIP_DEFLATED
+    return info
+
+
 #: the generationTool of a standalone C FMU's model description (orchestrator.standalone writes it; the run's
 #: fmu_build and the master's native loop tell the builds apart by it)
 STANDALONE_GENERATION_TOOL = "ridecomfort standalone (orchestrator.standalone)"

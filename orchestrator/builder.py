@@ -60,7 +60,7 @@ import zipfile
 from pathlib import Path
 
 from . import native_loader
-from ._common import hash_sources, package_folder
+from ._common import archive_member, hash_sources, package_folder
 
 __all__ = [
     "BuildError",
@@ -204,8 +204,16 @@ def source_hash(name: str) -> str:
     pf = importlib.metadata.version("pythonfmu")
     docs = [p for p in [script.parent / "README.md"] if p.exists()]
     return hashlib.sha256(
-        (_hash_paths([script, *project_files(name), *docs, Path(__file__).resolve(), *_native_sources()]) + pf).encode()
+        (_hash_paths([script, *project_files(name), *docs, *_builder_sources(), *_native_sources()]) + pf).encode()
     ).hexdigest()
+
+
+def _builder_sources() -> list:
+    """The modules that write an FMU's archive: this one, the native loader's
+    installer and the archive members' modes (``_common.archive_member``)."""
+    from . import _common
+
+    return [Path(m.__file__).resolve() for m in (sys.modules[__name__], native_loader, _common)]
 
 
 def core_version() -> str:
@@ -558,17 +566,16 @@ def build_one(name: str, out_dir: Path) -> Path:
                         continue
                     data = zin.read(item.filename)
                     arcname, data = _bundle_member(item.filename, data, modules, problems) or (item.filename, data)
-                    member = zipfile.ZipInfo(arcname, date_time=item.date_time)
-                    member.external_attr = item.external_attr
-                    member.compress_type = zipfile.ZIP_DEFLATED  # binaries too (pythonfmu stores them)
-                    zout.writestr(member, data)
-                zout.writestr("modelDescription.xml", xml)
-                zout.writestr(BUILD_INFO, json.dumps(info, indent=2) + "\n")
+                    # deflated, binaries too (pythonfmu stores them), and readable by all (pythonfmu stores some
+                    # members 0600, slavemodule.txt among them)
+                    zout.writestr(archive_member(arcname, item.date_time), data)
+                zout.writestr(archive_member("modelDescription.xml"), xml)
+                zout.writestr(archive_member(BUILD_INFO), json.dumps(info, indent=2) + "\n")
                 readme = scripts()[name].parent / "README.md"
                 if readme.exists():  # the FMU's documentation folder (FMI 2.0: documentation/index.html)
                     text = readme.read_text(encoding="utf-8")
-                    zout.writestr("documentation/README.md", text)
-                    zout.writestr("documentation/index.html", _html_page(f"{name} FMU", text))
+                    zout.writestr(archive_member("documentation/README.md"), text)
+                    zout.writestr(archive_member("documentation/index.html"), _html_page(f"{name} FMU", text))
         native_loader.install_into(staged, info["model_identifier"])  # native FMI hosts: docs/native_hosts.md
         problems += check_fmu(staged)
         if problems:

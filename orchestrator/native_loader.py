@@ -38,7 +38,7 @@ import warnings
 import zipfile
 from pathlib import Path
 
-from ._common import package_folder
+from ._common import archive_member, package_folder
 
 #: the loader's C source, shipped with the FMU sources (``fmus/native/`` in a checkout)
 SOURCE = package_folder("ridecomfort_fmus") / "native" / "fmi2_python_loader.c"
@@ -206,15 +206,10 @@ def _rewrite(fmu: Path, rename, extra: dict, entry: dict):
                     info["native_loader"] = entry
                     data = (json.dumps(info, indent=2) + "\n").encode()
                 name, data = rename(item.filename, data)
-                out = zipfile.ZipInfo(name, date_time=item.date_time)
-                out.external_attr = item.external_attr
-                out.compress_type = zipfile.ZIP_DEFLATED
-                zout.writestr(out, data)
+                zout.writestr(archive_member(name, item.date_time), data)
             for name, data in extra.items():
-                out = zipfile.ZipInfo(name, date_time=(2020, 1, 1, 0, 0, 0))
-                out.external_attr = 0o755 << 16 if name.endswith(".so") else 0o644 << 16
-                out.compress_type = zipfile.ZIP_DEFLATED
-                zout.writestr(out, data)
+                zout.writestr(archive_member(name, (2020, 1, 1, 0, 0, 0)), data)
+        os.chmod(tmp, os.stat(fmu).st_mode & 0o777)  # mkstemp makes it 0600: the FMU keeps its own mode
         os.replace(tmp, fmu)
     finally:
         if os.path.exists(tmp):
@@ -238,8 +233,5 @@ def remove_from(fmu, dest) -> Path:
             name = item.filename
             if name in reals:
                 name = name[: -len(f"{REAL_SUFFIX}.so")] + ".so"
-            out = zipfile.ZipInfo(name, date_time=item.date_time)
-            out.external_attr = item.external_attr
-            out.compress_type = zipfile.ZIP_DEFLATED
-            zout.writestr(out, zin.read(item.filename))
+            zout.writestr(archive_member(name, item.date_time), zin.read(item.filename))
     return dest
