@@ -96,6 +96,10 @@ SEGMENTS_REPORTED = ("head", "thorax", "abdomen", "pelvis")
 #: String parameters of the built-in FMUs that name a file: relative to the working directory, or to the
 #: FMU's resources/ when the file is there (an SSP export carries it there, orchestrator.ssp)
 FILE_PARAMETERS = ("profile_file",)
+#: String parameters of the built-in occupant and seat FMUs that name an occupant parameter set: a set the
+#: FMU ships (by name) or a TOML file (relative to the working directory); an SSP export carries such a
+#: file into the FMU's own sets under a name of its own (orchestrator.ssp)
+SET_PARAMETERS = ("parameter_set", "occupant_parameter_set")
 
 _TOP = {"title", "description", "experiment", "fmus", "road", "connections", "outputs", "iso2631"}
 _EXPERIMENT = {

@@ -10,9 +10,23 @@ third-party master applies its own scheme (libcosim and Ecos: fixed-step,
 every FMU fed the outputs of the last communication point, as the
 orchestrator's ``jacobi``). They, the communication step, the scheme, the
 records and the ISO 2631-1 settings travel in one annotation of the
-system structure (:data:`SETTINGS_ANNOTATION`, JSON inside ``<rc:Settings>``),
-which other hosts ignore and ``run ARCHIVE.ssp`` reads back
-(:mod:`orchestrator.ssp_import`), so an export runs back to its scenario.
+system (:data:`SETTINGS_ANNOTATION`, JSON inside ``<rc:Settings>``, in
+``ssd:System/ssd:Annotations``), which other hosts ignore and ``run
+ARCHIVE.ssp`` reads back (:mod:`orchestrator.ssp_import`), so an export
+runs back to its scenario.
+
+So that other masters read the archive as it is (each ``.ssd`` validates
+against the SSP 1.0 schema; ``tests/test_ssp_export.py``):
+
+* the system structure and the system are named by identifiers (letters,
+  digits and ``_``, from the scenario file's name), the scenario's title is
+  the structure's ``description``, and a component name that is not an
+  identifier is refused (OMSimulator takes every name as an identifier);
+* nothing but the SSP 1.0 elements is at the top level (OMSimulator refuses
+  a top-level ``ssd:Annotations``); the system's annotations start with
+  OMSimulator's (:data:`OMS_ANNOTATION`: its fixed-step master at the
+  scenario's step; OMSimulator reads no system without a solver and looks
+  at the first annotation only), then ours;
 
 So that a host applies the values however it reads them:
 
@@ -25,20 +39,27 @@ So that a host applies the values however it reads them:
   FMUs' own ``UnitDefinitions``;
 * a file a parameter names (the road's ``profile_file``) is carried inside
   the archive, in that FMU's ``resources/`` (the road FMU reads a relative
-  ``profile_file`` from there), never as a path of the exporting machine.
+  ``profile_file`` from there), never as a path of the exporting machine;
+  so is an occupant parameter file (``parameter_set``, a seat's
+  ``occupant_parameter_set``): into the FMU's own sets,
+  ``resources/params/``, under a set name of its own, which the FMU looks
+  up there as it does its shipped sets;
+* every member of the archive is stored readable by all (0644).
 """
 
 from __future__ import annotations
 
 import io
 import json
+import re
 import zipfile
 from pathlib import Path
 from xml.sax.saxutils import escape, quoteattr
 
 from ridecomfort.atomic import atomic_path
 
-from .scenario import FILE_PARAMETERS, Scenario, links_for
+from ._common import archive_member
+from .scenario import FILE_PARAMETERS, SET_PARAMETERS, Scenario, links_for
 
 #: the SSP 1.0 namespaces by the prefixes the standard's examples use
 NAMESPACES = {
@@ -50,6 +71,7 @@ NS = " ".join(f'xmlns:{k}="{v}"' for k, v in NAMESPACES.items())
 
 __all__ = [
     "FILE_PARAMETERS",
+    "IDENTIFIER",
     "NAMESPACES",
     "PARAMETER_SET",
     "SETTINGS_ANNOTATION",
@@ -58,6 +80,8 @@ __all__ = [
     "carried_files",
     "export_ssp",
     "scenario_settings",
+    "ssp_identifier",
+    "standalone_refusals",
     "unit_definitions",
 ]
 
@@ -71,10 +95,23 @@ SETTINGS_ANNOTATION = "org.ridecomfort.scenario"
 #: the namespace of the element inside that annotation, ``<rc:Settings>`` holding the settings as JSON
 SETTINGS_NAMESPACE = "urn:ridecomfort:ssp-settings:1"
 
+#: the ``type`` of OMSimulator's annotation and the namespace of its elements: OMSimulator reads a system's
+#: master from its first annotation (``oms:SimulationInformation``) and refuses a system without one
+OMS_ANNOTATION = "org.openmodelica"
+OMS_NAMESPACE = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
+#: the names the export gives (system structure, system) and takes (components): what OMSimulator reads as
+#: an identifier, which every other master reads too
+IDENTIFIER = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+#: the name of the system in the archive
+SYSTEM_NAME = "ridecomfort"
+
 #: the name of every component's parameter set: one name a host applies for all of them
 PARAMETER_SET = "initialValues"
 #: where in an FMU's ``resources/`` a carried file goes
 CARRIED_FOLDER = "ssp_files"
+#: where a carried occupant parameter file goes: the folder in which the occupant and seat FMUs look up a set
+#: by name (the shipped sets, ``ridecomfort/data/params``, copied there by the builder)
+SETS_FOLDER = "params"
 #: the base units of ssc:BaseUnit, in its attribute order
 SI_BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 
@@ -146,19 +183,43 @@ def _base_unit(spec: dict) -> str:
     return f"<ssc:BaseUnit{attrs}/>"
 
 
+def ssp_identifier(text: str, fallback: str = SYSTEM_NAME) -> str:
+    """``text`` as an :data:`IDENTIFIER`: every run of other characters one
+    ``_``; ``fallback`` for a text with no letter or digit, and in front of
+    one that does not start with a letter."""
+    s = re.sub(r"[^A-Za-z0-9_]+", "_", str(text)).strip("_")
+    if not s:
+        return fallback
+    return s if IDENTIFIER.match(s) else f"{fallback}_{s}"
+
+
+def _shipped_set(value: str) -> bool:
+    """Whether an occupant ``parameter_set`` value is empty (the default set)
+    or the name of a set every occupant and seat FMU ships."""
+    from ridecomfort.params import PARAMS_DIR
+    from ridecomfort_core.naming import shipped_names
+
+    return not value or value in shipped_names(PARAMS_DIR)
+
+
 def carried_files(sc: Scenario, base=None) -> dict:
-    """``{(instance, parameter): (local file, value in the archive)}`` for
-    every non-empty :data:`FILE_PARAMETERS` value of the scenario. The file
-    goes into that FMU's ``resources/ssp_files/`` and the parameter then
-    names it relative to the FMU's resources folder. A relative path is
-    taken as the orchestrator's run hands it to the FMU: relative to
-    ``base`` (default: the working directory). A missing file raises
-    ``FileNotFoundError`` naming the instance, parameter and path."""
+    """``{(instance, parameter): (local file, value in the archive, member
+    under the FMU's resources/)}`` for every file the scenario's parameters
+    name: each non-empty :data:`FILE_PARAMETERS` value (the file goes into
+    ``resources/ssp_files/`` and the parameter names it relative to the
+    FMU's resources folder), and each occupant parameter file a built-in
+    occupant or seat FMU's :data:`~orchestrator.scenario.SET_PARAMETERS`
+    names (not a shipped set: the file goes into ``resources/params/`` as a
+    set ``ssp_<instance>_<file stem>``, and the parameter names that set). A
+    relative path is taken as the orchestrator's run hands it to the FMU:
+    relative to ``base`` (default: the working directory). A missing file
+    raises ``FileNotFoundError`` naming the instance, parameter and path."""
     out = {}
     for name, e in sc.fmus.items():
-        for pname in FILE_PARAMETERS:
+        sets = SET_PARAMETERS if e.builtin() in ("occupant", "occupant_supports", "seat") else ()
+        for pname in (*FILE_PARAMETERS, *sets):
             value = e.parameters.get(pname)
-            if not isinstance(value, str) or not value.strip():
+            if not isinstance(value, str) or not value.strip() or (pname in sets and _shipped_set(value.strip())):
                 continue
             local = Path(value.strip()).expanduser()
             if not local.is_absolute():
@@ -168,7 +229,11 @@ def carried_files(sc: Scenario, base=None) -> dict:
                     f"fmus.{name}.parameters.{pname} = {value!r}: no such file {local}; the SSP archive must carry "
                     "the file, so it must exist when exporting"
                 )
-            out[(name, pname)] = (local, f"{CARRIED_FOLDER}/{local.name}")
+            if pname in sets:
+                set_name = ssp_identifier(f"ssp_{name}_{local.stem}")
+                out[(name, pname)] = (local, set_name, f"{SETS_FOLDER}/{set_name}.toml")
+            else:
+                out[(name, pname)] = (local, f"{CARRIED_FOLDER}/{local.name}", f"{CARRIED_FOLDER}/{local.name}")
     return out
 
 
@@ -242,10 +307,18 @@ def build_ssd(sc: Scenario, fmu_paths: dict, files=None) -> tuple:
         vs = variables[name]
         units |= {vs[v].unit for v in used.get(name, ()) if vs[v].type == "Real" and vs[v].unit}
         units |= {vs[p].unit for p in sc.fmus[name].parameters if vs[p].type == "Real" and vs[p].unit}
+    bad = [n for n in sc.order if not IDENTIFIER.match(n)]
+    if bad:
+        raise ValueError(
+            f"fmus.{bad[0]}: the SSP component name {bad[0]!r} is not an identifier (a letter, then letters, digits "
+            f"or _), which other masters (OMSimulator) require; rename the instance, e.g. {ssp_identifier(bad[0])!r}"
+            + (f" (also: {', '.join(repr(b) for b in bad[1:])})" if bad[1:] else "")
+        )
+    name = ssp_identifier(Path(sc.path).stem if sc.path else sc.title)
     out = [
         '<?xml version="1.0" encoding="UTF-8"?>',
-        f'<ssd:SystemStructureDescription {NS} version="1.0" name={quoteattr(sc.title)}>',
-        '  <ssd:System name="ridecomfort">',
+        f'<ssd:SystemStructureDescription {NS} version="1.0" name="{name}" description={quoteattr(sc.title)}>',
+        f'  <ssd:System name="{SYSTEM_NAME}">',
         "    <ssd:Elements>",
     ]
     for name in sc.order:
@@ -300,36 +373,77 @@ def build_ssd(sc: Scenario, fmu_paths: dict, files=None) -> tuple:
             f"endElement={quoteattr(ln.dst)} endConnector={quoteattr(ln.dst_var)}/>"
         )
     out.append("    </ssd:Connections>")
-    out.append("  </ssd:System>")
+    settings = json.dumps(scenario_settings(sc), sort_keys=True)
+    tolerance = 1e-4  # OMSimulator's default; its fixed-step master does not use it
+    out += [
+        "    <ssd:Annotations>",
+        f'      <ssc:Annotation type="{OMS_ANNOTATION}">',
+        f'        <oms:Annotations xmlns:oms="{OMS_NAMESPACE}">',
+        "          <oms:SimulationInformation>",
+        f'            <oms:FixedStepMaster description="oms-ma" stepSize="{sc.step!r}" '
+        f'absoluteTolerance="{tolerance!r}" relativeTolerance="{tolerance!r}"/>',
+        "          </oms:SimulationInformation>",
+        "        </oms:Annotations>",
+        "      </ssc:Annotation>",
+        f'      <ssc:Annotation type="{SETTINGS_ANNOTATION}">',
+        f'        <rc:Settings xmlns:rc="{SETTINGS_NAMESPACE}">{escape(settings)}</rc:Settings>',
+        "      </ssc:Annotation>",
+        "    </ssd:Annotations>",
+        "  </ssd:System>",
+    ]
     if units:
         out.append("  <ssd:Units>")
         for u, spec in unit_definitions(fmu_paths, units).items():
             out.append(f"    <ssc:Unit name={quoteattr(u)}>{_base_unit(spec)}</ssc:Unit>")
         out.append("  </ssd:Units>")
     out.append(f'  <ssd:DefaultExperiment startTime="{sc.start!r}" stopTime="{sc.stop!r}"/>')
-    settings = json.dumps(scenario_settings(sc), sort_keys=True)
-    out += [
-        "  <ssd:Annotations>",
-        f'    <ssc:Annotation type="{SETTINGS_ANNOTATION}">',
-        f'      <rc:Settings xmlns:rc="{SETTINGS_NAMESPACE}">{escape(settings)}</rc:Settings>',
-        "    </ssc:Annotation>",
-        "  </ssd:Annotations>",
-    ]
     out.append("</ssd:SystemStructureDescription>")
     return "\n".join(out) + "\n", {arc: path for (arc, path) in resources.values()}
 
 
+def standalone_refusals(sc: Scenario) -> list:
+    """Why the scenario's archive cannot be all standalone C FMUs (``export-ssp
+    --standalone``), one line per component that would still need Python: a
+    built-in FMU with no standalone export (the seat,
+    :data:`orchestrator.standalone.NOT_EXPORTED`) or a pythonfmu FMU given
+    by path. An FMU given by path that is not a pythonfmu one is taken as it is."""
+    from fmpy import read_model_description
+
+    from .standalone import NOT_EXPORTED
+
+    out = []
+    for name, e in sc.fmus.items():
+        kind = e.builtin()
+        if kind in NOT_EXPORTED:
+            out.append(
+                f"fmus.{name}: {NOT_EXPORTED[kind]}; export without --standalone (the archive's hosts then need "
+                "Python 3.11 with numpy for it)"
+            )
+        elif kind is None and Path(e.fmu).is_file():
+            try:
+                tool = read_model_description(str(e.fmu)).generationTool or ""
+            except Exception:  # noqa: BLE001 - an unreadable FMU is reported by validate
+                tool = ""
+            if tool.startswith("PythonFMU"):
+                out.append(
+                    f"fmus.{name}: {e.fmu} is a pythonfmu FMU ({tool}), which needs Python on the host and has no "
+                    "standalone export here; give a C FMU or export without --standalone"
+                )
+    return out
+
+
 def _fmu_with_files(fmu_path, carried) -> bytes:
     """The bytes of the FMU at ``fmu_path`` with ``[(local file, name under
-    its resources/)]`` added (replacing members of those names)."""
+    its resources/)]`` added (replacing members of those names); every
+    member stored readable by all (:func:`orchestrator._common.archive_member`)."""
     buf = io.BytesIO()
     names = {f"resources/{arc}" for _, arc in carried}
     with zipfile.ZipFile(fmu_path) as zin, zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zout:
         for item in zin.infolist():
             if item.filename not in names:
-                zout.writestr(item, zin.read(item.filename))
+                zout.writestr(archive_member(item.filename, item.date_time), zin.read(item.filename))
         for local, arc in carried:
-            zout.write(local, f"resources/{arc}")
+            zout.writestr(archive_member(f"resources/{arc}"), Path(local).read_bytes())
     return buf.getvalue()
 
 
@@ -345,12 +459,10 @@ def export_ssp(sc: Scenario, fmu_paths: dict, out_path, base=None) -> Path:
     files = {k: v for k, v in carried_files(sc, base).items() if not fixed_at_export(fmu_paths[k[0]])}
     ssd, resources = build_ssd(sc, fmu_paths, files)
     with atomic_path(out_path) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-        z.writestr(SSD_FILE, ssd)
+        z.writestr(archive_member(SSD_FILE), ssd)
         arcs = _resource_names(fmu_paths, files)
         for arc, path in resources.items():
-            carried = [c for (inst, _), c in files.items() if arcs[inst] == arc]
-            if carried:
-                z.writestr(arc, _fmu_with_files(path, carried))
-            else:
-                z.write(path, arc)
+            carried = [(local, member) for (inst, _), (local, _, member) in files.items() if arcs[inst] == arc]
+            data = _fmu_with_files(path, carried) if carried else Path(path).read_bytes()
+            z.writestr(archive_member(arc), data)
     return out_path

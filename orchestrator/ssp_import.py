@@ -27,9 +27,16 @@ graphical elements are ignored):
   takes the one named by ``parameter_set``;
 * ``ssd:DefaultExperiment`` (start and stop time);
 * the ridecomfort settings annotation (:data:`orchestrator.ssp.SETTINGS_ANNOTATION`)
-  that :func:`orchestrator.ssp.export_ssp` writes: step, scheme, order,
-  link timing, records, ISO 2631-1 settings and roles, so that an exported
-  scenario runs back to the same results.
+  that :func:`orchestrator.ssp.export_ssp` writes (in the system's
+  annotations; older exports have it at the top level): step, scheme,
+  order, link timing, records, ISO 2631-1 settings and roles, so that an
+  exported scenario runs back to the same results;
+* an occupant parameter file the export carried into an occupant or seat
+  FMU's ``resources/params/`` (a ``parameter_set`` naming a set no FMU
+  ships): unpacked beside the FMUs and named by its path, so that the
+  host's own readings of the set (the run's STHT estimate, the reference)
+  read the same file as the FMU; the scenario's title is the structure's
+  ``description`` (else its ``name``).
 
 Without that annotation: the step is OSP's ``osp:FixedStepAlgorithm
 baseStepSize`` in ``ssd:DefaultExperiment`` (:data:`OSP_ANNOTATION`), else
@@ -61,6 +68,7 @@ from ._common import ZIP_READ_ERRORS
 from .scenario import (
     BUILTIN_FMUS,
     ROLES,
+    SET_PARAMETERS,
     FMUEntry,
     Scenario,
     ScenarioError,
@@ -484,6 +492,7 @@ def read_ssp(
         c.sets = _read_bindings(name, c, ar, units, P)
 
     parameters = _pick_sets(comps, parameter_set, P)
+    _unpack_carried_sets(comps, parameters, folder, P)
     links = _read_connections(sk[f"{_SSD}Connections"], comps, named, P)
     experiment = _table(settings, "experiment")
     start_stop = _default_experiment(top[f"{_SSD}DefaultExperiment"], stop, P)
@@ -513,7 +522,7 @@ def read_ssp(
         experiment.pop("order")  # the annotation's order is of another set of components: the role order
     points = {n: k for n, k in _table(settings, "seat_points").items() if n in comps}
     doc = {
-        "title": root.get("name") or path.stem,
+        "title": root.get("description") or root.get("name") or path.stem,
         "experiment": experiment,
         "fmus": {
             n: {
@@ -524,7 +533,7 @@ def read_ssp(
             }
             for n, c in comps.items()
         },
-        "connections": _connections(links, comps, role_of, settings.get("connections"), experiment, points),
+        "connections": _connections(links, comps, role_of, settings.get("connections"), experiment, points, parameters),
         "outputs": {"record": record or _record(settings, comps, role_of)},
         "iso2631": {**_table(settings, "iso2631"), **(iso2631 or {})},
     }
@@ -539,6 +548,38 @@ def read_ssp(
     control_defaults(sc.fmus, sc.step_control, sc.coupling_iterations)  # now that the built-in ones are known
     sc.raw = {"ssp": {"archive": str(path), "settings_annotation": bool(settings)}, **doc}
     return sc
+
+
+def _unpack_carried_sets(comps: dict, parameters: dict, folder: Path, P: list) -> None:
+    """Each occupant parameter set a built-in occupant or seat FMU of the
+    archive carries under a name the host does not ship
+    (:func:`orchestrator.ssp.carried_files`) unpacked into ``folder``, and
+    the parameter set to its path (the FMU reads the same file by path)."""
+    from ridecomfort.params import PARAMS_DIR
+    from ridecomfort_core.naming import shipped_names
+
+    from .ssp import SETS_FOLDER
+
+    shipped = set(shipped_names(PARAMS_DIR))
+    for n, c in comps.items():
+        if c.kind not in ("occupant", "occupant_supports", "seat"):
+            continue
+        for p in SET_PARAMETERS:
+            value = parameters.get(n, {}).get(p)
+            if not isinstance(value, str) or not re.match(r"^[A-Za-z0-9_-]+$", value) or value in shipped:
+                continue
+            member = f"resources/{SETS_FOLDER}/{value}.toml"
+            try:
+                with zipfile.ZipFile(c.fmu) as z:
+                    data = z.read(member) if member in z.namelist() else None
+            except ZIP_READ_ERRORS as exc:
+                P.append(f"ssd:Component {n!r}: its FMU's {member} cannot be read: {exc}")
+                continue
+            if data is None:
+                continue  # not carried: validate names the unknown set
+            dest = folder / f"{re.sub(r'[^A-Za-z0-9_-]', '_', n)}_{p}.toml"
+            dest.write_bytes(data)
+            parameters[n][p] = str(dest)
 
 
 def _read_components(groups: list, ar: _Archive, folder: Path, where_sys: str, P: list) -> tuple:
@@ -817,7 +858,7 @@ def _osp_step(els: list, P: list) -> float | None:
     return None
 
 
-def _connections(links: list, comps: dict, role_of: dict, saved, experiment: dict, points=None):
+def _connections(links: list, comps: dict, role_of: dict, saved, experiment: dict, points=None, parameters=None):
     """``"standard"`` when the connections are exactly the standard
     couplings of the roles (their timing then follows ``link_timing``) and
     the settings annotation does not list them, else the list, each
@@ -825,11 +866,20 @@ def _connections(links: list, comps: dict, role_of: dict, saved, experiment: dic
     have = set(links)
     occ = [n for n, r in role_of.items() if r == "occupant"]
     veh = [n for n, r in role_of.items() if r == "vehicle"]
-    if not isinstance(saved, list) and len(occ) == len(veh) == 1:  # an explicit list exported stays one
+    if not isinstance(saved, list) and occ and len(veh) == 1:  # an explicit list exported stays one
         stand_in = SimpleNamespace(
             role=lambda r: [n for n, x in role_of.items() if x == r],
             link_timing=experiment.get("link_timing", "live"),
-            fmus={n: SimpleNamespace(name=n, role=role_of[n], seat_point=(points or {}).get(n)) for n in comps},
+            fmus={  # what the standard couplings read of an entry (a seat's kind and preset among them)
+                n: SimpleNamespace(
+                    name=n,
+                    role=role_of[n],
+                    seat_point=(points or {}).get(n),
+                    fmu=c.kind or str(c.fmu),
+                    parameters=(parameters or {}).get(n, {}),
+                )
+                for n, c in comps.items()
+            },
         )
         std = {
             (ln.src, ln.src_var, ln.dst, ln.dst_var)

@@ -10,7 +10,9 @@ def add_arguments(p):
     p.add_argument("scenario", help="scenario TOML file or shipped name")
     p.add_argument("out", help="output archive, e.g. ride.ssp")
     p.add_argument(
-        "--standalone", action="store_true", help="with standalone C FMUs exported for the scenario's values"
+        "--standalone",
+        action="store_true",
+        help="with standalone C FMUs exported for the scenario's values (refused for a component that has none)",
     )
 
 
@@ -18,11 +20,15 @@ def run(args) -> int:
     from orchestrator import scenario as scn
     from orchestrator import shipped
     from orchestrator.run import resolve_fmus
-    from orchestrator.ssp import export_ssp
+    from orchestrator.ssp import export_ssp, standalone_refusals
 
     if not args.out.endswith(".ssp"):
         raise ValueError(f"the output archive must end in .ssp, got {args.out!r}")
     sc = scn.load(shipped.scenario(args.scenario))
+    if args.standalone:
+        refused = standalone_refusals(sc)
+        if refused:
+            raise ValueError("export-ssp --standalone: " + "; ".join(refused))
     paths = resolve_fmus(sc, standalone=args.standalone)
     problems = scn.validate(sc, paths)
     if problems:
