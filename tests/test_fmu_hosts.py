@@ -533,6 +533,29 @@ def test_ecos_reads_the_profile_carried_in_the_archive(built_fmus, ecos_dir, tmp
     np.testing.assert_allclose(run.columns["road.zr_fl"], zr, rtol=0, atol=6e-7)
 
 
+def test_ecos_reads_the_occupant_parameter_file_carried_in_the_archive(built_fmus, ecos_dir, tmp_path):
+    """An occupant on a parameter file of this machine (the ``initial`` set,
+    not the default): Ecos runs the archive from another folder with the file
+    gone, and head a_w is the orchestrator's Jacobi run on that file, not the
+    default set's (which Ecos got, or zeros, when the archive named the path)."""
+    from orchestrator import hosts
+    from orchestrator.ssp import export_ssp
+    from ridecomfort.params import load_parameters, save_parameters
+
+    custom = save_parameters(load_parameters("initial"), tmp_path / "passenger.toml")
+    sc = _scenario("harmonic_5hz", stop=3.0)
+    fmus = _fmus_for(sc, built_fmus)
+    default = hosts.run_fmpy(sc, fmus, "jacobi")
+    sc.fmus["occupant"].parameters["parameter_set"] = str(custom)
+    ref = hosts.run_fmpy(sc, fmus, "jacobi")
+    ssp = export_ssp(sc, fmus, tmp_path / "custom_set.ssp")
+    custom.unlink()
+    run = hosts.run_ecos(ssp, sc, workdir=ecos_dir / "custom_set")
+    aw, aw_ref, aw_default = (hosts.weighted_accelerations(sc, r) for r in (run, ref, default))
+    assert aw["head"] == pytest.approx(aw_ref["head"], rel=1e-6)
+    assert abs(aw_default["head"] / aw_ref["head"] - 1) > 1e-3  # the file matters
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["class_c_72kmh", "class_c_72kmh_quarter_car", "harmonic_5hz"])
 def test_host_matrix_rows_agree_with_the_orchestrator(built_fmus, name, tmp_path):
