@@ -136,12 +136,16 @@ def run_libcosim(ssp, sc: Scenario, record=None) -> HostRun:
 def ecos_executable(folder) -> Path:
     """A runnable copy of the Ecos CLI from the ``ecospy`` wheel in
     ``folder`` (the wheel may drop the executable bit); checked with
-    ``--version`` under an empty environment."""
-    try:
-        import ecospy
-    except ImportError:
-        raise HostUnavailable("Ecos: ecospy is not installed (pip install ecospy)") from None
-    src = Path(ecospy.__file__).parent / "binaries" / "ecos"
+    ``--version`` under an empty environment. The wheel is found without
+    importing it: ``import ecospy`` loads its C library, which raises
+    ``OSError`` (not ``ImportError``) where Debian's ``libtbb12`` is missing.
+    :class:`HostUnavailable` names what is missing."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("ecospy")
+    if spec is None or not spec.submodule_search_locations:
+        raise HostUnavailable("Ecos: ecospy is not installed (pip install ecospy)")
+    src = Path(next(iter(spec.submodule_search_locations))) / "binaries" / "ecos"
     if not src.is_file():
         raise HostUnavailable(f"Ecos: ecospy ships no Linux ecos binary at {src}")
     exe = Path(folder) / "ecos"
@@ -149,8 +153,12 @@ def ecos_executable(folder) -> Path:
     exe.chmod(exe.stat().st_mode | stat.S_IXUSR)
     r = subprocess.run([str(exe), "--version"], capture_output=True, text=True, env={}, check=False)
     if r.returncode != 0:
-        hint = " (Debian: apt-get install libtbb12)" if "libtbb" in r.stdout + r.stderr else ""
-        raise HostUnavailable(f"Ecos: {exe} --version failed{hint}: {(r.stderr or r.stdout).strip()[-500:]}")
+        said = (r.stderr or r.stdout).strip()[-500:]
+        if "libtbb" in said:
+            raise HostUnavailable(
+                f"Ecos: the ecos binary needs libtbb.so.12, Debian's package libtbb12 (apt-get install libtbb12): {said}"
+            )
+        raise HostUnavailable(f"Ecos: {exe} --version failed: {said}")
     return exe
 
 

@@ -18,9 +18,11 @@ NS = 1_000_000_000
 
 
 def available() -> bool:
+    """Whether libcosimpy imports here with its C library (a shared library
+    that does not load raises ``OSError``, not ``ImportError``)."""
     try:
-        import libcosimpy  # noqa: F401
-    except ImportError:
+        import libcosimpy.CosimExecution  # noqa: F401
+    except (ImportError, OSError):
         return False
     return True
 

@@ -29,7 +29,11 @@ from ridecomfort_core.batch import N_PARAMETERS, BatchOccupant
 from ridecomfort_core.errors import ParameterError
 from ridecomfort_core.occupant import MASS_GROUPS, OccupantParameters, vector_labels
 
-__all__ = ["GROUP_TITLES", "STUDY_MOST_INFLUENTIAL", "sensitivity", "stht_peak"]
+__all__ = ["GROUP_TITLES", "NO_EFFECT", "STUDY_MOST_INFLUENTIAL", "sensitivity", "stht_peak"]
+
+#: a relative change of the peak at or below this is no effect [-]: the rounding of the batched solve, which
+#: on some machines moves an entry the model does not use (a limb's, without the limbs) by ~1e-12, not 0
+NO_EFFECT = 1e-9
 
 #: the study's most influential parameters on the STHT peak (its Fig. 5 text)
 STUDY_MOST_INFLUENTIAL = ("m4", "m3", "kzz4", "kzz11", "kzz12", "czz4")
@@ -94,7 +98,8 @@ def sensitivity(
     dict: ``baseline_peak`` [-], ``baseline_peak_hz`` [Hz], ``parameters``
     (one dict per vector entry: label, group, value, plus, minus (fractions,
     Eq. (11)), their peak frequencies, score, rank, note), ``ranking`` (labels,
-    most influential first, only entries that change the model), ``groups``
+    most influential first, only entries that change the peak by more than
+    :data:`NO_EFFECT`), ``groups``
     (Fig. 5 panel title -> labels) and ``study_comparison``.
     """
     if not isinstance(params, OccupantParameters):
@@ -142,7 +147,7 @@ def sensitivity(
     order = sorted(range(len(rows)), key=lambda k: -rows[k]["score"])
     for rank, k in enumerate(order, 1):
         rows[k]["rank"] = rank
-    ranking = [rows[k]["label"] for k in order if rows[k]["score"] > 0]
+    ranking = [rows[k]["label"] for k in order if rows[k]["score"] > NO_EFFECT]
     groups = {}
     for key, title in GROUP_TITLES.items():
         groups[title] = [r_["label"] for r_ in rows if r_["group"] == key]

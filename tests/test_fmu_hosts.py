@@ -18,7 +18,6 @@ import io
 import json
 import math
 import os
-import shutil
 import stat
 import subprocess
 import sys
@@ -28,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import import_or_skip
 
 from orchestrator.compliance import native_host_environment
 from orchestrator.fmuhost import FmuInstance
@@ -50,7 +50,7 @@ def _seat(t):
 
 
 def test_libcosim_runs_road_and_occupant_like_fmpy(built_fmus):
-    pytest.importorskip("libcosimpy", reason="libcosimpy (OSP libcosim) is not installed: pip install libcosimpy")
+    import_or_skip("libcosimpy.CosimExecution", "pip install libcosimpy")
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimManipulator import CosimManipulator
@@ -146,18 +146,14 @@ SSD = """<?xml version="1.0" encoding="UTF-8"?>
 
 
 def _ecos_binary(tmp: Path) -> Path:
-    ecospy = pytest.importorskip("ecospy", reason="ecospy (Ecos) is not installed: pip install ecospy")
-    src = Path(ecospy.__file__).parent / "binaries" / "ecos"
-    if not src.is_file():
-        pytest.skip(f"ecospy ships no Linux ecos binary at {src}")
-    exe = tmp / "ecos"
-    shutil.copy2(src, exe)  # the wheel may not keep the executable bit
-    exe.chmod(exe.stat().st_mode | stat.S_IXUSR)
-    r = subprocess.run([str(exe), "--version"], capture_output=True, text=True, check=False)
-    if r.returncode != 0 and "libtbb" in (r.stderr + r.stdout):
-        pytest.skip("the ecos binary needs Debian's libtbb12 (apt-get install -y libtbb12): " + r.stderr.strip())
-    assert r.returncode == 0, r.stderr
-    return exe
+    """The Ecos CLI (:func:`orchestrator.hosts.ecos_executable`), or the test
+    skipped naming what is missing (ecospy, or Debian's libtbb12)."""
+    from orchestrator.hosts import HostUnavailable, ecos_executable
+
+    try:
+        return ecos_executable(tmp)
+    except HostUnavailable as exc:
+        pytest.skip(str(exc))
 
 
 def test_ecos_cli_runs_road_into_occupant_like_fmpy(built_fmus, tmp_path):
@@ -499,7 +495,7 @@ def test_libcosim_applies_the_exported_parameters(built_fmus, tmp_path):
     from orchestrator import hosts
     from orchestrator.ssp import export_ssp
 
-    pytest.importorskip("libcosimpy", reason="libcosimpy (OSP libcosim) is not installed: pip install libcosimpy")
+    import_or_skip("libcosimpy.CosimExecution", "pip install libcosimpy")
     sc = _scenario("harmonic_5hz")
     fmus = _fmus_for(sc, built_fmus)
     ssp = export_ssp(sc, fmus, tmp_path / "harmonic.ssp")

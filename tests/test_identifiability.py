@@ -28,7 +28,10 @@ def test_a_parameter_without_effect_is_not_seen(setup):
     assert sv[-1] <= 1e-9 * sv[0]  # exactly zero up to rounding of the differences
     assert r["not_seen"] == ["kzz14"]
     row = {q["label"]: q for q in r["parameters"]}
-    assert row["kzz14"]["ci95"] is None and row["kzz14"]["sensitivity"] == 0.0
+    assert row["kzz14"]["ci95"] is None
+    # its column norm over the largest: zero up to the rounding of the differences (0.0 on one machine, 6.7e-12
+    # on another), as the smallest singular value above
+    assert_allclose(row["kzz14"]["sensitivity"], 0.0, rtol=0, atol=1e-9)
     assert_allclose(row["kzz14"]["null_fraction"], 1.0, rtol=0, atol=1e-9)
     lo, hi = row["kzz4"]["ci95"]
     assert lo < row["kzz4"]["value"] < hi and np.isfinite(hi)

@@ -15,7 +15,6 @@ import json
 import math
 import os
 import shutil
-import stat
 import subprocess
 import sys
 import zipfile
@@ -404,18 +403,14 @@ def test_a_resource_location_that_is_no_local_folder_is_refused(host, occupant, 
 
 
 def _ecos(tmp: Path) -> Path:
-    ecospy = pytest.importorskip("ecospy", reason="ecospy (Ecos) is not installed: pip install ecospy")
-    src = Path(ecospy.__file__).parent / "binaries" / "ecos"
-    if not src.is_file():
-        pytest.skip(f"ecospy ships no Linux ecos binary at {src}")
-    exe = tmp / "ecos"
-    shutil.copy2(src, exe)
-    exe.chmod(exe.stat().st_mode | stat.S_IXUSR)
-    r = subprocess.run([str(exe), "--version"], capture_output=True, text=True, env={}, check=False)
-    if r.returncode != 0 and "libtbb" in r.stdout + r.stderr:
-        pytest.skip("the ecos binary needs Debian's libtbb12 (apt-get install -y libtbb12)")
-    assert r.returncode == 0, r.stdout + r.stderr
-    return exe
+    """The Ecos CLI (:func:`orchestrator.hosts.ecos_executable`), or the test
+    skipped naming what is missing (ecospy, or Debian's libtbb12)."""
+    from orchestrator.hosts import HostUnavailable, ecos_executable
+
+    try:
+        return ecos_executable(tmp)
+    except HostUnavailable as exc:
+        pytest.skip(str(exc))
 
 
 def test_ecos_runs_the_exported_ssp_with_no_environment(built_fmus, tmp_path):

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import import_or_skip
 
 from orchestrator import scenario as scn
 from orchestrator.cli import main
@@ -272,7 +273,7 @@ def test_ssp_runs_in_libcosim_and_matches(tmp_path, fmus):
     from orchestrator.reference import weighted_rms
     from orchestrator.ssp import export_ssp
 
-    pytest.importorskip("libcosimpy", reason="libcosimpy is in the test extra; install it with pip install -e .[test]")
+    import_or_skip("libcosimpy.CosimExecution", "pip install libcosimpy; it is in the test extra")
     sc = short("harmonic_5hz", 5.0)
     ssp = export_ssp(sc, fmus, tmp_path / "h.ssp")
     t, out, _ = run_ssp(ssp, sc.stop, sc.step, ["occupant.head_az", "occupant.pelvis_az"])

@@ -9,7 +9,7 @@ from numpy.testing import assert_allclose
 
 from orchestrator.cli import main
 from ridecomfort.params import load_parameters
-from ridecomfort.sensitivity import STUDY_MOST_INFLUENTIAL, sensitivity, stht_peak
+from ridecomfort.sensitivity import NO_EFFECT, STUDY_MOST_INFLUENTIAL, sensitivity, stht_peak
 from ridecomfort_core.errors import ParameterError
 from ridecomfort_core.occupant import OccupantModel, OccupantParameters, vector_labels
 
@@ -74,7 +74,8 @@ def test_limbs_have_no_effect_without_them():
     r = sensitivity(P, lower_limbs=False)
     rows = {x["label"]: x for x in r["parameters"]}
     for lab in ("m11", "m12", "m13", "kzz19", "czz21", "kxx14"):
-        assert rows[lab]["plus"] == 0.0 and rows[lab]["minus"] == 0.0
+        # zero up to the rounding of the batched solve (exactly 0.0 here; not on every machine)
+        assert abs(rows[lab]["plus"]) <= NO_EFFECT and abs(rows[lab]["minus"]) <= NO_EFFECT
         assert lab not in r["ranking"]
 
 

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import import_or_skip
 
 from orchestrator import builder, standalone
 from orchestrator.compliance import _run, run_checks
@@ -436,7 +437,7 @@ def _export_ssp(tmp_path, standalone_flag):
 
 
 def test_libcosim_runs_the_standalone_ssp_like_the_pythonfmu_one(built_fmus, tmp_path):
-    pytest.importorskip("libcosimpy", reason="libcosimpy (OSP libcosim) is not installed")
+    import_or_skip("libcosimpy.CosimExecution", "pip install libcosimpy; it is in the test extra")
     from orchestrator.libcosim import run_ssp
 
     record = ["occupant.head_az", "occupant.pelvis_az", "vehicle.seat_az"]
