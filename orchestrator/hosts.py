@@ -213,7 +213,8 @@ def run_ecos(ssp, sc: Scenario, record=None, workdir=None, parameter_set=None) -
     for full in record:
         inst, var = full.split(".", 1)
         cols[full] = np.asarray(data[f"{inst}::{var}[REAL]"], float)[keep]
-    started = "env -i ecos " + " ".join(a if a != str(Path(ssp).resolve()) else Path(ssp).name for a in args)
+    # as the README writes it: $ECOS the ecospy wheel's ecos (env -i clears PATH, so it goes by its path)
+    started = "env -i $ECOS " + " ".join(a if a != str(Path(ssp).resolve()) else Path(ssp).name for a in args)
     notes = ["Ecos writes its CSV with 6 decimals"]
     return HostRun("ecos", started, "jacobi", t[keep], cols, wall, notes)
 

@@ -462,7 +462,7 @@ def ecos_dir(tmp_path_factory):
 
 
 def test_ecos_env_i_runs_the_exported_class_c_ssp_like_the_orchestrator(built_fmus, ecos_dir, tmp_path):
-    """``env -i ecos`` (no LD_PRELOAD, no PYTHONPATH) on the exported class C
+    """``env -i $ECOS`` (no LD_PRELOAD, no PYTHONPATH) on the exported class C
     archive: the road is the scenario's ISO 8608 profile (not the FMU's
     default 2 Hz sine, which applies when the parameter set is not), head
     a_w within 1 % of the orchestrator's run and 1e-6 of its Jacobi run."""
@@ -473,7 +473,7 @@ def test_ecos_env_i_runs_the_exported_class_c_ssp_like_the_orchestrator(built_fm
     fmus = _fmus_for(sc, built_fmus)
     ssp = export_ssp(sc, fmus, tmp_path / "class_c.ssp")
     ecos = hosts.run_ecos(ssp, sc, workdir=ecos_dir / "run")
-    assert ecos.started.startswith("env -i ecos simulate")
+    assert ecos.started.startswith("env -i $ECOS simulate")
     gs, jac = hosts.run_fmpy(sc, fmus), hosts.run_fmpy(sc, fmus, "jacobi")
     np.testing.assert_allclose(ecos.time, gs.time, rtol=0, atol=1e-9)
     zr = gs.columns["road.zr_fl"]
