@@ -110,12 +110,9 @@ def test_values_of_every_type_round_trip(built_fmus, tmp_path, schema):
     root = _ssd(export_ssp(sc, paths, tmp_path / "types.ssp"))
     assert schema.validate(root), [str(e) for e in schema.error_log]
     got = {
-        (p.getparent().getparent().getparent().getparent().getparent().getparent().get("name"), p.get("name")): (
-            p[0].tag.split("}")[1],
-            p[0].get("value"),
-            p[0].get("unit"),
-        )
-        for p in root.iterfind(".//ssv:Parameter", _SSD_NS)
+        (c.get("name"), p.get("name")): (p[0].tag.split("}")[1], p[0].get("value"), p[0].get("unit"))
+        for c in root.iterfind("ssd:System/ssd:Elements/ssd:Component", _SSD_NS)
+        for p in c.iterfind(".//ssv:Parameter", _SSD_NS)
     }
     assert got[("road", "seed")] == ("Integer", "7", None)
     assert got[("road", "rear_delayed")] == ("Boolean", "false", None)
@@ -165,6 +162,18 @@ def _custom_set(tmp_path) -> Path:
     return save_parameters(load_parameters("initial"), tmp_path / "my passenger.toml")
 
 
+def _initialises(fmu: Path, parameter_set: str) -> bool:
+    """Whether the occupant FMU ``fmu`` initialises on the set ``parameter_set``."""
+    from orchestrator.fmuhost import FmuInstance
+
+    try:
+        with FmuInstance(fmu, "occupant", echo=False) as o:
+            o.initialize(parameter_set=parameter_set)
+    except Exception:  # noqa: BLE001 - FMPy's FMICallException and ours alike: the set was not found
+        return False
+    return True
+
+
 @pytest.mark.parametrize("name", ["harmonic_5hz", "cushion_seat"])
 def test_a_custom_parameter_file_travels_inside_the_archive(built_fmus, tmp_path, schema, name):
     """The file goes into the occupant FMU's (and the seat's) own sets; the
@@ -183,9 +192,8 @@ def test_a_custom_parameter_file_travels_inside_the_archive(built_fmus, tmp_path
     doc["experiment"]["stop"] = 0.6
     doc["iso2631"]["discard_initial"] = 0.0
     doc["fmus"]["occupant"].setdefault("parameters", {})["parameter_set"] = str(custom)
-    default = scn.parse(doc, tmp_path / f"{name}.toml")
-    paths = {n: built_fmus[e.fmu] for n, e in default.fmus.items()}
     sc = scn.parse(doc, tmp_path / f"{name}.toml")
+    paths = {n: built_fmus[e.fmu] for n, e in sc.fmus.items()}
     seat = [n for n, e in sc.fmus.items() if e.fmu == "seat"]
     if seat:
         assert sc.fmus[seat[0]].parameters["occupant_parameter_set"] == str(custom)
@@ -199,10 +207,16 @@ def test_a_custom_parameter_file_travels_inside_the_archive(built_fmus, tmp_path
         for inst in carrying:
             inner = zipfile.ZipFile(z.open(f"resources/{sc.fmus[inst].fmu}_{inst}.fmu"))
             assert inner.read(f"resources/params/ssp_{inst}_my_passenger.toml") == custom.read_bytes(), inst
+    data = custom.read_bytes()
     custom.unlink()  # the archive's copies are the only ones left
+    # the FMU in the archive finds the set by the name the archive gives, as any host hands it; not another
+    copy = tmp_path / "carried_occupant.fmu"
+    with zipfile.ZipFile(ssp) as z:
+        copy.write_bytes(z.read(f"resources/{sc.fmus['occupant'].fmu}_occupant.fmu"))
+    assert _initialises(copy, "ssp_occupant_my_passenger") and not _initialises(copy, "ssp_occupant_other")
     with open_ssp(ssp) as back:
         for inst, p in carrying.items():
-            assert Path(back.fmus[inst].parameters[p]).read_text() == want_text(tmp_path)
+            assert Path(back.fmus[inst].parameters[p]).read_bytes() == data
         assert scn.validate(back, {n: e.fmu for n, e in back.fmus.items()}) == []
         got = simulate(back, echo=False)
     doc["fmus"]["occupant"]["parameters"].pop("parameter_set")
@@ -211,11 +225,6 @@ def test_a_custom_parameter_file_travels_inside_the_archive(built_fmus, tmp_path
         assert np.max(np.abs(want.columns[col])) > 0.1  # [m/s2]
         assert _rel(got.columns[col], want.columns[col]) <= 1e-9
         assert _rel(on_default.columns[col], want.columns[col]) > 1e-3  # the set matters
-
-
-def want_text(tmp_path) -> str:
-    """The custom set's text, written again (the test removed the file)."""
-    return _custom_set(tmp_path).read_text()
 
 
 @pytest.mark.parametrize("name", ["cushion_seat", "driver_and_rear_passenger"])
