@@ -18,7 +18,6 @@ import io
 import json
 import math
 import os
-import shutil
 import stat
 import subprocess
 import sys
@@ -28,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import import_or_skip
 
 from orchestrator.compliance import native_host_environment
 from orchestrator.fmuhost import FmuInstance
@@ -50,7 +50,7 @@ def _seat(t):
 
 
 def test_libcosim_runs_road_and_occupant_like_fmpy(built_fmus):
-    pytest.importorskip("libcosimpy", reason="libcosimpy (OSP libcosim) is not installed: pip install libcosimpy")
+    import_or_skip("libcosimpy.CosimExecution", "pip install libcosimpy")
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimManipulator import CosimManipulator
@@ -146,18 +146,14 @@ SSD = """<?xml version="1.0" encoding="UTF-8"?>
 
 
 def _ecos_binary(tmp: Path) -> Path:
-    ecospy = pytest.importorskip("ecospy", reason="ecospy (Ecos) is not installed: pip install ecospy")
-    src = Path(ecospy.__file__).parent / "binaries" / "ecos"
-    if not src.is_file():
-        pytest.skip(f"ecospy ships no Linux ecos binary at {src}")
-    exe = tmp / "ecos"
-    shutil.copy2(src, exe)  # the wheel may not keep the executable bit
-    exe.chmod(exe.stat().st_mode | stat.S_IXUSR)
-    r = subprocess.run([str(exe), "--version"], capture_output=True, text=True, check=False)
-    if r.returncode != 0 and "libtbb" in (r.stderr + r.stdout):
-        pytest.skip("the ecos binary needs Debian's libtbb12 (apt-get install -y libtbb12): " + r.stderr.strip())
-    assert r.returncode == 0, r.stderr
-    return exe
+    """The Ecos CLI (:func:`orchestrator.hosts.ecos_executable`), or the test
+    skipped naming what is missing (ecospy, or Debian's libtbb12)."""
+    from orchestrator.hosts import HostUnavailable, ecos_executable
+
+    try:
+        return ecos_executable(tmp)
+    except HostUnavailable as exc:
+        pytest.skip(str(exc))
 
 
 def test_ecos_cli_runs_road_into_occupant_like_fmpy(built_fmus, tmp_path):
@@ -466,7 +462,7 @@ def ecos_dir(tmp_path_factory):
 
 
 def test_ecos_env_i_runs_the_exported_class_c_ssp_like_the_orchestrator(built_fmus, ecos_dir, tmp_path):
-    """``env -i ecos`` (no LD_PRELOAD, no PYTHONPATH) on the exported class C
+    """``env -i $ECOS`` (no LD_PRELOAD, no PYTHONPATH) on the exported class C
     archive: the road is the scenario's ISO 8608 profile (not the FMU's
     default 2 Hz sine, which applies when the parameter set is not), head
     a_w within 1 % of the orchestrator's run and 1e-6 of its Jacobi run."""
@@ -477,7 +473,7 @@ def test_ecos_env_i_runs_the_exported_class_c_ssp_like_the_orchestrator(built_fm
     fmus = _fmus_for(sc, built_fmus)
     ssp = export_ssp(sc, fmus, tmp_path / "class_c.ssp")
     ecos = hosts.run_ecos(ssp, sc, workdir=ecos_dir / "run")
-    assert ecos.started.startswith("env -i ecos simulate")
+    assert ecos.started.startswith("env -i $ECOS simulate")
     gs, jac = hosts.run_fmpy(sc, fmus), hosts.run_fmpy(sc, fmus, "jacobi")
     np.testing.assert_allclose(ecos.time, gs.time, rtol=0, atol=1e-9)
     zr = gs.columns["road.zr_fl"]
@@ -499,7 +495,7 @@ def test_libcosim_applies_the_exported_parameters(built_fmus, tmp_path):
     from orchestrator import hosts
     from orchestrator.ssp import export_ssp
 
-    pytest.importorskip("libcosimpy", reason="libcosimpy (OSP libcosim) is not installed: pip install libcosimpy")
+    import_or_skip("libcosimpy.CosimExecution", "pip install libcosimpy")
     sc = _scenario("harmonic_5hz")
     fmus = _fmus_for(sc, built_fmus)
     ssp = export_ssp(sc, fmus, tmp_path / "harmonic.ssp")
@@ -531,6 +527,29 @@ def test_ecos_reads_the_profile_carried_in_the_archive(built_fmus, ecos_dir, tmp
     zr = ref.columns["road.zr_fl"]
     assert np.max(np.abs(zr)) > 1e-3
     np.testing.assert_allclose(run.columns["road.zr_fl"], zr, rtol=0, atol=6e-7)
+
+
+def test_ecos_reads_the_occupant_parameter_file_carried_in_the_archive(built_fmus, ecos_dir, tmp_path):
+    """An occupant on a parameter file of this machine (the ``initial`` set,
+    not the default): Ecos runs the archive from another folder with the file
+    gone, and head a_w is the orchestrator's Jacobi run on that file, not the
+    default set's (which Ecos got, or zeros, when the archive named the path)."""
+    from orchestrator import hosts
+    from orchestrator.ssp import export_ssp
+    from ridecomfort.params import load_parameters, save_parameters
+
+    custom = save_parameters(load_parameters("initial"), tmp_path / "passenger.toml")
+    sc = _scenario("harmonic_5hz", stop=3.0)
+    fmus = _fmus_for(sc, built_fmus)
+    default = hosts.run_fmpy(sc, fmus, "jacobi")
+    sc.fmus["occupant"].parameters["parameter_set"] = str(custom)
+    ref = hosts.run_fmpy(sc, fmus, "jacobi")
+    ssp = export_ssp(sc, fmus, tmp_path / "custom_set.ssp")
+    custom.unlink()
+    run = hosts.run_ecos(ssp, sc, workdir=ecos_dir / "custom_set")
+    aw, aw_ref, aw_default = (hosts.weighted_accelerations(sc, r) for r in (run, ref, default))
+    assert aw["head"] == pytest.approx(aw_ref["head"], rel=1e-6)
+    assert abs(aw_default["head"] / aw_ref["head"] - 1) > 1e-3  # the file matters
 
 
 @pytest.mark.slow
