@@ -11,15 +11,21 @@ Error handling (pythonfmu 0.7)
 pythonfmu turns a Python exception escaping from a callback into
 ``fmi2Fatal`` *and destroys the Python instance*; a second one in the same
 process has been seen to crash the host (segmentation fault). So no exception
-ever leaves the adapter. A bad call is logged through the FMU logger with
-status ``fmi2Error`` (category ``logStatusError``, message naming the variable,
-the value and what would be valid; unexpected exceptions with their
-traceback) and the instance enters an error state: every following
-``fmi2DoStep`` is refused (returns ``fmi2Discard``, the only non-fatal
-failure status pythonfmu 0.7 can return) and logs the reason again, until
-``fmi2Reset`` (which pythonfmu implements by building a fresh instance).
-A zero, negative or non-finite step size is refused the same way but does not
-put the instance in the error state.
+ever leaves the adapter. A bad call is logged, once, through the FMU logger
+with status ``fmi2Error`` (category ``logStatusError``, message naming the
+variable, the value and what would be valid; unexpected exceptions with their
+traceback) and the instance enters an error state until ``fmi2Reset`` (which
+pythonfmu implements by building a fresh instance): every Real output reads
+NaN, so a host that ignores statuses records NaN rather than plausible
+numbers, and every ``fmi2DoStep`` is refused (``fmi2Discard``, the only
+non-fatal failure status pythonfmu 0.7 can return). Nothing more is logged
+after the first error: the reason is said once, not once per step. Through
+the FMUs' native loader (:func:`attach_status_cell`) every refused call and
+every read of outputs in the error state returns ``fmi2Error`` from the first
+``fmi2DoStep`` on (before it, ``fmi2OK`` as pythonfmu's own binary returns;
+``fmus/native/fmi2_python_loader.c`` says why). A zero, negative or
+non-finite step size is refused (``fmi2Discard``) without putting the
+instance in the error state.
 
 Engines
 -------
@@ -443,20 +449,30 @@ class SlaveAdapter:
 
     def log_error(self, msg):
         self.slave.log(msg, Fmi2Status.error)
-        if self.failed is not None and self.status_cell is not None:
-            report_error_status(self.status_cell)
+        if self.failed is not None:
+            self._refuse_call()
 
     def log_warning(self, msg):
         self.slave.log(msg, Fmi2Status.warning)
 
+    def _refuse_call(self):
+        """The current FMI call returns ``fmi2Error`` (through the native loader)."""
+        if self.status_cell is not None:
+            report_error_status(self.status_cell)
+
     def _fail(self, what, exc):
+        """Enter the error state with this reason, logged; an error after the
+        first one only refuses its call (the reason was said)."""
+        self._ready = False
+        self._y = None  # outputs read NaN from now on (_outputs)
+        if self.failed is not None:
+            self._refuse_call()
+            return
         if isinstance(exc, (ValueError, OSError)):  # user errors: the message says it all
             msg = f"{what}: {exc}"
         else:
             msg = f"{what}: unexpected {type(exc).__name__}: {exc}\n{traceback.format_exc()}"
-        if self.failed is None:
-            self.failed = msg
-        self._ready = False
+        self.failed = msg
         self.log_error(msg)
 
     # --- variable access ---------------------------------------------------------------------
@@ -535,7 +551,7 @@ class SlaveAdapter:
                     v = self.values[key]
             except Exception as exc:  # noqa: BLE001 - pythonfmu would turn it into fmi2Fatal
                 self._fail(f"fmi2Get{type_}({vr})", exc)
-                v = {"Real": 0.0, "Integer": 0, "Boolean": False, "String": ""}[type_]
+                v = {"Real": math.nan, "Integer": 0, "Boolean": False, "String": ""}[type_]
             out.append(v)
         return out
 
@@ -604,12 +620,14 @@ class SlaveAdapter:
             if y is not _STEPPED:
                 return y
             self._u_eval = _PENDING  # a step was taken: outputs at the end of it, inputs extrapolated
+        if self.failed is not None:
+            return self._failed_outputs()
         zeros = [0.0] * len(self.output_names)
         if not self.initialised and self.engine is None and not self._in_init:
             return zeros  # before initialisation: nothing to compute yet
         engine = self._ensure_engine()
         if engine is None:
-            return zeros
+            return self._failed_outputs()  # it failed to build
         try:
             u = self._u_eval
             if u is _PENDING:  # the inputs extrapolated to the end of the last step, computed when first needed
@@ -620,8 +638,8 @@ class SlaveAdapter:
             y = engine.outputs(self.time, u)
         except Exception as exc:  # noqa: BLE001 - pythonfmu would turn it into fmi2Fatal
             self._fail(f"outputs at t = {self.time!r} s", exc)
-            return zeros
-        if not math.isfinite(sum(y)) and self.failed is None:  # overflow: the values stay readable, steps stop
+            return self._failed_outputs()
+        if not math.isfinite(sum(y)):  # overflow: the instance stops
             self._fail(
                 f"outputs at t = {self.time!r} s",
                 ValueError(
@@ -629,8 +647,15 @@ class SlaveAdapter:
                     f"model's range; inputs now {dict(zip(self.input_names, np.asarray(u).tolist()))}"
                 ),
             )
+            return self._failed_outputs()
         self._y = y
         return y
+
+    def _failed_outputs(self):
+        """What outputs read in the error state: NaN, and the read fails
+        (never cached, so each read is refused)."""
+        self._refuse_call()
+        return [math.nan] * len(self.output_names)
 
     # --- FMI lifecycle -------------------------------------------------------------------------------
 
@@ -655,13 +680,8 @@ class SlaveAdapter:
                 seed(self.u)
             self.initialised = True
             self._y = None
-            if self.failed is not None:
-                # FMI 2.0: after fmi2Error the instance cannot go on; a master that ignored the refused
-                # fmi2Set* (Ecos does) learns it here, before it steps
-                self.log_error(
-                    "fmi2ExitInitializationMode refused: the instance is in the error state after: "
-                    f"{self.failed.splitlines()[0]} (fmi2Reset to start again)"
-                )
+            if self.failed is not None:  # FMI 2.0: after fmi2Error the instance cannot go on (said once, before)
+                self._refuse_call()
         except Exception as exc:  # noqa: BLE001  # pragma: no cover - _ensure_engine guards itself
             self._fail("fmi2ExitInitializationMode", exc)
 
@@ -681,11 +701,8 @@ class SlaveAdapter:
 
     def _do_step_checked(self, current_time, step_size):
         """The refusals, each with its logged reason; else one step."""
-        if self.failed is not None:
-            self.log_error(
-                f"doStep at t = {current_time!r} s refused: the instance is in the error state "
-                f"after: {self.failed.splitlines()[0]} (fmi2Reset to start again)"
-            )
+        if self.failed is not None:  # the reason was logged when it happened; a step per line would bury it
+            self._refuse_call()
             return False
         h = float(step_size)
         t = float(current_time)

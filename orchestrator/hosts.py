@@ -87,6 +87,7 @@ class HostRun:
     columns: dict
     wall_time: float
     notes: list = field(default_factory=list)
+    log: str = ""  # what the host wrote to stderr (an external host's)
 
 
 def host_record(sc: Scenario) -> list:
@@ -180,10 +181,12 @@ def _ecos_csv_config(record) -> str:
     return "\n".join(lines)
 
 
-def run_ecos(ssp, sc: Scenario, record=None, workdir=None, parameter_set=None) -> HostRun:
+def run_ecos(ssp, sc: Scenario, record=None, workdir=None, parameter_set=None, environment=None) -> HostRun:
     """The Ecos CLI on the archive ``ssp`` in ``workdir`` (default: a
-    temporary folder), started with ``env -i``; ``parameter_set``: the set
-    to apply (default :data:`orchestrator.ssp.PARAMETER_SET`)."""
+    temporary folder), started with ``env -i`` and only the variables of
+    ``environment`` (e.g. ``{"PATH": "/usr/bin:/bin"}``; default none);
+    ``parameter_set``: the set to apply (default
+    :data:`orchestrator.ssp.PARAMETER_SET`)."""
     from .ssp import PARAMETER_SET
 
     record = record or host_record(sc)
@@ -199,7 +202,8 @@ def run_ecos(ssp, sc: Scenario, record=None, workdir=None, parameter_set=None) -
         args = ["simulate", "--path", str(Path(ssp).resolve()), "--stopTime", repr(stop), "--stepSize", repr(sc.step)]
         args += ["--noParallel", "--parameterSet", parameter_set or PARAMETER_SET, "--csvConfig", "csv_config.xml"]
         args += ["--logLevel", "warn"]
-        cmd = ["env", "-i", str(exe), *args]
+        assigned = [f"{k}={v}" for k, v in (environment or {}).items()]
+        cmd = ["env", "-i", *assigned, str(exe), *args]
         t0 = _time.perf_counter()
         r = subprocess.run(cmd, capture_output=True, text=True, cwd=work, timeout=3600, check=False)
         wall = _time.perf_counter() - t0
@@ -214,9 +218,13 @@ def run_ecos(ssp, sc: Scenario, record=None, workdir=None, parameter_set=None) -
         inst, var = full.split(".", 1)
         cols[full] = np.asarray(data[f"{inst}::{var}[REAL]"], float)[keep]
     # as the README writes it: $ECOS the ecospy wheel's ecos (env -i clears PATH, so it goes by its path)
-    started = "env -i $ECOS " + " ".join(a if a != str(Path(ssp).resolve()) else Path(ssp).name for a in args)
+    started = (
+        " ".join(["env -i", *assigned, "$ECOS"])
+        + " "
+        + " ".join(a if a != str(Path(ssp).resolve()) else Path(ssp).name for a in args)
+    )
     notes = ["Ecos writes its CSV with 6 decimals"]
-    return HostRun("ecos", started, "jacobi", t[keep], cols, wall, notes)
+    return HostRun("ecos", started, "jacobi", t[keep], cols, wall, notes, r.stderr)
 
 
 # --- FMU Manipulation Toolbox container --------------------------------------------------------------------

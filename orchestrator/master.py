@@ -392,6 +392,7 @@ class Master:
                     inst.call("setupExperiment", inst.slave.setupExperiment, startTime=t0, stopTime=self.stop, time=t0)
                     inst.call("enterInitializationMode", inst.slave.enterInitializationMode, time=t0)
                     inst.initialized = True
+                _refused_in_initialisation(instances, self.order, t0)
                 typed = any(instances[ln.src].variables[ln.src_var].type != "Real" for ln in self.links) or any(
                     instances[r.partition(".")[0]].variables[r.partition(".")[2]].type != "Real" for r in rec_names
                 )
@@ -401,6 +402,7 @@ class Master:
                 for name in self.order:
                     inst = instances[name]
                     inst.call("exitInitializationMode", inst.slave.exitInitializationMode, time=t0)
+                _refused_in_initialisation(instances, self.order, t0)
                 io.initial_exchange(t0)
                 io.read_point(t0)
                 times[0] = t0
@@ -852,6 +854,19 @@ class Master:
                 hat[n] = hat[n] + w * (v - hat[n])
             end = new
         return self.coupling_iterations, False, residual
+
+
+def _refused_in_initialisation(instances, order, t0):
+    """Raise the failure of the first instance (in ``order``) that logged an
+    error while setting up. An FMU may refuse a value there and still return
+    ``fmi2OK`` (pythonfmu's binary always does; ours until the first
+    ``fmi2DoStep``, for libcosim's sake, see docs/native_hosts.md): its
+    outputs then read NaN and the run would stop later, at another instance's
+    input, away from the reason."""
+    for name in order:
+        inst = instances[name]
+        if inst.errors():
+            raise inst.failure("initialisation", "refused a value", t0, status=3)
 
 
 def _inside(tr, tb, rb, t0, r0, t1, r1):

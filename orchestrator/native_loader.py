@@ -10,12 +10,15 @@ call and
 
 * in a process with no Python, loads a shared libpython (``RIDECOMFORT_LIBPYTHON``,
   else the building interpreter's, recorded in ``resources/python_hint.txt``,
-  else well-known sonames) and sets the Python path for the interpreter's start
-  (``RIDECOMFORT_PYTHONPATH``, else the building interpreter's site-packages);
+  else well-known sonames) and sets the home (the building interpreter's, never
+  the ``python3`` on PATH) and the Python path (``RIDECOMFORT_PYTHONPATH``, else
+  the building interpreter's site-packages) for the interpreter's start;
 * decodes the resource location fully (pythonfmu decodes only ``%20``);
 * returns ``fmi2Error`` for calls the FMI glue refused (the status channel of
-  ``fmus/ridecomfort_fmi.py``), which pythonfmu cannot;
-* reports every failure through the host's logger instead of crashing.
+  ``fmus/ridecomfort_fmi.py``) from the first ``fmi2DoStep`` on, which
+  pythonfmu cannot; a failed read gives NaN;
+* reports every failure through the host's logger (a failure to start on
+  stderr too) instead of crashing.
 
 ``docs/native_hosts.md`` has the details. Entry points: :func:`compile_loader`,
 :func:`python_hint`, :func:`install_into` (what ``orchestrator.builder.build_one``
@@ -116,8 +119,11 @@ def loader_binary(source: Path = SOURCE) -> bytes:
 def python_hint() -> dict:
     """What the loader needs to start this (the building) interpreter in a
     native host: ``libpython`` (path of the shared libpython, ``""`` for a
-    statically linked Python), ``version`` (``"3.11"``), ``pythonpath``
-    (its site-packages folders, where numpy is) and ``executable``."""
+    statically linked Python), ``version`` (``"3.11"``), ``home`` and
+    ``exec_home`` (``sys.base_prefix`` and ``sys.base_exec_prefix``: the
+    interpreter's home, which the loader gives it for its start instead of
+    the one it would find from the ``python3`` on PATH), ``pythonpath`` (its
+    site-packages folders, where numpy is) and ``executable``."""
     libdir = sysconfig.get_config_var("LIBDIR") or ""
     lib = ""
     for key in ("INSTSONAME", "LDLIBRARY"):
@@ -129,6 +135,8 @@ def python_hint() -> dict:
     return {
         "libpython": lib,
         "version": f"{sys.version_info.major}.{sys.version_info.minor}",
+        "home": sys.base_prefix,
+        "exec_home": sys.base_exec_prefix,
         "pythonpath": list(dict.fromkeys([paths["purelib"], paths["platlib"]])),
         "executable": sys.executable,
     }
@@ -140,6 +148,8 @@ def hint_text(hint: dict) -> str:
         "# written at build time by orchestrator/native_loader.py; read by the FMU's native loader",
         f"libpython={hint['libpython']}",
         f"version={hint['version']}",
+        f"home={hint.get('home', '')}",
+        f"exec_home={hint.get('exec_home', '')}",
         f"pythonpath={os.pathsep.join(hint['pythonpath'])}",
         f"executable={hint['executable']}",
     ]

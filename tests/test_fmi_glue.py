@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -164,8 +165,11 @@ def test_get_real_answers_every_kind_of_request_alike():
     mixed = s.get_real([outs[0], vr["seat_z"], vr["backrest_angle"], outs[1]])
     assert mixed == [every[0], 1e-3, s.get_real([vr["backrest_angle"]])[0], every[1]]
     assert not logged
-    assert s.get_real([outs[0], len(names) + 5]) == [every[0], 0.0]
+    got = s.get_real([outs[0], len(names) + 5])  # a bad reference: refused, and the instance stops
+    assert got[0] == every[0] and math.isnan(got[1])
     assert len(logged) == 1 and f"{len(names) + 5} is not a Real variable" in logged[0]
+    assert all(math.isnan(v) for v in s.get_real(outs))  # in the error state every output reads NaN
+    assert s.get_real([vr["seat_z"]]) == [1e-3]  # inputs (and parameters) keep their values
 
 
 def test_state_round_trip_through_step_size_changes():

@@ -289,8 +289,7 @@ def test_each_instance_gets_its_own_log_messages(built_fmus):
             last = FmuInstance(built_fmus["full_car"], "car")
             last.initialize()
             last.close()  # the callback registered last is gone: messages must still arrive, and not crash
-            with pytest.raises(FMICallException):  # fmi2Error through the native loader's status channel
-                occ.set(seat_z=math.nan)
+            occ.set(seat_z=math.nan)  # before the first step: refused with fmi2OK, as pythonfmu's binary does
             assert any("seat_z = nan" in m for m in occ.errors()), occ.log
             assert road.log == [] and last.log == []
             with pytest.raises(FMICallException):
@@ -390,11 +389,12 @@ def test_occupant_expected_total_mass_accepts_the_sets_own_total(built_fmus):
         inst.slave.doStep(0.0, 1e-3)
         assert inst.errors() == []
     with FmuInstance(built_fmus["occupant"], "mass_off") as inst:
-        with pytest.raises(FMICallException):  # fmi2Error (the native loader's status channel)
-            inst.initialize(expected_total_mass=total + 1e-5)  # 1e-5 kg off: above the 1e-6 kg tolerance
-        with pytest.raises(FMICallException):
-            inst.slave.doStep(0.0, 1e-3)
+        inst.initialize(expected_total_mass=total + 1e-5)  # 1e-5 kg off: above the 1e-6 kg tolerance
         assert any("expected_total_mass" in m for m in inst.errors())
+        assert all(math.isnan(v) for v in inst.get("head_az", "force_total_z"))
+        with pytest.raises(FMICallException) as exc:  # fmi2Error (the native loader's status channel)
+            inst.slave.doStep(0.0, 1e-3)
+        assert exc.value.status == 3
 
 
 def test_occupant_outputs_follow_the_current_inputs(built_fmus):
@@ -419,14 +419,44 @@ def test_default_parameter_set_is_the_project_default(built_fmus):
         assert inst.get("parameter_set") == [expected]
 
 
-def test_nan_never_reaches_the_outputs(built_fmus):
+def test_after_a_refused_input_every_output_reads_nan_and_the_read_fails(built_fmus, tmp_path):
+    """A host that ignores statuses (Ecos) must record NaN after an error,
+    never plausible numbers: after a refused NaN input every Real output
+    reads NaN and, through the native loader, each read and step returns
+    fmi2Error; parameters still read their values. The reason is logged
+    once, not once per call."""
     with FmuInstance(built_fmus["occupant"], "nan") as inst:
         inst.initialize()
         cp._run(inst, 10, 1e-3)
-        before = inst.get("head_az")
-        with contextlib.suppress(FMICallException):  # the status is another test's point
+        before = inst.get("head_az", "pelvis_az")
+        assert all(math.isfinite(v) for v in before) and any(v != 0 for v in before)
+        with pytest.raises(FMICallException) as exc:
             inst.set(seat_z=math.nan)
-        assert inst.get("head_az") == before and math.isfinite(before[0])
+        assert exc.value.status == 3
+        for _ in range(3):
+            with pytest.raises(FMICallException) as exc:
+                inst.get("head_az")
+            assert exc.value.status == 3
+        with pytest.raises(FMICallException):
+            inst.slave.doStep(0.01, 1e-3)
+        (angle,) = inst.get("backrest_angle")  # a parameter is no output: it still reads its value
+        assert math.isfinite(angle)
+        assert len(inst.errors()) == 1 and "seat_z = nan" in inst.errors()[0], inst.errors()
+    # the values themselves, without the loader (pythonfmu's binary returns fmi2OK, so FMPy hands them over)
+    from orchestrator.native_loader import remove_from
+
+    plain = remove_from(built_fmus["occupant"], tmp_path / "plain.fmu")
+    with FmuInstance(plain, "nan_plain") as inst:
+        inst.initialize()
+        cp._run(inst, 10, 1e-3)
+        assert all(math.isfinite(v) for v in inst.get(*inst.real_outputs))
+        inst.set(seat_z=math.nan)
+        with pytest.raises(FMICallException) as exc:
+            inst.slave.doStep(0.01, 1e-3)
+        assert exc.value.status == 2  # fmi2Discard: all pythonfmu's binary can say
+        outputs = inst.get(*inst.real_outputs)
+        assert len(outputs) > 50 and all(math.isnan(v) for v in outputs)
+        assert len(inst.errors()) == 1, inst.errors()
 
 
 @pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning", "ignore:invalid value:RuntimeWarning")

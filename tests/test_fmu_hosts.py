@@ -18,6 +18,7 @@ import io
 import json
 import math
 import os
+import shutil
 import stat
 import subprocess
 import sys
@@ -578,55 +579,231 @@ def test_host_matrix_rows_agree_with_the_orchestrator(built_fmus, name, tmp_path
     assert abs(ran[0]["vs_jacobi"]["head"]) > 1e-4  # Gauss-Seidel and Jacobi differ: the comparison can tell
 
 
-def test_a_value_the_fmu_refuses_is_not_silent_in_ecos(built_fmus, ecos_dir, tmp_path):
+ORDINARY_PATH = "/usr/bin:/bin"
+
+
+def _patched(ssp: Path, dest: Path, ssd=None, hint=None) -> Path:
+    """A copy of the archive ``ssp``: its SSD through ``ssd(text) -> text``,
+    and each FMU's ``resources/python_hint.txt`` lines ``key=value``
+    replaced by those of ``hint`` (a dict)."""
+    with zipfile.ZipFile(ssp) as zin, zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "SystemStructure.ssd" and ssd:
+                data = ssd(data.decode()).encode()
+            elif item.filename.endswith(".fmu") and hint:
+                buf = io.BytesIO()
+                with zipfile.ZipFile(io.BytesIO(data)) as fin, zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as fout:
+                    for member in fin.infolist():
+                        body = fin.read(member.filename)
+                        if member.filename == "resources/python_hint.txt":
+                            lines = body.decode().splitlines()
+                            keys = {ln.partition("=")[0] for ln in lines}
+                            lines = [
+                                f"{k}={hint[k]}" if k in hint else ln for ln in lines for k in [ln.partition("=")[0]]
+                            ]
+                            lines += [f"{k}={v}" for k, v in hint.items() if k not in keys]
+                            body = ("\n".join(lines) + "\n").encode()
+                        fout.writestr(member, body)
+                data = buf.getvalue()
+            zout.writestr(item, data)
+    return dest
+
+
+def _another_python3(path: str) -> str:
+    """The ``python3`` on ``path`` if it is another installation than the
+    one this test runs on (the FMUs' build), else a skip saying so."""
+    exe = shutil.which("python3", path=path)
+    if exe is None:
+        pytest.skip(f"no python3 on PATH={path}: nothing that could mislead the FMUs' interpreter")
+    r = subprocess.run([exe, "-c", "import sys; print(sys.base_prefix)"], capture_output=True, text=True, check=False)
+    if r.returncode == 0 and os.path.realpath(r.stdout.strip()) == os.path.realpath(sys.base_prefix):
+        pytest.skip(f"{exe} is the building interpreter's own installation; the test needs another one")
+    return exe
+
+
+def test_ecos_with_an_ordinary_path_runs_the_class_c_ssp_like_the_orchestrator(built_fmus, ecos_dir, tmp_path):
+    """The archive as a user exports it (``python -m orchestrator
+    export-ssp``), run by the Ecos CLI with PATH=/usr/bin:/bin, whose python3
+    (Debian's here) is another installation than the one the FMUs were built
+    with (pyenv's): the embedded interpreter took its home from that python3
+    and every FMU failed to start ("No module named 'math'"). The loader gives
+    it the build's home: head a_w within 1 % of the orchestrator's run and
+    1e-6 of its Jacobi run, nothing logged."""
+    from orchestrator import hosts
+
+    _another_python3(ORDINARY_PATH)
+    ssp = tmp_path / "class_c.ssp"
+    r = subprocess.run(
+        [sys.executable, "-m", "orchestrator", "export-ssp", "class_c_72kmh", str(ssp)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+    )
+    assert r.returncode == 0, r.stdout + r.stderr
+    sc = _scenario("class_c_72kmh", stop=2.0)
+    ecos = hosts.run_ecos(ssp, sc, workdir=ecos_dir / "path", environment={"PATH": ORDINARY_PATH})
+    assert ecos.started.startswith(f"env -i PATH={ORDINARY_PATH} ecos simulate")
+    assert "logStatusError" not in ecos.log, ecos.log[-3000:]
+    fmus = _fmus_for(sc, built_fmus)
+    gs, jac = hosts.run_fmpy(sc, fmus), hosts.run_fmpy(sc, fmus, "jacobi")
+    np.testing.assert_allclose(ecos.columns["road.zr_fl"], gs.columns["road.zr_fl"], rtol=0, atol=6e-7)  # 6 decimals
+    aw, aw_gs, aw_jac = (hosts.weighted_accelerations(sc, run) for run in (ecos, gs, jac))
+    assert aw["head"] > 0.05  # [m/s2] the class C road shakes the head
+    assert aw["head"] == pytest.approx(aw_gs["head"], rel=0.01)
+    assert aw["head"] == pytest.approx(aw_jac["head"], rel=1e-6)
+
+
+def _libpython_without_numpy(path: str):
+    """(libpython, home) of the python3 on ``path`` if it has a shared
+    libpython of this Python's version and no numpy, else a skip."""
+    exe = _another_python3(path)
+    code = (
+        "import importlib.util as u, sys, sysconfig as s; "
+        "print(s.get_config_var('LIBDIR') + '/' + (s.get_config_var('INSTSONAME') or '')); "
+        "print(sys.base_prefix); print('%d.%d' % sys.version_info[:2]); print(u.find_spec('numpy') is None)"
+    )
+    r = subprocess.run([exe, "-c", code], capture_output=True, text=True, check=False)
+    lib, home, version, no_numpy = (r.stdout.splitlines() + ["", "", "", ""])[:4]
+    if version != f"{sys.version_info.major}.{sys.version_info.minor}" or not Path(lib).is_file():
+        pytest.skip(f"{exe} is no Python {sys.version_info.major}.{sys.version_info.minor} with a shared libpython")
+    if no_numpy != "True":
+        pytest.skip(f"{exe} has numpy: it would run the FMUs")
+    return lib, home
+
+
+@pytest.mark.parametrize("case", ["no libpython", "site-packages moved away"])
+def test_ecos_on_fmus_that_cannot_start_records_nan_and_says_why(built_fmus, ecos_dir, tmp_path, case):
+    """FMUs that cannot start in Ecos: RIDECOMFORT_LIBPYTHON names no file,
+    or (another machine) the hint's Python is one without numpy and the
+    hint's site-packages is gone. Ecos had crashed (exit 139: it calls
+    fmi2GetString on the NULL instance it wraps and reads the strings) and
+    showed the reason only at --logLevel debug. Now it ends normally, the
+    reason is on stderr at its default log level, and every value it
+    records from the FMUs is NaN."""
+    from orchestrator import hosts
+    from orchestrator.ssp import export_ssp
+
+    sc = _scenario("class_c_72kmh", stop=0.05)  # 50 steps (Ecos 0.7 dies of SIGFPE below 10, FMUs or not)
+    ssp = export_ssp(sc, _fmus_for(sc, built_fmus), tmp_path / "class_c.ssp")
+    env = {"PATH": ORDINARY_PATH}
+    if case == "no libpython":
+        missing = tmp_path / "nowhere" / "libpython3.11.so.1.0"
+        env["RIDECOMFORT_LIBPYTHON"] = str(missing)
+        reasons = [f"{missing}: cannot open shared object file", "RIDECOMFORT_LIBPYTHON"]
+    else:
+        lib, home = _libpython_without_numpy(ORDINARY_PATH)
+        gone = tmp_path / "moved away" / "site-packages"
+        ssp = _patched(ssp, tmp_path / "elsewhere.ssp", hint={"libpython": lib, "home": home, "pythonpath": gone})
+        reasons = ["No module named 'numpy'", f"The site-packages recorded at build time, {gone}, does not exist"]
+    run = hosts.run_ecos(ssp, sc, workdir=ecos_dir / case.replace(" ", "_"), environment=env)
+    for reason in reasons:  # once per FMU that failed, the first of which started the interpreter
+        assert reason in run.log, run.log[-3000:]
+    assert "RidecomfortOccupant" in run.log and "RidecomfortRoad" in run.log
+    for name, values in run.columns.items():
+        assert len(values) == 51 and np.all(np.isnan(values)), (name, values[:5])
+
+
+@pytest.mark.parametrize(
+    "value, said",
+    [
+        (
+            '<ssv:Parameter name="backrest_angle"><ssv:Real value="7500.0"/></ssv:Parameter>',
+            "backrest_angle = 7500.0 deg is outside [-10.0, 60.0] deg",
+        ),
+        (
+            '<ssv:Parameter name="seat_az"><ssv:Real value="NaN"/></ssv:Parameter>',
+            "input seat_az = nan is not a finite number",
+        ),
+    ],
+    ids=["parameter out of range", "nan input"],
+)
+def test_a_value_the_fmu_refuses_shows_in_ecos_as_nan_and_one_line(built_fmus, ecos_dir, tmp_path, value, said):
     """The Ecos CLI (0.7) discards every FMI status its FMUs return (its
     fixed-step algorithm ignores the result of each step, and its slaves
-    turn statuses into booleans nobody reads), so no status can stop it and
-    nothing short of crashing it would. It also instantiates with
-    loggingOn = false, under which pythonfmu reports nothing. The native
-    loader then keeps the FMU's logging on and writes its errors to stderr:
-    the exported harmonic archive with the occupant's backrest angle at 7500
-    deg (range -10..60 deg) still runs to the end on zeros in Ecos, but the
-    refusal is printed, naming the parameter. The unpatched archive prints
-    no error (the same call, so the check can fail)."""
+    turn statuses into booleans nobody reads), so no status can stop it. It
+    also instantiates with loggingOn = false, under which pythonfmu reports
+    nothing. The exported harmonic archive with the occupant's backrest angle
+    at 7500 deg (range -10..60 deg), or a NaN on its seat acceleration input,
+    set through the parameter set: Ecos runs to the end, but the refusal is
+    on stderr once, naming the value, and every occupant output it records
+    is NaN (it had recorded zeros, which look like a ride on a still seat).
+    The unpatched archive logs nothing and records finite numbers."""
     import re
-    import subprocess
-    import zipfile
 
     from orchestrator import hosts
-    from orchestrator.ssp import PARAMETER_SET, export_ssp
+    from orchestrator.ssp import export_ssp
 
     sc = _scenario("harmonic_5hz", stop=0.05)
     ssp = export_ssp(sc, _fmus_for(sc, built_fmus), tmp_path / "harmonic.ssp")
-    bad = tmp_path / "harmonic_bad_angle.ssp"
-    with zipfile.ZipFile(ssp) as zin, zipfile.ZipFile(bad, "w", zipfile.ZIP_DEFLATED) as zout:
-        for item in zin.infolist():
-            data = zin.read(item.filename)
-            if item.filename == "SystemStructure.ssd":
-                text, n = re.subn(
-                    r'(<ssv:Parameter name="backrest_angle"><ssv:Real value=")[^"]+(")',
-                    r"\g<1>7500.0\g<2>",
-                    data.decode(),
-                )
-                assert n == 1, "the archive sets the backrest angle once"
-                data = text.encode()
-            zout.writestr(item, data)
-    exe = hosts.ecos_executable(ecos_dir)
+    angle = r'<ssv:Parameter name="backrest_angle"><ssv:Real value="[^"]+"[^>]*/></ssv:Parameter>'
 
-    def ecos(archive, folder):
-        work = ecos_dir / folder
-        work.mkdir(exist_ok=True)
-        args = ["simulate", "--path", str(archive), "--stopTime", "0.05", "--stepSize", "0.001", "--noParallel"]
-        return subprocess.run(
-            ["env", "-i", str(exe), *args, "--parameterSet", PARAMETER_SET],
-            capture_output=True,
-            text=True,
-            cwd=work,
-            timeout=300,
-            check=False,
-        )
+    def patch(text):
+        text, n = re.subn(angle, lambda m: value if "backrest_angle" in value else m.group(0) + value, text)
+        assert n == 1, "the archive sets the backrest angle once"
+        return text
 
-    good, refused = ecos(ssp, "quiet_ok"), ecos(bad, "quiet_refused")
-    assert good.returncode == 0 and "logStatusError" not in good.stderr, good.stderr[-2000:]
-    assert refused.returncode == 0  # Ecos does not stop: the limitation this test documents
-    assert "backrest_angle = 7500.0 deg is outside [-10.0, 60.0] deg" in refused.stderr, refused.stderr[-2000:]
+    bad = _patched(ssp, tmp_path / "harmonic_refused.ssp", ssd=patch)
+    env = {"PATH": ORDINARY_PATH}
+    good = hosts.run_ecos(ssp, sc, workdir=ecos_dir / "quiet_ok", environment=env)
+    refused = hosts.run_ecos(bad, sc, workdir=ecos_dir / "quiet_refused", environment=env)
+    assert "logStatusError" not in good.log, good.log[-2000:]
+    assert all(np.all(np.isfinite(v)) for v in good.columns.values())
+    assert np.max(np.abs(good.columns["occupant.head_az"])) > 0.1  # [m/s2] the check below can fail
+    assert refused.log.count(said) == 1, refused.log[-2000:]  # the reason, once (not once per step)
+    for name in ("occupant.head_az", "occupant.pelvis_az"):
+        assert np.all(np.isnan(refused.columns[name])), refused.columns[name][:5]
+    np.testing.assert_allclose(refused.columns["road.zr_fl"], good.columns["road.zr_fl"], rtol=0, atol=0)
+
+
+_LIBCOSIM_REFUSED = textwrap.dedent(
+    """
+    import json, sys
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.ERROR)
+    fmu, angle = sys.argv[1], float(sys.argv[2])
+    ex = CosimExecution.from_step_size(1_000_000)  # 1 ms [ns]
+    occ = ex.add_local_slave(CosimLocalSlave(fmu_path=fmu, instance_name="occupant"))
+    vr = {v.name.decode(): v.reference for v in ex.slave_variables(occ)}
+    obs = CosimObserver.create_last_value()
+    ex.add_observer(obs)
+    accepted = ex.real_initial_value(occ, vr["backrest_angle"], angle)
+    steps = [bool(ex.step()) for _ in range(3)]
+    print(json.dumps({"accepted": accepted, "steps": steps, "head_az": obs.last_real_values(occ, [vr["head_az"]])}))
+    """
+)
+
+
+@pytest.mark.parametrize("angle", [18.0, 7500.0], ids=["accepted", "refused"])
+def test_libcosim_survives_a_refused_initial_value(built_fmus, tmp_path, angle):
+    """libcosim makes every call of initialisation in worker threads that
+    catch nothing: an fmi2Error there (the loader's truthful status) threw a
+    cosim::error past its C API and aborted the Python process (SIGABRT,
+    exit 134). The loader answers as pythonfmu's own binary does until the
+    first step, which libcosim does catch: the process lives, the step
+    reports the failure and the reason is in libcosim's log. Run in a
+    subprocess, where an abort cannot take the test run with it."""
+    pytest.importorskip("libcosimpy", reason="libcosimpy (OSP libcosim) is not installed: pip install libcosimpy")
+    r = subprocess.run(
+        [sys.executable, "-c", _LIBCOSIM_REFUSED, str(built_fmus["occupant"]), repr(angle)],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=300,
+        check=False,
+    )
+    assert r.returncode == 0, f"exit {r.returncode}\n{r.stdout}\n{r.stderr[-3000:]}"
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    log = r.stdout + r.stderr  # libcosim logs to stdout
+    if angle == 18.0:
+        assert out["steps"] == [True, True, True] and "logStatusError" not in log, log[-2000:]
+        assert math.isfinite(out["head_az"][0])
+    else:
+        assert out["steps"] == [False, False, False], out  # the run fails, every step
+        assert "backrest_angle = 7500.0 deg is outside [-10.0, 60.0] deg" in log, log[-2000:]
+        assert math.isnan(out["head_az"][0])  # what the observer holds: the NaN of initialisation

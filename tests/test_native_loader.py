@@ -92,6 +92,8 @@ class HostRun(NamedTuple):
     out: np.ndarray  # per step: time and outputs
     status: list  # "status CALL CODE" of the failed call
     text: str  # everything printed
+    stderr: str  # what went to stderr (the loader writes a failure to start there, whatever the host logs)
+    env: str  # "PYTHONHOME=... PYTHONPATH=..." after instantiation
 
 
 def run_host(host, fmu: Unpacked, env=None, uri=None, steps=N, nan_step=None):
@@ -119,6 +121,8 @@ def run_host(host, fmu: Unpacked, env=None, uri=None, steps=N, nan_step=None):
         np.array([[float(x) for x in ln.split()[1:]] for ln in lines if ln.startswith("out ")]),
         [ln for ln in lines if ln.startswith("status ")],
         r.stdout + r.stderr,
+        r.stderr,
+        next((ln[4:] for ln in lines if ln.startswith("env ")), ""),
     )
 
 
@@ -203,10 +207,16 @@ def test_python_hint_names_this_interpreter():
 # --- a native host, clean environment ---------------------------------------------------------------------------
 
 
-def test_native_host_runs_the_occupant_like_fmpy(host, occupant, tmp_path):
+@pytest.mark.parametrize("path", [None, "/usr/bin:/bin"], ids=["no PATH", "ordinary PATH"])
+def test_native_host_runs_the_occupant_like_fmpy(host, occupant, tmp_path, path):
+    """With no environment at all, and with an ordinary PATH whose python3
+    (Debian's here) may be another installation of the same version: the
+    interpreter gets the build's home, not one found from PATH; the
+    environment is as it was once the instance exists."""
     fmu = Unpacked(occupant, tmp_path / "fmu")
-    r = run_host(host, fmu)
+    r = run_host(host, fmu, env=None if path is None else {"PATH": path})
     assert r.rc == 0 and not r.status, r.text
+    assert r.env == "PYTHONHOME=(unset) PYTHONPATH=(unset)", r.env
     assert not [m for m in r.logs if m.startswith(("3 ", "4 "))], r.logs
     want = fmpy_reference(occupant)
     assert r.out.shape == want.shape == (N, 1 + len(OUTPUTS))
@@ -265,6 +275,8 @@ def test_missing_libpython_is_logged_and_instantiate_returns_null(host, occupant
     assert r.rc == 2 and "instantiate NULL" in r.text, r.text
     assert len(r.logs) == 1 and r.logs[0].startswith("3 logStatusError "), r.logs
     assert missing in r.logs[0] and "RIDECOMFORT_LIBPYTHON" in r.logs[0] and "Python >= 3.11" in r.logs[0]
+    # on stderr too, whatever the host does with its log (Ecos shows FMU messages at --logLevel debug only)
+    assert "logStatusError" in r.stderr and missing in r.stderr, r.stderr
 
 
 def test_unusable_hint_falls_back_or_says_why(host, occupant, tmp_path):
@@ -303,6 +315,22 @@ def test_another_python_without_numpy_is_logged(host, occupant, tmp_path, versio
         return
     assert r.rc == 2, r.text
     assert any("No module named 'numpy'" in m and f"Python {version}" in m for m in r.logs), r.logs
+
+
+def test_a_host_process_with_python_3_10_gets_advice_that_helps(host, occupant, tmp_path):
+    """A host that brings its own Python 3.10 (a Python host, or a native
+    one with that libpython preloaded): the FMU runs in that interpreter, so
+    the loader's variables cannot help; the message says to run the host
+    with Python >= 3.11 instead of pointing to them."""
+    libs = sorted(PYENV.glob("3.10*/lib/libpython3.10.so.1.0"))
+    if not libs:
+        pytest.skip(f"no Python 3.10 with a shared libpython under {PYENV}")
+    fmu = Unpacked(occupant, tmp_path / "fmu")
+    r = run_host(host, fmu, env={"LD_PRELOAD": str(libs[-1])})
+    assert r.rc == 2 and "instantiate NULL" in r.text, r.text
+    (msg,) = [m for m in r.logs if m.startswith("3 logStatusError")]
+    assert "host process's Python, which is Python 3.10" in msg and "run the host with Python 3.11 or newer" in msg
+    assert "RIDECOMFORT_PYTHONPATH" not in msg, msg  # no advice that cannot take effect
 
 
 def test_a_too_old_python_is_refused_with_the_reason(host, occupant, tmp_path):

@@ -39,6 +39,7 @@
 #define _GNU_SOURCE
 #include <dlfcn.h>
 #include <errno.h>
+#include <math.h>
 #include <pthread.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -182,6 +183,7 @@ static char g_libpython_path[4096];
 typedef struct {
     unsigned int magic;
     volatile int status; /* the status cell: 1 = the glue refused the current call */
+    int stepped;         /* fmi2DoStep called since fmi2Instantiate or fmi2Reset (see truth) */
     fmi2Component real;
     fmi2CallbackLogger logger;
     fmi2ComponentEnvironment env;
@@ -408,11 +410,71 @@ static int version_ok(const char *v) {
     return sscanf(v, "%d.%d", &major, &minor) == 2 && (major > 3 || (major == 3 && minor >= 11));
 }
 
+/* The file that holds the Python already in this process (a libpython, or a statically linked
+ * executable), for messages. */
+static void python_in_process(char *out, size_t size) {
+    Dl_info info;
+    void *sym = dlsym(RTLD_DEFAULT, "Py_IsInitialized");
+    snprintf(out, size, "%s", sym && dladdr(sym, &info) && info.dli_fname ? info.dli_fname : "linked into the host");
+}
+
+static int is_dir(const char *path) {
+    struct stat st;
+    return path && *path && stat(path, &st) == 0 && S_ISDIR(st.st_mode);
+}
+
+/* A Python installation's home (sys.base_prefix) holds lib/pythonX.Y/os.py. */
+static int python_home_ok(const char *home, const char *version) {
+    char file[4300];
+    snprintf(file, sizeof file, "%s/lib/python%s/os.py", home, version);
+    return is_file(file);
+}
+
+/* The home of the Python whose libpython is `handle`: the nearest folder above the library's own
+ * that is a Python home of that version (pyenv's <prefix>/lib/libpython3.11.so.1.0: <prefix>;
+ * Debian's /usr/lib/x86_64-linux-gnu/libpython3.11.so.1.0: /usr). Empty if none is found. */
+static void home_of_library(void *handle, const char *version, char *out, size_t size) {
+    out[0] = '\0';
+    Dl_info info;
+    void *sym = dlsym(handle, "Py_GetVersion");
+    char dir[4096];
+    if (!sym || !dladdr(sym, &info) || !info.dli_fname || !realpath(info.dli_fname, dir)) return;
+    for (char *slash = strrchr(dir, '/'); slash; slash = strrchr(dir, '/')) {
+        *slash = '\0';
+        const char *d = *dir ? dir : "/";
+        if (python_home_ok(d, version)) {
+            snprintf(out, size, "%s", d);
+            return;
+        }
+        if (!*dir) return;
+    }
+}
+
+static int same_file(const char *a, const char *b) {
+    struct stat sa, sb;
+    return a && b && *a && *b && stat(a, &sa) == 0 && stat(b, &sb) == 0 && sa.st_dev == sb.st_dev &&
+           sa.st_ino == sb.st_ino;
+}
+
 /* --- loading (under g_lock) ------------------------------------------------------------------- */
 
 /* Python for a process that has none: 0 on success, else a message in *msg. */
 static int ensure_python(const char *resources, const char *ident, Buf *msg) {
-    if (dlsym(RTLD_DEFAULT, "Py_IsInitialized") != NULL) return 0; /* the host's own (or loaded before) */
+    if (dlsym(RTLD_DEFAULT, "Py_IsInitialized") != NULL) { /* the host's own, or loaded before */
+        char v[32], where[4096];
+        python_version(NULL, v, sizeof v);
+        if (!*v || version_ok(v)) return 0;
+        python_in_process(where, sizeof where);
+        /* a loader never loads one this old: the host brought it (a Python host, or LD_PRELOAD) */
+        buf_add(msg,
+                "%s: this FMU runs Python code in the host process's Python, which is Python %s (%s); the FMU "
+                "needs Python >= 3.11 with numpy.\n"
+                "Fix: run the host with Python 3.11 or newer (e.g. FMPy installed for that Python), or, for a "
+                "native host, do not preload this libpython (the FMU then loads the Python it was built with; "
+                "RIDECOMFORT_LIBPYTHON names another).",
+                ident, v, where);
+        return -1;
+    }
     char hint[4096];
     read_hint(resources, "libpython", hint, sizeof hint);
     const char *env = getenv("RIDECOMFORT_LIBPYTHON");
@@ -531,8 +593,7 @@ static int ensure_real(const char *resources, const char *ident, Buf *msg) {
     return -1;
 }
 
-/* PYTHONPATH for the first start of an interpreter this loader loaded; returns the value set
- * (static storage) or NULL if it left the environment alone. */
+/* 1 while the interpreter this loader loaded has not been started yet. */
 static int starting_interpreter(void) {
     if (!g_libpython) return 0;
     int (*initialized)(void) = (int (*)(void))dlsym(g_libpython, "Py_IsInitialized");
@@ -551,6 +612,8 @@ static int utf8_mode_for_start(void) {
     return 1;
 }
 
+/* PYTHONPATH for the first start of an interpreter this loader loaded; returns the value set
+ * (in `used`) or NULL if it left the environment alone. */
 static const char *python_path_for_start(const char *resources, char *used, size_t size) {
     used[0] = '\0';
     if (!starting_interpreter() || getenv("PYTHONPATH")) return NULL;
@@ -567,6 +630,37 @@ static const char *python_path_for_start(const char *resources, char *used, size
         if (!*used) return NULL;
     }
     setenv("PYTHONPATH", used, 1);
+    return used;
+}
+
+/* PYTHONHOME for the first start of an interpreter this loader loaded, unless the environment has
+ * one: an embedded interpreter otherwise takes its home from the first `python3` on PATH, which
+ * may be another installation of the same version (Debian's /usr/bin/python3 in front of a pyenv
+ * build: the standard library of one, the extension modules of neither, "No module named
+ * 'math'"). The home is the build's (the hint's `home` and `exec_home`, sys.base_prefix and
+ * sys.base_exec_prefix) when the libpython is the hint's, else the one found above the libpython
+ * (home_of_library). Returns the value set (in `used`) or NULL. */
+static const char *python_home_for_start(const char *resources, char *used, size_t size) {
+    used[0] = '\0';
+    if (!starting_interpreter() || getenv("PYTHONHOME")) return NULL;
+    char v[32], lib[4096], home[4096], exec_home[4096];
+    python_version(g_libpython, v, sizeof v);
+    read_hint(resources, "libpython", lib, sizeof lib);
+    read_hint(resources, "home", home, sizeof home);
+    read_hint(resources, "exec_home", exec_home, sizeof exec_home);
+    Dl_info info;
+    void *sym = dlsym(g_libpython, "Py_GetVersion");
+    const char *loaded = sym && dladdr(sym, &info) ? info.dli_fname : NULL;
+    if (same_file(loaded, lib) && python_home_ok(home, v)) {
+        if (*exec_home && strcmp(exec_home, home) != 0 && is_dir(exec_home))
+            snprintf(used, size, "%s:%s", home, exec_home);
+        else
+            snprintf(used, size, "%s", home);
+    } else {
+        home_of_library(g_libpython, v, used, size);
+        if (!*used) return NULL; /* nothing better known than the interpreter's own search */
+    }
+    setenv("PYTHONHOME", used, 1);
     return used;
 }
 
@@ -620,6 +714,40 @@ static void diagnose_python(const char *resources, Buf *out) {
     gil_release(gil);
 }
 
+/* Why pythonfmu returned NULL, and what would fix it, into *msg. */
+static void explain_start_failure(const char *resources, const char *handed, const char *ident, const char *set_path,
+                                  const char *set_home, Buf *msg) {
+    char v[32], where[4200], hint_path[8192];
+    python_version(NULL, v, sizeof v);
+    int own = g_libpython != NULL; /* this FMU's loader loaded (and had pythonfmu start) the interpreter */
+    if (own)
+        snprintf(where, sizeof where, "%s, loaded for this FMU", g_libpython_path);
+    else {
+        python_in_process(where, sizeof where);
+        strncat(where, ", already in the process", sizeof where - strlen(where) - 1);
+    }
+    buf_add(msg, "%s: the FMU's Python code could not be started.", ident);
+    diagnose_python(handed, msg);
+    buf_add(msg, " Python %s (%s); home: %s; Python path: %s.", *v ? v : "?", where,
+            set_home ? set_home : "the interpreter's own search",
+            set_path ? set_path : "the interpreter's default (PYTHONPATH as the host has it)");
+    read_hint(resources, "pythonpath", hint_path, sizeof hint_path);
+    for (char *save = NULL, *dir = strtok_r(hint_path, ":", &save); dir; dir = strtok_r(NULL, ":", &save))
+        if (!is_dir(dir)) buf_add(msg, " The site-packages recorded at build time, %s, does not exist here.", dir);
+    if (own)
+        buf_add(msg,
+                "\nFix: the FMU needs numpy; if that is what is missing, set RIDECOMFORT_PYTHONPATH to the "
+                "site-packages folder of a Python %s that has it, or RIDECOMFORT_LIBPYTHON to the libpython of "
+                "another Python >= 3.11 with numpy.",
+                *v ? v : "3.x");
+    else
+        buf_add(msg,
+                "\nFix: this process's Python was started before this FMU (by the host, or by another FMU's "
+                "loader, whose message comes first); RIDECOMFORT_LIBPYTHON and RIDECOMFORT_PYTHONPATH act only "
+                "where the first FMU of a process starts Python. For a Python host: install numpy for that "
+                "Python (python -m pip install numpy).");
+}
+
 /* --- the status cell ------------------------------------------------------------------------- */
 
 static void attach_status_cell(Instance *in, int attach) {
@@ -631,8 +759,15 @@ static void attach_status_cell(Instance *in, int attach) {
     in->status = 0;
 }
 
+/* The status a call returns: fmi2Error when the glue refused it (the status cell is set), from the
+ * first fmi2DoStep on. Before it, a refusal returns what pythonfmu's own binary returns (fmi2OK):
+ * OSP libcosim makes every call of instantiation, initialisation and the exchange after it in
+ * worker threads that catch nothing, so an fmi2Error there throws a cosim::error past its C API and
+ * aborts the whole host process; its step catches and fails the step. The refusal is logged, the
+ * instance is in its error state (its Real outputs read NaN) and the first fmi2DoStep returns
+ * fmi2Error, so every host still stops or shows it; FMPy raises there instead of at the call. */
 static inline fmi2Status truth(Instance *in, fmi2Status s) {
-    return in->status && s < fmi2Error ? fmi2Error : s;
+    return in->status && in->stepped && s < fmi2Error ? fmi2Error : s;
 }
 
 static inline Instance *instance(fmi2Component c) {
@@ -698,8 +833,8 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
     in->name = strdup(instanceName ? instanceName : "");
 
     Buf msg = {{0}, 0};
-    char pythonpath[8192];
-    const char *set_path = NULL;
+    char pythonpath[8192], pythonhome[8300];
+    const char *set_path = NULL, *set_home = NULL;
     pthread_mutex_lock(&g_lock);
     int ok = ensure_python(resources, ident, &msg) == 0 && ensure_real(resources, ident, &msg) == 0;
     if (ok) {
@@ -715,6 +850,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
     }
     if (ok) {
         set_path = python_path_for_start(resources, pythonpath, sizeof pythonpath);
+        set_home = python_home_for_start(resources, pythonhome, sizeof pythonhome);
         const fmi2CallbackFunctions *handed_functions = functions;
         if (!loggingOn) { /* see quiet_logger */
             fmi2CallbackFunctions quiet = {quiet_logger, functions->allocateMemory, functions->freeMemory,
@@ -723,19 +859,11 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
             handed_functions = &in->quiet;
         }
         in->real = R.fmi2Instantiate(instanceName, fmuType, fmuGUID, handed, handed_functions, visible, 1);
-        if (set_path) unsetenv("PYTHONPATH"); /* read by the interpreter's start, which is over */
+        /* read by the interpreter's start, which is over: the host's environment as it was */
+        if (set_path) unsetenv("PYTHONPATH");
+        if (set_home) unsetenv("PYTHONHOME");
         if (!in->real) {
-            char v[32];
-            python_version(g_libpython, v, sizeof v);
-            buf_add(&msg, "%s: the FMU's Python code could not be started.", ident);
-            diagnose_python(handed, &msg);
-            buf_add(&msg,
-                    " Python %s from %s; Python path: %s.\n"
-                    "Fix: the FMU needs numpy; if that is what is missing, set RIDECOMFORT_PYTHONPATH to the "
-                    "site-packages folder of a Python %s that has it, or RIDECOMFORT_LIBPYTHON to the libpython "
-                    "of another Python >= 3.11 with numpy.",
-                    *v ? v : "?", g_libpython ? g_libpython_path : "the host process's own",
-                    set_path ? set_path : "the interpreter's default (PYTHONPATH as the host has it)", *v ? v : "3.x");
+            explain_start_failure(resources, handed, ident, set_path, set_home, &msg);
             ok = 0;
         }
     }
@@ -743,6 +871,10 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
     free(resources);
     free(handed);
     if (!ok) {
+        /* on stderr too, whatever the host's logging: a host may show FMU messages only when asked
+         * (Ecos: at --logLevel debug), and an FMU that does not start must never go unnoticed */
+        fprintf(stderr, "[%s] logStatusError: %s\n", instanceName ? instanceName : "", msg.text);
+        fflush(stderr);
         say(logger, env, instanceName, fmi2Error, "%s", msg.text);
         remove_link_dir(in->link_dir);
         free(in->name);
@@ -792,25 +924,61 @@ EXPORT fmi2Status fmi2Reset(fmi2Component c) {
     Instance *in = instance(c);
     if (!in) return fmi2Error;
     in->status = 0;
+    in->stepped = 0;
     fmi2Status s = R.fmi2Reset(in->real);
     if (s <= fmi2Warning) attach_status_cell(in, 1); /* pythonfmu built a new Python instance */
     return s;
 }
 
+/* Values a failed read hands back: every Real NaN (a host that ignores the status then records NaN,
+ * never a plausible number), every String "" (hosts read them without looking at the status: Ecos
+ * 0.7 runs strlen on each), Integers and Booleans 0. Also what a call on no instance (an
+ * fmi2Instantiate that returned NULL, which Ecos wraps and calls on) gets. */
+static const char rc_empty[] = "";
+
+static void nan_reals(size_t n, fmi2Real value[]) {
+    if (value)
+        for (size_t i = 0; i < n; i++) value[i] = NAN;
+}
+
 EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real value[]) {
-    RC_CALL(fmi2GetReal(in->real, vr, n, value));
+    Instance *in = instance(c);
+    if (!in) {
+        nan_reals(n, value);
+        return fmi2Error;
+    }
+    in->status = 0;
+    fmi2Status s = truth(in, R.fmi2GetReal(in->real, vr, n, value));
+    if (s >= fmi2Error) nan_reals(n, value);
+    return s;
 }
 
 EXPORT fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer value[]) {
-    RC_CALL(fmi2GetInteger(in->real, vr, n, value));
+    Instance *in = instance(c);
+    if (!in) {
+        if (value) memset(value, 0, n * sizeof *value);
+        return fmi2Error;
+    }
+    in->status = 0;
+    return truth(in, R.fmi2GetInteger(in->real, vr, n, value));
 }
 
 EXPORT fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean value[]) {
-    RC_CALL(fmi2GetBoolean(in->real, vr, n, value));
+    Instance *in = instance(c);
+    if (!in) {
+        if (value) memset(value, 0, n * sizeof *value);
+        return fmi2Error;
+    }
+    in->status = 0;
+    return truth(in, R.fmi2GetBoolean(in->real, vr, n, value));
 }
 
 EXPORT fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String value[]) {
-    RC_CALL(fmi2GetString(in->real, vr, n, value));
+    for (size_t i = 0; value && i < n; i++) value[i] = rc_empty; /* valid even where the FMU writes none */
+    Instance *in = instance(c);
+    if (!in) return fmi2Error;
+    in->status = 0;
+    return truth(in, R.fmi2GetString(in->real, vr, n, value));
 }
 
 EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real value[]) {
@@ -870,6 +1038,8 @@ EXPORT fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueR
 
 EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
                              fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
+    Instance *in0 = instance(c);
+    if (in0) in0->stepped = 1; /* from here on a refusal returns fmi2Error (see truth) */
     RC_CALL(fmi2DoStep(in->real, currentCommunicationPoint, communicationStepSize, noSetFMUStatePriorToCurrentPoint));
 }
 
@@ -892,6 +1062,7 @@ EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s_,
 }
 
 EXPORT fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s_, fmi2String *value) {
+    if (value) *value = rc_empty;
     RC_CALL(fmi2GetStringStatus(in->real, s_, value));
 }
 

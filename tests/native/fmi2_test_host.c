@@ -9,7 +9,8 @@
  * OUT_VRS: comma-separated outputs read after every step. NAN_STEP: at that step the
  * displacement is set to NaN. Prints one line per logger message ("log STATUS CATEGORY
  * MESSAGE", the message formatted printf-style as a C host does), per failing call
- * ("status CALL CODE") and per step ("out T Y1 Y2 ...", %.17g). Exit 0 when every call
+ * ("status CALL CODE"), per step ("out T Y1 Y2 ...", %.17g) and, after instantiation,
+ * PYTHONHOME and PYTHONPATH as the process then has them ("env ..."). Exit 0 when every call
  * returned fmi2OK, 2 if fmi2Instantiate returned NULL, 3 if a call failed (the host stops
  * there, frees the instance and exits normally).
  */
@@ -118,6 +119,9 @@ int main(int argc, char **argv) {
         printf("instantiate NULL\n");
         return 2;
     }
+    /* what the loader left of the environment it set for the interpreter's start */
+    printf("env PYTHONHOME=%s PYTHONPATH=%s\n", getenv("PYTHONHOME") ? getenv("PYTHONHOME") : "(unset)",
+           getenv("PYTHONPATH") ? getenv("PYTHONPATH") : "(unset)");
     int rc = 0;
     double y[64];
     CHECK("fmi2SetupExperiment", fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0));
