@@ -196,9 +196,23 @@ def test_the_build_stamp_covers_the_loader(monkeypatch, tmp_path):
     assert builder.source_hash("occupant") != before
 
 
+def test_the_fmus_own_documentation_describes_the_loader(built_fmus):
+    """What each FMU says of itself (documentation/README.md, written by the
+    builder from the FMU's folder): no hand-preloaded libpython, NaN after
+    an error, and the fmi2Error of the loader (not pythonfmu's fmi2Discard
+    only)."""
+    for name in ("occupant", "road", "full_car"):
+        with zipfile.ZipFile(built_fmus[name]) as zf:
+            text = zf.read("documentation/README.md").decode()
+        assert "LD_PRELOAD" not in text and "native loader" in text, name
+        assert "NaN" in text and "fmi2Error" in text and "RIDECOMFORT_LIBPYTHON" in text, name
+
+
 def test_python_hint_names_this_interpreter():
     hint = native_loader.python_hint()
     assert hint["version"] == f"{sys.version_info.major}.{sys.version_info.minor}"
+    assert hint["home"] == sys.base_prefix and hint["exec_home"] == sys.base_exec_prefix  # not a venv's prefix
+    assert (Path(hint["home"]) / "lib" / f"python{hint['version']}" / "os.py").is_file()
     assert any((Path(p) / "numpy").is_dir() for p in hint["pythonpath"])
     if hint["libpython"]:
         assert Path(hint["libpython"]).is_file() and "libpython" in hint["libpython"]

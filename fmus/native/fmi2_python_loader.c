@@ -10,10 +10,12 @@
  *    has no Python (Py_IsInitialized is not visible), the loader dlopens a shared libpython
  *    with RTLD_GLOBAL: $RIDECOMFORT_LIBPYTHON if set (then only that one), else the one
  *    recorded at build time in resources/python_hint.txt, else the well-known sonames.
- *    For that first instantiation it also sets PYTHONPATH (unless PYTHONPATH or
- *    PYTHONHOME is set) to $RIDECOMFORT_PYTHONPATH or to the hint's site-packages, so
- *    that numpy is found, and restores the environment afterwards. A process that already
- *    has Python (FMPy, libcosimpy) gets nothing extra.
+ *    For that first instantiation it also sets PYTHONHOME (unless set) to the build's home
+ *    or the one found above the libpython, never the one the interpreter would derive from
+ *    the python3 on PATH, and PYTHONPATH (unless PYTHONPATH or PYTHONHOME is set) to
+ *    $RIDECOMFORT_PYTHONPATH or to the hint's site-packages, so that numpy is found, and
+ *    restores the environment afterwards. A process that already has Python (FMPy,
+ *    libcosimpy) gets nothing extra; one whose Python is older than 3.11 is told so.
  * 2. The resource location is decoded in full (file:///, file:/, file://localhost/,
  *    percent-encoding of any byte) and handed to pythonfmu as a plain path, the one form
  *    it reads correctly (it decodes only %20). A path it would still misread (a literal
@@ -23,14 +25,17 @@
  *    instance of the loader owns an int "status cell" whose address it gives the FMU's
  *    Python glue once per instance (fmi2SetString on the reserved value reference
  *    RC_STATUS_VR, see fmus/ridecomfort_fmi.py); the glue writes 1 into it when it refuses
- *    a call and the instance is in its error state. The loader clears the cell before and
- *    reads it after every forwarded call and returns fmi2Error then: a store and a load
- *    per call, no extra call into Python.
+ *    a call and the instance is in its error state (whose Real outputs read NaN). The
+ *    loader clears the cell before and reads it after every forwarded call and returns
+ *    fmi2Error then, from the first fmi2DoStep on (see truth: OSP libcosim aborts on an
+ *    fmi2Error before it): a store and a load per call, no extra call into Python.
  *
  * Failures never crash the host: a missing libpython, binary or numpy is reported through
- * the host's logger (category logStatusError, status fmi2Error) with what was tried and
- * how to fix it, and fmi2Instantiate returns NULL; other calls on an invalid instance
- * return fmi2Error.
+ * the host's logger (category logStatusError, status fmi2Error) and on stderr, with what
+ * was tried and how to fix it, and fmi2Instantiate returns NULL; other calls on an
+ * invalid instance return fmi2Error with NaN for every Real and "" for every String they
+ * hand back (Ecos calls on the NULL it wraps, and reads the strings), as does any failed
+ * fmi2GetReal.
  *
  * Needs only libc and libdl. Build: cc -shared -fPIC -O2 -fvisibility=hidden
  *   -Wl,-Bsymbolic -o <id>.so fmi2_python_loader.c -ldl
