@@ -31,7 +31,8 @@ crashing FMU is reported as a failure instead of taking the caller down.
 
 pythonfmu 0.7 can only return fmi2OK, fmi2Discard (a refused step) or
 fmi2Fatal (an escaped exception), so "non-OK status" means Discard or worse;
-the ridecomfort FMUs log the reason with status fmi2Error.
+the ridecomfort FMUs log the reason with status fmi2Error, and through their
+native loader return fmi2Error from the first step on.
 """
 
 from __future__ import annotations

@@ -375,3 +375,43 @@ def test_half_car_scenario_couples_and_matches_its_monolithic_reference(built_fm
     t, ref, _ = simulate_reference(sc, fm)
     for seg, v in compare(sc, res, t, ref).items():
         assert abs(v["relative_error"]) < 0.01, (seg, v)
+
+
+@pytest.mark.parametrize("loader", [True, False], ids=["native loader", "pythonfmu's binary"])
+@pytest.mark.parametrize(
+    "refused, value, said",
+    [
+        ("occupant", ("backrest_angle", 7500.0), "backrest_angle = 7500.0 deg is outside [-10.0, 60.0] deg"),
+        ("road", ("frequency", -2.0), "frequency = -2.0 Hz is outside"),
+    ],
+    ids=["set at instantiation", "refused when initialisation ends"],
+)
+def test_a_value_refused_in_initialisation_stops_the_run_there_naming_it(
+    built_fmus, tmp_path, loader, refused, value, said
+):
+    """Before the first step an FMU refuses a value with fmi2OK (pythonfmu's
+    binary always; the native loader until then, for libcosim) and its
+    outputs read NaN. The master stops at initialisation with the refusing
+    instance and its reason, not later at another instance's NaN input; the
+    upstream road and the downstream occupant both."""
+    from orchestrator.master import Link, Master
+    from orchestrator.native_loader import remove_from
+
+    paths = {"road": built_fmus["road"], "occupant": built_fmus["occupant"]}
+    if not loader:
+        paths = {n: remove_from(p, tmp_path / f"{n}_plain.fmu") for n, p in paths.items()}
+    links = [Link("road", "zr_fl", "occupant", "seat_z"), Link("road", "vr_fl", "occupant", "seat_vz")]
+    m = Master(
+        {n: str(p) for n, p in paths.items()},
+        links,
+        stop=0.01,
+        step=1e-3,
+        parameters={refused: dict([value])},
+        record=["occupant.head_az"],
+        echo=False,
+    )
+    res = m.run()
+    assert not res.complete and res.error.startswith(f"instance {refused!r}: initialisation refused a value"), res.error
+    assert said in res.error and "t = 0 s" in res.error, res.error
+    ok = Master({n: str(p) for n, p in paths.items()}, links, stop=0.01, step=1e-3, echo=False).run()
+    assert ok.complete, ok.error  # the same system without the bad value runs
