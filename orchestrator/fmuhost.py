@@ -30,6 +30,7 @@ import functools
 import shutil
 import sys
 import tempfile
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -147,6 +148,7 @@ class FmuInstance:
         self._callbacks = None
         self.initialized = False
         self.failed_status = 0  # the worst FMI status a call returned: 3 error, 4 fatal (see close)
+        self.first_error_ns = None  # time.perf_counter_ns() of the first message logged as error or worse
         if instantiate:
             try:
                 self.instantiate(logging_on)
@@ -165,6 +167,8 @@ class FmuInstance:
 
         def handler(status, category, message):
             log.append((status, category, message))
+            if status >= 3 and self.first_error_ns is None:  # which of several instances failed first
+                self.first_error_ns = time.perf_counter_ns()
             if echo and (status > 0 or echo == "all"):
                 print(f"[{name}] {status_label(status)}: {message}", file=sys.stderr)
 

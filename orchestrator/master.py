@@ -857,16 +857,17 @@ class Master:
 
 
 def _refused_in_initialisation(instances, order, t0):
-    """Raise the failure of the first instance (in ``order``) that logged an
-    error while setting up. An FMU may refuse a value there and still return
-    ``fmi2OK`` (pythonfmu's binary always does; ours until the first
-    ``fmi2DoStep``, for libcosim's sake, see docs/native_hosts.md): its
-    outputs then read NaN and the run would stop later, at another instance's
-    input, away from the reason."""
-    for name in order:
-        inst = instances[name]
-        if inst.errors():
-            raise inst.failure("initialisation", "refused a value", t0, status=3)
+    """Raise the failure of the instance that first logged an error while
+    setting up (ties: the first in ``order``). An FMU may refuse a value
+    there and still return ``fmi2OK`` (pythonfmu's binary always does; ours
+    until the first ``fmi2DoStep``, for libcosim's sake, see
+    docs/native_hosts.md): its outputs then read NaN, the instances it feeds
+    refuse those in turn, and the run would stop later, away from the
+    reason."""
+    failed = [instances[name] for name in order if instances[name].errors()]
+    if failed:
+        first = min(failed, key=lambda inst: inst.first_error_ns or 0)
+        raise first.failure("initialisation", "refused a value", t0, status=3)
 
 
 def _inside(tr, tb, rb, t0, r0, t1, r1):
