@@ -191,7 +191,7 @@ def run_ecos(ssp, sc: Scenario, record=None, workdir=None, parameter_set=None, e
 
     record = record or host_record(sc)
     with tempfile.TemporaryDirectory(prefix="rc_ecos_") as tmp:
-        work = Path(workdir or tmp)
+        work = Path(workdir or tmp).resolve()  # the command runs in it: a relative path would not resolve
         work.mkdir(parents=True, exist_ok=True)
         exe = ecos_executable(work)
         (work / "csv_config.xml").write_text(_ecos_csv_config(record))
@@ -290,7 +290,7 @@ def run_container(ssp, sc: Scenario, record=None, workdir=None) -> HostRun:
     record = record or host_record(sc)
     exe = _fmucontainer()
     with tempfile.TemporaryDirectory(prefix="rc_container_") as tmp:
-        work = Path(workdir or tmp)
+        work = Path(workdir or tmp).resolve()  # the command runs in it: a relative path would not resolve
         work.mkdir(parents=True, exist_ok=True)
         with zipfile.ZipFile(ssp) as zf:
             for n in zf.namelist():
