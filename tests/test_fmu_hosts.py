@@ -644,7 +644,7 @@ def test_ecos_with_an_ordinary_path_runs_the_class_c_ssp_like_the_orchestrator(b
     assert r.returncode == 0, r.stdout + r.stderr
     sc = _scenario("class_c_72kmh", stop=2.0)
     ecos = hosts.run_ecos(ssp, sc, workdir=ecos_dir / "path", environment={"PATH": ORDINARY_PATH})
-    assert ecos.started.startswith(f"env -i PATH={ORDINARY_PATH} ecos simulate")
+    assert ecos.started.startswith(f"env -i PATH={ORDINARY_PATH} $ECOS simulate")
     assert "logStatusError" not in ecos.log, ecos.log[-3000:]
     fmus = _fmus_for(sc, built_fmus)
     gs, jac = hosts.run_fmpy(sc, fmus), hosts.run_fmpy(sc, fmus, "jacobi")
