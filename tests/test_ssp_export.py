@@ -169,9 +169,12 @@ def _initialises(fmu: Path, parameter_set: str) -> bool:
     try:
         with FmuInstance(fmu, "occupant", echo=False) as o:
             o.initialize(parameter_set=parameter_set)
+            # a value refused in initialisation fails the first step (until then fmi2OK, for libcosim's
+            # sake: docs/native_hosts.md), and its reason is logged
+            o.slave.doStep(0.0, 1e-3)
+            return not o.errors()
     except Exception:  # noqa: BLE001 - FMPy's FMICallException and ours alike: the set was not found
         return False
-    return True
 
 
 @pytest.mark.parametrize("name", ["harmonic_5hz", "cushion_seat"])
