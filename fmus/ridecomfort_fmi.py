@@ -68,6 +68,7 @@ from ridecomfort_core.naming import default_parameter_set
 from ridecomfort_core.occupant import SEGMENTS, OccupantModel, parameters_from_mapping
 from ridecomfort_core.stepping import ExactLinearStepper, InputExtension
 from ridecomfort_core.textfiles import read_toml_file
+from ridecomfort_core.tyre import TYRE_MODELS, UnilateralTyreStepper
 from ridecomfort_core.vehicle import seat_suffixes, vehicle_from_parameters
 
 __all__ = [
@@ -76,6 +77,7 @@ __all__ = [
     "OCCUPANT_PARAMS_FOLDER",
     "SEAT_FORCE_EXTENSION",
     "SEAT_STATIC_MASS",
+    "TYRE",
     "WHEEL_WORDS",
     "AdapterSlave",
     "LinearEngine",
@@ -211,6 +213,17 @@ SEAT_STATIC_MASS = parameter(
     minimum=0.0,
 )
 
+#: the tyre model of a built-in vehicle FMU
+TYRE = parameter(
+    "tyre",
+    "String",
+    "unilateral = the tyre pushes on the road and never pulls: a wheel whose load would go negative leaves "
+    "the road and lands again (event located within the step); linear = the linear tyre, which pulls on "
+    "the road (tyre_load_<w> negative, lift_off_<w> 1) and never leaves it",
+    TYRE_MODELS[0],
+    choices=TYRE_MODELS,
+)
+
 #: the wheels of the vehicle contract in words
 WHEEL_WORDS = MappingProxyType({"fl": "front-left", "fr": "front-right", "rl": "rear-left", "rr": "rear-right"})
 _SEAT_FORCES = ("seat_force_x", "seat_force_z")
@@ -283,6 +296,7 @@ def vehicle_ports(wheels, parameters, body, wheel_words=WHEEL_WORDS, seat_words=
     ports.append(SEAT_FORCE_EXTENSION)
     ports.append(INPUT_TIMING)
     ports.append(SEAT_STATIC_MASS)
+    ports.append(TYRE)
     ports.extend(seat_outputs)
     for name, unit, _acc_unit, text in body:
         ports.append(real_out(name, unit, text))
@@ -296,15 +310,19 @@ def vehicle_ports(wheels, parameters, body, wheel_words=WHEEL_WORDS, seat_words=
     for w in wheels:
         text = (
             f"{wheel_words[w]} total tyre load: static (vehicle weight and seat_static_mass) plus dynamic, "
-            "compression positive; negative = the linear tyre pulls on the road"
+            "compression positive; 0 while the wheel is off the road (tyre = linear: negative where the tyre "
+            "pulls on the road)"
         )
         ports.append(real_out(f"tyre_load_{w}", "N", text, (f"zr_{w}", f"vr_{w}")))
     for w in wheels:
         text = (
-            f"1 while the {wheel_words[w]} total tyre load is negative (the wheel would lift off; the linear "
-            "model is then no longer physical), else 0"
+            f"1 while the {wheel_words[w]} wheel is off the road (tyre = linear: while its total tyre load is "
+            "negative, the linear tyre pulling on the road), else 0"
         )
         ports.append(real_out(f"lift_off_{w}", "1", text, (f"zr_{w}", f"vr_{w}")))
+    for w in wheels:
+        text = f"time the {wheel_words[w]} wheel has spent off the road so far (tyre = linear: always 0)"
+        ports.append(real_out(f"airborne_time_{w}", "s", text))
     return tuple(ports)
 
 
@@ -331,6 +349,7 @@ def _several_seats_ports(wheels, parameters, body, wheel_words, seat_words, seat
     ports.append(next(p for p in vehicle_ports(wheels[:1], (), ()) if p.name == "input_extension"))
     ports.append(SEAT_FORCE_EXTENSION)
     ports.append(INPUT_TIMING)
+    ports.append(TYRE)
     for k, suffix in enumerate(suffixes, 1):
         ports.append(
             SEAT_STATIC_MASS._replace(
@@ -346,7 +365,7 @@ def _several_seats_ports(wheels, parameters, body, wheel_words, seat_words, seat
     for name, _unit, acc_unit, text in body:
         ports.append(real_out(f"{name}_acc", acc_unit, f"{text.split(',')[0]}: acceleration", forces))
     for p in vehicle_ports(wheels, (), ()):
-        if p.name.startswith(("suspension_travel_", "tyre_force_", "tyre_load_", "lift_off_")):
+        if p.name.startswith(("suspension_travel_", "tyre_force_", "tyre_load_", "lift_off_", "airborne_time_")):
             ports.append(p._replace(description=p.description.replace("seat_static_mass", "the seat_static_mass_<k>")))
     return tuple(ports)
 
@@ -935,8 +954,12 @@ class LinearEngine:
     :meth:`bind`; stepping, outputs and the end-of-step input extrapolation
     are then the :class:`ExactLinearStepper`'s."""
 
-    def bind(self, ss, extension, rows, end_timing=False):
-        self.stepper = ExactLinearStepper(ss, extension, rows, end_timing=end_timing)
+    def bind(self, ss, extension, rows, end_timing=False, contacts=None):
+        """``contacts``: unilateral tyres (``ridecomfort_core.tyre.TyreContacts``), stepped with event location."""
+        if contacts is None:
+            self.stepper = ExactLinearStepper(ss, extension, rows, end_timing=end_timing)
+        else:
+            self.stepper = UnilateralTyreStepper(ss, extension, rows, contacts, end_timing=end_timing)
         self.seed = self.stepper.seed
         self.step = self.stepper.step  # step(t, h, u): no forwarding call on the hot path
 
@@ -974,6 +997,8 @@ class VehicleEngine(LinearEngine):
         outs = [p.name for p in self.PORTS if p.causality == "output"]
 
         def row(name):  # the total load and the flag start from the dynamic tyre force
+            if name.startswith("airborne_time_"):
+                return -1  # set in outputs()
             for prefix in ("tyre_load_", "lift_off_"):
                 if name.startswith(prefix):
                     return ss.output_index("tyre_force_" + name[len(prefix) :])
@@ -990,10 +1015,26 @@ class VehicleEngine(LinearEngine):
         if problem is not None:
             raise ValueError(problem)
         end = settings["input_timing"] == "end"
-        self.bind(ss, vehicle_input_extension(n_wheels, settings, n_seats), [row(n) for n in outs], end_timing=end)
         masses = [float(settings[f"seat_static_mass{s}"]) for s in seat_suffixes(n_seats)]
         static = model.static_wheel_loads(masses[0] if n_seats == 1 else masses)
+        #: unilateral (the wheels can leave the road) or linear
+        self.tyre = str(settings.get("tyre", "linear"))
+        if self.tyre not in TYRE_MODELS:
+            raise ValueError(f"tyre = {self.tyre!r} is not a tyre model; valid: {', '.join(TYRE_MODELS)}")
+        contacts = model.tyre_contacts(static) if self.tyre == "unilateral" else None
+        self.bind(
+            ss,
+            vehicle_input_extension(n_wheels, settings, n_seats),
+            [row(n) for n in outs],
+            end_timing=end,
+            contacts=contacts,
+        )
         wheels = [(i, w) for i, w in enumerate(model.wheels) if f"tyre_load_{w}" in outs]
+        self._airborne = tuple(
+            (outs.index(f"airborne_time_{w}"), outs.index(f"lift_off_{w}"), i)
+            for i, w in wheels
+            if contacts is not None and f"airborne_time_{w}" in outs
+        )
         self._loads = tuple((outs.index(f"tyre_load_{w}"), float(static[i])) for i, w in wheels)
         self._flags = tuple(
             (outs.index(f"lift_off_{w}"), outs.index(f"tyre_load_{w}"), w, float(static[i]))
@@ -1010,6 +1051,12 @@ class VehicleEngine(LinearEngine):
         y = self.stepper.outputs(u)
         for i, static in self._loads:
             y[i] += static
+        if self._airborne:  # the unilateral tyre: its own contact state, nothing to warn about
+            air, time_in_air = self.stepper.airborne, self.stepper.airborne_time
+            for i, j, c in self._airborne:
+                y[i] = float(time_in_air[c])
+                y[j] = 1.0 if air[c] else 0.0
+            return y
         for i, j, w, static in self._flags:
             tensile = y[j] < 0.0
             y[i] = 1.0 if tensile else 0.0

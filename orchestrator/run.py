@@ -261,11 +261,49 @@ def occupant_results(sc: Scenario, res: Result, fmu_paths=None) -> dict | None:
     return out
 
 
+def tyre_contact(sc: Scenario, res: Result) -> dict | None:
+    """How the vehicle's wheels kept to the road, from its recorded
+    ``airborne_time_<w>`` (the built-in vehicles' exact time off the road so
+    far): ``{"tyre", "airborne_time_s": {wheel: s}, "airborne_fraction":
+    {wheel: of the recorded time}, "first_lift_off_s": {wheel: s or None},
+    "message"}`` (``first_lift_off_s``: the first record with time in the
+    air minus that time, the exact instant where the first flight lasts
+    until that record; ``message``: ``None`` where no wheel left the road),
+    or ``None`` (no such columns: a third-party vehicle, or not recorded)."""
+    veh = sc.role("vehicle")
+    if not veh or not len(res.time):
+        return None
+    prefix = f"{veh[0]}.airborne_time_"
+    wheels = [c[len(prefix) :] for c in res.columns if c.startswith(prefix)]
+    if not wheels:
+        return None
+    duration = float(res.time[-1] - res.time[0])
+    air = {w: float(res.columns[prefix + w][-1]) for w in wheels}
+    first = {}
+    for w in wheels:
+        a = np.asarray(res.columns[prefix + w])
+        hit = np.flatnonzero(a > 0)
+        first[w] = float(res.time[hit[0]] - a[hit[0]]) if len(hit) else None
+    lifted = [w for w in wheels if air[w] > 0]
+    message = None
+    if lifted:
+        listed = ", ".join(f"{w} {air[w]:.4g} s ({100 * air[w] / duration:.3g} %)" for w in lifted)
+        message = f"wheels off the road (unilateral tyre, time in the air): {listed}"
+    return {
+        "tyre": str(sc.fmus[veh[0]].parameters.get("tyre", "unilateral")),
+        "airborne_time_s": air,
+        "airborne_fraction": {w: air[w] / duration if duration > 0 else 0.0 for w in wheels},
+        "first_lift_off_s": first,
+        "message": message,
+    }
+
+
 def tyre_lift_off(sc: Scenario, res: Result) -> dict | None:
     """The first recorded instant a vehicle's total tyre load goes tensile
-    (the linear tyre pulls on the road: results are not physical from then
-    on): ``{"time_s", "wheel", "load_n", "wheels", "message"}``, or ``None``
-    (no lift-off, or no ``<vehicle>.tyre_load_<w>`` recorded)."""
+    (only a linear tyre, ``tyre = "linear"``, pulls on the road: results are
+    not physical from then on): ``{"time_s", "wheel", "load_n", "wheels",
+    "message"}``, or ``None`` (no tension, or no ``<vehicle>.tyre_load_<w>``
+    recorded; the unilateral tyre's load is never negative)."""
     from ridecomfort_core.vehicle import tyre_lift_off as first_lift_off
 
     veh = sc.role("vehicle")
@@ -454,6 +492,7 @@ def _write_outputs(sc, res, folder, plots, input_warnings, fmu_paths=None) -> di
         "units": units,
         "iso2631": iso,
         "tyre_lift_off": tyre_lift_off(sc, res),
+        "tyre_contact": tyre_contact(sc, res),
         "data_note": data_note(sc),
         "plots": figures,
         "transmissibility": None if stht is None else stht["summary"],

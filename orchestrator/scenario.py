@@ -80,6 +80,7 @@ __all__ = [
     "BUILTIN_FMUS",
     "Scenario",
     "ScenarioError",
+    "apply_static_masses",
     "load",
     "occupant_seat_suffix",
     "seat_of",
@@ -256,6 +257,88 @@ def control_defaults(fmus: dict, step_control, coupling_iterations):
     # (a seat FMU's loop is refused with iterations: seat_loop_problems)
     if iterated and coupling_iterations > 1 and not any(e.role == "seat" for e in fmus.values()):
         _end_of_step_inputs(fmus)
+
+
+def _occupant_mass(entry, path) -> float | None:
+    """The total mass [kg] of a built-in occupant FMU entry's parameter set
+    (a shipped name or a TOML path, relative to the working folder or to the
+    scenario's), or ``None`` if it cannot be read here (the FMU then
+    refuses it with the reason)."""
+    import warnings
+
+    from ridecomfort.params import load_parameters
+
+    src = entry.parameters.get("parameter_set") or None
+    relative = isinstance(src, str) and path is not None and not Path(src).is_absolute()
+    if relative and (Path(path).parent / src).is_file() and not Path(src).is_file():
+        src = str(Path(path).parent / src)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # bounds warnings: the occupant FMU gives them
+            return float(load_parameters(src).total_mass)
+    except (ValueError, OSError, TypeError):
+        return None
+
+
+def _seat_mass(entry) -> float | None:
+    """The moving mass [kg] of a built-in seat FMU entry (seat pan, backrest
+    and suspension frame: what the seat's weight adds on its mount), or
+    ``None`` for parameters the seat FMU would refuse."""
+    from ridecomfort_core.seat import seat_model_from_parameters
+
+    try:
+        return float(seat_model_from_parameters(entry.parameters).params.moving_mass)
+    except (ValueError, TypeError):
+        return None
+
+
+def apply_static_masses(fmus: dict, path=None, given=None) -> dict:
+    """Each seat point's static payload on a built-in vehicle: the total mass
+    of every built-in occupant on it and of its seat FMU's moving parts, as
+    the vehicle's ``seat_static_mass`` (``seat_static_mass_<k>`` on seat
+    point ``k`` of a vehicle with several), so that its static tyre loads,
+    and the load at which a wheel leaves the road, include them. Set where
+    the scenario does not give the parameter itself (``given``: the
+    parameter names the scenario's document gives per vehicle instance;
+    default the vehicle's parameters as they are). Applied by :func:`parse`
+    (so an SSP export carries the values) and again where a study changes
+    an occupant's parameter set. Returns ``{vehicle: {parameter: kg}}`` as
+    set."""
+    out = {}
+    vehicles = [e for e in fmus.values() if e.role == "vehicle" and e.builtin() in BUILTIN_VEHICLES]
+    if len(vehicles) != 1:
+        return out
+    v = vehicles[0]
+    several = v.builtin() == "full_car_4seats"
+    masses = {}
+    for e in fmus.values():
+        if e.role != "occupant" or e.builtin() not in ("occupant", "occupant_supports"):
+            continue
+        if several != (e.seat_point is not None):
+            continue  # a seat point the vehicle does not have: refused elsewhere
+        key = f"seat_static_mass_{e.seat_point}" if several else "seat_static_mass"
+        m = _occupant_mass(e, path)
+        seat = _paired_seat(fmus, e)
+        if seat is not None and seat.builtin() == "seat":
+            ms = _seat_mass(seat)
+            m = None if m is None or ms is None else m + ms
+        if m is not None:
+            masses[key] = masses.get(key, 0.0) + m
+    keep = set(v.parameters) if given is None else set(given.get(v.name, ()))
+    for key, m in masses.items():
+        if key not in keep:
+            v.parameters[key] = m
+            out.setdefault(v.name, {})[key] = m
+    return out
+
+
+def _given_parameters(raw_fmus) -> dict:
+    """Per instance, the parameter names a scenario document gives."""
+    out = {}
+    for name, e in (raw_fmus or {}).items():
+        pars = e.get("parameters") if isinstance(e, dict) else None
+        out[name] = set(pars) if isinstance(pars, dict) else set()
+    return out
 
 
 def seat_loop_problems(sc) -> tuple:
@@ -661,6 +744,7 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
         if not isinstance(conns, (list, str)):
             conns = []
     control_defaults(fmus, control.get("step_control"), control.get("coupling_iterations"))
+    apply_static_masses(fmus, path, _given_parameters(fm))
     return Scenario(
         path=Path(path) if path else None,
         title=str(doc.get("title", Path(path).stem if path else "scenario")),
@@ -740,10 +824,12 @@ def default_record(fmus) -> list:
     for v in veh:
         for suffix in [f"_{k}" for k in points] or [""]:
             rec += [f"{v}.seat_az{suffix}", f"{v}.seat_ax{suffix}", f"{v}.seat_z{suffix}"]
-        # the built-in vehicles' total tyre loads: run warns when one goes tensile (lift-off)
+        # the built-in vehicles' total tyre loads and time off the road (run's summary: tyre_contact;
+        # with tyre = "linear" it warns when a load goes tensile)
         wheels = {"full_car": WHEELS, "full_car_4seats": WHEELS, "half_car": ("fl", "rl"), "quarter_car": ("fl",)}
         wheels = wheels.get(fmus[v].builtin(), ())
         rec += [f"{v}.tyre_load_{w}" for w in wheels]
+        rec += [f"{v}.airborne_time_{w}" for w in wheels]
     for r in road:
         rec += [f"{r}.zr_fl"]
     return rec

@@ -671,6 +671,8 @@ def apply_occupant_scale(sc: scn.Scenario, derived: dict, folder) -> Path | None
     if not out.exists():
         atomic_write_text(out, parameters_to_toml(params, description=f"scaled by a parameter study: {label}"))
     entry.parameters["parameter_set"] = str(out)
+    # the scaled occupant's weight on its seat point (static tyre loads), unless the scenario gives it
+    scn.apply_static_masses(sc.fmus, sc.path, scn._given_parameters((sc.raw or {}).get("fmus")))
     return out
 
 

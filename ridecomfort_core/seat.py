@@ -119,6 +119,12 @@ class SeatParameters:
             raise ParameterError(f"invalid seat parameters {self.name!r}:\n  " + "\n  ".join(problems))
 
     @property
+    def moving_mass(self) -> float:
+        """Seat pan, backrest and suspension frame together [kg]: the weight
+        the seat adds on its mount beyond the vehicle's own."""
+        return self.pan_mass + self.backrest_mass + self.frame_mass
+
+    @property
     def rigid(self) -> bool:
         return self.pan_mass == 0.0 and self.backrest_mass == 0.0
 

@@ -773,8 +773,15 @@ class VehicleModel:
         [m/s2, rad/s2]; ``suspension_travel_<w>`` [m]; ``tyre_force_<w>``
         [N]. Accelerations have direct feedthrough from the inputs.
         """
-        if self._ss is not None:
-            return self._ss
+        if self._ss is None:
+            self._ss = self._state_space(wheel_forces=False)
+        return self._ss
+
+    def _state_space(self, wheel_forces: bool) -> StateSpace:
+        """:meth:`state_space`; with ``wheel_forces`` one more input per
+        wheel after the others, ``wheel_force_<w>`` [N]: an extra upward force
+        on the wheel, which also counts in its ``tyre_force_<w>`` (the
+        unilateral tyre's correction, :meth:`tyre_contacts`)."""
         n, nw = self.n, self.nw
         M, C, K = self.M, self.C, self.K
         Minv = np.linalg.inv(M)
@@ -783,6 +790,9 @@ class VehicleModel:
         A[n:, :n] = -Minv @ K
         A[n:, n:] = -Minv @ C
         F = self.input_matrix()
+        m0 = F.shape[1]
+        if wheel_forces:
+            F = np.hstack([F, self.U.T])
         m = F.shape[1]
         B = np.zeros((2 * n, m))
         B[n:] = Minv @ F
@@ -826,12 +836,26 @@ class VehicleModel:
             d = np.zeros(m)
             d[i] = kt[i]
             d[nw + i] = ct[i]
+            if wheel_forces:
+                d[m0 + i] = 1.0
             rows_C.append(np.concatenate([-kt[i] * self.U[i], -ct[i] * self.U[i]]))
             rows_D.append(d)
             names.append(f"tyre_force_{w}")
         state_names = tuple(self.dof_names) + tuple(f"der({d})" for d in self.dof_names)
-        self._ss = StateSpace(A, B, np.array(rows_C), np.array(rows_D), self.input_names, tuple(names), state_names)
-        return self._ss
+        inputs = self.input_names + (tuple(f"wheel_force_{w}" for w in self.wheels) if wheel_forces else ())
+        return StateSpace(A, B, np.array(rows_C), np.array(rows_D), inputs, tuple(names), state_names)
+
+    def tyre_contacts(self, static_loads=None):
+        """The tyres as unilateral contacts of :meth:`state_space`
+        (:class:`~ridecomfort_core.tyre.TyreContacts`): each wheel's total
+        load is ``static_loads`` [N] (default :meth:`static_wheel_loads`
+        with no payload) plus its ``tyre_force_<w>``, and a tyre that would
+        pull (load below 0) carries none; the state space's response to an
+        extra force on each wheel is what removes it."""
+        from .tyre import TyreContacts
+
+        W = self.static_wheel_loads(np.zeros(self.n_seats)) if static_loads is None else static_loads
+        return TyreContacts.from_state_spaces(self.state_space(), self._state_space(wheel_forces=True), self.wheels, W)
 
     def frequency_response(self, f, outputs=None, inputs=None) -> np.ndarray:
         """``H(j 2 pi f)`` of shape ``(nf, n_outputs, n_inputs)``; ``f`` in Hz;

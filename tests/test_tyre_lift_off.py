@@ -51,17 +51,17 @@ def test_first_lift_off_of_a_record():
 @pytest.mark.fmu
 @pytest.mark.parametrize("fmu", ["quarter_car", "full_car"])
 def test_vehicle_fmu_load_and_flag_by_hand(built_fmus, fmu):
-    """At rest, a road drop X under wheel fl compresses the tyre by -X at once
-    (direct feedthrough, nothing has moved yet): total load = W - k_t X. With
-    X = 2 W / k_t the load is -W: flag 1 and one warning; X = W / (2 k_t)
-    leaves +W/2: flag 0."""
+    """The linear tyre (``tyre = "linear"``): at rest, a road drop X under
+    wheel fl compresses the tyre by -X at once (direct feedthrough, nothing
+    has moved yet): total load = W - k_t X. With X = 2 W / k_t the load is
+    -W: flag 1 and one warning; X = W / (2 k_t) leaves +W/2: flag 0."""
     from orchestrator import fmuhost as cp
 
     model = QuarterCar() if fmu == "quarter_car" else FullCar()
     W = model.static_wheel_loads(77.3)[0]
     kt = model.tyre_stiffness[0]
     with cp.FmuInstance(built_fmus[fmu], "lift") as inst:
-        inst.initialize(seat_static_mass=77.3)
+        inst.initialize(seat_static_mass=77.3, tyre="linear")
         inst.set(zr_fl=-W / (2 * kt))
         load, flag = inst.get("tyre_load_fl", "lift_off_fl")
         assert_allclose(load, W / 2, rtol=1e-9, atol=0)
@@ -92,11 +92,20 @@ def test_ride_study_lifted_frequencies_are_where_dynamic_exceeds_static():
     assert r["first_hz"] is not None and 5.0 < r["first_hz"] < 15.0  # around wheel hop
 
 
+_LIFT = (
+    'title = "lift-off"\n[experiment]\nstart = 0.0\nstop = 1.0\nstep = 0.001\n'
+    '[fmus.road]\nfmu = "road"\n[fmus.vehicle]\nfmu = "quarter_car"\n{vehicle}[fmus.occupant]\nfmu = "occupant"\n'
+    '[road]\nmode = "harmonic"\namplitude = 0.025\nfrequency = 12.0\n[iso2631]\ndiscard_initial = 0.5\n'
+)
+
+
 @pytest.mark.fmu
 @pytest.mark.slow
-def test_run_warns_with_first_time_and_wheel(built_fmus, tmp_path, capsys):
+def test_run_warns_with_first_time_and_wheel_with_the_linear_tyre(built_fmus, tmp_path, capsys):
     """25 mm at 12 Hz on the quarter car lifts the wheel (the ride study
-    finds lift-off from 9.2 Hz); run records and prints the first instant."""
+    finds lift-off from 9.2 Hz); with ``tyre = "linear"`` (set from the
+    scenario file) the tyre pulls on the road, and run records and prints
+    the first instant as not physical."""
     from orchestrator import cli
     from orchestrator.scenario import parse
 
@@ -109,22 +118,54 @@ def test_run_warns_with_first_time_and_wheel(built_fmus, tmp_path, capsys):
     }
     sc = parse(doc)
     assert "vehicle.tyre_load_fl" in sc.record  # recorded by default for the built-in vehicles
+    assert "vehicle.airborne_time_fl" in sc.record
     path = tmp_path / "lift.toml"
-    path.write_text(
-        'title = "lift-off"\n[experiment]\nstart = 0.0\nstop = 1.0\nstep = 0.001\n'
-        '[fmus.road]\nfmu = "road"\n[fmus.vehicle]\nfmu = "quarter_car"\n[fmus.occupant]\nfmu = "occupant"\n'
-        '[road]\nmode = "harmonic"\namplitude = 0.025\nfrequency = 12.0\n[iso2631]\ndiscard_initial = 0.5\n'
-    )
+    path.write_text(_LIFT.format(vehicle='[fmus.vehicle.parameters]\ntyre = "linear"\n'))
     out = tmp_path / "out"
     code = cli.main(["run", str(path), "--out", str(out), "--quiet"])
     assert code == 0
     summary = json.loads((out / "summary.json").read_text())
     hit = summary["tyre_lift_off"]
     assert hit["wheel"] == "fl" and 0.0 < hit["time_s"] < 1.0 and hit["load_n"] < 0
+    assert summary["tyre_contact"]["tyre"] == "linear" and summary["tyre_contact"]["airborne_time_s"] == {"fl": 0.0}
     err = capsys.readouterr().err
-    assert "warning: tyre lift-off: wheel fl at t = " in err
+    assert "warning: tyre lift-off: wheel fl at t = " in err and "not physical" in err
     # the recorded total load is negative first at that instant and never before
     data = np.genfromtxt(out / "results.csv", delimiter=",", names=True)
     load = data["vehicletyre_load_fl"]
     k = int(np.argmax(load < 0))
     assert data["time"][k] == pytest.approx(hit["time_s"]) and np.all(load[:k] >= 0)
+
+
+@pytest.mark.fmu
+@pytest.mark.slow
+def test_run_reports_time_in_the_air_with_the_unilateral_tyre(built_fmus, tmp_path, capsys):
+    """The same ride with the default tyre: the wheel leaves the road, its
+    load is never negative, no "not physical" warning, and summary.json
+    gives its time in the air (the FMU's own, event located): the time its
+    recorded load is 0 to within a record interval per flight, the first
+    lift-off just before the first record at 0."""
+    from orchestrator import cli
+
+    path = tmp_path / "lift.toml"
+    path.write_text(_LIFT.format(vehicle=""))
+    out = tmp_path / "out"
+    assert cli.main(["run", str(path), "--out", str(out), "--quiet"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    err = capsys.readouterr().err
+    assert summary["tyre_lift_off"] is None and "not physical" not in err and "tyre lift-off" not in err
+    contact = summary["tyre_contact"]
+    assert contact["tyre"] == "unilateral" and "fl" in contact["message"]
+    air = contact["airborne_time_s"]["fl"]
+    data = np.genfromtxt(out / "results.csv", delimiter=",", names=True)
+    load, t = data["vehicletyre_load_fl"], data["time"]
+    assert load.min() >= -1e-6 * load.max()  # never pulls (rounding at the located instants)
+    off = load <= 1e-6 * load.max()
+    flights = int(np.count_nonzero(np.diff(off.astype(int)) == 1))
+    assert flights >= 5  # a wheel hop per road cycle or so
+    # the load is 0 exactly while off the road: the recorded off samples times the interval match the
+    # located time in the air to one interval per flight
+    assert abs(np.count_nonzero(off) * 1e-3 - air) <= flights * 1e-3
+    first = contact["first_lift_off_s"]["fl"]
+    k = int(np.argmax(off))
+    assert t[k - 1] <= first <= t[k] + 1e-12

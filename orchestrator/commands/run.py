@@ -116,6 +116,8 @@ def _run(sc, path, args) -> int:
         print(f"warning: {w}", file=sys.stderr)
     if summary.get("tyre_lift_off"):
         print(f"warning: {summary['tyre_lift_off']['message']}", file=sys.stderr)
+    if (summary.get("tyre_contact") or {}).get("message"):
+        print(summary["tyre_contact"]["message"])
     if summary.get("occupants"):  # several occupants: each one's results and coupling error
         for name, o in summary["occupants"].items():
             print(f"occupant {name} (seat point {o['seat_point']}):")

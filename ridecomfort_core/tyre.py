@@ -1,0 +1,383 @@
+"""A tyre that can leave the road: unilateral tyre contacts of a linear
+vehicle (or of a monolithic system holding one), stepped exactly with event
+location.
+
+The linear tyre's total load on wheel ``c`` is ``L_c = W_c + F_c``, with
+``W_c`` the static load [N] and ``F_c = k_t (zr - z) + c_t (vr - v)`` the
+dynamic tyre force, compression positive. The unilateral tyre carries
+``max(0, L_c)``: the linear tyre's force where it pushes, nothing where it
+would pull. Written as the linear model plus an extra upward force on the
+wheel, that force is ``-min(0, L_c)``, so the model is piecewise linear with
+one regime per set of wheels in the air: in the air, wheel ``c`` gets
+``-L_c``, which removes its tyre spring and damper and adds the constant
+``-W_c`` (its share of the weight no longer carried by the road). The force
+``max(0, L_c)`` is continuous in the state, so the motion is unique and only
+the accelerations' rates jump at lift-off and touch-down; with no tyre
+damping (the shipped parameter sets) it is the geometric contact (the tyre
+deflection ``W_c / k_t + zr - z`` above or below zero).
+
+:class:`TyreRegimes` advances such a system over an interval exactly for
+polynomial inputs: in the regime at the start, sampled at ``checks`` equally
+spaced times; where a wheel's load changes sign (it lifts off, or touches
+down) the instant is located by regula falsi (Illinois) on the exact
+solution to ``time_tol`` [s] or a load of ``1e-9`` of the largest static
+load, and the step goes on from there in the new regime. Not seen: a flight
+or a touch of the road shorter than ``h / checks`` that begins and ends
+between two samples.
+
+:class:`UnilateralTyreStepper` is the vehicle FMUs' stepper: the linear
+:class:`~ridecomfort_core.stepping.ExactLinearStepper` while every wheel is
+on the road (its one product per step, untouched), one more product that
+gives every wheel's load at the ``checks`` sample times of the step, and
+the piecewise step where one of them is negative or a wheel is in the air.
+Where no wheel lifts, its results are the linear stepper's, bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ParameterError
+from .linear import PolynomialInputStepper, StateSpace
+from .stepping import ExactLinearStepper
+
+__all__ = ["TYRE_MODELS", "TyreContacts", "TyreRegimes", "UnilateralTyreStepper"]
+
+#: the vehicle FMUs' ``tyre`` parameter: unilateral (default, can leave the road) or linear (pulls on it)
+TYRE_MODELS = ("unilateral", "linear")
+
+
+def _shift(W, tau):
+    """Derivative coefficients about ``t0 + tau`` of the polynomial with
+    coefficients ``W`` about ``t0``."""
+    return [sum(W[i] * (tau ** (i - j) / math.factorial(i - j)) for i in range(j, len(W))) for j in range(len(W))]
+
+
+def _value_at(W, tau):
+    return sum(W[i] * (tau**i / math.factorial(i)) for i in range(len(W)))
+
+
+@dataclass(frozen=True)
+class TyreContacts:
+    """The tyres of a linear system ``x' = A x + B w``, ``y = Cy x + Dy w``
+    as unilateral contacts.
+
+    Attributes
+    ----------
+    wheels : tuple of str
+        One name per contact.
+    static_loads : ndarray (nc,)
+        ``W_c`` [N], compression positive.
+    load_x, load_w : ndarray (nc, n_states), (nc, n_inputs)
+        The dynamic tyre force ``F_c = load_x x + load_w w`` [N] of the
+        linear tyre (the total load is ``W_c + F_c``).
+    force_x, force_y : ndarray (n_states, nc), (n_outputs, nc)
+        State derivative and outputs per newton of an extra upward force on
+        each wheel (``force_y`` counts it in the tyre-force outputs).
+    """
+
+    wheels: tuple
+    static_loads: np.ndarray
+    load_x: np.ndarray
+    load_w: np.ndarray
+    force_x: np.ndarray
+    force_y: np.ndarray
+
+    def __post_init__(self):
+        W = np.asarray(self.static_loads, dtype=float)
+        if W.shape != (len(self.wheels),) or not np.all(np.isfinite(W)) or np.any(W <= 0):
+            raise ParameterError(
+                f"static tyre loads must be one positive finite force [N] per wheel {self.wheels}, got {W!r}"
+            )
+
+    @classmethod
+    def from_state_spaces(cls, ss, ss_forces, wheels, static_loads) -> TyreContacts:
+        """From a vehicle's state space ``ss`` (with ``tyre_force_<w>``
+        outputs) and the same with one extra input per wheel after the others
+        (``ss_forces``: an upward force on the wheel, counted in its tyre
+        force)."""
+        m = ss.B.shape[1]
+        if ss_forces.B.shape[1] != m + len(wheels) or not np.array_equal(ss_forces.B[:, :m], ss.B):
+            raise ParameterError("the state space with wheel forces must extend the vehicle's by one input per wheel")
+        rows = [ss.output_index(f"tyre_force_{w}") for w in wheels]
+        return cls(
+            tuple(wheels),
+            np.asarray(static_loads, dtype=float).copy(),
+            ss.Cy[rows].copy(),
+            ss.Dy[rows].copy(),
+            ss_forces.B[:, m:].copy(),
+            ss_forces.Dy[:, m:].copy(),
+        )
+
+
+class TyreRegimes:
+    """A linear system with unilateral tyre contacts (:class:`TyreContacts`),
+    advanced exactly over an interval for polynomial inputs, with the wheels
+    in the air as its discrete state (see the module docstring).
+
+    ``ss``: the system with every wheel on the road; ``degree``: of the input
+    polynomials; ``checks``, ``time_tol`` [s]: the sampling and the event
+    location."""
+
+    def __init__(self, ss: StateSpace, contacts: TyreContacts, degree: int, checks: int = 8, time_tol: float = 1e-10):
+        n, m = ss.B.shape
+        c = contacts
+        if c.load_x.shape != (len(c.wheels), n) or c.load_w.shape != (len(c.wheels), m):
+            raise ParameterError("the tyre contacts do not match the state space's states and inputs")
+        self.ss = ss
+        self.contacts = c
+        self.nc = len(c.wheels)
+        self.degree = int(degree)
+        self.checks = int(checks)
+        self.time_tol = float(time_tol)
+        self.W = np.asarray(c.static_loads, dtype=float)
+        self.load_tol = 1e-9 * float(self.W.max())
+        self._regimes = {}
+        self._steppers = {}
+
+    def regime(self, airborne) -> StateSpace:
+        """The state space of the regime with ``airborne`` (bool per wheel) in
+        the air: inputs those of ``ss`` and ``preload`` (always 1)."""
+        a = np.asarray(airborne, dtype=bool)
+        key = a.tobytes()
+        got = self._regimes.get(key)
+        if got is None:
+            ss, c = self.ss, self.contacts
+            bx, by = c.force_x[:, a], c.force_y[:, a]
+            lx, lw, W = c.load_x[a], c.load_w[a], self.W[a]
+            got = StateSpace(
+                ss.A - bx @ lx,
+                np.hstack([ss.B - bx @ lw, -(bx @ W)[:, None]]),
+                ss.Cy - by @ lx,
+                np.hstack([ss.Dy - by @ lw, -(by @ W)[:, None]]),
+                ss.input_names + ("preload",),
+                ss.output_names,
+                ss.state_names,
+            )
+            self._regimes[key] = got
+        return got
+
+    def _propagate(self, airborne, tau, x, W):
+        key = (airborne.tobytes(), tau)
+        st = self._steppers.get(key)
+        if st is None:
+            st = PolynomialInputStepper(self.regime(airborne), tau, degree=self.degree)
+            if len(self._steppers) >= 256:
+                self._steppers.clear()
+            self._steppers[key] = st
+        Wp = [np.append(W[0], 1.0)] + [np.append(w, 0.0) for w in W[1:]]
+        return st.Phi @ x + sum(G @ w for G, w in zip(st.Gammas, Wp))
+
+    def loads(self, x, w) -> np.ndarray:
+        """The linear tyre's total loads ``W + F`` [N] at state ``x`` and
+        inputs ``w``."""
+        c = self.contacts
+        return self.W + c.load_x @ x + c.load_w @ w
+
+    def _margin(self, x, W, tau, airborne):
+        """Per wheel, its load (on the road) or minus it (in the air): negative where it changes regime."""
+        L = self.loads(x, _value_at(W, tau))
+        return np.where(airborne, -L, L)
+
+    def advance(self, x, airborne, W, h):
+        """Advance the state ``x`` over ``h`` [s] from the regime ``airborne``
+        for inputs with derivative coefficients ``W`` (a list of input
+        vectors) at the start: ``(x_end, airborne_end, time_in_air,
+        events)``, ``time_in_air`` per wheel [s] within the interval,
+        ``events`` a list of ``(time from the start [s], wheel index, 1
+        lift-off | 0 touch-down)``."""
+        W = [np.asarray(w, dtype=float) for w in W]
+        air = np.array(airborne, dtype=bool)
+        x = np.asarray(x, dtype=float)
+        t0 = 0.0
+        in_air = np.zeros(self.nc)
+        events = []
+        while True:
+            rest = h - t0
+            prev, hit = 0.0, None
+            for i in range(1, self.checks + 1):
+                tau = rest if i == self.checks else rest * i / self.checks
+                xi = self._propagate(air, tau, x, W)
+                g = self._margin(xi, W, tau, air)
+                if (g < 0).any():
+                    hit = (prev, tau, xi, g)
+                    break
+                prev = tau
+            if hit is None:
+                in_air += rest * air
+                return xi, air, in_air, events
+            b, xb, gb = self._locate(air, x, W, *hit)
+            flip = gb < 0
+            in_air += b * air
+            for j in np.flatnonzero(flip):
+                events.append((t0 + b, int(j), 0 if air[j] else 1))
+            air = air ^ flip
+            x = xb
+            W = _shift(W, b)
+            t0 += b
+            if h - t0 <= self.time_tol:
+                in_air += (h - t0) * air
+                return x, air, in_air, events
+
+    def _locate(self, air, x, W, a, b, xb, gb):
+        """The first change of regime in ``(a, b]``: ``(tau, x(tau), margins)``
+        just past it (some margin negative), by Illinois regula falsi on the
+        least margin."""
+        fa = float(self._margin(self._propagate(air, a, x, W), W, a, air).min()) if a > 0 else None
+        if fa is None:
+            fa = float(self._margin(x, W, 0.0, air).min())
+        fb = float(gb.min())
+        side = 0
+        for _ in range(200):
+            if b - a <= self.time_tol or fb >= -self.load_tol:
+                break
+            c = (a * fb - b * fa) / (fb - fa) if fb != fa else 0.5 * (a + b)
+            if not a < c < b:
+                c = 0.5 * (a + b)
+            xc = self._propagate(air, c, x, W)
+            gc = self._margin(xc, W, c, air)
+            fc = float(gc.min())
+            if fc < 0:
+                b, xb, gb, fb = c, xc, gc, fc
+                if side == -1:
+                    fa *= 0.5
+                side = -1
+            else:
+                a, fa = c, fc
+                if side == 1:
+                    fb *= 0.5
+                side = 1
+        return b, xb, gb
+
+
+class UnilateralTyreStepper(ExactLinearStepper):
+    """:class:`~ridecomfort_core.stepping.ExactLinearStepper` of a vehicle
+    whose tyres can leave the road (:class:`TyreContacts`; see the module
+    docstring). ``airborne`` (bool per wheel) is the discrete state,
+    ``airborne_time`` [s] each wheel's time in the air so far, ``events``
+    the lift-offs and touch-downs so far."""
+
+    def __init__(self, ss, extension, rows, contacts: TyreContacts, end_timing=False, checks=8, time_tol=1e-10):
+        super().__init__(ss, extension, rows, end_timing=end_timing)
+        self.regimes = TyreRegimes(ss, contacts, extension.degree, checks, time_tol)
+        nc = self.regimes.nc
+        self.airborne = np.zeros(nc, dtype=bool)
+        self.airborne_time = np.zeros(nc)
+        self.events = 0
+        self._samples = {}
+        self._neg_static = -np.tile(self.regimes.W, checks)
+        self._out = {}
+        rows = list(rows)
+        self._rows = rows
+        self._S = extension.current_map()
+
+    # --- the step -------------------------------------------------------------------------------
+
+    def _key(self, t, h):
+        """``(h, h_prev)`` of the step just taken from ``t``."""
+        if self._setup_end == t + h and self._setup_key is not None:
+            return self._setup_key
+        return (h, -h if self.end_timing else h if self.ext.hermite else None)
+
+    def _slots(self):
+        n, k = self.n, self.k
+        first, second = slice(n + k, None), slice(n, n + k)
+        return (second, first) if self.end_timing else (first, second)
+
+    def _polynomial(self, key, z):
+        """The stepper inputs' derivative coefficients at the start of the
+        step from its start buffer ``z``."""
+        W, _ = self.ext.maps(*key)
+        first, second = self._slots()
+        u = np.concatenate([z[first], z[second]])
+        return [Wj @ u for Wj in W]
+
+    def _sample_matrix(self, key):
+        """Every wheel's dynamic tyre force at the ``checks`` sample times of
+        the step as one matrix over its start buffer ``[x, u_prev, u_k]``."""
+        P = self._samples.get(key)
+        if P is None:
+            h = key[0]
+            n, k = self.n, self.k
+            W, _ = self.ext.maps(*key)
+            first, second = self._slots()
+            c = self.regimes.contacts
+            blocks = []
+            for i in range(1, self.regimes.checks + 1):
+                tau = h * i / self.regimes.checks
+                st = PolynomialInputStepper(self.ss, tau, degree=self.ext.degree)
+                G = sum(Gj @ Wj for Gj, Wj in zip(st.Gammas, W))
+                w = sum(Wj * (tau**j / math.factorial(j)) for j, Wj in enumerate(W))  # inputs at tau
+                X = np.zeros((n, n + 2 * k))
+                X[:, :n] = st.Phi
+                Lw = np.zeros((len(c.wheels), n + 2 * k))
+                for blk, cols in ((slice(0, k), first), (slice(k, 2 * k), second)):
+                    X[:, cols] = G[:, blk]
+                    Lw[:, cols] = c.load_w @ w[:, blk]
+                blocks.append(c.load_x @ X + Lw)
+            P = np.vstack(blocks)
+            if len(self._samples) >= 64:
+                del self._samples[next(iter(self._samples))]
+            self._samples[key] = P
+        return P
+
+    def step(self, t, h, u):
+        nxt = super().step(t, h, u)  # the linear step (every wheel on the road)
+        z = self._alt[0]  # the step's start buffer
+        key = self._key(t, h)
+        if not self.airborne.any() and not (self._sample_matrix(key).dot(z) < self._neg_static).any():
+            return nxt
+        x, air, in_air, events = self.regimes.advance(z[: self.n], self.airborne, self._polynomial(key, z), h)
+        self._cur[4][...] = x
+        self.airborne = air
+        self.airborne_time = self.airborne_time + in_air
+        self.events += len(events)
+        return nxt
+
+    # --- outputs and state ----------------------------------------------------------------------
+
+    def outputs(self, u):
+        if not self.airborne.any():
+            return super().outputs(u)
+        key = self.airborne.tobytes()
+        got = self._out.get(key)
+        if got is None:
+            c = self.contacts
+            a = self.airborne
+            C = self.C.copy()
+            y0 = np.zeros(len(self._rows))
+            for r, j in enumerate(self._rows):
+                if j >= 0:
+                    by = c.force_y[j, a]
+                    C[r, : self.n] -= by @ c.load_x[a]
+                    C[r, self.n :] -= (by @ c.load_w[a]) @ self._S
+                    y0[r] = -(by @ self.regimes.W[a])
+            got = (C, y0)
+            self._out[key] = got
+        self._xu_x[...] = self._cur[4]
+        self._xu_u[...] = u
+        return (got[0].dot(self._xu) + got[1]).tolist()
+
+    @property
+    def contacts(self) -> TyreContacts:
+        return self.regimes.contacts
+
+    def get_state(self):
+        state = super().get_state()
+        state["airborne"] = [bool(a) for a in self.airborne]
+        state["airborne_time"] = self.airborne_time.copy()
+        state["tyre_events"] = int(self.events)
+        return state
+
+    def set_state(self, state):
+        air = state.get("airborne")
+        if air is None or len(air) != self.regimes.nc or len(state.get("airborne_time", ())) != self.regimes.nc:
+            raise ValueError(f"the FMU state lacks the {self.regimes.nc} wheels' contact states (a linear tyre's?)")
+        out = super().set_state(state)
+        self.airborne = np.array(air, dtype=bool)
+        self.airborne_time = np.array(state["airborne_time"], dtype=float)
+        self.events = int(state.get("tyre_events", 0))
+        return out
