@@ -267,6 +267,8 @@ class UnilateralTyreStepper(ExactLinearStepper):
         self.airborne = np.zeros(nc, dtype=bool)
         self.airborne_time = np.zeros(nc)
         self.events = 0
+        #: the last step's lift-offs and touch-downs: ``(time [s], wheel index, 1 lift-off | 0 touch-down)``
+        self.last_events = []
         self._samples = {}
         self._neg_static = -np.tile(self.regimes.W, checks)
         self._out = {}
@@ -328,6 +330,8 @@ class UnilateralTyreStepper(ExactLinearStepper):
         nxt = super().step(t, h, u)  # the linear step (every wheel on the road)
         z = self._alt[0]  # the step's start buffer
         key = self._key(t, h)
+        if self.last_events:
+            self.last_events = []
         if not self.airborne.any() and not (self._sample_matrix(key).dot(z) < self._neg_static).any():
             return nxt
         x, air, in_air, events = self.regimes.advance(z[: self.n], self.airborne, self._polynomial(key, z), h)
@@ -335,6 +339,7 @@ class UnilateralTyreStepper(ExactLinearStepper):
         self.airborne = air
         self.airborne_time = self.airborne_time + in_air
         self.events += len(events)
+        self.last_events = [(t + tau, j, kind) for tau, j, kind in events]
         return nxt
 
     # --- outputs and state ----------------------------------------------------------------------

@@ -1,0 +1,314 @@
+"""The unilateral tyre (ridecomfort_core.tyre): against an independent
+integration with event location (scipy ``solve_ivp`` of the vehicle's
+suspension matrices with the tyre force ``max(0, W + k_t (zr - z))`` written
+out here, restarted at every located lift-off and touch-down), bit for bit
+the linear stepper where no wheel lifts, its state round trip; in the FMUs
+and runs: the linear tyre's results where no wheel lifts (class C), time in
+the air and no "not physical" warning where they do (classes D and E), the
+occupants' weight in the static tyre loads."""
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose, assert_array_equal
+from scipy.integrate import solve_ivp
+
+from ridecomfort_core.stepping import ExactLinearStepper, InputExtension
+from ridecomfort_core.tyre import UnilateralTyreStepper
+from ridecomfort_core.vehicle import GRAVITY, SET_A, FullCar, QuarterCar
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _extension(nw):
+    """The vehicle FMUs' hermite3 road extension, seat forces held."""
+    channels = [(i, nw + i) for i in range(nw)]
+    held = [("held", 2 * nw + j) for j in range(2)]
+    return InputExtension(2 * nw + 2, channels, [(i, 0) for i in range(nw)] + [(i, 1) for i in range(nw)] + held, True)
+
+
+def _road(amplitudes, f):
+    """A sine of ``f`` [Hz] under each wheel, its own amplitude [m] each, from 0 at t = 0."""
+    w = 2 * math.pi * f
+    A = np.asarray(amplitudes, float)
+
+    def at(t):
+        return A * math.sin(w * t), A * w * math.cos(w * t)
+
+    return at
+
+
+def _stepped(model, road, h, T, W):
+    """States after every step and the located events of the unilateral stepper."""
+    ss = model.state_space()
+    nw = model.nw
+    st = UnilateralTyreStepper(ss, _extension(nw), [ss.output_index("heave")], model.tyre_contacts(W))
+    xs, events = [], []
+    u = np.zeros(2 * nw + 2)
+    for k in range(int(round(T / h))):
+        z, v = road(k * h)
+        u[:nw], u[nw : 2 * nw] = z, v
+        st.step(k * h, h, u)
+        xs.append(st.x.copy())
+        events += st.last_events
+    return np.array(xs), events, st
+
+
+def _independent(model, road, T, W, t_eval):
+    """``M q'' = -Ks q - Cs q' + U^T (max(0, W + k_t (zr - z) + c_t (vr - v)) - W)`` with the suspension
+    alone in ``Ks, Cs`` (the vehicle's matrices less the tyres), integrated by DOP853 from one located
+    event (solve_ivp's own root finding on the load of each wheel) to the next."""
+    M, K, C, U = model.M, model.K, model.C, model.U
+    kt, ct = model.tyre_stiffness, model.tyre_damping
+    Ks = K - U.T @ np.diag(kt) @ U
+    Cs = C - U.T @ np.diag(ct) @ U
+    Minv = np.linalg.inv(M)
+    n, nw = model.n, model.nw
+
+    def load(t, y):
+        zr, vr = road(t)
+        return W + kt * (zr - U @ y[:n]) + ct * (vr - U @ y[n:])
+
+    def rhs(t, y, air):
+        L = np.where(air, 0.0, load(t, y))
+        return np.concatenate([y[n:], Minv @ (-Ks @ y[:n] - Cs @ y[n:] + U.T @ (L - W))])
+
+    air = np.zeros(nw, bool)
+    t, y = 0.0, np.zeros(2 * n)
+    pieces, events = [], []
+    while t < T - 1e-12:
+        evs = []
+        for j in range(nw):
+
+            def ev(tt, yy, a, j=j):
+                return load(tt, yy)[j]
+
+            ev.terminal = True
+            ev.direction = 1 if air[j] else -1
+            evs.append(ev)
+        s = solve_ivp(
+            rhs, (t, T), y, args=(air.copy(),), events=evs, method="DOP853", rtol=1e-12, atol=1e-14, dense_output=True
+        )
+        pieces.append((t, s.t[-1], s.sol))
+        if s.status != 1:
+            break
+        j = next(j for j in range(nw) if len(s.t_events[j]))
+        t, y = float(s.t_events[j][0]), s.y_events[j][0]
+        events.append((t, j, 0 if air[j] else 1))
+        air[j] = not air[j]
+    X = np.array([next(sol for a, b, sol in pieces if a - 1e-12 <= tt <= b + 1e-12)(tt) for tt in t_eval])
+    return X, events
+
+
+@pytest.mark.parametrize(
+    "model, amplitudes, T",
+    [(QuarterCar(), [0.025], 1.0), (FullCar(), [0.025, 0.02, 0.03, 0.022], 0.5)],
+    ids=["quarter_car", "full_car"],
+)
+def test_lift_off_against_an_independent_integration_with_events(model, amplitudes, T):
+    """25 mm at 12 Hz (wheel hop; on the full car 20-30 mm, every wheel its
+    own, so body pitch and roll join in): the wheels leave the road and land
+    again every cycle. States to 1e-6 of their range, every lift-off and
+    touch-down to 1e-6 s. The step (0.5 ms) keeps the hermite3 road
+    extension's own error, which the linear tyre has as well, below that
+    (it is 3e-6 of the range at 1 ms)."""
+    h = 5e-4
+    W = model.static_wheel_loads(77.3)
+    road = _road(amplitudes, 12.0)
+    X, ev, st = _stepped(model, road, h, T, W)
+    ref, ref_ev = _independent(model, road, T, W, h * np.arange(1, len(X) + 1))
+    assert len(ref_ev) >= 6 * model.nw  # several flights of every wheel
+    assert [(j, k) for _, j, k in ev] == [(j, k) for _, j, k in ref_ev]
+    assert_allclose([t for t, _, _ in ev], [t for t, _, _ in ref_ev], rtol=0, atol=1e-6)
+    rng = ref.max(axis=0) - ref.min(axis=0)
+    assert np.all(np.abs(X - ref).max(axis=0) <= 1e-6 * rng)
+    # the time in the air: the sum of the flights between the located events
+    air = np.zeros(model.nw)
+    up = {}
+    for t, j, kind in ref_ev:
+        if kind == 1:
+            up[j] = t
+        else:
+            air[j] += t - up.pop(j)
+    for j, t in up.items():
+        air[j] += T - t
+    assert_allclose(st.airborne_time, air, rtol=0, atol=1e-6)
+
+
+def test_no_lift_off_is_the_linear_stepper_bit_for_bit():
+    """A road that never unloads a wheel (2 mm, several frequencies, seat
+    forces): every state and output of the unilateral stepper is the linear
+    stepper's, bit for bit, at a constant step and across a change of step."""
+    car = FullCar()
+    ss = car.state_space()
+    rows = [ss.output_index(n) for n in ("seat_az", "tyre_force_fl", "heave")]
+    W = car.static_wheel_loads(77.3)
+    uni = UnilateralTyreStepper(ss, _extension(4), rows, car.tyre_contacts(W))
+    lin = ExactLinearStepper(ss, _extension(4), rows)
+    rng = np.random.default_rng(3)
+    f = rng.uniform(1.0, 15.0, (3, 4))
+    t = 0.0
+    for k in range(1500):
+        h = 1e-3 if k < 1000 else 7e-4
+        w = 2 * np.pi * f
+        z = 2e-3 * np.sin(w * t).sum(axis=0) / 3
+        v = 2e-3 * (w * np.cos(w * t)).sum(axis=0) / 3
+        u = np.concatenate([z, v, [30.0 * math.sin(5 * t), -200.0 * math.sin(3 * t)]])
+        uni.step(t, h, u)
+        lin.step(t, h, u)
+        assert_array_equal(uni.x, lin.x)
+        assert uni.outputs(u) == lin.outputs(u)
+        t += h
+    assert uni.events == 0 and not uni.airborne.any()
+
+
+def test_state_round_trip_in_the_air():
+    """Saved while a wheel is off the road and restored, the next steps
+    repeat exactly (contact state and time in the air included); a linear
+    stepper's state is refused with the reason."""
+    qc = QuarterCar()
+    W = qc.static_wheel_loads(77.3)
+    road = _road([0.025], 12.0)
+    _, _, st = _stepped(qc, road, 1e-3, 0.05, W)
+    assert st.airborne.any()
+    saved = st.get_state()
+
+    def run(s):
+        out = []
+        for k in range(50, 120):
+            z, v = road(k * 1e-3)
+            s.step(k * 1e-3, 1e-3, np.array([z[0], v[0], 0.0, 0.0]))
+            out.append(np.concatenate([s.x, s.airborne_time, [s.events]]))
+        return np.array(out)
+
+    first = run(st)
+    st.set_state(saved)
+    assert_array_equal(run(st), first)
+    lin = ExactLinearStepper(qc.state_space(), _extension(1), [0])
+    with pytest.raises(ValueError, match="contact states"):
+        st.set_state(lin.get_state())
+
+
+def test_static_loads_must_be_positive():
+    from ridecomfort_core.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="static tyre loads"):
+        QuarterCar().tyre_contacts([-1.0])
+
+
+# --- FMUs and runs -------------------------------------------------------------------------------------
+
+
+def _scenario(tmp_path, name, road_class, speed_kmh, stop, tyre=None):
+    """The shipped class C ride with another road class, speed and stop time (and tyre)."""
+    text = (ROOT / "scenarios" / "class_c_72kmh.toml").read_text()
+    text = text.replace('road_class = "C"', f'road_class = "{road_class}"')
+    text = text.replace("speed_kmh = 72.0", f"speed_kmh = {speed_kmh}").replace("stop = 60.0", f"stop = {stop}")
+    text = text.replace("discard_initial = 2.0", "discard_initial = 0.0")
+    if tyre:
+        text += f'\n[fmus.vehicle.parameters]\ntyre = "{tyre}"\n'
+    path = tmp_path / f"{name}.toml"
+    path.write_text(text)
+    return path
+
+
+def _run(path, out, capsys):
+    from orchestrator import cli
+
+    assert cli.main(["run", str(path), "--out", str(out), "--quiet"]) == 0
+    err = capsys.readouterr().err
+    data = np.genfromtxt(out / "results.csv", delimiter=",", names=True)
+    return data, json.loads((out / "summary.json").read_text()), err
+
+
+@pytest.mark.fmu
+@pytest.mark.slow
+def test_class_c_is_the_linear_tyre_where_no_wheel_lifts(built_fmus, tmp_path, capsys):
+    """Class C at 72 km/h (3 s): no wheel leaves the road, and every recorded
+    column of the default (unilateral) run is the tyre = "linear" run's to
+    1e-12 of its range."""
+    uni, s_uni, _ = _run(_scenario(tmp_path, "uni", "C", 72.0, 3.0), tmp_path / "uni", capsys)
+    lin, s_lin, _ = _run(_scenario(tmp_path, "lin", "C", 72.0, 3.0, tyre="linear"), tmp_path / "lin", capsys)
+    assert s_uni["tyre_contact"]["tyre"] == "unilateral" and s_lin["tyre_contact"]["tyre"] == "linear"
+    assert set(s_uni["tyre_contact"]["airborne_time_s"].values()) == {0.0}
+    assert s_uni["tyre_contact"]["message"] is None and s_lin["tyre_lift_off"] is None
+    assert uni.dtype.names == lin.dtype.names
+    for name in uni.dtype.names:
+        scale = max(float(np.ptp(lin[name])), 1e-300)
+        assert np.abs(uni[name] - lin[name]).max() <= 1e-12 * scale, name
+
+
+@pytest.mark.fmu
+@pytest.mark.slow
+@pytest.mark.parametrize("road_class, speed, stop", [("D", 72.0, 2.0), ("E", 100.0, 1.0)])
+def test_rough_roads_report_time_in_the_air_and_no_warning(built_fmus, tmp_path, capsys, road_class, speed, stop):
+    """Class D at 72 km/h and E at 100 km/h: the linear tyre would pull on
+    the road (tyre_lift_off, "not physical"); the default tyre leaves it
+    instead: summary.json gives each wheel's time in the air, the recorded
+    loads are never negative and there is no warning."""
+    data, summary, err = _run(_scenario(tmp_path, "uni", road_class, speed, stop), tmp_path / "uni", capsys)
+    contact = summary["tyre_contact"]
+    assert summary["tyre_lift_off"] is None and "not physical" not in err and "tyre lift-off" not in err
+    air = contact["airborne_time_s"]
+    assert set(air) == {"fl", "fr", "rl", "rr"} and max(air.values()) > 0 and contact["message"]
+    loads = np.column_stack([data[f"vehicletyre_load_{w}"] for w in air])
+    assert loads.min() >= -1e-6 * loads.max()
+    _, s_lin, err_lin = _run(_scenario(tmp_path, "lin", road_class, speed, stop, "linear"), tmp_path / "lin", capsys)
+    assert s_lin["tyre_lift_off"] is not None and "not physical" in err_lin
+    # a wheel the linear tyre puts in tension is one that leaves the road
+    assert air[s_lin["tyre_lift_off"]["wheel"]] > 0
+
+
+@pytest.mark.fmu
+def test_occupants_weight_on_the_wheels(built_fmus, tmp_path):
+    """driver_and_rear_passenger: both occupants' 77.3 kg on their seat
+    points (set by the scenario, so in every vehicle FMU and SSP export):
+    at t = 0 of results.csv each front tyre carries 5640.7 N and each rear
+    4242.8 N. The axle loads are the lever rule's (independent of the
+    springs), left = right."""
+    from orchestrator import cli
+    from orchestrator.scenario import load
+
+    text = (ROOT / "scenarios" / "driver_and_rear_passenger.toml").read_text()
+    text = text.replace("stop = 60.0", "stop = 0.005").replace("discard_initial = 2.0", "discard_initial = 0.0")
+    path = tmp_path / "two.toml"
+    path.write_text(text)
+    sc = load(path)
+    m = 77.3
+    assert sc.fmus["vehicle"].parameters["seat_static_mass_1"] == pytest.approx(m, abs=1e-12)
+    assert sc.fmus["vehicle"].parameters["seat_static_mass_4"] == pytest.approx(m, abs=1e-12)
+    assert "seat_static_mass_2" not in sc.fmus["vehicle"].parameters
+    assert cli.main(["run", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    data = np.genfromtxt(tmp_path / "out" / "results.csv", delimiter=",", names=True)
+    W = {w: data[f"vehicletyre_load_{w}"][0] for w in ("fl", "fr", "rl", "rr")}
+    assert_allclose([W["fl"], W["fr"], W["rl"], W["rr"]], [5640.7, 5640.7, 4242.8, 4242.8], rtol=0, atol=0.1)
+    p = SET_A
+    a, b = p.cg_to_front_axle, p.cg_to_rear_axle
+    x_occ = (-0.10, -0.95)  # seat points 1 and 4 (docs/vehicle.md)
+    front = (p.sprung_mass * b + sum(m * (b + x) for x in x_occ)) * GRAVITY / (
+        a + b
+    ) + 2 * p.unsprung_mass_front * GRAVITY
+    total = (p.total_mass + 2 * m) * GRAVITY
+    assert_allclose(W["fl"] + W["fr"], front, rtol=0, atol=0.01)
+    assert_allclose(W["rl"] + W["rr"], total - front, rtol=0, atol=0.01)
+
+
+def test_seat_and_scenario_masses(tmp_path):
+    """A seat FMU's moving mass joins its occupant's; a value the scenario
+    gives itself is kept."""
+    from orchestrator.scenario import load
+    from ridecomfort_core.seat import seat_parameters
+
+    sc = load(ROOT / "scenarios" / "suspension_seat.toml")
+    seat = seat_parameters("suspension")
+    assert sc.fmus["vehicle"].parameters["seat_static_mass"] == pytest.approx(
+        77.3 + seat.pan_mass + seat.backrest_mass + seat.frame_mass, abs=1e-12
+    )
+    text = (ROOT / "scenarios" / "class_c_72kmh.toml").read_text()
+    text += "\n[fmus.vehicle.parameters]\nseat_static_mass = 50.0\n"
+    path = tmp_path / "given.toml"
+    path.write_text(text)
+    assert load(path).fmus["vehicle"].parameters["seat_static_mass"] == 50.0
