@@ -69,7 +69,7 @@ from ridecomfort_core.occupant import SEGMENTS, OccupantModel, parameters_from_m
 from ridecomfort_core.stepping import ExactLinearStepper, InputExtension
 from ridecomfort_core.textfiles import read_toml_file
 from ridecomfort_core.tyre import TYRE_MODELS, UnilateralTyreStepper
-from ridecomfort_core.vehicle import seat_suffixes, vehicle_from_parameters
+from ridecomfort_core.vehicle import seat_suffixes, vehicle_from_parameters, vehicle_static_loads
 
 __all__ = [
     "AUTHOR",
@@ -1015,8 +1015,7 @@ class VehicleEngine(LinearEngine):
         if problem is not None:
             raise ValueError(problem)
         end = settings["input_timing"] == "end"
-        masses = [float(settings[f"seat_static_mass{s}"]) for s in seat_suffixes(n_seats)]
-        static = model.static_wheel_loads(masses[0] if n_seats == 1 else masses)
+        static = vehicle_static_loads(model, settings)
         #: unilateral (the wheels can leave the road) or linear
         self.tyre = str(settings.get("tyre", "linear"))
         if self.tyre not in TYRE_MODELS:

@@ -24,7 +24,7 @@ from ridecomfort_core.naming import variable_name
 from ridecomfort_core.occupant import OccupantModel
 from ridecomfort_core.road import road_from_parameters
 from ridecomfort_core.seat import SeatModel, seat_model_from_parameters, seat_parameters
-from ridecomfort_core.vehicle import FMU_PARAMETER_NAMES, vehicle_from_parameters
+from ridecomfort_core.vehicle import FMU_PARAMETER_NAMES, vehicle_from_parameters, vehicle_static_loads
 
 from .fmuhost import read_variables
 from .scenario import Scenario, fmu_settings, seat_of
@@ -34,6 +34,7 @@ __all__ = [
     "coupling_errors",
     "reference_models",
     "reference_places",
+    "reference_static_loads",
     "simulate_places_reference",
     "simulate_reference",
 ]
@@ -62,6 +63,18 @@ def _road_and_vehicle(sc: Scenario, fmu_paths: dict):
             f"the monolithic reference needs a built-in vehicle ({', '.join(FMU_PARAMETER_NAMES)}), got {kind!r}"
         )
     return road, vehicle_from_parameters(kind, _settings(fmu_paths[v], sc.fmus[v].parameters))
+
+
+def reference_static_loads(sc: Scenario, fmu_paths: dict, vehicle):
+    """The static tyre loads [N] of the scenario's vehicle when its tyres are
+    unilateral (``tyre``, the FMU's default ``unilateral``: the reference
+    then lets the wheels leave the road as the FMU does), ``None`` for the
+    linear tyre."""
+    v = sc.role("vehicle")[0]
+    settings = _settings(fmu_paths[v], sc.fmus[v].parameters)
+    if str(settings.get("tyre", "linear")) != "unilateral":
+        return None
+    return vehicle_static_loads(vehicle, settings)
 
 
 def reference_models(sc: Scenario, fmu_paths: dict):
@@ -135,7 +148,7 @@ def simulate_places_reference(sc: Scenario, fmu_paths: dict, h=None, segments=("
     local += ["seat.az", "force(body.z)", "pan.az"]
     keys = [variable_name(n) for n in local[:-3]] + ["seat_az", "force_total_z", "seat_pan_az"]
     names = [f"{pl.name}/{n}" for pl in places for n in local]
-    cs = couple_places(vehicle, places)
+    cs = couple_places(vehicle, places, reference_static_loads(sc, fmu_paths, vehicle))
     t0 = _time.perf_counter()
     record_every = max(1, int(round(sc.record_every * sc.step / h)))
     t, Y = cs.simulate(
@@ -160,10 +173,11 @@ def simulate_reference(sc: Scenario, fmu_paths: dict, h=None, segments=("head", 
     h = h or sc.step
     names = [f"acc({s}.z)" for s in segments] + [f"acc({s}.x)" for s in segments] + ["seat.az", "force(total.z)"]
     keys = [variable_name(n) for n in names]
+    static = reference_static_loads(sc, fmu_paths, vehicle)
     if seat is None:
-        cs = couple(occ, vehicle)
+        cs = couple(occ, vehicle, static)
     else:  # the seat's monolithic reference: seat pan surface, floor and body force per place
-        cs = couple_places(vehicle, [Place(vehicle.T, seat, occ, "occupant")])
+        cs = couple_places(vehicle, [Place(vehicle.T, seat, occ, "occupant")], static)
         names = [f"occupant/{n}" for n in names[:-2]] + ["occupant/seat.az", "occupant/force(body.z)"]
         names.append("occupant/pan.az")
         keys.append("seat_pan_az")

@@ -20,6 +20,7 @@ for the co-simulation's accuracy.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,12 +49,17 @@ class CoupledSystem:
     ``pos(<dof>)`` of every occupant DOF, ``seat.x``, ``seat.z`` [m],
     ``seat.ax``, ``seat.az`` [m/s2], ``force(total.x)``, ``force(total.z)``
     [N] (force of the occupant on the body) and ``vehicle.<dof>`` [m or rad].
+
+    ``contacts``: the tyres as unilateral contacts
+    (:class:`~ridecomfort_core.tyre.TyreContacts`, from ``static_loads`` of
+    :func:`couple` or :func:`couple_places`), ``None``: the linear tyre.
     """
 
     ss: StateSpace
     n_vehicle: int
     n_occupant: int
     n_road: int
+    contacts: object = None
 
     def frequency_response(self, f, wheel_phase=None):
         """Complex response of every output to a harmonic road of unit
@@ -98,11 +104,12 @@ class CoupledSystem:
         Phi = st.Phi
         G0, G1, G2, G3 = st.Gammas
         zeros = np.zeros(self.n_road)
+        tyres = None if self.contacts is None else _Tyres(ss, self.contacts, h, idx)
         j = 0
         for k in range(n + 1):
             if k % record_every == 0:
                 w = np.concatenate([z[k], v[k]])
-                Y[j] = Cy @ x + Dy @ w
+                Y[j] = Cy @ x + Dy @ w if tyres is None or not tyres.air.any() else tyres.outputs(x, w)
                 j += 1
             if k == n:
                 break
@@ -110,8 +117,65 @@ class CoupledSystem:
             W1 = np.concatenate([v[k], a2[k]])
             W2 = np.concatenate([a2[k], a3[k]])
             W3 = np.concatenate([a3[k], zeros])
-            x = Phi @ x + G0 @ W0 + G1 @ W1 + G2 @ W2 + G3 @ W3
+            if tyres is None or not tyres.needed(x, (W0, W1, W2, W3)):
+                x = Phi @ x + G0 @ W0 + G1 @ W1 + G2 @ W2 + G3 @ W3
+            else:
+                x = tyres.advance(x, (W0, W1, W2, W3))
+        if tyres is not None:
+            self.airborne_time = tyres.airborne_time
+            self.tyre_events = tyres.events
         return t[rec], Y
+
+
+class _Tyres:
+    """:meth:`CoupledSystem.simulate` with unilateral tyres: every wheel's
+    load at the sample times of each step (one product), the piecewise
+    step (:class:`~ridecomfort_core.tyre.TyreRegimes`) where one of them is
+    negative or a wheel is in the air, and the outputs in the current
+    regime."""
+
+    def __init__(self, ss, contacts, h, idx):
+        from .tyre import TyreRegimes
+
+        self.regimes = TyreRegimes(ss, contacts, degree=3)
+        self.h = h
+        self.idx = idx
+        nc = self.regimes.nc
+        self.air = np.zeros(nc, dtype=bool)
+        self.airborne_time = np.zeros(nc)
+        self.events = 0
+        c = contacts
+        rows_x, rows_w = [], []
+        for i in range(1, self.regimes.checks + 1):
+            tau = h * i / self.regimes.checks
+            st = PolynomialInputStepper(ss, tau, degree=3)
+            rows_x.append(c.load_x @ st.Phi)
+            rows_w.append([c.load_x @ G + c.load_w * (tau**j / math.factorial(j)) for j, G in enumerate(st.Gammas)])
+        self.Px = np.vstack(rows_x)
+        self.Pw = [np.vstack([r[j] for r in rows_w]) for j in range(4)]
+        self.neg = -np.tile(self.regimes.W, self.regimes.checks)
+        self._out = {}
+
+    def needed(self, x, W) -> bool:
+        if self.air.any():
+            return True
+        L = self.Px @ x + sum(P @ w for P, w in zip(self.Pw, W))
+        return bool((L < self.neg).any())
+
+    def advance(self, x, W):
+        x, self.air, in_air, events = self.regimes.advance(x, self.air, W, self.h)
+        self.airborne_time = self.airborne_time + in_air
+        self.events += len(events)
+        return x
+
+    def outputs(self, x, w):
+        key = self.air.tobytes()
+        got = self._out.get(key)
+        if got is None:
+            r = self.regimes.regime(self.air)
+            got = (r.Cy[self.idx], r.Dy[self.idx, :-1], r.Dy[self.idx, -1])
+            self._out[key] = got
+        return got[0] @ x + got[1] @ w + got[2]
 
 
 def _first_order(M, K, C, Kr, Cr):
@@ -133,15 +197,20 @@ def _first_order(M, K, C, Kr, Cr):
 class _Outputs:
     """The output rows of a coupled system, collected one by one: ``add(name,
     c, d)`` a row ``y = c x + d w`` (``d`` default zero), then
-    :meth:`state_space` with the road inputs ``zr<i>``, ``vr<i>``."""
+    :meth:`state_space` with the road inputs ``zr<i>``, ``vr<i>``.
 
-    def __init__(self, nr):
+    ``nw`` > 0: the road matrices were given one more column per wheel, an
+    upward force on it (:func:`_road_matrices`), so that ``B`` and every
+    ``d`` carry them; :meth:`system` splits them off as the tyre contacts."""
+
+    def __init__(self, nr, nw=0):
         self.nr = nr
+        self.nw = nw
         self.C, self.D, self.names = [], [], []
 
     def add(self, name, c, d=None):
         self.C.append(c)
-        self.D.append(np.zeros(2 * self.nr) if d is None else d)
+        self.D.append(np.zeros(2 * (self.nr + self.nw)) if d is None else d)
         self.names.append(name)
 
     def state_space(self, A, B) -> StateSpace:
@@ -149,9 +218,57 @@ class _Outputs:
         inputs = tuple([f"zr{i}" for i in range(nr)] + [f"vr{i}" for i in range(nr)])
         return StateSpace(A, B, np.array(self.C), np.array(self.D), inputs, tuple(self.names))
 
+    def system(self, A, B, vehicle, nv, no, static_loads) -> CoupledSystem:
+        """The coupled system, with the tyres as unilateral contacts when the
+        road matrices carried the wheel forces (``static_loads`` [N] per
+        wheel)."""
+        if not self.nw:
+            return CoupledSystem(self.state_space(A, B), nv, no, self.nr)
+        from .tyre import TyreContacts
 
-def couple(occupant: OccupantModel, vehicle) -> CoupledSystem:
-    """Assemble the coupled occupant + vehicle system (see module docs)."""
+        nr, nw = self.nr, self.nw
+        base = list(range(nr)) + list(range(nr + nw, 2 * nr + nw))
+        forces = list(range(nr, nr + nw))
+        D = np.array(self.D)
+        ss = StateSpace(
+            A,
+            B[:, base],
+            np.array(self.C),
+            D[:, base],
+            tuple([f"zr{i}" for i in range(nr)] + [f"vr{i}" for i in range(nr)]),
+            tuple(self.names),
+        )
+        N = A.shape[0] // 2
+        kt, ct = (np.asarray(getattr(vehicle, a), float) for a in ("tyre_stiffness", "tyre_damping"))
+        wheel = np.argmax(np.asarray(vehicle.U, float), axis=1)  # each wheel's DOF
+        load_x = np.zeros((nw, 2 * N))
+        load_w = np.zeros((nw, 2 * nr))
+        for c in range(nw):
+            load_x[c, wheel[c]], load_x[c, N + wheel[c]] = -kt[c], -ct[c]
+            load_w[c, c], load_w[c, nr + c] = kt[c], ct[c]
+        contacts = TyreContacts(
+            tuple(getattr(vehicle, "wheels", range(nw))), static_loads, load_x, load_w, B[:, forces], D[:, forces]
+        )
+        return CoupledSystem(ss, nv, no, nr, contacts)
+
+
+def _road_matrices(vehicle, Kr, Cr, static_loads):
+    """The road input matrices, with one more column per wheel (an upward
+    force on it, no rate) when the tyres are unilateral (``static_loads``
+    given): ``(Kr, Cr, nw)``."""
+    if static_loads is None:
+        return Kr, Cr, 0
+    U = np.asarray(vehicle.U, float)
+    if U.shape[0] != Kr.shape[1]:
+        raise ModelError(f"unilateral tyres need one road input per wheel, got {Kr.shape[1]} for {U.shape[0]} wheels")
+    return np.hstack([Kr, U.T]), np.hstack([Cr, np.zeros_like(U.T)]), U.shape[0]
+
+
+def couple(occupant: OccupantModel, vehicle, static_loads=None) -> CoupledSystem:
+    """Assemble the coupled occupant + vehicle system (see module docs).
+    ``static_loads`` [N] per wheel: the tyres are unilateral (they leave the
+    road where the load would go negative, :mod:`ridecomfort_core.tyre`);
+    ``None``: linear."""
     if occupant.excitation != "platform":
         raise ModelError(
             f"occupant excitation = {occupant.excitation!r}: on a vehicle body seat pan, backrest and floor "
@@ -179,8 +296,9 @@ def couple(occupant: OccupantModel, vehicle) -> CoupledSystem:
         A[nv:, :nv] = Aqu @ ET
         A[nv:, nv:] = Aqq
     nr = Kr.shape[1]
+    Kr, Cr, nw = _road_matrices(vehicle, Kr, Cr, static_loads)
     A_, B = _first_order(M, K, C, Kr, Cr)
-    out = _Outputs(nr)
+    out = _Outputs(nr, nw)
     add = out.add
     I = np.eye(2 * N)
     for i, dn in enumerate(occupant.dof_names):
@@ -204,7 +322,7 @@ def couple(occupant: OccupantModel, vehicle) -> CoupledSystem:
         ku = S @ F.u @ ET  # (nv,)
         cu = S @ F.uv @ ET
         add(f"force(total.{ax})", np.concatenate([ku, kq, cu, cq]))
-    return CoupledSystem(out.state_space(A_, B), nv, no, nr)
+    return out.system(A_, B, vehicle, nv, no, static_loads)
 
 
 # --- seats and several occupants --------------------------------------------------------------
@@ -279,7 +397,7 @@ def seat_response(place: Place, f) -> dict:
     return {k: np.asarray(v) for k, v in out.items()}
 
 
-def couple_places(vehicle, places) -> CoupledSystem:
+def couple_places(vehicle, places, static_loads=None) -> CoupledSystem:
     """The vehicle with one or more seated occupants (:class:`Place`), each
     on its own seat point and seat, as one linear system driven by the road:
     the monolithic reference of a co-simulation with seat FMUs and several
@@ -290,7 +408,8 @@ def couple_places(vehicle, places) -> CoupledSystem:
     of every occupant DOF, ``seat.ax``, ``seat.az`` (the seat point, i.e.
     the floor) and ``pan.ax``, ``pan.az`` (the seat-pan surface) [m/s2],
     ``force(body.x)``, ``force(body.z)`` [N] (seat and occupant on the body
-    at the seat point); and ``vehicle.<dof>``."""
+    at the seat point); and ``vehicle.<dof>``. ``static_loads``: as for
+    :func:`couple` (unilateral tyres)."""
     Mv, Cv, Kv, Kr, Cr, _T = _vehicle_matrices(vehicle)
     nv = Mv.shape[0]
     mats = [place_matrices(pl) for pl in places]
@@ -313,9 +432,10 @@ def couple_places(vehicle, places) -> CoupledSystem:
         maps.append((o, P))
         o += nl
     nr = Kr.shape[1]
+    Kr, Cr, nw = _road_matrices(vehicle, Kr, Cr, static_loads)
     A_, B = _first_order(M, K, C, Kr, Cr)
     I = np.eye(2 * N)
-    out = _Outputs(nr)
+    out = _Outputs(nr, nw)
     add = out.add
 
     for pl, (Ml, Kl, Cl, Po), (o, P) in zip(places, mats, maps):
@@ -331,4 +451,4 @@ def couple_places(vehicle, places) -> CoupledSystem:
             add(f"{p}/force(body.{ax})", np.concatenate([-(Kl[-2 + r] @ P), -(Cl[-2 + r] @ P)]))
     for i, dn in enumerate(getattr(vehicle, "dof_names", None) or [f"q{i}" for i in range(nv)]):
         add(f"vehicle.{dn}", I[i])
-    return CoupledSystem(out.state_space(A_, B), nv, N - nv, nr)
+    return out.system(A_, B, vehicle, nv, N - nv, static_loads)

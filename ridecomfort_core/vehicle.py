@@ -82,6 +82,7 @@ __all__ = [
     "vehicle_from_parameters",
     "vehicle_input_names",
     "vehicle_optional_outputs",
+    "vehicle_static_loads",
 ]
 
 GRAVITY = 9.81  # [m/s2] as used by the SET_A source (16975 N / 9.81)
@@ -600,6 +601,15 @@ def vehicle_from_parameters(kind: str, values) -> VehicleModel:
     }[kind]
     params = cls(**{f: float(values[n]) for f, n in names.items()}, name="FMU", source=f"{kind} FMU parameters")
     return model(params)
+
+
+def vehicle_static_loads(model: VehicleModel, values) -> np.ndarray:
+    """Each wheel's static tyre load [N] of a built-in vehicle FMU's
+    parameter values (``seat_static_mass`` [kg], or ``seat_static_mass_<k>``
+    per seat point): the one reading for the FMU and the monolithic
+    reference."""
+    masses = [float(values.get(f"seat_static_mass{s}", 0.0)) for s in seat_suffixes(model.n_seats)]
+    return model.static_wheel_loads(masses[0] if model.n_seats == 1 else masses)
 
 
 def seat_suffixes(n_seats: int = 1) -> tuple:

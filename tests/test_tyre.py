@@ -312,3 +312,77 @@ def test_seat_and_scenario_masses(tmp_path):
     path = tmp_path / "given.toml"
     path.write_text(text)
     assert load(path).fmus["vehicle"].parameters["seat_static_mass"] == 50.0
+
+
+def test_coupled_reference_without_lift_off_is_the_linear_one():
+    """The monolithic reference with unilateral tyres (couple with static
+    loads) is the linear one, bit for bit, on a road that unloads no wheel."""
+    from ridecomfort.params import load_parameters
+    from ridecomfort_core.coupled import couple
+    from ridecomfort_core.occupant import OccupantModel
+
+    occ = OccupantModel(load_parameters(None))
+    car = FullCar()
+
+    class Road:
+        def evaluate(self, t):
+            w = 2 * np.pi * np.array([1.3, 4.1, 7.7, 11.0])
+            return 2e-3 * np.sin(np.outer(t, w)), 2e-3 * w * np.cos(np.outer(t, w))
+
+    lin = couple(occ, car)
+    uni = couple(occ, car, car.static_wheel_loads(occ.params.total_mass))
+    assert uni.contacts is not None and lin.contacts is None
+    assert_array_equal(uni.ss.A, lin.ss.A)
+    assert_allclose(uni.ss.B, lin.ss.B, rtol=1e-15, atol=0)
+    out = ["acc(head.z)", "seat.az", "force(total.z)"]
+    _, Y1 = lin.simulate(Road(), 1.0, outputs=out)
+    _, Y2 = uni.simulate(Road(), 1.0, outputs=out)
+    assert_allclose(Y2, Y1, rtol=0, atol=1e-12 * np.abs(Y1).max())
+    assert uni.tyre_events == 0
+
+
+@pytest.mark.fmu
+@pytest.mark.slow
+def test_monolithic_reference_leaves_the_road_as_the_cosimulation_does(built_fmus, tmp_path):
+    """25 mm at 12 Hz on the quarter car with its passenger: the extended
+    reference (one linear system, unilateral tyre) and the co-simulation
+    agree on the wheel's time in the air (to 2 ms in 1 s) and on the
+    occupant's weighted r.m.s. (to 1 %, the co-simulation's coupling error),
+    where the linear tyre's reference would be far off."""
+    from orchestrator.reference import compare, reference_models, reference_static_loads
+    from orchestrator.run import run
+    from orchestrator.scenario import parse
+    from ridecomfort_core.coupled import couple
+
+    doc = {
+        "title": "lift-off",
+        "experiment": {"start": 0.0, "stop": 1.0, "step": 0.001},
+        "fmus": {"road": {"fmu": "road"}, "vehicle": {"fmu": "quarter_car"}, "occupant": {"fmu": "occupant"}},
+        "road": {"mode": "harmonic", "amplitude": 0.025, "frequency": 12.0},
+        "iso2631": {"discard_initial": 0.2},
+    }
+    sc = parse(doc)
+    res, summary = run(sc, tmp_path / "out", progress=False)
+    paths = {n: built_fmus[e.fmu] for n, e in sc.fmus.items()}
+    road, vehicle, occ = reference_models(sc, paths)
+    static = reference_static_loads(sc, paths, vehicle)
+    assert_allclose(static, vehicle.static_wheel_loads(77.3), rtol=1e-12)
+
+    class Road:
+        def evaluate(self, t):
+            Z, V = road.evaluate(t)
+            return np.asarray(Z)[:, :1], np.asarray(V)[:, :1]
+
+    names = ["acc(head.z)", "acc(thorax.z)", "acc(abdomen.z)", "acc(pelvis.z)"]
+    keys = ["head_az", "thorax_az", "abdomen_az", "pelvis_az"]
+    out = {}
+    for label, loads in (("unilateral", static), ("linear", None)):
+        cs = couple(occ, vehicle, loads)
+        t, Y = cs.simulate(Road(), sc.stop, h=sc.step, outputs=names)
+        out[label] = compare(sc, res, t, {k: Y[:, i] for i, k in enumerate(keys)})
+        if loads is not None:
+            air = summary["tyre_contact"]["airborne_time_s"]["fl"]
+            assert air > 0.2 and abs(cs.airborne_time[0] - air) <= 2e-3
+    for s in ("head", "thorax", "abdomen", "pelvis"):
+        assert abs(out["unilateral"][s]["relative_error"]) < 0.01
+        assert abs(out["linear"][s]["relative_error"]) > 5 * abs(out["unilateral"][s]["relative_error"])
