@@ -316,10 +316,21 @@ def output_extras(engine, n_out: int) -> tuple:
     flags = tuple(getattr(engine, "_flags", ()))
     y0 = np.array(engine.outputs(0.0, zeros), dtype=float) - np.array(stepper.outputs(zeros), dtype=float)
     indicators = []
+    unilateral = getattr(engine, "tyre", "linear") == "unilateral"
     for i, j, wheel, static in flags:
         y0[i] = 0.0
-        rest = f" N (static {static:.6g} N): the linear tyre pulls on the road, results from here on are not physical"
-        indicators.append((i, j, f"tyre lift-off: wheel {wheel}", "total tyre load", rest))
+        if unilateral:  # the C runtime steps the linear model only: it refuses to go on where a wheel lifts
+            rest = (
+                f" N (static {static:.6g} N): the wheel leaves the road, which this standalone FMU does not model "
+                "(it steps the tyre in contact only); run with the pythonfmu vehicle FMU, or export with "
+                "tyre = 'linear' for the linear tyre"
+            )
+            indicators.append((i, j, f"tyre lift-off: wheel {wheel}", "total tyre load", rest, 1))
+        else:
+            rest = (
+                f" N (static {static:.6g} N): the linear tyre pulls on the road, results from here on are not physical"
+            )
+            indicators.append((i, j, f"tyre lift-off: wheel {wheel}", "total tyre load", rest, 0))
     if hasattr(engine, "_lifted"):
         engine._lifted.clear()
     if y0.shape != (n_out,) or not np.all(np.isfinite(y0)):
@@ -522,10 +533,10 @@ def generate_sources(name: str, xml_bytes: bytes, settings: dict, engine, guid: 
             "/* outputs that flag another going negative */",
             "const rc_indicator RC_INDICATORS[] = {\n"
             + ",\n".join(
-                f"    {{{i}, {j}, {_c_string(what)}, {_c_string(qty)}, {_c_string(rest)}}}"
-                for i, j, what, qty, rest in indicators
+                f"    {{{i}, {j}, {_c_string(what)}, {_c_string(qty)}, {_c_string(rest)}, {fatal}}}"
+                for i, j, what, qty, rest, fatal in indicators
             )
-            + ("\n};\n" if indicators else "    {-1, -1, 0, 0, 0}\n};\n"),
+            + ("\n};\n" if indicators else "    {-1, -1, 0, 0, 0, 0}\n};\n"),
             "/* InputExtension.maps: W_j at h_prev = 1, powers of h_prev, without history (row-major) */",
             _c_doubles("RC_W_UNIT", lm["W"][0]),
             _c_chars("RC_W_POW", lm["W"][1]),

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import import_or_skip
+from fmpy.fmi1 import FMICallException
 
 from orchestrator import builder, standalone
 from orchestrator.compliance import _run, run_checks
@@ -502,14 +503,57 @@ def test_sweep_standalone_gives_the_pythonfmu_sweeps_results(built_fmus, tmp_pat
             assert abs(r["aw"] - want) <= 1e-9 * abs(want), (cid, sig)
 
 
-def test_tyre_lift_off_flags_and_warning_match_the_pythonfmu_fmu(built_fmus, standalone_fmus):
-    """A road that throws the quarter car's wheel off the ground: the static
-    load, the lift-off flag and the one warning of the pythonfmu FMU."""
+def _throw_the_wheel(path, label, **start):
+    """The quarter car on a 50 mm road sine at 12 Hz (400 steps of 1 ms):
+    ``(outputs tyre_load_fl, lift_off_fl, seat_az per step, lift-off log
+    messages with their status, doStep statuses)``."""
+    w = 2 * math.pi * 12.0
+    with FmuInstance(path, label) as inst:
+        inst.initialize(**start)
+        refs = inst.refs(["zr_fl", "vr_fl"])
+        outs = inst.refs(["tyre_load_fl", "lift_off_fl", "seat_az"])
+        rows, refused = [], None
+        for k in range(400):
+            t = k * 1e-3
+            try:
+                inst.slave.setReal(refs, [0.05 * math.sin(w * t), 0.05 * w * math.cos(w * t)])
+                inst.slave.doStep(t, 1e-3)
+                rows.append(inst.slave.getReal(outs))
+            except FMICallException as exc:  # fmpy raises on an error status
+                refused = (k, exc.status)
+                break
+        return np.array(rows), [(s, m) for s, _, m in inst.log if "lift-off" in m], refused
+
+
+def test_default_unilateral_tyre_export_refuses_to_go_on_where_a_wheel_lifts(built_fmus, standalone_fmus):
+    """The default tyre leaves the road, which the standalone (linear) C
+    model does not follow: up to the first lift-off it is the pythonfmu
+    FMU's ride; there it reports an error naming the wheel, the time and
+    what to do, instead of going on with a tyre that pulls on the road."""
+    py, py_log, py_refused = _throw_the_wheel(built_fmus["quarter_car"], "py")
+    c, c_log, refused = _throw_the_wheel(standalone_fmus["quarter_car"], "c")
+    assert not py_log and py_refused is None  # the pythonfmu FMU models it: nothing to warn about
+    assert refused is not None and refused[1] == 3  # fmi2Error, at the step whose outputs pull on the road
+    k = refused[0]
+    first_off = int(np.argmax(py[:, 1] > 0))
+    assert 0 < first_off <= k  # the wheel is off the road by then in the pythonfmu FMU
+    assert _rel(py[:first_off], c[:first_off]) < 1e-9  # the same ride while the wheel is on the road
+    assert c_log and all(status == 3 for status, _ in c_log)  # the error, and its repeat on the next call
+    message = c_log[0][1]
+    assert "tyre lift-off: wheel fl at t = " in message and "tyre = 'linear'" in message
+
+
+def test_tyre_lift_off_flags_and_warning_match_the_pythonfmu_fmu(built_fmus, tmp_path):
+    """With ``tyre = "linear"`` exported: a road that throws the quarter car's
+    wheel off the ground gives the static load, the lift-off flag and the
+    one warning of the pythonfmu FMU."""
+    linear = standalone.build({tmp_path / "quarter_car.fmu": ("quarter_car", {"tyre": "linear"})})
+    c_path = next(iter(linear.values()))
     w = 2 * math.pi * 12.0
     got, warns = {}, {}
-    for label, path in (("py", built_fmus["quarter_car"]), ("c", standalone_fmus["quarter_car"])):
+    for label, path, start in (("py", built_fmus["quarter_car"], {"tyre": "linear"}), ("c", c_path, {})):
         with FmuInstance(path, label) as inst:
-            inst.initialize()
+            inst.initialize(**start)
             refs = inst.refs(["zr_fl", "vr_fl"])
             outs = inst.refs(["tyre_load_fl", "lift_off_fl", "seat_az"])
             rows = []

@@ -642,6 +642,19 @@ static double affine_row(const rc_instance *c, int slot) {
     for (j = 0; j < RC_N + RC_K; j++) y += row[j] * c->xu[j];
     return y + RC_Y0[slot];
 }
+
+/* indicator k's source went negative (value v) for the first time: a warning, or for a fatal one
+   (a tyre that leaves the road, which this linear export cannot follow) an error */
+static void indicator_fired(rc_instance *c, int k, double v) {
+    const rc_indicator *ind = &RC_INDICATORS[k];
+    char msg[RC_MSG];
+    c->lifted[k] = 1;
+    snprintf(msg, sizeof msg, "%s at t = %.6g s, %s %.6g%s", ind->what, c->d.time, ind->quantity, v, ind->rest);
+    if (ind->fatal)
+        rc_fail(c, msg);
+    else
+        rc_log(c, fmi2Warning, "logStatusWarning", "%s", msg);
+}
 #endif
 
 /* output row `slot` (port order) at the instance's time */
@@ -655,13 +668,8 @@ static double output_value(rc_instance *c, int slot) {
             build_xu(c);
             c->y_valid = 1;
             for (k = 0; k < RC_N_INDICATORS; k++) { /* the outputs' warnings, as the Python engine gives them */
-                const rc_indicator *ind = &RC_INDICATORS[k];
-                double v = affine_row(c, ind->src);
-                if (v < 0.0 && !c->lifted[k]) {
-                    c->lifted[k] = 1;
-                    rc_log(c, fmi2Warning, "logStatusWarning", "%s at t = %.6g s, %s %.6g%s", ind->what, c->d.time,
-                           ind->quantity, v, ind->rest);
-                }
+                double v = affine_row(c, RC_INDICATORS[k].src);
+                if (v < 0.0 && !c->lifted[k]) indicator_fired(c, k, v);
             }
         }
         for (k = 0; k < RC_N_INDICATORS; k++)
