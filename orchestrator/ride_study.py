@@ -35,7 +35,9 @@ def harmonic_scenario(settings: RideStudySettings, f: float, plan: dict | None =
         "experiment": {"start": 0.0, "stop": plan["stop_s"], "step": plan["step_s"], "scheme": "gauss-seidel"},
         "fmus": {
             "road": {"fmu": "road", "role": "road"},
-            "vehicle": {"fmu": vehicle, "role": "vehicle"},
+            # the linear tyre: the study compares co-simulation and frequency response of the linear model and
+            # marks where a wheel would leave the road (ridecomfort.ride_study.lift_off_assessment)
+            "vehicle": {"fmu": vehicle, "role": "vehicle", "parameters": {"tyre": "linear"}},
             "occupant": {
                 "fmu": "occupant",
                 "role": "occupant",

@@ -36,7 +36,9 @@ Derived quantities (state-space outputs):
   positive in extension (rebound);
 * dynamic tyre force ``F_i = k_t (zr_i - z_i) + c_t (vr_i - v_i)`` [N],
   positive in compression (road pushing the wheel up). The linear model
-  does not detect tyre lift-off (``F_i`` below minus the static wheel load).
+  does not detect tyre lift-off (``F_i`` below minus the static wheel load);
+  :meth:`VehicleModel.tyre_contacts` and :mod:`ridecomfort_core.tyre` make
+  the tyre unilateral (the built-in vehicle FMUs' default).
 
 The quarter car has ``q = [z_b, z_fl]``, one wheel ``fl``, seat at the
 body mass: ``seat_z = z_b`` and ``seat_x = 0`` always (``Fx`` does nothing).
@@ -1116,13 +1118,15 @@ def contract_wheels(variables) -> int:
 def vehicle_optional_outputs(wheels: int = 4) -> dict:
     """Outputs a vehicle FMU may provide beyond :func:`vehicle_contract`,
     ``{name: (causality, unit, description)}``; where present they must match,
-    and ``run`` uses them (tyre lift-off warning)."""
+    and ``run`` uses them (time in the air, the linear tyre's lift-off warning)."""
     names = CONTRACT_WHEELS[wheels]
     out = {}
     for w in names:
         out[f"tyre_load_{w}"] = ("output", "N", f"total tyre load of wheel {w} (static plus dynamic), compression +")
     for w in names:
-        out[f"lift_off_{w}"] = ("output", "1", f"1 while the linear tyre of wheel {w} is in tension (lift-off), else 0")
+        out[f"lift_off_{w}"] = ("output", "1", f"1 while wheel {w} is off the road (a linear tyre: in tension), else 0")
+    for w in names:
+        out[f"airborne_time_{w}"] = ("output", "s", f"time wheel {w} has spent off the road so far")
     return out
 
 

@@ -20,9 +20,12 @@ Inputs, values at the START of each communication step:
   ``docs/orchestrator.md``).
 
 The model is linear and stepped exactly for these inputs
-(``PolynomialInputStepper``). Outputs: seat-point motion for the occupant,
-body heave/pitch/roll with their accelerations, suspension travel and dynamic
-tyre force per wheel. Accelerations and tyre forces have direct feedthrough;
+(``PolynomialInputStepper``), with the tyres unilateral by default (``tyre =
+"unilateral"``: a wheel leaves the road and lands again, the instants located
+within the step, ``ridecomfort_core.tyre``; ``"linear"``: the tyre pulls on
+the road). Outputs: seat-point motion for the occupant, body heave/pitch/roll
+with their accelerations, suspension travel, dynamic tyre force, total tyre
+load, off-the-road flag and time per wheel. Accelerations and tyre forces have direct feedthrough;
 read between ``doStep`` and the next ``setReal`` they use the inputs
 extrapolated to the end of the step.
 
