@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import ParameterError
-from .linear import PolynomialInputStepper, StateSpace
+from .linear import PolynomialInputStepper, StateSpace, expm
 from .stepping import ExactLinearStepper
 
 __all__ = ["TYRE_MODELS", "TyreContacts", "TyreRegimes", "UnilateralTyreStepper"]
@@ -160,16 +160,66 @@ class TyreRegimes:
             self._regimes[key] = got
         return got
 
-    def _propagate(self, airborne, tau, x, W):
+    def _propagate(self, airborne, tau, x, W, cached=True):
+        """The exact state at ``tau`` [s] from ``x`` in the regime
+        ``airborne`` for the input polynomial ``W``. ``cached``: through the
+        regime's step matrices for ``tau`` (kept: the sample times of a whole
+        step recur); else through one small exponential of the state and
+        this polynomial's forcing (``n + degree + 1`` square: the times of
+        event location and after an event, which do not recur)."""
+        if not cached:
+            return self._propagate_once(airborne, tau, x, W)
+        return self._matrices(airborne, tau)[0] @ self._stacked(x, W)
+
+    def _stacked(self, x, W):
+        """``[x, W_0, 1, W_1, 0, ...]``: what :meth:`_matrices` multiply."""
+        parts = [x]
+        for j in range(self.degree + 1):
+            parts.append(W[j] if j < len(W) else np.zeros_like(W[0]))
+            parts.append(np.ones(1) if j == 0 else np.zeros(1))
+        return np.concatenate(parts)
+
+    def _matrices(self, airborne, tau):
+        """``(X, L)``: the state at ``tau`` and the linear tyres' dynamic
+        loads there, each one matrix over :meth:`_stacked` (kept per regime
+        and ``tau``)."""
         key = (airborne.tobytes(), tau)
-        st = self._steppers.get(key)
-        if st is None:
+        got = self._steppers.get(key)
+        if got is None:
             st = PolynomialInputStepper(self.regime(airborne), tau, degree=self.degree)
-            if len(self._steppers) >= 256:
+            X = np.hstack([st.Phi, *st.Gammas])
+            c = self.contacts
+            Lw = [
+                np.hstack([c.load_w * (tau**j / math.factorial(j)), np.zeros((self.nc, 1))])
+                for j in range(len(st.Gammas))
+            ]
+            L = c.load_x @ X
+            L[:, X.shape[0] :] += np.hstack(Lw)
+            got = (X, L)
+            if len(self._steppers) >= 1024:
                 self._steppers.clear()
-            self._steppers[key] = st
-        Wp = [np.append(W[0], 1.0)] + [np.append(w, 0.0) for w in W[1:]]
-        return st.Phi @ x + sum(G @ w for G, w in zip(st.Gammas, Wp))
+            self._steppers[key] = got
+        return got
+
+    def _propagate_once(self, airborne, tau, x, W):
+        """``z' = [[A, b], [0, N]] z`` with ``z = [x, p_0..p_d]``, ``p_j =
+        tau^j / j!`` (``N`` the shift ``p_j' = p_(j-1)``) and ``b_j`` the
+        regime's input matrix times the j-th input coefficient (preload in
+        the first): ``x(tau)`` from one exponential."""
+        r = self.regime(airborne)
+        n, d = r.A.shape[0], self.degree + 1
+        Z = np.zeros((n + d, n + d))
+        Z[:n, :n] = r.A
+        B, bp = r.B[:, :-1], r.B[:, -1]
+        for j in range(d):
+            Z[:n, n + j] = B @ W[j] if j < len(W) else 0.0
+            if j:
+                Z[n + j, n + j - 1] = 1.0
+        Z[:n, n] += bp
+        z0 = np.zeros(n + d)
+        z0[:n] = x
+        z0[n] = 1.0
+        return (expm(Z * tau) @ z0)[:n]
 
     def loads(self, x, w) -> np.ndarray:
         """The linear tyre's total loads ``W + F`` [N] at state ``x`` and
@@ -197,19 +247,28 @@ class TyreRegimes:
         events = []
         while True:
             rest = h - t0
+            whole = t0 == 0.0  # the step's own sample times: cached matrices; after an event: one-off times
+            checks = self.checks if whole else max(1, math.ceil(self.checks * rest / h - 1e-9))
             prev, hit = 0.0, None
-            for i in range(1, self.checks + 1):
-                tau = rest if i == self.checks else rest * i / self.checks
-                xi = self._propagate(air, tau, x, W)
-                g = self._margin(xi, W, tau, air)
+            zs = self._stacked(x, W) if whole else None
+            for i in range(1, checks + 1):
+                tau = rest if i == checks else rest * i / checks
+                if whole:  # the loads first, from one small product; the state only where needed
+                    Xm, Lm = self._matrices(air, tau)
+                    L = self.W + Lm @ zs
+                    g = np.where(air, -L, L)
+                    xi = None
+                else:
+                    xi = self._propagate(air, tau, x, W, cached=False)
+                    g = self._margin(xi, W, tau, air)
                 if (g < 0).any():
-                    hit = (prev, tau, xi, g)
+                    hit = (prev, tau, Xm @ zs if xi is None else xi, g)
                     break
                 prev = tau
             if hit is None:
                 in_air += rest * air
-                return xi, air, in_air, events
-            b, xb, gb = self._locate(air, x, W, *hit)
+                return (Xm @ zs if xi is None else xi), air, in_air, events
+            b, xb, gb = self._locate(air, x, W, *hit, cached=whole)
             flip = gb < 0
             in_air += b * air
             for j in np.flatnonzero(flip):
@@ -222,11 +281,11 @@ class TyreRegimes:
                 in_air += (h - t0) * air
                 return x, air, in_air, events
 
-    def _locate(self, air, x, W, a, b, xb, gb):
+    def _locate(self, air, x, W, a, b, xb, gb, cached=True):
         """The first change of regime in ``(a, b]``: ``(tau, x(tau), margins)``
         just past it (some margin negative), by Illinois regula falsi on the
         least margin."""
-        fa = float(self._margin(self._propagate(air, a, x, W), W, a, air).min()) if a > 0 else None
+        fa = float(self._margin(self._propagate(air, a, x, W, cached), W, a, air).min()) if a > 0 else None
         if fa is None:
             fa = float(self._margin(x, W, 0.0, air).min())
         fb = float(gb.min())
@@ -237,7 +296,7 @@ class TyreRegimes:
             c = (a * fb - b * fa) / (fb - fa) if fb != fa else 0.5 * (a + b)
             if not a < c < b:
                 c = 0.5 * (a + b)
-            xc = self._propagate(air, c, x, W)
+            xc = self._propagate(air, c, x, W, cached=False)
             gc = self._margin(xc, W, c, air)
             fc = float(gc.min())
             if fc < 0:
@@ -265,11 +324,13 @@ class UnilateralTyreStepper(ExactLinearStepper):
         self.regimes = TyreRegimes(ss, contacts, extension.degree, checks, time_tol)
         nc = self.regimes.nc
         self.airborne = np.zeros(nc, dtype=bool)
+        self._flying = False  # any wheel in the air (a plain bool: read on every step)
         self.airborne_time = np.zeros(nc)
         self.events = 0
         #: the last step's lift-offs and touch-downs: ``(time [s], wheel index, 1 lift-off | 0 touch-down)``
         self.last_events = []
         self._samples = {}
+        self._maps = {}
         self._neg_static = -np.tile(self.regimes.W, checks)
         self._out = {}
         rows = list(rows)
@@ -292,7 +353,12 @@ class UnilateralTyreStepper(ExactLinearStepper):
     def _polynomial(self, key, z):
         """The stepper inputs' derivative coefficients at the start of the
         step from its start buffer ``z``."""
-        W, _ = self.ext.maps(*key)
+        W = self._maps.get(key)
+        if W is None:
+            W = self.ext.maps(*key)[0]
+            if len(self._maps) >= 64:
+                del self._maps[next(iter(self._maps))]
+            self._maps[key] = W
         first, second = self._slots()
         u = np.concatenate([z[first], z[second]])
         return [Wj @ u for Wj in W]
@@ -332,11 +398,12 @@ class UnilateralTyreStepper(ExactLinearStepper):
         key = self._key(t, h)
         if self.last_events:
             self.last_events = []
-        if not self.airborne.any() and not (self._sample_matrix(key).dot(z) < self._neg_static).any():
+        if not self._flying and not (self._sample_matrix(key).dot(z) < self._neg_static).any():
             return nxt
         x, air, in_air, events = self.regimes.advance(z[: self.n], self.airborne, self._polynomial(key, z), h)
         self._cur[4][...] = x
         self.airborne = air
+        self._flying = bool(air.any())
         self.airborne_time = self.airborne_time + in_air
         self.events += len(events)
         self.last_events = [(t + tau, j, kind) for tau, j, kind in events]
@@ -345,7 +412,7 @@ class UnilateralTyreStepper(ExactLinearStepper):
     # --- outputs and state ----------------------------------------------------------------------
 
     def outputs(self, u):
-        if not self.airborne.any():
+        if not self._flying:
             return super().outputs(u)
         key = self.airborne.tobytes()
         got = self._out.get(key)
@@ -383,6 +450,7 @@ class UnilateralTyreStepper(ExactLinearStepper):
             raise ValueError(f"the FMU state lacks the {self.regimes.nc} wheels' contact states (a linear tyre's?)")
         out = super().set_state(state)
         self.airborne = np.array(air, dtype=bool)
+        self._flying = bool(self.airborne.any())
         self.airborne_time = np.array(state["airborne_time"], dtype=float)
         self.events = int(state.get("tyre_events", 0))
         return out
