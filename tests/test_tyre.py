@@ -386,3 +386,61 @@ def test_monolithic_reference_leaves_the_road_as_the_cosimulation_does(built_fmu
     for s in ("head", "thorax", "abdomen", "pelvis"):
         assert abs(out["unilateral"][s]["relative_error"]) < 0.01
         assert abs(out["linear"][s]["relative_error"]) > 5 * abs(out["unilateral"][s]["relative_error"])
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("kind", ["quarter_car", "half_car", "full_car", "full_car_4seats"])
+def test_every_vehicle_fmu_leaves_the_road_as_the_core_does(built_fmus, kind):
+    """Each built-in vehicle FMU on a 25 mm road sine at 12 Hz (a phase per
+    wheel; 0.3 s, no occupant, 77.3 kg on seat point 1): its wheels leave
+    the road as the core's stepper does on the same inputs (time in the air
+    to 1e-9 s and seat motion to 1e-9 of its range: the instants are
+    located to about 1e-10 s, and the two need not take the same root
+    iterations to the last bit); the total load is never negative."""
+    from orchestrator.fmuhost import FmuInstance, read_variables
+    from orchestrator.scenario import fmu_settings
+    from ridecomfort_core.vehicle import vehicle_from_parameters, vehicle_static_loads
+
+    wheels = {"quarter_car": ("fl",), "half_car": ("fl", "rl")}.get(kind, ("fl", "fr", "rl", "rr"))
+    nw = len(wheels)
+    mass = "seat_static_mass_1" if kind == "full_car_4seats" else "seat_static_mass"
+    seat = "seat_z_1" if kind == "full_car_4seats" else "seat_z"
+    w = 2 * math.pi * 12.0
+    phase = np.array([0.0, 0.9, 1.7, 2.6])[:nw]
+
+    def road(t):
+        return 0.025 * np.sin(w * t + phase), 0.025 * w * np.cos(w * t + phase)
+
+    with FmuInstance(built_fmus[kind], kind) as inst:
+        inst.initialize(**{mass: 77.3})
+        ins = inst.refs([f"zr_{x}" for x in wheels] + [f"vr_{x}" for x in wheels])
+        outs = inst.refs([f"airborne_time_{x}" for x in wheels] + [f"tyre_load_{x}" for x in wheels] + [seat])
+        rows = []
+        for k in range(300):
+            z, v = road(k * 1e-3)
+            inst.slave.setReal(ins, list(z) + list(v))
+            inst.slave.doStep(k * 1e-3, 1e-3)
+            rows.append(inst.slave.getReal(outs))
+    got = np.array(rows)
+    # the core's stepper for the FMU's own parameter values
+    values = fmu_settings(read_variables(built_fmus[kind])[1], {mass: 77.3})
+    model = vehicle_from_parameters(kind, values)
+    ss = model.state_space()
+    k_in = 2 * nw + 2 * model.n_seats
+    stepper_inputs = [(i, 0) for i in range(nw)] + [(i, 1) for i in range(nw)]
+    stepper_inputs += [("held", j) for j in range(2 * nw, k_in)]
+    ext = InputExtension(k_in, [(i, nw + i) for i in range(nw)], stepper_inputs, True)
+    contacts = model.tyre_contacts(vehicle_static_loads(model, values))
+    st = UnilateralTyreStepper(ss, ext, [ss.output_index(seat)], contacts)
+    core = []
+    u = np.zeros(k_in)
+    for k in range(300):
+        u[:nw], u[nw : 2 * nw] = road(k * 1e-3)
+        st.step(k * 1e-3, 1e-3, u)
+        core.append(np.concatenate([st.airborne_time, st.outputs(u)]))
+    core = np.array(core)
+    assert got[-1, :nw].min() > 0  # every wheel left the road
+    assert_allclose(got[:, :nw], core[:, :nw], rtol=0, atol=1e-9)
+    assert_allclose(got[:, -1], core[:, -1], rtol=0, atol=1e-9 * np.ptp(core[:, -1]))
+    loads = got[:, nw : 2 * nw]
+    assert loads.min() >= -1e-6 * loads.max()
