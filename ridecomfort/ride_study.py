@@ -317,7 +317,8 @@ def lift_off_assessment(settings: RideStudySettings, f=None, cs=None, params=Non
             f"a {1e3 * settings.amplitude:g} mm road sine lifts a wheel where the dynamic tyre force amplitude "
             "exceeds the static wheel load: the linear tyre then pulls on the road for part of each cycle, so the "
             "accelerations and the comfort verdicts at those frequencies are those of a wheel glued to the road, "
-            "not physical (a real wheel would leave the road and land again: larger, impulsive accelerations)"
+            "not physical (a real wheel would leave the road and land again: larger, impulsive accelerations; "
+            "the vehicle FMUs' default unilateral tyre does, in a time-domain run of the same road)"
         ),
     }
 

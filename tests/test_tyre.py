@@ -9,6 +9,7 @@ occupants' weight in the static tyre loads."""
 
 import json
 import math
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -294,6 +295,12 @@ def test_occupants_weight_on_the_wheels(built_fmus, tmp_path):
     total = (p.total_mass + 2 * m) * GRAVITY
     assert_allclose(W["fl"] + W["fr"], front, rtol=0, atol=0.01)
     assert_allclose(W["rl"] + W["rr"], total - front, rtol=0, atol=0.01)
+    # the SSP export carries the masses as the vehicle's parameter values
+    assert cli.main(["export-ssp", str(path), str(tmp_path / "two.ssp")]) == 0
+    with zipfile.ZipFile(tmp_path / "two.ssp") as zf:
+        ssd = zf.read("SystemStructure.ssd").decode()
+    for k in (1, 4):
+        assert f'name="seat_static_mass_{k}"><ssv:Real value="77.3" unit="kg"/>' in ssd
 
 
 def test_seat_and_scenario_masses(tmp_path):
@@ -394,9 +401,11 @@ def test_every_vehicle_fmu_leaves_the_road_as_the_core_does(built_fmus, kind):
     """Each built-in vehicle FMU on a 25 mm road sine at 12 Hz (a phase per
     wheel; 0.3 s, no occupant, 77.3 kg on seat point 1): its wheels leave
     the road as the core's stepper does on the same inputs (time in the air
-    to 1e-9 s and seat motion to 1e-9 of its range: the instants are
-    located to about 1e-10 s, and the two need not take the same root
-    iterations to the last bit); the total load is never negative."""
+    to 1e-9 s and seat motion to 1e-9 of its range: the core here is built
+    from the start values as the model description writes them, whose last
+    digit may differ from the FMU's own, e.g. the quarter car's sprung mass
+    432.5942915392457 against 432.59429153924566 kg; 7e-11 s apart in the
+    air); the total load is never negative."""
     from orchestrator.fmuhost import FmuInstance, read_variables
     from orchestrator.scenario import fmu_settings
     from ridecomfort_core.vehicle import vehicle_from_parameters, vehicle_static_loads
