@@ -40,11 +40,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ParameterError
+from .errors import ModelError, ParameterError
 from .linear import PolynomialInputStepper, StateSpace, expm
 from .stepping import ExactLinearStepper
 
-__all__ = ["TYRE_MODELS", "TyreContacts", "TyreRegimes", "UnilateralTyreStepper"]
+__all__ = ["MAX_EVENTS_PER_STEP", "TYRE_MODELS", "TyreContacts", "TyreRegimes", "UnilateralTyreStepper"]
+
+#: lift-offs and touch-downs one step may hold before it is refused (a wheel chattering on the road)
+MAX_EVENTS_PER_STEP = 64
 
 #: the vehicle FMUs' ``tyre`` parameter: unilateral (default, can leave the road) or linear (pulls on it)
 TYRE_MODELS = ("unilateral", "linear")
@@ -277,6 +280,11 @@ class TyreRegimes:
             x = xb
             W = _shift(W, b)
             t0 += b
+            if len(events) > MAX_EVENTS_PER_STEP:
+                raise ModelError(
+                    f"the tyres changed contact more than {MAX_EVENTS_PER_STEP} times within one step of {h:g} s "
+                    "(a wheel grazing the road?): take a shorter step"
+                )
             if h - t0 <= self.time_tol:
                 in_air += (h - t0) * air
                 return x, air, in_air, events
@@ -291,7 +299,7 @@ class TyreRegimes:
         fb = float(gb.min())
         side = 0
         for _ in range(200):
-            if b - a <= self.time_tol or fb >= -self.load_tol:
+            if b - a <= self.time_tol or float(gb.min()) >= -self.load_tol:  # the true margin, not a halved one
                 break
             c = (a * fb - b * fa) / (fb - fa) if fb != fa else 0.5 * (a + b)
             if not a < c < b:
