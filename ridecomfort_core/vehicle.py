@@ -36,7 +36,9 @@ Derived quantities (state-space outputs):
   positive in extension (rebound);
 * dynamic tyre force ``F_i = k_t (zr_i - z_i) + c_t (vr_i - v_i)`` [N],
   positive in compression (road pushing the wheel up). The linear model
-  does not detect tyre lift-off (``F_i`` below minus the static wheel load).
+  does not detect tyre lift-off (``F_i`` below minus the static wheel load);
+  :meth:`VehicleModel.tyre_contacts` and :mod:`ridecomfort_core.tyre` make
+  the tyre unilateral (the built-in vehicle FMUs' default).
 
 The quarter car has ``q = [z_b, z_fl]``, one wheel ``fl``, seat at the
 body mass: ``seat_z = z_b`` and ``seat_x = 0`` always (``Fx`` does nothing).
@@ -82,6 +84,7 @@ __all__ = [
     "vehicle_from_parameters",
     "vehicle_input_names",
     "vehicle_optional_outputs",
+    "vehicle_static_loads",
 ]
 
 GRAVITY = 9.81  # [m/s2] as used by the SET_A source (16975 N / 9.81)
@@ -602,6 +605,15 @@ def vehicle_from_parameters(kind: str, values) -> VehicleModel:
     return model(params)
 
 
+def vehicle_static_loads(model: VehicleModel, values) -> np.ndarray:
+    """Each wheel's static tyre load [N] of a built-in vehicle FMU's
+    parameter values (``seat_static_mass`` [kg], or ``seat_static_mass_<k>``
+    per seat point): the one reading for the FMU and the monolithic
+    reference."""
+    masses = [float(values.get(f"seat_static_mass{s}", 0.0)) for s in seat_suffixes(model.n_seats)]
+    return model.static_wheel_loads(masses[0] if model.n_seats == 1 else masses)
+
+
 def seat_suffixes(n_seats: int = 1) -> tuple:
     """The suffix of each seat point's port names: ``("",)`` for one seat
     (``seat_force_z``, ``seat_az``), ``("_1", ..., "_n")`` for several
@@ -773,8 +785,15 @@ class VehicleModel:
         [m/s2, rad/s2]; ``suspension_travel_<w>`` [m]; ``tyre_force_<w>``
         [N]. Accelerations have direct feedthrough from the inputs.
         """
-        if self._ss is not None:
-            return self._ss
+        if self._ss is None:
+            self._ss = self._state_space(wheel_forces=False)
+        return self._ss
+
+    def _state_space(self, wheel_forces: bool) -> StateSpace:
+        """:meth:`state_space`; with ``wheel_forces`` one more input per
+        wheel after the others, ``wheel_force_<w>`` [N]: an extra upward force
+        on the wheel, which also counts in its ``tyre_force_<w>`` (the
+        unilateral tyre's correction, :meth:`tyre_contacts`)."""
         n, nw = self.n, self.nw
         M, C, K = self.M, self.C, self.K
         Minv = np.linalg.inv(M)
@@ -783,6 +802,9 @@ class VehicleModel:
         A[n:, :n] = -Minv @ K
         A[n:, n:] = -Minv @ C
         F = self.input_matrix()
+        m0 = F.shape[1]
+        if wheel_forces:
+            F = np.hstack([F, self.U.T])
         m = F.shape[1]
         B = np.zeros((2 * n, m))
         B[n:] = Minv @ F
@@ -826,12 +848,26 @@ class VehicleModel:
             d = np.zeros(m)
             d[i] = kt[i]
             d[nw + i] = ct[i]
+            if wheel_forces:
+                d[m0 + i] = 1.0
             rows_C.append(np.concatenate([-kt[i] * self.U[i], -ct[i] * self.U[i]]))
             rows_D.append(d)
             names.append(f"tyre_force_{w}")
         state_names = tuple(self.dof_names) + tuple(f"der({d})" for d in self.dof_names)
-        self._ss = StateSpace(A, B, np.array(rows_C), np.array(rows_D), self.input_names, tuple(names), state_names)
-        return self._ss
+        inputs = self.input_names + (tuple(f"wheel_force_{w}" for w in self.wheels) if wheel_forces else ())
+        return StateSpace(A, B, np.array(rows_C), np.array(rows_D), inputs, tuple(names), state_names)
+
+    def tyre_contacts(self, static_loads=None):
+        """The tyres as unilateral contacts of :meth:`state_space`
+        (:class:`~ridecomfort_core.tyre.TyreContacts`): each wheel's total
+        load is ``static_loads`` [N] (default :meth:`static_wheel_loads`
+        with no payload) plus its ``tyre_force_<w>``, and a tyre that would
+        pull (load below 0) carries none; the state space's response to an
+        extra force on each wheel is what removes it."""
+        from .tyre import TyreContacts
+
+        W = self.static_wheel_loads(np.zeros(self.n_seats)) if static_loads is None else static_loads
+        return TyreContacts.from_state_spaces(self.state_space(), self._state_space(wheel_forces=True), self.wheels, W)
 
     def frequency_response(self, f, outputs=None, inputs=None) -> np.ndarray:
         """``H(j 2 pi f)`` of shape ``(nf, n_outputs, n_inputs)``; ``f`` in Hz;
@@ -1082,13 +1118,15 @@ def contract_wheels(variables) -> int:
 def vehicle_optional_outputs(wheels: int = 4) -> dict:
     """Outputs a vehicle FMU may provide beyond :func:`vehicle_contract`,
     ``{name: (causality, unit, description)}``; where present they must match,
-    and ``run`` uses them (tyre lift-off warning)."""
+    and ``run`` uses them (time in the air, the linear tyre's lift-off warning)."""
     names = CONTRACT_WHEELS[wheels]
     out = {}
     for w in names:
         out[f"tyre_load_{w}"] = ("output", "N", f"total tyre load of wheel {w} (static plus dynamic), compression +")
     for w in names:
-        out[f"lift_off_{w}"] = ("output", "1", f"1 while the linear tyre of wheel {w} is in tension (lift-off), else 0")
+        out[f"lift_off_{w}"] = ("output", "1", f"1 while wheel {w} is off the road (a linear tyre: in tension), else 0")
+    for w in names:
+        out[f"airborne_time_{w}"] = ("output", "s", f"time wheel {w} has spent off the road so far")
     return out
 
 
