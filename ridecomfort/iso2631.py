@@ -64,6 +64,7 @@ __all__ = [
     "running_rms",
     "sampling_rate_from_time",
     "seat_value",
+    "signal_location",
     "vdv",
     "weighting_for",
 ]
@@ -93,6 +94,8 @@ DIRECTIVE = meter.DIRECTIVE
 
 #: a body segment's own acceleration evaluated by the source study's method
 BODY_SEGMENT = "body segment"
+#: a signal whose place of measurement is neither given nor recognised from its name
+UNKNOWN_PLACE = "unknown place"
 
 _LOCATIONS = {
     "seat": "seat surface",
@@ -108,6 +111,8 @@ _LOCATIONS = {
     "segment": BODY_SEGMENT,
     "body segment": BODY_SEGMENT,
     "body-segment": BODY_SEGMENT,
+    "unknown": UNKNOWN_PLACE,
+    "unknown place": UNKNOWN_PLACE,
 }
 #: what each location is, in the words every output uses
 MEASURED_AT = {
@@ -116,6 +121,8 @@ MEASURED_AT = {
     "feet": "floor under the feet (ISO 2631-1 measuring point)",
     BODY_SEGMENT: "body segment (the source study's method: seat-surface weightings and comfort factors "
     "applied to a segment's own acceleration; not an ISO 2631-1 measuring point)",
+    UNKNOWN_PLACE: "unknown place (neither given nor recognised from the signal's name): seat-surface weightings "
+    "and comfort factors, no health verdict",
 }
 #: why a location has no health or Directive verdict
 NO_HEALTH_NOTE = {
@@ -126,6 +133,9 @@ NO_HEALTH_NOTE = {
     BODY_SEGMENT: "a body segment is not a measuring point of ISO 2631-1: its health guidance (Annex B) and the "
     "Directive 2002/44/EC exposure are defined for the seat surface; applied to a segment, Wk would count the "
     "body's own resonance twice (the head's a_w is about 1.8 x the seat's at 5 Hz), so no health verdict here",
+    UNKNOWN_PLACE: "the place of measurement is not known (not given, and the name is not a seat, backrest, floor or "
+    "body segment): ISO 2631-1 health guidance (Annex B) and the Directive 2002/44/EC exposure hold for the seat "
+    "surface only, so no health verdict; say --location seat (location='seat') if it was measured there",
 }
 AXES = ("x", "y", "z", "rx", "ry", "rz")
 
@@ -163,7 +173,7 @@ def axis_factor_table() -> dict:
 def _location(location) -> str:
     key = str(location).strip().lower()
     if key not in _LOCATIONS:
-        raise ParameterError(f"unknown location {location!r}; valid: seat, seat-back, feet, segment")
+        raise ParameterError(f"unknown location {location!r}; valid: seat, seat-back, feet, segment, unknown")
     return _LOCATIONS[key]
 
 
@@ -176,9 +186,10 @@ def location_name(location) -> str:
 
 def _criteria_location(location) -> str:
     """Where the weighting and comfort factors come from: a body segment
-    takes the seat surface's (the source study's method)."""
+    takes the seat surface's (the source study's method), and so does a
+    signal of unknown place (for comfort only)."""
     loc = _location(location)
-    return "seat surface" if loc == BODY_SEGMENT else loc
+    return "seat surface" if loc in (BODY_SEGMENT, UNKNOWN_PLACE) else loc
 
 
 def _axis(axis) -> str:
@@ -208,7 +219,7 @@ def k_factor(purpose: str, axis="z", location="seat"):
     study's method)."""
     if purpose not in ("health", "comfort"):
         raise ParameterError(f"purpose must be 'health' or 'comfort', got {purpose!r}")
-    if purpose == "health" and _location(location) == BODY_SEGMENT:
+    if purpose == "health" and _location(location) in (BODY_SEGMENT, UNKNOWN_PLACE):
         return None
     entry = _axis_factors().get((purpose, _criteria_location(location), _axis(axis)))
     return None if entry is None else entry[1]
@@ -993,6 +1004,8 @@ _SETTINGS = {
 def _split_name(name: str, axes: dict):
     """``"head.z"`` -> ``("head", "z")``; also ``acc(head.z)``, ``head_az``, ``az``."""
     inner = re.sub(r"^acc\((.*)\)$", r"\1", name.strip())
+    if not _NAME_RE.match(inner) and _NAME_RE.match(re.sub(r"_\d+$", "", inner)):
+        inner = re.sub(r"_\d+$", "", inner)  # a seat point's suffix: vehicle.seat_az_1
     m = _NAME_RE.match(inner)
     point, ax = (m.group(1), m.group(2)) if m else ("", None)
     if ax is None:
@@ -1022,13 +1035,15 @@ def evaluate_record(time, accelerations: dict, settings: dict | None = None) -> 
         ``settings["axes"]``); the part before it groups signals of one
         point (``"head"``), whose axes are combined.
     settings : dict, optional
-        ``exposure_hours`` (8) [h]; ``location`` ("seat") for points of no
-        known place; ``locations`` ``{point: location}``. A point named
-        after a body segment of the passenger (``head``, ``thorax``,
-        ``pelvis``, ...) is a ``"segment"`` (the source study's method, no
-        health verdict), ``backrest``/``seat-back`` a ``"seat-back"``,
-        ``floor``/``feet`` the ``"feet"``, unless ``locations`` says
-        otherwise. ``weighting_x`` /
+        ``exposure_hours`` (8) [h]; ``location`` for points of no known
+        place (default ``"unknown"``: seat-surface weightings, no health
+        verdict); ``locations`` ``{point: location}``. A point named after
+        a body segment of the passenger (``head``, ``thorax``, ``pelvis``,
+        ``occupant.head`` as in ``results.csv``, ...) is a ``"segment"`` (the
+        source study's method, no health verdict), ``backrest``/``seat-back``
+        a ``"seat-back"``, ``floor``/``feet`` the ``"feet"``, ``seat``/
+        ``seat_pan`` (``vehicle.seat``) the seat surface, unless
+        ``locations`` says otherwise. ``weighting_x`` /
         ``weighting_y`` / ``weighting_z`` (defaults from the standard: Wd,
         Wd, Wk); ``weightings`` ``{name: weighting}``; ``axes``
         ``{name: axis}``; ``tau`` (1 s); ``fdp_boundary`` ("fdp");
@@ -1056,7 +1071,7 @@ def evaluate_record(time, accelerations: dict, settings: dict | None = None) -> 
     tau = settings.get("tau", 1.0)
     boundary = settings.get("fdp_boundary", "fdp")
     discard = settings.get("discard_s", 0.0)
-    loc_default = settings.get("location", "seat")
+    loc_default = settings.get("location", "unknown")
     locations = settings.get("locations", {})
     names_w = settings.get("weightings", {})
     axes_map = settings.get("axes", {})
@@ -1107,16 +1122,33 @@ def evaluate_record(time, accelerations: dict, settings: dict | None = None) -> 
     }
 
 
-def default_location(point: str, fallback: str = "seat") -> str:
+def signal_location(name: str, fallback: str = "unknown") -> str:
+    """Where a signal is measured, from its name alone: the point before the
+    axis (``occupant.head_az`` -> ``occupant.head``, ``vehicle.seat_az_1`` ->
+    ``vehicle.seat``; a name without an axis is its own point), then
+    :func:`default_location` (``fallback`` for a place not recognised)."""
+    try:
+        point, _ = _split_name(name, {})
+    except ParameterError:
+        point = name
+    return default_location(point, fallback)
+
+
+def default_location(point: str, fallback: str = "unknown") -> str:
     """Where a signal named ``point`` is measured: a body segment of the
     passenger (:data:`ridecomfort_core.occupant.SEGMENTS`) is ``"segment"``;
     ``seat``, ``backrest``, ``floor`` and the other names of
-    :data:`_LOCATIONS` are theirs; anything else ``fallback``."""
+    :data:`_LOCATIONS` are theirs; anything else ``fallback`` (default
+    ``"unknown"``: no health verdict). The part after the last ``.`` counts,
+    so the ``results.csv`` names ``occupant.head`` (an instance's segment),
+    ``vehicle.seat`` and ``seat.seat_pan`` are recognised, and a seat
+    point's suffix ``_<k>`` (``vehicle.seat_1``) is dropped."""
     from ridecomfort_core.occupant import SEGMENTS
 
     key = str(point).strip().lower()
-    if key in SEGMENTS:
-        return "segment"
-    if key in _LOCATIONS:
-        return key
+    for candidate in (key, key.rsplit(".", 1)[-1], re.sub(r"_\d+$", "", key.rsplit(".", 1)[-1])):
+        if candidate in SEGMENTS:
+            return "segment"
+        if candidate in _LOCATIONS and _LOCATIONS[candidate] != UNKNOWN_PLACE:
+            return candidate
     return fallback

@@ -84,7 +84,7 @@ def test_fs_instead_of_time_column(capsys, tmp_path):
 
 
 def test_several_columns_are_combined(capsys, record):
-    code, out, _ = _run(capsys, record, "--column", "az", "--column", "ax", "--json")
+    code, out, _ = _run(capsys, record, "--column", "az", "--column", "ax", "--location", "seat", "--json")
     assert code == 0
     r = json.loads(out)
     assert set(r["columns"]) == {"az", "ax"}
@@ -95,7 +95,7 @@ def test_several_columns_are_combined(capsys, record):
 
 
 def test_text_output(capsys, record):
-    code, out, _ = _run(capsys, record, "--column", "az", "--exposure-hours", "4")
+    code, out, _ = _run(capsys, record, "--column", "az", "--exposure-hours", "4", "--location", "seat")
     assert code == 0
     assert "a_w" in out and "Eq. (B.1)" in out and "Directive 2002/44/EC" in out
     assert "NOT verified" in out  # the old curves are labelled as their header asks
@@ -190,3 +190,50 @@ def test_module_entry_point(record):
     )
     assert p.returncode == 0, p.stderr
     assert json.loads(p.stdout)["weighting"] == "Wk"
+
+
+@pytest.fixture
+def results_csv(tmp_path):
+    """A record named as ``run`` names results.csv columns: ``<instance>.<variable>``."""
+    fs = 500.0
+    t = np.arange(int(12 * fs)) / fs
+    z = 0.8 * np.sin(2 * np.pi * 5 * t)
+    cols = {"time": t, "occupant.head_az": 1.7 * z, "occupant.head_ax": 0.2 * z, "vehicle.seat_az": z}
+    cols |= {"vehicle.seat_az_1": z, "sensor": z}
+    return _write(tmp_path / "results.csv", cols)
+
+
+def test_results_csv_segment_gets_no_health_verdict(capsys, results_csv):
+    """occupant.head_az is the head (a body segment), not the seat surface:
+    no Annex B zone and no Directive A(8), in JSON and in text."""
+    code, out, _ = _run(capsys, results_csv, "--column", "occupant.head_az", "--json")
+    assert code == 0
+    r = json.loads(out)
+    assert r["location"] == "body segment" and r["health"] is None and r["k_health"] is None
+    assert "not a measuring point" in r["health_note"]
+    code, out, _ = _run(capsys, results_csv, "--column", "occupant.head_az")
+    assert code == 0
+    assert "A(8) =" not in out and "health (Annex B" not in out and "Eq. (B.1)" not in out
+    assert "health: none (body segment" in out
+    # two axes of the head combine, still without a health verdict
+    code, out, _ = _run(capsys, results_csv, "--column", "occupant.head_az", "--column", "occupant.head_ax", "--json")
+    assert code == 0 and json.loads(out)["combined"]["health"] is None
+
+
+@pytest.mark.parametrize("column", ["vehicle.seat_az", "vehicle.seat_az_1"])
+def test_results_csv_seat_point_is_the_seat_surface(capsys, results_csv, column):
+    code, out, _ = _run(capsys, results_csv, "--column", column, "--json")
+    r = json.loads(out)
+    assert code == 0 and r["location"] == "seat surface" and r["health"]["directive_2002_44_ec"]["A8"] > 0
+
+
+def test_a_column_of_unknown_place_gets_no_health_verdict_unless_told(capsys, results_csv):
+    code, out, _ = _run(capsys, results_csv, "--column", "sensor", "--json")
+    r = json.loads(out)
+    assert code == 0 and r["location"] == "unknown place" and r["health"] is None
+    assert "--location seat" in r["health_note"] and r["comfort"]  # comfort is still given
+    code, out, _ = _run(capsys, results_csv, "--column", "sensor", "--location", "seat", "--json")
+    assert code == 0 and json.loads(out)["health"] is not None
+    # two columns at different places are not combined as axes of one point
+    line = _error(capsys, results_csv, "--column", "occupant.head_ax", "--column", "vehicle.seat_az")
+    assert "different places" in line and "occupant.head_ax: body segment" in line

@@ -63,16 +63,19 @@ def test_record_locations_follow_the_signal_names():
         "seat.z": "seat surface",
         "backrest.x": "seat-back",
         "floor.z": "feet",
-        "acc_z": "seat surface",  # no known place: the settings' location (default seat)
+        "acc_z": "unknown place",  # no known place: the settings' location (default unknown)
     }
     with_health = sorted(n for n, r in rec["signals"].items() if r["health"] is not None)
-    assert with_health == ["acc_z", "seat.z"]
+    assert with_health == ["seat.z"]
     # a head signal 1.8 x the seat's is never "above the caution zone": it has no health zone at all
     assert rec["points"]["head"]["health"] is None and rec["points"]["head"]["measured_at"].startswith("body segment")
     assert "no health" in rec["note"]
     # an explicit location wins
     rec2 = iso.evaluate_record(t, {"head.z": a}, {"locations": {"head": "seat"}})
     assert rec2["signals"]["head.z"]["health"] is not None
+    rec3 = iso.evaluate_record(t, {"acc_z": a, "occupant.head_az": a}, {"location": "seat"})
+    assert rec3["signals"]["acc_z"]["health"] is not None  # told: the seat surface
+    assert rec3["signals"]["occupant.head_az"]["location"] == "body segment"  # a results.csv name is recognised
 
 
 def test_ride_study_health_only_at_the_seat():

@@ -14,6 +14,15 @@ column defaults to z) and the weighting is the one the standard prescribes.
 Several columns are evaluated as axes of one point and combined (vibration
 total value, health on the governing axis).
 
+Without ``--location`` the place is read from the column name, as
+``results.csv`` names it: ``<instance>.<segment>_a<axis>`` (``occupant.head_az``)
+is a body segment, ``vehicle.seat_az`` (``_<k>`` for a seat point) and
+``seat.seat_pan_az`` the seat surface, ``backrest``/``floor`` the seat-back
+and the feet. A column whose place is not recognised (``az``, ``acc``) is
+evaluated for comfort with the seat surface's weightings and gets no health
+verdict (no Annex B, no Directive A(8)) unless ``--location seat`` says it
+was measured on the seat surface.
+
 ``--json`` prints one object. One column: the :func:`ridecomfort.iso2631.evaluate`
 result (``weighting, aw, vdv, mtvv, peak, crest_factor, comfort, health,
 one_third_octave, fdp_1985`` ...) plus ``file`` and ``column``. Several
@@ -68,9 +77,11 @@ def add_arguments(p):
     )
     p.add_argument(
         "--location",
-        default="seat",
-        choices=("seat", "seat-back", "feet", "segment"),
-        help="measurement location (default seat; segment: a body segment by the source study's method, no health verdict)",
+        default=None,
+        choices=("seat", "seat-back", "feet", "segment", "unknown"),
+        help="measurement location (default: read from the column name, e.g. occupant.head_az is a body segment "
+        "and vehicle.seat_az the seat surface; a name of unknown place gets no health verdict unless you say "
+        "seat; segment: a body segment by the source study's method, no health verdict)",
     )
     p.add_argument(
         "--exposure-hours",
@@ -191,6 +202,19 @@ def run(args) -> int:
     if args.fs is not None and not (math.isfinite(args.fs) and args.fs > 0):
         raise ValueError(f"--fs must be a positive sampling rate in Hz, got {args.fs}")
 
+    if args.location is not None:
+        location = args.location
+    else:
+        places = {c: iso.signal_location(c) for c in columns}
+        if len({iso.location_name(v) for v in places.values()}) > 1:
+            raise ValueError(
+                "the columns are at different places ("
+                + ", ".join(f"{c}: {iso.location_name(v)}" for c, v in places.items())
+                + "); evaluate them separately or give --location"
+            )
+        location = next(iter(places.values()))
+    args.location = location
+
     table = read_header(args.file)
     wanted = list(columns)
     time_col = None
@@ -306,6 +330,10 @@ def _print_text(args, results, combined, fs):
             f"vibration total value a_v (comfort) = {combined['a_v_comfort']:.4g} m/s2: "
             f"{', '.join(combined['comfort'])}"
         )
+    first = next(iter(results.values()))
+    note = (combined or {}).get("health_note") or first.get("health_note")
+    if not health and note:
+        print(f"health: none ({first['measured_at']}): {note}")
     if health:
         print(f"health (Annex B, {health['exposure_hours']:g} h): k a_w = {health['aw_health']:.4g} m/s2")
         for key, title in (("eq_B1", "Eq. (B.1)"), ("eq_B2", "Eq. (B.2)"), ("vdv", "VDV")):
