@@ -42,13 +42,14 @@ import numpy as np
 
 from ridecomfort.atomic import atomic_savefig, atomic_write_text
 from ridecomfort.figures import (
+    FIGURE_ANGLES,
     peak,
     plot_biodynamic_responses,
     plot_segmental_transmissibility,
     plot_sensitivity,
     segmental_peaks,
 )
-from ridecomfort.identification import evaluate_configurations
+from ridecomfort.identification import STUDY_ANGLES, evaluate_configurations, evaluate_in_posture, not_identified
 from ridecomfort.iso2631 import fdp_curves
 from ridecomfort.outputs import OutputFolder
 from ridecomfort.params import load_parameters, resolve
@@ -104,7 +105,7 @@ table{border-collapse:collapse;margin:0.6em 0;font-size:0.88em}td,th{border:1px 
 vertical-align:top}th{background:#eef}
 td.num{text-align:right;font-variant-numeric:tabular-nums}
 .synthetic{background:#fdd;border:2px solid #c00;padding:0.4em 0.8em;font-weight:bold;display:inline-block}
-.agree{background:#dfd}.differ{background:#fde3c8}.note{color:#555;font-size:0.9em}
+.agree{background:#dfd}.differ{background:#fde3c8}.nocompare{background:#eee}.note{color:#555;font-size:0.9em}
 img{max-width:100%;border:1px solid #ddd;margin:0.4em 0}figure{margin:0.5em 0}figcaption{font-size:0.9em;color:#444}
 code{background:#f4f4f4;padding:0 3px}
 """
@@ -355,7 +356,8 @@ def _stht_resonances(params) -> dict:
 def _section_fit(params, params_path, target, tmp) -> tuple:
 
     fit = _fit_table(params_path)
-    conf = evaluate_configurations(params, target)
+    # the target's own posture first, then the study's backrest angles (postures the target was not measured in)
+    conf = evaluate_configurations(params, target, angles=FIGURE_ANGLES)
     res = _stht_resonances(params)
     h = ["<h2 id='fit'>2. Identified parameters and their fit (Fig. 4)</h2>"]
     if target.synthetic:
@@ -379,11 +381,20 @@ def _section_fit(params, params_path, target, tmp) -> tuple:
         )
     from ridecomfort.identification import Objective, Parametrisation, identifiability
 
-    par = Parametrisation(params)
-    ident = identifiability(Objective(target), par, par.encode(params))
+    obj = Objective(target)
+    par = Parametrisation(params, models=[obj.model])
+    ident = identifiability(obj, par, par.encode(params))
     sv = np.asarray(ident["singular_values"])
+    held = not_identified(par, [obj.model])
+    if held["labels"]:
+        h.append(
+            f"<p><b>Not identified:</b> {_e(', '.join(held['groups']))} ({len(held['labels'])} entries): "
+            f"{_e(held['reason'])}. The target was measured with {_e(obj.posture.label)}, so the fit builds the "
+            "model without these contacts and no data can move them.</p>"
+        )
     h.append(
-        f"<p><b>Identifiability</b> (backrest 24 deg, lower limbs; {_e(ident['method'])}): of "
+        f"<p><b>Identifiability</b> (in the target's posture: {_e(obj.posture.label)}, lower limbs; "
+        f"{_e(ident['method'])}): of "
         f"{ident['free_parameters']} free parameters, <b>{ident['identifiable_directions']}</b> directions exceed "
         f"{100 * ident['relative_tolerance']:g} % of the largest singular value "
         f"(singular values / largest: {', '.join(f'{v:.2g}' for v in sv[:16] / sv[0])}, ...); "
@@ -409,14 +420,15 @@ def _section_fit(params, params_path, target, tmp) -> tuple:
     h.append(
         _img(
             plot_biodynamic_responses(params, target, tmp / "fig4.png"),
-            f"Fig. 4 analogue: STHT and apparent mass, model at backrest 0/18/21/24 deg with and without lower "
-            f"limbs against the target {target.label}.",
+            f"Fig. 4 analogue: STHT and apparent mass, model in the target's posture (thick) and, for comparison, "
+            f"at backrest 0/18/21/24 deg, with and without lower limbs, against the target {target.label}.",
             "Fig. 4",
         )
     )
     rows = [
         (
-            f"{r['backrest_angle_deg']:g}",
+            ("none" if r["backrest_angle_deg"] is None else f"{r['backrest_angle_deg']:g}")
+            + (" (the target's posture)" if r["in_target_posture"] else ""),
             "included" if r["lower_limbs"] else "excluded",
             f"{100 * r['stht_magnitude']:.1f}",
             f"{100 * r['stht_phase']:.1f}",
@@ -432,7 +444,10 @@ def _section_fit(params, params_path, target, tmp) -> tuple:
     ]
     h.append(
         "<p>Goodness of fit, Eq. (10), per response and overall [%], and the deviation 100 - GOF beside the "
-        "study's (the study's values are against its measured data, ours against the synthetic target):</p>"
+        "study's. Only the rows in the target's posture compare the model with data of the same posture; the "
+        "rows with a backrest put contacts on the model that the target never had. The study's values are "
+        "against its measured data with a backrest at each angle, ours against the synthetic no-backrest "
+        "target: the two deviation columns are not comparable.</p>"
     )
     h.append(
         _table(
@@ -468,8 +483,8 @@ def _section_fit(params, params_path, target, tmp) -> tuple:
     return "\n".join(h), {"fit": fit, "configurations": conf, "stht_resonance_hz": res, "second_target": second}
 
 
-#: the shipped set identified against the second target, and the configuration it was fitted at
-SECOND_TARGET = {"target": "iso5982", "params": "identified_iso5982", "backrest_angle_deg": 0.0}
+#: the shipped set identified against the second target (in the target's own posture)
+SECOND_TARGET = {"target": "iso5982", "params": "identified_iso5982"}
 
 
 def _second_target(params, tmp) -> tuple:
@@ -477,12 +492,11 @@ def _second_target(params, tmp) -> tuple:
     the GOF of the report's set and of the set fitted against it, side by side."""
     iso = load_target(SECOND_TARGET["target"])
     p2 = load_parameters(SECOND_TARGET["params"])
-    a = SECOND_TARGET["backrest_angle_deg"]
     f = np.linspace(0.5, 20.0, 1951)
-    rows, out = [], {"target": iso.name, "trust": iso.trust, "backrest_angle_deg": a, "sets": {}}
+    rows, out = [], {"target": iso.name, "trust": iso.trust, "posture": iso.posture.text(), "sets": {}}
     for ps in (params, p2):
-        (g,) = evaluate_configurations(ps, iso, angles=(a,), lower_limbs=(True,))
-        fpk, vpk = peak(f, np.abs(BatchOccupant(a, True).response(ps.to_vector(), f)["stht"][0]))
+        g = evaluate_in_posture(ps, iso)
+        fpk, vpk = peak(f, np.abs(BatchOccupant(posture=iso.posture).response(ps.to_vector(), f)["stht"][0]))
         out["sets"][ps.name] = {**g, "stht_peak_hz": fpk, "stht_peak": vpk}
         rows.append(
             (
@@ -504,9 +518,9 @@ def _second_target(params, tmp) -> tuple:
         "output, but not the study's measured data either. It has no apparent mass: the fit against it drops the "
         "two apparent-mass terms of Eq. (8) and its GOF is the mean of STHT magnitude and phase. Target peak "
         f"{iso.magnitude['stht'][i]:.2f} at {ft[i]:.2f} Hz (on its grid). Set <code>{_e(p2.name)}</code> was "
-        f"fitted against it at backrest {a:g} deg (<code>python -m orchestrator fit --target iso5982 "
-        f"--backrest-angle {a:g}</code>); set <code>{_e(params.name)}</code> is the one above, fitted against "
-        "the synthetic target, evaluated here against ISO 5982.</p>",
+        f"fitted against it in its posture, {_e(iso.posture.label)} (<code>python -m orchestrator fit --target "
+        f"iso5982</code>); set <code>{_e(params.name)}</code> is the one above, fitted against the synthetic "
+        "target, evaluated here against ISO 5982 in the same posture.</p>",
         _table(
             ("parameter set", "STHT mag [%]", "STHT phase [%]", "overall [%]", "deviation [%]", "model STHT peak"),
             rows,
@@ -1082,7 +1096,15 @@ def _section_seats(params_name, tmp, fast) -> tuple:
     return "\n".join(h), out
 
 
+#: the claims table's verdicts
+VERDICTS = ("agrees", "differs", "not comparable")
+
+
 def _claims(model, fit, sens, svt, ride, random_ride=None) -> list:
+    """The study's claims against ours, each with a verdict: ``agrees``,
+    ``differs`` (with the difference explained) or ``not comparable`` (the
+    two numbers are not measures of the same thing: other data, another
+    posture; the explanation says why)."""
     rows = []
 
     rec = fit["fit"]
@@ -1091,13 +1113,15 @@ def _claims(model, fit, sens, svt, ride, random_ride=None) -> list:
     )
     from_set = f"parameter set fitted against {synthetic}"
 
-    def add(claim, study, ours, agrees, diff="", target=from_set):
+    def add(claim, study, ours, agrees, diff="", target=from_set, comparable=True):
+        verdict = ("agrees" if agrees else "differs") if comparable else "not comparable"
         rows.append(
             {
                 "claim": claim,
                 "study": study,
                 "ours": ours,
-                "agrees": bool(agrees),
+                "verdict": verdict,
+                "agrees": verdict == "agrees",
                 "difference": diff,
                 "target": target,
             }
@@ -1113,26 +1137,35 @@ def _claims(model, fit, sens, svt, ride, random_ride=None) -> list:
         "constraints on its 224",
     )
     g = fit["fit"].get("gof_overall")
+    posture = fit["fit"].get("posture", "")
     add(
         "goodness of fit at 24 deg (Eq. (10))",
-        "95.10 %",
-        _num(100 * g if g else None, "{:.2f} %") + " (against the SYNTHETIC target)",
-        g is not None and g >= 0.951,
-        "not comparable in substance: our target is a synthetic 4-DOF model response, the study's measured data",
+        "95.10 % (against its measured data, backrest at 24 deg)",
+        _num(100 * g if g else None, "{:.2f} %") + f" (against the SYNTHETIC target, in its posture: {posture})",
+        False,
+        "the study's GOF is against measured subjects leaning on a backrest at 24 deg; ours against the smooth "
+        "response of a 4-DOF model without a backrest, fitted in that posture: a GOF against another curve, "
+        "of another posture, says nothing about how close the two fits are",
         synthetic,
+        comparable=False,
     )
-    dev = {r["backrest_angle_deg"]: r["deviation_percent"] for r in fit["configurations"] if r["lower_limbs"]}
+    dev = {
+        r["backrest_angle_deg"]: r["deviation_percent"]
+        for r in fit["configurations"]
+        if r["lower_limbs"] and r["backrest_angle_deg"] is not None
+    }
     study_dev = STUDY_FIGURES["deviation_percent"]
     best_ours = min(dev, key=dev.get)
     add(
-        "deviation 100 - GOF at 0 / 18 / 21 / 24 deg",
-        " / ".join(f"{study_dev[a]:.2f}" for a in (0.0, 18.0, 21.0, 24.0)) + " % (best at 21 deg)",
-        " / ".join(f"{dev[a]:.2f}" for a in (0.0, 18.0, 21.0, 24.0)) + f" % (best at {best_ours:g} deg)",
-        best_ours in (21.0, 24.0) and dev[0.0] == max(dev.values()),
-        "our set was fitted at 24 deg, so 24 deg fits best; both agree that the vertical backrest fits worst"
-        if best_ours != 21.0
-        else "",
+        "deviation 100 - GOF at 0 / 18 / 21 / 24 deg (best backrest angle)",
+        " / ".join(f"{study_dev[a]:.2f}" for a in STUDY_ANGLES) + " % (best at 21 deg)",
+        " / ".join(f"{dev[a]:.2f}" for a in STUDY_ANGLES) + f" % (best at {best_ours:g} deg)",
+        False,
+        "the study fitted measured data taken at each backrest angle; our target has no backrest at all, so at "
+        "every angle our model carries backrest contacts (held at the prior, not identified) that the target "
+        "never had: which angle fits best is a property of that prior, not a finding to set beside the study's",
         synthetic,
+        comparable=False,
     )
     sec = fit.get("second_target")
     if sec:
@@ -1141,13 +1174,15 @@ def _claims(model, fit, sens, svt, ride, random_ride=None) -> list:
         if g2:
             add(
                 "deviation 100 - GOF at 0 deg, against a documented target",
-                f"{study_dev[0.0]:.2f} % (against its measured data, STHT and AM)",
-                f"{g2['deviation_percent']:.2f} % (set {name} fitted at 0 deg; STHT only); model STHT peak "
-                f"{g2['stht_peak']:.2f} at {g2['stht_peak_hz']:.2f} Hz",
-                g2["deviation_percent"] <= study_dev[0.0],
-                "STHT only (the ISO target has no apparent mass), and the standard's smooth mean, not measured "
-                "subjects: easier to fit than the study's data",
+                f"{study_dev[0.0]:.2f} % (against its measured data at a vertical backrest, STHT and AM)",
+                f"{g2['deviation_percent']:.2f} % (set {name} fitted without a backrest, the target's posture; "
+                f"STHT only); model STHT peak {g2['stht_peak']:.2f} at {g2['stht_peak_hz']:.2f} Hz",
+                False,
+                "different data (the standard's smooth mean STHT, not the study's subjects), another posture (no "
+                "backrest, not a vertical one) and other terms (STHT only, no apparent mass): the deviations are "
+                "of different quantities",
                 f"{sec['target']} (ISO 5982:2001 Annex C mean STHT, trust {sec['trust']})",
+                comparable=False,
             )
     r = fit["stht_resonance_hz"]
     ok = abs(r["excluded"] - 4.0) <= 0.75 and abs(r["included"] - 5.0) <= 0.75
@@ -1223,7 +1258,8 @@ def _claims(model, fit, sens, svt, ride, random_ride=None) -> list:
                 "claim": "ride: " + row["claim"],
                 "study": row["study"],
                 "ours": row["ours"],
-                "agrees": row["agrees"],
+                "verdict": "agrees" if row["agrees"] else "differs",
+                "agrees": bool(row["agrees"]),
                 "difference": diff,
                 "target": f"co-simulation with the {from_set}",
             }
@@ -1242,15 +1278,18 @@ def _section_claims(rows) -> str:
         "<th>difference</th></tr>",
     ]
     for i, r in enumerate(rows, 1):
-        cls = "agree" if r["agrees"] else "differ"
+        cls = {"agrees": "agree", "differs": "differ", "not comparable": "nocompare"}[r["verdict"]]
         h.append(
             f"<tr class='{cls}'><td class='num'>{i}</td><td>{_e(r['claim'])}</td><td>{_e(r['study'])}</td>"
             f"<td>{_e(r['ours'])}</td><td>{_e(r.get('target', ''))}</td>"
-            f"<td>{'agrees' if r['agrees'] else 'differs'}</td><td>{_e(r['difference'])}</td></tr>"
+            f"<td>{_e(r['verdict'])}</td><td>{_e(r['difference'])}</td></tr>"
         )
     h.append("</table>")
-    n = sum(r["agrees"] for r in rows)
-    h.append(f"<p>{n} of {len(rows)} claims agree.</p>")
+    count = {v: sum(r["verdict"] == v for r in rows) for v in VERDICTS}
+    h.append(
+        f"<p>Of {len(rows)} claims: {count['agrees']} agree, {count['differs']} differ, "
+        f"{count['not comparable']} cannot be compared (other data or another posture; the row says why).</p>"
+    )
     return "\n".join(h)
 
 

@@ -1,9 +1,10 @@
 """Figures in the manner of the source study's Figs. 4, 5 and 6.
 
 * :func:`plot_biodynamic_responses` (Fig. 4): STHT and apparent mass,
-  magnitude and phase, target against model at backrest angles 0/18/21/24 deg
-  with and without lower limbs. The target is named in the title and flagged
-  when synthetic.
+  magnitude and phase, target against model without a backrest and at
+  backrest angles 0/18/21/24 deg, with and without lower limbs; the curve in
+  the target's own posture is drawn thick. The target is named in the title
+  and flagged when synthetic.
 * :func:`plot_sensitivity` (Fig. 5): one panel per parameter group, the
   +/-delta change of the STHT peak value (Eq. (11)).
 * :func:`plot_segmental_transmissibility` (Fig. 6): seat-to-head, -thorax,
@@ -22,10 +23,19 @@ import numpy as np
 
 from ridecomfort.atomic import atomic_path
 from ridecomfort_core.batch import BatchOccupant
+from ridecomfort_core.occupant import Posture
 
 __all__ = ["peak", "plot_biodynamic_responses", "plot_segmental_transmissibility", "plot_sensitivity"]
 
 ANGLES = (0.0, 18.0, 21.0, 24.0)
+#: the Fig. 4 analogue's postures: no backrest, then the study's angles
+FIGURE_ANGLES = (None, *ANGLES)
+
+
+def _posture_like(target, angle) -> Posture:
+    """The posture at backrest ``angle`` (None: no backrest) with the target's feet and hands."""
+    tp = getattr(target, "posture", None)
+    return Posture(angle, tp.feet, tp.hands) if tp is not None else Posture(angle)
 
 
 def _plt():
@@ -69,21 +79,28 @@ def _unwrapped_deg(z):
     return np.rad2deg(np.unwrap(np.angle(z), axis=-1))
 
 
-def plot_biodynamic_responses(params, target, path, angles=ANGLES, f=None):
-    """Fig. 4 analogue. ``f`` [Hz] defaults to a fine grid over the target's range."""
+def plot_biodynamic_responses(params, target, path, angles=FIGURE_ANGLES, f=None):
+    """Fig. 4 analogue. ``angles`` [deg] (None: no backrest contact); feet
+    and hands as the target's posture. ``f`` [Hz] defaults to a fine grid
+    over the target's range."""
     plt = _plt()
     ft = target.frequency_hz
     f = np.linspace(ft[0], ft[-1], 400) if f is None else np.asarray(f, dtype=float)
     v = params.to_vector()
     fig, axes = plt.subplots(2, 2, figsize=(12, 8.5), sharex=True)
     colours = plt.cm.viridis(np.linspace(0, 0.85, len(angles)))
+    own = getattr(target, "posture", None)
     for ll, style, tag in ((False, "--", "ex"), (True, "-", "in")):
         for a, col in zip(angles, colours):
-            r = BatchOccupant(a, ll).response(v, f)
+            posture = _posture_like(target, a)
+            r = BatchOccupant(lower_limbs=ll, posture=posture).response(v, f)
+            name = "no backrest" if a is None else f"{a:g} deg"
+            mark = " (target's posture)" if posture == own and ll else ""
+            lw = 2.6 if mark else 1.2
             for j, key in enumerate(("stht", "apparent_mass")):
                 z = r[key][0]
-                axes[0, j].plot(f, np.abs(z), style, color=col, lw=1.2, label=f"{a:g} deg, {tag}")
-                axes[1, j].plot(f, _unwrapped_deg(z), style, color=col, lw=1.2)
+                axes[0, j].plot(f, np.abs(z), style, color=col, lw=lw, label=f"{name}, {tag}{mark}")
+                axes[1, j].plot(f, _unwrapped_deg(z), style, color=col, lw=lw)
     for j, key in enumerate(("stht", "apparent_mass")):
         if key in target.magnitude:
             lab = f"target: {target.label}"
@@ -99,8 +116,9 @@ def plot_biodynamic_responses(params, target, path, angles=ANGLES, f=None):
         ax.grid(True, alpha=0.3)
     fig.legend(*axes[0, 1].get_legend_handles_labels(), fontsize=8, ncol=5, loc="lower center")
     flag = " - SYNTHETIC target, not measured data" if target.synthetic else ""
+    where = f"; target measured with {own.label}" if own is not None else "; target states no posture"
     fig.suptitle(
-        f"{params.name}: STHT and apparent mass vs {target.name}{flag}\n"
+        f"{params.name}: STHT and apparent mass vs {target.name}{flag}{where}\n"
         "'in'/'ex': lower limbs included/excluded (solid/dashed)",
         fontsize=10,
     )
@@ -141,11 +159,13 @@ def plot_sensitivity(result, path):
 SVT_SEGMENTS = ("head", "thorax", "abdomen", "pelvis")
 
 
-def segmental_peaks(params, backrest_angle=24.0, lower_limbs=True, f=None) -> dict:
+def segmental_peaks(params, backrest_angle=None, lower_limbs=True, f=None, posture=None) -> dict:
     """Peak frequency [Hz] and value of the vertical seat-to-segment
-    transmissibility (Eq. (12)) of head, thorax, abdomen and pelvis."""
+    transmissibility (Eq. (12)) of head, thorax, abdomen and pelvis, in
+    ``posture`` (default: a backrest at ``backrest_angle``, 24 deg)."""
     f = np.linspace(0.5, 20.0, 2000) if f is None else np.asarray(f, dtype=float)
-    r = BatchOccupant(backrest_angle, lower_limbs).response(params.to_vector(), f, segments=SVT_SEGMENTS)
+    model = BatchOccupant(backrest_angle, lower_limbs, posture=posture)
+    r = model.response(params.to_vector(), f, segments=SVT_SEGMENTS)
     out = {}
     for s in SVT_SEGMENTS:
         m = np.abs(r["transmissibility"][s]["z"][0])
@@ -154,10 +174,11 @@ def segmental_peaks(params, backrest_angle=24.0, lower_limbs=True, f=None) -> di
     return out
 
 
-def plot_segmental_transmissibility(params, path, backrest_angle=24.0, lower_limbs=True):
-    """Fig. 6 analogue: one panel per segment, peak annotated."""
+def plot_segmental_transmissibility(params, path, backrest_angle=None, lower_limbs=True, posture=None):
+    """Fig. 6 analogue: one panel per segment, peak annotated (posture as :func:`segmental_peaks`)."""
     plt = _plt()
-    data = segmental_peaks(params, backrest_angle, lower_limbs)
+    data = segmental_peaks(params, backrest_angle, lower_limbs, posture=posture)
+    posture = BatchOccupant(backrest_angle, lower_limbs, posture=posture).posture
     fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
     for ax, s in zip(axes.flat, SVT_SEGMENTS):
         d = data[s]
@@ -176,7 +197,7 @@ def plot_segmental_transmissibility(params, path, backrest_angle=24.0, lower_lim
     for ax in axes[1]:
         ax.set_xlabel("frequency [Hz]")
     fig.suptitle(
-        f"Segmental vertical transmissibility, {params.name}, backrest {backrest_angle:g} deg, "
+        f"Segmental vertical transmissibility, {params.name}, {posture.label}, "
         f"lower limbs {'included' if lower_limbs else 'excluded'}",
         fontsize=10,
     )

@@ -89,6 +89,7 @@ from ridecomfort_core.occupant import (
     SEGMENTS,
     STIFFNESS_BOUNDS,
     OccupantParameters,
+    Posture,
     vector_labels,
 )
 
@@ -99,16 +100,20 @@ __all__ = [
     "TERMS",
     "FireflySettings",
     "FitResult",
+    "JointObjective",
     "Objective",
     "Parametrisation",
     "check_constraints",
     "compare_with_differential_evolution",
     "evaluate_configurations",
+    "evaluate_in_posture",
     "fit",
     "goodness_of_fit",
     "identifiability",
+    "not_identified",
     "parameter_moves",
     "segment_counts",
+    "target_posture",
 ]
 
 #: the four Eq. (8) terms in order alpha1..alpha4
@@ -165,6 +170,20 @@ def _inactive(lower_limbs: bool) -> set:
     return out
 
 
+def effective_indices(models) -> list:
+    """Vector indices that have an effect in at least one of ``models``
+    (objects with ``segments`` and ``connections``, e.g.
+    :class:`~ridecomfort_core.batch.BatchOccupant`): the masses of their
+    segments and the entries of their connection groups."""
+    groups = {c.group for m in models for c in m.connections}
+    masses = {SEGMENT_GROUP[seg] for m in models for seg in m.segments}
+    idx = [i for i, g in enumerate(MASS_GROUPS) if g in masses]
+    for gi, g in enumerate(CONNECTION_GROUPS):
+        if g in groups:
+            idx.extend(range(_NM + 6 * gi, _NM + 6 * gi + 6))
+    return idx
+
+
 class Parametrisation:
     """Map between the unit hypercube and admissible parameter vectors.
 
@@ -180,6 +199,13 @@ class Parametrisation:
     mass_range : float
         Each mass group ranges over ``(1 +/- mass_range)`` times its de Leva
         mass before the common rescaling [-].
+    lower_limbs : bool
+        Without lower limbs their entries are not free (when ``free`` and
+        ``models`` are not given).
+    models : sequence of models, optional
+        The fitted models (:class:`~ridecomfort_core.batch.BatchOccupant`):
+        by default only the entries with an effect in at least one of them
+        are free (:func:`effective_indices`); the rest keep ``start``'s values.
     """
 
     def __init__(
@@ -189,6 +215,7 @@ class Parametrisation:
         total_mass: float = DEFAULT_TOTAL_MASS,
         mass_range: float = 0.5,
         lower_limbs: bool = True,
+        models=None,
     ):
         if not isinstance(start, OccupantParameters):
             raise ParameterError(f"start must be OccupantParameters, got {type(start).__name__}")
@@ -203,7 +230,9 @@ class Parametrisation:
         base = np.array([ref[g] for g in MASS_GROUPS])
         self.mass_lo = base * (1 - mass_range)
         self.mass_hi = base * (1 + mass_range)
-        if free is None:
+        if free is None and models is not None:
+            idx = effective_indices(models)
+        elif free is None:
             idx = [i for i in range(N_PARAMETERS) if i not in _inactive(lower_limbs)]
         else:
             idx = []
@@ -223,6 +252,8 @@ class Parametrisation:
         if not idx:
             raise ParameterError("no free parameters")
         self.free = np.array(idx, dtype=int)
+        self._free_mask = np.zeros(N_PARAMETERS, bool)
+        self._free_mask[self.free] = True
         v0 = start.to_vector()
         self.v0 = v0
         # decision coordinates of every vector entry (fixed ones keep their start value)
@@ -278,6 +309,8 @@ class Parametrisation:
                     V[:, j] = np.clip(lo ** (1.0 - U[:, j]) * hi ** U[:, j], lo, hi)  # exact at u = 0 and 1
                 rho = (2 * U[:, x] - 1) * (1 - 1e-12)
                 V[:, x] = rho * np.sqrt(V[:, a] * V[:, c])
+                if not self._free_mask[[a, x, c]].any():  # a triple held whole keeps its start values exactly
+                    V[:, [a, x, c]] = self.v0[[a, x, c]]
         return V
 
     def parameters(self, x, name="identified", source="", notes=None) -> OccupantParameters:
@@ -348,14 +381,40 @@ def goodness_of_fit(target: Target, stht, apparent_mass) -> dict:
     return out
 
 
+_POSTURE_HINT = (
+    "add a header line '# Posture: backrest = none | <angle> deg; feet = supported | free; hands = lap | free' "
+    "saying how it was measured (the model is built in exactly that posture)"
+)
+
+
+def target_posture(target: Target, backrest_angle=None) -> Posture:
+    """The posture a fit against ``target`` builds the model in: the one the
+    target states. Refused (:class:`ParameterError`, one line) when the target
+    states none, or when ``backrest_angle`` [deg] is given and is not the
+    target's (a backrest the target was not measured with, or another angle)."""
+    posture = getattr(target, "posture", None)
+    if posture is None:
+        raise ParameterError(f"target {target.name} states no posture; {_POSTURE_HINT}")
+    if backrest_angle is not None and (
+        posture.backrest_angle is None or float(backrest_angle) != posture.backrest_angle
+    ):
+        raise ParameterError(
+            f"target {target.name} was measured with {posture.label}; a fit at backrest {float(backrest_angle):g} deg "
+            "would not be in its posture (leave the angle out: the target's posture is used)"
+        )
+    return posture
+
+
 @dataclass
 class Objective:
-    """Eq. (8) for a target and model configuration, evaluated for a batch.
+    """Eq. (8) for a target, in the target's posture, evaluated for a batch.
 
     Parameters
     ----------
     target : Target
-    backrest_angle : float [deg]
+        With a posture (:attr:`Target.posture`); the model is built in it.
+    backrest_angle : float, optional [deg]
+        Only checked: it must be the target's (:func:`target_posture`).
     lower_limbs : bool
     weights : 4 floats
         alpha1..alpha4 for STHT magnitude, STHT phase, AM magnitude, AM phase.
@@ -367,7 +426,7 @@ class Objective:
     """
 
     target: Target
-    backrest_angle: float = 24.0
+    backrest_angle: float | None = None
     lower_limbs: bool = True
     weights: tuple = (1.0, 1.0, 1.0, 1.0)
     normalisation: str = "gof"
@@ -375,13 +434,15 @@ class Objective:
     evaluations: int = field(default=0, init=False)
 
     def __post_init__(self):
+        self.posture = target_posture(self.target, self.backrest_angle)
+        self.backrest_angle = self.posture.backrest_angle
         if self.normalisation not in ("gof", "raw"):
             raise ParameterError(f"normalisation must be 'gof' or 'raw', got {self.normalisation!r}")
         w = np.asarray(self.weights, dtype=float)
         if w.shape != (4,) or np.any(~np.isfinite(w)) or np.any(w < 0) or not np.any(w > 0):
             raise ParameterError(f"weights must be four finite numbers >= 0, not all zero; got {self.weights!r}")
         self.weights = tuple(float(x) for x in w)
-        self.model = BatchOccupant(self.backrest_angle, self.lower_limbs)
+        self.model = BatchOccupant(lower_limbs=self.lower_limbs, posture=self.posture)
         p = len(self.target.frequency_hz)
         self._scale = {}
         for term, (_, tgt) in _curves(self.target, np.zeros(p, complex) + 1, np.zeros(p, complex) + 1).items():
@@ -433,6 +494,49 @@ class Objective:
         s = t["stht_magnitude"] + t["stht_phase"]
         a = t["apparent_mass_magnitude"] + t["apparent_mass_phase"]
         return s + a, s, a
+
+
+class JointObjective:
+    """Several targets, each in its own posture, one parameter vector: the sum
+    of their Eq. (8) objectives (each normalised by its own target, so each
+    term is what it costs in that target's GOF). Same interface as
+    :class:`Objective`: ``terms``, ``residuals``, ``__call__``,
+    ``evaluations``; ``parts`` holds the per-target objectives."""
+
+    def __init__(self, objectives):
+        self.parts = list(objectives)
+        if len(self.parts) < 2:
+            raise ParameterError("a joint objective needs at least two targets")
+
+    @property
+    def evaluations(self) -> int:
+        """Parameter sets evaluated (each in every target's posture: one evaluation)."""
+        return self.parts[0].evaluations
+
+    @property
+    def models(self) -> list:
+        return [o.model for o in self.parts]
+
+    def terms(self, V) -> dict:
+        out = None
+        for o in self.parts:
+            t = o.terms(V)
+            out = t if out is None else {k: out[k] + t[k] for k in TERMS}
+        return out
+
+    def residuals(self, V) -> np.ndarray:
+        return np.concatenate([o.residuals(V) for o in self.parts], axis=1)
+
+    def __call__(self, V):
+        t = self.terms(V)
+        s = t["stht_magnitude"] + t["stht_phase"]
+        a = t["apparent_mass_magnitude"] + t["apparent_mass_phase"]
+        return s + a, s, a
+
+
+def _objectives(obj) -> list:
+    """The per-target objectives of an :class:`Objective` or :class:`JointObjective`."""
+    return list(obj.parts) if isinstance(obj, JointObjective) else [obj]
 
 
 # --- firefly ---------------------------------------------------------------------
@@ -493,7 +597,8 @@ class FitResult:
     seed: int
     settings: FireflySettings
     target: Target
-    backrest_angle: float = 24.0
+    #: the first target's backrest angle [deg]; None: it has no backrest
+    backrest_angle: float | None = None
     lower_limbs: bool = True
     #: parameter vectors (n, 112) of the non-dominated archive, in the order of ``pareto``
     pareto_vectors: np.ndarray = None
@@ -503,6 +608,12 @@ class FitResult:
     prior: dict = None
     #: :func:`parameter_moves` from the start set (the prior) to the optimum
     moves: dict = None
+    #: every target fitted (one, or several for a joint fit), each in its own posture
+    targets: list = field(default_factory=list)
+    #: per target: ``target`` (name), ``label``, ``posture`` (its header form), ``posture_label``, ``gof``
+    per_target: list = field(default_factory=list)
+    #: :func:`not_identified`: parameters no target sees, held at the start set's values
+    not_identified: dict = None
 
 
 def initial_swarm(par: Parametrisation, settings: FireflySettings, rng, x_start=None) -> np.ndarray:
@@ -560,9 +671,9 @@ def _update_pareto(archive_f, archive_x, fs, fa, X):
 
 
 def fit(
-    target: Target,
+    target,
     start: OccupantParameters,
-    backrest_angle: float = 24.0,
+    backrest_angle: float | None = None,
     lower_limbs: bool = True,
     settings: FireflySettings = FireflySettings(),
     seed: int = 0,
@@ -581,10 +692,18 @@ def fit(
 
     Parameters
     ----------
-    target : Target
+    target : Target or sequence of Target
+        Each with a posture (:attr:`Target.posture`), in which its model is
+        built; several targets are fitted jointly (:class:`JointObjective`:
+        one parameter set, each target in its own posture). A target without
+        a posture is refused.
     start : OccupantParameters
-        Start of the search and values of parameters not in ``free``.
-    backrest_angle : float [deg]; lower_limbs : bool
+        Start of the search, the prior, and the values of parameters not in
+        ``free``; parameters without an effect in any target's posture are
+        not free by default and keep its values (:func:`not_identified`).
+    backrest_angle : float, optional [deg]
+        Only checked against every target's posture (a mismatch is refused).
+    lower_limbs : bool
         Model configuration fitted.
     settings : FireflySettings
     seed : int
@@ -621,8 +740,8 @@ def fit(
     if int(polish_evaluations) != polish_evaluations or polish_evaluations < 1:
         raise ParameterError(f"polish_evaluations must be an integer >= 1, got {polish_evaluations!r}")
     t0 = time.perf_counter()
-    par = Parametrisation(start, free=free, total_mass=total_mass, lower_limbs=lower_limbs)
-    obj = Objective(target, backrest_angle, lower_limbs, tuple(weights), normalisation)
+    obj = make_objective(target, backrest_angle, lower_limbs, weights, normalisation)
+    par = Parametrisation(start, free=free, total_mass=total_mass, models=[o.model for o in _objectives(obj)])
 
     def penalty(X):
         return prior_weight * np.mean((np.clip(X, 0.0, 1.0) - par.x0) ** 2, axis=-1)
@@ -692,6 +811,50 @@ def fit(
         name,
         prior,
     )
+
+
+def make_objective(target, backrest_angle=None, lower_limbs=True, weights=(1.0, 1.0, 1.0, 1.0), normalisation="gof"):
+    """An :class:`Objective` for one target, a :class:`JointObjective` for
+    several (a list or tuple of :class:`Target`), each in its own posture."""
+    targets = list(target) if isinstance(target, (list, tuple)) else [target]
+    if not targets:
+        raise ParameterError("no target given")
+    for t in targets:
+        if not isinstance(t, Target):
+            raise ParameterError(f"a target must be a Target (ridecomfort.targets.load_target), got {type(t).__name__}")
+    names = [t.path or t.name for t in targets]
+    if len(set(names)) != len(names):
+        raise ParameterError(f"the same target given twice: {', '.join(t.name for t in targets)}")
+    objs = [Objective(t, backrest_angle, lower_limbs, tuple(weights), normalisation) for t in targets]
+    return objs[0] if len(objs) == 1 else JointObjective(objs)
+
+
+def not_identified(par: Parametrisation, models) -> dict:
+    """Parameters no fitted model sees: entries of connection groups absent
+    from every target's posture (the backrest contacts for no-backrest
+    targets, say) and masses of segments in none of the models. They are not
+    fitted (not free unless asked) and keep the start set's values, the
+    documented prior; returned as ``labels``, ``groups`` (connection groups
+    and mass groups) and ``reason``."""
+    seen = set(effective_indices(models))
+    labels = [LABELS[i] for i in range(N_PARAMETERS) if i not in seen]
+    present = {c.group for m in models for c in m.connections}
+    groups = [g for g in CONNECTION_GROUPS if g not in present]
+    segs = {SEGMENT_GROUP[x] for m in models for x in m.segments}
+    mass_groups = [g for g in MASS_GROUPS if g not in segs]
+    postures = sorted({m.posture.label for m in models})
+    free = set(par.labels)
+    return {
+        "labels": labels,
+        "groups": groups + mass_groups,
+        "freed_anyway": [lab for lab in labels if lab in free],
+        "reason": (
+            f"no effect in any fitted posture ({'; '.join(postures)}): not identified, held at the values of the "
+            f"start set {par.start.name!r} (the prior)"
+        )
+        if labels
+        else "",
+    }
 
 
 def _polish(obj: Objective, par: Parametrisation, x, weight: float, max_evaluations: int):
@@ -807,14 +970,34 @@ def _result(
 ):
     v = par.decode(best_x)
     terms = {k: float(x[0]) for k, x in obj.terms(v).items()}
-    stht, am = obj.responses(v)
-    gof = goodness_of_fit(target, stht[0], am[0])
+    parts = _objectives(obj)
+    per_target = []
+    for o in parts:
+        stht, am = o.responses(v)
+        per_target.append(
+            {
+                "target": o.target.name,
+                "label": o.target.label,
+                "posture": o.posture.text(),
+                "posture_label": o.posture.label,
+                "gof": goodness_of_fit(o.target, stht[0], am[0]),
+            }
+        )
+    if len(parts) == 1:
+        gof = per_target[0]["gof"]
+    else:  # a joint fit: the mean of the targets' overall GOF
+        overall = float(np.mean([r["gof"]["overall"] for r in per_target]))
+        gof = {"overall": overall, "deviation_percent": 100.0 - 100.0 * overall}
+    against = "; ".join(f"{r['label']} in its posture ({r['posture_label']})" for r in per_target)
+    models = [o.model for o in parts]
+    held = not_identified(par, models)
     params = OccupantParameters.from_vector(
         v[0],
         name=name,
         source=(
-            f"identified by the firefly algorithm (ridecomfort.identification) against {target.label} at "
-            f"backrest {backrest_angle:g} deg, lower limbs {'on' if lower_limbs else 'off'}"
+            f"identified by the firefly algorithm (ridecomfort.identification) against {against}, lower limbs "
+            f"{'on' if lower_limbs else 'off'}"
+            + (f"; {', '.join(held['groups'])}: {held['reason']}" if held["labels"] else "")
         ),
     )
     order = np.argsort(pf[:, 0]) if len(pf) else []
@@ -838,13 +1021,16 @@ def _result(
         stopped=stopped,
         seed=seed,
         settings=settings,
-        target=target,
-        backrest_angle=float(backrest_angle),
+        target=parts[0].target,
+        backrest_angle=parts[0].posture.backrest_angle,
         lower_limbs=bool(lower_limbs),
         pareto_vectors=pareto_vectors,
         identifiability=ident,
         prior=prior,
         moves=parameter_moves(par, best_x, ident["not_seen"]),
+        targets=[o.target for o in parts],
+        per_target=per_target,
+        not_identified=held,
     )
 
 
@@ -950,18 +1136,46 @@ def identifiability(
 # --- evaluation at the study's configurations ----------------------------------------
 
 
+def evaluate_in_posture(params: OccupantParameters, target: Target, lower_limbs: bool = True) -> dict:
+    """Eq. (10) GOF of one parameter set against ``target`` in the target's
+    own posture (refused for a target without one, :func:`target_posture`)."""
+    posture = target_posture(target)
+    r = BatchOccupant(lower_limbs=lower_limbs, posture=posture).response(params.to_vector(), target.frequency_hz)
+    return {
+        "posture": posture.text(),
+        "posture_label": posture.label,
+        "lower_limbs": bool(lower_limbs),
+        **goodness_of_fit(target, r["stht"][0], r["apparent_mass"][0]),
+    }
+
+
 def evaluate_configurations(
     params: OccupantParameters, target: Target, angles=STUDY_ANGLES, lower_limbs=(True, False)
 ) -> list:
-    """Eq. (10) GOF of one parameter set at each backrest angle, with and
-    without lower limbs. Returns a list of dicts (angle, lower_limbs, gof...)."""
+    """Eq. (10) GOF of one parameter set at each backrest angle (``None``: no
+    backrest contact), with and without lower limbs; feet and hands as the
+    target's posture states (default: supported, in the lap). Returns a list
+    of dicts (``backrest_angle_deg`` (None: no backrest), ``lower_limbs``,
+    ``posture``, ``in_target_posture``: whether this is the posture the
+    target was measured in, then the GOF). A row not in the target's posture
+    compares the model in one posture with data of another."""
     v = params.to_vector()
+    tp = getattr(target, "posture", None)
     rows = []
     for ll in lower_limbs:
         for a in angles:
-            r = BatchOccupant(a, ll).response(v, target.frequency_hz)
+            posture = Posture(a, tp.feet, tp.hands) if tp is not None else Posture(a)
+            r = BatchOccupant(lower_limbs=ll, posture=posture).response(v, target.frequency_hz)
             g = goodness_of_fit(target, r["stht"][0], r["apparent_mass"][0])
-            rows.append({"backrest_angle_deg": float(a), "lower_limbs": bool(ll), **g})
+            rows.append(
+                {
+                    "backrest_angle_deg": None if a is None else float(a),
+                    "lower_limbs": bool(ll),
+                    "posture": posture.text(),
+                    "in_target_posture": posture == tp,
+                    **g,
+                }
+            )
     return rows
 
 
@@ -969,9 +1183,9 @@ def evaluate_configurations(
 
 
 def compare_with_differential_evolution(
-    target: Target,
+    target,
     start: OccupantParameters,
-    backrest_angle: float = 24.0,
+    backrest_angle: float | None = None,
     lower_limbs: bool = True,
     settings: FireflySettings = FireflySettings(),
     seed: int = 0,
@@ -989,8 +1203,8 @@ def compare_with_differential_evolution(
 
     settings.check()
     t0 = time.perf_counter()
-    par = Parametrisation(start, free=free, total_mass=total_mass, lower_limbs=lower_limbs)
-    obj = Objective(target, backrest_angle, lower_limbs, tuple(weights), normalisation)
+    obj = make_objective(target, backrest_angle, lower_limbs, weights, normalisation)
+    par = Parametrisation(start, free=free, total_mass=total_mass, models=[o.model for o in _objectives(obj)])
     rng = np.random.default_rng(seed)
     X0 = initial_swarm(par, settings, rng)
     history = []

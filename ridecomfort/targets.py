@@ -32,6 +32,18 @@ The shipped targets, by name (:data:`NAMED_TARGETS`; ``load_target`` and
 Every output that shows a fit names the target and says whether it is
 synthetic. A ``Trust: <level>`` line in the header is carried as
 :attr:`Target.trust`.
+
+A target states the posture it was measured (or defined) in, on a header
+line of its own::
+
+    # Posture: backrest = none; feet = supported; hands = lap
+
+(``backrest = none`` or ``backrest = <angle> deg``; ``feet = supported |
+free``; ``hands = lap | free``: :func:`ridecomfort_core.occupant.parse_posture`),
+carried as :attr:`Target.posture`. ``fit`` builds the model in exactly that
+posture and refuses a target without one. A malformed posture line is a
+:class:`TargetError`; a file without one loads (``posture`` None) so that it
+can still be plotted or compared.
 """
 
 from __future__ import annotations
@@ -45,6 +57,7 @@ from pathlib import Path
 import numpy as np
 
 from ridecomfort_core.errors import InputFileError, ParameterError
+from ridecomfort_core.occupant import Posture, parse_posture
 from ridecomfort_core.textfiles import parse_csv_text, read_text_file
 
 __all__ = [
@@ -91,6 +104,9 @@ class TargetWarning(UserWarning):
     """A target loads but a value is implausible (the message says which)."""
 
 
+#: the header line that states a target's posture (its text after the colon)
+_POSTURE_LINE = re.compile(r"^\s*posture\s*:\s*(.*)$", re.IGNORECASE)
+
 #: a seated person's apparent mass stays well below this [kg] (about 1.5 times the
 #: static seat load at resonance); a larger value is taken for a unit mistake and warned about
 MAX_APPARENT_MASS_KG = 500.0
@@ -114,6 +130,9 @@ class Target:
         True when the provenance says "synthetic" (the shipped default target).
     trust : str or None
         The header's ``Trust: <level>`` (``medium`` for ``iso5982``), if any.
+    posture : Posture or None
+        The header's ``Posture:`` line (None: the file states none, and
+        ``fit`` refuses it).
     """
 
     frequency_hz: np.ndarray
@@ -124,6 +143,7 @@ class Target:
     provenance: str = ""
     synthetic: bool = False
     trust: str | None = None
+    posture: Posture | None = None
 
     @property
     def responses(self) -> tuple:
@@ -166,6 +186,15 @@ def load_target(path=None) -> Target:
     names = list(table.columns)
     body = list(table.lines)
     problems = []
+    posture = None
+    stated = [c for c in comments if _POSTURE_LINE.match(c)]
+    if len(stated) > 1:
+        problems.append(f"{len(stated)} 'Posture:' header lines; give exactly one")
+    elif stated:
+        try:
+            posture = parse_posture(_POSTURE_LINE.match(stated[0]).group(1), "header line 'Posture:'")
+        except ParameterError as exc:
+            problems.append(str(exc))
     unknown = [c for c in names if c not in COLUMNS]
     if unknown:
         problems.append(f"unknown column(s) {unknown}; valid columns: {', '.join(COLUMNS)}")
@@ -261,4 +290,5 @@ def load_target(path=None) -> Target:
         provenance=text,
         synthetic="synthetic" in text.lower(),
         trust=(m.group(1).lower() if (m := re.search(r"\btrust\s*:\s*([A-Za-z-]+)", text, re.IGNORECASE)) else None),
+        posture=posture,
     )

@@ -29,11 +29,11 @@ from .errors import ModelError, ParameterError
 from .occupant import (
     BASES,
     CONNECTION_GROUPS,
-    CONNECTIONS,
-    LOWER_LIMB_SEGMENTS,
     MASS_GROUPS,
     SEGMENT_GROUP,
-    SEGMENTS,
+    Posture,
+    model_topology,
+    resolve_posture,
     rotation,
 )
 
@@ -55,7 +55,7 @@ class BatchOccupant:
     Parameters
     ----------
     backrest_angle : float
-        Backrest recline from vertical [deg].
+        Backrest recline from vertical [deg] (default 24, or the posture's).
     lower_limbs : bool
         Include thighs, legs and feet (32 DOF) or not (20 DOF).
     excitation : {"platform", "seat"}
@@ -63,27 +63,27 @@ class BatchOccupant:
     max_chunk : int
         Largest number of complex matrix entries solved in one call; the
         swarm is split into chunks of sets to bound memory [-].
+    posture : Posture, optional
+        Which contacts exist, as :class:`~ridecomfort_core.occupant.OccupantModel`.
     """
 
     def __init__(
         self,
-        backrest_angle: float = 24.0,
+        backrest_angle: float | None = None,
         lower_limbs: bool = True,
         excitation: str = "platform",
         max_chunk: int = 250_000,
+        posture: Posture | None = None,
     ):
-        if not np.isfinite(backrest_angle) or not (-10.0 <= backrest_angle <= 60.0):
-            raise ParameterError(f"backrest angle must be within -10..60 deg from vertical, got {backrest_angle!r}")
+        posture = resolve_posture(posture, backrest_angle)
         if excitation not in ("platform", "seat"):
             raise ParameterError(f"excitation must be 'platform' or 'seat', got {excitation!r}")
-        self.backrest_angle = float(backrest_angle)
+        self.posture = posture
+        self.backrest_angle = posture.rotation_angle
         self.lower_limbs = bool(lower_limbs)
         self.excitation = excitation
         self.max_chunk = int(max_chunk)
-        self.segments = tuple(s for s in SEGMENTS if lower_limbs or s not in LOWER_LIMB_SEGMENTS)
-        self.connections = tuple(
-            c for c in CONNECTIONS if lower_limbs or (c.a not in LOWER_LIMB_SEGMENTS and c.b not in LOWER_LIMB_SEGMENTS)
-        )
+        self.segments, self.connections = model_topology(lower_limbs, posture)
         self.dof_names = tuple(f"{s}.{ax}" for s in self.segments for ax in ("x", "z"))
         n = 2 * len(self.segments)
         nb = 2 * len(BASES)

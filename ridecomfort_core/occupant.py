@@ -26,6 +26,7 @@ the project's foundation issue: see :data:`CONNECTIONS`.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 from typing import NamedTuple
@@ -53,6 +54,8 @@ __all__ = [
     "CONNECTION_GROUPS",
     "DAMPING_BOUNDS",
     "DEFAULT_TOTAL_MASS",
+    "FEET",
+    "HANDS",
     "LOWER_LIMB_SEGMENTS",
     "MASS_GROUPS",
     "SEGMENTS",
@@ -63,6 +66,8 @@ __all__ = [
     "ContactParameters",
     "OccupantModel",
     "OccupantParameters",
+    "Posture",
+    "parse_posture",
     "rotation",
 ]
 
@@ -167,6 +172,180 @@ DAMPING_BOUNDS = (100.0, 300000.0)
 
 CONTACT_FIELDS = ("kxx", "kxz", "kzz", "cxx", "cxz", "czz")
 CONTACT_UNITS = {"kxx": "N/m", "kxz": "N/m", "kzz": "N/m", "cxx": "N.s/m", "cxz": "N.s/m", "czz": "N.s/m"}
+
+
+#: the backrest's admissible recline from vertical [deg]
+BACKREST_ANGLE_RANGE = (-10.0, 60.0)
+#: where the feet are: ``supported`` (on the floor, connections 21-22) or ``free`` (touching nothing)
+FEET = ("supported", "free")
+#: where the hands are: ``lap`` (resting on the thighs, connections 23-24) or ``free`` (touching nothing)
+HANDS = ("lap", "free")
+#: connection groups each posture choice removes
+_BACKREST_GROUPS = frozenset(c.group for c in CONNECTIONS if c.on_backrest)
+_FEET_GROUPS = frozenset(c.group for c in CONNECTIONS if c.b == "floor")
+_HAND_GROUPS = frozenset(c.group for c in CONNECTIONS if SEGMENT_GROUP.get(c.a) == "hand" and c.b.endswith("thigh"))
+#: what a posture names that the model cannot build, and why (for the refusal message)
+_CANNOT_BUILD = {
+    ("hands", "steering wheel"): "the model has no hand-to-steering-wheel contact (hands: lap or free)",
+    ("hands", "steering_wheel"): "the model has no hand-to-steering-wheel contact (hands: lap or free)",
+    ("feet", "footrest"): "the model's feet rest on the floor or on nothing (feet: supported or free)",
+}
+
+
+def _check_backrest_angle(angle) -> float:
+    lo, hi = BACKREST_ANGLE_RANGE
+    if isinstance(angle, bool) or not isinstance(angle, (int, float, np.floating)) or not np.isfinite(angle):
+        raise ParameterError(f"backrest angle must be a number of degrees from vertical, got {angle!r}")
+    if not lo <= angle <= hi:
+        raise ParameterError(f"backrest angle must be within {lo:g}..{hi:g} deg from vertical, got {angle!r}")
+    return float(angle)
+
+
+@dataclass(frozen=True)
+class Posture:
+    """How the passenger sits, as far as the model's contacts go.
+
+    Attributes
+    ----------
+    backrest_angle : float or None
+        Recline of the backrest the back leans on, from vertical [deg];
+        ``None``: no backrest contact at all (connections 11, 12 and 25 are
+        left out of the model, not softened).
+    feet : {"supported", "free"}
+        ``supported``: the feet rest on the floor (connections 21, 22);
+        ``free``: no foot contact.
+    hands : {"lap", "free"}
+        ``lap``: the hands rest on the thighs (connections 23, 24); ``free``:
+        no hand contact.
+
+    The default is the car passenger the project has always built (backrest
+    at 24 deg, feet on the floor, hands in the lap).
+    """
+
+    backrest_angle: float | None = 24.0
+    feet: str = "supported"
+    hands: str = "lap"
+
+    def __post_init__(self):
+        if self.backrest_angle is not None:
+            object.__setattr__(self, "backrest_angle", _check_backrest_angle(self.backrest_angle))
+        if self.feet not in FEET:
+            raise ParameterError(f"posture feet must be one of {', '.join(FEET)}, got {self.feet!r}")
+        if self.hands not in HANDS:
+            raise ParameterError(f"posture hands must be one of {', '.join(HANDS)}, got {self.hands!r}")
+
+    @property
+    def backrest(self) -> bool:
+        """True when the back leans on a backrest."""
+        return self.backrest_angle is not None
+
+    @property
+    def absent_groups(self) -> frozenset:
+        """Connection groups this posture leaves out of the model."""
+        out = set()
+        if not self.backrest:
+            out |= _BACKREST_GROUPS
+        if self.feet == "free":
+            out |= _FEET_GROUPS
+        if self.hands == "free":
+            out |= _HAND_GROUPS
+        return frozenset(out)
+
+    def keeps(self, connection) -> bool:
+        """Whether a connection (of :data:`CONNECTIONS`) exists in this posture."""
+        return connection.group not in self.absent_groups
+
+    @property
+    def rotation_angle(self) -> float:
+        """The angle backrest contacts are rotated by [deg] (0 without a backrest: none to rotate)."""
+        return 0.0 if self.backrest_angle is None else self.backrest_angle
+
+    def text(self) -> str:
+        """The header form :func:`parse_posture` reads: ``backrest = none; feet = supported; hands = lap``."""
+        back = "none" if self.backrest_angle is None else f"{self.backrest_angle:g} deg"
+        return f"backrest = {back}; feet = {self.feet}; hands = {self.hands}"
+
+    @property
+    def label(self) -> str:
+        """In words: ``no backrest, feet supported, hands in lap``."""
+        back = "no backrest" if self.backrest_angle is None else f"backrest {self.backrest_angle:g} deg"
+        hands = "hands in lap" if self.hands == "lap" else "hands free"
+        return f"{back}, feet {self.feet}, {hands}"
+
+
+def resolve_posture(posture, backrest_angle=None) -> Posture:
+    """The posture a model is built in: ``posture`` if given (and
+    ``backrest_angle``, if also given, must be its angle), else a backrest
+    at ``backrest_angle`` (24 deg if None) with feet and hands as default."""
+    if posture is None:
+        return Posture(24.0 if backrest_angle is None else _check_backrest_angle(backrest_angle))
+    if not isinstance(posture, Posture):
+        raise ParameterError(f"posture must be a Posture, got {type(posture).__name__}")
+    if backrest_angle is not None and posture.backrest_angle != _check_backrest_angle(backrest_angle):
+        raise ParameterError(
+            f"backrest angle {backrest_angle:g} deg does not match the posture ({posture.label}); give one of them"
+        )
+    return posture
+
+
+def model_topology(lower_limbs: bool, posture: Posture) -> tuple:
+    """``(segments, connections)`` of a model with or without lower limbs in
+    ``posture``: the one rule both the single and the batched model use."""
+    segments = tuple(s for s in SEGMENTS if lower_limbs or s not in LOWER_LIMB_SEGMENTS)
+    connections = tuple(
+        c
+        for c in CONNECTIONS
+        if (lower_limbs or (c.a not in LOWER_LIMB_SEGMENTS and c.b not in LOWER_LIMB_SEGMENTS)) and posture.keeps(c)
+    )
+    return segments, connections
+
+
+_POSTURE_FORM = "backrest = none | <angle> deg; feet = supported | free; hands = lap | free"
+
+
+def parse_posture(text: str, where: str = "posture") -> Posture:
+    """A :class:`Posture` from its written form, e.g. ``backrest = none;
+    feet = supported; hands = lap`` or ``backrest = 24 deg; ...`` (items
+    separated by ``;`` or ``,``, keys and values case-insensitive). All three
+    items are needed; a value the model cannot build (hands on a steering
+    wheel) is refused with the reason."""
+    items = {}
+    problems = []
+    for part in re.split(r"[;,]", str(text)):
+        if not part.strip():
+            continue
+        key, sep, value = part.partition("=")
+        if not sep:
+            key, sep, value = part.partition(":")
+        key, value = key.strip().lower(), value.strip().lower()
+        if not sep or not key or not value:
+            problems.append(f"{part.strip()!r} is not 'key = value'")
+        elif key not in ("backrest", "feet", "hands"):
+            problems.append(f"unknown item {key!r} (items: backrest, feet, hands)")
+        elif key in items:
+            problems.append(f"{key!r} given twice")
+        else:
+            items[key] = value
+    problems += [f"{k!r} is missing" for k in ("backrest", "feet", "hands") if k not in items and not problems]
+    for (k, v), why in _CANNOT_BUILD.items():
+        if items.get(k) == v:
+            problems.append(f"{k} = {v}: cannot be built, {why}")
+    if problems:
+        raise ParameterError(f"{where}: " + "; ".join(problems) + f"; expected '{_POSTURE_FORM}'")
+    back = items["backrest"]
+    if back in ("none", "no", "without"):
+        angle = None
+    else:
+        m = re.fullmatch(r"([-+]?\d+(?:\.\d*)?)\s*(?:deg|degrees?|°)?", back)
+        if not m:
+            raise ParameterError(
+                f"{where}: backrest = {back!r} is neither 'none' nor an angle like '24 deg'; expected '{_POSTURE_FORM}'"
+            )
+        angle = float(m.group(1))
+    try:
+        return Posture(angle, items["feet"], items["hands"])
+    except ParameterError as exc:
+        raise ParameterError(f"{where}: {exc}; expected '{_POSTURE_FORM}'") from None
 
 
 def rotation(theta_deg: float) -> np.ndarray:
@@ -358,7 +537,8 @@ class OccupantModel:
     ----------
     params : OccupantParameters
     backrest_angle : float
-        Backrest recline from vertical [deg]; the study uses 0, 18, 21, 24.
+        Backrest recline from vertical [deg]; the study uses 0, 18, 21, 24
+        (default 24, or the posture's).
     lower_limbs : bool
         False drops thighs, legs and feet and every connection touching them
         (the study's 20-DOF comparison model); their mass leaves the model.
@@ -373,20 +553,26 @@ class OccupantModel:
         compliant seat under the seat pan and backrest and the vehicle floor
         under the feet. The frequency responses (:meth:`response`) are always
         per unit seat-point motion through :attr:`E`.
+    posture : Posture, optional
+        Which contacts exist (:class:`Posture`): without a backrest, with the
+        feet or the hands free, those connections are left out. Default: a
+        backrest at ``backrest_angle``, feet on the floor, hands in the lap.
+        Give either ``posture`` or ``backrest_angle`` (or both, agreeing).
     """
 
     def __init__(
         self,
         params: OccupantParameters,
-        backrest_angle: float = 24.0,
+        backrest_angle: float | None = None,
         lower_limbs: bool = True,
         excitation: str = "platform",
         supports: str = "seat_point",
+        posture: Posture | None = None,
     ):
         if not isinstance(params, OccupantParameters):
             raise ParameterError(f"params must be OccupantParameters, got {type(params).__name__}")
-        if not np.isfinite(backrest_angle) or not (-10.0 <= backrest_angle <= 60.0):
-            raise ParameterError(f"backrest angle must be within -10..60 deg from vertical, got {backrest_angle!r}")
+        posture = resolve_posture(posture, backrest_angle)
+        backrest_angle = posture.rotation_angle
         if excitation not in ("platform", "seat"):
             raise ParameterError(f"excitation must be 'platform' or 'seat', got {excitation!r}")
         if supports not in SUPPORTS:
@@ -398,13 +584,12 @@ class OccupantModel:
             )
         self.supports = supports
         self.params = params
+        self.posture = posture
+        #: the angle backrest contacts are rotated by [deg] (0 without a backrest)
         self.backrest_angle = float(backrest_angle)
         self.lower_limbs = bool(lower_limbs)
         self.excitation = excitation
-        self.segments = tuple(s for s in SEGMENTS if lower_limbs or s not in LOWER_LIMB_SEGMENTS)
-        self.connections = tuple(
-            c for c in CONNECTIONS if lower_limbs or (c.a not in LOWER_LIMB_SEGMENTS and c.b not in LOWER_LIMB_SEGMENTS)
-        )
+        self.segments, self.connections = model_topology(lower_limbs, posture)
         self.dof_names = tuple(f"{s}.{ax}" for s in self.segments for ax in ("x", "z"))
         self.base_names = tuple(f"{b}.{ax}" for b in BASES for ax in ("x", "z"))
         self._assemble()
@@ -892,11 +1077,19 @@ def parameters_to_toml(params: OccupantParameters, description: str = "", fit: d
     def q(s):
         return '"' + str(s).replace("\\", "\\\\").replace('"', '\\"').replace("\n", " ") + '"'
 
+    fit = fit if fit is not None else params.notes.get("fit") or {}
     lines = [
         "# ridecomfort 32-DOF seated-passenger parameter set",
         "# Left and right segments/connections share one value (Eq. (9) symmetry).",
         "# Backrest contacts (thorax_backrest, lumbar_backrest, pelvis_backrest) are in the",
         "# backrest frame: x = normal to the backrest, z = along it (rotated by the backrest angle).",
+    ]
+    if fit.get("command"):
+        seed = f" (seed {fit['seed']})" if "seed" in fit and "--seed" not in str(fit["command"]) else ""
+        lines.append(f"# Reproduce: {fit['command']}{seed}; [fit] records the target(s), posture(s) and GOF.")
+    if fit.get("not_identified"):
+        lines.append(f"# Not identified: {fit['not_identified']}: {fit.get('not_identified_reason', '')}.")
+    lines += [
         f"name = {q(params.name)}",
         f"source = {q(params.source)}",
     ]
@@ -910,7 +1103,6 @@ def parameters_to_toml(params: OccupantParameters, description: str = "", fit: d
         c = params.contacts[g]
         lines += ["", f"[connections.{g}]  # {_group_label(g)}"]
         lines += [f"{fld} = {float(getattr(c, fld))!r}  # {CONTACT_UNITS[fld]}" for fld in CONTACT_FIELDS]
-    fit = fit if fit is not None else params.notes.get("fit") or {}
     if fit:
         lines += ["", "[fit]"]
         for k, v in fit.items():

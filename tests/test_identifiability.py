@@ -21,7 +21,7 @@ def test_a_parameter_without_effect_is_not_seen(setup):
     target, params = setup
     # kzz14 (knee) has no effect when the lower limbs are off: a known null direction
     par = Parametrisation(params, free=["kzz4", "czz4", "kzz14", "kzz1"], lower_limbs=False)
-    obj = Objective(target, backrest_angle=24.0, lower_limbs=False)
+    obj = Objective(target, lower_limbs=False)
     r = identifiability(obj, par, par.encode(params))
     sv = np.array(r["singular_values"])
     assert r["free_parameters"] == 4 and r["identifiable_directions"] == 3
@@ -42,7 +42,7 @@ def test_interval_matches_linear_least_squares_by_hand(setup):
     with sigma^2 = |r|^2 / (m - 1); the interval is 1.96 sd times dv/dx."""
     target, params = setup
     par = Parametrisation(params, free=["kzz4"])
-    obj = Objective(target, 24.0, True)
+    obj = Objective(target)
     x = par.encode(params)
     r = identifiability(obj, par, x, step=1e-5)
     h = 1e-5

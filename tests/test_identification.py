@@ -12,6 +12,7 @@ from ridecomfort.identification import (
     check_constraints,
     compare_with_differential_evolution,
     evaluate_configurations,
+    evaluate_in_posture,
     fit,
     goodness_of_fit,
 )
@@ -153,6 +154,7 @@ def round_trip_target(tmp_path_factory):
     path = tmp_path_factory.mktemp("rt") / "known.csv"
     rows = [
         "# synthetic: responses of a known 32-DOF set (test)",
+        "# Posture: backrest = 24 deg; feet = supported; hands = lap",
         "frequency_hz,stht_magnitude,stht_phase_deg,apparent_mass_kg,apparent_mass_phase_deg",
     ]
     for k in range(len(f)):
@@ -239,12 +241,26 @@ def test_shipped_identified_set_meets_the_goal():
     p = load_parameters("identified", strict_bounds=True)
     _assert_admissible(p)
     fitrec = p.notes["fit"]
-    row = evaluate_configurations(p, load_target(), angles=(24,), lower_limbs=(True,))[0]
-    # the recorded GOF is the GOF of the shipped numbers
+    target = load_target()
+    row = evaluate_in_posture(p, target)
+    # identified in the target's own posture, and the recorded GOF is the GOF of the shipped numbers there
+    assert fitrec["posture"] == target.posture.text() == "backrest = none; feet = supported; hands = lap"
     for k in ("overall", "stht_magnitude", "stht_phase", "apparent_mass_magnitude", "apparent_mass_phase"):
         assert_allclose(row[k], fitrec[f"gof_{k}"], rtol=1e-9)
     assert row["overall"] >= 0.951 and row["stht_magnitude"] >= 0.95 and row["apparent_mass_magnitude"] >= 0.95
     assert fitrec["target_synthetic"] == "yes"
+
+
+@pytest.mark.parametrize("name", ["identified", "identified_iso5982"])
+def test_shipped_sets_hold_what_no_target_sees_at_the_prior(name):
+    """No shipped target has a backrest: the three backrest contacts are not
+    identified, they are the 'initial' set's values exactly, and the set says so."""
+    p, start = load_parameters(name), load_parameters("initial")
+    for g in ("thorax_backrest", "lumbar_backrest", "pelvis_backrest"):
+        assert p.contacts[g] == start.contacts[g]
+    labels = p.notes["fit"]["not_identified"].split(", ")
+    assert len(labels) == 18 and {"kxx11", "czz12", "kzz25"} <= set(labels)
+    assert "prior" in p.notes["fit"]["not_identified_reason"]
 
 
 def test_lower_limb_connections_exist():
@@ -280,10 +296,15 @@ def test_cli_fit_json_out_and_plots(tmp_path, capsys):
         "apparent_mass_phase",
     }
     assert all(0 < v < 1 for v in d["gof"].values())  # fractions, not percent
-    assert len(d["configurations"]) == 8 and d["pareto"]
+    # the target's own posture (no backrest) and the study's four angles, with and without lower limbs
+    assert len(d["configurations"]) == 10 and d["pareto"]
+    assert [r["in_target_posture"] for r in d["configurations"][:5]] == [True, False, False, False, False]
     ident = d["identifiability"]  # every fit reports what it can and cannot determine
-    assert ident["free_parameters"] == 112 and len(ident["singular_values"]) == 112
-    assert 0 < ident["identifiable_directions"] < 112 and ident["not_seen"]
+    # the target has no backrest: its 3 contacts x 6 entries are not fitted, not free, and reported as such
+    assert ident["free_parameters"] == 112 - 18 and len(ident["singular_values"]) == 112 - 18
+    assert 0 < ident["identifiable_directions"] < 94 and ident["not_seen"]
+    assert len(d["not_identified"]["labels"]) == 18 and "kzz11" in d["not_identified"]["labels"]
+    assert d["per_target"][0]["posture"] == "backrest = none; feet = supported; hands = lap"
     assert {"at_bounds", "near_bounds", "parameters"} <= set(ident)
     assert "firefly" in cap.err  # the progress bar is on stderr
     p = load_parameters(str(out))
@@ -300,7 +321,11 @@ def test_apparent_mass_only_target(tmp_path, capsys):
     from orchestrator.cli import main
 
     t = load_target()
-    rows = ["# AM only (test)", "frequency_hz,apparent_mass_kg,apparent_mass_phase_deg"]
+    rows = [
+        "# AM only (test)",
+        "# Posture: backrest = none; feet = supported; hands = lap",
+        "frequency_hz,apparent_mass_kg,apparent_mass_phase_deg",
+    ]
     rows += [
         f"{f!r},{m!r},{p!r}"
         for f, m, p in zip(

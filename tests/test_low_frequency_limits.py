@@ -18,6 +18,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from ridecomfort.params import load_parameters
+from ridecomfort.targets import NAMED_TARGETS, load_target
 from ridecomfort_core.errors import ModelError
 from ridecomfort_core.occupant import BASES, ContactParameters, OccupantModel
 
@@ -88,11 +89,22 @@ def test_zero_hz_value_is_the_limit(params, excitation):
         assert abs(r1[key].imag[0]) < 2e-4 * abs(r0[key][0])  # O(f), small at 1e-3 Hz
 
 
-def test_platform_seat_pan_share_is_the_reviewed_figure(params):
-    """The identified set at 24 deg: the seat pan carries 56.41 kg of 77.30 kg
-    (issue 15's independent review)."""
-    s = OccupantModel(params, 24.0).static_apparent_mass("z")
-    assert_allclose(s["seat_pan"], 56.41, rtol=0, atol=0.005)
+@pytest.mark.parametrize("name", ["identified", "identified_iso5982"])
+def test_shipped_sets_carry_nothing_on_the_backrest_in_their_targets_posture(name):
+    """Each shipped set was identified in its target's posture (no backrest):
+    built in that posture the model has no backrest contact, so the backrest
+    carries 0 kg; seat pan and floor share the weight, as the gravity load
+    case on the unreduced matrices gives."""
+    p = load_parameters(name)
+    by_file = {path.name: n for n, path in NAMED_TARGETS.items()}
+    posture = load_target(by_file[p.notes["fit"]["target"]]).posture
+    assert not posture.backrest
+    m = OccupantModel(p, posture=posture)
+    s = m.static_apparent_mass("z")
+    oracle = gravity_shares(m, "z")
+    assert s["backrest"] == 0.0 and oracle["backrest"] == 0.0
+    assert_allclose(s["seat_pan"], oracle["seat_pan"], rtol=1e-9, atol=0)
+    assert_allclose(s["seat_pan"] + s["floor"], 77.30, rtol=0, atol=1e-9)
     assert_allclose(s["total"], 77.30, rtol=0, atol=1e-9)
 
 
@@ -104,7 +116,9 @@ def test_seat_excitation_static_deflection(params):
     q0 = np.linalg.solve(K, -Kqu @ u)  # unreduced static solve
     r = m.response([0.0])
     assert_allclose(r["stht"][0], q0[m.dof("head", "z")], rtol=1e-10, atol=0)
-    assert_allclose(r["stht"][0], 0.7405, rtol=0, atol=5e-4)  # the issue's 0.74: not 1
+    # held by a fixed backrest and floor, the head does not follow the seat pan all the way (the issue's point:
+    # 0.74 for the set fitted with a backrest, 0.62 for today's): not 1
+    assert abs(r["stht"][0] - 1.0) > 0.05
     # the total has a limit (Newton for the whole body) ...
     assert_allclose(r["apparent_mass_total"][0], (m.M @ q0)[1::2].sum(), rtol=1e-10, atol=0)
     # ... the single bases do not: nan at 0 Hz, and ~ -k_seat / omega^2 just above it

@@ -20,7 +20,7 @@ SETTINGS = FireflySettings(swarm=16, iterations=12)
 @pytest.fixture(scope="module")
 def fits():
     target, start = load_target(None), load_parameters("initial")
-    kw = dict(backrest_angle=24.0, lower_limbs=False, free=FREE, settings=SETTINGS, seed=3)
+    kw = dict(lower_limbs=False, free=FREE, settings=SETTINGS, seed=3)
     return start, fit(target, start, **kw), fit(target, start, prior_weight=1e-3, **kw)
 
 
@@ -81,7 +81,8 @@ def test_cli_reports_the_prior_and_the_moves(capsys):
     assert main(args + ["--prior-weight", "0.01", "--polish-evaluations", "2"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["prior"]["weight"] == 0.01 and d["prior"]["polish"]["evaluations"] <= 2
-    assert d["moves"]["ratio_parameters"] + sum(r["ratio"] is None for r in d["moves"]["parameters"]) == 112
+    # every free parameter is measured: all but the 18 backrest entries, which no posture of the target has
+    assert d["moves"]["ratio_parameters"] + sum(r["ratio"] is None for r in d["moves"]["parameters"]) == 112 - 18
     assert main(args) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["prior"]["weight"] == 0.0 and d["prior"]["polish"] is None

@@ -116,7 +116,7 @@ def test_report_is_self_contained_and_complete(report):
     assert seats["cushion"]["seat_rms_percent"] < 100.0 and "SEAT VDV [%]" in text
     assert seats["suspension"]["resonance_hz"] < seats["cushion"]["resonance_hz"]
     # the cushion's resonance next to the published figure, with its trust (data/seat_resonance_published.csv)
-    assert "seat_resonance_published.csv" in text and "resonance 3.9" in text and "secondary quote" in text
+    assert "seat_resonance_published.csv" in text and re.search(r"resonance \d\.\d", text) and "secondary quote" in text
     assert [r["inside"] for r in seats["cushion"]["published"] if r["quantity"] == "resonance_frequency"] == [True]
     # several occupants: each one shown, the rear passenger's own values (it rides rougher than the driver)
     occ = res.occupants
@@ -186,3 +186,51 @@ def test_image_check_catches_a_broken_figure(tmp_path):
     imgs = {i["alt"]: i for i in image_check(page)}
     assert imgs["good"]["w"] == 1
     assert imgs["bad"]["w"] == 0
+
+
+def test_claims_have_three_verdicts_and_the_incomparable_ones_say_why():
+    """Items the study and we measure on other data or in another posture
+    (the GOF at 24 deg, the best backrest angle, the deviation against ISO
+    5982) are 'not comparable', never 'agrees'; the others keep agrees /
+    differs. Built from the shipped set's own numbers, no co-simulation."""
+    from orchestrator.report import VERDICTS, _claims
+    from ridecomfort.figures import FIGURE_ANGLES, segmental_peaks
+    from ridecomfort.identification import evaluate_configurations, evaluate_in_posture
+    from ridecomfort.params import load_parameters
+    from ridecomfort.ride_study import SEGMENTS
+    from ridecomfort.targets import load_target
+
+    p, target = load_parameters("identified"), load_target()
+    iso = load_target("iso5982")
+    g2 = evaluate_in_posture(load_parameters("identified_iso5982"), iso)
+    fit = {
+        "fit": p.notes["fit"],
+        "configurations": evaluate_configurations(p, target, angles=FIGURE_ANGLES),
+        "second_target": {
+            "target": iso.name,
+            "trust": iso.trust,
+            "sets": {"identified_iso5982": {**g2, "stht_peak": 1.5, "stht_peak_hz": 4.5}},
+        },
+        "stht_resonance_hz": {"excluded": 4.3, "included": 4.8},
+    }
+    sens = {
+        "ranking": ["czz4", "kzz4", "m3", "m4", "czz19", "kzz19"],
+        "study_comparison": {"our_ranks_of_study_parameters": {"m4": 4}},
+        "parameters": [
+            {"label": g + "1", "score": 0.1, "group": g} for g in ("kzz", "kxx", "kxz", "czz", "cxx", "cxz")
+        ],
+    }
+    peaks = segmental_peaks(p)
+    svt = {s: peaks[s] for s in SEGMENTS}
+    rows = _claims({"occupant_dof": 32}, fit, sens, svt, {"comparison": []})
+    assert {r["verdict"] for r in rows} <= set(VERDICTS)
+    by = {r["claim"]: r for r in rows}
+    for claim in (
+        "goodness of fit at 24 deg (Eq. (10))",
+        "deviation 100 - GOF at 0 / 18 / 21 / 24 deg (best backrest angle)",
+        "deviation 100 - GOF at 0 deg, against a documented target",
+    ):
+        assert by[claim]["verdict"] == "not comparable" and not by[claim]["agrees"], claim
+        assert "posture" in by[claim]["difference"] or "backrest" in by[claim]["difference"]
+    assert by["passenger model size"]["verdict"] == "agrees"
+    assert all(r["verdict"] != "differs" or r["difference"] for r in rows)

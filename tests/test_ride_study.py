@@ -134,15 +134,16 @@ def test_per_band_exposure_agrees_with_the_iso_module():
     # two implementations of the FDP interpolation (ours along frequency, the ISO module per band)
     st = RideStudySettings(cosim=False)
     m = monolithic_response(st)
-    res = fdp_assessment(m["frequency_hz"], {"head": m["rms"]["head"] * 0.05})["segments"]["head"]
+    # scaled to a level at which the 5-8 Hz bands fall inside the curves (1 min to 24 h of exposure)
+    res = fdp_assessment(m["frequency_hz"], {"head": m["rms"]["head"] * 0.1})["segments"]["head"]
     pb = res["per_band"]
     assert pb["nominal_hz"][0] == 1.0 and pb["nominal_hz"][-1] == 20.0
     checked = 0
     for fn, h in zip(pb["nominal_hz"], pb["allowed_exposure_h"]):
-        if h is not None and 4.0 <= fn <= 8.0:
+        if h is not None and 5.0 <= fn <= 8.0:  # the 4 Hz band (centre 3.98 Hz) is on the slope
             checked += 1  # flat part: nominal and exact centre share one level
             fm = 10 ** (round(10 * np.log10(fn)) / 10)
-            a = np.exp(np.interp(np.log(fm), np.log(m["frequency_hz"]), np.log(m["rms"]["head"] * 0.05)))
+            a = np.exp(np.interp(np.log(fm), np.log(m["frequency_hz"]), np.log(m["rms"]["head"] * 0.1)))
             np.testing.assert_allclose(h, allowed_exposure_hours([fm], [a])[0], rtol=1e-6)
     assert checked >= 3
 

@@ -7,7 +7,7 @@ shipped set fitted against it must carry the GOF of its own numbers."""
 import numpy as np
 from numpy.testing import assert_allclose
 
-from ridecomfort.identification import FireflySettings, Objective, evaluate_configurations, fit, goodness_of_fit
+from ridecomfort.identification import FireflySettings, Objective, evaluate_in_posture, fit, goodness_of_fit
 from ridecomfort.params import load_parameters
 from ridecomfort.targets import NAMED_TARGETS, load_target
 from ridecomfort_core.batch import BatchOccupant
@@ -44,10 +44,10 @@ def test_file_is_the_rational_function():
 def test_stht_only_target_drops_the_apparent_mass_terms():
     t = load_target("iso5982")
     p = load_parameters("identified")
-    obj = Objective(t, backrest_angle=0.0)
+    obj = Objective(t)  # in the target's posture: no backrest
     terms = obj.terms(p.to_vector())
     assert terms["apparent_mass_magnitude"][0] == 0.0 and terms["apparent_mass_phase"][0] == 0.0
-    r = BatchOccupant(0.0, True).response(p.to_vector(), t.frequency_hz)
+    r = BatchOccupant(posture=t.posture).response(p.to_vector(), t.frequency_hz)
     g = goodness_of_fit(t, r["stht"][0], r["apparent_mass"][0])
     assert set(g) == {"stht_magnitude", "stht_phase", "overall", "deviation_percent"}
     assert_allclose(g["overall"], (g["stht_magnitude"] + g["stht_phase"]) / 2, rtol=1e-15, atol=0)
@@ -55,14 +55,15 @@ def test_stht_only_target_drops_the_apparent_mass_terms():
     R = obj.residuals(p.to_vector())
     assert R.shape == (1, 2 * 79)
     assert_allclose(R[0] @ R[0], terms["stht_magnitude"][0] + terms["stht_phase"][0], rtol=1e-12, atol=0)
-    res = fit(t, load_parameters("initial"), backrest_angle=0.0, settings=FireflySettings(swarm=6, iterations=2))
+    res = fit(t, load_parameters("initial"), settings=FireflySettings(swarm=6, iterations=2))
     assert "apparent_mass_magnitude" not in res.gof and all(q["apparent_mass_error"] == 0 for q in res.pareto)
 
 
 def test_shipped_iso5982_set_carries_its_own_gof():
     p = load_parameters("identified_iso5982")
     rec = p.notes["fit"]
-    assert rec["target"] == "target_stht_iso5982.csv" and rec["backrest_angle_deg"] == 0.0
-    (row,) = evaluate_configurations(p, load_target("iso5982"), angles=(0.0,), lower_limbs=(True,))
+    t = load_target("iso5982")
+    assert rec["target"] == "target_stht_iso5982.csv" and rec["posture"] == t.posture.text()
+    row = evaluate_in_posture(p, t)
     assert_allclose(row["overall"], rec["gof_overall"], rtol=1e-12, atol=0)
     assert_allclose(row["stht_magnitude"], rec["gof_stht_magnitude"], rtol=1e-12, atol=0)

@@ -11,8 +11,10 @@ HELP = "identify the 32-DOF passenger's parameters (firefly algorithm, Eqs. (8)-
 DESCRIPTION = (
     "Identify masses, stiffness and damping of the 32-DOF passenger by a multi-objective firefly algorithm "
     "against STHT and apparent-mass data (Eq. (8), constraints Eq. (9) enforced by construction), starting "
-    "from the shipped 'initial' set. Reports the Eq. (10) goodness of fit at the fitted configuration and at "
-    "backrest angles 0/18/21/24 deg with and without lower limbs. The default target is SYNTHETIC."
+    "from the shipped 'initial' set, in the posture the target states (its '# Posture:' header line; a target "
+    "without one is refused). Several --target: one set fitted to all, each in its own posture. Reports the "
+    "Eq. (10) goodness of fit per target in its posture, what no target sees (held at the 'initial' values), "
+    "and, for comparison only, the GOF at backrest angles 0/18/21/24 deg. The default target is SYNTHETIC."
 )
 
 
@@ -20,18 +22,21 @@ def add_arguments(p):
     p.add_argument(
         "--target",
         metavar="CSV|NAME",
+        action="append",
         default=None,
         help="target CSV (frequency_hz, stht_magnitude, stht_phase_deg, apparent_mass_kg, "
-        "apparent_mass_phase_deg; either response may be absent) or a shipped target: br1998 (default, "
-        "SYNTHETIC, STHT and apparent mass) or iso5982 (ISO 5982:2001 Annex C mean STHT, no backrest, "
-        "trust medium; STHT only)",
+        "apparent_mass_phase_deg; either response may be absent; a '# Posture: ...' header line saying how it "
+        "was measured) or a shipped target: br1998 (default, SYNTHETIC, STHT and apparent mass) or iso5982 "
+        "(ISO 5982:2001 Annex C mean STHT, trust medium; STHT only); both without a backrest. Give it several "
+        "times for a joint fit: one parameter set, each target in its own posture",
     )
     p.add_argument(
         "--backrest-angle",
         type=float,
-        default=24.0,
+        default=None,
         metavar="DEG",
-        help="backrest angle from vertical fitted at [deg] (default 24)",
+        help="only checked: the model is built in each target's own posture, and an angle that is not the "
+        "target's (or any angle for a target without a backrest) is refused",
     )
     p.add_argument(
         "--prior-weight",
@@ -63,6 +68,12 @@ def add_arguments(p):
         default=None,
         help="write the identified set (TOML, with its GOF in [fit]) to this file",
     )
+    p.add_argument(
+        "--name",
+        default="identified",
+        metavar="NAME",
+        help="the name recorded in the written set (default identified)",
+    )
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     p.add_argument(
         "--plot",
@@ -77,27 +88,54 @@ GOF_KEYS = ("overall", "stht_magnitude", "stht_phase", "apparent_mass_magnitude"
 
 
 def fit_table(res, args_line: str) -> dict:
-    """The [fit] table recorded beside an identified set."""
-    g = res.gof
-    return {
+    """The [fit] table recorded beside an identified set: the target(s), the
+    posture each was fitted in, the GOF per target, what was not identified
+    and the command that reproduces it."""
+    table = {
         "method": "multi-objective firefly algorithm (ridecomfort.identification.fit), weighted-sum pick",
-        "target": res.target.name,
-        "target_synthetic": "yes" if res.target.synthetic else "no",
-        "target_responses": ", ".join(res.target.responses),
-        "backrest_angle_deg": float(res.backrest_angle),
-        "lower_limbs": "included" if res.lower_limbs else "excluded",
-        "normalisation": "gof",
-        "prior_weight": float(res.prior["weight"]) if res.prior else 0.0,
-        "polished": "yes" if res.prior and res.prior["polish"] else "no",
-        "swarm": int(res.settings.swarm),
-        "iterations": int(res.iterations),
-        "seed": int(res.seed),
-        "evaluations": int(res.evaluations),
-        "objective": float(res.objective),
-        **{f"gof_{k}": float(g[k]) for k in GOF_KEYS if k in g},  # a response absent from the target has none
-        "deviation_percent": float(g["deviation_percent"]),
-        "command": args_line,
     }
+    if len(res.per_target) == 1:
+        (row,) = res.per_target
+        t = res.target
+        table.update(
+            {
+                "target": t.name,
+                "target_synthetic": "yes" if t.synthetic else "no",
+                "target_responses": ", ".join(t.responses),
+                "posture": row["posture"],
+            }
+        )
+    else:
+        table["joint_fit"] = f"{len(res.per_target)} targets, each in its own posture, one parameter set"
+        for i, (t, row) in enumerate(zip(res.targets, res.per_target), 1):
+            table[f"target_{i}"] = t.name
+            table[f"target_{i}_synthetic"] = "yes" if t.synthetic else "no"
+            table[f"target_{i}_posture"] = row["posture"]
+            for k in GOF_KEYS:
+                if k in row["gof"]:
+                    table[f"target_{i}_gof_{k}"] = float(row["gof"][k])
+    table.update(
+        {
+            "lower_limbs": "included" if res.lower_limbs else "excluded",
+            "normalisation": "gof",
+            "prior_weight": float(res.prior["weight"]) if res.prior else 0.0,
+            "polished": "yes" if res.prior and res.prior["polish"] else "no",
+            "swarm": int(res.settings.swarm),
+            "iterations": int(res.iterations),
+            "seed": int(res.seed),
+            "evaluations": int(res.evaluations),
+            "objective": float(res.objective),
+            # a response absent from the target has no GOF; a joint fit's overall is the targets' mean
+            **{f"gof_{k}": float(res.gof[k]) for k in GOF_KEYS if k in res.gof},
+            "deviation_percent": float(res.gof["deviation_percent"]),
+        }
+    )
+    held = res.not_identified or {}
+    if held.get("labels"):
+        table["not_identified"] = ", ".join(held["labels"])
+        table["not_identified_reason"] = held["reason"]
+    table["command"] = args_line
+    return table
 
 
 def run(args) -> int:
@@ -106,7 +144,7 @@ def run(args) -> int:
     from tqdm import tqdm
 
     from orchestrator._common import PLOT_SUFFIXES, check_output_path, check_plot_path
-    from ridecomfort.identification import FireflySettings, evaluate_configurations, fit
+    from ridecomfort.identification import FireflySettings, evaluate_configurations, fit, target_posture
     from ridecomfort.params import load_parameters, save_parameters
     from ridecomfort.targets import load_target
 
@@ -116,7 +154,10 @@ def run(args) -> int:
     if args.plot:
         p = Path(args.plot)
         check_output_path(p.with_name(f"{p.stem}_segmental.png"), "--plot (its _segmental.png)", PLOT_SUFFIXES)
-    target = load_target(args.target)
+    targets = [load_target(t) for t in (args.target or [None])]
+    for t in targets:  # before the fit: a target without a posture, or an angle it was not measured at
+        target_posture(t, args.backrest_angle)
+    target = targets[0]
     start = load_parameters("initial")
     settings = FireflySettings(swarm=args.swarm, iterations=args.iterations)
     settings.check()
@@ -132,7 +173,7 @@ def run(args) -> int:
 
     try:
         res = fit(
-            target,
+            targets if len(targets) > 1 else target,
             start,
             backrest_angle=args.backrest_angle,
             settings=settings,
@@ -141,6 +182,7 @@ def run(args) -> int:
             prior_weight=args.prior_weight,
             polish=True if args.polish else None,
             polish_evaluations=args.polish_evaluations,
+            name=args.name,
         )
     finally:
         for bar in bars:
@@ -150,31 +192,42 @@ def run(args) -> int:
         + "".join(
             f" {flag} {val}"
             for flag, val in (
-                ("--target", args.target),
-                ("--backrest-angle", f"{args.backrest_angle:g}"),
+                *(("--target", t) for t in (args.target or ())),
+                ("--backrest-angle", f"{args.backrest_angle:g}" if args.backrest_angle is not None else None),
                 ("--swarm", args.swarm),
                 ("--iterations", args.iterations),
                 ("--seed", args.seed),
                 ("--prior-weight", f"{args.prior_weight:g}" if args.prior_weight else None),
+                ("--name", args.name if args.name != "identified" else None),
             )
             if val is not None
         )
         + (" --polish" if args.polish else "")
     )
     table = fit_table(res, line)
-    configs = evaluate_configurations(res.params, target)
+    from ridecomfort.figures import FIGURE_ANGLES, segmental_peaks
+
+    # the first target in its own posture (the first row) and at the study's backrest angles (not its posture)
+    configs = evaluate_configurations(res.params, target, angles=FIGURE_ANGLES)
     out_path = None
     if args.out:
+        labels = " + ".join(t.label for t in targets)
         out_path = str(
             save_parameters(
-                res.params, args.out, description=f"identified against {target.label}; GOF in [fit]", fit=table
+                res.params,
+                args.out,
+                description=(
+                    f"identified against {labels} in its posture; GOF in [fit]"
+                    if len(targets) == 1
+                    else f"identified jointly against {labels}, each in its own posture; GOF per target in [fit]"
+                ),
+                fit=table,
             )
         )
-    from ridecomfort.figures import segmental_peaks
-
+    own = target.posture
     peaks = {
         s: {"peak_hz": d["peak_hz"], "peak_value": d["peak_value"]}
-        for s, d in segmental_peaks(res.params, args.backrest_angle).items()
+        for s, d in segmental_peaks(res.params, posture=own).items()
     }
     plot_path = segmental_path = None
     if args.plot:
@@ -183,11 +236,13 @@ def run(args) -> int:
         plot_path = str(plot_biodynamic_responses(res.params, target, args.plot))
         p = Path(args.plot)
         segmental_path = str(
-            plot_segmental_transmissibility(res.params, p.with_name(f"{p.stem}_segmental.png"), args.backrest_angle)
+            plot_segmental_transmissibility(res.params, p.with_name(f"{p.stem}_segmental.png"), posture=own)
         )
     result = {
         "gof": {k: res.gof.get(k) for k in GOF_KEYS},  # None for a response the target lacks
         "deviation_percent": res.gof["deviation_percent"],
+        "per_target": res.per_target,
+        "not_identified": res.not_identified,
         "evaluations": res.evaluations,
         "seconds": res.seconds,
         "target": target.path,
@@ -195,7 +250,9 @@ def run(args) -> int:
         "target_synthetic": target.synthetic,
         "target_trust": target.trust,
         "target_responses": list(target.responses),
-        "backrest_angle_deg": args.backrest_angle,
+        "targets": [t.path for t in targets],
+        "posture": own.text(),
+        "backrest_angle_deg": own.backrest_angle,
         "swarm": settings.swarm,
         "iterations": res.iterations,
         "seed": args.seed,
@@ -215,18 +272,24 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(result, indent=2))
     else:
-        g = res.gof
-        print(f"target: {target.label}")
+        print("target: " + " + ".join(t.label for t in targets) + (" (joint fit)" if len(targets) > 1 else ""))
         print(
             f"firefly: swarm {settings.swarm}, {res.iterations} iterations, {res.evaluations} evaluations, "
             f"{res.seconds:.1f} s, stopped by {res.stopped}"
         )
-        print(
-            f"GOF at {args.backrest_angle:g} deg (lower limbs): overall {g['overall']:.4f} "
-            f"(deviation {g['deviation_percent']:.2f} %)"
-        )
-        for k in GOF_KEYS[1:]:
-            print(f"  {k:<26s} " + (f"{g[k]:.4f}" if k in g else "(not in the target)"))
+        for row in res.per_target:
+            g = row["gof"]
+            print(
+                f"GOF against {row['label']} in its posture ({row['posture_label']}, lower limbs): overall "
+                f"{g['overall']:.4f} (deviation {g['deviation_percent']:.2f} %)"
+            )
+            for k in GOF_KEYS[1:]:
+                print(f"  {k:<26s} " + (f"{g[k]:.4f}" if k in g else "(not in the target)"))
+        if len(res.per_target) > 1:
+            print(f"joint GOF (mean overall of the targets): {res.gof['overall']:.4f}")
+        held = res.not_identified
+        if held["labels"]:
+            print(f"not identified ({len(held['labels'])} entries of {', '.join(held['groups'])}): {held['reason']}")
         m = res.moves
         print(
             f"prior weight {res.prior['weight']:g}{', polished' if res.prior['polish'] else ''}: moved from the "
@@ -236,11 +299,14 @@ def run(args) -> int:
             "masses, stiffnesses and dampings changed by more than a factor 2"
         )
         print(f"non-dominated (STHT error, AM error) set: {len(res.pareto)} point(s)")
-        print("GOF overall at the study's configurations:")
+        print(f"GOF overall against {target.name} by posture (only its own posture compares like with like):")
         for row in configs:
+            a = row["backrest_angle_deg"]
+            where = "no backrest" if a is None else f"backrest {a:4.0f} deg"
+            mark = "  <- the target's posture" if row["in_target_posture"] else "  (not the target's posture)"
             print(
-                f"  {row['backrest_angle_deg']:4.0f} deg, lower limbs {'in' if row['lower_limbs'] else 'ex'}: "
-                f"{row['overall']:.4f} (deviation {row['deviation_percent']:.2f} %)"
+                f"  {where:<17s} lower limbs {'in' if row['lower_limbs'] else 'ex'}: "
+                f"{row['overall']:.4f} (deviation {row['deviation_percent']:.2f} %){mark}"
             )
         print(
             "segmental transmissibility peaks (z): "
