@@ -30,7 +30,9 @@ def main():
     target = load_target()
     start = load_parameters("initial")
     settings = FireflySettings(swarm=100, iterations=50)
-    print(f"target: {target.label}; start: {start.name}; backrest 24 deg, lower limbs included")
+    print(
+        f"target: {target.label}; start: {start.name}; in the target's posture ({target.posture.label}), lower limbs included"
+    )
 
     c0 = time.process_time()
     fa = fit(target, start, settings=settings, seed=args.seed)
@@ -68,7 +70,7 @@ def main():
     f = target.frequency_hz
     t0, c0 = time.perf_counter(), time.process_time()
     for k in range(n):
-        r = OccupantModel(sets[k % len(sets)], 24.0).response(f)
+        r = OccupantModel(sets[k % len(sets)], posture=target.posture).response(f)
         _ = (r["stht"], r["apparent_mass"])
     t_loop = (time.perf_counter() - t0) * (fa.evaluations / n)
     c_loop = (time.process_time() - c0) * (fa.evaluations / n)
