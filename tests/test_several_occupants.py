@@ -209,10 +209,12 @@ def test_driver_and_rear_passenger_coupling_error_at_1_and_5_ms(built_fmus, tmp_
     CLI (which prints each occupant's results): summary.json gives each occupant its seat point, its ISO 2631-1 results (the seat
     surface from its own seat point) and its coupling error against the
     extended monolithic reference. Measured over these 10 s (relative error
-    of the Wk-weighted r.m.s., head / pelvis): at 1 ms driver -0.08 % /
-    -0.12 %, rear passenger -0.12 % / -0.17 %; at 5 ms driver -0.18 % /
-    -2.06 %, rear passenger -0.35 % / -2.63 %. The bounds are these rounded
-    up (a regression bound, not a target); the error grows with the step."""
+    of the Wk-weighted r.m.s., head / pelvis, with the passenger identified
+    in its target's posture, issue 22): at 1 ms driver -0.08 % / -0.14 %,
+    rear passenger -0.12 % / -0.21 %; at 5 ms driver -0.13 % / -2.88 %, rear
+    passenger -0.32 % / -3.68 % (the earlier passenger: -2.06 % and -2.63 %
+    for the pelvis at 5 ms). The bounds are these rounded up (a regression
+    bound, not a target); the error grows with the step."""
     from orchestrator.cli import main
     from orchestrator.reference import coupling_errors
     from orchestrator.run import simulate
@@ -246,7 +248,7 @@ def test_driver_and_rear_passenger_coupling_error_at_1_and_5_ms(built_fmus, tmp_
     res5 = simulate(sc5, paths, echo=False)
     assert res5.complete
     errors[0.005] = coupling_errors(sc5, res5, paths)
-    bounds = {0.001: {"head": 2e-3, "pelvis": 3e-3}, 0.005: {"head": 6e-3, "pelvis": 3.5e-2}}
+    bounds = {0.001: {"head": 2e-3, "pelvis": 3e-3}, 0.005: {"head": 6e-3, "pelvis": 4e-2}}
     for h, by_occ in errors.items():
         for o, e in by_occ.items():
             print(h, o, {s: f"{100 * v['relative_error']:+.3f} %" for s, v in e.items()})
