@@ -117,7 +117,7 @@ DISTRIBUTIONS = {
 METHODS = ("lhs", "monte-carlo")
 
 _TOP = {"study", "base"}
-_STUDY = {"title", "description", "base", "set", "grid", "cases", "random", "plots"}
+_STUDY = {"title", "description", "base", "set", "grid", "cases", "random", "plots", "ensemble"}
 _RANDOM = {"method", "samples", "seed", "parameters"}
 _PLOT = {"kind", "x", "y", "metric", "group", "title", "bands", "file"}
 
@@ -160,6 +160,9 @@ class Study:
     cases: list = field(default_factory=list)
     plots: list = field(default_factory=list)
     raw: dict = field(repr=False, default_factory=dict)
+    #: ``[study.ensemble]``: ``manifest``, ``occupant``, ``members`` (paths), ``key`` (the varied
+    #: ``fmus.<occupant>.parameters.parameter_set``); None without one
+    ensemble: dict | None = None
 
     @property
     def scenario_path(self):
@@ -506,19 +509,37 @@ def parse(doc: dict, path=None) -> Study:
         P += [f"base scenario{' (after study.set)' if sets else ''}: {p}" for p in exc.problems]
         raise StudyError(P, where) from None
 
+    # an ensemble of occupant parameter sets: every case once per member
+    ensemble = _parse_ensemble(st.get("ensemble"), base, scen_path, path, P) if "ensemble" in st else None
+
     # the values to vary
     modes = [m for m in ("grid", "cases", "random") if m in st]
-    if len(modes) != 1:
+    if ensemble is not None and not modes:
+        modes = []
+    elif len(modes) != 1:
         P.append(
             "a study needs exactly one of [study.grid], [[study.cases]] or [study.random]"
             + (f"; got {', '.join(modes)}" if modes else "")
         )
     mode = modes[0] if modes else None
+    if mode is None and ensemble is not None:
+        mode = "ensemble"
     parameters, rows = [], []
     for i, m in enumerate(modes):
         pr = _expand(m, st, base, P)
         if i == 0:
             parameters, rows = pr
+    if ensemble is not None:
+        if not modes:
+            rows = [{}]
+        if ensemble["key"] in parameters:
+            P.append(f"study.ensemble varies {ensemble['key']}; the cases must not set it too")
+        rows = [{**row, ensemble["key"]: m} for row in rows for m in ensemble["members"]]
+        parameters = [*parameters, ensemble["key"]]
+        if len(rows) > MAX_STUDY_CASES:
+            P.append(
+                f"cases x ensemble members = {len(rows)}, more than the {MAX_STUDY_CASES} allowed (MAX_STUDY_CASES)"
+            )
     fixed_paths = [k for k in sets if k in parameters]
     if fixed_paths:
         P.append(f"study.set and the varied parameters both set {', '.join(fixed_paths)}")
@@ -573,7 +594,49 @@ def parse(doc: dict, path=None) -> Study:
         cases=cases,
         plots=plots,
         raw=doc,
+        ensemble=ensemble,
     )
+
+
+def _parse_ensemble(spec, base, scen_path, path, P) -> dict | None:
+    """``[study.ensemble]``: ``manifest`` (a manifest.json or its folder,
+    relative to the study file) and ``occupant`` (the instance; default the
+    base scenario's one occupant)."""
+    from ridecomfort.ensembles import EnsembleError, load_ensemble
+
+    if not isinstance(spec, dict) or not isinstance(spec.get("manifest"), str) or set(spec) - {"manifest", "occupant"}:
+        P.append(
+            "study.ensemble must be a table with manifest = 'path/to/manifest.json' and optionally occupant = NAME"
+        )
+        return None
+    m = Path(spec["manifest"])
+    if not m.is_absolute() and path is not None:
+        m = Path(path).parent / m
+    try:
+        man, members = load_ensemble(m)
+    except EnsembleError as exc:
+        P.append(f"study.ensemble: {exc}")
+        return None
+    occ = scn.parse(copy.deepcopy(base), scen_path).role("occupant")
+    name = spec.get("occupant")
+    if name is None and len(occ) != 1:
+        P.append(
+            f"study.ensemble: the base scenario has {len(occ)} occupants ({', '.join(occ)}); name one: occupant = NAME"
+        )
+        return None
+    if name is not None and name not in occ:
+        P.append(
+            f"study.ensemble.occupant = {name!r} is not an occupant of the base scenario; occupants: {', '.join(occ)}"
+        )
+        return None
+    name = name or occ[0]
+    return {
+        "manifest": str(m),
+        "occupant": name,
+        "members": [str(x) for x in members],
+        "key": f"fmus.{name}.parameters.parameter_set",
+        "method": man.get("method", ""),
+    }
 
 
 def load(path) -> Study:

@@ -110,6 +110,7 @@ __all__ = [
     "fit",
     "goodness_of_fit",
     "identifiability",
+    "linearised_ensemble",
     "not_identified",
     "parameter_moves",
     "segment_counts",
@@ -1130,6 +1131,132 @@ def identifiability(
         "near_bounds": [r["label"] for r in rows if r["near_bound"]],
         "sigma2": sigma2,
         "parameters": rows,
+    }
+
+
+# --- uncertainty: a linearised-posterior ensemble ------------------------------------------
+
+#: prior standard deviation, in normalised decision coordinates, of every parameter about the start set:
+#: 0.1 of a stiffness's or damping's whole Eq. (9) log range is a factor 3000**0.1 = 2.2 per standard
+#: deviation, a mass's tenth of its box: "a hand-chosen value, known to about a factor of two"
+ENSEMBLE_PRIOR_SD = 0.1
+#: the central band every ensemble reports [%]
+ENSEMBLE_BAND = (5.0, 95.0)
+
+
+def linearised_ensemble(
+    objective,
+    par: Parametrisation,
+    x,
+    members: int,
+    seed: int = 0,
+    prior_sd: float = ENSEMBLE_PRIOR_SD,
+    fixed=(),
+    step: float = 1e-4,
+    jacobian=None,
+) -> dict:
+    """Parameter sets the data leave open: samples of the linearised
+    posterior in the normalised decision coordinates.
+
+    Around the fitted point ``x`` (free coordinates of ``par``) the residuals
+    are linearised, ``r(x + dx) = r + J dx`` (:func:`identifiability`'s
+    Jacobian); the noise variance is the misfit, ``sigma^2 = |r|^2 / (m - k)``
+    (``k`` identifiable directions: the target is a smooth curve, so this is
+    a model-error scale, not measurement noise); a Gaussian prior of
+    standard deviation ``prior_sd`` in every coordinate holds the directions
+    the data do not see. Posterior precision ``P = J^T J / sigma^2 +
+    I / prior_sd^2``, covariance ``P^-1``, centred on ``x`` (a Laplace
+    approximation at the fit, not a re-fit). Coordinates in ``fixed``
+    (labels) are held at ``x`` (the conditional posterior: their rows and
+    columns leave ``P``). Parameters that are not free (no target sees
+    them) are drawn from the prior alone, about the start set. Samples are
+    clipped into [0, 1] and decoded, so every member is admissible and
+    inside the Eq. (9) bounds. ``jacobian``: ``(r, J)`` at ``x`` if already
+    computed (:func:`_jacobian`), to draw several ensembles from one.
+
+    Returns ``vectors`` (members, 112), ``intervals`` (per parameter: the
+    linearised 90 % interval ``x +/- 1.645 sd`` clipped to [0, 1] and
+    decoded, and the members' own 5/95 % values), ``sigma2``, ``prior_sd``,
+    ``fixed``, ``seed`` and ``method``.
+    """
+    if int(members) != members or members < 1:
+        raise ParameterError(f"members must be an integer >= 1, got {members!r}")
+    if not (np.isfinite(prior_sd) and prior_sd > 0):
+        raise ParameterError(f"prior_sd must be a positive number (normalised coordinates), got {prior_sd!r}")
+    x = np.clip(np.asarray(x, dtype=float).ravel(), 0.0, 1.0)
+    d = par.dimension
+    unknown = [lab for lab in fixed if lab not in par.labels]
+    if unknown:
+        raise ParameterError(f"fixed parameter(s) {unknown} are not free in this fit; free: {', '.join(par.labels)}")
+    r0, J = jacobian if jacobian is not None else _jacobian(objective, par, x, step)[:2]
+    sv = np.linalg.svd(J, compute_uv=False)
+    k = int(np.sum(sv > IDENTIFIABLE_REL_TOL * sv[0])) if sv.size and sv[0] > 0 else 0
+    sigma2 = float(r0 @ r0) / max(r0.size - k, 1)
+    P = J.T @ J / max(sigma2, 1e-300) + np.eye(d) / prior_sd**2
+    keep = np.array([lab not in set(fixed) for lab in par.labels])
+    cov = np.zeros((d, d))
+    Pk = P[np.ix_(keep, keep)]
+    cov[np.ix_(keep, keep)] = np.linalg.inv(Pk)
+    cov = 0.5 * (cov + cov.T)
+    rng = np.random.default_rng(seed)
+    L = np.linalg.cholesky(cov[np.ix_(keep, keep)] + 1e-15 * np.eye(int(keep.sum())))
+    X = np.tile(x, (int(members), 1))
+    X[:, keep] += rng.standard_normal((int(members), int(keep.sum()))) @ L.T
+    X = np.clip(X, 0.0, 1.0)
+    # every coordinate of the 112: the free ones from the posterior, the others from the prior about the start set
+    full = Parametrisation(par.start, free=range(N_PARAMETERS), total_mass=par.total_mass)
+    U = np.tile(par.u_all0, (int(members), 1))
+    held = [i for i in range(N_PARAMETERS) if i not in set(par.free.tolist())]
+    U[:, held] = np.clip(U[:, held] + prior_sd * rng.standard_normal((int(members), len(held))), 0.0, 1.0)
+    U[:, par.free] = X
+    V = full.decode(U)
+    # linearised 90 % intervals, in normalised coordinates, then decoded
+    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    u_fit = par.u_all0.copy()
+    u_fit[par.free] = x
+    z90 = 1.6448536269514722
+    rows = []
+    v_fit = full.decode(u_fit[None])[0]
+    for i in range(N_PARAMETERS):
+        if i in set(par.free.tolist()):
+            j = int(np.flatnonzero(par.free == i)[0])
+            s_i, status = sd[j], ("fixed" if not keep[j] else "identified from the data and the prior")
+        else:
+            s_i, status = prior_sd, "not identified: the prior alone"
+        lo_u, hi_u = np.clip(u_fit[i] - z90 * s_i, 0, 1), np.clip(u_fit[i] + z90 * s_i, 0, 1)
+        ends = []
+        for u in (lo_u, hi_u):
+            w = u_fit.copy()
+            w[i] = u
+            ends.append(float(full.decode(w[None])[0][i]))
+        lab = LABELS[i]
+        q5, q95 = np.percentile(V[:, i], ENSEMBLE_BAND)
+        rows.append(
+            {
+                "label": lab,
+                "value": float(v_fit[i]),
+                "unit": "kg" if _kind(i) == "mass" else ("N/m" if lab.startswith("k") else "N.s/m"),
+                "status": status,
+                "sd_normalised": float(s_i),
+                "interval90_linearised": [min(ends), max(ends)],
+                "members_p5_p95": [float(q5), float(q95)],
+            }
+        )
+    return {
+        "method": (
+            "linearised posterior in the normalised decision coordinates (Laplace approximation at the fit): "
+            f"precision J^T J / sigma^2 + I / {prior_sd:g}^2, sigma^2 = |r|^2 / (m - k) the misfit to the target "
+            "(not measurement noise); samples clipped into [0, 1] and decoded; parameters no target sees from "
+            "the prior alone; intervals linearised, misfit-scaled, computed in normalised coordinates and decoded"
+        ),
+        "vectors": V,
+        "intervals": rows,
+        "sigma2": sigma2,
+        "identifiable_directions": k,
+        "prior_sd": float(prior_sd),
+        "fixed": list(fixed),
+        "seed": int(seed),
+        "members": int(members),
     }
 
 

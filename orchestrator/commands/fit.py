@@ -74,6 +74,19 @@ def add_arguments(p):
         metavar="NAME",
         help="the name recorded in the written set (default identified)",
     )
+    p.add_argument(
+        "--ensemble",
+        type=int,
+        default=None,
+        metavar="N",
+        help="also write N parameter sets the data leave open (samples of the linearised posterior in normalised "
+        "coordinates, misfit-scaled, a prior holding what the data do not see) and their manifest.json, to "
+        "--ensemble-dir (default: beside --out, <out>_ensemble/)",
+    )
+    p.add_argument("--ensemble-dir", default=None, metavar="DIR", help="folder for the ensemble's sets and manifest")
+    p.add_argument(
+        "--ensemble-seed", type=int, default=0, metavar="S", help="random seed of the ensemble's samples (default 0)"
+    )
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     p.add_argument(
         "--plot",
@@ -138,6 +151,58 @@ def fit_table(res, args_line: str) -> dict:
     return table
 
 
+def write_ensemble(res, start, folder, members: int, seed: int, table: dict) -> dict:
+    """``members`` parameter sets sampled from the fit's linearised posterior
+    (:func:`ridecomfort.identification.linearised_ensemble`) as
+    ``member_000.toml`` ... and ``manifest.json`` in ``folder``; returns the
+    manifest (without the vectors)."""
+    from pathlib import Path
+
+    from orchestrator.ensemble import ENSEMBLE_KIND
+    from ridecomfort.atomic import atomic_write_text
+    from ridecomfort.identification import Parametrisation, linearised_ensemble, make_objective
+    from ridecomfort.params import save_parameters
+    from ridecomfort_core.occupant import OccupantParameters
+
+    obj = make_objective(res.targets if len(res.targets) > 1 else res.target, lower_limbs=res.lower_limbs)
+    par = Parametrisation(start, models=[o.model for o in getattr(obj, "parts", [obj])])
+    ens = linearised_ensemble(obj, par, res.x, members, seed=seed)
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    names = []
+    for k, v in enumerate(ens["vectors"]):
+        name = f"member_{k:03d}.toml"
+        p = OccupantParameters.from_vector(
+            v,
+            name=f"{res.params.name}_member_{k:03d}",
+            source=f"member {k} of {members} of the linearised-posterior ensemble about {res.params.name!r}",
+        )
+        rec = {
+            "ensemble_member": k,
+            "ensemble_members": members,
+            "ensemble_seed": seed,
+            "ensemble_of": res.params.name,
+            "command": table.get("command", "") + f" --ensemble {members} --ensemble-seed {seed}",
+        }
+        save_parameters(p, folder / name, description=f"ensemble member {k} of {members}; see manifest.json", fit=rec)
+        names.append(name)
+    manifest = {
+        "kind": ENSEMBLE_KIND,
+        "of": res.params.name,
+        "members": names,
+        "folder": str(folder),
+        "method": ens["method"],
+        "sigma2": ens["sigma2"],
+        "identifiable_directions": ens["identifiable_directions"],
+        "prior_sd": ens["prior_sd"],
+        "seed": seed,
+        "fit": table,
+        "intervals": ens["intervals"],
+    }
+    atomic_write_text(folder / "manifest.json", json.dumps(manifest, indent=1))
+    return manifest
+
+
 def run(args) -> int:
     from pathlib import Path
 
@@ -154,6 +219,20 @@ def run(args) -> int:
     if args.plot:
         p = Path(args.plot)
         check_output_path(p.with_name(f"{p.stem}_segmental.png"), "--plot (its _segmental.png)", PLOT_SUFFIXES)
+    ens_dir = None
+    if args.ensemble is not None:
+        if args.ensemble < 2:
+            raise ValueError(f"--ensemble must be at least 2 members, got {args.ensemble}")
+        if args.ensemble_dir is None and args.out is None:
+            raise ValueError("--ensemble needs --ensemble-dir DIR (or --out, beside which <out>_ensemble/ is written)")
+        ens_dir = (
+            Path(args.ensemble_dir)
+            if args.ensemble_dir
+            else Path(args.out).with_name(Path(args.out).stem + "_ensemble")
+        )
+        from ridecomfort.outputs import writable_folder
+
+        writable_folder(ens_dir, "--ensemble-dir")
     targets = [load_target(t) for t in (args.target or [None])]
     for t in targets:  # before the fit: a target without a posture, or an angle it was not measured at
         target_posture(t, args.backrest_angle)
@@ -224,6 +303,9 @@ def run(args) -> int:
                 fit=table,
             )
         )
+    ensemble = None
+    if ens_dir is not None:
+        ensemble = write_ensemble(res, start, ens_dir, args.ensemble, args.ensemble_seed, table)
     own = target.posture
     peaks = {
         s: {"peak_hz": d["peak_hz"], "peak_value": d["peak_value"]}
@@ -266,6 +348,7 @@ def run(args) -> int:
         "moves": res.moves,
         "segmental_peaks": peaks,
         "out": out_path,
+        "ensemble": ensemble,
         "plot": plot_path,
         "plot_segmental": segmental_path,
     }
@@ -312,6 +395,18 @@ def run(args) -> int:
             "segmental transmissibility peaks (z): "
             + ", ".join(f"{s} {d['peak_value']:.2f} at {d['peak_hz']:.2f} Hz" for s, d in peaks.items())
         )
+        if ensemble:
+            rows = {r["label"]: r for r in ensemble["intervals"]}
+            print(
+                f"ensemble: {len(ensemble['members'])} sets in {ensemble['folder']} (manifest.json; linearised posterior, "
+                f"misfit-scaled, prior sd {ensemble['prior_sd']:g} in normalised coordinates); 90 % intervals, e.g. "
+                + ", ".join(
+                    f"{lab} {rows[lab]['interval90_linearised'][0]:.4g}-{rows[lab]['interval90_linearised'][1]:.4g} "
+                    f"{rows[lab]['unit']}"
+                    for lab in ("kzz4", "czz4", "m1")
+                    if lab in rows
+                )
+            )
         for path in (out_path, plot_path, segmental_path):
             if path:
                 print(f"wrote {path}")

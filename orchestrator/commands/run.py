@@ -31,6 +31,22 @@ def add_arguments(p):
         help="run the built-in FMUs as standalone C FMUs exported for the scenario's values (cached; no Python "
         "in the FMUs)",
     )
+    p.add_argument(
+        "--ensemble",
+        default=None,
+        metavar="MANIFEST",
+        help="run the scenario once per parameter set of an ensemble (its manifest.json or folder, written by "
+        "'fit --ensemble N') for the occupant, and give every ISO 2631-1 metric, SEAT and exposure time as the "
+        "median and the 5/95 %% band over the members (out/<scenario>_ensemble/ensemble_summary.json, .csv)",
+    )
+    p.add_argument("--occupant", default=None, metavar="NAME", help="with --ensemble: the occupant instance it is for")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="with --ensemble: members run in parallel (default: CPUs)",
+    )
     _ssp.add_arguments(p)
 
 
@@ -93,7 +109,57 @@ def run(args) -> int:
             return _run(sc, path, args)
     path = shipped.scenario(args.scenario)
     _ssp.options(args, path)
+    if args.ensemble is not None:
+        return _run_ensemble(path, args)
+    if args.occupant is not None or args.workers is not None:
+        raise ValueError("--occupant and --workers apply to --ensemble runs only")
     return _run(scn.load(path), path, args)
+
+
+#: the metrics printed for every signal of an ensemble run (all are in ensemble_summary.csv)
+_ENSEMBLE_PRINTED = ("aw", "vdv", "mtvv")
+
+
+def print_ensemble(doc) -> None:
+    """Median and 5/95 % band of the ISO 2631-1 metrics of an ensemble run."""
+    for g in doc["groups"]:
+        head = ", ".join(f"{k} = {v}" for k, v in g["group"].items())
+        print(
+            f"ensemble of {g['members']} occupant parameter sets{' (' + head + ')' if head else ''}: median "
+            f"[{doc['band_percent'][0]:g} % - {doc['band_percent'][1]:g} %]"
+        )
+        m = g["metrics"]
+        signals = sorted({c.rsplit(".", 1)[0] for c in m if c.count(".") == 2 and c.rsplit(".", 1)[1] == "aw"})
+        for sig in signals:
+            parts = [
+                f"{k} {m[f'{sig}.{k}']['median']:.4f} [{m[f'{sig}.{k}']['p5']:.4f} - {m[f'{sig}.{k}']['p95']:.4f}]"
+                for k in _ENSEMBLE_PRINTED
+                if f"{sig}.{k}" in m
+            ]
+            print(f"  {sig:10s} " + ", ".join(parts))
+        for c in sorted(c for c in m if c.startswith("seats.") and c.endswith(("rms_percent", "vdv_percent"))):
+            print(f"  {c}: {m[c]['median']:.2f} [{m[c]['p5']:.2f} - {m[c]['p95']:.2f}] %")
+        for c in sorted(c for c in m if c.endswith(("hours_to_A8_action", "hours_to_A8_limit", "exposure_h"))):
+            print(f"  {c}: {m[c]['median']:.4g} [{m[c]['p5']:.4g} - {m[c]['p95']:.4g}] h")
+    print(f"note: {doc['what_the_band_is']}")
+    print(f"summary: {doc['summary_json']}, {doc['summary_csv']}; every case: {doc['cases_table']}")
+
+
+def _run_ensemble(path, args) -> int:
+    from orchestrator.ensemble import run_ensemble
+    from orchestrator.executors import make_executor
+
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be at least 1, got {args.workers}")
+    ex = make_executor("local", args.workers, None)
+    out = Path(args.out) if args.out else Path("out") / f"{path.stem}_ensemble"
+    print(f"scenario: {path}; ensemble: {args.ensemble}; executor: {ex.describe()}; output: {out}")
+    doc = run_ensemble(path, args.ensemble, out, ex, occupant=args.occupant, progress=not args.quiet)
+    print_ensemble(doc)
+    if doc["failed"]:
+        print(f"{doc['failed']} member(s) failed; see {doc['cases_table']}", file=sys.stderr)
+        return 1
+    return 0
 
 
 def _run(sc, path, args) -> int:

@@ -85,6 +85,12 @@ def run(args) -> int:
     print(f"table: {s['table']}")
     for p in s["plots"]:
         print(f"plot: {p}")
+    if st.ensemble is not None:  # [study.ensemble]: median and band over the members, per case of the rest
+        from orchestrator.ensemble import summarise_study
+
+        from .run import print_ensemble
+
+        print_ensemble(summarise_study(st, out, s["table"]))
     if s["failed"]:
         print(
             f"{s['failed']} case(s) failed; their errors are in {out / 'cases'} and in the table's error column",
