@@ -1060,10 +1060,11 @@ def identifiability(
     * ``at_bounds``: parameters within 1e-3 of a bound of their coordinate;
       ``near_bounds``: stiffness or damping entries within 10 % of an
       Eq. (9) bound;
-    * approximate 95 % confidence intervals from the linearised covariance
+    * approximate 95 % intervals from the linearised covariance
       ``sigma^2 (J^T J)^+`` on the identifiable directions, ``sigma^2 =
-      |r|^2 / (m - k)``, mapped to parameter units through the decoder's
-      derivative; ``None`` (unbounded) for a parameter not seen.
+      |r|^2 / (m - k)`` (the misfit, not measurement noise): ``x +/- 1.96 sd``
+      in the normalised coordinates, clipped to [0, 1] and decoded, so they
+      never leave the bounds; ``None`` (unbounded) for a parameter not seen.
 
     Returns a JSON-ready dict; ``parameters`` lists, per free parameter,
     ``label, value, unit, coordinate, sensitivity`` (its column norm over the
@@ -1077,8 +1078,6 @@ def identifiability(
     if not (0 < rel_tol < 1) or not (0 < step < 0.5):
         raise ParameterError(f"rel_tol must be in (0, 1) and step in (0, 0.5), got {rel_tol!r} and {step!r}")
     r0, J, V = _jacobian(objective, par, x, step)  # J: (m, d)
-    up = np.minimum(x + step, 1.0)
-    dn = np.maximum(x - step, 0.0)
     idx = np.arange(d)
     _, sv, Wt = np.linalg.svd(J, full_matrices=False)
     smax = float(sv[0]) if sv.size else 0.0
@@ -1088,17 +1087,23 @@ def identifiability(
     m = r0.size
     sigma2 = float(r0 @ r0) / max(m - k, 1)
     cov_x = (Wt[:k].T / sv[:k] ** 2) @ Wt[:k] * sigma2 if k else np.zeros((d, d))
-    dv = (V[1 : 1 + d] - V[1 + d :])[idx, par.free[idx]] / (up - dn)  # d value_i / d x_i
     v0 = V[0][par.free]
     colnorm = np.linalg.norm(J, axis=0)
     sens = colnorm / colnorm.max() if colnorm.max() > 0 else colnorm
+    # 95 % intervals in the normalised coordinates, clipped to [0, 1] and decoded: never outside the bounds
+    sd_x = np.sqrt(np.clip(np.diag(cov_x), 0.0, None))
+    ends = np.tile(x, (2 * d, 1))
+    ends[idx, idx] = np.clip(x - 1.96 * sd_x, 0.0, 1.0)
+    ends[d + idx, idx] = np.clip(x + 1.96 * sd_x, 0.0, 1.0)
+    Vends = par.decode(ends)
+    ci_lo, ci_hi = Vends[idx, par.free[idx]], Vends[d + idx, par.free[idx]]
     rows = []
     for i in range(d):
         lab = par.labels[i]
         kind = _kind(int(par.free[i]))
         unit = "kg" if kind == "mass" else ("N/m" if lab.startswith("k") else "N.s/m")
         seen = null_fraction[i] <= 0.5
-        half = 1.96 * np.sqrt(max(cov_x[i, i], 0.0)) * abs(dv[i])
+        lo_i, hi_i = sorted((float(ci_lo[i]), float(ci_hi[i])))
         rows.append(
             {
                 "label": lab,
@@ -1112,14 +1117,15 @@ def identifiability(
                     kind == "direct"
                     and (v0[i] <= 1.1 * _bounds(int(par.free[i]))[0] or v0[i] >= _bounds(int(par.free[i]))[1] / 1.1)
                 ),
-                "ci95": [float(v0[i] - half), float(v0[i] + half)] if seen else None,
+                "ci95": [lo_i, hi_i] if seen else None,
             }
         )
     return {
         "method": (
             "SVD of the central-difference Jacobian of the weighted residuals with respect to the normalised "
             f"decision coordinates (step {step:g}); directions below {rel_tol:g} x the largest singular value "
-            "are not identifiable; 95 % intervals from the linearised covariance on the identifiable directions"
+            "are not identifiable; 95 % intervals from the linearised covariance on the identifiable directions, "
+            "misfit-scaled (sigma^2 = |r|^2 / (m - k)), computed in the normalised coordinates and decoded"
         ),
         "free_parameters": d,
         "residuals": m,

@@ -39,7 +39,8 @@ def test_a_parameter_without_effect_is_not_seen(setup):
 
 def test_interval_matches_linear_least_squares_by_hand(setup):
     """One free parameter: the Jacobian is a column j, var(x) = sigma^2 / j.j
-    with sigma^2 = |r|^2 / (m - 1); the interval is 1.96 sd times dv/dx."""
+    with sigma^2 = |r|^2 / (m - 1); the interval is x +/- 1.96 sd in the
+    log coordinate, decoded: v (hi/lo)^(+/-1.96 sd)."""
     target, params = setup
     par = Parametrisation(params, free=["kzz4"])
     obj = Objective(target)
@@ -50,10 +51,10 @@ def test_interval_matches_linear_least_squares_by_hand(setup):
     j = (R[1] - R[2]) / (2 * h)
     sigma2 = R[0] @ R[0] / (R.shape[1] - 1)
     v = params.contacts["pelvis_seat"].kzz
-    dv = v * np.log(300000.0 / 100.0)  # log-scaled coordinate: v = lo (hi/lo)^x
-    half = 1.96 * np.sqrt(sigma2 / (j @ j)) * dv
+    sd = np.sqrt(sigma2 / (j @ j))
+    factor = (300000.0 / 100.0) ** (1.96 * sd)  # log-scaled coordinate: v = lo (hi/lo)^x
     (row,) = r["parameters"]
-    assert_allclose(row["ci95"], [v - half, v + half], rtol=1e-6, atol=0)
+    assert_allclose(row["ci95"], [v / factor, v * factor], rtol=1e-6, atol=0)
     assert_allclose(r["sigma2"], sigma2, rtol=1e-12, atol=0)
 
 
@@ -64,3 +65,23 @@ def test_refuses_a_wrong_point(setup):
 
     with pytest.raises(ParameterError, match="1 free coordinates"):
         identifiability(Objective(target), par, np.zeros(3))
+
+
+def test_intervals_never_leave_the_bounds(setup):
+    """Every interval of the full report lies inside the Eq. (9) bounds
+    (computed in the normalised coordinates and decoded), where intervals
+    linear in parameter units about log-scaled values had left them."""
+    target, params = setup
+    obj = Objective(target)
+    par = Parametrisation(params, models=[obj.model])
+    r = identifiability(obj, par, par.encode(params))
+    shown = 0
+    for q in r["parameters"]:
+        if q["ci95"] is None:
+            continue
+        lo, hi = q["ci95"]
+        assert lo <= q["value"] * (1 + 1e-9) and q["value"] <= hi * (1 + 1e-9), q
+        if q["label"][:3] in ("kxx", "kzz", "cxx", "czz"):
+            assert 100.0 <= lo <= hi <= 300000.0, q
+            shown += 1
+    assert shown > 0 and "decoded" in r["method"]
