@@ -382,7 +382,8 @@ def _section_fit(params, params_path, target, tmp) -> tuple:
     from ridecomfort.identification import Objective, Parametrisation, identifiability
 
     obj = Objective(target)
-    par = Parametrisation(params, models=[obj.model])
+    # the fit's own parametrisation: started from 'initial', whose values it holds for what no target sees
+    par = Parametrisation(load_parameters("initial"), models=[obj.model])
     ident = identifiability(obj, par, par.encode(params))
     sv = np.asarray(ident["singular_values"])
     held = not_identified(par, [obj.model])
