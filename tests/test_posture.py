@@ -194,3 +194,18 @@ def test_joint_fit_shares_one_set_each_target_in_its_own_posture(tmp_path, capsy
     assert_allclose(rec["target_1_gof_overall"], d["per_target"][0]["gof"]["overall"], rtol=1e-12)
     assert rec["command"].startswith("python -m orchestrator fit --target br1998 --target iso5982")
     assert "# Reproduce: python -m orchestrator fit --target br1998" in out.read_text()
+
+
+def test_response_cli_builds_the_posture_it_is_given(capsys):
+    """``response --posture``: the target's posture from the command line; its
+    STHT is the batched model's in that posture (the fit's own path)."""
+    from orchestrator.cli import main
+
+    text = "backrest = none; feet = supported; hands = lap"
+    assert main(["response", "--posture", text, "--points", "1", "--fmin", "4.5", "--fmax", "4.5", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["model"]["posture"] == text and d["model"]["backrest_angle_deg"] is None
+    ref = BatchOccupant(posture=parse_posture(text)).response(load_parameters("identified").to_vector(), [4.5])
+    assert_allclose(d["stht"]["magnitude"][0], abs(ref["stht"][0, 0]), rtol=1e-10)
+    assert main(["response", "--posture", text, "--backrest-angle", "24"]) == 2
+    assert "does not match the posture" in capsys.readouterr().err

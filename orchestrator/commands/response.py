@@ -20,7 +20,15 @@ REPORTED_SEGMENTS = ("head", "thorax", "abdomen", "pelvis")
 def add_arguments(p):
     p.add_argument("--params", default=None, help="parameter set name or TOML file (default: the shipped default set)")
     p.add_argument(
-        "--backrest-angle", type=float, default=24.0, help="backrest recline from vertical [deg] (default 24)"
+        "--backrest-angle", type=float, default=None, help="backrest recline from vertical [deg] (default 24)"
+    )
+    p.add_argument(
+        "--posture",
+        default=None,
+        metavar="TEXT",
+        help="the contacts the passenger has, as a target's header states them: 'backrest = none | <angle> deg; "
+        "feet = supported | free; hands = lap | free' (default: a backrest at --backrest-angle, feet supported, "
+        "hands in the lap)",
     )
     p.add_argument("--exclude-lower-limbs", action="store_true", help="drop thighs, legs and feet (20-DOF model)")
     p.add_argument(
@@ -52,10 +60,12 @@ def frequencies(fmin, fmax, points):
     return np.linspace(fmin, fmax, points)
 
 
-def compute(params, backrest_angle, lower_limbs, excitation, f):
+def compute(params, backrest_angle, lower_limbs, excitation, f, posture=None):
     from ridecomfort_core.occupant import OccupantModel
 
-    model = OccupantModel(params, backrest_angle=backrest_angle, lower_limbs=lower_limbs, excitation=excitation)
+    model = OccupantModel(
+        params, backrest_angle=backrest_angle, lower_limbs=lower_limbs, excitation=excitation, posture=posture
+    )
     r = model.response(f)
 
     def phase(h):
@@ -73,7 +83,9 @@ def compute(params, backrest_angle, lower_limbs, excitation, f):
         "model": {
             "dofs": len(model.dof_names),
             "total_mass_kg": model.total_mass,
-            "backrest_angle_deg": float(backrest_angle),
+            "backrest_angle_deg": model.posture.backrest_angle,
+            "posture": model.posture.text(),
+            "posture_label": model.posture.label,
             "lower_limbs": bool(lower_limbs),
             "excitation": excitation,
             "parameter_set": params.name,
@@ -118,7 +130,7 @@ def plot(out, path):
         a.set_xlabel("frequency [Hz]")
     m = out["model"]
     fig.suptitle(
-        f"32-DOF passenger, set '{m['parameter_set']}', backrest {m['backrest_angle_deg']:g} deg, "
+        f"32-DOF passenger, set '{m['parameter_set']}', {m['posture_label']}, "
         f"lower limbs {'in' if m['lower_limbs'] else 'out'}, {m['excitation']} excitation"
     )
     fig.tight_layout()
@@ -132,7 +144,12 @@ def run(args) -> int:
     check_plot_path(args.plot)
     f = frequencies(args.fmin, args.fmax, args.points)
     params = load_parameters(args.params)
-    out = compute(params, args.backrest_angle, not args.exclude_lower_limbs, args.excitation, f)
+    posture = None
+    if args.posture is not None:
+        from ridecomfort_core.occupant import parse_posture
+
+        posture = parse_posture(args.posture, "--posture")
+    out = compute(params, args.backrest_angle, not args.exclude_lower_limbs, args.excitation, f, posture)
     if args.plot:
         plot(out, args.plot)
     if args.json:
@@ -142,7 +159,7 @@ def run(args) -> int:
         am = out["apparent_mass"]["magnitude_kg"]
         m = out["model"]
         print(
-            f"model: {m['dofs']} DOF, {m['total_mass_kg']:.3f} kg, backrest {m['backrest_angle_deg']:g} deg, "
+            f"model: {m['dofs']} DOF, {m['total_mass_kg']:.3f} kg, {m['posture_label']}, "
             f"lower limbs {'included' if m['lower_limbs'] else 'excluded'}, set '{m['parameter_set']}'"
         )
         i = int(np.argmax(s))
