@@ -39,8 +39,10 @@ def test_separate_supports_moved_alike_are_the_seat_point(params):
 
 def test_floor_motion_alone_moves_the_feet_more_than_the_head(params):
     """Only the floor moves (seat pan and backrest still): at 1 Hz the feet
-    follow it almost one to one and the head hardly (the feet touch only the
-    floor; the head is held by the seat pan and backrest through the spine)."""
+    follow it mostly and the head little (the feet touch only the floor; the
+    head is held by the seat pan and backrest through the spine). Measured
+    with the passenger identified in its target's posture (issue 22): feet
+    0.84, head 0.16 (the earlier set: above 0.9 and below 0.1)."""
     ss = OccupantModel(params, supports="separate").state_space()
     j = ss.input_names.index("floor.z")
     H = frequency_response(ss, np.array([1.0]))[0]
@@ -48,7 +50,7 @@ def test_floor_motion_alone_moves_the_feet_more_than_the_head(params):
     gain = H[:, j] + iw * H[:, ss.input_names.index("v(floor.z)")]  # displacement and its rate
     foot = abs(gain[ss.output_names.index("pos(left_foot.z)")])
     head = abs(gain[ss.output_names.index("pos(head.z)")])
-    assert foot > 0.9 and head < 0.1
+    assert foot > 0.75 and head < 0.25 and foot > 4 * head
 
 
 def test_separate_supports_refuse_seat_excitation(params):
