@@ -62,6 +62,36 @@ def source_variables(sc, name: str, variables: dict) -> dict:
     return out
 
 
+#: the canonical places of ridecomfort.iso2631 -> the evaluator FMU's location parameter
+_PLACE_TO_PARAMETER = {"seat surface": "seat", "seat-back": "seat-back", "feet": "feet", "body segment": "segment"}
+
+
+def location_defaults(fmus: dict) -> list:
+    """Give every evaluator without a ``location`` parameter the place its
+    ``signal`` names (``occupant.head`` a body segment, ``vehicle.seat`` or
+    ``seat.seat_pan`` the seat surface, ``floor`` the feet: the rule of
+    ``python -m orchestrator iso2631``), so that a segment never gets the
+    seat surface's health verdict by default; returns the problems (a
+    signal whose place its name does not tell)."""
+    from ridecomfort.iso2631 import default_location, location_name
+
+    P = []
+    for name, e in fmus.items():
+        if e.role != ROLE or not e.signal or "location" in e.parameters:
+            continue
+        inst, pattern = _pattern(e.signal)
+        point = pattern.replace("_a{axis}", "").replace("{axis}", "")
+        place = default_location(f"{inst}.{point}")
+        if place == "unknown":
+            P.append(
+                f"fmus.{name}: the place of signal {e.signal!r} is not known from its name; give "
+                f"fmus.{name}.parameters.location = 'seat', 'seat-back', 'feet' or 'segment'"
+            )
+            continue
+        e.parameters["location"] = _PLACE_TO_PARAMETER[location_name(place)]
+    return P
+
+
 def problems(sc, variables: dict) -> list:
     """What is wrong with the evaluators' ``signal`` (every problem)."""
     P = []

@@ -613,6 +613,9 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
             P.append(f"more than one FMU has role {role!r}: {have}")
     P += _check_occupants(fmus)
     P += _check_mounting(fmus)
+    from . import evaluator
+
+    P += evaluator.location_defaults(fmus)  # an evaluator's place from its signal's name, unless given
 
     road = doc.get("road")
     if road is not None:

@@ -360,3 +360,23 @@ def test_an_exported_ssp_gives_the_evaluators_result_in_libcosim_and_ecos(evalua
         pytest.skip(str(exc))
     for name in record:
         assert abs(ecos.columns[name][-1] - float(res.columns[name][-1])) <= 5.1e-7, name
+
+
+def test_a_scenario_evaluator_takes_its_place_from_its_signal():
+    """Without a location, an evaluator on a body segment is a segment (no
+    health verdict by default), on the vehicle's seat point the seat
+    surface; a signal whose place its name does not tell is refused."""
+    from orchestrator import scenario
+
+    def doc(**evaluators):
+        fmus = {"road": {"fmu": "road"}, "vehicle": {"fmu": "full_car"}, "occupant": {"fmu": "occupant"}}
+        fmus.update({n: {"fmu": "iso2631", "signal": s} for n, s in evaluators.items()})
+        return {"experiment": {"stop": 1.0, "step": 0.001}, "fmus": fmus}
+
+    sc = scenario.parse(doc(head="occupant.head", seat="vehicle.seat", rear="vehicle.seat_a{axis}_4"))
+    assert [sc.fmus[n].parameters["location"] for n in ("head", "seat", "rear")] == ["segment", "seat", "seat"]
+    given = doc(head="occupant.head")
+    given["fmus"]["head"]["parameters"] = {"location": "seat"}  # the user's word counts
+    assert scenario.parse(given).fmus["head"].parameters["location"] == "seat"
+    with pytest.raises(scenario.ScenarioError, match="not known from its name"):
+        scenario.parse(doc(odd="occupant.sensor"))
