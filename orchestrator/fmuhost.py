@@ -66,6 +66,42 @@ class Variable:
     unit: str | None
     start: object = None
 
+    @property
+    def constant(self) -> bool:
+        """A constant (``variability="constant"``): never set; a standalone
+        FMU declares so what was fixed at export."""
+        return self.variability == "constant"
+
+    def is_start(self, value) -> bool:
+        """Whether ``value`` (a scenario's Python value) is this variable's
+        start value, compared as its FMI type."""
+        start = self.start
+        try:
+            if self.type == "Real":
+                return float(value) == float(start)
+            if self.type in ("Integer", "Enumeration"):
+                return int(value) == int(start)
+            if self.type == "Boolean":
+
+                def truth(x):
+                    return x.strip().lower() in ("true", "1") if isinstance(x, str) else bool(x)
+
+                return truth(value) == truth(start)
+            return str(value) == str(start)
+        except (TypeError, ValueError):
+            return False
+
+
+def constant_problem(where: str, var: Variable, value) -> str:
+    """The message for a value given to a constant (``where``: the key, e.g.
+    ``fmus.occupant.parameters.backrest_angle``) other than its own."""
+    return (
+        f"{where} = {value!r}: {var.name} is fixed at {var.start} in this FMU (a constant: a standalone FMU's value "
+        "fixed at export); export the FMU for the value you need: python -m orchestrator run SCENARIO --standalone "
+        "exports the built-in FMUs for the scenario's values, python build_fmus.py --standalone NAME --set "
+        "NAME.PARAMETER=VALUE for one value"
+    )
+
 
 def read_variables(path):
     """``(model_description, {name: Variable})`` of an FMU (a file or an

@@ -55,7 +55,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .fmuhost import CosimError, FmuInstance, Variable, read_variables, status_label
+from .fmuhost import CosimError, FmuInstance, Variable, constant_problem, read_variables, status_label
 from .limits import run_size_problems
 
 __all__ = ["SCHEMES", "CosimError", "FmuInstance", "Link", "Master", "Result", "Variable", "read_variables"]
@@ -375,6 +375,10 @@ class Master:
                         v = instances[iname].variables.get(pname)
                         if v is None:
                             problems.append(f"{iname}: no variable {pname!r} to set")
+                        elif v.constant and not v.is_start(pars[pname]):
+                            problems.append(constant_problem(f"{iname}.{pname}", v, pars[pname]))
+                        elif v.constant:
+                            pass  # its value already (a standalone FMU's value fixed at export): nothing to set
                         elif v.causality not in ("parameter", "input"):
                             problems.append(
                                 f"{iname}.{pname} has causality {v.causality!r}; only parameters and inputs can be set"
@@ -388,7 +392,8 @@ class Master:
                     inst = instances[name]
                     inst.instantiate()
                     for pname, value in self.parameters.get(name, {}).items():
-                        inst.set_value(pname, value, time=t0)
+                        if not inst.variables[pname].constant:
+                            inst.set_value(pname, value, time=t0)
                     inst.call("setupExperiment", inst.slave.setupExperiment, startTime=t0, stopTime=self.stop, time=t0)
                     inst.call("enterInitializationMode", inst.slave.enterInitializationMode, time=t0)
                     inst.initialized = True

@@ -924,7 +924,7 @@ def fmu_settings(variables: dict, overrides: dict) -> dict:
     (the scenario's); what the FMU's own initialisation sees."""
     s = {}
     for v in variables.values():
-        if v.causality != "parameter":
+        if v.causality != "parameter" and not v.constant:  # constants: a standalone FMU's values fixed at export
             continue
         start = v.start
         if v.type == "Real":
@@ -1131,7 +1131,7 @@ def validate(sc: Scenario, fmu_paths: dict, warnings=None) -> list:
     road, vehicle and occupant from the same values, reading profile and
     parameter-set files) and the road's resolution by the communication step.
     Plausibility warnings go to ``warnings`` (a list) when given."""
-    from .fmuhost import read_variables
+    from .fmuhost import constant_problem, read_variables
     from .master import Master
 
     P = []
@@ -1154,6 +1154,10 @@ def validate(sc: Scenario, fmu_paths: dict, warnings=None) -> list:
                     f"fmus.{name}.parameters: {pname!r} is not a variable of {Path(path).name}; parameters: {', '.join(params)}"
                 )
                 continue
+            if var.constant:
+                if not var.is_start(value):
+                    P.append(constant_problem(f"fmus.{name}.parameters.{pname}", var, value))
+                continue  # a standalone FMU's value fixed at export: nothing to set or check
             if var.causality not in ("parameter", "input"):
                 P.append(f"fmus.{name}.parameters.{pname}: causality is {var.causality!r}, only parameters can be set")
             expected = {

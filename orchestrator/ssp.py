@@ -306,7 +306,7 @@ def build_ssd(sc: Scenario, fmu_paths: dict, files=None) -> tuple:
     for name in sc.order:
         vs = variables[name]
         units |= {vs[v].unit for v in used.get(name, ()) if vs[v].type == "Real" and vs[v].unit}
-        units |= {vs[p].unit for p in sc.fmus[name].parameters if vs[p].type == "Real" and vs[p].unit}
+        units |= {vs[p].unit for p in _settable(sc, name, vs) if vs[p].type == "Real" and vs[p].unit}
     bad = [n for n in sc.order if not IDENTIFIER.match(n)]
     if bad:
         raise ValueError(
@@ -341,7 +341,7 @@ def build_ssd(sc: Scenario, fmu_paths: dict, files=None) -> tuple:
         # coupling_iterations sets it again (scenario._end_of_step_inputs)
         pars = {
             p: files[(name, p)][1] if (name, p) in files else x
-            for p, x in sc.fmus[name].parameters.items()
+            for p, x in _settable(sc, name, vs).items()
             if not (p == "input_timing" and x == "end")
         }
         if pars:
@@ -430,6 +430,12 @@ def standalone_refusals(sc: Scenario) -> list:
                     "standalone export here; give a C FMU or export without --standalone"
                 )
     return out
+
+
+def _settable(sc: Scenario, name: str, variables: dict) -> dict:
+    """The instance's parameter values a host sets: not the constants (a
+    standalone FMU's values fixed at export, which a host must not set)."""
+    return {p: x for p, x in sc.fmus[name].parameters.items() if not variables[p].constant}
 
 
 def _fmu_with_files(fmu_path, carried) -> bytes:

@@ -13,9 +13,10 @@ as the pythonfmu FMU would: the FMU script's own engine is built (a
 as C (``rc_model.h``, ``rc_model.c``) beside a generic runtime
 (``fmus/standalone/rc_runtime.c``, no physics: Van Loan matrix exponential
 per step size, the step and end-of-step maps, the road evaluation), compiles
-a Linux binary with the system C compiler and packs an FMI 2.0
-co-simulation FMU that carries its ``sources/`` (``fmpy compile`` builds it
-for another platform).
+a Linux binary with the system C compiler (``binaries/linux64``; glibc
+2.17 or newer) and, where MinGW-w64 is installed, a Windows DLL
+(``binaries/win64``), and packs an FMI 2.0 co-simulation FMU that carries
+its ``sources/`` (``fmpy compile`` builds it for another platform).
 
 The input extension's maps :meth:`InputExtension.maps` depend on the
 previous step ``h_prev``; Hermite polynomials scale so that every entry of
@@ -26,11 +27,12 @@ other ``h_prev`` (and the end-of-step map ``E`` against the core's) before it
 writes anything; the runtime only multiplies.
 
 The model description is the pythonfmu FMU's (names, value references,
-causality, units, descriptions, start values, model structure), with every
-parameter's start set to the exported value, ``needsExecutionTool="false"``
-and the C sources listed. Parameters are fixed at export: the FMU accepts
-its exported value and refuses any other with ``fmi2Error`` and a message
-saying how to export it for that value.
+units, descriptions, model structure), with every parameter declared a
+local constant (``causality="local" variability="constant"``) whose start is
+the exported value, ``needsExecutionTool="false"`` and the C sources listed.
+Fixed at export: the FMU accepts its exported value (a no-op) and refuses
+any other with ``fmi2Error`` and a message saying how to export it for that
+value; after any error every Real output reads NaN.
 
 Where FMUs go: ``build_fmus.py --standalone`` writes
 ``<FMU folder>/standalone/<name>.fmu``; :func:`fmu_path` (``run
@@ -48,6 +50,7 @@ import hashlib
 import json
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -80,7 +83,17 @@ RUNTIME_DIR = package_folder("ridecomfort_fmus") / "standalone"
 RUNTIME_FILES = ("rc_runtime.c", "rc_runtime.h")
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 GENERATION_TOOL = STANDALONE_GENERATION_TOOL
-CFLAGS = ("-shared", "-fPIC", "-O3", "-ffp-contract=off", "-fvisibility=hidden", "-Wl,-Bsymbolic")
+#: RC_GLIBC_2_17: bind libm calls to symbol versions glibc 2.17 has (rc_runtime.c, "portable Linux binaries")
+CFLAGS = ("-shared", "-fPIC", "-O3", "-ffp-contract=off", "-fvisibility=hidden", "-Wl,-Bsymbolic", "-DRC_GLIBC_2_17")
+#: the MinGW-w64 cross compiler for binaries/win64 (Debian: gcc-mingw-w64-x86-64); ``$RC_MINGW_CC`` overrides
+#: (``0``: no win64 binaries)
+MINGW_CC = "x86_64-w64-mingw32-gcc"
+MINGW_ENV = "RC_MINGW_CC"
+#: C99 printf/scanf from MinGW's static runtime (msvcrt's own differ), libgcc linked in: the DLL imports only
+#: KERNEL32.dll and msvcrt.dll
+WIN64_CFLAGS = ("-shared", "-O3", "-ffp-contract=off", "-D__USE_MINGW_ANSI_STDIO=1", "-static-libgcc", "-s")
+#: the oldest glibc the linux64 binaries load on (manylinux2014); checked on every export (:func:`glibc_floor`)
+GLIBC_FLOOR = (2, 17)
 SUBFOLDER = "standalone"
 STATE_FORMAT = "ridecomfort-standalone-state/1"
 
@@ -212,6 +225,7 @@ def export_key(name: str, values=None) -> str:
         "generator": generator_hash(),
         "values": {k: values[k] for k in sorted(values or {})},
         "files": _file_hashes(values),
+        "platforms": platforms(),
     }
     return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()
 
@@ -586,6 +600,60 @@ def compile_binary(sources: Path, dest: Path, compiler: str | None = None) -> li
     return cmd
 
 
+def mingw_compiler() -> str | None:
+    """The MinGW-w64 cross compiler for win64 binaries (``$RC_MINGW_CC``, else
+    :data:`MINGW_CC` on PATH), or ``None`` (``RC_MINGW_CC=0``: none wanted)."""
+    cc = os.environ.get(MINGW_ENV, "").strip()
+    if cc == "0":
+        return None
+    if cc:
+        return shutil.which(cc) or (cc if Path(cc).is_file() else None)
+    return shutil.which(MINGW_CC)
+
+
+def _no_mingw() -> str:
+    """Why :func:`mingw_compiler` found none."""
+    cc = os.environ.get(MINGW_ENV, "").strip()
+    if cc == "0":
+        return f"{MINGW_ENV}=0"
+    if cc:
+        return f"{MINGW_ENV}={cc} is not a compiler found here"
+    return f"no MinGW-w64 cross compiler ({MINGW_CC} on PATH; Debian: apt-get install gcc-mingw-w64-x86-64)"
+
+
+def platforms() -> list:
+    """The binaries an export here carries: ``linux64`` always, ``win64``
+    when the MinGW-w64 cross compiler is found."""
+    return ["linux64", *(["win64"] if mingw_compiler() else [])]
+
+
+def compile_win64(sources: Path, dest: Path, compiler: str) -> list:
+    """Cross-compile ``sources`` into the Windows DLL ``dest`` with MinGW-w64;
+    returns the command. :class:`BuildError` when it fails."""
+    cmd = [compiler, *WIN64_CFLAGS, f"-I{sources}", "-o", str(dest)]
+    cmd += [str(sources / "rc_runtime.c"), str(sources / "rc_model.c")]
+    r = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if r.returncode != 0 or not dest.is_file():
+        raise BuildError(
+            f"cross-compiling the standalone FMU for win64 failed ({' '.join(cmd)}):\n{r.stderr.strip()[-2000:]}"
+        )
+    return cmd
+
+
+def glibc_versions(binary) -> list:
+    """Every ``GLIBC_x.y[.z]`` symbol version an ELF binary names (its
+    version-needs strings), as sorted tuples; ``[]`` for none."""
+    found = re.findall(rb"GLIBC_(\d+)\.(\d+)(?:\.(\d+))?\x00", Path(binary).read_bytes())
+    return sorted({tuple(int(x) for x in v if x) for v in found})
+
+
+def glibc_floor(binary) -> str:
+    """The oldest glibc the ELF ``binary`` loads on: its highest symbol
+    version (``"2.17"``)."""
+    versions = glibc_versions(binary)
+    return ".".join(str(x) for x in max(versions)) if versions else "none"
+
+
 # --- the FMU ---------------------------------------------------------------------------------------------
 
 
@@ -605,8 +673,15 @@ def _model_description(xml_bytes: bytes, settings: dict, guid: str) -> bytes:
     for sv in root.find("ModelVariables").findall("ScalarVariable"):
         if sv.get("causality") != "parameter":
             continue
+        # fixed at export, declared so (FMI 2.0 2.2.7): a local constant, initial exact, whose start is the
+        # exported value; hosts do not offer to set it, and fmi2Set* on a constant is not allowed
+        sv.set("causality", "local")
+        sv.set("variability", "constant")
+        sv.attrib.pop("initial", None)
         typ = next(iter(sv))
         typ.set("start", _value_text(typ.tag, settings[sv.get("name")]))
+        for bound in ("min", "max"):  # one value, not a range to choose from
+            typ.attrib.pop(bound, None)
         text = sv.get("description") or ""
         if "fixed at export" not in text:
             sv.set("description", text + " (fixed at export: export the FMU again for another value)")
@@ -643,6 +718,15 @@ def export(name: str, values=None, dest=None) -> Path:
             (src / f).write_text(text, encoding="utf-8")
         so = tmp / f"{ident}.so"
         cmd = compile_binary(src, so)
+        floor = glibc_floor(so)
+        binaries = {f"binaries/linux64/{ident}.so": so}
+        compiled = {"linux64": [Path(cmd[0]).name, *CFLAGS, "-lm"]}
+        mingw = mingw_compiler()
+        if mingw is not None:
+            dll = tmp / f"{ident}.dll"
+            wcmd = compile_win64(src, dll, mingw)
+            binaries[f"binaries/win64/{ident}.dll"] = dll
+            compiled["win64"] = [Path(wcmd[0]).name, *WIN64_CFLAGS]
         info = {
             "name": name,
             "standalone": True,
@@ -655,24 +739,30 @@ def export(name: str, values=None, dest=None) -> Path:
             "source_hash": info_py.get("source_hash"),
             "core_hash": info_py.get("core_hash"),
             "string_choices": info_py.get("string_choices", {}),
-            "compile": [Path(cmd[0]).name, *CFLAGS, "-lm"],
+            "platforms": sorted(compiled),
+            "glibc_floor": floor,
+            "compile": compiled["linux64"],
+            "compile_win64": compiled.get("win64"),
             "state_format": STATE_FORMAT,
             "built_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         }
+        if mingw is None:
+            info["not_built"] = {"win64": _no_mingw()}
         staged = tmp / f"{name}.fmu"
         with zipfile.ZipFile(staged, "w", zipfile.ZIP_DEFLATED) as zout:
-            zout.writestr("modelDescription.xml", md)
-            zout.write(so, f"binaries/linux64/{ident}.so")
+            _member(zout, "modelDescription.xml", md)
+            for arc, path in binaries.items():
+                _member(zout, arc, path.read_bytes(), 0o755)
             for f in sorted(files):
-                zout.write(src / f, f"sources/{f}")
-            zout.writestr(builder.BUILD_INFO, json.dumps(info, indent=2) + "\n")
+                _member(zout, f"sources/{f}", (src / f).read_bytes())
+            _member(zout, builder.BUILD_INFO, json.dumps(info, indent=2) + "\n")
             for res_name, data in resources.items():  # doubles hardly compress
-                zout.writestr(zipfile.ZipInfo(f"resources/{res_name}", date_time=time.gmtime()[:6]), data)
+                _member(zout, f"resources/{res_name}", data, compress=zipfile.ZIP_STORED)
             readme = RUNTIME_DIR / "README.md"
             if readme.exists():
                 text = readme.read_text(encoding="utf-8")
-                zout.writestr("documentation/README.md", text)
-                zout.writestr("documentation/index.html", builder._html_page(f"{name} standalone FMU", text))
+                _member(zout, "documentation/README.md", text)
+                _member(zout, "documentation/index.html", builder._html_page(f"{name} standalone FMU", text))
         problems = builder.check_fmu(staged)
         if problems:
             raise BuildError(f"standalone FMU {name!r} failed its checks:\n  " + "\n  ".join(problems))
@@ -680,8 +770,31 @@ def export(name: str, values=None, dest=None) -> Path:
         fd, part = tempfile.mkstemp(dir=dest.parent, prefix=f".{dest.stem}.", suffix=".fmu.tmp")
         os.close(fd)
         shutil.copyfile(staged, part)
+        os.chmod(part, _file_mode())  # mkstemp makes it 0600; an FMU is for others to read
         os.replace(part, dest)
     return dest
+
+
+def _file_mode(full: int = 0o666) -> int:
+    """The mode ``open()`` gives a new file (``mkdir()`` a folder with
+    ``full = 0o777``): ``full`` less the umask (0644 under the usual 022)."""
+    try:  # read, not set: os.umask would change it for every thread meanwhile
+        status = Path("/proc/self/status").read_text()
+        mask = int(re.search(r"^Umask:\s*([0-7]+)", status, re.MULTILINE).group(1), 8)
+    except (OSError, AttributeError):
+        mask = os.umask(0o022)
+        os.umask(mask)
+    return full & ~mask
+
+
+def _member(zout, arc: str, data, mode: int = 0o644, compress: int = zipfile.ZIP_DEFLATED) -> None:
+    """Write one FMU member readable by all: 0644, 0755 for a binary (a
+    member written by ``writestr`` with a bare name gets 0600)."""
+    info = zipfile.ZipInfo(arc, date_time=time.gmtime()[:6])
+    info.create_system = 3  # Unix: the high 16 bits of external_attr are the file mode
+    info.external_attr = (0o100000 | mode) << 16
+    info.compress_type = compress
+    zout.writestr(info, data)
 
 
 # --- library entry: cached exports in a child process -------------------------------------------------
@@ -779,6 +892,7 @@ def unpacked(path, out_dir=None) -> Path | None:
         dest.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", dir=dest.parent))
         try:
+            tmp.chmod(_file_mode(0o777))  # mkdtemp makes it 0700
             with zipfile.ZipFile(path) as zf:
                 zf.extractall(tmp)
             for so in (tmp / "binaries").rglob("*.so"):
@@ -824,7 +938,13 @@ def _export_jobs(jobs: dict, force: bool, verbose: bool) -> dict:
                 errors.append(str(exc))
                 continue
             if verbose:
-                print(f"exported {dest} in {time.perf_counter() - t0:.2f} s")
+                info = builder.read_build_info(dest)
+                built = ", ".join(info.get("platforms", []))
+                print(
+                    f"exported {dest} ({built}; glibc >= {info.get('glibc_floor')}) in {time.perf_counter() - t0:.2f} s"
+                )
+                for platform, why in info.get("not_built", {}).items():
+                    print(f"  {platform} not built: {why}")
     if errors:
         raise BuildError("\n".join(errors))
     return out

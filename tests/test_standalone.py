@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -229,27 +230,171 @@ def test_binaries_need_no_python(standalone_fmus, tmp_path):
         assert libs == ["libc.so.6", "libm.so.6"], libs
 
 
-def test_parameters_are_fixed_at_export(standalone_fmus):
-    """The exported value is the start value and is accepted; any other is
-    refused with fmi2Error and a message that says how to re-export; the
-    instance then refuses to step."""
-    from fmpy.fmi1 import FMICallException
+def _raw(inst):
+    """The FMI functions as FMPy loaded them, returning statuses instead of
+    raising: a host that discards statuses (the Ecos CLI) calls them so."""
+    import ctypes
 
-    with FmuInstance(standalone_fmus["occupant"], "fixed") as inst:
-        assert inst.md.modelName == "RidecomfortOccupant"
-        starts = {v.name: v.start for v in inst.md.modelVariables if v.causality == "parameter"}
-        assert starts["backrest_angle"] == "24.0" and starts["parameter_set"] == "identified"
-        inst.initialize(backrest_angle=24.0, lower_limbs=True, parameter_set="identified")
-        assert inst.errors() == []
-    for params in ({"backrest_angle": 0.0}, {"lower_limbs": False}, {"parameter_set": "initial"}):
-        with FmuInstance(standalone_fmus["occupant"], "refused") as inst:
-            with pytest.raises(FMICallException) as exc:
-                inst.initialize(**params)
-            assert exc.value.status == 3  # fmi2Error
-            (msg,) = inst.errors()
-            assert "fixed at export" in msg and "--standalone" in msg and "--set occupant." in msg
-    with FmuInstance(standalone_fmus["road"], "refused") as inst, pytest.raises(FMICallException):
-        inst.initialize(seed=3)
+    f, c = inst.slave._functions, inst.slave.component
+
+    def reals(n):
+        return (ctypes.c_double * n)()
+
+    def vrs(refs):
+        return (ctypes.c_uint * len(refs))(*refs)
+
+    def set_real(refs, values):
+        return f["fmi2SetReal"](c, vrs(refs), len(refs), (ctypes.c_double * len(refs))(*values))
+
+    def get_real(refs):
+        buf = reals(len(refs))
+        return f["fmi2GetReal"](c, vrs(refs), len(refs), buf), list(buf)
+
+    return {
+        "set_real": set_real,
+        "get_real": get_real,
+        "exit_init": lambda: f["fmi2ExitInitializationMode"](c),
+        "do_step": lambda t, h: f["fmi2DoStep"](c, t, h, 1),
+    }
+
+
+def test_linux_binaries_load_on_glibc_2_17(standalone_fmus, tmp_path):
+    """``objdump -T`` of every linux64 binary of every standalone FMU, and of
+    the native master loop's library: no GLIBC_ symbol version above 2.17
+    (the manylinux2014 floor; exp, log, log2, pow and fmod are bound to
+    their first versions); build_info.json states the floor the binary has."""
+    if shutil.which("objdump") is None:
+        pytest.skip("binutils (objdump) not installed")
+    from orchestrator import native_loop
+
+    assert native_loop.library() is not None, native_loop.last_problem
+    binaries = {"native loop": _native_loop_path()}
+    for name, path in standalone_fmus.items():
+        with zipfile.ZipFile(path) as zf:
+            (so,) = [n for n in zf.namelist() if n.startswith("binaries/linux64/")]
+            binaries[name] = tmp_path / f"{name}.so"
+            binaries[name].write_bytes(zf.read(so))
+        floor = builder.read_build_info(path)["glibc_floor"]
+        assert tuple(int(x) for x in floor.split(".")) <= (2, 17), (name, floor)
+        assert floor == standalone.glibc_floor(binaries[name])
+    for name, so in binaries.items():
+        table = subprocess.run(["objdump", "-T", str(so)], capture_output=True, text=True, check=True).stdout
+        versions = {tuple(int(x) for x in v.split(".")) for v in re.findall(r"GLIBC_([0-9]+(?:\.[0-9]+)+)", table)}
+        assert versions, name  # it does name glibc versions: the check reads them
+        assert max(versions) <= (2, 17), (name, sorted(versions))
+
+
+def _native_loop_path():
+    import hashlib
+
+    from orchestrator import native_loop
+
+    digest = hashlib.sha256(native_loop.SOURCE.read_bytes()).hexdigest()
+    return builder.default_out_dir() / "master" / f"native_loop-{digest[:16]}.so"
+
+
+def test_fmu_members_and_files_are_readable_by_all(standalone_fmus, tmp_path):
+    """Every member stored 0644 (0755 the binaries), the FMU file itself
+    written as open() would (0644 under umask 022), not mkstemp's 0600."""
+    old = os.umask(0o022)
+    try:
+        dest = tmp_path / "road.fmu"
+        standalone.build({dest: ("road", {"seed": 7})})
+    finally:
+        os.umask(old)
+    assert dest.stat().st_mode & 0o777 == 0o644
+    for path in [dest, *standalone_fmus.values()]:
+        with zipfile.ZipFile(path) as zf:
+            for item in zf.infolist():
+                mode = (item.external_attr >> 16) & 0o777
+                want = 0o755 if item.filename.startswith("binaries/") else 0o644
+                assert mode == want, (path.name, item.filename, oct(mode))
+
+
+def test_fixed_values_are_declared_constants(standalone_fmus):
+    """What was fixed at export is declared so (FMI 2.0: a local constant with
+    the exported value as start, no range): no standalone FMU has a
+    causality="parameter" variable, each pythonfmu parameter is such a
+    constant, and FMPy's validation finds nothing wrong."""
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+
+    for name, path in standalone_fmus.items():
+        md = read_model_description(str(path))
+        assert [v.name for v in md.modelVariables if v.causality == "parameter"] == [], name
+        settings = builder.read_build_info(path)["settings"]
+        fixed = {v.name: v for v in md.modelVariables if v.variability == "constant"}
+        assert sorted(fixed) == sorted(settings), name
+        for pname, v in fixed.items():
+            assert v.causality == "local" and v.initial in (None, "exact"), (name, pname)
+            assert (v.min, v.max) == (None, None), (name, pname)
+            want = settings[pname]
+            got = {"Real": float, "Integer": int, "Boolean": lambda x: x in ("true", "1"), "String": str}[v.type](
+                v.start
+            )
+            assert got == want, (name, pname, v.start, want)
+            assert "fixed at export" in v.description
+        assert validate_fmu(str(path)) == [], name
+    md = read_model_description(str(standalone_fmus["occupant"]))
+    assert {v.name: v.start for v in md.modelVariables}["backrest_angle"] == "24.0"
+
+
+@pytest.mark.parametrize(
+    "what, how",
+    [
+        ("a constant set to another value", lambda fn, inst: fn["set_real"](inst.refs(["backrest_angle"]), [0.0])),
+        ("an input that is not finite", lambda fn, inst: fn["set_real"](inst.refs(["seat_z"]), [math.nan])),
+    ],
+)
+def test_after_an_error_every_real_output_reads_nan(standalone_fmus, what, how):
+    """A host that discards every status (as the Ecos CLI does) and runs on
+    after a refusal reads NaN from every Real output, never a plausible zero:
+    the refusal is fmi2Error with a message saying how to export for the
+    value, leaving initialisation and every step are fmi2Error, and the
+    messages are one per cause, not one per step. The exported value itself
+    is accepted (a no-op), so a host that writes back every start value
+    still runs."""
+    with FmuInstance(standalone_fmus["occupant"], "discarding") as inst:
+        fn = _raw(inst)
+        inst.slave.setupExperiment(startTime=0.0)
+        inst.slave.enterInitializationMode()
+        inst.initialized = True
+        assert fn["set_real"](inst.refs(["backrest_angle"]), [24.0]) == 0  # its own value: accepted
+        assert how(fn, inst) == 3  # fmi2Error
+        assert fn["exit_init"]() == 3
+        outs = inst.real_outputs
+        for k in range(20):
+            assert fn["do_step"](k * 1e-3, 1e-3) == 3
+            status, values = fn["get_real"](inst.refs(outs))
+            assert status == 3 and len(values) == len(outs) == 72
+            assert all(math.isnan(v) for v in values)
+        errors = inst.errors()
+        assert len(errors) == 2, errors  # the cause, then one note that the instance is in the error state
+        if "constant" in what:
+            assert "fixed at export" in errors[0] and "--set occupant." in errors[0]
+        else:
+            assert "not a finite number" in errors[0]
+        assert "error state" in errors[1] and "NaN" in errors[1]
+        inst.failed_status = 3  # only fmi2FreeInstance now (FMI 2.0)
+
+
+def test_a_scenario_value_other_than_the_exported_one_is_refused_before_the_run(built_fmus):
+    """A standalone FMU's constants are not set by the orchestrator; a
+    scenario value equal to one is accepted (the export's own), another is
+    a scenario problem naming the exported value and how to export."""
+    from orchestrator import run as rn
+    from orchestrator import scenario as scn
+    from orchestrator import shipped
+
+    sc = scn.load(shipped.scenario("harmonic_5hz"))
+    sc.stop = 0.05
+    paths = rn.resolve_fmus(sc, standalone=True)
+    assert rn.simulate(sc, paths, echo=False).complete
+    sc.fmus["occupant"].parameters["backrest_angle"] = 10.0
+    with pytest.raises(scn.ScenarioError) as exc:
+        rn.simulate(sc, paths, echo=False)
+    msg = str(exc.value)
+    assert "fmus.occupant.parameters.backrest_angle = 10.0" in msg and "fixed at" in msg and "--standalone" in msg
 
 
 def test_fmu_state_is_saved_restored_and_serialised(standalone_fmus):

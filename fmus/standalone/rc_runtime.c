@@ -20,15 +20,18 @@
  *   Tabulated profiles (ISO 8608, measured) are in resources/rc_road_table.bin (raw doubles,
  *   checked against the count and FNV-1a hash in rc_model.h), read by fmi2Instantiate.
  *
- * Parameters are fixed at export: setting one to its exported value is accepted (before
- * initialisation), any other value is refused with fmi2Error and a message saying how to
- * export the FMU for that value. A NaN or infinite input, a refused parameter or an unusable
- * FMU state put the instance in its error state (fmi2Error, every later step refused until
- * fmi2Reset); a step size that is not a positive finite number returns fmi2Discard and leaves
- * the instance usable.
+ * Parameters are fixed at export and declared as local constants (RC_PARAMETER here): setting
+ * one to its exported value is accepted as a no-op (before initialisation), any other value is
+ * refused with fmi2Error and a message saying how to export the FMU for that value. A NaN or
+ * infinite input, a refused value or an unusable FMU state put the instance in its error state:
+ * fmi2Error, every later step refused until fmi2Reset, and every Real output reads NaN, so a
+ * host that discards statuses never records plausible numbers. A step size that is not a
+ * positive finite number returns fmi2Discard and leaves the instance usable.
  *
  * Needs libc and libm only. Build: cc -shared -fPIC -O2 -ffp-contract=off -fvisibility=hidden
- * -I. -o <modelIdentifier>.so rc_runtime.c rc_model.c -lm
+ * -I. -o <modelIdentifier>.so rc_runtime.c rc_model.c -lm; for Windows with MinGW-w64:
+ * x86_64-w64-mingw32-gcc -shared -O3 -ffp-contract=off -D__USE_MINGW_ANSI_STDIO=1 -static-libgcc
+ * -I. -o <modelIdentifier>.dll rc_runtime.c rc_model.c
  */
 
 #include <math.h>
@@ -39,6 +42,22 @@
 
 #include "fmi2Functions.h"
 #include "rc_model.h"
+
+/* --- portable Linux binaries: the glibc 2.17 floor ---------------------------------------------------
+ * glibc 2.29 gave exp, log, log2 and pow new symbol versions (2.38 did the same for fmod); a binary
+ * linked on a newer glibc then refuses to load on an older one (RHEL 8 has 2.28, manylinux2014 2.17).
+ * Binding the calls to their first x86-64 versions (GLIBC_2.2.5) keeps every symbol this runtime uses
+ * at or below GLIBC_2.17; on glibc >= 2.29 those versions are wrappers around the same functions.
+ * Only with -DRC_GLIBC_2_17 (the export's compile command, which links -lm): a versioned reference
+ * needs libm on the link line, and a build that leaves libm to the host (fmpy compile's CMake) is
+ * for the machine it runs on anyway. */
+#if defined(RC_GLIBC_2_17) && defined(__linux__) && defined(__x86_64__) && defined(__GLIBC__)
+__asm__(".symver exp,exp@GLIBC_2.2.5");
+__asm__(".symver log,log@GLIBC_2.2.5");
+__asm__(".symver log2,log2@GLIBC_2.2.5");
+__asm__(".symver pow,pow@GLIBC_2.2.5");
+__asm__(".symver fmod,fmod@GLIBC_2.2.5");
+#endif
 
 #define RC_MSG 600
 
@@ -99,6 +118,7 @@ typedef struct {
     fmi2ComponentEnvironment env;
     int logging_on;
     rc_dynamic d;
+    int error_noted; /* a call refused in the error state was logged (once until fmi2Reset) */
     int y_valid; /* road: y holds the outputs; linear: xu holds [x, u] for them */
     double y[RC_N_OUTPUTS];
 #ifdef RC_LINEAR
@@ -159,6 +179,48 @@ static fmi2Status rc_fail(rc_instance *c, const char *msg) {
 }
 
 static int rc_bad_instance(fmi2Component c) { return c == NULL; }
+
+/* An instance that cannot start says why on stderr as well as through the logger: a host may drop the
+   messages of an instance that fmi2Instantiate did not return, or discard statuses (rc_log already
+   writes errors to stderr when there is no logger or the host turned logging off). */
+static void rc_cannot_start(rc_instance *c, const char *fmt, ...) RC_PRINTF(2, 3);
+
+static void rc_cannot_start(rc_instance *c, const char *fmt, ...) {
+    char msg[2 * RC_MSG];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    va_end(ap);
+    if (c->logger != NULL && c->logging_on) {
+        fprintf(stderr, "[%s] logStatusError: %s\n", c->name ? c->name : "", msg);
+        fflush(stderr);
+    }
+    rc_log(c, fmi2Error, "logStatusError", "%s", msg);
+}
+
+/* A call refused because the instance is in its error state: logged the first time after the error
+   (the reason was logged when it happened), quiet after that until fmi2Reset, so that a host that
+   ignores statuses and steps on gets one line, not one per step. fmi2GetReal then reads every Real
+   output as NaN, never a plausible number. */
+static fmi2Status rc_error_state(rc_instance *c, const char *what, double t) {
+    char first[RC_MSG / 2];
+    size_t n;
+    if (c->error_noted) return fmi2Error;
+    c->error_noted = 1;
+    n = strcspn(c->d.failed_msg, "\n");
+    snprintf(first, sizeof first, "%.*s", (int)(n < sizeof first - 1 ? n : sizeof first - 1), c->d.failed_msg);
+    if (isfinite(t))
+        rc_log(c, fmi2Error, "logStatusError",
+               "%s at t = %.17g s refused: the instance is in the error state after: %s (fmi2Reset to start "
+               "again; every Real output reads NaN until then)",
+               what, t, first);
+    else
+        rc_log(c, fmi2Error, "logStatusError",
+               "%s refused: the instance is in the error state after: %s (fmi2Reset to start again; every Real "
+               "output reads NaN until then)",
+               what, first);
+    return fmi2Error;
+}
 
 /* --- linear algebra (small dense matrices, row-major unless noted) ------------------------------- */
 
@@ -613,6 +675,7 @@ static void road_values(const rc_road *r, double t, double *y) {
 static void reset_dynamic(rc_instance *c) {
     int i;
     memset(&c->d, 0, sizeof c->d);
+    c->error_noted = 0;
     for (i = 0; i < RC_N_VARIABLES; i++)
         if (RC_VARIABLES[i].causality == RC_INPUT) c->d.u[RC_VARIABLES[i].slot] = RC_VARIABLES[i].real_value;
     c->y_valid = 0;
@@ -771,7 +834,7 @@ static int load_table(rc_instance *c, const char *location) {
     c->road = RC_ROAD_MODEL;
     if (n == 0) return 0;
     if (resource_folder(location, folder, sizeof folder) != 0) {
-        rc_log(c, fmi2Error, "logStatusError",
+        rc_cannot_start(c,
                "fmi2Instantiate: the resource location %s is not a local folder (the road table is in "
                "resources/rc_road_table.bin)",
                location ? location : "(null)");
@@ -782,14 +845,14 @@ static int load_table(rc_instance *c, const char *location) {
     c->table = malloc(sizeof(double) * n);
     f = fopen(path, "rb");
     if (c->table == NULL || f == NULL) {
-        rc_log(c, fmi2Error, "logStatusError", "fmi2Instantiate: cannot read the road table %s", path);
+        rc_cannot_start(c, "fmi2Instantiate: cannot read the road table %s", path);
         if (f) fclose(f);
         return -1;
     }
     got = fread(c->table, sizeof(double), n, f);
     if (got != n || fgetc(f) != EOF || fnv1a(c->table, n) != RC_TABLE_FNV) {
         fclose(f);
-        rc_log(c, fmi2Error, "logStatusError",
+        rc_cannot_start(c,
                "fmi2Instantiate: the road table %s is not this FMU's (%lu doubles and their FNV-1a hash expected)",
                path, (unsigned long)n);
         return -1;
@@ -827,7 +890,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
     rc_instance *c;
-    (void)visible;
+    (void)visible, (void)fmuResourceLocation; /* read by the road only */
     if (functions == NULL) return NULL;
     c = calloc(1, sizeof *c);
     if (c == NULL) return NULL;
@@ -840,12 +903,12 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         if (c->name != NULL) memcpy(c->name, nm, strlen(nm) + 1);
     }
     if (fmuType != fmi2CoSimulation) {
-        rc_log(c, fmi2Error, "logStatusError", "fmi2Instantiate: %s is a co-simulation FMU only", RC_MODEL_NAME);
+        rc_cannot_start(c, "fmi2Instantiate: %s is a co-simulation FMU only", RC_MODEL_NAME);
         goto fail;
     }
     if (fmuGUID == NULL || strcmp(fmuGUID, RC_GUID) != 0) {
-        rc_log(c, fmi2Error, "logStatusError", "fmi2Instantiate: GUID %s does not match this FMU's %s",
-               fmuGUID ? fmuGUID : "(null)", RC_GUID);
+        rc_cannot_start(c, "fmi2Instantiate: GUID %s does not match this FMU's %s", fmuGUID ? fmuGUID : "(null)",
+                        RC_GUID);
         goto fail;
     }
 #ifdef RC_LINEAR
@@ -854,7 +917,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         c->cache = calloc(RC_CACHE, sizeof(rc_matrices));
         c->work = malloc(sizeof(double) * 9 * nb * nb);
         if (c->cache == NULL || c->work == NULL) {
-            rc_log(c, fmi2Error, "logStatusError", "fmi2Instantiate: out of memory");
+            rc_cannot_start(c, "fmi2Instantiate: out of memory");
             goto fail;
         }
     }
@@ -923,10 +986,11 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
         char first[RC_MSG / 2];
         size_t n = strcspn(i->d.failed_msg, "\n");
         snprintf(first, sizeof first, "%.*s", (int)(n < sizeof first - 1 ? n : sizeof first - 1), i->d.failed_msg);
-        rc_log(i, fmi2Error, "logStatusError",
-               "fmi2ExitInitializationMode refused: the instance is in the error state after: %s (fmi2Reset to "
-               "start again)",
-               first);
+        i->error_noted = 1;
+        rc_cannot_start(i,
+                        "fmi2ExitInitializationMode refused: the instance is in the error state after: %s (fmi2Reset "
+                        "to start again; every Real output reads NaN until then)",
+                        first);
         return fmi2Error;
     }
     return fmi2OK;
@@ -953,7 +1017,10 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
             continue;
         }
         v = &RC_VARIABLES[vr[k]];
-        if (v->causality == RC_OUTPUT) {
+        if (v->causality == RC_OUTPUT && i->d.failed) { /* never a plausible number after an error */
+            value[k] = NAN;
+            status = rc_error_state(i, "fmi2GetReal", NAN);
+        } else if (v->causality == RC_OUTPUT) {
             value[k] = output_value(i, v->slot);
         } else if (v->causality == RC_INPUT) {
             value[k] = i->d.u[v->slot];
@@ -1096,16 +1163,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
     char msg[RC_MSG];
     (void)noSetFMUStatePriorToCurrentPoint;
     if (rc_bad_instance(c)) return fmi2Error;
-    if (i->d.failed) {
-        char first[RC_MSG / 2];
-        size_t n = strcspn(i->d.failed_msg, "\n");
-        snprintf(first, sizeof first, "%.*s", (int)(n < sizeof first - 1 ? n : sizeof first - 1), i->d.failed_msg);
-        rc_log(i, fmi2Error, "logStatusError",
-               "doStep at t = %.17g s refused: the instance is in the error state after: %s (fmi2Reset to start "
-               "again)",
-               t, first);
-        return fmi2Error;
-    }
+    if (i->d.failed) return rc_error_state(i, "doStep", t);
     if (!(isfinite(h) && h > 0)) {
         rc_log(i, fmi2Error, "logStatusError",
                "doStep refused: communication step size must be a positive finite number of seconds, got %g", h);
