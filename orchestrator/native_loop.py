@@ -172,6 +172,18 @@ class NativeLoop:
             in_off.append(in_off[-1] + m)
         self.start = start
         self.read_off = read_off
+        self.lists = {  # the plan as plain lists (describe())
+            "order": list(self.order),
+            "jacobi": 1 if jacobi else 0,
+            "read_off": read_off,
+            "read_vr": vrs,
+            "in_off": in_off,
+            "in_vr": in_vr,
+            "in_src": in_src,
+            "in_src_inst": in_inst,
+            "in_live": in_live,
+            "rec_src": [start[i] + j for i, j in io.rec],
+        }
         self.values = np.zeros(max(1, read_off[-1]))
         self.live = np.zeros_like(self.values)
         self.inputs = np.zeros(max(1, in_off[-1]))
@@ -226,6 +238,12 @@ class NativeLoop:
         for name in self.order:  # the point last read (t0)
             a = start[name]
             self.values[a : a + len(io.read_names[name])] = io.start_values[name]
+
+    def describe(self) -> dict:
+        """The plan ``native_loop.c`` runs, as plain lists (instance order,
+        what each reads, where each input comes from, what is recorded): for
+        another host built on the same loop (``tests/native/fmi_host_main.c``)."""
+        return {k: list(v) if isinstance(v, list) else v for k, v in self.lists.items()}
 
     def record_row(self):
         return self.values[self.rec_src] if self.n_rec else np.zeros(0)

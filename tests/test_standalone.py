@@ -712,3 +712,129 @@ def test_tyre_lift_off_flags_and_warning_match_the_pythonfmu_fmu(built_fmus, tmp
     assert got["py"][:, 1].max() == 1.0 and np.array_equal(got["py"][:, 1], got["c"][:, 1])
     assert _rel(got["py"], got["c"]) < 1e-9
     assert len(warns["c"]) == 1 and warns["c"] == warns["py"]
+
+
+# --- Windows: win64 binaries under Wine ----------------------------------------------------------------------
+
+HOST_SOURCE = Path(__file__).resolve().parent / "native" / "fmi_host_main.c"
+#: what a win64 standalone FMU may import: the system's own DLLs
+SYSTEM_DLLS = {"kernel32.dll", "msvcrt.dll", "ucrtbase.dll"}
+
+
+def _wine():
+    """``(wine, MinGW objdump)``, or a skip naming what is missing (Debian:
+    apt-get install gcc-mingw-w64-x86-64 wine64)."""
+    missing = []
+    if standalone.mingw_compiler() is None:
+        missing.append(f"{standalone.MINGW_CC} (gcc-mingw-w64-x86-64)")
+    objdump = shutil.which("x86_64-w64-mingw32-objdump")
+    if objdump is None:
+        missing.append("x86_64-w64-mingw32-objdump (binutils-mingw-w64-x86-64)")
+    wine = shutil.which("wine64") or shutil.which("wine") or shutil.which("/usr/lib/wine/wine64")
+    if wine is None:
+        missing.append("wine (wine64)")
+    if missing:
+        pytest.skip("win64 standalone FMUs need " + " and ".join(missing) + " (Debian package names in brackets)")
+    return wine, objdump
+
+
+def _wine_env():
+    """Wine with its own prefix in the build folder (made on the first run,
+    a few seconds), quiet, without the Mono and Gecko installers."""
+    prefix = builder.default_out_dir().parent / "wine"
+    return {**os.environ, "WINEPREFIX": str(prefix), "WINEDEBUG": "-all", "WINEDLLOVERRIDES": "mscoree,mshtml="}
+
+
+def _windows_path(path) -> str:
+    return "Z:" + str(Path(path).resolve()).replace("/", "\\")
+
+
+def _write_host_plan(file, plan, sc, steps, folders, windows, csv):
+    from fmpy import read_model_description
+
+    lines = ["rc-host-plan 1", f"{sc.start!r} {sc.step!r} {steps} {sc.stop!r} {plan['jacobi']} {sc.record_every}"]
+    lines.append(str(len(plan["order"])))
+    for name in plan["order"]:
+        folder = folders[name]
+        md = read_model_description(str(folder))
+        ident = md.coSimulation.modelIdentifier
+        resources = (folder / "resources").resolve().as_uri()
+        if windows:
+            lines += [name, _windows_path(folder / "binaries" / "win64" / f"{ident}.dll")]
+            lines.append("file:///Z:" + resources[len("file://") :])
+        else:
+            lines += [name, str(folder / "binaries" / "linux64" / f"{ident}.so"), resources]
+        lines.append(md.guid)
+    for key in ("read_off", "read_vr", "in_off", "in_vr", "in_src", "in_src_inst", "in_live", "rec_src"):
+        lines.append(" ".join(str(x) for x in [len(plan[key]), *plan[key]]))
+    lines.append(_windows_path(csv) if windows else str(csv))
+    Path(file).write_text("\n".join(lines) + "\n")
+
+
+def test_win64_fmus_under_wine_match_the_linux64_run(built_fmus, monkeypatch, tmp_path):
+    """The class C system (road, full car, occupant) as standalone FMUs with
+    win64 DLLs cross-compiled by MinGW-w64: each DLL imports only system DLLs
+    (objdump -p); a host of our own (tests/native/fmi_host_main.c around the
+    master's native loop) compiled for win64 runs them under Wine, and for
+    linux64 runs the linux64 binaries. The linux64 host gives the
+    orchestrator's run bit for bit (the same loop and initialisation); the
+    win64 run equals it to 1e-12 relative (msvcrt's libm is not glibc's in
+    the last bits)."""
+    wine, objdump = _wine()
+    from orchestrator import native_loader, native_loop, shipped
+    from orchestrator import run as rn
+    from orchestrator import scenario as scn
+
+    sc = scn.load(shipped.scenario("class_c_72kmh"))
+    sc.stop = 0.3
+    paths = rn.resolve_fmus(sc, standalone=True)
+    folders = {}
+    for name, path in paths.items():
+        assert builder.read_build_info(path)["platforms"] == ["linux64", "win64"], name
+        folders[name] = standalone.unpacked(path)
+        (dll,) = (folders[name] / "binaries" / "win64").glob("*.dll")
+        dump = subprocess.run([objdump, "-p", str(dll)], capture_output=True, text=True, check=True).stdout
+        imports = {m.lower() for m in re.findall(r"DLL Name:\s*(\S+)", dump)}
+        assert imports and imports <= SYSTEM_DLLS, (name, imports)
+        assert "fmi2DoStep" in dump  # exported
+
+    plans = []
+
+    class Capture(native_loop.NativeLoop):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            plans.append(self.describe())
+
+    monkeypatch.setattr(native_loop, "NativeLoop", Capture)
+    ref = rn.simulate(sc, paths, echo=False)
+    assert ref.complete and ref.master_loop == "native" and len(plans) == 1
+    (plan,) = plans
+    steps = ref.steps
+    want = np.column_stack([ref.time, *(ref[c] for c in ref.columns)])
+
+    exe = {"linux64": tmp_path / "fmi_host", "win64": tmp_path / "fmi_host.exe"}
+    compilers = {"linux64": [native_loader.find_compiler(), "-ldl"], "win64": [standalone.mingw_compiler()]}
+    for platform, out in exe.items():
+        cc, *libs = compilers[platform]
+        cmd = [cc, "-O2", "-ffp-contract=off", "-D__USE_MINGW_ANSI_STDIO=1", f"-I{native_loop.SOURCE.parent}"]
+        r = subprocess.run([*cmd, "-o", str(out), str(HOST_SOURCE), *libs], capture_output=True, text=True, check=False)
+        assert r.returncode == 0, r.stderr
+    got = {}
+    for platform, out in exe.items():
+        plan_file, csv = tmp_path / f"plan_{platform}.txt", tmp_path / f"{platform}.csv"
+        _write_host_plan(plan_file, plan, sc, steps, folders, platform == "win64", csv)
+        if platform == "win64":
+            cmd = [wine, str(out), _windows_path(plan_file)]
+        else:
+            cmd = [str(out), str(plan_file)]
+        r = subprocess.run(cmd, capture_output=True, text=True, env=_wine_env(), timeout=300, check=False)
+        assert r.returncode == 0, f"{platform}: {r.stdout}\n{r.stderr}"
+        got[platform] = np.loadtxt(csv, delimiter=",", ndmin=2)
+    assert got["linux64"].shape == want.shape == got["win64"].shape
+    np.testing.assert_array_equal(got["linux64"], want)
+    np.testing.assert_array_equal(got["win64"][:, 0], want[:, 0])
+    moving = np.abs(want).max(axis=0) > 0
+    assert moving[1:].sum() >= 3  # the head, pelvis and seat move: the comparison is not of zeros
+    err = _rel(want[:, moving], got["win64"][:, moving])
+    print(f"win64 under Wine against linux64, {steps} steps: largest relative difference {err:.3g}")
+    assert err <= 1e-12
