@@ -462,11 +462,12 @@ def test_every_road_mode_is_bit_compatible_with_the_core(built_fmus, tmp_path, c
     assert np.abs(want).max() > 0
 
 
-def test_road_table_is_read_from_any_folder_and_a_wrong_one_is_refused(built_fmus, tmp_path):
+def test_road_table_is_read_from_any_folder_and_a_wrong_one_is_refused(built_fmus, tmp_path, capfd):
     """The ISO 8608 table in resources/rc_road_table.bin: read from a folder
     whose name needs percent-encoding in the resource URI; a table that is
     not the export's (one value changed) is refused at instantiation with a
-    logged error, not used."""
+    logged error, not used, and the FMU says why on stderr too (a host may
+    drop the messages of an instance it never got)."""
     values = dict(ROAD_CASES["iso8608"])
     dest = tmp_path / "road.fmu"
     standalone.build({dest: ("road", values)})
@@ -480,8 +481,24 @@ def test_road_table_is_read_from_any_folder_and_a_wrong_one_is_refused(built_fmu
     data = bytearray(table.read_bytes())
     data[80] ^= 1
     table.write_bytes(bytes(data))
+    capfd.readouterr()
     with pytest.raises(Exception, match="(?i)instantiat"):
-        FmuInstance(dest, "tampered", unzipdir=odd).__enter__()
+        FmuInstance(dest, "tampered", unzipdir=odd, echo=False).__enter__()
+    err = capfd.readouterr().err
+    assert "[tampered]" in err and "rc_road_table.bin is not this FMU's" in err, err
+
+
+def test_without_mingw_the_export_is_linux64_only_and_says_why(built_fmus, monkeypatch, tmp_path):
+    monkeypatch.setenv(standalone.MINGW_ENV, "0")
+    dest = tmp_path / "road.fmu"
+    standalone.build({dest: ("road", {})}, in_process=True)
+    info = builder.read_build_info(dest)
+    assert info["platforms"] == ["linux64"] and info["compile_win64"] is None
+    assert info["not_built"] == {"win64": f"{standalone.MINGW_ENV}=0"}
+    with zipfile.ZipFile(dest) as zf:
+        assert not [n for n in zf.namelist() if n.startswith("binaries/win64/")]
+    monkeypatch.setenv(standalone.MINGW_ENV, "/no/such/x86_64-w64-mingw32-gcc")
+    assert standalone.mingw_compiler() is None and "is not a compiler found here" in standalone._no_mingw()
 
 
 def test_export_refuses_bad_values_naming_them(built_fmus):
@@ -507,7 +524,9 @@ def test_build_fmus_standalone_command(built_fmus, tmp_path):
     )
     assert r.returncode == 0, r.stdout + r.stderr
     path = tmp_path / "quarter_car.fmu"
-    assert builder.read_build_info(path)["settings"]["sprung_mass"] == 300.0
+    info = builder.read_build_info(path)
+    assert info["settings"]["sprung_mass"] == 300.0
+    assert f"({', '.join(info['platforms'])}; glibc >= {info['glibc_floor']})" in r.stdout
     r = subprocess.run(
         [
             sys.executable,
