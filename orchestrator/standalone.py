@@ -45,6 +45,7 @@ any file a value names (a parameter set, a road profile).
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
 import contextlib
 import hashlib
 import json
@@ -716,15 +717,16 @@ def export(name: str, values=None, dest=None) -> Path:
         files.update(fmi_headers())
         for f, text in files.items():
             (src / f).write_text(text, encoding="utf-8")
-        so = tmp / f"{ident}.so"
-        cmd = compile_binary(src, so)
+        so, dll = tmp / f"{ident}.so", tmp / f"{ident}.dll"
+        mingw = mingw_compiler()
+        with concurrent.futures.ThreadPoolExecutor(1) as pool:  # both compilers at once: an export's wall time
+            win = pool.submit(compile_win64, src, dll, mingw) if mingw is not None else None
+            cmd = compile_binary(src, so)
+            wcmd = win.result() if win is not None else None
         floor = glibc_floor(so)
         binaries = {f"binaries/linux64/{ident}.so": so}
         compiled = {"linux64": [Path(cmd[0]).name, *CFLAGS, "-lm"]}
-        mingw = mingw_compiler()
-        if mingw is not None:
-            dll = tmp / f"{ident}.dll"
-            wcmd = compile_win64(src, dll, mingw)
+        if wcmd is not None:
             binaries[f"binaries/win64/{ident}.dll"] = dll
             compiled["win64"] = [Path(wcmd[0]).name, *WIN64_CFLAGS]
         info = {

@@ -1288,6 +1288,7 @@ static fmi2Status restore(rc_instance *i, const rc_saved *s, const char *call) {
         return rc_fail(i, msg);
     }
     i->d = s->d;
+    i->error_noted = 0; /* a later error in the restored state is noted again */
     i->y_valid = 0;
 #ifdef RC_LINEAR
     if (relink_matrices(i) != 0) {
