@@ -790,21 +790,24 @@ def _write_host_plan(file, plan, sc, steps, folders, windows, csv):
     Path(file).write_text("\n".join(lines) + "\n")
 
 
-def test_win64_fmus_under_wine_match_the_linux64_run(built_fmus, monkeypatch, tmp_path):
-    """The class C system (road, full car, occupant) as standalone FMUs with
-    win64 DLLs cross-compiled by MinGW-w64: each DLL imports only system DLLs
-    (objdump -p); a host of our own (tests/native/fmi_host_main.c around the
-    master's native loop) compiled for win64 runs them under Wine, and for
-    linux64 runs the linux64 binaries. The linux64 host gives the
-    orchestrator's run bit for bit (the same loop and initialisation); the
-    win64 run equals it to 1e-12 relative (msvcrt's libm is not glibc's in
-    the last bits)."""
+@pytest.mark.parametrize("scenario", ["class_c_72kmh", "harmonic_5hz"])
+def test_win64_fmus_under_wine_match_the_linux64_run(built_fmus, monkeypatch, tmp_path, scenario):
+    """The class C system (road, full car, occupant; and the 5 Hz harmonic
+    road, whose sin and cos come from msvcrt's libm on win64) as standalone
+    FMUs with win64 DLLs cross-compiled by MinGW-w64: each DLL imports only
+    system DLLs (objdump -p); a host of our own (tests/native/fmi_host_main.c
+    around the master's native loop) compiled for win64 runs them under
+    Wine, and for linux64 runs the linux64 binaries. The linux64 host gives
+    the orchestrator's run bit for bit (the same loop and initialisation);
+    the win64 run equals it to 1e-12 relative (msvcrt's libm is not glibc's
+    in the last bits). 0.3 s of simulated time each: one short Wine run per
+    system."""
     wine, objdump = _wine()
     from orchestrator import native_loader, native_loop, shipped
     from orchestrator import run as rn
     from orchestrator import scenario as scn
 
-    sc = scn.load(shipped.scenario("class_c_72kmh"))
+    sc = scn.load(shipped.scenario(scenario))
     sc.stop = 0.3
     paths = rn.resolve_fmus(sc, standalone=True)
     folders = {}
@@ -855,5 +858,5 @@ def test_win64_fmus_under_wine_match_the_linux64_run(built_fmus, monkeypatch, tm
     moving = np.abs(want).max(axis=0) > 0
     assert moving[1:].sum() >= 3  # the head, pelvis and seat move: the comparison is not of zeros
     err = _rel(want[:, moving], got["win64"][:, moving])
-    print(f"win64 under Wine against linux64, {steps} steps: largest relative difference {err:.3g}")
+    print(f"{scenario}: win64 under Wine against linux64, {steps} steps: largest relative difference {err:.3g}")
     assert err <= 1e-12
