@@ -630,6 +630,46 @@ def test_ecos_cli_runs_the_standalone_ssp_with_no_environment(built_fmus, tmp_pa
     assert np.all(np.isfinite(values)) and np.max(np.abs(values)) > 0
 
 
+def test_ecos_setting_a_constant_records_nan_not_zeros(built_fmus, tmp_path):
+    """The issue's case: an SSP whose occupant binding sets backrest_angle =
+    10 on a standalone FMU exported with 24 (the export binds no constant;
+    the binding is added by hand, as a user editing the archive would).
+    The Ecos CLI discards the refusal and runs on; every recorded value is
+    NaN (the occupant's, and the vehicle's fed by its NaN forces), not 0."""
+    from orchestrator import hosts, shipped, ssp
+    from orchestrator import run as rn
+    from orchestrator import scenario as scn
+
+    try:
+        hosts.ecos_executable(tmp_path)
+    except hosts.HostUnavailable as exc:
+        pytest.skip(str(exc))
+    sc = scn.load(shipped.scenario("class_c_72kmh"))
+    sc.stop = 0.2
+    paths = rn.resolve_fmus(sc, standalone=True)
+    with zipfile.ZipFile(ssp.export_ssp(sc, paths, tmp_path / "exported.ssp")) as zf:
+        members = {n: zf.read(n) for n in zf.namelist()}
+    ssd = members[ssp.SSD_FILE].decode()
+    assert "backrest_angle" not in ssd  # a constant: not bound by the export
+    binding = (
+        "<ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>"
+        f'<ssv:ParameterSet version="1.0" name="{ssp.PARAMETER_SET}"><ssv:Parameters>'
+        '<ssv:Parameter name="backrest_angle"><ssv:Real value="10.0"/></ssv:Parameter>'
+        "</ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>\n"
+    )
+    end = re.search(r'<ssd:Component name="occupant".*?</ssd:Connectors>\n', ssd, re.DOTALL).end()
+    members[ssp.SSD_FILE] = (ssd[:end] + binding + ssd[end:]).encode()
+    edited = tmp_path / "edited.ssp"
+    with zipfile.ZipFile(edited, "w") as zf:
+        for n, data in members.items():
+            zf.writestr(n, data)
+    record = ["occupant.head_az", "vehicle.seat_az"]
+    run = hosts.run_ecos(edited, sc, record=record, workdir=tmp_path / "ecos_run")
+    assert len(run.time) >= round(sc.stop / sc.step)
+    for col in record:
+        assert np.all(np.isnan(run.columns[col])), col
+
+
 def test_sweep_standalone_gives_the_pythonfmu_sweeps_results(built_fmus, tmp_path):
     """Two rides (two road seeds, a vehicle parameter) on the local pool with
     standalone FMUs exported in the workers: the pythonfmu sweep's ISO 2631-1
