@@ -1149,7 +1149,7 @@ def validate(sc: Scenario, fmu_paths: dict, warnings=None) -> list:
         for pname, value in sc.fmus[name].parameters.items():
             var = vs.get(pname)
             if var is None:
-                params = sorted(k for k, x in vs.items() if x.causality == "parameter")
+                params = sorted(k for k, x in vs.items() if x.causality == "parameter" or x.constant)
                 P.append(
                     f"fmus.{name}.parameters: {pname!r} is not a variable of {Path(path).name}; parameters: {', '.join(params)}"
                 )

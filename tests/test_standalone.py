@@ -395,6 +395,16 @@ def test_a_scenario_value_other_than_the_exported_one_is_refused_before_the_run(
         rn.simulate(sc, paths, echo=False)
     msg = str(exc.value)
     assert "fmus.occupant.parameters.backrest_angle = 10.0" in msg and "fixed at" in msg and "--standalone" in msg
+    # the master on its own (an SSP's or a library caller's run) refuses it the same way, and sets no constant
+    from orchestrator.master import Master
+
+    def master(value):
+        parameters = {"o": {"backrest_angle": value}}
+        return Master({"o": paths["occupant"]}, [], stop=0.01, step=1e-3, parameters=parameters, echo=False).run()
+
+    assert master(24.0).complete
+    bad = master(10.0)
+    assert not bad.complete and "o.backrest_angle = 10.0: backrest_angle is fixed at 24.0 in this FMU" in str(bad.error)
 
 
 def test_fmu_state_is_saved_restored_and_serialised(standalone_fmus):
