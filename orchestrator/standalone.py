@@ -65,7 +65,7 @@ from pathlib import Path
 import numpy as np
 
 from . import builder, native_loader
-from ._common import STANDALONE_GENERATION_TOOL, hash_sources, package_folder
+from ._common import STANDALONE_GENERATION_TOOL, archive_member, hash_sources, package_folder
 from .builder import BuildError
 
 __all__ = [
@@ -754,7 +754,7 @@ def export(name: str, values=None, dest=None) -> Path:
         with zipfile.ZipFile(staged, "w", zipfile.ZIP_DEFLATED) as zout:
             _member(zout, "modelDescription.xml", md)
             for arc, path in binaries.items():
-                _member(zout, arc, path.read_bytes(), 0o755)
+                _member(zout, arc, path.read_bytes())
             for f in sorted(files):
                 _member(zout, f"sources/{f}", (src / f).read_bytes())
             _member(zout, builder.BUILD_INFO, json.dumps(info, indent=2) + "\n")
@@ -772,29 +772,15 @@ def export(name: str, values=None, dest=None) -> Path:
         fd, part = tempfile.mkstemp(dir=dest.parent, prefix=f".{dest.stem}.", suffix=".fmu.tmp")
         os.close(fd)
         shutil.copyfile(staged, part)
-        os.chmod(part, _file_mode())  # mkstemp makes it 0600; an FMU is for others to read
+        os.chmod(part, builder.FMU_MODE)  # mkstemp makes it 0600; an FMU is for others to read
         os.replace(part, dest)
     return dest
 
 
-def _file_mode(full: int = 0o666) -> int:
-    """The mode ``open()`` gives a new file (``mkdir()`` a folder with
-    ``full = 0o777``): ``full`` less the umask (0644 under the usual 022)."""
-    try:  # read, not set: os.umask would change it for every thread meanwhile
-        status = Path("/proc/self/status").read_text()
-        mask = int(re.search(r"^Umask:\s*([0-7]+)", status, re.MULTILINE).group(1), 8)
-    except (OSError, AttributeError):
-        mask = os.umask(0o022)
-        os.umask(mask)
-    return full & ~mask
-
-
-def _member(zout, arc: str, data, mode: int = 0o644, compress: int = zipfile.ZIP_DEFLATED) -> None:
-    """Write one FMU member readable by all: 0644, 0755 for a binary (a
-    member written by ``writestr`` with a bare name gets 0600)."""
-    info = zipfile.ZipInfo(arc, date_time=time.gmtime()[:6])
-    info.create_system = 3  # Unix: the high 16 bits of external_attr are the file mode
-    info.external_attr = (0o100000 | mode) << 16
+def _member(zout, arc: str, data, compress: int = zipfile.ZIP_DEFLATED) -> None:
+    """Write one FMU member readable by all (``_common.archive_member``:
+    0644, 0755 under ``binaries/``)."""
+    info = archive_member(arc)
     info.compress_type = compress
     zout.writestr(info, data)
 
@@ -894,7 +880,7 @@ def unpacked(path, out_dir=None) -> Path | None:
         dest.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", dir=dest.parent))
         try:
-            tmp.chmod(_file_mode(0o777))  # mkdtemp makes it 0700
+            tmp.chmod(0o755)  # mkdtemp makes it 0700; its files are readable by all, as the archive's members
             with zipfile.ZipFile(path) as zf:
                 zf.extractall(tmp)
             for so in (tmp / "binaries").rglob("*.so"):

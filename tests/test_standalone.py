@@ -295,8 +295,9 @@ def _native_loop_path():
 
 def test_fmu_members_and_files_are_readable_by_all(standalone_fmus, tmp_path):
     """Every member stored 0644 (0755 the binaries), the FMU file itself
-    written as open() would (0644 under umask 022), not mkstemp's 0600."""
-    old = os.umask(0o022)
+    0644 as every FMU the project writes, not mkstemp's 0600, also under a
+    private umask."""
+    old = os.umask(0o077)
     try:
         dest = tmp_path / "road.fmu"
         standalone.build({dest: ("road", {"seed": 7})})
