@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -229,27 +230,182 @@ def test_binaries_need_no_python(standalone_fmus, tmp_path):
         assert libs == ["libc.so.6", "libm.so.6"], libs
 
 
-def test_parameters_are_fixed_at_export(standalone_fmus):
-    """The exported value is the start value and is accepted; any other is
-    refused with fmi2Error and a message that says how to re-export; the
-    instance then refuses to step."""
-    from fmpy.fmi1 import FMICallException
+def _raw(inst):
+    """The FMI functions as FMPy loaded them, returning statuses instead of
+    raising: a host that discards statuses (the Ecos CLI) calls them so."""
+    import ctypes
 
-    with FmuInstance(standalone_fmus["occupant"], "fixed") as inst:
-        assert inst.md.modelName == "RidecomfortOccupant"
-        starts = {v.name: v.start for v in inst.md.modelVariables if v.causality == "parameter"}
-        assert starts["backrest_angle"] == "24.0" and starts["parameter_set"] == "identified"
-        inst.initialize(backrest_angle=24.0, lower_limbs=True, parameter_set="identified")
-        assert inst.errors() == []
-    for params in ({"backrest_angle": 0.0}, {"lower_limbs": False}, {"parameter_set": "initial"}):
-        with FmuInstance(standalone_fmus["occupant"], "refused") as inst:
-            with pytest.raises(FMICallException) as exc:
-                inst.initialize(**params)
-            assert exc.value.status == 3  # fmi2Error
-            (msg,) = inst.errors()
-            assert "fixed at export" in msg and "--standalone" in msg and "--set occupant." in msg
-    with FmuInstance(standalone_fmus["road"], "refused") as inst, pytest.raises(FMICallException):
-        inst.initialize(seed=3)
+    f, c = inst.slave._functions, inst.slave.component
+
+    def reals(n):
+        return (ctypes.c_double * n)()
+
+    def vrs(refs):
+        return (ctypes.c_uint * len(refs))(*refs)
+
+    def set_real(refs, values):
+        return f["fmi2SetReal"](c, vrs(refs), len(refs), (ctypes.c_double * len(refs))(*values))
+
+    def get_real(refs):
+        buf = reals(len(refs))
+        return f["fmi2GetReal"](c, vrs(refs), len(refs), buf), list(buf)
+
+    return {
+        "set_real": set_real,
+        "get_real": get_real,
+        "exit_init": lambda: f["fmi2ExitInitializationMode"](c),
+        "do_step": lambda t, h: f["fmi2DoStep"](c, t, h, 1),
+    }
+
+
+def test_linux_binaries_load_on_glibc_2_17(standalone_fmus, tmp_path):
+    """``objdump -T`` of every linux64 binary of every standalone FMU, and of
+    the native master loop's library: no GLIBC_ symbol version above 2.17
+    (the manylinux2014 floor; exp, log, log2, pow and fmod are bound to
+    their first versions); build_info.json states the floor the binary has."""
+    if shutil.which("objdump") is None:
+        pytest.skip("binutils (objdump) not installed")
+    from orchestrator import native_loop
+
+    assert native_loop.library() is not None, native_loop.last_problem
+    binaries = {"native loop": _native_loop_path()}
+    for name, path in standalone_fmus.items():
+        with zipfile.ZipFile(path) as zf:
+            (so,) = [n for n in zf.namelist() if n.startswith("binaries/linux64/")]
+            binaries[name] = tmp_path / f"{name}.so"
+            binaries[name].write_bytes(zf.read(so))
+        floor = builder.read_build_info(path)["glibc_floor"]
+        assert tuple(int(x) for x in floor.split(".")) <= (2, 17), (name, floor)
+        assert floor == standalone.glibc_floor(binaries[name])
+    for name, so in binaries.items():
+        table = subprocess.run(["objdump", "-T", str(so)], capture_output=True, text=True, check=True).stdout
+        versions = {tuple(int(x) for x in v.split(".")) for v in re.findall(r"GLIBC_([0-9]+(?:\.[0-9]+)+)", table)}
+        assert versions, name  # it does name glibc versions: the check reads them
+        assert max(versions) <= (2, 17), (name, sorted(versions))
+
+
+def _native_loop_path():
+    import hashlib
+
+    from orchestrator import native_loop
+
+    digest = hashlib.sha256(native_loop.SOURCE.read_bytes()).hexdigest()
+    return builder.default_out_dir() / "master" / f"native_loop-{digest[:16]}.so"
+
+
+def test_fmu_members_and_files_are_readable_by_all(standalone_fmus, tmp_path):
+    """Every member stored 0644 (0755 the binaries), the FMU file itself
+    0644 as every FMU the project writes, not mkstemp's 0600, also under a
+    private umask."""
+    old = os.umask(0o077)
+    try:
+        dest = tmp_path / "road.fmu"
+        standalone.build({dest: ("road", {"seed": 7})})
+    finally:
+        os.umask(old)
+    assert dest.stat().st_mode & 0o777 == 0o644
+    for path in [dest, *standalone_fmus.values()]:
+        with zipfile.ZipFile(path) as zf:
+            for item in zf.infolist():
+                mode = (item.external_attr >> 16) & 0o777
+                want = 0o755 if item.filename.startswith("binaries/") else 0o644
+                assert mode == want, (path.name, item.filename, oct(mode))
+
+
+def test_fixed_values_are_declared_constants(standalone_fmus):
+    """What was fixed at export is declared so (FMI 2.0: a local constant with
+    the exported value as start, no range): no standalone FMU has a
+    causality="parameter" variable, each pythonfmu parameter is such a
+    constant, and FMPy's validation finds nothing wrong."""
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+
+    for name, path in standalone_fmus.items():
+        md = read_model_description(str(path))
+        assert [v.name for v in md.modelVariables if v.causality == "parameter"] == [], name
+        settings = builder.read_build_info(path)["settings"]
+        fixed = {v.name: v for v in md.modelVariables if v.variability == "constant"}
+        assert sorted(fixed) == sorted(settings), name
+        for pname, v in fixed.items():
+            assert v.causality == "local" and v.initial in (None, "exact"), (name, pname)
+            assert (v.min, v.max) == (None, None), (name, pname)
+            want = settings[pname]
+            got = {"Real": float, "Integer": int, "Boolean": lambda x: x in ("true", "1"), "String": str}[v.type](
+                v.start
+            )
+            assert got == want, (name, pname, v.start, want)
+            assert "fixed at export" in v.description
+        assert validate_fmu(str(path)) == [], name
+    md = read_model_description(str(standalone_fmus["occupant"]))
+    assert {v.name: v.start for v in md.modelVariables}["backrest_angle"] == "24.0"
+
+
+@pytest.mark.parametrize(
+    "what, how",
+    [
+        ("a constant set to another value", lambda fn, inst: fn["set_real"](inst.refs(["backrest_angle"]), [0.0])),
+        ("an input that is not finite", lambda fn, inst: fn["set_real"](inst.refs(["seat_z"]), [math.nan])),
+    ],
+)
+def test_after_an_error_every_real_output_reads_nan(standalone_fmus, what, how):
+    """A host that discards every status (as the Ecos CLI does) and runs on
+    after a refusal reads NaN from every Real output, never a plausible zero:
+    the refusal is fmi2Error with a message saying how to export for the
+    value, leaving initialisation and every step are fmi2Error, and the
+    messages are one per cause, not one per step. The exported value itself
+    is accepted (a no-op), so a host that writes back every start value
+    still runs."""
+    with FmuInstance(standalone_fmus["occupant"], "discarding") as inst:
+        fn = _raw(inst)
+        inst.slave.setupExperiment(startTime=0.0)
+        inst.slave.enterInitializationMode()
+        inst.initialized = True
+        assert fn["set_real"](inst.refs(["backrest_angle"]), [24.0]) == 0  # its own value: accepted
+        assert how(fn, inst) == 3  # fmi2Error
+        assert fn["exit_init"]() == 3
+        outs = inst.real_outputs
+        for k in range(20):
+            assert fn["do_step"](k * 1e-3, 1e-3) == 3
+            status, values = fn["get_real"](inst.refs(outs))
+            assert status == 3 and len(values) == len(outs) == 72
+            assert all(math.isnan(v) for v in values)
+        errors = inst.errors()
+        assert len(errors) == 2, errors  # the cause, then one note that the instance is in the error state
+        if "constant" in what:
+            assert "fixed at export" in errors[0] and "--set occupant." in errors[0]
+        else:
+            assert "not a finite number" in errors[0]
+        assert "error state" in errors[1] and "NaN" in errors[1]
+        inst.failed_status = 3  # only fmi2FreeInstance now (FMI 2.0)
+
+
+def test_a_scenario_value_other_than_the_exported_one_is_refused_before_the_run(built_fmus):
+    """A standalone FMU's constants are not set by the orchestrator; a
+    scenario value equal to one is accepted (the export's own), another is
+    a scenario problem naming the exported value and how to export."""
+    from orchestrator import run as rn
+    from orchestrator import scenario as scn
+    from orchestrator import shipped
+
+    sc = scn.load(shipped.scenario("harmonic_5hz"))
+    sc.stop = 0.05
+    paths = rn.resolve_fmus(sc, standalone=True)
+    assert rn.simulate(sc, paths, echo=False).complete
+    sc.fmus["occupant"].parameters["backrest_angle"] = 10.0
+    with pytest.raises(scn.ScenarioError) as exc:
+        rn.simulate(sc, paths, echo=False)
+    msg = str(exc.value)
+    assert "fmus.occupant.parameters.backrest_angle = 10.0" in msg and "fixed at" in msg and "--standalone" in msg
+    # the master on its own (an SSP's or a library caller's run) refuses it the same way, and sets no constant
+    from orchestrator.master import Master
+
+    def master(value):
+        parameters = {"o": {"backrest_angle": value}}
+        return Master({"o": paths["occupant"]}, [], stop=0.01, step=1e-3, parameters=parameters, echo=False).run()
+
+    assert master(24.0).complete
+    bad = master(10.0)
+    assert not bad.complete and "o.backrest_angle = 10.0: backrest_angle is fixed at 24.0 in this FMU" in str(bad.error)
 
 
 def test_fmu_state_is_saved_restored_and_serialised(standalone_fmus):
@@ -317,11 +473,12 @@ def test_every_road_mode_is_bit_compatible_with_the_core(built_fmus, tmp_path, c
     assert np.abs(want).max() > 0
 
 
-def test_road_table_is_read_from_any_folder_and_a_wrong_one_is_refused(built_fmus, tmp_path):
+def test_road_table_is_read_from_any_folder_and_a_wrong_one_is_refused(built_fmus, tmp_path, capfd):
     """The ISO 8608 table in resources/rc_road_table.bin: read from a folder
     whose name needs percent-encoding in the resource URI; a table that is
     not the export's (one value changed) is refused at instantiation with a
-    logged error, not used."""
+    logged error, not used, and the FMU says why on stderr too (a host may
+    drop the messages of an instance it never got)."""
     values = dict(ROAD_CASES["iso8608"])
     dest = tmp_path / "road.fmu"
     standalone.build({dest: ("road", values)})
@@ -335,8 +492,24 @@ def test_road_table_is_read_from_any_folder_and_a_wrong_one_is_refused(built_fmu
     data = bytearray(table.read_bytes())
     data[80] ^= 1
     table.write_bytes(bytes(data))
+    capfd.readouterr()
     with pytest.raises(Exception, match="(?i)instantiat"):
-        FmuInstance(dest, "tampered", unzipdir=odd).__enter__()
+        FmuInstance(dest, "tampered", unzipdir=odd, echo=False).__enter__()
+    err = capfd.readouterr().err
+    assert "[tampered]" in err and "rc_road_table.bin is not this FMU's" in err, err
+
+
+def test_without_mingw_the_export_is_linux64_only_and_says_why(built_fmus, monkeypatch, tmp_path):
+    monkeypatch.setenv(standalone.MINGW_ENV, "0")
+    dest = tmp_path / "road.fmu"
+    standalone.build({dest: ("road", {})}, in_process=True)
+    info = builder.read_build_info(dest)
+    assert info["platforms"] == ["linux64"] and info["compile_win64"] is None
+    assert info["not_built"] == {"win64": f"{standalone.MINGW_ENV}=0"}
+    with zipfile.ZipFile(dest) as zf:
+        assert not [n for n in zf.namelist() if n.startswith("binaries/win64/")]
+    monkeypatch.setenv(standalone.MINGW_ENV, "/no/such/x86_64-w64-mingw32-gcc")
+    assert standalone.mingw_compiler() is None and "is not a compiler found here" in standalone._no_mingw()
 
 
 def test_export_refuses_bad_values_naming_them(built_fmus):
@@ -362,7 +535,9 @@ def test_build_fmus_standalone_command(built_fmus, tmp_path):
     )
     assert r.returncode == 0, r.stdout + r.stderr
     path = tmp_path / "quarter_car.fmu"
-    assert builder.read_build_info(path)["settings"]["sprung_mass"] == 300.0
+    info = builder.read_build_info(path)
+    assert info["settings"]["sprung_mass"] == 300.0
+    assert f"({', '.join(info['platforms'])}; glibc >= {info['glibc_floor']})" in r.stdout
     r = subprocess.run(
         [
             sys.executable,
@@ -466,6 +641,46 @@ def test_ecos_cli_runs_the_standalone_ssp_with_no_environment(built_fmus, tmp_pa
     assert np.all(np.isfinite(values)) and np.max(np.abs(values)) > 0
 
 
+def test_ecos_setting_a_constant_records_nan_not_zeros(built_fmus, tmp_path):
+    """The issue's case: an SSP whose occupant binding sets backrest_angle =
+    10 on a standalone FMU exported with 24 (the export binds no constant;
+    the binding is added by hand, as a user editing the archive would).
+    The Ecos CLI discards the refusal and runs on; every recorded value is
+    NaN (the occupant's, and the vehicle's fed by its NaN forces), not 0."""
+    from orchestrator import hosts, shipped, ssp
+    from orchestrator import run as rn
+    from orchestrator import scenario as scn
+
+    try:
+        hosts.ecos_executable(tmp_path)
+    except hosts.HostUnavailable as exc:
+        pytest.skip(str(exc))
+    sc = scn.load(shipped.scenario("class_c_72kmh"))
+    sc.stop = 0.2
+    paths = rn.resolve_fmus(sc, standalone=True)
+    with zipfile.ZipFile(ssp.export_ssp(sc, paths, tmp_path / "exported.ssp")) as zf:
+        members = {n: zf.read(n) for n in zf.namelist()}
+    ssd = members[ssp.SSD_FILE].decode()
+    assert "backrest_angle" not in ssd  # a constant: not bound by the export
+    binding = (
+        "<ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>"
+        f'<ssv:ParameterSet version="1.0" name="{ssp.PARAMETER_SET}"><ssv:Parameters>'
+        '<ssv:Parameter name="backrest_angle"><ssv:Real value="10.0"/></ssv:Parameter>'
+        "</ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>\n"
+    )
+    end = re.search(r'<ssd:Component name="occupant".*?</ssd:Connectors>\n', ssd, re.DOTALL).end()
+    members[ssp.SSD_FILE] = (ssd[:end] + binding + ssd[end:]).encode()
+    edited = tmp_path / "edited.ssp"
+    with zipfile.ZipFile(edited, "w") as zf:
+        for n, data in members.items():
+            zf.writestr(n, data)
+    record = ["occupant.head_az", "vehicle.seat_az"]
+    run = hosts.run_ecos(edited, sc, record=record, workdir=tmp_path / "ecos_run")
+    assert len(run.time) >= round(sc.stop / sc.step)
+    for col in record:
+        assert np.all(np.isnan(run.columns[col])), col
+
+
 def test_sweep_standalone_gives_the_pythonfmu_sweeps_results(built_fmus, tmp_path):
     """Two rides (two road seeds, a vehicle parameter) on the local pool with
     standalone FMUs exported in the workers: the pythonfmu sweep's ISO 2631-1
@@ -567,3 +782,132 @@ def test_tyre_lift_off_flags_and_warning_match_the_pythonfmu_fmu(built_fmus, tmp
     assert got["py"][:, 1].max() == 1.0 and np.array_equal(got["py"][:, 1], got["c"][:, 1])
     assert _rel(got["py"], got["c"]) < 1e-9
     assert len(warns["c"]) == 1 and warns["c"] == warns["py"]
+
+
+# --- Windows: win64 binaries under Wine ----------------------------------------------------------------------
+
+HOST_SOURCE = Path(__file__).resolve().parent / "native" / "fmi_host_main.c"
+#: what a win64 standalone FMU may import: the system's own DLLs
+SYSTEM_DLLS = {"kernel32.dll", "msvcrt.dll", "ucrtbase.dll"}
+
+
+def _wine():
+    """``(wine, MinGW objdump)``, or a skip naming what is missing (Debian:
+    apt-get install gcc-mingw-w64-x86-64 wine64)."""
+    missing = []
+    if standalone.mingw_compiler() is None:
+        missing.append(f"{standalone.MINGW_CC} (gcc-mingw-w64-x86-64)")
+    objdump = shutil.which("x86_64-w64-mingw32-objdump")
+    if objdump is None:
+        missing.append("x86_64-w64-mingw32-objdump (binutils-mingw-w64-x86-64)")
+    wine = shutil.which("wine64") or shutil.which("wine") or shutil.which("/usr/lib/wine/wine64")
+    if wine is None:
+        missing.append("wine (wine64)")
+    if missing:
+        pytest.skip("win64 standalone FMUs need " + " and ".join(missing) + " (Debian package names in brackets)")
+    return wine, objdump
+
+
+def _wine_env():
+    """Wine with its own prefix in the build folder (made on the first run,
+    a few seconds), quiet, without the Mono and Gecko installers."""
+    prefix = builder.default_out_dir().parent / "wine"
+    return {**os.environ, "WINEPREFIX": str(prefix), "WINEDEBUG": "-all", "WINEDLLOVERRIDES": "mscoree,mshtml="}
+
+
+def _windows_path(path) -> str:
+    return "Z:" + str(Path(path).resolve()).replace("/", "\\")
+
+
+def _write_host_plan(file, plan, sc, steps, folders, windows, csv):
+    from fmpy import read_model_description
+
+    lines = ["rc-host-plan 1", f"{sc.start!r} {sc.step!r} {steps} {sc.stop!r} {plan['jacobi']} {sc.record_every}"]
+    lines.append(str(len(plan["order"])))
+    for name in plan["order"]:
+        folder = folders[name]
+        md = read_model_description(str(folder))
+        ident = md.coSimulation.modelIdentifier
+        resources = (folder / "resources").resolve().as_uri()
+        if windows:
+            lines += [name, _windows_path(folder / "binaries" / "win64" / f"{ident}.dll")]
+            lines.append("file:///Z:" + resources[len("file://") :])
+        else:
+            lines += [name, str(folder / "binaries" / "linux64" / f"{ident}.so"), resources]
+        lines.append(md.guid)
+    for key in ("read_off", "read_vr", "in_off", "in_vr", "in_src", "in_src_inst", "in_live", "rec_src"):
+        lines.append(" ".join(str(x) for x in [len(plan[key]), *plan[key]]))
+    lines.append(_windows_path(csv) if windows else str(csv))
+    Path(file).write_text("\n".join(lines) + "\n")
+
+
+@pytest.mark.parametrize("scenario", ["class_c_72kmh", "harmonic_5hz"])
+def test_win64_fmus_under_wine_match_the_linux64_run(built_fmus, monkeypatch, tmp_path, scenario):
+    """The class C system (road, full car, occupant; and the 5 Hz harmonic
+    road, whose sin and cos come from msvcrt's libm on win64) as standalone
+    FMUs with win64 DLLs cross-compiled by MinGW-w64: each DLL imports only
+    system DLLs (objdump -p); a host of our own (tests/native/fmi_host_main.c
+    around the master's native loop) compiled for win64 runs them under
+    Wine, and for linux64 runs the linux64 binaries. The linux64 host gives
+    the orchestrator's run bit for bit (the same loop and initialisation);
+    the win64 run equals it to 1e-12 relative (msvcrt's libm is not glibc's
+    in the last bits). 0.3 s of simulated time each: one short Wine run per
+    system."""
+    wine, objdump = _wine()
+    from orchestrator import native_loader, native_loop, shipped
+    from orchestrator import run as rn
+    from orchestrator import scenario as scn
+
+    sc = scn.load(shipped.scenario(scenario))
+    sc.stop = 0.3
+    paths = rn.resolve_fmus(sc, standalone=True)
+    folders = {}
+    for name, path in paths.items():
+        assert builder.read_build_info(path)["platforms"] == ["linux64", "win64"], name
+        folders[name] = standalone.unpacked(path)
+        (dll,) = (folders[name] / "binaries" / "win64").glob("*.dll")
+        dump = subprocess.run([objdump, "-p", str(dll)], capture_output=True, text=True, check=True).stdout
+        imports = {m.lower() for m in re.findall(r"DLL Name:\s*(\S+)", dump)}
+        assert imports and imports <= SYSTEM_DLLS, (name, imports)
+        assert "fmi2DoStep" in dump  # exported
+
+    plans = []
+
+    class Capture(native_loop.NativeLoop):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            plans.append(self.describe())
+
+    monkeypatch.setattr(native_loop, "NativeLoop", Capture)
+    ref = rn.simulate(sc, paths, echo=False)
+    assert ref.complete and ref.master_loop == "native" and len(plans) == 1
+    (plan,) = plans
+    steps = ref.steps
+    want = np.column_stack([ref.time, *(ref[c] for c in ref.columns)])
+
+    exe = {"linux64": tmp_path / "fmi_host", "win64": tmp_path / "fmi_host.exe"}
+    compilers = {"linux64": [native_loader.find_compiler(), "-ldl"], "win64": [standalone.mingw_compiler()]}
+    for platform, out in exe.items():
+        cc, *libs = compilers[platform]
+        cmd = [cc, "-O2", "-ffp-contract=off", "-D__USE_MINGW_ANSI_STDIO=1", f"-I{native_loop.SOURCE.parent}"]
+        r = subprocess.run([*cmd, "-o", str(out), str(HOST_SOURCE), *libs], capture_output=True, text=True, check=False)
+        assert r.returncode == 0, r.stderr
+    got = {}
+    for platform, out in exe.items():
+        plan_file, csv = tmp_path / f"plan_{platform}.txt", tmp_path / f"{platform}.csv"
+        _write_host_plan(plan_file, plan, sc, steps, folders, platform == "win64", csv)
+        if platform == "win64":
+            cmd = [wine, str(out), _windows_path(plan_file)]
+        else:
+            cmd = [str(out), str(plan_file)]
+        r = subprocess.run(cmd, capture_output=True, text=True, env=_wine_env(), timeout=300, check=False)
+        assert r.returncode == 0, f"{platform}: {r.stdout}\n{r.stderr}"
+        got[platform] = np.loadtxt(csv, delimiter=",", ndmin=2)
+    assert got["linux64"].shape == want.shape == got["win64"].shape
+    np.testing.assert_array_equal(got["linux64"], want)
+    np.testing.assert_array_equal(got["win64"][:, 0], want[:, 0])
+    moving = np.abs(want).max(axis=0) > 0
+    assert moving[1:].sum() >= 3  # the head, pelvis and seat move: the comparison is not of zeros
+    err = _rel(want[:, moving], got["win64"][:, moving])
+    print(f"{scenario}: win64 under Wine against linux64, {steps} steps: largest relative difference {err:.3g}")
+    assert err <= 1e-12
