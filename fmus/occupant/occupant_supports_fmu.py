@@ -14,7 +14,10 @@ Inputs, values at the START of each communication step, per support
 body under the feet): displacement ``<support>_x``, ``<support>_z`` [m],
 velocity ``<support>_vx``, ``<support>_vz`` [m/s] and acceleration
 ``<support>_ax``, ``<support>_az`` [m/s2], extended over the step as the
-seat-point occupant extends its inputs (``input_extension``).
+seat-point occupant extends its inputs (``input_extension``). With
+``input_timing = "end"`` (for a master that iterates each step, as the
+seat-point occupant has it) they are the values at the END of the step and
+the FMU steps exactly for the quintic between both ends.
 
 Outputs as ``occupant.fmu``'s: the force the occupant exerts on each support
 (and their total) [N] and every segment's displacement [m] and acceleration
@@ -31,9 +34,11 @@ from __future__ import annotations
 from pythonfmu import DefaultExperiment
 from ridecomfort_fmi import (
     AUTHOR,
+    INPUT_TIMING,
     AdapterSlave,
     InputExtension,
     LinearEngine,
+    input_timing_problem,
     occupant_model,
     occupant_output_rows,
     occupant_ports,
@@ -69,14 +74,18 @@ _STILL = tuple(
     for ax, word in (("x", "fore-aft"), ("z", "vertical"))
 )
 #: the FMU's variables, value reference = position
-PORTS = occupant_ports(_INPUTS, (), tuple(p.name for p in _INPUTS if p.unit in ("m", "m/s"))) + _STILL
+PORTS = occupant_ports(_INPUTS, (INPUT_TIMING,), tuple(p.name for p in _INPUTS if p.unit in ("m", "m/s"))) + _STILL
 
 
 class OccupantSupportsEngine(LinearEngine):
     """The assembled model with separate supports, stepped exactly for the
-    extended support motion."""
+    extended support motion (``input_timing = "end"``: interpolated between
+    both ends of the step)."""
 
     def __init__(self, settings, resources, warn):
+        problem = input_timing_problem(settings, "input_extension", "hermite5")
+        if problem is not None:
+            raise ValueError(problem)
         model = occupant_model(settings, resources, warn, supports="separate")
         ss = model.state_space(reduced=True)
         # raw inputs per support b: x, z, vx, vz, ax, az at 6 b ...; one channel per support and axis; the
@@ -89,7 +98,8 @@ class OccupantSupportsEngine(LinearEngine):
             p.name: ss.output_index(f"still_force({p.name[len('still_force_') : -2]}.{p.name[-1]})") for p in _STILL
         }
         rows = occupant_output_rows(ss, [p for p in PORTS if p.name not in still])
-        self.bind(ss, ext, rows + [still[p.name] for p in _STILL])
+        end = settings["input_timing"] == "end"
+        self.bind(ss, ext, rows + [still[p.name] for p in _STILL], end_timing=end)
 
 
 class RidecomfortOccupantSupports(AdapterSlave):

@@ -2,16 +2,24 @@
 seat pan and backrest (``ridecomfort_core.seat``), an FMI 2.0 co-simulation
 slave (built by ``build_fmus.py``; documented in ``fmus/seat/README.md``).
 
-Inputs, values at the START of each communication step:
+Inputs, values at the START of each communication step (``input_timing =
+"start"``, FMI's reading and the default):
 
 * the seat point's (the seat's mount on the vehicle body) displacement
   ``seat_x``, ``seat_z`` [m], velocity ``seat_vx``, ``seat_vz`` [m/s] and
   acceleration ``seat_ax``, ``seat_az`` [m/s2] (the vehicle's outputs of
   the same names), extended over the step as the occupant extends its
   inputs (``input_extension``: ``hermite5`` or ``taylor2``);
-* the forces the occupant exerts on the seat pan, the backrest and the
-  floor, ``force_seat_pan_x`` ... ``force_floor_z`` [N] (the occupant's
+* the forces the occupant exerts on the seat pan and backrest were they
+  held still, ``still_force_seat_pan_x`` ... ``still_force_backrest_z``, and
+  on the floor, ``force_floor_x``, ``force_floor_z`` [N] (the occupant's
   outputs of the same names), held over the step.
+
+With ``input_timing = "end"`` (a master that iterates each step) the inputs
+are the values at the END of the step: the seat-point motion is the quintic
+between both ends (``hermite5`` needed), every force the line between its
+values at both ends; the values at the start time are those set during
+initialisation.
 
 Outputs: the seat-pan and backrest surface motion ``seat_pan_x`` ...
 ``backrest_az`` (the occupant's separate-support inputs), the cushion's
@@ -22,8 +30,9 @@ floor is the body at the seat point).
 
 ``preset``: ``rigid`` (seat pan and backrest are the seat point: the
 surfaces' motion is the input motion and the force on the body the sum of
-the occupant's, both passed through unchanged with no state) or ``cushion``
-(a car seat's foam cushion and backrest, linear, stepped exactly). Every
+the occupant's, both passed through unchanged with no state), ``cushion``
+(a car seat's foam cushion and backrest, linear, stepped exactly) or
+``suspension`` (a suspended frame with end-stops under the cushion). Every
 field of ``ridecomfort_core.seat.SeatParameters`` is a parameter; a negative
 value (the start, -1) takes the preset's.
 """
@@ -36,9 +45,11 @@ import numpy as np
 from pythonfmu import DefaultExperiment
 from ridecomfort_fmi import (
     AUTHOR,
+    INPUT_TIMING,
     AdapterSlave,
     InputExtension,
     LinearEngine,
+    input_timing_problem,
     occupant_model,
     parameter,
     real_in,
@@ -148,6 +159,7 @@ def _ports():
             choices=("hermite5", "taylor2"),
         )
     )
+    ports.append(INPUT_TIMING)
     for base, label in _SURFACES:
         for q, what, unit in _MOTION:
             for ax, word in (("x", "fore-aft"), ("z", "vertical")):
@@ -248,22 +260,30 @@ def _output_rows(ss, frame: bool) -> list:
     return rows
 
 
+def _extension(settings):
+    """The input extension: the seat-point motion a channel per axis
+    (displacement, velocity, acceleration), the six forces held over the
+    step; with end timing each force a channel of its own (the line between
+    its values at both ends of the step)."""
+    channels = [(0, 2, 4), (1, 3, 5)]
+    forces = [("held", 6 + i) for i in range(6)]
+    if settings["input_timing"] == "end":
+        channels += [(6 + i,) for i in range(6)]
+        forces = [(2 + i, 0) for i in range(6)]
+    stepper_inputs = [(0, 0), (1, 0), (0, 1), (1, 1)] + forces
+    return InputExtension(12, channels, stepper_inputs, hermite=settings["input_extension"] == "hermite5")
+
+
 class CushionSeatEngine(LinearEngine):
     """The compliant seat with the occupant's contact impedance ``(Ku,
     Cu)`` on its surfaces (:meth:`ridecomfort_core.seat.SeatModel.state_space`),
     stepped exactly for the extended seat-point motion and the occupant's
-    still forces, held."""
+    still forces, held (end timing: interpolated between both ends)."""
 
-    def __init__(self, model, impedance, hermite):
+    def __init__(self, model, impedance, settings):
         ss = model.state_space(impedance)
         rows = _output_rows(ss, frame=False)
-        ext = InputExtension(
-            12,
-            [(0, 2, 4), (1, 3, 5)],
-            [(0, 0), (1, 0), (0, 1), (1, 1)] + [("held", 6 + i) for i in range(6)],
-            hermite=hermite,
-        )
-        self.bind(ss, ext, rows)
+        self.bind(ss, _extension(settings), rows, end_timing=settings["input_timing"] == "end")
         self.step = self._step
         self._acc = [i for i, name in enumerate(_OUTPUTS) if name.startswith(("seat_pan_a", "backrest_a"))]
         self._v_prev = None  # the surfaces' velocity at the start of the last step, and its size
@@ -305,13 +325,9 @@ class SuspensionSeatEngine:
     cushion's (the surfaces' acceleration after a step their mean over it);
     ``suspension_stroke_z`` and ``end_stop_events`` besides."""
 
-    def __init__(self, model, impedance, hermite):
-        self.ext = InputExtension(
-            12,
-            [(0, 2, 4), (1, 3, 5)],
-            [(0, 0), (1, 0), (0, 1), (1, 1)] + [("held", 6 + i) for i in range(6)],
-            hermite=hermite,
-        )
+    def __init__(self, model, impedance, settings):
+        self.ext = _extension(settings)
+        self.end_timing = settings["input_timing"] == "end"
         self.stepper = EndStopStepper(model, impedance, degree=self.ext.degree)
         self.n = model.n
         self._S = self.ext.current_map()  # stepper inputs (without preload) from the raw inputs
@@ -331,9 +347,22 @@ class SuspensionSeatEngine:
     def _w(self, u):
         return np.concatenate([self._S @ u, [1.0]])
 
+    def seed(self, u):
+        """End timing: ``u`` are the inputs at the start time (those set during
+        initialisation), the start values of the first step."""
+        if self.end_timing:
+            self._u_prev = np.array(u, dtype=float)
+
     def step(self, t, h, u):
-        consecutive = abs(t - self._t_next) <= 1e-9 * max(1.0, abs(t))
-        h_prev = self._h_prev if self.ext.hermite and consecutive and self._u_prev is not None else None
+        if self.end_timing:
+            # u: the values at t + h; the step interpolates from the last step's end values (or the seed's;
+            # neither: u held)
+            if self._u_prev is None:
+                self._u_prev = np.array(u, dtype=float)
+            h_prev = -h
+        else:
+            consecutive = abs(t - self._t_next) <= 1e-9 * max(1.0, abs(t))
+            h_prev = self._h_prev if self.ext.hermite and consecutive and self._u_prev is not None else None
         key = (h, h_prev)
         maps = self._maps.get(key)
         if maps is None:
@@ -341,7 +370,10 @@ class SuspensionSeatEngine:
                 self._maps.clear()
             maps = self._maps[key] = self.ext.maps(h, h_prev)
         W, E = maps
-        z = np.concatenate([u, self._u_prev if h_prev is not None else np.zeros_like(u)])
+        if self.end_timing:  # the expansion point is the start of the step, the other point its end
+            z = np.concatenate([self._u_prev, u])
+        else:
+            z = np.concatenate([u, self._u_prev if h_prev is not None else np.zeros_like(u)])
         Wj = [np.concatenate([Wm @ z, [1.0 if j == 0 else 0.0]]) for j, Wm in enumerate(W)]
         self._v_prev, self._h = self.stepper.x[self.n : self.n + 4].copy(), h
         self.stepper.step(h, Wj)
@@ -404,13 +436,16 @@ def _impedance(settings, resources):
 def make_engine(settings, resources, warn):
     """The engine of the preset (a function of this module: pythonfmu 0.7
     needs one, see ``VehicleEngine``)."""
+    problem = input_timing_problem(settings, "input_extension", "hermite5")
+    if problem is not None:
+        raise ValueError(problem)
     model = seat_model_from_parameters(settings)
     impedance = _impedance(settings, resources)
     if model.params.rigid:
         return RigidSeatEngine(impedance)
     if model.params.suspended:
-        return SuspensionSeatEngine(model, impedance, settings["input_extension"] == "hermite5")
-    return CushionSeatEngine(model, impedance, settings["input_extension"] == "hermite5")
+        return SuspensionSeatEngine(model, impedance, settings)
+    return CushionSeatEngine(model, impedance, settings)
 
 
 class RidecomfortSeat(AdapterSlave):
