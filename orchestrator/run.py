@@ -516,11 +516,24 @@ STHT_BAND_HZ = (0.5, 20.0)
 
 def run_transmissibility(sc: Scenario, res: Result, segment_s: float = 8.0, occupant=None):
     """The seat-to-head transmissibility estimated from a run
-    (:func:`ridecomfort.spectral.transmissibility_estimate`, inputs the seat
-    point's ``seat_az`` and, when it moves, ``seat_ax``; output the head's
-    ``head_az``; after ``discard_initial``) and the occupant model's own
-    (:meth:`~ridecomfort_core.occupant.OccupantModel.response`, with the
-    occupant FMU's parameter set, backrest angle, lower limbs and excitation).
+    (:func:`ridecomfort.spectral.transmissibility_estimate`, inputs the
+    seat's vertical ``a_z`` and, when it moves, fore-aft ``a_x``; output the
+    head's ``head_az``; after ``discard_initial``) against its model: like
+    with like.
+
+    * Occupant on the vehicle's seat point: head over the seat point against
+      the occupant model's own
+      (:meth:`~ridecomfort_core.occupant.OccupantModel.response`, with the
+      occupant FMU's parameter set, backrest angle, lower limbs and
+      excitation).
+    * Occupant on a seat FMU: head over the seat-pan surface (the seat's
+      ``seat_pan_az``, ``seat_pan_ax``) against the core's seat with this
+      occupant (:func:`ridecomfort_core.coupled.seat_response`, ``stht_pan``:
+      the feet on the floor and the back on the backrest as the seat moves
+      them, which the occupant's own STHT, every support moving with the seat
+      pan, leaves out); and, under ``floor``, head over the floor (the
+      vehicle's seat point) against the same core model's ``stht``.
+
     ``None`` when the head or the seat acceleration is not recorded or the
     record is shorter than two Welch segments. ``summary``: where the
     coherence is at least :data:`STHT_COHERENCE_MIN` within
@@ -529,10 +542,11 @@ def run_transmissibility(sc: Scenario, res: Result, segment_s: float = 8.0, occu
     phase difference [deg], and ``head_delay_s``, the time shift of the
     recorded head against the recorded seat that best explains the phase
     difference (``dphi = -2 pi f tau``; negative: the head leads) [s].
-    ``occupant``: whose head, over its seat point (default the first)."""
+    ``occupant``: whose head (default the first)."""
     from ridecomfort.params import load_parameters
-    from ridecomfort.spectral import transmissibility_estimate
+    from ridecomfort_core.coupled import Place, seat_response
     from ridecomfort_core.occupant import OccupantModel
+    from ridecomfort_core.seat import SeatModel, seat_model_from_parameters, seat_parameters
 
     occ, veh = sc.role("occupant"), sc.role("vehicle")
     src = veh[0] if veh else None
@@ -540,7 +554,81 @@ def run_transmissibility(sc: Scenario, res: Result, segment_s: float = 8.0, occu
         return None
     who = occupant or occ[0]
     point = occupant_seat_suffix(sc, who)
-    head, seat_z, seat_x = f"{who}.head_az", f"{src}.seat_az{point}", f"{src}.seat_ax{point}"
+    p = sc.fmus[who].parameters
+    st = seat_of(sc, who)
+    floor = (f"{src}.seat_az{point}", f"{src}.seat_ax{point}")
+    if st is None:
+        model = OccupantModel(
+            load_parameters(p.get("parameter_set") or None),
+            backrest_angle=float(p.get("backrest_angle", 24.0)),
+            lower_limbs=bool(p.get("lower_limbs", True)),
+            excitation=str(p.get("excitation", "platform")),
+        )
+
+        def stht(f):
+            return model.response(f)["transmissibility"]["head"]["z"]
+
+        place = None
+        if model.excitation == "platform":  # the same occupant on a rigid seat: its response to the seat's x and z
+            place = Place(None, SeatModel(seat_parameters("rigid")), model)
+        out = _stht_check(sc, res, f"{who}.head_az", floor, "seat_a", stht, segment_s, place, floor)
+        if out is not None:
+            out["summary"]["measured_at"] = "head over the seat point"
+            out["summary"]["model"] = "OccupantModel.response, head z per seat z (fore-aft seat motion held zero)"
+        return out
+    model = OccupantModel(
+        load_parameters(p.get("parameter_set") or None),
+        backrest_angle=float(p.get("backrest_angle", 24.0)),
+        lower_limbs=bool(p.get("lower_limbs", True)),
+    )
+    place = Place(None, seat_model_from_parameters(sc.fmus[st].parameters), model)
+    pan = (f"{st}.seat_pan_az", f"{st}.seat_pan_ax")
+    out = _stht_check(
+        sc,
+        res,
+        f"{who}.head_az",
+        pan,
+        "seat_pan_a",
+        lambda f: seat_response(place, f)["stht_pan"],
+        segment_s,
+        place,
+        floor,
+    )
+    if out is None:
+        return None
+    out["summary"]["measured_at"] = f"head over the seat-pan surface of {st}"
+    out["summary"]["model"] = (
+        "ridecomfort_core.coupled.seat_response stht_pan: the seat with this occupant, head z per seat-pan surface z "
+        "(surface fore-aft held zero), the feet on the floor and the back on the backrest as the seat moves them"
+    )
+    fl = _stht_check(
+        sc, res, f"{who}.head_az", floor, "seat_a", lambda f: seat_response(place, f)["stht"], segment_s, place, floor
+    )
+    if fl is not None:
+        fl["summary"]["measured_at"] = "head over the floor (the vehicle's seat point)"
+        fl["summary"]["model"] = (
+            "ridecomfort_core.coupled.seat_response stht: the seat with this occupant, head z per seat-point z "
+            "(fore-aft seat-point motion held zero)"
+        )
+        out["summary"]["floor"] = fl["summary"]
+    out["floor"] = fl
+    out["occupant_alone"] = model.response(out["model_f"])["transmissibility"]["head"]["z"]
+    return out
+
+
+def _stht_check(sc: Scenario, res: Result, head: str, seat: tuple, prefix: str, model, segment_s: float, place, floor):
+    """The H1 estimate of ``head`` on the seat signals ``seat`` (vertical,
+    fore-aft; the latter where recorded) against ``model(f)`` [complex, f in
+    Hz]: :func:`run_transmissibility`'s figures (``None`` as it says). With
+    ``place`` (a :class:`~ridecomfort_core.coupled.Place`), ``same_inputs``:
+    the run's estimate against the same estimate of the head the place
+    predicts for the recorded floor signals ``floor`` (vertical, fore-aft;
+    from the start of the record, at rest): the estimator's own error, the
+    same for both, then drops out."""
+    from ridecomfort.spectral import linear_response, transmissibility_estimate
+    from ridecomfort_core.coupled import seat_response
+
+    seat_z, seat_x = seat
     if head not in res.columns or seat_z not in res.columns:
         return None
     t = res.time
@@ -554,43 +642,64 @@ def run_transmissibility(sc: Scenario, res: Result, segment_s: float = 8.0, occu
     est = transmissibility_estimate(res.columns[head][keep], inputs, fs, segment_s=segment_s)
     if "z" not in est["H"]:
         return None
-    p = sc.fmus[who].parameters
-    model = OccupantModel(
-        load_parameters(p.get("parameter_set") or None),
-        backrest_angle=float(p.get("backrest_angle", 24.0)),
-        lower_limbs=bool(p.get("lower_limbs", True)),
-        excitation=str(p.get("excitation", "platform")),
-    )
     f = est["f"]
     band = (f >= STHT_BAND_HZ[0]) & (f <= STHT_BAND_HZ[1])
     model_at = np.full(f.size, np.nan + 0j)
-    model_at[band] = model.response(f[band])["transmissibility"]["head"]["z"]
+    model_at[band] = model(f[band])
     good = band & (est["coherence"] >= STHT_COHERENCE_MIN)
-    ratio = est["H"]["z"][good] / model_at[good]
-    mag = np.abs(np.abs(ratio) - 1.0)
-    dphi = np.angle(ratio)
-    w = 2 * np.pi * f[good]
-    # a pure time shift tau of the head against the seat: dphi = -w tau (least squares)
-    delay = float(-np.sum(dphi * w) / np.sum(w * w)) if w.size else None
     fm = np.linspace(STHT_BAND_HZ[0], STHT_BAND_HZ[1], 400)
-    return {
+    out = {
         "estimate": est,
         "model_f": fm,
-        "model_stht": model.response(fm)["transmissibility"]["head"]["z"],
+        "model_stht": model(fm),
         "model_at_estimate": model_at,
         "summary": {
             "method": est["method"],
-            "inputs": [f"seat_a{k}" for k in est["inputs"]],
+            "inputs": [f"{prefix}{k}" for k in est["inputs"]],
             "coherence_min": STHT_COHERENCE_MIN,
             "band_hz": list(STHT_BAND_HZ),
             "frequencies_compared": int(good.sum()),
             "frequencies_in_band": int(band.sum()),
-            "max_magnitude_difference": float(mag.max()) if mag.size else None,
-            "median_magnitude_difference": float(np.median(mag)) if mag.size else None,
-            "max_phase_difference_deg": float(np.rad2deg(np.abs(dphi)).max()) if dphi.size else None,
-            "head_delay_s": delay,
-            "model": "OccupantModel.response, head z per seat z (fore-aft seat motion held zero)",
+            **_differences(f[good], est["H"]["z"][good] / model_at[good]),
         },
+    }
+    fz, fx = floor
+    if place is not None and fz in res.columns:
+        cols = [res.columns[fz], res.columns[fx] if fx in res.columns else np.zeros(t.size)]
+
+        def per_floor(f):  # head z per floor z and x, the records' order
+            return seat_response(place, f)["head_per_seat_point"][:, ::-1]
+
+        predicted = linear_response(cols, fs, per_floor, f_max=MODEL_F_MAX_HZ)[keep]
+        mine = transmissibility_estimate(predicted, inputs, fs, segment_s=segment_s)
+        out["model_estimate"] = mine
+        out["summary"]["same_inputs"] = {
+            "what": "the same H1 estimate of the head this model predicts for the recorded floor motion",
+            **_differences(f[good], est["H"]["z"][good] / mine["H"]["z"][good]),
+        }
+    return out
+
+
+#: the model's response beyond this frequency [Hz] is left out of its prediction for a recorded input (the head's
+#: response to the floor there is small; the ISO 2631-1 band ends at 80 Hz)
+MODEL_F_MAX_HZ = 100.0
+
+
+def _differences(f, ratio) -> dict:
+    """The largest and median relative magnitude difference ``||ratio| - 1|``,
+    the largest phase difference [deg] and the time shift that best explains
+    it (``head_delay_s``, ``dphi = -2 pi f tau``; negative: the head leads)
+    of a run's estimate over its model's, at the frequencies ``f`` [Hz]."""
+    mag = np.abs(np.abs(ratio) - 1.0)
+    dphi = np.angle(ratio)
+    w = 2 * np.pi * np.asarray(f)
+    # a pure time shift tau of the head against the seat: dphi = -w tau (least squares)
+    delay = float(-np.sum(dphi * w) / np.sum(w * w)) if w.size else None
+    return {
+        "max_magnitude_difference": float(mag.max()) if mag.size else None,
+        "median_magnitude_difference": float(np.median(mag)) if mag.size else None,
+        "max_phase_difference_deg": float(np.rad2deg(np.abs(dphi)).max()) if dphi.size else None,
+        "head_delay_s": delay,
     }
 
 
@@ -780,9 +889,7 @@ def plot(sc: Scenario, res: Result, out_dir, iso=None, stht=None, names=PLOT_FIL
     if "spectra.png" in names:
         plot_spectra(iso, out / "spectra.png", sc.title)
     if "transmissibility.png" in names:
-        plot_transmissibility(
-            stht["estimate"], stht["model_f"], stht["model_stht"], out / "transmissibility.png", sc.title
-        )
+        _plot_stht(plot_transmissibility, stht, out / "transmissibility.png", sc.title)
     if "seat_transmissibility.png" in names and seat_curves:
         plot_seat_transmissibility(seat_curves, out / "seat_transmissibility.png", sc.title, STHT_COHERENCE_MIN)
     for o, (o_iso, o_stht) in (each or {}).items():
@@ -793,9 +900,29 @@ def plot(sc: Scenario, res: Result, out_dir, iso=None, stht=None, names=PLOT_FIL
         if spectra in names:
             plot_spectra(o_iso, out / spectra, title)
         if transmissibility in names:
-            plot_transmissibility(
-                o_stht["estimate"], o_stht["model_f"], o_stht["model_stht"], out / transmissibility, title
-            )
+            _plot_stht(plot_transmissibility, o_stht, out / transmissibility, title)
+
+
+def _plot_stht(plot_transmissibility, stht, path, title):
+    """One STHT figure of :func:`run_transmissibility`'s result: with a seat,
+    head over the seat-pan surface against the core's seat with the occupant
+    (the occupant's own STHT dashed beside it)."""
+    seated = {}
+    if "occupant_alone" in stht:
+        seated = {
+            "model_label": "seat with the occupant (ridecomfort_core.coupled.seat_response)",
+            "seat_label": "seat-pan surface",
+            "alone": stht["occupant_alone"],
+        }
+    plot_transmissibility(
+        stht["estimate"],
+        stht["model_f"],
+        stht["model_stht"],
+        path,
+        title,
+        model_estimate=stht.get("model_estimate"),
+        **seated,
+    )
 
 
 def run(sc: Scenario, out_dir, progress=True, echo=True, abort_after=None, standalone: bool = False):

@@ -19,7 +19,8 @@ A scenario::
     coupling_iterations = 1            # > 1: repeat each step until the seat loop agrees to
     coupling_tolerance = 1e-6          #   coupling_tolerance (relative); coupling_relaxation in (0, 1];
                                        #   the built-in vehicle and occupant then read their inputs as
-                                       #   end-of-step values (input_timing = "end"); not with a seat FMU
+                                       #   end-of-step values (input_timing = "end"), so do a seat FMU
+                                       #   and the occupant on it
 
     [fmus.road]
     fmu = "road"                       # built-in name or a path to an .fmu
@@ -227,11 +228,6 @@ def _check_mounting(fmus: dict) -> list:
     for e in fmus.values():
         # the occupant on this seat (several occupants: the one on the seat's seat point)
         occupants = [x for x in fmus.values() if x.role == "occupant" and _paired_seat(fmus, x) is e]
-        if e.role == "seat" and e.fmu == "seat" and e.parameters.get("preset", "rigid") != "rigid":
-            # a compliant seat's loop with the occupant is stable at 1-5 ms with the quadratic Taylor extension
-            # on both sides and diverges at 5 ms with the Hermite quintic (fmus/seat/README.md)
-            for x in [e, *occupants]:
-                x.parameters.setdefault("input_extension", "taylor2")
         if e.role == "seat" and e.fmu == "seat" and len(occupants) == 1:
             # the seat steps with the occupant's contact impedance and shares its backrest angle: the same
             # values as the occupant's unless the scenario sets them
@@ -254,8 +250,9 @@ def control_defaults(fmus: dict, step_control, coupling_iterations):
     if step_control == "adaptive":
         _second_order_seat_force(fmus)
     iterated = isinstance(coupling_iterations, int) and not isinstance(coupling_iterations, bool)
-    # (a seat FMU's loop is refused with iterations: seat_loop_problems)
-    if iterated and coupling_iterations > 1 and not any(e.role == "seat" for e in fmus.values()):
+    iterated = iterated and coupling_iterations > 1
+    _seat_loop_defaults(fmus, iterated)
+    if iterated:
         _end_of_step_inputs(fmus)
 
 
@@ -341,29 +338,73 @@ def _given_parameters(raw_fmus) -> dict:
     return out
 
 
+def _compliant_seat_loops(fmus: dict) -> list:
+    """The entries of each compliant built-in seat and of the occupant on it."""
+    out = []
+    for e in fmus.values():
+        if e.role == "seat" and e.builtin() == "seat" and e.parameters.get("preset", "rigid") != "rigid":
+            out += [e, *(x for x in fmus.values() if x.role == "occupant" and _paired_seat(fmus, x) is e)]
+    return out
+
+
+def _seat_loop_defaults(fmus: dict, iterated: bool):
+    """A compliant built-in seat and the occupant on it: in one pass, the
+    quadratic Taylor input extension on both sides (stable at 1-5 ms; the
+    Hermite quintic extrapolated over the step diverges at 5 ms); iterated,
+    the Hermite quintic between both ends of the step (``input_timing =
+    "end"``, set by :func:`_end_of_step_inputs`), which interpolates and so
+    is stable (fmus/seat/README.md)."""
+    for x in _compliant_seat_loops(fmus):
+        x.parameters.setdefault("input_extension", "hermite5" if iterated else "taylor2")
+
+
+def other_host_parameters(sc: Scenario, name: str) -> tuple:
+    """``(values, own)``: the parameters of instance ``name`` for another
+    host, which hands inputs at the start of the step in one pass (an SSP
+    export), and those of them only this orchestrator's iterating master
+    uses, which it sets again (``own``): ``input_timing = "end"`` is left
+    out, and a compliant seat loop's Hermite quintic, which needs it, is the
+    quadratic Taylor extension of one pass."""
+    e = sc.fmus[name]
+    values, own = dict(e.parameters), {}
+    if values.get("input_timing") == "end":
+        own["input_timing"] = values.pop("input_timing")
+        if values.get("input_extension") == "hermite5" and any(x is e for x in _compliant_seat_loops(sc.fmus)):
+            own["input_extension"], values["input_extension"] = "hermite5", "taylor2"
+    return values, own
+
+
 def seat_loop_problems(sc) -> tuple:
-    """``(problems, warnings)`` of the controlled loop with a seat FMU: the
-    loop through the seat and the occupant on separate supports has no
-    end-of-step inputs (those FMUs read their inputs at the start of the
-    step) and no iterated link, so ``coupling_iterations > 1`` would repeat
-    each step to the same result (refused); adaptive steps run, but their
+    """``(problems, warnings)`` of the controlled loop with a seat FMU.
+    Iterated, every seat and the occupant on it must read their inputs as
+    the values at the end of the step (``input_timing = "end"``, the default
+    of the built-in ones then): one that reads them at the start of the step
+    would get the same inputs in every pass, and the loop through it would
+    not be iterated (refused). Adaptive steps in one pass run, but their
     estimate misses most of this loop's error (a warning with the figures)."""
     seats = [n for n, e in sc.fmus.items() if e.role == "seat"]
     if not seats:
         return [], []
     P, W = [], []
     if sc.coupling_iterations > 1:
-        P.append(
-            f"experiment.coupling_iterations = {sc.coupling_iterations} with the seat FMU {seats[0]!r}: the loop "
-            "through a seat and the occupant on separate supports is not iterated (they read their inputs at the "
-            "start of the step), so every pass would repeat the first; use coupling_iterations = 1"
-        )
-    if sc.step_control == "adaptive":
+        for st in seats:
+            on = [o for o, e in sc.fmus.items() if e.role == "occupant" and seat_of(sc, o) == st]
+            for n in [st, *on]:
+                e = sc.fmus[n]
+                if e.parameters.get("input_timing") != "end":
+                    P.append(
+                        f"experiment.coupling_iterations = {sc.coupling_iterations} with the seat FMU {st!r}: "
+                        f"fmus.{n} reads its inputs at the start of the step, so every pass would hand it the same "
+                        "values and the loop through the seat would not be iterated; give it input_timing = 'end' "
+                        "(the built-in seat and occupant_supports FMUs have it: with input_extension = 'hermite5', "
+                        "the default when iterating) or use coupling_iterations = 1"
+                    )
+    if sc.step_control == "adaptive" and sc.coupling_iterations == 1:
         W.append(
-            f"step_control = 'adaptive' with the seat FMU {seats[0]!r}: the step's error estimate misses most of "
-            "the seat loop's coupling error (cushion_seat, 20 s: 6.6 % off the monolithic reference on head and "
-            "pelvis a_w, VDV and MTVV at tolerance 0.03, 2.6 % at 0.01, against 1.4 % at a fixed 1 ms step with "
-            "link timing 'start' and 1.0 % with 'live'); a fixed step of 1 ms is the accurate choice here"
+            f"step_control = 'adaptive' with the seat FMU {seats[0]!r} in one pass: the step's error estimate misses "
+            "most of the seat loop's coupling error (the seat holds the occupant's forces over a step); set "
+            "coupling_iterations > 1 (the seat loop then interpolates between both ends of the step, and the "
+            "estimate covers it)"
         )
     return P, W
 
@@ -383,8 +424,9 @@ def _second_order_seat_force(fmus: dict):
 
 
 def _end_of_step_inputs(fmus: dict):
-    """Iterative coupling: the built-in vehicle and seat-point occupants read
-    their inputs as the values at the END of the step (``input_timing =
+    """Iterative coupling: the built-in vehicle, occupants (on a seat point
+    or on a seat's separate supports) and seats read their inputs as the
+    values at the END of the step (``input_timing =
     "end"``, the vehicle's seat force as the line between its two ends)
     unless the scenario says otherwise or their input extension cannot
     interpolate. Each pass then hands them the end values of the pass
@@ -399,10 +441,8 @@ def _end_of_step_inputs(fmus: dict):
             if ok and e.parameters.setdefault("input_timing", "end") == "end":
                 e.parameters.setdefault("seat_force_extension", "linear")
         elif (
-            e.role == "occupant"
-            and kind == "occupant"
-            and e.parameters.get("input_extension", "hermite5") == "hermite5"
-        ):
+            e.role == "occupant" and kind in ("occupant", "occupant_supports") or e.role == "seat" and kind == "seat"
+        ) and e.parameters.get("input_extension", "hermite5") == "hermite5":
             e.parameters.setdefault("input_timing", "end")
 
 

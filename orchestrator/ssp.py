@@ -59,7 +59,7 @@ from xml.sax.saxutils import escape, quoteattr
 from ridecomfort.atomic import atomic_path
 
 from ._common import archive_member
-from .scenario import FILE_PARAMETERS, SET_PARAMETERS, Scenario, links_for
+from .scenario import FILE_PARAMETERS, SET_PARAMETERS, Scenario, links_for, other_host_parameters
 
 #: the SSP 1.0 namespaces by the prefixes the standard's examples use
 NAMESPACES = {
@@ -278,6 +278,10 @@ def scenario_settings(sc: Scenario) -> dict:
     points = {name: e.seat_point for name, e in sc.fmus.items() if e.seat_point is not None}
     if points:  # occupants on the numbered seat points of a vehicle with several
         out["seat_points"] = points
+    own = {name: other_host_parameters(sc, name)[1] for name in sc.fmus}
+    own = {name: p for name, p in own.items() if p}
+    if own:  # parameter values only this orchestrator's iterating master uses (left out of the parameter sets)
+        out["master_parameters"] = own
     return out
 
 
@@ -337,13 +341,10 @@ def build_ssd(sc: Scenario, fmu_paths: dict, files=None) -> tuple:
             )
         out.append("        </ssd:Connectors>")
         # input_timing = "end" is for our iterating master only: another host hands inputs at the start of the
-        # step (FMI's reading), so the archive leaves it out; run back here, the annotation's
-        # coupling_iterations sets it again (scenario._end_of_step_inputs)
-        pars = {
-            p: files[(name, p)][1] if (name, p) in files else x
-            for p, x in sc.fmus[name].parameters.items()
-            if not (p == "input_timing" and x == "end")
-        }
+        # step (FMI's reading), so the archive leaves it out (and gives a compliant seat loop the Taylor
+        # extension of one pass); run back here, the annotation's master_parameters set them again
+        values, _own = other_host_parameters(sc, name)
+        pars = {p: files[(name, p)][1] if (name, p) in files else x for p, x in values.items()}
         if pars:
             out += [
                 "        <ssd:ParameterBindings>",

@@ -521,6 +521,9 @@ def read_ssp(
     if isinstance(experiment.get("order"), list) and sorted(experiment["order"]) != sorted(comps):
         experiment.pop("order")  # the annotation's order is of another set of components: the role order
     points = {n: k for n, k in _table(settings, "seat_points").items() if n in comps}
+    master = {n: p for n, p in _table(settings, "master_parameters").items() if n in comps and isinstance(p, dict)}
+    # the values of our iterating master the export left out of the parameter sets
+    doc_parameters = {n: {**parameters.get(n, {}), **master.get(n, {})} for n in comps}
     doc = {
         "title": root.get("description") or root.get("name") or path.stem,
         "experiment": experiment,
@@ -528,12 +531,14 @@ def read_ssp(
             n: {
                 "fmu": str(c.fmu),
                 "role": role_of[n],
-                "parameters": parameters.get(n, {}),
+                "parameters": doc_parameters[n],
                 **({"seat_point": points[n]} if n in points else {}),
             }
             for n, c in comps.items()
         },
-        "connections": _connections(links, comps, role_of, settings.get("connections"), experiment, points, parameters),
+        "connections": _connections(
+            links, comps, role_of, settings.get("connections"), experiment, points, doc_parameters
+        ),
         "outputs": {"record": record or _record(settings, comps, role_of)},
         "iso2631": {**_table(settings, "iso2631"), **(iso2631 or {})},
     }

@@ -108,11 +108,29 @@ def plot_spectra(iso: dict, path, title: str = ""):
     return _save(fig, path)
 
 
-def plot_transmissibility(estimate: dict, model_f, model_stht, path, title: str = "", coherence_min: float = 0.9):
+def plot_transmissibility(
+    estimate: dict,
+    model_f,
+    model_stht,
+    path,
+    title: str = "",
+    coherence_min: float = 0.9,
+    model_label: str = "model frequency response (OccupantModel.response)",
+    seat_label: str = "seat",
+    alone=None,
+    model_estimate=None,
+):
     """The run's seat-to-head transmissibility (``estimate["H"]["z"]``, from
     :func:`ridecomfort.spectral.transmissibility_estimate`) against the
-    model's (``model_stht`` over ``model_f`` [Hz]); estimates where the
-    coherence is below ``coherence_min`` are drawn faint."""
+    model's (``model_stht`` over ``model_f`` [Hz], labelled ``model_label``);
+    estimates where the coherence is below ``coherence_min`` are drawn faint.
+    ``seat_label``: what the head is measured over (``seat``, ``seat-pan
+    surface``); ``alone``: the occupant's own STHT over ``model_f``, drawn
+    dashed for comparison (with a seat, where it is not the model);
+    ``model_estimate``: the same estimate of the model's response to the
+    run's own inputs (``f``, ``H`` as ``estimate``), drawn as crosses: where
+    the run's points sit on them and off the line, the estimator, not the
+    run, is off."""
     plt = _plt()
     f = estimate["f"]
     H = estimate["H"]["z"]
@@ -120,12 +138,26 @@ def plot_transmissibility(estimate: dict, model_f, model_stht, path, title: str 
     band = (f >= float(np.min(model_f))) & (f <= float(np.max(model_f)))
     good = band & (coh >= coherence_min)
     fig, ax = plt.subplots(3, 1, figsize=(9, 9), sharex=True, gridspec_kw={"height_ratios": [3, 2, 1.3]})
-    ax[0].plot(model_f, np.abs(model_stht), "k-", lw=1.6, label="model frequency response (OccupantModel.response)")
+    ax[0].plot(model_f, np.abs(model_stht), "k-", lw=1.6, label=model_label)
+    if alone is not None:
+        ax[0].plot(
+            model_f, np.abs(alone), "--", color="0.45", lw=1.2, label="the occupant's own STHT (every support moving)"
+        )
     ax[0].plot(
         f[band & ~good], np.abs(H[band & ~good]), ".", color="0.75", ms=4, label=f"run, coherence < {coherence_min:g}"
     )
     ax[0].plot(f[good], np.abs(H[good]), "o", color="tab:red", ms=3.5, label=f"run, coherence >= {coherence_min:g}")
-    ax[0].set_ylabel("|head z / seat z| [-]")
+    if model_estimate is not None:
+        Hm = model_estimate["H"]["z"]
+        ax[0].plot(
+            f[good],
+            np.abs(Hm[good]),
+            "x",
+            color="k",
+            ms=4,
+            label="model's response to the run's inputs, estimated alike",
+        )
+    ax[0].set_ylabel(f"|head z / {seat_label} z| [-]")
     ax[0].legend(fontsize=8)
     ax[1].plot(model_f, np.rad2deg(np.angle(model_stht)), "k-", lw=1.6)
     ax[1].plot(f[band & ~good], np.rad2deg(np.angle(H[band & ~good])), ".", color="0.75", ms=4)
@@ -138,7 +170,8 @@ def plot_transmissibility(estimate: dict, model_f, model_stht, path, title: str 
     ax[2].set_xlabel("frequency [Hz]")
     for a in ax:
         a.grid(True, alpha=0.3)
-    inputs = " and ".join(f"seat_a{k}" for k in estimate["inputs"])
+    prefix = "seat_pan_a" if seat_label != "seat" else "seat_a"
+    inputs = " and ".join(f"{prefix}{k}" for k in estimate["inputs"])
     fig.suptitle(
         (title + "\n" if title else "")
         + f"seat-to-head transmissibility: H1 from the run (inputs {inputs}; {estimate['segments']} Welch segments "

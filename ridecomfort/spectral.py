@@ -17,7 +17,35 @@ import numpy as np
 
 from ridecomfort_core.errors import ParameterError
 
-__all__ = ["transmissibility_estimate"]
+__all__ = ["linear_response", "transmissibility_estimate"]
+
+
+def linear_response(inputs, fs: float, response, f_max: float | None = None) -> np.ndarray:
+    """The output of a linear system that starts at rest with the records,
+    for the records ``inputs`` (a sequence of equally long 1-D arrays sampled
+    at ``fs`` [Hz]) and its frequency response ``response(f)`` (``f`` [Hz],
+    1-D; returns ``(len(f), len(inputs))`` complex, output per unit of each
+    input): ``y = IFFT(sum_i H_i(f) U_i(f))``, zero-padded to twice the
+    length so that the convolution is linear, not circular (the response
+    to the end of the record does not wrap round to its start). Above
+    ``f_max`` [Hz] (default ``fs / 2``) the response is taken as zero.
+
+    What a model predicts for a recorded input: a run's H1 estimate
+    against the same estimate of this prediction leaves the estimator's own
+    error out of the comparison (:func:`transmissibility_estimate` on a
+    short broadband record is off by several per cent at a resonance, for
+    the model's signals as for the run's)."""
+    U = [np.asarray(u, dtype=float) for u in inputs]
+    if not U or any(u.ndim != 1 or u.shape != U[0].shape for u in U):
+        raise ParameterError("inputs must be one or more 1-D records of equal length")
+    n = U[0].size
+    f = np.fft.rfftfreq(2 * n, 1.0 / fs)
+    top = fs / 2 if f_max is None else min(float(f_max), fs / 2)
+    band = f <= top
+    H = np.zeros((f.size, len(U)), complex)
+    H[band] = np.asarray(response(f[band]), complex).reshape(int(band.sum()), len(U))
+    Y = sum(H[:, i] * np.fft.rfft(u, 2 * n) for i, u in enumerate(U))
+    return np.fft.irfft(Y, 2 * n)[:n]
 
 
 def transmissibility_estimate(output, inputs: dict, fs: float, segment_s: float = 8.0, min_power: float = 1e-6) -> dict:

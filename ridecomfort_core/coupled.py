@@ -377,23 +377,33 @@ def seat_response(place: Place, f) -> dict:
     per metre of seat-point motion in z: ``transmissibility`` (seat-pan
     surface z over seat point z: floor to seat surface, ISO 10326-1's
     transmissibility), ``transmissibility_x`` (surface x over seat point z),
-    ``stht`` (head z over seat point z), complex over ``f`` [Hz]."""
+    ``stht`` (head z over seat point z, the seat point's x held still), and
+    ``stht_pan``: head z over seat-pan surface z with the surface's x held
+    still (the seat point moving in x and z so that it is; the feet on the
+    floor and the back on the backrest as the seat moves them: what a
+    two-input estimate from a seat run's seat-pan surface gives, and not the
+    occupant's own seat-to-head transmissibility, whose backrest and floor
+    move with the seat pan); ``head_per_seat_point`` (``(len(f), 2)``: head z
+    per seat-point x and per seat-point z, the other held still); complex
+    over ``f`` [Hz]."""
     M, K, C, Po = place_matrices(place)
     n = M.shape[0]
     f = np.atleast_1d(np.asarray(f, float))
     w = 2 * np.pi * f
-    U = np.array([0.0, 1.0])
-    out = {"frequency_hz": f, "transmissibility": [], "transmissibility_x": [], "stht": []}
+    keys = ("transmissibility", "transmissibility_x", "stht", "stht_pan", "head_per_seat_point")
+    out = {"frequency_hz": f, **{k: [] for k in keys}}
     occ = place.occupant
     head = place.seat.n + occ.dof("head", "z")
     for wk in w:
         Z = K[:n, :n] - wk**2 * M + 1j * wk * C[:n, :n]
-        q = np.linalg.solve(Z, -(K[:n, n:] + 1j * wk * C[:n, n:]) @ U)
-        L = np.concatenate([q, U])
-        pan = Po[occ.n : occ.n + 2] @ L
-        out["transmissibility"].append(pan[1])
-        out["transmissibility_x"].append(pan[0])
-        out["stht"].append(q[head])
+        Q = np.linalg.solve(Z, -(K[:n, n:] + 1j * wk * C[:n, n:]))  # per seat-point x and z
+        L = np.vstack([Q, np.eye(2)])
+        pan = Po[occ.n : occ.n + 2] @ L  # surface (x, z) per seat point (x, z)
+        out["transmissibility"].append(pan[1, 1])
+        out["transmissibility_x"].append(pan[0, 1])
+        out["stht"].append(Q[head, 1])
+        out["stht_pan"].append((Q[head] @ np.linalg.inv(pan))[1])
+        out["head_per_seat_point"].append(Q[head])
     return {k: np.asarray(v) for k, v in out.items()}
 
 

@@ -469,7 +469,9 @@ def test_end_timing_stays_with_our_master(built_fmus, tmp_path):
     it = _experiment("harmonic_5hz", 5.0, coupling_iterations=4)
     ssp = export_ssp(it, resolve_fmus(it), tmp_path / "it.ssp")
     with zipfile.ZipFile(ssp) as z:
-        assert not any(b"input_timing" in z.read(n) for n in z.namelist() if n.endswith((".ssd", ".ssv")))
+        # (the settings annotation names it, for our master: master_parameters)
+        texts = [z.read(n).split(b"<ssd:Annotations>")[0] for n in z.namelist() if n.endswith((".ssd", ".ssv"))]
+        assert texts and not any(b"input_timing" in x for x in texts)
     back = read_ssp(ssp, tmp_path / "unpacked")
     assert back.coupling_iterations == 4 and back.fmus["occupant"].parameters["input_timing"] == "end"
     with pytest.raises(BuildError, match="input_timing = 'end' has no standalone export"):
@@ -497,22 +499,3 @@ def test_lazy_checkpoints_replay_to_the_same_results(harmonic, monkeypatch):
     np.testing.assert_array_equal(lazy.time, every.time)
     for name in every.columns:
         np.testing.assert_array_equal(lazy[name], every[name], err_msg=name)
-
-
-def test_a_seat_loop_is_not_iterated_and_adaptive_steps_warn(built_fmus):
-    """With a seat FMU the loop runs through FMUs that read their inputs at the
-    start of the step: iterations are refused (each pass would repeat the
-    first), adaptive steps run with a warning that gives the measured error."""
-    from orchestrator.run import resolve_fmus
-    from orchestrator.scenario import validate
-
-    it = _experiment("cushion_seat", 5.0, coupling_iterations=4)
-    assert "input_timing" not in it.fmus["vehicle"].parameters
-    problems = validate(it, resolve_fmus(it))
-    assert any(
-        "coupling_iterations = 4 with the seat FMU 'seat'" in p and "coupling_iterations = 1" in p for p in problems
-    )
-    ad = _experiment("cushion_seat", 5.0, step_control="adaptive")
-    warnings = []
-    assert validate(ad, resolve_fmus(ad), warnings=warnings) == []
-    assert any("misses most of the seat loop's coupling error" in w for w in warnings)

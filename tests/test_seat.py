@@ -185,9 +185,11 @@ def test_rigid_seat_fmu_gives_todays_results(built_fmus, name):
     [("cushion", 1e-3, 0.02, 0.02), ("cushion", 5e-3, 0.03, 0.06), ("suspension", 1e-3, 0.03, 0.03)],
 )
 def test_compliant_seat_cosimulates_near_the_monolithic_reference(built_fmus, preset, step, bound, seat_bound):
-    """The class C ride with a compliant seat between car and passenger (the
-    seat carrying the occupant's contact impedance, still forces held,
-    quadratic Taylor extension) stays finite; its head and pelvis weighted
+    """The class C ride with a compliant seat between car and passenger in ONE
+    pass (``coupling_iterations = 1``; the shipped scenarios iterate:
+    tests/test_seat_loop.py) (the seat carrying the occupant's contact
+    impedance, still forces held, quadratic Taylor extension, the defaults of
+    one pass) stays finite; its head and pelvis weighted
     r.m.s. are within ``bound`` and its SEAT within ``seat_bound`` of the
     monolithic reference of the same system
     (ridecomfort_core.coupled.couple_places). Measured over these 6 s:
@@ -202,7 +204,7 @@ def test_compliant_seat_cosimulates_near_the_monolithic_reference(built_fmus, pr
     from ridecomfort.iso2631 import seat_value
 
     doc = tomllib.loads(shipped.scenario(f"{preset}_seat").read_text())
-    doc["experiment"].update(stop=6.0, step=step)
+    doc["experiment"].update(stop=6.0, step=step, coupling_iterations=1)
     doc["experiment"].pop("record_interval", None)
     sc = parse(doc)
     assert sc.fmus["occupant"].parameters["input_extension"] == "taylor2"
@@ -226,16 +228,18 @@ def test_compliant_seat_cosimulates_near_the_monolithic_reference(built_fmus, pr
 @pytest.mark.fmu
 def test_run_summary_reports_seat_and_the_seat_transmissibility(built_fmus, tmp_path):
     """summary.json "seats" of the shipped cushion scenario (shortened to
-    18 s): SEAT by r.m.s. and VDV, the run's transmissibility peak (H1 from
-    the records) near the core's (seat_response with the same passenger):
-    within 0.25 Hz (two bins of the 8 s Welch segments) and 5 % in
-    magnitude."""
+    18 s, at 5 ms steps): SEAT by r.m.s. and VDV, the run's transmissibility
+    peak (H1 from the records) near the core's (seat_response with the same
+    passenger): within 0.25 Hz (two bins of the 8 s Welch segments) and 5 %
+    in magnitude; its STHT check is of the head over the seat-pan surface
+    (and over the floor) against the seat with the occupant, drawn in
+    transmissibility.png."""
     from orchestrator import scenario as scn
     from orchestrator import shipped
     from orchestrator.run import run
 
     doc = tomllib.loads(shipped.scenario("cushion_seat").read_text())
-    doc["experiment"]["stop"] = 18.0
+    doc["experiment"].update(stop=18.0, step=5e-3, record_interval=5e-3)
     sc = scn.parse(doc, shipped.scenario("cushion_seat"))
     _, summary = run(sc, tmp_path / "out", progress=False, echo=False)
     seat = summary["seats"]["seat"]
@@ -252,7 +256,11 @@ def test_run_summary_reports_seat_and_the_seat_transmissibility(built_fmus, tmp_
     assert "seat_resonance_published.csv" in res["file"] and res["source"]
     from PIL import Image
 
-    assert "seat_transmissibility.png" in summary["plots"]
+    stht = summary["transmissibility"]
+    assert stht["inputs"] == ["seat_pan_az", "seat_pan_ax"] and "seat-pan surface" in stht["measured_at"]
+    assert stht["floor"]["inputs"] == ["seat_az", "seat_ax"] and "stht" in stht["floor"]["model"]
+    assert stht["same_inputs"]["max_magnitude_difference"] < 0.05
+    assert "seat_transmissibility.png" in summary["plots"] and "transmissibility.png" in summary["plots"]
     with Image.open(tmp_path / "out" / "seat_transmissibility.png") as im:
         im.load()  # decodes the whole image
         assert im.format == "PNG" and im.size[0] > 500 and im.size[1] > 300
