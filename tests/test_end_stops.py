@@ -111,13 +111,16 @@ def test_end_stop_stepping_matches_an_independent_integration():
 
 
 @pytest.mark.fmu
-def test_seat_fmu_suspension_preset_runs_into_its_stops_as_integrated(built_fmus):
+@pytest.mark.parametrize("timing", ["start", "end"])
+def test_seat_fmu_suspension_preset_runs_into_its_stops_as_integrated(built_fmus, timing):
     """The seat FMU (preset suspension, Hermite quintic over the sampled
-    mount motion) on the same heave with the occupant's body held still (its
-    still forces 0: the seat carries the occupant's contact impedance, so
-    the surfaces are tied to a still body): its stroke output agrees with
-    the independent integration to 1e-6 of its range, it counts the stops'
-    events, and the stroke goes beyond the free travel both ways."""
+    mount motion: extrapolated from the start values of this and the last
+    step, or with ``input_timing = "end"`` interpolated between both ends)
+    on the same heave with the occupant's body held still (its still forces
+    0: the seat carries the occupant's contact impedance, so the surfaces
+    are tied to a still body): its stroke output agrees with the independent
+    integration to 1e-6 of its range, it counts the stops' events, and the
+    stroke goes beyond the free travel both ways."""
     from orchestrator.fmuhost import FmuInstance
     from ridecomfort.params import load_parameters
     from ridecomfort_core.occupant import OccupantModel
@@ -129,12 +132,14 @@ def test_seat_fmu_suspension_preset_runs_into_its_stops_as_integrated(built_fmus
     t_ref, Y = _reference(model, n_steps * h, occupant_contact_impedance(occupant))
     stroke_ref = Y[:, 4] - AMP * np.sin(W * t_ref)
     with FmuInstance(built_fmus["seat"], "suspension") as inst:
-        inst.initialize(preset="suspension", input_extension="hermite5")
+        d0 = _mount(0.0)
+        start = {"seat_z": d0[0], "seat_vz": d0[1], "seat_az": d0[2]}  # the start values of end timing
+        inst.initialize(preset="suspension", input_extension="hermite5", input_timing=timing, **start)
         mount = inst.refs(["seat_x", "seat_z", "seat_vx", "seat_vz", "seat_ax", "seat_az"])
         outs = inst.refs(["suspension_stroke_z", "end_stop_events"])
         got = []
         for k in range(n_steps):
-            d = _mount(k * h)
+            d = _mount((k + (timing == "end")) * h)
             inst.slave.setReal(mount, [0.0, d[0], 0.0, d[1], 0.0, d[2]])
             inst.slave.doStep(k * h, h)
             d1 = _mount((k + 1) * h)  # the stroke at t + h from the mount motion there
