@@ -92,9 +92,9 @@ def test_every_exported_ssd_validates_against_the_ssp_1_0_schema(built_fmus, tmp
     with open_ssp(ssp) as back:
         assert back.title == sc.title
         for n, e in sc.fmus.items():
-            assert back.fmus[n].parameters == {
-                k: v for k, v in e.parameters.items() if (k, v) != ("input_timing", "end")
-            }
+            # (input_timing = "end" and an iterated seat loop's Hermite extension come back from the settings
+            # annotation's master_parameters; the parameter sets hold another host's one-pass values)
+            assert back.fmus[n].parameters == e.parameters
 
 
 def test_values_of_every_type_round_trip(built_fmus, tmp_path, schema):
