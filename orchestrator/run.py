@@ -57,6 +57,7 @@ from .scenario import BUILTIN_FMUS, Scenario, ScenarioError, links_for, occupant
 
 __all__ = [
     "EvaluationError",
+    "NothingToEvaluate",
     "evaluate_iso",
     "occupant_plot_files",
     "occupant_results",
@@ -164,6 +165,12 @@ class EvaluationError(ValueError):
     message says which and why."""
 
 
+class NothingToEvaluate(EvaluationError):
+    """The scenario has nothing to evaluate against ISO 2631-1: no occupant,
+    no vehicle and no ``[iso2631] signals`` (FMUs of other kinds only); not
+    a fault, the summary says so."""
+
+
 def evaluate_iso(sc: Scenario, res: Result, occupant: str | None = None) -> dict:
     """ISO 2631-1 results per segment (and the seat surface: the seat FMU's seat
     pan if the scenario has one, else the vehicle's seat point) from a result,
@@ -174,12 +181,32 @@ def evaluate_iso(sc: Scenario, res: Result, occupant: str | None = None) -> dict
 
     iso = sc.iso2631
     t = res.time
+    occ = [occupant] if occupant else sc.role("occupant")
+    veh = sc.role("vehicle")
+    named = iso.get("signals") or {}
+    if not (occ or veh or named):
+        raise NothingToEvaluate(
+            "nothing to evaluate: no occupant or vehicle, and [iso2631] names no signals (signals = "
+            '{"instance.variable" = "z"} evaluates a recorded acceleration [m/s2] on that axis)'
+        )
     if len(t) < 3:
         raise EvaluationError(f"too few samples to evaluate ({len(t)}; at least 3)")
     keep = t >= sc.start + iso["discard_initial"] - 1e-12
-    occ = [occupant] if occupant else sc.role("occupant")
-    veh = sc.role("vehicle")
     signals = {}
+    if named:  # the signals the scenario names, and only those
+        missing = [c for c in named if c not in res.columns]
+        if missing:
+            raise EvaluationError(
+                f"[iso2631] signals not recorded: {', '.join(missing)} (add them to [outputs] record)"
+            )
+        try:
+            return evaluate_record(
+                t[keep],
+                {c: np.asarray(res.columns[c][keep], dtype=float) for c in named},
+                {"exposure_hours": iso["exposure_hours"], "axes": dict(named)},
+            )
+        except ValueError as exc:
+            raise EvaluationError(str(exc)) from None
     if occ:
         for s in iso["segments"]:
             for ax in iso["axes"]:
@@ -453,6 +480,8 @@ def _write_outputs(sc, res, folder, plots, input_warnings, fmu_paths=None) -> di
     else:
         try:
             iso = evaluate_iso(sc, res)
+        except NothingToEvaluate as exc:
+            iso = {"skipped": str(exc)}
         except EvaluationError as exc:  # the run itself is complete: the summary says why there is no verdict
             iso = {"error": str(exc)}
     stht = run_transmissibility(sc, res) if res.complete else None
@@ -760,11 +789,11 @@ def plot(sc: Scenario, res: Result, out_dir, iso=None, stht=None, names=PLOT_FIL
             seat_az = f"{veh[0]}.seat_az{occupant_seat_suffix(sc, o) if o else ''}" if veh else None
             if seat_az in res.columns:
                 acc[f"{o} seat" if several else "seat"] = res.columns[seat_az]
-        force = {
-            lbl: res.columns[key]
-            for key, lbl in ((f"{occ[0]}.force_total_z", "total z"), (f"{occ[0]}.force_total_x", "total x"))
-            if occ and key in res.columns
-        }
+        force = {}
+        if occ:
+            for key, lbl in ((f"{occ[0]}.force_total_z", "total z"), (f"{occ[0]}.force_total_x", "total x")):
+                if key in res.columns:
+                    force[lbl] = res.columns[key]
         elevation = {
             c.split(".", 1)[1]: 1e3 * res.columns[c] for c in res.columns if road and c.startswith(f"{road[0]}.zr_")
         }
@@ -773,6 +802,8 @@ def plot(sc: Scenario, res: Result, out_dir, iso=None, stht=None, names=PLOT_FIL
             ("occupant force on body [N]", force),
             ("road elevation [mm]", elevation),
         ]
+        if not any(g[1] for g in groups):  # FMUs of other kinds: the recorded numbers, one panel per unit
+            groups = _by_unit(res)
         if any(g[1] for g in groups):
             plot_time_histories(t, groups, out / "plots.png", sc.title)
     if "comfort.png" in names:
@@ -796,6 +827,16 @@ def plot(sc: Scenario, res: Result, out_dir, iso=None, stht=None, names=PLOT_FIL
             plot_transmissibility(
                 o_stht["estimate"], o_stht["model_f"], o_stht["model_stht"], out / transmissibility, title
             )
+
+
+def _by_unit(res: Result) -> list:
+    """The recorded numeric columns as time-history groups, one per unit
+    (``(unit or "-", {column: values})``)."""
+    groups = {}
+    for name, col in res.columns.items():
+        if np.asarray(col).dtype.kind in "fiub":
+            groups.setdefault(res.units.get(name) or "-", {})[name] = col
+    return [(f"[{u}]", cols) for u, cols in groups.items()]
 
 
 def run(sc: Scenario, out_dir, progress=True, echo=True, abort_after=None, standalone: bool = False):

@@ -58,6 +58,9 @@ A scenario::
     segments = ["head", "thorax", "abdomen", "pelvis"]
     exposure_hours = 8.0
     discard_initial = 2.0              # s of start-up transient not evaluated
+    # signals = {"rig.platform_acc" = "z"}  # any recorded accelerations [m/s2] and their axes: evaluated
+                                       #   instead of the occupant's; without an occupant, a vehicle or
+                                       #   signals there is nothing to evaluate (summary: "skipped")
 
 :func:`load` parses and checks the document itself; :func:`validate`
 additionally opens every FMU's model description and checks every variable,
@@ -120,7 +123,16 @@ _EXPERIMENT = {
     "coupling_relaxation",
 }
 _FMU = {"fmu", "role", "parameters", "seat_point", "signal"}
-_ISO = {"segments", "axes", "exposure_hours", "discard_initial", "weighting_z", "weighting_x", "include_seat"}
+_ISO = {
+    "segments",
+    "axes",
+    "exposure_hours",
+    "discard_initial",
+    "weighting_z",
+    "weighting_x",
+    "include_seat",
+    "signals",
+}
 
 
 class ScenarioError(ValueError):
@@ -731,6 +743,19 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
     for a in iso["axes"]:
         if a not in ("x", "z"):
             P.append(f"iso2631.axes: {a!r} is not 'x' or 'z'")
+    named = iso.get("signals", {})
+    if not isinstance(named, dict) or not all(
+        isinstance(k, str) and "." in k and v in ("x", "y", "z") for k, v in named.items()
+    ):
+        P.append(
+            f"iso2631.signals must be a table of recorded accelerations and their axes, "
+            f'{{"instance.variable" = "z"}} (x, y or z), got {named!r}'
+        )
+        iso["signals"] = {}
+    else:
+        for col in named:
+            if record is not None and col not in record:
+                P.append(f"iso2631.signals: {col!r} is not recorded; add it to [outputs] record")
 
     if P and collect is None:
         raise ScenarioError(P, where)

@@ -1,0 +1,164 @@
+"""The master as a host for FMUs nobody here wrote (issue 25), with a small C
+FMU of our own (``tests/native/probe_fmu.c``): it resets its parameters in
+fmi2SetupExperiment as 20-sim's FMUs do, refuses a step from another time
+than its own and a restore before a point announced with
+noSetFMUStatePriorToCurrentPoint, has Integer, Boolean and String outputs,
+a direct feedthrough ``y = gain u + offset`` for algebraic loops and a
+discard that ends the run. Its model description is written here, with the
+units and capabilities each test needs. Skipped without a C compiler."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.fmu
+
+HERE = Path(__file__).resolve().parent
+SOURCE = HERE / "native" / "probe_fmu.c"
+
+_VARS = [  # name, type, vr, causality, variability, start
+    ("time_out", "Real", 0, "output", "continuous", None),
+    ("gain", "Real", 1, "parameter", "fixed", "1"),
+    ("offset", "Real", 2, "parameter", "fixed", "0"),
+    ("u", "Real", 3, "input", "continuous", "0"),
+    ("y", "Real", 4, "output", "continuous", None),
+    ("wave", "Real", 5, "output", "continuous", None),
+    ("frequency", "Real", 6, "parameter", "fixed", "1"),
+    ("amplitude", "Real", 7, "parameter", "fixed", "1"),
+    ("stair_period", "Real", 8, "parameter", "fixed", "0.01"),
+    ("discard_at", "Real", 9, "parameter", "fixed", "1e300"),
+    ("stair", "Integer", 0, "output", "discrete", None),
+    ("restores", "Integer", 1, "output", "discrete", None),
+    ("odd", "Boolean", 0, "output", "discrete", None),
+    ("discard_terminates", "Boolean", 1, "parameter", "fixed", "false"),
+    ("label", "String", 0, "output", "discrete", None),
+]
+
+
+def model_description(units=None, state=True, variable_step=True, platform_binary=True):
+    """The probe's modelDescription.xml; ``units``: {variable: unit}."""
+    units = units or {}
+    rows = []
+    for name, typ, vr, caus, var, start in _VARS:
+        attr = f' start="{start}"' if start is not None else ""
+        if name in units:
+            attr += f' unit="{units[name]}"'
+        init = ' initial="exact"' if caus == "parameter" else ""
+        rows.append(
+            f'<ScalarVariable name="{name}" valueReference="{vr}" causality="{caus}" variability="{var}"{init}>'
+            f"<{typ}{attr}/></ScalarVariable>"
+        )
+    outputs = "".join(f'<Unknown index="{i + 1}"/>' for i, v in enumerate(_VARS) if v[3] == "output")
+    defs = "".join(f'<Unit name="{u}"/>' for u in sorted(set(units.values())))
+    return (
+        '<?xml version="1.0" encoding="UTF-8"?><fmiModelDescription fmiVersion="2.0" modelName="probe" '
+        'guid="{probe-0001}" variableNamingConvention="flat" numberOfEventIndicators="0">'
+        f'<CoSimulation modelIdentifier="probe" canGetAndSetFMUstate="{str(state).lower()}" '
+        f'canHandleVariableCommunicationStepSize="{str(variable_step).lower()}"/>'
+        + (f"<UnitDefinitions>{defs}</UnitDefinitions>" if defs else "")
+        + f"<ModelVariables>{''.join(rows)}</ModelVariables>"
+        f"<ModelStructure><Outputs>{outputs}</Outputs></ModelStructure></fmiModelDescription>"
+    )
+
+
+@pytest.fixture(scope="module")
+def probe_so(tmp_path_factory):
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        pytest.skip("no C compiler")
+    import fmpy
+
+    out = tmp_path_factory.mktemp("probe") / "probe.so"
+    inc = Path(fmpy.__file__).parent / "c-code"
+    subprocess.run([cc, "-shared", "-fPIC", "-O1", f"-I{inc}", str(SOURCE), "-o", str(out), "-lm"], check=True)
+    return out
+
+
+def probe(folder, so, name="probe.fmu", platform="linux64", **kw) -> Path:
+    """The probe FMU in ``folder`` (its binary for ``platform``)."""
+    path = Path(folder) / name
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr("modelDescription.xml", model_description(**kw))
+        z.write(so, f"binaries/{platform}/probe.so")
+    return path
+
+
+def cli(*args, cwd):
+    """``python -m orchestrator ARGS`` as a user runs it: (exit code, stdout, stderr)."""
+    p = subprocess.run(
+        [sys.executable, "-m", "orchestrator", *args], check=False, cwd=cwd, capture_output=True, text=True
+    )
+    return p.returncode, p.stdout, p.stderr
+
+
+def scenario(folder, body: str, name="s.toml") -> Path:
+    path = Path(folder) / name
+    path.write_text(body)
+    return path
+
+
+TWO_PROBES = """
+title = "two probes"
+[experiment]
+stop = 0.5
+step = 0.01
+[fmus.a]
+fmu = "a.fmu"
+[fmus.b]
+fmu = "b.fmu"
+[[connections]]
+from = "a.wave"
+to = "b.u"
+[outputs]
+record = ["a.wave", "b.y"]
+"""
+
+
+# -- 2: a run without an occupant ------------------------------------------------------------------
+
+
+def test_a_scenario_of_two_non_occupant_fmus_runs_from_the_cli(tmp_path, probe_so):
+    """No occupant, vehicle or road: exit 0, the results complete, and the
+    ISO 2631-1 evaluation says there is nothing to evaluate (no error)."""
+    probe(tmp_path, probe_so, "a.fmu")
+    probe(tmp_path, probe_so, "b.fmu")
+    scenario(tmp_path, TWO_PROBES)
+    assert cli("validate", "s.toml", cwd=tmp_path)[0] == 0
+    code, _out, err = cli("run", "s.toml", "--out", "out", "--quiet", cwd=tmp_path)
+    assert code == 0, err
+    assert "Traceback" not in err
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["complete"] and "skipped" in summary["iso2631"]
+    assert "nothing to evaluate" in summary["iso2631"]["skipped"]
+    data = np.genfromtxt(tmp_path / "out" / "results.csv", delimiter=",", names=True)
+    t = data["time"]
+    np.testing.assert_allclose(t, np.arange(51) * 0.01, rtol=0, atol=1e-12)
+    # b reads a's wave at the start of its step (timing "start"): b.y(t_k+1) = sin(2 pi t_k)
+    np.testing.assert_allclose(data["by"][1:], np.sin(2 * np.pi * t[:-1]), rtol=0, atol=1e-9)
+    assert (tmp_path / "out" / "plots.png").is_file()  # the recorded outputs, by unit
+
+
+def test_iso2631_signals_named_in_the_scenario_are_evaluated(tmp_path, probe_so):
+    """``[iso2631.signals]`` evaluates a recorded acceleration of any FMU:
+    a 1 Hz sine of amplitude 1 m/s2 has the weighted r.m.s. |Wk(1 Hz)| / sqrt(2)
+    (ISO 2631-1 Table 3: Wk = 0.482 at 1 Hz)."""
+    probe(tmp_path, probe_so, "a.fmu")
+    probe(tmp_path, probe_so, "b.fmu")
+    body = TWO_PROBES.replace("stop = 0.5", "stop = 30.0").replace("step = 0.01", "step = 0.002")
+    body += '[iso2631]\ndiscard_initial = 5.0\nsignals = {"a.wave" = "z"}\n'
+    scenario(tmp_path, body)
+    code, _out, err = cli("run", "s.toml", "--out", "out", "--quiet", cwd=tmp_path)
+    assert code == 0, err
+    iso = json.loads((tmp_path / "out" / "summary.json").read_text())["iso2631"]
+    assert iso["signals"]["a.wave"]["aw"] == pytest.approx(0.482 / np.sqrt(2), rel=0.02)
+    scenario(tmp_path, body.replace('"a.wave" = "z"', '"a.time_out" = "z"'))
+    code, _out, err = cli("validate", "s.toml", cwd=tmp_path)
+    assert code == 1 and "iso2631.signals: 'a.time_out' is not recorded" in err
