@@ -183,12 +183,14 @@ class FmuInstance:
         self.call("instantiate", self.slave.instantiate, callbacks=self._callbacks, loggingOn=logging_on)
 
     def initialize(self, start_time: float = 0.0, **parameters):
-        """Set up, set ``parameters`` by name in initialisation mode, and leave it."""
+        """Set up the experiment, set ``parameters`` by name, enter and leave
+        initialisation (FMI 2.0's sequence: an FMU may reset its variables in
+        ``fmi2SetupExperiment``)."""
         self.slave.setupExperiment(startTime=start_time)
-        self.slave.enterInitializationMode()
-        self.initialized = True
         if parameters:
             self.set(**parameters)
+        self.slave.enterInitializationMode()
+        self.initialized = True
         self.slave.exitInitializationMode()
 
     def close(self):

@@ -135,7 +135,7 @@ class Master:
     ----------
     fmus : dict name -> path
     parameters : dict name -> {variable: value}
-        Set after instantiation, before initialisation.
+        Set after ``fmi2SetupExperiment``, before initialisation.
     links : list of Link
     start, stop, step : float
         Start time, stop time and communication step [s].
@@ -383,13 +383,15 @@ class Master:
                 if problems:
                     raise CosimError("cannot set up the co-simulation:\n  " + "\n  ".join(problems))
 
-                # instantiate, parameters, initialisation
+                # FMI 2.0's set-up sequence, as FMPy, libcosim and Ecos call it: instantiate, set up the
+                # experiment, then the start values and parameters (an FMU may reset its variables in
+                # fmi2SetupExperiment, as 20-sim's do), then initialisation
                 for name in self.order:
                     inst = instances[name]
                     inst.instantiate()
+                    inst.call("setupExperiment", inst.slave.setupExperiment, startTime=t0, stopTime=self.stop, time=t0)
                     for pname, value in self.parameters.get(name, {}).items():
                         inst.set_value(pname, value, time=t0)
-                    inst.call("setupExperiment", inst.slave.setupExperiment, startTime=t0, stopTime=self.stop, time=t0)
                     inst.call("enterInitializationMode", inst.slave.enterInitializationMode, time=t0)
                     inst.initialized = True
                 _refused_in_initialisation(instances, self.order, t0)

@@ -162,3 +162,29 @@ def test_iso2631_signals_named_in_the_scenario_are_evaluated(tmp_path, probe_so)
     scenario(tmp_path, body.replace('"a.wave" = "z"', '"a.time_out" = "z"'))
     code, _out, err = cli("validate", "s.toml", cwd=tmp_path)
     assert code == 1 and "iso2631.signals: 'a.time_out' is not recorded" in err
+
+
+# -- 1: the set-up sequence --------------------------------------------------------------------------
+
+
+def test_parameters_survive_an_fmu_that_resets_them_in_setup_experiment(tmp_path, probe_so):
+    """The probe sets every parameter back to its start value in
+    fmi2SetupExperiment (as 20-sim's FMUs do): the scenario's gain and offset
+    must still be the ones it runs with, b.y = 2 sin(2 pi t_k) + 0.5."""
+    probe(tmp_path, probe_so, "a.fmu")
+    probe(tmp_path, probe_so, "b.fmu")
+    scenario(
+        tmp_path, TWO_PROBES.replace('fmu = "b.fmu"\n', 'fmu = "b.fmu"\nparameters = {gain = 2.0, offset = 0.5}\n')
+    )
+    code, _out, err = cli("run", "s.toml", "--out", "out", "--quiet", cwd=tmp_path)
+    assert code == 0, err
+    data = np.genfromtxt(tmp_path / "out" / "results.csv", delimiter=",", names=True)
+    np.testing.assert_allclose(data["by"][1:], 2 * np.sin(2 * np.pi * data["time"][:-1]) + 0.5, rtol=0, atol=1e-9)
+
+
+def test_initialize_sets_parameters_after_setup_experiment(tmp_path, probe_so):
+    from orchestrator.fmuhost import FmuInstance
+
+    with FmuInstance(probe(tmp_path, probe_so), "p") as inst:
+        inst.initialize(gain=3.0, u=2.0)
+        assert inst.get("y") == [6.0]
