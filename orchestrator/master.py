@@ -276,9 +276,12 @@ class Master:
     # -- checks ---------------------------------------------------------------
 
     @staticmethod
-    def check_links(instances, links):
+    def check_links(instances, links, warnings=None):
         """Every problem with the links, as messages (both ends exist,
-        causality, type, units)."""
+        causality, type). Units are not checked as a problem: a link from a
+        variable with a unit to one without is accepted (as FMPy, libcosim
+        and Ecos do); one between two different units goes to ``warnings``
+        (a list), since the value is passed on unconverted."""
         problems = []
         seen_inputs = {}
         for ln in links:
@@ -306,8 +309,11 @@ class Master:
                 )
             if va.type != vb.type:
                 problems.append(f"connection {ln}: type {va.type} -> {vb.type} differ")
-            if (va.unit or "") != (vb.unit or ""):
-                problems.append(f"connection {ln}: unit {va.unit or '(none)'} -> {vb.unit or '(none)'} differ")
+            if va.unit and vb.unit and va.unit != vb.unit and warnings is not None:
+                warnings.append(
+                    f"connection {ln}: units {va.unit} -> {vb.unit} differ; the value is passed on unconverted "
+                    "(a unit on one side only is taken as the same quantity)"
+                )
             key = (ln.dst, ln.dst_var)
             if key in seen_inputs:
                 problems.append(f"connection {ln}: input {ln.dst}.{ln.dst_var} is already driven by {seen_inputs[key]}")
@@ -355,7 +361,9 @@ class Master:
                         "guid": inst.md.guid,
                         "generation_tool": inst.md.generationTool,
                     }
-                problems = self.check_links(instances, self.links)
+                link_warnings = []
+                problems = self.check_links(instances, self.links, link_warnings)
+                prog.events += [f"warning: {w}" for w in link_warnings]
                 for full in rec_names:
                     iname, _, vname = full.partition(".")
                     if iname not in instances or vname not in instances[iname].variables:

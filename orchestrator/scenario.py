@@ -1227,7 +1227,7 @@ def validate(sc: Scenario, fmu_paths: dict, warnings=None) -> list:
 
     P += evaluator.problems(sc, variables)
     links = links_for(sc, variables)
-    P += Master.check_links({n: _MD(vs) for n, vs in variables.items()}, links)
+    P += Master.check_links({n: _MD(vs) for n, vs in variables.items()}, links, W)
     for r in sc.record:
         inst, var = r.split(".", 1)
         vs = variables.get(inst, {})

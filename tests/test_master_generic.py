@@ -19,6 +19,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from orchestrator.master import Link, Master
+
 pytestmark = pytest.mark.fmu
 
 HERE = Path(__file__).resolve().parent
@@ -188,3 +190,29 @@ def test_initialize_sets_parameters_after_setup_experiment(tmp_path, probe_so):
     with FmuInstance(probe(tmp_path, probe_so), "p") as inst:
         inst.initialize(gain=3.0, u=2.0)
         assert inst.get("y") == [6.0]
+
+
+# -- 8: units ------------------------------------------------------------------------------------------
+
+
+def test_a_link_from_a_unit_to_no_unit_is_accepted_and_two_units_warn(tmp_path, probe_so):
+    """BouncingBall.h [m] into a unitless input runs (FMPy, libcosim and
+    Ecos accept it); [m] into [s] warns, naming both, and still runs."""
+    probe(tmp_path, probe_so, "a.fmu", units={"wave": "m"})
+    probe(tmp_path, probe_so, "b.fmu")
+    scenario(tmp_path, TWO_PROBES)
+    code, out, err = cli("validate", "s.toml", cwd=tmp_path)
+    assert code == 0 and "warning" not in err, err
+    code, _out, err = cli("run", "s.toml", "--out", "out", "--quiet", cwd=tmp_path)
+    assert code == 0, err
+    probe(tmp_path, probe_so, "b.fmu", units={"u": "s"})
+    code, out, err = cli("validate", "s.toml", cwd=tmp_path)
+    assert code == 0 and "units m -> s differ" in err, (out, err)
+    res = Master(
+        {"a": tmp_path / "a.fmu", "b": tmp_path / "b.fmu"},
+        [Link("a", "wave", "b", "u")],
+        stop=0.1,
+        step=0.01,
+        echo=False,
+    ).run()
+    assert res.complete and any("units m -> s differ" in e for e in res.events)

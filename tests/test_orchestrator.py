@@ -184,9 +184,12 @@ def test_validate_against_fmus(fmus):
         {"from": "vehicle.seat_z", "to": "occupant.seat_vz"},  # unit m -> m/s
         {"from": "occupant.seat_x", "to": "vehicle.seat_force_x"},
     ]  # input as source
-    problems = scn.validate(scn.parse(d2), fmus)
+    warnings = []
+    problems = scn.validate(scn.parse(d2), fmus, warnings=warnings)
     text = "\n".join(problems)
-    assert "unit m -> m/s differ" in text and "causality 'input', expected 'output'" in text
+    assert "causality 'input', expected 'output'" in text
+    assert "unit" not in text  # two different units: a warning (the value passes unconverted), not a refusal
+    assert any("units m -> m/s differ; the value is passed on unconverted" in w for w in warnings)
 
 
 def test_cli_validate_exit_codes(tmp_path, capsys):
