@@ -64,7 +64,31 @@ SCHEMES = ("gauss-seidel", "jacobi")
 STEP_CONTROLS = ("fixed", "adaptive")
 #: FMI 2.0 status kinds (fmi2StatusKind)
 _LAST_SUCCESSFUL_TIME, _TERMINATED = 2, 3
-_WHOLE = 1e-9  # relative slack for "a whole number of steps"
+_WHOLE = 1e-9  # relative slack for "a whole number of steps" (the one tolerance: scenarios, archives, master)
+
+
+def split_steps(start: float, stop: float, step: float) -> tuple:
+    """``(n_steps, last_step)``: the communication steps from ``start`` to
+    ``stop`` [s] of ``step`` [s], the last one shortened to land on ``stop``
+    where ``(stop - start) / step`` is not a whole number (within a relative
+    ``1e-9``): ``last_step`` its length [s], else ``None``."""
+    span = (stop - start) / step
+    whole = round(span)
+    if abs(span - whole) <= _WHOLE * max(1.0, span):
+        return int(whole), None
+    n = int(math.floor(span)) + 1
+    return n, stop - (start + (n - 1) * step)
+
+
+def shortened_step_problem(name, file, start, stop, step) -> str:
+    """Why an FMU that cannot vary its step (``canHandleVariableCommunicationStepSize``
+    false) cannot run an experiment whose last step is shortened."""
+    return (
+        f"instance {name!r} ({file}) cannot take a shorter last step "
+        "(canHandleVariableCommunicationStepSize is false) and (stop - start) / step = "
+        f"{(stop - start) / step:.9g} is not a whole number of steps: choose a stop "
+        f"time of start + a whole number of steps of {step:g} s"
+    )
 
 
 @dataclass(frozen=True)
@@ -216,14 +240,9 @@ class Master:
         self.abort_after = abort_after  # testing aid: raise KeyboardInterrupt after n steps
         self.native_loop = native_loop  # None: the C loop when every FMU is standalone; False: never; True: always
         self.unzipdirs = dict(unzipdirs or {})  # instance -> an unpacked copy of its FMU to use (kept)
-        span = (self.stop - self.start) / self.step
-        whole = round(span)
-        if abs(span - whole) <= _WHOLE * max(1.0, span):
-            self.n_steps, self.last_step = int(whole), None
-        else:  # the last step is shortened to land on the stop time (if every FMU can take it: see run)
-            self.n_steps = int(math.floor(span)) + 1
-            self.last_step = self.stop - (self.start + (self.n_steps - 1) * self.step)
-        if self.n_steps < 1 or whole < 1 and self.last_step is None:
+        # the last step is shortened to land on the stop time where needed (if every FMU can take it: see run)
+        self.n_steps, self.last_step = split_steps(self.start, self.stop, self.step)
+        if self.n_steps < 1:
             raise ValueError("the experiment is shorter than one communication step")
         self._set_control(
             step_control, tolerance, min_step, max_step, coupling_iterations, coupling_tolerance, coupling_relaxation
@@ -584,12 +603,7 @@ class Master:
             cs = inst.md.coSimulation
             variable = bool(cs.canHandleVariableCommunicationStepSize)
             if self.last_step is not None and not variable and self.step_control == "fixed":
-                P.append(
-                    f"instance {name!r} ({inst.path.name}) cannot take a shorter last step "
-                    "(canHandleVariableCommunicationStepSize is false) and (stop - start) / step = "
-                    f"{(self.stop - self.start) / self.step:.9g} is not a whole number of steps: choose a stop "
-                    f"time of start + a whole number of steps of {self.step:g} s"
-                )
+                P.append(shortened_step_problem(name, inst.path.name, self.start, self.stop, self.step))
             if self.step_control == "adaptive" and not variable:
                 P.append(
                     f"step_control = 'adaptive' needs variable communication steps, but instance {name!r} "

@@ -7,7 +7,7 @@ A scenario::
 
     [experiment]
     start = 0.0          # s
-    stop = 60.0          # s
+    stop = 60.0          # s (between two steps: the last step is shortened, for FMUs that can vary it)
     step = 0.001         # s, communication step
     scheme = "gauss-seidel"            # or "jacobi"
     order = ["road", "vehicle", "occupant"]
@@ -552,10 +552,6 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
             else:
                 record_every = int(round(ratio))
     control = _control_settings(ex, step, rec_int, P)
-    if _num(start) and _num(stop) and _num(step) and step > 0 and stop > start:
-        n = (stop - start) / step
-        if abs(n - round(n)) > 1e-6 * max(1.0, n):
-            P.append(f"experiment: (stop - start) / step = {n:g} is not a whole number of steps")
 
     fm = doc.get("fmus")
     fmus = {}
@@ -1157,7 +1153,7 @@ def validate(sc: Scenario, fmu_paths: dict, warnings=None) -> list:
     parameter-set files) and the road's resolution by the communication step.
     Plausibility warnings go to ``warnings`` (a list) when given."""
     from .fmuhost import read_variables
-    from .master import Master
+    from .master import Master, shortened_step_problem, split_steps
 
     P = []
     W = [] if warnings is None else warnings
@@ -1226,6 +1222,12 @@ def validate(sc: Scenario, fmu_paths: dict, warnings=None) -> list:
     from . import evaluator
 
     P += evaluator.problems(sc, variables)
+    if split_steps(sc.start, sc.stop, sc.step)[1] is not None:  # a shortened last step (the master's tolerance)
+        for name, path in fmu_paths.items():
+            cs = read_variables(path)[0].coSimulation
+            adaptive = sc.step_control == "adaptive"
+            if cs is not None and not cs.canHandleVariableCommunicationStepSize and not adaptive:
+                P.append(f"fmus.{name}: " + shortened_step_problem(name, Path(path).name, sc.start, sc.stop, sc.step))
     links = links_for(sc, variables)
     P += Master.check_links({n: _MD(vs) for n, vs in variables.items()}, links, W)
     for r in sc.record:

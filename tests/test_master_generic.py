@@ -216,3 +216,44 @@ def test_a_link_from_a_unit_to_no_unit_is_accepted_and_two_units_warn(tmp_path, 
         echo=False,
     ).run()
     assert res.complete and any("units m -> s differ" in e for e in res.events)
+
+
+# -- 7: a shortened last step from scenario files and archives -------------------------------------
+
+
+def test_a_10_s_run_at_3_ms_from_toml_ends_at_10_s(tmp_path, probe_so):
+    """3333 steps of 3 ms and a last one of 1 ms; every row's a.time_out is
+    the FMU's own time, so the rows end where the FMU does."""
+    probe(tmp_path, probe_so, "a.fmu")
+    probe(tmp_path, probe_so, "b.fmu")
+    scenario(tmp_path, TWO_PROBES.replace("stop = 0.5", "stop = 10.0").replace("step = 0.01", "step = 0.003"))
+    assert cli("validate", "s.toml", cwd=tmp_path)[0] == 0
+    code, _out, err = cli("run", "s.toml", "--out", "out", "--quiet", cwd=tmp_path)
+    assert code == 0, err
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["steps"] == 3334
+    assert summary["min_step_s"] == pytest.approx(1e-3, rel=1e-9) and summary["max_step_s"] == 0.003
+    t = np.genfromtxt(tmp_path / "out" / "results.csv", delimiter=",", names=True)["time"]
+    assert t[-1] == 10.0 and t[-2] == pytest.approx(9.999, abs=1e-12) and len(t) == 3335
+
+
+@pytest.mark.parametrize("stop", [10.000005, 10.0000000001])
+def test_validate_and_run_agree_on_what_a_whole_number_of_steps_is(tmp_path, probe_so, stop):
+    """One tolerance (relative 1e-9) for both: 10.000005 s at 1 ms needs a
+    shortened last step (refused by both for an FMU that cannot vary its
+    step), 10.0000000001 s is 10 000 steps (accepted by both)."""
+    from orchestrator import scenario as scn
+
+    probe(tmp_path, probe_so, "a.fmu", variable_step=False)
+    probe(tmp_path, probe_so, "b.fmu")
+    path = scenario(
+        tmp_path, TWO_PROBES.replace("stop = 0.5", f"stop = {stop!r}").replace("step = 0.01", "step = 0.001")
+    )
+    sc = scn.load(path)
+    problems = scn.validate(sc, {n: e.fmu for n, e in sc.fmus.items()})
+    code, _out, err = cli("run", "s.toml", "--out", "out", "--quiet", cwd=tmp_path)
+    shortened = stop == 10.000005
+    assert bool(problems) == shortened and (code != 0) == shortened, (problems, err)
+    if shortened:
+        assert "fmus.a: instance 'a' (a.fmu) cannot take a shorter last step" in problems[0]
+        assert "cannot take a shorter last step" in err and "Traceback" not in err
