@@ -36,7 +36,7 @@ from pathlib import Path
 
 from ._common import forget_unpacked_fmu
 
-__all__ = ["STATUS_LABELS", "CosimError", "FmuInstance", "Variable", "read_variables", "status_label"]
+__all__ = ["STATUS_LABELS", "CosimError", "FmuInstance", "Variable", "binary_problem", "read_variables", "status_label"]
 
 #: FMI 2.0 status codes 0..5 by name
 STATUS_LABELS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
@@ -107,6 +107,40 @@ def _read_variables(path: str):
             unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
         variables[v.name] = Variable(v.name, v.valueReference, v.type, v.causality, v.variability, unit, v.start)
     return md, variables
+
+
+def binary_problem(path, md, label=None) -> str | None:
+    """Why the co-simulation FMU at ``path`` (an archive or an unpacked
+    folder; ``md`` its model description) cannot run on this platform: no
+    ``binaries/<platform>/<modelIdentifier><extension>`` for FMPy's platform
+    (``linux64``, ``win64``, ``darwin64``...), naming the platforms it has
+    (and the FMU as ``label``, default its file name); ``None`` when it has one."""
+    import zipfile
+
+    from fmpy import platform, sharedLibraryExtension
+
+    if md.coSimulation is None:
+        return None
+    want = f"binaries/{platform}/{md.coSimulation.modelIdentifier}{sharedLibraryExtension}"
+    p = Path(path)
+    try:
+        if p.is_dir():
+            names = {str(f.relative_to(p).as_posix()) for f in (p / "binaries").rglob("*") if f.is_file()}
+        else:
+            with zipfile.ZipFile(p) as z:
+                names = set(z.namelist())
+    except (OSError, zipfile.BadZipFile):
+        return None  # unreadable: reported where it is read
+    if want in names:
+        return None
+    have = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
+    sources = any(n.startswith("sources/") for n in names)
+    return (
+        f"{label or p.name} has no binary for this platform ({want} is missing; it has "
+        + (f"binaries for {', '.join(have)}" if have else "no binaries")
+        + (", and sources/ that this host does not compile" if sources else "")
+        + f"): use an FMU exported for {platform}"
+    )
 
 
 def status_label(status) -> str:

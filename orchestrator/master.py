@@ -55,7 +55,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .fmuhost import CosimError, FmuInstance, Variable, read_variables, status_label
+from .fmuhost import CosimError, FmuInstance, Variable, binary_problem, read_variables, status_label
 from .limits import run_size_problems
 
 __all__ = ["SCHEMES", "CosimError", "FmuInstance", "Link", "Master", "Result", "Variable", "read_variables"]
@@ -600,6 +600,9 @@ class Master:
         and restoring state for rollback and iteration (``canGetAndSetFMUstate``)."""
         P = []
         for name, inst in instances.items():
+            missing = binary_problem(inst.unzipdir, inst.md, inst.path.name)
+            if missing:
+                P.append(f"instance {name!r}: {missing}")
             cs = inst.md.coSimulation
             variable = bool(cs.canHandleVariableCommunicationStepSize)
             if self.last_step is not None and not variable and self.step_control == "fixed":

@@ -1152,7 +1152,7 @@ def validate(sc: Scenario, fmu_paths: dict, warnings=None) -> list:
     road, vehicle and occupant from the same values, reading profile and
     parameter-set files) and the road's resolution by the communication step.
     Plausibility warnings go to ``warnings`` (a list) when given."""
-    from .fmuhost import read_variables
+    from .fmuhost import binary_problem, read_variables
     from .master import Master, shortened_step_problem, split_steps
 
     P = []
@@ -1165,6 +1165,9 @@ def validate(sc: Scenario, fmu_paths: dict, warnings=None) -> list:
             P.append(f"fmus.{name}: cannot read {path}: {exc}")
             continue
         variables[name] = vs
+        missing = binary_problem(path, md)
+        if missing:
+            P.append(f"fmus.{name}: {missing}")
         bounds = {v.name: (v.min, v.max) for v in md.modelVariables if v.type in ("Real", "Integer")}
         choices = _string_choices(path)
         for pname, value in sc.fmus[name].parameters.items():

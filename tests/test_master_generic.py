@@ -257,3 +257,90 @@ def test_validate_and_run_agree_on_what_a_whole_number_of_steps_is(tmp_path, pro
     if shortened:
         assert "fmus.a: instance 'a' (a.fmu) cannot take a shorter last step" in problems[0]
         assert "cannot take a shorter last step" in err and "Traceback" not in err
+
+
+# -- 10: a binary for this platform --------------------------------------------------------------------
+
+
+def test_validate_refuses_an_fmu_without_a_binary_for_this_platform(tmp_path, probe_so):
+    """An FMU with Windows binaries only: validate names what is missing and
+    what it has (it passed validate and failed at t = 0 before), and so does
+    the master, before instantiating anything."""
+    from fmpy import platform
+
+    probe(tmp_path, probe_so, "a.fmu", platform="win64")
+    probe(tmp_path, probe_so, "b.fmu")
+    scenario(tmp_path, TWO_PROBES)
+    code, _out, err = cli("validate", "s.toml", cwd=tmp_path)
+    assert code == 1
+    assert f"fmus.a: a.fmu has no binary for this platform (binaries/{platform}/probe.so is missing" in err
+    assert "it has binaries for win64" in err
+    res = Master({"a": tmp_path / "a.fmu"}, [], stop=0.1, step=0.01, echo=False).run()
+    assert not res.complete and res.steps == 0
+    assert "instance 'a': a.fmu has no binary for this platform" in res.error
+
+
+# -- 5: iterated links from scenario files and archives --------------------------------------------
+
+LOOP = """
+title = "algebraic loop"
+[experiment]
+stop = 0.1
+step = 0.01
+coupling_iterations = 40
+coupling_tolerance = 1e-13
+[fmus.a]
+fmu = "a.fmu"
+parameters = {gain = 0.5, offset = 1.0}
+[fmus.b]
+fmu = "b.fmu"
+parameters = {gain = -0.4, offset = 2.0}
+[[connections]]
+from = "a.y"
+to = "b.u"
+[[connections]]
+from = "b.y"
+to = "a.u"
+[outputs]
+record = ["a.y", "b.y"]
+"""
+
+
+@pytest.mark.parametrize("scheme", ["gauss-seidel", "jacobi"])
+def test_an_iterated_loop_from_toml_converges_to_its_closed_form(tmp_path, probe_so, scheme):
+    """y_a = 0.5 u_a + 1 and y_b = -0.4 u_b + 2 with u_a = y_b and u_b = y_a:
+    y_a = (g_a o_b + o_a) / (1 - g_a g_b) = 5/3, y_b = 4/3 at every point after
+    the first step. The two connections form a loop, so with
+    coupling_iterations > 1 they are iterated by default."""
+    probe(tmp_path, probe_so, "a.fmu")
+    probe(tmp_path, probe_so, "b.fmu")
+    scenario(tmp_path, LOOP.replace("coupling_tolerance", f'scheme = "{scheme}"\ncoupling_tolerance'))
+    code, _out, err = cli("run", "s.toml", "--out", "out", "--quiet", cwd=tmp_path)
+    assert code == 0, err
+    data = np.genfromtxt(tmp_path / "out" / "results.csv", delimiter=",", names=True)
+    np.testing.assert_allclose(data["ay"][1:], 5 / 3, rtol=1e-9)  # results.csv: 10 digits
+    np.testing.assert_allclose(data["by"][1:], 4 / 3, rtol=1e-9)
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["iterations_per_step"]["max"] > 2 and summary["coupling_events"] == []
+
+
+def test_iterate_false_and_a_loop_free_scenario_take_one_pass_and_save_no_state(tmp_path, probe_so):
+    from orchestrator import scenario as scn
+    from orchestrator.run import simulate
+
+    probe(tmp_path, probe_so, "a.fmu")
+    probe(tmp_path, probe_so, "b.fmu")
+    body = LOOP.replace('to = "a.u"\n', 'to = "a.u"\niterate = false\n').replace(
+        'to = "b.u"\n', 'to = "b.u"\niterate = false\n'
+    )
+    warnings = []
+    res = simulate(scn.load(scenario(tmp_path, body)), echo=False, warnings=warnings)
+    assert res.complete and res.iterations_max == 1
+    assert res.fmu_calls["fmi2GetFMUstate"] == 0 and res.fmu_calls["fmi2SetFMUstate"] == 0
+    assert any("no connection is iterated" in w for w in warnings)
+    assert any("no link is iterated" in e for e in res.events)
+    body = LOOP.replace("coupling_iterations = 40", "coupling_iterations = 1").replace(
+        'to = "a.u"\n', 'to = "a.u"\niterate = true\n'
+    )
+    code, _out, err = cli("validate", scenario(tmp_path, body).name, cwd=tmp_path)
+    assert code == 1 and "connections[1].iterate = true" in err and "coupling_iterations > 1 (got 1)" in err
