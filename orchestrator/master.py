@@ -613,7 +613,7 @@ class Master:
                     f"({inst.path.name}) declares canHandleVariableCommunicationStepSize = false; use "
                     "step_control = 'fixed'"
                 )
-            if self.controlled and not cs.canGetAndSetFMUstate:
+            if (self.step_control == "adaptive" or self._iterated) and not cs.canGetAndSetFMUstate:
                 what = "step_control = 'adaptive'" if self.step_control == "adaptive" else "coupling_iterations > 1"
                 P.append(
                     f"{what} repeats steps from a saved FMU state, but instance {name!r} ({inst.path.name}) "
@@ -623,11 +623,17 @@ class Master:
         ends = [str(ln) for ln in self.links if ln.end_of_step]
         if ends and self.coupling_iterations < 2:
             P.append(
-                f"links read at the end of the step (input_timing = 'end'): {', '.join(ends[:3])}"
+                f"links read at the end of the step (iterate = true, or input_timing = 'end'): {', '.join(ends[:3])}"
                 f"{' ...' if len(ends) > 3 else ''}; they need coupling_iterations > 1 (the step is repeated "
-                "until the end values agree); or set input_timing = 'start' on their FMUs"
+                "until the end values agree); or set iterate = false, input_timing = 'start' on their FMUs"
             )
         return P
+
+    @property
+    def _iterated(self) -> bool:
+        """Whether iterative coupling has a link to iterate (``Link.iterate``
+        or ``Link.end_of_step``); without one every step is one pass."""
+        return self.coupling_iterations > 1 and any(ln.iterate or ln.end_of_step for ln in self.links)
 
     # -- one coupling pass and the controlled loop ---------------------------------------
 
@@ -702,6 +708,13 @@ class Master:
         # on); a rejected step without one goes back to the last checkpoint and replays the steps since with
         # the same sizes, which reproduces them exactly (docs/orchestrator.md, "Adaptive communication step")
         lazy = adaptive and self.coupling_iterations == 1
+        # without adaptive steps and nothing to iterate no step is ever repeated: no state is saved
+        states = adaptive or bool(loop)
+        if self.coupling_iterations > 1 and not loop:
+            prog.events.append(
+                f"coupling_iterations = {self.coupling_iterations}, but no link is iterated (none marked iterate, "
+                "none on a loop read at the end of the step): one pass per step"
+            )
         ckpt = None  # (FMU states, the master's values, time) of the last checkpoint
         since = []  # the steps accepted since it: (t, h, t1)
         err, m_last = 0.0, 0
@@ -714,7 +727,7 @@ class Master:
                     m_try = g - K
                 t = t_of(K)
                 start = {n: v.copy() for n, v in io.start_values.items()}
-                if (
+                if states and (
                     not (lazy and self.lazy_checkpoints)
                     or ckpt is None
                     or m_try > m_last
@@ -736,7 +749,7 @@ class Master:
                                 v += (v - before[n]) * (hk / h_before)
                     try:
                         passes, converged, residual = self._iterate(
-                            io, instances, ckpt[0], start, t, hk, t1, loop, prog, guess
+                            io, instances, ckpt[0] if ckpt else None, start, t, hk, t1, loop, prog, guess
                         )
                     except CosimError as exc:
                         if not (adaptive and exc.status == 2 and exc.call == "fmi2DoStep" and m_try > 1):

@@ -49,7 +49,10 @@ A scenario::
                                        # each FMU what its sources have now (classic Gauss-Seidel);
                                        # "start" always the value at t_k (then GS = Jacobi)
 
-    connections = "standard"           # or a list: [[connections]] from = "a.x", to = "b.y", timing = "start"|"live"
+    connections = "standard"           # or a list: [[connections]] from = "a.x", to = "b.y", timing = "start"|"live",
+                                       #   iterate = true|false (with coupling_iterations > 1: the link's end-of-step
+                                       #   value is iterated to its fixed point; default: true on a loop of the
+                                       #   connections, false elsewhere)
 
     [outputs]
     record = ["occupant.head_az", "vehicle.seat_az"]   # default: see DEFAULT_RECORD
@@ -657,12 +660,22 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
             if not isinstance(c, dict) or "from" not in c or "to" not in c:
                 P.append(f"connections[{i}] must be a table with from = 'instance.variable', to = 'instance.variable'")
                 continue
-            bad = [k for k in c if k not in ("from", "to", "timing")]
+            bad = [k for k in c if k not in ("from", "to", "timing", "iterate")]
             if bad:
-                P.append(f"connections[{i}]: unknown key(s) {bad}; valid: from, to, timing")
+                P.append(f"connections[{i}]: unknown key(s) {bad}; valid: from, to, timing, iterate")
             timing = c.get("timing", "start")
             if timing not in ("start", "live"):
                 P.append(f"connections[{i}].timing must be 'start' or 'live', got {timing!r}")
+            iterate = c.get("iterate")
+            if iterate is not None and not isinstance(iterate, bool):
+                P.append(f"connections[{i}].iterate must be true or false, got {iterate!r}")
+                iterate = None
+            its = ex.get("coupling_iterations", 1)
+            if iterate and not (isinstance(its, int) and its > 1):
+                P.append(
+                    f"connections[{i}].iterate = true repeats each step until the link agrees: it needs "
+                    f"experiment.coupling_iterations > 1 (got {its!r})"
+                )
             ok = True
             for end in ("from", "to"):
                 s = c[end]
@@ -675,8 +688,8 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
                     )
                     ok = False
             if ok:
-                parsed.append((c["from"], c["to"], timing))
-        conns = parsed
+                parsed.append((c["from"], c["to"], timing, iterate))
+        conns = _iterated_by_default(parsed, control.get("coupling_iterations"))
     else:
         P.append("connections must be 'standard' or a list of [[connections]] tables")
         conns = []
@@ -783,6 +796,38 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
         link_timing=link_timing,
         **control,
     )
+
+
+def _iterated_by_default(conns: list, iterations) -> list:
+    """``(from, to, timing, iterate)`` with ``iterate`` decided where the
+    scenario leaves it out: with ``coupling_iterations > 1`` a connection on
+    a loop of the connection graph (its destination's outputs lead back to
+    its source: an algebraic loop, or a feedback through states) is
+    iterated, every other one not; with one pass none is."""
+    iterated = isinstance(iterations, int) and not isinstance(iterations, bool) and iterations > 1
+    edges = {}
+    for frm, to, _timing, _it in conns:
+        edges.setdefault(to.split(".", 1)[0], set()).add(frm.split(".", 1)[0])  # dst -> its sources
+
+    def reaches(a, b):  # does a's output lead to b's input? (b depends on a, through the edges)
+        seen, todo = set(), [b]
+        while todo:
+            n = todo.pop()
+            for m in edges.get(n, ()):
+                if m == a:
+                    return True
+                if m not in seen:
+                    seen.add(m)
+                    todo.append(m)
+        return False
+
+    out = []
+    for frm, to, timing, it in conns:
+        src, dst = frm.split(".", 1)[0], to.split(".", 1)[0]
+        if it is None:
+            it = iterated and (src == dst or reaches(dst, src))
+        out.append((frm, to, timing, it))
+    return out
 
 
 def _control_settings(ex: dict, step, rec_int, P: list) -> dict:
@@ -928,10 +973,12 @@ def links_for(sc: Scenario, variables: dict) -> list:
         out = standard_links(sc, variables)
     else:
         out = []
-        for frm, to, timing in sc.connections:
+        for frm, to, timing, iterate in sc.connections:
             a, av = frm.split(".", 1)
             b, bv = to.split(".", 1)
-            out.append(Link(a, av, b, bv, timing == "start"))
+            # an iterated link hands its destination the source's end-of-step value (live where the source
+            # has stepped in this pass, else the last pass's): the fixed point of the step's loop
+            out.append(Link(a, av, b, bv, timing == "start" and not iterate, end_of_step=bool(iterate)))
     out += evaluator.links(sc, variables)  # an ISO 2631-1 evaluator on its signal
     # into an FMU that reads its inputs at the end of the step: end-of-step links (live where their source
     # has stepped, else iterated; never the start value)
@@ -1233,6 +1280,11 @@ def validate(sc: Scenario, fmu_paths: dict, warnings=None) -> list:
                 P.append(f"fmus.{name}: " + shortened_step_problem(name, Path(path).name, sc.start, sc.stop, sc.step))
     links = links_for(sc, variables)
     P += Master.check_links({n: _MD(vs) for n, vs in variables.items()}, links, W)
+    if sc.coupling_iterations > 1 and not any(ln.iterate or ln.end_of_step for ln in links):
+        W.append(
+            f"experiment.coupling_iterations = {sc.coupling_iterations}, but no connection is iterated (none "
+            "marked iterate = true, none on a loop of the connections): every step is one pass"
+        )
     for r in sc.record:
         inst, var = r.split(".", 1)
         vs = variables.get(inst, {})

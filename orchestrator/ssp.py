@@ -267,7 +267,7 @@ def scenario_settings(sc: Scenario) -> dict:
     if sc.connections == "standard":
         connections = "standard"
     else:
-        connections = [[frm, to, timing] for frm, to, timing in sc.connections]
+        connections = [[frm, to, timing, bool(it)] for frm, to, timing, it in sc.connections]
     out = {
         "experiment": experiment,
         "outputs": {"record": list(sc.record)},

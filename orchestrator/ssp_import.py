@@ -887,13 +887,18 @@ def _connections(links: list, comps: dict, role_of: dict, saved, experiment: dic
         }
         if have == std:
             return "standard"
-    timing = {}
-    if isinstance(saved, list):
-        timing = {(x[0], x[1]): x[2] for x in saved if isinstance(x, list) and len(x) == 3}
-    return [
-        {"from": f"{a}.{av}", "to": f"{b}.{bv}", "timing": timing.get((f"{a}.{av}", f"{b}.{bv}"), "start")}
-        for a, av, b, bv in links
-    ]
+    timing, iterate = {}, {}
+    if isinstance(saved, list):  # [from, to, timing] or [from, to, timing, iterate]
+        timing = {(x[0], x[1]): x[2] for x in saved if isinstance(x, list) and len(x) in (3, 4)}
+        iterate = {(x[0], x[1]): x[3] for x in saved if isinstance(x, list) and len(x) == 4}
+    out = []
+    for a, av, b, bv in links:
+        key = (f"{a}.{av}", f"{b}.{bv}")
+        entry = {"from": key[0], "to": key[1], "timing": timing.get(key, "start")}
+        if key in iterate:  # else the default: iterated on a loop when coupling_iterations > 1
+            entry["iterate"] = iterate[key]
+        out.append(entry)
+    return out
 
 
 def _record(settings: dict, comps: dict, role_of: dict) -> list:
