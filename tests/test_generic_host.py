@@ -215,9 +215,12 @@ def test_the_native_loop_fails_and_ends_as_the_python_loop(tmp_path, typed_so, p
 
 def test_adaptive_refuses_an_fmu_without_state_support(tmp_path, typed_so):
     p = _fmu(tmp_path, typed_so)
+    loop = [Link("a", "x_echo", "b", "x_in", iterate=True)]  # something to iterate (without, one pass: no state)
     for kw in ({"step_control": "adaptive"}, {"coupling_iterations": 3}):
-        res = Master({"a": p}, [], stop=0.01, step=1e-3, echo=False, **kw).run()
+        res = Master({"a": p, "b": p}, loop, stop=0.01, step=1e-3, echo=False, **kw).run()
         assert not res.complete and "canGetAndSetFMUstate = false" in res.error, kw
+    res = Master({"a": p}, [], stop=0.01, step=1e-3, echo=False, coupling_iterations=3).run()
+    assert res.complete and any("no link is iterated" in e for e in res.events)
 
 
 def test_an_fmi3_fmu_is_refused_naming_its_version(tmp_path, typed_so):
