@@ -39,9 +39,9 @@ Step control and iterative coupling (``step_control = "adaptive"``,
 :meth:`Master.run` is untouched by them.
 
 Types: Real links and records go through ``fmi2GetReal``/``fmi2SetReal``
-(:class:`_FastIO`); Integer, Enumeration, Boolean and String links, and
-Integer, Enumeration and Boolean records, through each type's own calls
-(:class:`_TypedIO`): FMI 2.0 value references are unique per type only.
+(:class:`_FastIO`); Integer, Enumeration, Boolean and String links and
+records through each type's own calls (:class:`_TypedIO`): FMI 2.0 value
+references are unique per type only. A String record's column holds text.
 """
 
 from __future__ import annotations
@@ -356,6 +356,7 @@ class Master:
         instances = {}
         units = {}
         info = {}
+        io = None
         bar = None
         interrupted = False
         loop = "python"  # which implementation ran the fixed single-pass loop
@@ -387,11 +388,6 @@ class Master:
                     iname, _, vname = full.partition(".")
                     if iname not in instances or vname not in instances[iname].variables:
                         problems.append(f"record: unknown variable {full!r}")
-                    elif instances[iname].variables[vname].type == "String":
-                        problems.append(
-                            f"record: {full!r} is a String; only Real, Integer, Enumeration and Boolean "
-                            "variables can be recorded (results are numbers)"
-                        )
                     else:
                         units[full] = instances[iname].variables[vname].unit or ""
                 for iname, pars in self.parameters.items():
@@ -544,6 +540,8 @@ class Master:
                 error = f"co-simulation failed at t = {self._time_after(done, prog):.6g} s: {type(exc).__name__}: {exc}"
         messages = {name: inst.labelled_log() for name, inst in instances.items()}
         cols = {nm: data[:k_rec, i].copy() for i, nm in enumerate(rec_names)}
+        for nm, table in getattr(io, "strings", {}).items():  # String records: recorded as indices into their texts
+            cols[nm] = np.array(["" if math.isnan(x) else table[int(x)] for x in cols[nm]], dtype=object)
         if not self.controlled and done:
             used = ([h] if done > (self.last_step is not None and done == n) else []) + (
                 [self.last_step] if self.last_step is not None and done == n else []
@@ -1227,8 +1225,10 @@ class _TypedIO(_FastIO):
     value references are unique per type only, so an Integer must never be
     read as the Real of the same number. Typed link values follow the same
     timing as Real ones (start of step, or live under Gauss-Seidel); typed
-    records are numbers (Boolean: 0 or 1). Used only when a link or record
-    is not a Real; the all-Real path stays :class:`_FastIO`."""
+    records are numbers (Boolean: 0 or 1), a String record the index of its
+    text in :attr:`strings` (``{"instance.variable": [texts]}``, each text
+    once), turned into the texts when the run ends. Used only when a link or
+    record is not a Real; the all-Real path stays :class:`_FastIO`."""
 
     def __init__(self, instances, links, record, order):
         def real(iname, vname):
@@ -1250,6 +1250,8 @@ class _TypedIO(_FastIO):
             if not real(iname, vname) and vname not in self.typed_reads[iname]:
                 self.typed_reads[iname].append(vname)
         self.typed_start = {}
+        self.strings = {f"{i}.{v}": [] for i, v in self.record_all if instances[i].variables[v].type == "String"}
+        self._string_index = {name: {} for name in self.strings}
 
     def _get(self, name, names, t):
         inst = self.instances[name]
@@ -1296,6 +1298,13 @@ class _TypedIO(_FastIO):
         for iname, vname in self.record_all:
             if self.instances[iname].variables[vname].type == "Real":
                 row.append(self.start_values[iname][self.pos[iname][vname]])
+            elif self.instances[iname].variables[vname].type == "String":
+                text, full = self.typed_start[(iname, vname)], f"{iname}.{vname}"
+                index = self._string_index[full]
+                if text not in index:
+                    index[text] = len(self.strings[full])
+                    self.strings[full].append(text)
+                row.append(float(index[text]))
             else:
                 row.append(float(self.typed_start[(iname, vname)]))
         return np.array(row, dtype=float)

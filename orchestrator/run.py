@@ -375,9 +375,20 @@ def data_note(sc: Scenario) -> str:
 
 
 def _csv(res: Result) -> str:
+    """``time`` and every recorded column, numbers with 10 significant
+    digits; a String record's column as text (quoted where it holds a comma,
+    a quote or a line break, as the csv module writes it)."""
     names = list(res.columns)
     buf = io.StringIO()
     buf.write(",".join(["time"] + names) + "\n")
+    if any(np.asarray(res.columns[n]).dtype == object for n in names):
+        import csv
+
+        w = csv.writer(buf, lineterminator="\n")
+        cols = [res.time] + [res.columns[n] for n in names]
+        for k in range(len(res.time)):
+            w.writerow([c[k] if isinstance(c[k], str) else f"{c[k]:.10g}" for c in cols])
+        return buf.getvalue()
     M = np.column_stack([res.time] + [res.columns[n] for n in names]) if names else res.time[:, None]
     np.savetxt(buf, M, delimiter=",", fmt="%.10g")
     return buf.getvalue()

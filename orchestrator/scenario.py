@@ -1291,8 +1291,6 @@ def validate(sc: Scenario, fmu_paths: dict, warnings=None) -> list:
         if var not in vs:
             outs = sorted(k for k, x in vs.items() if x.causality == "output")
             P.append(f"outputs.record: {inst} has no variable {var!r}; outputs: {', '.join(outs)}")
-        elif vs[var].type == "String":
-            P.append(f"outputs.record: {r} is a String; only Real, Integer, Enumeration and Boolean can be recorded")
     seat_p, seat_w = seat_loop_problems(sc)
     P += seat_p
     W += seat_w

@@ -411,13 +411,14 @@ def read_ssp(
     roles: dict | None = None,
     iso2631: dict | None = None,
     record: list | None = None,
+    coupling_iterations: int | None = None,
 ) -> Scenario:
     """The scenario of the SSP archive at ``path``, its FMUs unpacked into
     ``folder`` (which must stay while the scenario runs).
 
     ``step`` [s], ``stop`` [s], ``scheme``, ``record`` (``instance.variable``
-    strings) and ``iso2631`` (keys of a TOML scenario's ``[iso2631]``)
-    override the archive's settings; ``roles``: ``{instance: role}`` for
+    strings, any type), ``coupling_iterations`` and ``iso2631`` (keys of a
+    TOML scenario's ``[iso2631]``) override the archive's settings; ``roles``: ``{instance: role}`` for
     components whose role the FMU does not say; ``parameter_set``: the set
     a component with sets of several names applies.
 
@@ -517,6 +518,8 @@ def read_ssp(
         experiment["record_interval"] = step
     if scheme is not None:
         experiment["scheme"] = scheme
+    if coupling_iterations is not None:
+        experiment["coupling_iterations"] = coupling_iterations
     experiment.setdefault("record_interval", experiment["step"])
     if isinstance(experiment.get("order"), list) and sorted(experiment["order"]) != sorted(comps):
         experiment.pop("order")  # the annotation's order is of another set of components: the role order

@@ -128,10 +128,12 @@ def test_integer_boolean_string_links_and_records_use_their_own_calls(tmp_path, 
     assert not any("not allowed" in msg for log in res.messages.values() for _, msg in log)
 
 
-def test_a_string_record_is_refused_by_name(tmp_path, typed_so):
+def test_a_string_record_holds_the_texts(tmp_path, typed_so):
     p = _fmu(tmp_path, typed_so)
-    res = Master({"a": p}, [], stop=0.01, step=1e-3, record=["a.s_out"], echo=False).run()
-    assert not res.complete and "'a.s_out' is a String" in res.error
+    res = Master({"a": p}, [], stop=0.01, step=1e-3, record=["a.s_out", "a.n_out"], echo=False).run()
+    assert res.complete, res.error
+    assert list(res["a.s_out"]) == ["odd" if k % 2 else "even" for k in range(11)]
+    np.testing.assert_array_equal(res["a.n_out"], np.arange(11))
 
 
 def test_a_stop_time_between_steps_ends_on_it_with_a_shorter_last_step(tmp_path, typed_so):

@@ -344,3 +344,110 @@ def test_iterate_false_and_a_loop_free_scenario_take_one_pass_and_save_no_state(
     )
     code, _out, err = cli("validate", scenario(tmp_path, body).name, cwd=tmp_path)
     assert code == 1 and "connections[1].iterate = true" in err and "coupling_iterations > 1 (got 1)" in err
+
+
+# -- SSP archives of the probe -------------------------------------------------------------------------
+
+_SSD_NS = (
+    'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
+    'xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
+    'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"'
+)
+_SSC_TYPE = {"Real": "Real", "Integer": "Integer", "Boolean": "Boolean", "String": "String"}
+
+
+def ssp(folder, so, connections, parameters=None, stop=1.0, step=0.01, name="probes.ssp", **md) -> Path:
+    """An SSP 1.0 archive as another tool writes it (no ridecomfort
+    annotation): probe components ``a`` and ``b`` with every input and
+    output as a connector, ``connections`` ``[("a.y", "b.u"), ...]``, inline
+    parameter values ``{component: {name: value}}`` and OSP's base step."""
+    parameters = parameters or {}
+    connectors = "".join(
+        f'<ssd:Connector name="{n}" kind="{c}"><ssc:{_SSC_TYPE[t]}/></ssd:Connector>'
+        for n, t, _vr, c, *_ in _VARS
+        if c in ("input", "output")
+    )
+    comps = ""
+    for comp in ("a", "b"):
+        values = "".join(
+            f'<ssv:Parameter name="{k}"><ssv:Real value="{v!r}"/></ssv:Parameter>'
+            for k, v in parameters.get(comp, {}).items()
+        )
+        bindings = (
+            "<ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>"
+            f'<ssv:ParameterSet version="1.0" name="values"><ssv:Parameters>{values}</ssv:Parameters>'
+            "</ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>"
+            if values
+            else ""
+        )
+        comps += (
+            f'<ssd:Component name="{comp}" source="resources/probe.fmu">'
+            f"<ssd:Connectors>{connectors}</ssd:Connectors>{bindings}</ssd:Component>"
+        )
+    links = "".join(
+        f'<ssd:Connection startElement="{a.split(".")[0]}" startConnector="{a.split(".")[1]}" '
+        f'endElement="{b.split(".")[0]}" endConnector="{b.split(".")[1]}"/>'
+        for a, b in connections
+    )
+    ssd = (
+        f'<?xml version="1.0" encoding="UTF-8"?><ssd:SystemStructureDescription {_SSD_NS} version="1.0" '
+        f'name="probes"><ssd:System name="system"><ssd:Elements>{comps}</ssd:Elements>'
+        f"<ssd:Connections>{links}</ssd:Connections></ssd:System>"
+        f'<ssd:DefaultExperiment startTime="0" stopTime="{stop!r}"><ssd:Annotations>'
+        '<ssc:Annotation type="com.opensimulationplatform">'
+        f'<osp:SimulationInformation xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations">'
+        f'<osp:FixedStepAlgorithm baseStepSize="{step!r}"/></osp:SimulationInformation>'
+        "</ssc:Annotation></ssd:Annotations></ssd:DefaultExperiment></ssd:SystemStructureDescription>"
+    )
+    fmu = probe(folder, so, "probe_in_ssp.fmu", **md)
+    path = Path(folder) / name
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr("SystemStructure.ssd", ssd)
+        z.write(fmu, "resources/probe.fmu")
+    return path
+
+
+# -- 3: records of every type, String included --------------------------------------------------------
+
+
+def test_a_string_output_is_recorded_from_an_ssp(tmp_path, probe_so):
+    """Every output connector is recorded by default, the String one
+    included (a text column of results.csv); --record picks some; the stop
+    time 0.105 s at 10 ms ends with a 5 ms step (item 7 from an archive)."""
+    import csv
+
+    path = ssp(tmp_path, probe_so, [("a.wave", "b.u")], stop=0.105)
+    code, _out, err = cli("run", path.name, "--out", "out", "--quiet", cwd=tmp_path)
+    assert code == 0, err
+    with open(tmp_path / "out" / "results.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    t = np.array([float(r["time"]) for r in rows])
+    np.testing.assert_allclose(t, list(np.arange(11) * 0.01) + [0.105], rtol=0, atol=1e-12)
+    stair = [int(float(r["a.stair"])) for r in rows]
+    assert stair == [int(np.floor(x / 0.01 + 1e-9)) for x in t]
+    assert [r["a.label"] for r in rows] == ["odd" if k % 2 else "even" for k in stair]
+    assert [r["b.label"] for r in rows] == [r["a.label"] for r in rows]
+    code, _out, err = cli("run", path.name, "--out", "out2", "--quiet", "--record", "a.label,b.y", cwd=tmp_path)
+    assert code == 0, err
+    header = (tmp_path / "out2" / "results.csv").read_text().splitlines()[0]
+    assert header == "time,a.label,b.y"
+    code, _out, err = cli("run", path.name, "--out", "out3", "--quiet", "--record", "label", cwd=tmp_path)
+    assert code == 2 and "expected instance.variable" in err
+
+
+def test_an_iterated_loop_from_an_ssp_converges_to_its_closed_form(tmp_path, probe_so):
+    """An archive of another tool has no iterate flag: with
+    --coupling-iterations its loop's connections are iterated by default."""
+    pars = {"a": {"gain": 0.5, "offset": 1.0}, "b": {"gain": -0.4, "offset": 2.0}}
+    path = ssp(tmp_path, probe_so, [("a.y", "b.u"), ("b.y", "a.u")], pars, stop=0.1)
+    args = ("run", path.name, "--quiet", "--record", "a.y,b.y")
+    code, _out, err = cli(*args, "--out", "one", cwd=tmp_path)
+    assert code == 0, err
+    one = np.genfromtxt(tmp_path / "one" / "results.csv", delimiter=",", names=True)
+    assert abs(one["ay"][1] - 5 / 3) > 1e-2  # one pass per step lags the loop
+    code, _out, err = cli(*args, "--out", "it", "--coupling-iterations", "40", cwd=tmp_path)
+    assert code == 0, err
+    it = np.genfromtxt(tmp_path / "it" / "results.csv", delimiter=",", names=True)
+    # to the default coupling_tolerance, 1e-6 (relative change of the loop's values between passes)
+    np.testing.assert_allclose(it["ay"][1:], 5 / 3, rtol=1e-6)
+    np.testing.assert_allclose(it["by"][1:], 4 / 3, rtol=1e-6)

@@ -15,6 +15,8 @@ _OPTIONS = {
     "role": "roles",
     "segments": "iso2631",
     "discard_initial": "iso2631",
+    "record": "record",
+    "coupling_iterations": "coupling_iterations",
 }
 
 
@@ -60,6 +62,20 @@ def add_arguments(p):
     g.add_argument(
         "--discard-initial", type=float, default=None, metavar="SECONDS", help="ISO 2631-1: start-up not evaluated [s]"
     )
+    g.add_argument(
+        "--record",
+        default=None,
+        metavar="LIST",
+        help="the variables recorded, comma-separated instance.variable of any type (default: the archive's, else "
+        "every output connector)",
+    )
+    g.add_argument(
+        "--coupling-iterations",
+        type=int,
+        default=None,
+        metavar="N",
+        help="passes per step at most (default: the archive's, else 1); connections on a loop are iterated",
+    )
 
 
 def is_ssp(name) -> bool:
@@ -79,7 +95,13 @@ def options(args, path) -> dict:
                 "[iso2631] tables"
             )
         return {}
-    out = {k: getattr(args, k) for k in ("step", "stop", "scheme", "parameter_set") if getattr(args, k) is not None}
+    keys = ("step", "stop", "scheme", "parameter_set", "coupling_iterations")
+    out = {k: getattr(args, k) for k in keys if getattr(args, k) is not None}
+    if args.record is not None:
+        out["record"] = [r.strip() for r in args.record.split(",") if r.strip()]
+        bad = [r for r in out["record"] if "." not in r]
+        if bad or not out["record"]:
+            raise ValueError(f"--record {args.record!r}: expected instance.variable[,instance.variable...]")
     roles = {}
     for item in args.role:
         inst, sep, role = item.partition("=")
