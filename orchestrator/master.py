@@ -688,6 +688,9 @@ class Master:
         # rate with its elevation, the seat velocity and acceleration with its displacement): a channel's error
         # shows in its value, its derivatives' one order lower in h would set the step alone (class C road)
         pairs = io.link_pairs(values_only=True)
+        # records that change only at events (Integer, Enumeration, Boolean, String; a discrete Real) hold their
+        # value from the step's start at record times inside it: interpolated they would take values between
+        held = np.array([_held(instances, r) for r in self.record], dtype=bool)
         loop = io.iterated_pairs(self.scheme == "jacobi") if self.coupling_iterations > 1 else []
         ends = io.has_end_links()
         # scale of each coupling variable: the range it has covered so far (a static offset, the occupant's
@@ -794,7 +797,7 @@ class Master:
                 for gk in range(first, K1, R):  # record times inside the step: the parabola through its ends and
                     tr = t_of(gk)  # the point before (the line through its ends for the first step)
                     times[prog.k_rec] = tr
-                    data[prog.k_rec] = _inside(tr, t_before, row_before, t, row0, t1, row1)
+                    data[prog.k_rec] = _inside(tr, t_before, row_before, t, row0, t1, row1, held)
                     prog.k_rec += 1
                 if K1 % R == 0 or K1 >= K_stop:
                     times[prog.k_rec] = t1
@@ -908,20 +911,34 @@ def _refused_in_initialisation(instances, order, t0):
         raise first.failure("initialisation", "refused a value", t0, status=3)
 
 
-def _inside(tr, tb, rb, t0, r0, t1, r1):
+def _inside(tr, tb, rb, t0, r0, t1, r1, held=None):
     """Recorded values at ``tr`` inside the step ``[t0, t1]`` from those at
     its ends (``r0``, ``r1``) and at the point before, ``tb`` (``rb``; ``None``:
     none): the Lagrange parabola through the three points, else the line
     through the two ends. The parabola's error is third order in the step
     (the line's second: a 5 Hz sine recorded at 1 ms inside 4 ms steps loses
-    0.17 % of its r.m.s. to the line)."""
+    0.17 % of its r.m.s. to the line). Where ``held`` (a mask of the
+    columns) is true, the value at ``t0`` held (discrete records)."""
     if rb is None:
         w = (tr - t0) / (t1 - t0)
-        return (1.0 - w) * r0 + w * r1
-    lb = (tr - t0) * (tr - t1) / ((tb - t0) * (tb - t1))
-    l0 = (tr - tb) * (tr - t1) / ((t0 - tb) * (t0 - t1))
-    l1 = (tr - tb) * (tr - t0) / ((t1 - tb) * (t1 - t0))
-    return lb * rb + l0 * r0 + l1 * r1
+        out = (1.0 - w) * r0 + w * r1
+    else:
+        lb = (tr - t0) * (tr - t1) / ((tb - t0) * (tb - t1))
+        l0 = (tr - tb) * (tr - t1) / ((t0 - tb) * (t0 - t1))
+        l1 = (tr - tb) * (tr - t0) / ((t1 - tb) * (t1 - t0))
+        out = lb * rb + l0 * r0 + l1 * r1
+    if held is not None and held.any():
+        out = np.where(held, r0, out)
+    return out
+
+
+def _held(instances, record) -> bool:
+    """Whether a record changes only at events (held, not interpolated,
+    inside a step): an Integer, Enumeration, Boolean or String, or a Real of
+    variability other than continuous."""
+    iname, _, vname = record.partition(".")
+    v = instances[iname].variables[vname]
+    return v.type != "Real" or (v.variability or "continuous") != "continuous"
 
 
 def _nominal(inst, name) -> float:

@@ -451,3 +451,58 @@ def test_an_iterated_loop_from_an_ssp_converges_to_its_closed_form(tmp_path, pro
     # to the default coupling_tolerance, 1e-6 (relative change of the loop's values between passes)
     np.testing.assert_allclose(it["ay"][1:], 5 / 3, rtol=1e-6)
     np.testing.assert_allclose(it["by"][1:], 4 / 3, rtol=1e-6)
+
+
+# -- 4: typed records under adaptive steps -------------------------------------------------------------
+
+ADAPTIVE = """
+title = "adaptive probes"
+[experiment]
+stop = 2.0
+step = 0.001
+record_interval = 0.001
+step_control = "adaptive"
+tolerance = 0.01
+min_step = 0.0005
+max_step = 0.05
+[fmus.a]
+fmu = "a.fmu"
+parameters = {frequency = 0.5, stair_period = 0.0437}
+[fmus.b]
+fmu = "b.fmu"
+[[connections]]
+from = "a.wave"
+to = "b.u"
+[outputs]
+record = ["a.time_out", "a.wave", "a.stair", "a.odd", "a.label", "b.y"]
+"""
+
+
+def test_integer_boolean_and_string_records_hold_inside_adaptive_steps(tmp_path, probe_so):
+    """Record times inside a long step: the Integer stair counter, the
+    Boolean and the String hold their value from the step's start (integers,
+    never a value between two counts); a Real still follows its parabola
+    (the sine within its tolerance)."""
+    import csv
+
+    probe(tmp_path, probe_so, "a.fmu")
+    probe(tmp_path, probe_so, "b.fmu")
+    scenario(tmp_path, ADAPTIVE)
+    code, _out, err = cli("run", "s.toml", "--out", "out", "--quiet", cwd=tmp_path)
+    assert code == 0, err
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["max_step_s"] >= 0.008 and summary["steps"] < 1000  # long steps, record times inside them
+    with open(tmp_path / "out" / "results.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    t = np.array([float(r["time"]) for r in rows])
+    np.testing.assert_allclose(t, np.arange(2001) * 1e-3, rtol=0, atol=1e-12)
+    stair = np.array([float(r["a.stair"]) for r in rows])
+    assert np.array_equal(stair, np.round(stair))
+    # held from a step's start: never ahead of the count at the record time, at most one count behind
+    true = np.floor(t / 0.0437 + 1e-9)
+    assert np.all(stair <= true) and np.all(stair >= true - 1)
+    odd = np.array([float(r["a.odd"]) for r in rows])
+    np.testing.assert_array_equal(odd, stair % 2)
+    assert [r["a.label"] for r in rows] == ["odd" if k % 2 else "even" for k in stair.astype(int)]
+    wave = np.array([float(r["a.wave"]) for r in rows])
+    np.testing.assert_allclose(wave, np.sin(np.pi * t), rtol=0, atol=2e-3)
