@@ -748,6 +748,8 @@ class Master:
                         if before is not None:
                             for n, v in guess.items():
                                 v += (v - before[n]) * (hk / h_before)
+                    # a checkpoint from before t may still be restored: the FMUs must keep what that needs
+                    io.no_prior = ckpt is None or ckpt[2] >= t
                     try:
                         passes, converged, residual = self._iterate(
                             io, instances, ckpt[0] if ckpt else None, start, t, hk, t1, loop, prog, guess
@@ -846,6 +848,7 @@ class Master:
         if not since:
             return ckpt, since
         for tt, hh, tt1 in since:
+            io.no_prior = tt <= ck_t  # the checkpoint at ck_t stays restorable
             self._pass(io, tt, hh, prog=prog)
             io.read_point(tt1)
         prog.replayed += len(since)
@@ -1137,9 +1140,13 @@ class _FastIO:
         if name in self.stepped:
             self.touched.add(name)
 
+    #: fmi2DoStep's noSetFMUStatePriorToCurrentPoint: false while a state saved before the step's start may be
+    #: restored (a lazy checkpoint of the controlled loop)
+    no_prior = True
+
     def do_step(self, name, t, h):
         c, _g, _s, step = self.fn[name]
-        self._status(name, "fmi2DoStep", step(c, t, h, 1), t)
+        self._status(name, "fmi2DoStep", step(c, t, h, 1 if self.no_prior else 0), t)
         self.stepped.add(name)
 
     # -- for the controlled loop (not used by the fixed single pass) ------------------

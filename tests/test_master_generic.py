@@ -506,3 +506,24 @@ def test_integer_boolean_and_string_records_hold_inside_adaptive_steps(tmp_path,
     assert [r["a.label"] for r in rows] == ["odd" if k % 2 else "even" for k in stair.astype(int)]
     wave = np.array([float(r["a.wave"]) for r in rows])
     np.testing.assert_allclose(wave, np.sin(np.pi * t), rtol=0, atol=2e-3)
+
+
+# -- 6: noSetFMUStatePriorToCurrentPoint -----------------------------------------------------------------
+
+
+def test_no_restore_before_a_point_announced_with_no_set_fmu_state_prior(tmp_path, probe_so):
+    """Lazy checkpoints restore states older than the step being retried:
+    the steps after such a checkpoint must say noSetFMUStatePriorToCurrentPoint
+    = fmi2False. The probe refuses (fmi2Error) a restore to before a point
+    announced with fmi2True, so a complete run with replays shows it never
+    happened; the restores did happen (its own count)."""
+    probe(tmp_path, probe_so, "a.fmu")
+    probe(tmp_path, probe_so, "b.fmu")
+    body = ADAPTIVE.replace("frequency = 0.5", "frequency = 3.0").replace('"b.y"]', '"b.y", "a.restores"]')
+    scenario(tmp_path, body)
+    code, _out, err = cli("run", "s.toml", "--out", "out", "--quiet", cwd=tmp_path)
+    assert code == 0, err
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["replayed_steps"] > 0 and summary["rejected_steps"] > 0
+    restores = np.genfromtxt(tmp_path / "out" / "results.csv", delimiter=",", names=True)["arestores"]
+    assert restores[-1] >= summary["rejected_steps"]
