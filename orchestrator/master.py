@@ -520,12 +520,19 @@ class Master:
                     terminated, last = _after_discard(instances[exc.instance])
                     if terminated:  # the FMU asks to end the simulation: a clean, complete end
                         complete = True
-                        prog.stop_reason = (
-                            f"instance {exc.instance!r} asked to terminate (fmi2Discard, fmi2Terminated) in the "
-                            f"step from t = {exc.time:.6g} s"
-                            + (f" (its last successful time: {last:.6g} s)" if last is not None else "")
-                            + f"; the results end at t = {self._time_after(done, prog):.6g} s"
-                        )
+                        end = self._time_after(done, prog)
+                        if (
+                            not self.controlled
+                            and len(instances) == 1
+                            and io is not None
+                            and last is not None
+                            and last > end
+                        ):
+                            # one FMU, at its last successful time: that point is recorded, as FMPy does
+                            io.read_point(last)
+                            times[k_rec], data[k_rec] = last, io.record_row()
+                            k_rec, end = k_rec + 1, last
+                        prog.stop_reason = _stop_reason(exc, last, end)
                     else:
                         error = (
                             f"{exc}; fmi2Discard"
@@ -755,10 +762,32 @@ class Master:
                             io, instances, ckpt[0] if ckpt else None, start, t, hk, t1, loop, prog, guess
                         )
                     except CosimError as exc:
-                        if not (adaptive and exc.status == 2 and exc.call == "fmi2DoStep" and m_try > 1):
+                        if not (exc.status == 2 and exc.call == "fmi2DoStep"):
                             raise
-                        terminated, _last = _after_discard(instances[exc.instance])
-                        if terminated:
+                        terminated, last = _after_discard(instances[exc.instance])
+                        if terminated and last is not None and t < last < t1 and ckpt is not None and adaptive:
+                            # the FMU got as far as its last successful time: every FMU is taken there from the
+                            # saved state, that point recorded, and the run ends on it
+                            ckpt, since = self._roll_back(io, instances, ckpt, since, start, t, prog)
+                            io.no_prior = True
+                            try:
+                                self._iterate(io, instances, ckpt[0], start, t, last - t, last, loop, prog)
+                            except CosimError:
+                                raise exc from None  # it cannot get there again: the results end at t
+                            row1 = io.record_row()
+                            gk = (K // R + 1) * R
+                            while t_of(gk) < last * (1 - _WHOLE):
+                                times[prog.k_rec] = t_of(gk)
+                                data[prog.k_rec] = _inside(t_of(gk), t_before, row_before, t, row0, last, row1, held)
+                                prog.k_rec, gk = prog.k_rec + 1, gk + R
+                            times[prog.k_rec], data[prog.k_rec] = last, row1
+                            prog.k_rec += 1
+                            prog.done, prog.t = prog.done + 1, last
+                            prog.h_min = min(prog.h_min or math.inf, last - t)
+                            prog.h_max = max(prog.h_max or 0.0, last - t)
+                            prog.stop_reason = _stop_reason(exc, last, last)
+                            return
+                        if terminated or not (adaptive and m_try > 1):
                             raise
                         prog.events.append(
                             f"t = {t:.6g} s: instance {exc.instance!r} discarded a step of {t1 - t:.6g} s; "
@@ -977,6 +1006,18 @@ class _Progress:
 
 
 _COUNTED = ("fmi2DoStep", "fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate")
+
+
+def _stop_reason(exc, last, end) -> str:
+    """``stop_reason`` of a run that an FMU ended (``fmi2Discard`` with
+    ``fmi2Terminated``): who, in which step, its last successful time and
+    where the results end [s]."""
+    return (
+        f"instance {exc.instance!r} asked to terminate (fmi2Discard, fmi2Terminated) in the "
+        f"step from t = {exc.time:.6g} s"
+        + (f" (its last successful time: {last:.6g} s)" if last is not None else "")
+        + f"; the results end at t = {end:.6g} s"
+    )
 
 
 def _after_discard(inst):

@@ -527,3 +527,41 @@ def test_no_restore_before_a_point_announced_with_no_set_fmu_state_prior(tmp_pat
     assert summary["replayed_steps"] > 0 and summary["rejected_steps"] > 0
     restores = np.genfromtxt(tmp_path / "out" / "results.csv", delimiter=",", names=True)["arestores"]
     assert restores[-1] >= summary["rejected_steps"]
+
+
+# -- 9: a discard that ends the run ------------------------------------------------------------------------
+
+
+def test_a_terminating_discard_under_adaptive_steps_keeps_the_last_successful_point(tmp_path, probe_so):
+    """The probe gets as far as discard_at = 1.0413 s inside a long step and
+    asks to terminate: every FMU is taken there from the saved state, the
+    rows end at that time (the FMU's own clock says so), and stop_reason
+    says the same time."""
+    probe(tmp_path, probe_so, "a.fmu")
+    probe(tmp_path, probe_so, "b.fmu")
+    body = ADAPTIVE.replace("frequency = 0.5,", "frequency = 0.5, discard_at = 1.0413, discard_terminates = true,")
+    scenario(tmp_path, body.replace('"b.y"]', '"b.y", "b.time_out"]'))
+    code, _out, err = cli("run", "s.toml", "--out", "out", "--quiet", cwd=tmp_path)
+    assert code == 0, err
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["complete"] and "the results end at t = 1.0413 s" in summary["stop_reason"]
+    assert "its last successful time: 1.0413 s" in summary["stop_reason"]
+    data = np.genfromtxt(tmp_path / "out" / "results.csv", delimiter=",", names=True)
+    assert data["time"][-1] == pytest.approx(1.0413, abs=1e-12)
+    assert data["atime_out"][-1] == pytest.approx(1.0413, abs=1e-12) and data["btime_out"][-1] == data["atime_out"][-1]
+    np.testing.assert_allclose(data["time"][:-1], np.arange(1042) * 1e-3, rtol=0, atol=1e-12)
+
+
+def test_a_terminating_discard_at_a_fixed_step(tmp_path, probe_so):
+    """One FMU: its last successful point is recorded (as FMPy does). Two
+    FMUs at a fixed step: the results end at the last point both reached,
+    and stop_reason says that time, not the FMU's own."""
+    p = probe(tmp_path, probe_so)
+    pars = {"a": {"discard_at": 0.55, "discard_terminates": True}}
+    res = Master({"a": p}, [], stop=1.0, step=0.1, parameters=pars, record=["a.time_out"], echo=False).run()
+    assert res.complete and res.time[-1] == 0.55 and res["a.time_out"][-1] == 0.55
+    assert "the results end at t = 0.55 s" in res.stop_reason
+    links = [Link("a", "wave", "b", "u")]
+    res = Master({"a": p, "b": p}, links, stop=1.0, step=0.1, parameters=pars, record=["b.time_out"], echo=False).run()
+    assert res.complete and res.time[-1] == pytest.approx(0.5) and res["b.time_out"][-1] == pytest.approx(0.5)
+    assert "its last successful time: 0.55 s" in res.stop_reason and "the results end at t = 0.5 s" in res.stop_reason
