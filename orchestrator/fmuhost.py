@@ -36,7 +36,16 @@ from pathlib import Path
 
 from ._common import forget_unpacked_fmu
 
-__all__ = ["STATUS_LABELS", "CosimError", "FmuInstance", "Variable", "binary_problem", "read_variables", "status_label"]
+__all__ = [
+    "STATUS_LABELS",
+    "CosimError",
+    "FmuInstance",
+    "Variable",
+    "binary_problem",
+    "read_variables",
+    "reading_warnings",
+    "status_label",
+]
 
 #: FMI 2.0 status codes 0..5 by name
 STATUS_LABELS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
@@ -69,7 +78,9 @@ class Variable:
 
 def read_variables(path):
     """``(model_description, {name: Variable})`` of an FMU (a file or an
-    unpacked folder); a Real's unit is its own or its declared type's.
+    unpacked folder); a Real's unit is its own or its declared type's. A
+    model description that FMPy's strict reading refuses is read leniently,
+    the problems kept for :func:`reading_warnings`.
 
     Read once per file version in a process (a run reads each FMU's model
     description to validate, to link and to host it): cached by the path of
@@ -93,8 +104,24 @@ def _read_variables_cached(_file: str, path: str, _stamp: tuple):
 
 def _read_variables(path: str):
     from fmpy import read_model_description
+    from fmpy.model_description import ValidationError
 
-    md = read_model_description(str(path))
+    try:
+        md = read_model_description(str(path))
+        problems = []
+    except ValidationError as exc:
+        # FMPy's strict reading (the FMI 2.0 schema and its own checks) refuses model descriptions that other
+        # masters run (a Simulink FMU's extra attributes); read it leniently and keep the problems as warnings
+        problems = [str(p) for p in getattr(exc, "problems", None) or [exc]]
+        try:
+            md = read_model_description(str(path), validate=False)
+        except Exception as again:  # noqa: BLE001 - unreadable even so: refused, naming why
+            raise CosimError(
+                f"{path}: its modelDescription.xml cannot be read ({again}; strictly: {'; '.join(problems)}); "
+                "export the FMU again with a valid model description"
+            ) from None
+    if problems:  # (FMPy's ModelDescription takes no new attribute; held with it, so its id stays its own)
+        _READING_PROBLEMS[id(md)] = (md, problems)
     if md.fmiVersion != "2.0":
         raise CosimError(
             f"{path} is an FMI {md.fmiVersion} FMU; this host runs FMI 2.0 co-simulation FMUs only "
@@ -107,6 +134,19 @@ def _read_variables(path: str):
             unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
         variables[v.name] = Variable(v.name, v.valueReference, v.type, v.causality, v.variability, unit, v.start)
     return md, variables
+
+
+def reading_warnings(md) -> list:
+    """What the strict reading of a model description found and the lenient
+    reading let pass (:func:`read_variables`), one message each."""
+    return [
+        f"modelDescription.xml does not pass FMPy's strict reading (read leniently, as libcosim and Ecos do): {p}"
+        for p in _READING_PROBLEMS.get(id(md), (None, []))[1]
+    ]
+
+
+#: id(model description) -> (it, the problems its strict reading found), for the few that have any
+_READING_PROBLEMS: dict = {}
 
 
 def binary_problem(path, md, label=None) -> str | None:

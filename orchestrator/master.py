@@ -55,7 +55,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .fmuhost import CosimError, FmuInstance, Variable, binary_problem, read_variables, status_label
+from .fmuhost import (
+    CosimError,
+    FmuInstance,
+    Variable,
+    binary_problem,
+    read_variables,
+    reading_warnings,
+    status_label,
+)
 from .limits import run_size_problems
 
 __all__ = ["SCHEMES", "CosimError", "FmuInstance", "Link", "Master", "Result", "Variable", "read_variables"]
@@ -374,6 +382,7 @@ class Master:
                     inst = FmuInstance(path, name, echo=self.echo, instantiate=False, unzipdir=self.unzipdirs.get(name))
                     stack.callback(inst.close)
                     instances[name] = inst
+                    prog.events += [f"warning: instance {name!r}: {w}" for w in reading_warnings(inst.md)]
                     info[name] = {
                         "path": str(path),
                         "model": inst.md.modelName,

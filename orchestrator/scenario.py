@@ -1199,7 +1199,7 @@ def validate(sc: Scenario, fmu_paths: dict, warnings=None) -> list:
     road, vehicle and occupant from the same values, reading profile and
     parameter-set files) and the road's resolution by the communication step.
     Plausibility warnings go to ``warnings`` (a list) when given."""
-    from .fmuhost import binary_problem, read_variables
+    from .fmuhost import binary_problem, read_variables, reading_warnings
     from .master import Master, shortened_step_problem, split_steps
 
     P = []
@@ -1212,6 +1212,7 @@ def validate(sc: Scenario, fmu_paths: dict, warnings=None) -> list:
             P.append(f"fmus.{name}: cannot read {path}: {exc}")
             continue
         variables[name] = vs
+        W += [f"fmus.{name} ({Path(path).name}): {w}" for w in reading_warnings(md)]
         missing = binary_problem(path, md)
         if missing:
             P.append(f"fmus.{name}: {missing}")

@@ -45,8 +45,9 @@ _VARS = [  # name, type, vr, causality, variability, start
 ]
 
 
-def model_description(units=None, state=True, variable_step=True, platform_binary=True):
-    """The probe's modelDescription.xml; ``units``: {variable: unit}."""
+def model_description(units=None, state=True, variable_step=True, extra=""):
+    """The probe's modelDescription.xml; ``units``: {variable: unit};
+    ``extra``: attributes added to the first variable (outside the schema)."""
     units = units or {}
     rows = []
     for name, typ, vr, caus, var, start in _VARS:
@@ -55,7 +56,8 @@ def model_description(units=None, state=True, variable_step=True, platform_binar
             attr += f' unit="{units[name]}"'
         init = ' initial="exact"' if caus == "parameter" else ""
         rows.append(
-            f'<ScalarVariable name="{name}" valueReference="{vr}" causality="{caus}" variability="{var}"{init}>'
+            f'<ScalarVariable name="{name}" valueReference="{vr}" causality="{caus}" variability="{var}"{init}'
+            f"{extra if vr == 0 and typ == 'Real' else ''}>"
             f"<{typ}{attr}/></ScalarVariable>"
         )
     outputs = "".join(f'<Unknown index="{i + 1}"/>' for i, v in enumerate(_VARS) if v[3] == "output")
@@ -565,3 +567,35 @@ def test_a_terminating_discard_at_a_fixed_step(tmp_path, probe_so):
     res = Master({"a": p, "b": p}, links, stop=1.0, step=0.1, parameters=pars, record=["b.time_out"], echo=False).run()
     assert res.complete and res.time[-1] == pytest.approx(0.5) and res["b.time_out"][-1] == pytest.approx(0.5)
     assert "its last successful time: 0.55 s" in res.stop_reason and "the results end at t = 0.5 s" in res.stop_reason
+
+
+# -- 11: a model description outside the schema -------------------------------------------------------------
+
+
+def test_a_model_description_outside_the_schema_runs_with_a_warning(tmp_path, probe_so):
+    """A vendor attribute on a variable (as a Simulink export has) fails
+    FMPy's strict reading: read leniently, the problem a warning of
+    validate and of the run, which runs."""
+    probe(tmp_path, probe_so, "a.fmu", extra=' simulinkPort="3"')
+    probe(tmp_path, probe_so, "b.fmu")
+    scenario(tmp_path, TWO_PROBES)
+    code, _out, err = cli("validate", "s.toml", cwd=tmp_path)
+    assert code == 0, err
+    assert "warning: fmus.a (a.fmu): modelDescription.xml does not pass FMPy's strict reading" in err
+    assert "attribute 'simulinkPort'" in err
+    res = Master({"a": tmp_path / "a.fmu"}, [], stop=0.1, step=0.01, record=["a.wave"], echo=False).run()
+    assert res.complete and any("simulinkPort" in e for e in res.events)
+
+
+def test_a_model_description_unreadable_even_leniently_is_refused_naming_why(tmp_path, probe_so):
+    path = tmp_path / "bad.fmu"
+    xml = model_description(extra=' simulinkPort="3"').replace("<Real/>", '<Real declaredType="Missing"/>', 1)
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr("modelDescription.xml", xml)
+        z.write(probe_so, "binaries/linux64/probe.so")
+    scenario(tmp_path, TWO_PROBES.replace('"a.fmu"', '"bad.fmu"'))
+    probe(tmp_path, probe_so, "b.fmu")
+    code, _out, err = cli("validate", "s.toml", cwd=tmp_path)
+    assert code == 1 and "Traceback" not in err
+    assert "its modelDescription.xml cannot be read" in err and 'declaredType="Missing"' in err
+    assert "export the FMU again" in err
