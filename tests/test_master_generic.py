@@ -599,3 +599,19 @@ def test_a_model_description_unreadable_even_leniently_is_refused_naming_why(tmp
     assert code == 1 and "Traceback" not in err
     assert "its modelDescription.xml cannot be read" in err and 'declaredType="Missing"' in err
     assert "export the FMU again" in err
+
+
+def test_iterate_flags_travel_through_an_ssp_export(tmp_path, probe_so):
+    """Our export's settings annotation carries each connection's iterate
+    flag, explicit or defaulted, and the archive reads back with the same."""
+    from orchestrator import scenario as scn
+    from orchestrator.ssp import export_ssp
+    from orchestrator.ssp_import import read_ssp
+
+    probe(tmp_path, probe_so, "a.fmu")
+    probe(tmp_path, probe_so, "b.fmu")
+    sc = scn.load(scenario(tmp_path, LOOP.replace('to = "a.u"\n', 'to = "a.u"\niterate = false\n')))
+    assert sc.connections == [("a.y", "b.u", "start", True), ("b.y", "a.u", "start", False)]
+    path = export_ssp(sc, {n: e.fmu for n, e in sc.fmus.items()}, tmp_path / "loop.ssp")
+    back = read_ssp(path, tmp_path / "unpacked")
+    assert back.connections == sc.connections and back.coupling_iterations == 40
