@@ -185,9 +185,10 @@ def evaluate_iso(sc: Scenario, res: Result, occupant: str | None = None) -> dict
     veh = sc.role("vehicle")
     named = iso.get("signals") or {}
     if not (occ or veh or named):
+        by_fmu = " (the evaluator FMUs' results: summary.json evaluators)" if sc.role("evaluator") else ""
         raise NothingToEvaluate(
             "nothing to evaluate: no occupant or vehicle, and [iso2631] names no signals (signals = "
-            '{"instance.variable" = "z"} evaluates a recorded acceleration [m/s2] on that axis)'
+            '{"instance.variable" = "z"} evaluates a recorded acceleration [m/s2] on that axis)' + by_fmu
         )
     if len(t) < 3:
         raise EvaluationError(f"too few samples to evaluate ({len(t)}; at least 3)")
