@@ -39,9 +39,9 @@ Step control and iterative coupling (``step_control = "adaptive"``,
 :meth:`Master.run` is untouched by them.
 
 Types: Real links and records go through ``fmi2GetReal``/``fmi2SetReal``
-(:class:`_FastIO`); Integer, Enumeration, Boolean and String links, and
-Integer, Enumeration and Boolean records, through each type's own calls
-(:class:`_TypedIO`): FMI 2.0 value references are unique per type only.
+(:class:`_FastIO`); Integer, Enumeration, Boolean and String links and
+records through each type's own calls (:class:`_TypedIO`): FMI 2.0 value
+references are unique per type only. A String record's column holds text.
 """
 
 from __future__ import annotations
@@ -55,7 +55,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .fmuhost import CosimError, FmuInstance, Variable, constant_problem, read_variables, status_label
+from .fmuhost import (
+    CosimError,
+    FmuInstance,
+    Variable,
+    binary_problem,
+    constant_problem,
+    read_variables,
+    reading_warnings,
+    status_label,
+)
 from .limits import run_size_problems
 
 __all__ = ["SCHEMES", "CosimError", "FmuInstance", "Link", "Master", "Result", "Variable", "read_variables"]
@@ -64,7 +73,31 @@ SCHEMES = ("gauss-seidel", "jacobi")
 STEP_CONTROLS = ("fixed", "adaptive")
 #: FMI 2.0 status kinds (fmi2StatusKind)
 _LAST_SUCCESSFUL_TIME, _TERMINATED = 2, 3
-_WHOLE = 1e-9  # relative slack for "a whole number of steps"
+_WHOLE = 1e-9  # relative slack for "a whole number of steps" (the one tolerance: scenarios, archives, master)
+
+
+def split_steps(start: float, stop: float, step: float) -> tuple:
+    """``(n_steps, last_step)``: the communication steps from ``start`` to
+    ``stop`` [s] of ``step`` [s], the last one shortened to land on ``stop``
+    where ``(stop - start) / step`` is not a whole number (within a relative
+    ``1e-9``): ``last_step`` its length [s], else ``None``."""
+    span = (stop - start) / step
+    whole = round(span)
+    if abs(span - whole) <= _WHOLE * max(1.0, span):
+        return int(whole), None
+    n = int(math.floor(span)) + 1
+    return n, stop - (start + (n - 1) * step)
+
+
+def shortened_step_problem(name, file, start, stop, step) -> str:
+    """Why an FMU that cannot vary its step (``canHandleVariableCommunicationStepSize``
+    false) cannot run an experiment whose last step is shortened."""
+    return (
+        f"instance {name!r} ({file}) cannot take a shorter last step "
+        "(canHandleVariableCommunicationStepSize is false) and (stop - start) / step = "
+        f"{(stop - start) / step:.9g} is not a whole number of steps: choose a stop "
+        f"time of start + a whole number of steps of {step:g} s"
+    )
 
 
 @dataclass(frozen=True)
@@ -135,7 +168,7 @@ class Master:
     ----------
     fmus : dict name -> path
     parameters : dict name -> {variable: value}
-        Set after instantiation, before initialisation.
+        Set after ``fmi2SetupExperiment``, before initialisation.
     links : list of Link
     start, stop, step : float
         Start time, stop time and communication step [s].
@@ -216,14 +249,9 @@ class Master:
         self.abort_after = abort_after  # testing aid: raise KeyboardInterrupt after n steps
         self.native_loop = native_loop  # None: the C loop when every FMU is standalone; False: never; True: always
         self.unzipdirs = dict(unzipdirs or {})  # instance -> an unpacked copy of its FMU to use (kept)
-        span = (self.stop - self.start) / self.step
-        whole = round(span)
-        if abs(span - whole) <= _WHOLE * max(1.0, span):
-            self.n_steps, self.last_step = int(whole), None
-        else:  # the last step is shortened to land on the stop time (if every FMU can take it: see run)
-            self.n_steps = int(math.floor(span)) + 1
-            self.last_step = self.stop - (self.start + (self.n_steps - 1) * self.step)
-        if self.n_steps < 1 or whole < 1 and self.last_step is None:
+        # the last step is shortened to land on the stop time where needed (if every FMU can take it: see run)
+        self.n_steps, self.last_step = split_steps(self.start, self.stop, self.step)
+        if self.n_steps < 1:
             raise ValueError("the experiment is shorter than one communication step")
         self._set_control(
             step_control, tolerance, min_step, max_step, coupling_iterations, coupling_tolerance, coupling_relaxation
@@ -276,9 +304,12 @@ class Master:
     # -- checks ---------------------------------------------------------------
 
     @staticmethod
-    def check_links(instances, links):
+    def check_links(instances, links, warnings=None):
         """Every problem with the links, as messages (both ends exist,
-        causality, type, units)."""
+        causality, type). Units are not checked as a problem: a link from a
+        variable with a unit to one without is accepted (as FMPy, libcosim
+        and Ecos do); one between two different units goes to ``warnings``
+        (a list), since the value is passed on unconverted."""
         problems = []
         seen_inputs = {}
         for ln in links:
@@ -306,8 +337,11 @@ class Master:
                 )
             if va.type != vb.type:
                 problems.append(f"connection {ln}: type {va.type} -> {vb.type} differ")
-            if (va.unit or "") != (vb.unit or ""):
-                problems.append(f"connection {ln}: unit {va.unit or '(none)'} -> {vb.unit or '(none)'} differ")
+            if va.unit and vb.unit and va.unit != vb.unit and warnings is not None:
+                warnings.append(
+                    f"connection {ln}: units {va.unit} -> {vb.unit} differ; the value is passed on unconverted "
+                    "(a unit on one side only is taken as the same quantity)"
+                )
             key = (ln.dst, ln.dst_var)
             if key in seen_inputs:
                 problems.append(f"connection {ln}: input {ln.dst}.{ln.dst_var} is already driven by {seen_inputs[key]}")
@@ -331,6 +365,7 @@ class Master:
         instances = {}
         units = {}
         info = {}
+        io = None
         bar = None
         interrupted = False
         loop = "python"  # which implementation ran the fixed single-pass loop
@@ -348,6 +383,7 @@ class Master:
                     inst = FmuInstance(path, name, echo=self.echo, instantiate=False, unzipdir=self.unzipdirs.get(name))
                     stack.callback(inst.close)
                     instances[name] = inst
+                    prog.events += [f"warning: instance {name!r}: {w}" for w in reading_warnings(inst.md)]
                     info[name] = {
                         "path": str(path),
                         "model": inst.md.modelName,
@@ -355,16 +391,13 @@ class Master:
                         "guid": inst.md.guid,
                         "generation_tool": inst.md.generationTool,
                     }
-                problems = self.check_links(instances, self.links)
+                link_warnings = []
+                problems = self.check_links(instances, self.links, link_warnings)
+                prog.events += [f"warning: {w}" for w in link_warnings]
                 for full in rec_names:
                     iname, _, vname = full.partition(".")
                     if iname not in instances or vname not in instances[iname].variables:
                         problems.append(f"record: unknown variable {full!r}")
-                    elif instances[iname].variables[vname].type == "String":
-                        problems.append(
-                            f"record: {full!r} is a String; only Real, Integer, Enumeration and Boolean "
-                            "variables can be recorded (results are numbers)"
-                        )
                     else:
                         units[full] = instances[iname].variables[vname].unit or ""
                 for iname, pars in self.parameters.items():
@@ -387,14 +420,16 @@ class Master:
                 if problems:
                     raise CosimError("cannot set up the co-simulation:\n  " + "\n  ".join(problems))
 
-                # instantiate, parameters, initialisation
+                # FMI 2.0's set-up sequence, as FMPy, libcosim and Ecos call it: instantiate, set up the
+                # experiment, then the start values and parameters (an FMU may reset its variables in
+                # fmi2SetupExperiment, as 20-sim's do), then initialisation
                 for name in self.order:
                     inst = instances[name]
                     inst.instantiate()
+                    inst.call("setupExperiment", inst.slave.setupExperiment, startTime=t0, stopTime=self.stop, time=t0)
                     for pname, value in self.parameters.get(name, {}).items():
                         if not inst.variables[pname].constant:
                             inst.set_value(pname, value, time=t0)
-                    inst.call("setupExperiment", inst.slave.setupExperiment, startTime=t0, stopTime=self.stop, time=t0)
                     inst.call("enterInitializationMode", inst.slave.enterInitializationMode, time=t0)
                     inst.initialized = True
                 _refused_in_initialisation(instances, self.order, t0)
@@ -500,12 +535,19 @@ class Master:
                     terminated, last = _after_discard(instances[exc.instance])
                     if terminated:  # the FMU asks to end the simulation: a clean, complete end
                         complete = True
-                        prog.stop_reason = (
-                            f"instance {exc.instance!r} asked to terminate (fmi2Discard, fmi2Terminated) in the "
-                            f"step from t = {exc.time:.6g} s"
-                            + (f" (its last successful time: {last:.6g} s)" if last is not None else "")
-                            + f"; the results end at t = {self._time_after(done, prog):.6g} s"
-                        )
+                        end = self._time_after(done, prog)
+                        if (
+                            not self.controlled
+                            and len(instances) == 1
+                            and io is not None
+                            and last is not None
+                            and last > end
+                        ):
+                            # one FMU, at its last successful time: that point is recorded, as FMPy does
+                            io.read_point(last)
+                            times[k_rec], data[k_rec] = last, io.record_row()
+                            k_rec, end = k_rec + 1, last
+                        prog.stop_reason = _stop_reason(exc, last, end)
                     else:
                         error = (
                             f"{exc}; fmi2Discard"
@@ -520,6 +562,8 @@ class Master:
                 error = f"co-simulation failed at t = {self._time_after(done, prog):.6g} s: {type(exc).__name__}: {exc}"
         messages = {name: inst.labelled_log() for name, inst in instances.items()}
         cols = {nm: data[:k_rec, i].copy() for i, nm in enumerate(rec_names)}
+        for nm, table in getattr(io, "strings", {}).items():  # String records: recorded as indices into their texts
+            cols[nm] = np.array(["" if math.isnan(x) else table[int(x)] for x in cols[nm]], dtype=object)
         if not self.controlled and done:
             used = ([h] if done > (self.last_step is not None and done == n) else []) + (
                 [self.last_step] if self.last_step is not None and done == n else []
@@ -576,22 +620,20 @@ class Master:
         and restoring state for rollback and iteration (``canGetAndSetFMUstate``)."""
         P = []
         for name, inst in instances.items():
+            missing = binary_problem(inst.unzipdir, inst.md, inst.path.name)
+            if missing:
+                P.append(f"instance {name!r}: {missing}")
             cs = inst.md.coSimulation
             variable = bool(cs.canHandleVariableCommunicationStepSize)
             if self.last_step is not None and not variable and self.step_control == "fixed":
-                P.append(
-                    f"instance {name!r} ({inst.path.name}) cannot take a shorter last step "
-                    "(canHandleVariableCommunicationStepSize is false) and (stop - start) / step = "
-                    f"{(self.stop - self.start) / self.step:.9g} is not a whole number of steps: choose a stop "
-                    f"time of start + a whole number of steps of {self.step:g} s"
-                )
+                P.append(shortened_step_problem(name, inst.path.name, self.start, self.stop, self.step))
             if self.step_control == "adaptive" and not variable:
                 P.append(
                     f"step_control = 'adaptive' needs variable communication steps, but instance {name!r} "
                     f"({inst.path.name}) declares canHandleVariableCommunicationStepSize = false; use "
                     "step_control = 'fixed'"
                 )
-            if self.controlled and not cs.canGetAndSetFMUstate:
+            if (self.step_control == "adaptive" or self._iterated) and not cs.canGetAndSetFMUstate:
                 what = "step_control = 'adaptive'" if self.step_control == "adaptive" else "coupling_iterations > 1"
                 P.append(
                     f"{what} repeats steps from a saved FMU state, but instance {name!r} ({inst.path.name}) "
@@ -601,11 +643,17 @@ class Master:
         ends = [str(ln) for ln in self.links if ln.end_of_step]
         if ends and self.coupling_iterations < 2:
             P.append(
-                f"links read at the end of the step (input_timing = 'end'): {', '.join(ends[:3])}"
+                f"links read at the end of the step (iterate = true, or input_timing = 'end'): {', '.join(ends[:3])}"
                 f"{' ...' if len(ends) > 3 else ''}; they need coupling_iterations > 1 (the step is repeated "
-                "until the end values agree); or set input_timing = 'start' on their FMUs"
+                "until the end values agree); or set iterate = false, input_timing = 'start' on their FMUs"
             )
         return P
+
+    @property
+    def _iterated(self) -> bool:
+        """Whether iterative coupling has a link to iterate (``Link.iterate``
+        or ``Link.end_of_step``); without one every step is one pass."""
+        return self.coupling_iterations > 1 and any(ln.iterate or ln.end_of_step for ln in self.links)
 
     # -- one coupling pass and the controlled loop ---------------------------------------
 
@@ -662,6 +710,9 @@ class Master:
         # rate with its elevation, the seat velocity and acceleration with its displacement): a channel's error
         # shows in its value, its derivatives' one order lower in h would set the step alone (class C road)
         pairs = io.link_pairs(values_only=True)
+        # records that change only at events (Integer, Enumeration, Boolean, String; a discrete Real) hold their
+        # value from the step's start at record times inside it: interpolated they would take values between
+        held = np.array([_held(instances, r) for r in self.record], dtype=bool)
         loop = io.iterated_pairs(self.scheme == "jacobi") if self.coupling_iterations > 1 else []
         ends = io.has_end_links()
         # scale of each coupling variable: the range it has covered so far (a static offset, the occupant's
@@ -680,6 +731,13 @@ class Master:
         # on); a rejected step without one goes back to the last checkpoint and replays the steps since with
         # the same sizes, which reproduces them exactly (docs/orchestrator.md, "Adaptive communication step")
         lazy = adaptive and self.coupling_iterations == 1
+        # without adaptive steps and nothing to iterate no step is ever repeated: no state is saved
+        states = adaptive or bool(loop)
+        if self.coupling_iterations > 1 and not loop:
+            prog.events.append(
+                f"coupling_iterations = {self.coupling_iterations}, but no link is iterated (none marked iterate, "
+                "none on a loop read at the end of the step): one pass per step"
+            )
         ckpt = None  # (FMU states, the master's values, time) of the last checkpoint
         since = []  # the steps accepted since it: (t, h, t1)
         err, m_last = 0.0, 0
@@ -692,7 +750,7 @@ class Master:
                     m_try = g - K
                 t = t_of(K)
                 start = {n: v.copy() for n, v in io.start_values.items()}
-                if (
+                if states and (
                     not (lazy and self.lazy_checkpoints)
                     or ckpt is None
                     or m_try > m_last
@@ -712,15 +770,39 @@ class Master:
                         if before is not None:
                             for n, v in guess.items():
                                 v += (v - before[n]) * (hk / h_before)
+                    # a checkpoint from before t may still be restored: the FMUs must keep what that needs
+                    io.no_prior = ckpt is None or ckpt[2] >= t
                     try:
                         passes, converged, residual = self._iterate(
-                            io, instances, ckpt[0], start, t, hk, t1, loop, prog, guess
+                            io, instances, ckpt[0] if ckpt else None, start, t, hk, t1, loop, prog, guess
                         )
                     except CosimError as exc:
-                        if not (adaptive and exc.status == 2 and exc.call == "fmi2DoStep" and m_try > 1):
+                        if not (exc.status == 2 and exc.call == "fmi2DoStep"):
                             raise
-                        terminated, _last = _after_discard(instances[exc.instance])
-                        if terminated:
+                        terminated, last = _after_discard(instances[exc.instance])
+                        if terminated and last is not None and t < last < t1 and ckpt is not None and adaptive:
+                            # the FMU got as far as its last successful time: every FMU is taken there from the
+                            # saved state, that point recorded, and the run ends on it
+                            ckpt, since = self._roll_back(io, instances, ckpt, since, start, t, prog)
+                            io.no_prior = True
+                            try:
+                                self._iterate(io, instances, ckpt[0], start, t, last - t, last, loop, prog)
+                            except CosimError:
+                                raise exc from None  # it cannot get there again: the results end at t
+                            row1 = io.record_row()
+                            gk = (K // R + 1) * R
+                            while t_of(gk) < last * (1 - _WHOLE):
+                                times[prog.k_rec] = t_of(gk)
+                                data[prog.k_rec] = _inside(t_of(gk), t_before, row_before, t, row0, last, row1, held)
+                                prog.k_rec, gk = prog.k_rec + 1, gk + R
+                            times[prog.k_rec], data[prog.k_rec] = last, row1
+                            prog.k_rec += 1
+                            prog.done, prog.t = prog.done + 1, last
+                            prog.h_min = min(prog.h_min or math.inf, last - t)
+                            prog.h_max = max(prog.h_max or 0.0, last - t)
+                            prog.stop_reason = _stop_reason(exc, last, last)
+                            return
+                        if terminated or not (adaptive and m_try > 1):
                             raise
                         prog.events.append(
                             f"t = {t:.6g} s: instance {exc.instance!r} discarded a step of {t1 - t:.6g} s; "
@@ -761,7 +843,7 @@ class Master:
                 for gk in range(first, K1, R):  # record times inside the step: the parabola through its ends and
                     tr = t_of(gk)  # the point before (the line through its ends for the first step)
                     times[prog.k_rec] = tr
-                    data[prog.k_rec] = _inside(tr, t_before, row_before, t, row0, t1, row1)
+                    data[prog.k_rec] = _inside(tr, t_before, row_before, t, row0, t1, row1, held)
                     prog.k_rec += 1
                 if K1 % R == 0 or K1 >= K_stop:
                     times[prog.k_rec] = t1
@@ -810,6 +892,7 @@ class Master:
         if not since:
             return ckpt, since
         for tt, hh, tt1 in since:
+            io.no_prior = tt <= ck_t  # the checkpoint at ck_t stays restorable
             self._pass(io, tt, hh, prog=prog)
             io.read_point(tt1)
         prog.replayed += len(since)
@@ -875,20 +958,34 @@ def _refused_in_initialisation(instances, order, t0):
         raise first.failure("initialisation", "refused a value", t0, status=3)
 
 
-def _inside(tr, tb, rb, t0, r0, t1, r1):
+def _inside(tr, tb, rb, t0, r0, t1, r1, held=None):
     """Recorded values at ``tr`` inside the step ``[t0, t1]`` from those at
     its ends (``r0``, ``r1``) and at the point before, ``tb`` (``rb``; ``None``:
     none): the Lagrange parabola through the three points, else the line
     through the two ends. The parabola's error is third order in the step
     (the line's second: a 5 Hz sine recorded at 1 ms inside 4 ms steps loses
-    0.17 % of its r.m.s. to the line)."""
+    0.17 % of its r.m.s. to the line). Where ``held`` (a mask of the
+    columns) is true, the value at ``t0`` held (discrete records)."""
     if rb is None:
         w = (tr - t0) / (t1 - t0)
-        return (1.0 - w) * r0 + w * r1
-    lb = (tr - t0) * (tr - t1) / ((tb - t0) * (tb - t1))
-    l0 = (tr - tb) * (tr - t1) / ((t0 - tb) * (t0 - t1))
-    l1 = (tr - tb) * (tr - t0) / ((t1 - tb) * (t1 - t0))
-    return lb * rb + l0 * r0 + l1 * r1
+        out = (1.0 - w) * r0 + w * r1
+    else:
+        lb = (tr - t0) * (tr - t1) / ((tb - t0) * (tb - t1))
+        l0 = (tr - tb) * (tr - t1) / ((t0 - tb) * (t0 - t1))
+        l1 = (tr - tb) * (tr - t0) / ((t1 - tb) * (t1 - t0))
+        out = lb * rb + l0 * r0 + l1 * r1
+    if held is not None and held.any():
+        out = np.where(held, r0, out)
+    return out
+
+
+def _held(instances, record) -> bool:
+    """Whether a record changes only at events (held, not interpolated,
+    inside a step): an Integer, Enumeration, Boolean or String, or a Real of
+    variability other than continuous."""
+    iname, _, vname = record.partition(".")
+    v = instances[iname].variables[vname]
+    return v.type != "Real" or (v.variability or "continuous") != "continuous"
 
 
 def _nominal(inst, name) -> float:
@@ -924,6 +1021,18 @@ class _Progress:
 
 
 _COUNTED = ("fmi2DoStep", "fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate")
+
+
+def _stop_reason(exc, last, end) -> str:
+    """``stop_reason`` of a run that an FMU ended (``fmi2Discard`` with
+    ``fmi2Terminated``): who, in which step, its last successful time and
+    where the results end [s]."""
+    return (
+        f"instance {exc.instance!r} asked to terminate (fmi2Discard, fmi2Terminated) in the "
+        f"step from t = {exc.time:.6g} s"
+        + (f" (its last successful time: {last:.6g} s)" if last is not None else "")
+        + f"; the results end at t = {end:.6g} s"
+    )
 
 
 def _after_discard(inst):
@@ -1087,9 +1196,13 @@ class _FastIO:
         if name in self.stepped:
             self.touched.add(name)
 
+    #: fmi2DoStep's noSetFMUStatePriorToCurrentPoint: false while a state saved before the step's start may be
+    #: restored (a lazy checkpoint of the controlled loop)
+    no_prior = True
+
     def do_step(self, name, t, h):
         c, _g, _s, step = self.fn[name]
-        self._status(name, "fmi2DoStep", step(c, t, h, 1), t)
+        self._status(name, "fmi2DoStep", step(c, t, h, 1 if self.no_prior else 0), t)
         self.stepped.add(name)
 
     # -- for the controlled loop (not used by the fixed single pass) ------------------
@@ -1192,8 +1305,10 @@ class _TypedIO(_FastIO):
     value references are unique per type only, so an Integer must never be
     read as the Real of the same number. Typed link values follow the same
     timing as Real ones (start of step, or live under Gauss-Seidel); typed
-    records are numbers (Boolean: 0 or 1). Used only when a link or record
-    is not a Real; the all-Real path stays :class:`_FastIO`."""
+    records are numbers (Boolean: 0 or 1), a String record the index of its
+    text in :attr:`strings` (``{"instance.variable": [texts]}``, each text
+    once), turned into the texts when the run ends. Used only when a link or
+    record is not a Real; the all-Real path stays :class:`_FastIO`."""
 
     def __init__(self, instances, links, record, order):
         def real(iname, vname):
@@ -1215,6 +1330,8 @@ class _TypedIO(_FastIO):
             if not real(iname, vname) and vname not in self.typed_reads[iname]:
                 self.typed_reads[iname].append(vname)
         self.typed_start = {}
+        self.strings = {f"{i}.{v}": [] for i, v in self.record_all if instances[i].variables[v].type == "String"}
+        self._string_index = {name: {} for name in self.strings}
 
     def _get(self, name, names, t):
         inst = self.instances[name]
@@ -1261,6 +1378,13 @@ class _TypedIO(_FastIO):
         for iname, vname in self.record_all:
             if self.instances[iname].variables[vname].type == "Real":
                 row.append(self.start_values[iname][self.pos[iname][vname]])
+            elif self.instances[iname].variables[vname].type == "String":
+                text, full = self.typed_start[(iname, vname)], f"{iname}.{vname}"
+                index = self._string_index[full]
+                if text not in index:
+                    index[text] = len(self.strings[full])
+                    self.strings[full].append(text)
+                row.append(float(index[text]))
             else:
                 row.append(float(self.typed_start[(iname, vname)]))
         return np.array(row, dtype=float)

@@ -57,6 +57,7 @@ from .scenario import BUILTIN_FMUS, Scenario, ScenarioError, links_for, occupant
 
 __all__ = [
     "EvaluationError",
+    "NothingToEvaluate",
     "evaluate_iso",
     "occupant_plot_files",
     "occupant_results",
@@ -164,6 +165,12 @@ class EvaluationError(ValueError):
     message says which and why."""
 
 
+class NothingToEvaluate(EvaluationError):
+    """The scenario has nothing to evaluate against ISO 2631-1: no occupant,
+    no vehicle and no ``[iso2631] signals`` (FMUs of other kinds only); not
+    a fault, the summary says so."""
+
+
 def evaluate_iso(sc: Scenario, res: Result, occupant: str | None = None) -> dict:
     """ISO 2631-1 results per segment (and the seat surface: the seat FMU's seat
     pan if the scenario has one, else the vehicle's seat point) from a result,
@@ -174,12 +181,33 @@ def evaluate_iso(sc: Scenario, res: Result, occupant: str | None = None) -> dict
 
     iso = sc.iso2631
     t = res.time
+    occ = [occupant] if occupant else sc.role("occupant")
+    veh = sc.role("vehicle")
+    named = iso.get("signals") or {}
+    if not (occ or veh or named):
+        by_fmu = " (the evaluator FMUs' results: summary.json evaluators)" if sc.role("evaluator") else ""
+        raise NothingToEvaluate(
+            "nothing to evaluate: no occupant or vehicle, and [iso2631] names no signals (signals = "
+            '{"instance.variable" = "z"} evaluates a recorded acceleration [m/s2] on that axis)' + by_fmu
+        )
     if len(t) < 3:
         raise EvaluationError(f"too few samples to evaluate ({len(t)}; at least 3)")
     keep = t >= sc.start + iso["discard_initial"] - 1e-12
-    occ = [occupant] if occupant else sc.role("occupant")
-    veh = sc.role("vehicle")
     signals = {}
+    if named:  # the signals the scenario names, and only those
+        missing = [c for c in named if c not in res.columns]
+        if missing:
+            raise EvaluationError(
+                f"[iso2631] signals not recorded: {', '.join(missing)} (add them to [outputs] record)"
+            )
+        try:
+            return evaluate_record(
+                t[keep],
+                {c: np.asarray(res.columns[c][keep], dtype=float) for c in named},
+                {"exposure_hours": iso["exposure_hours"], "axes": dict(named)},
+            )
+        except ValueError as exc:
+            raise EvaluationError(str(exc)) from None
     if occ:
         for s in iso["segments"]:
             for ax in iso["axes"]:
@@ -348,9 +376,20 @@ def data_note(sc: Scenario) -> str:
 
 
 def _csv(res: Result) -> str:
+    """``time`` and every recorded column, numbers with 10 significant
+    digits; a String record's column as text (quoted where it holds a comma,
+    a quote or a line break, as the csv module writes it)."""
     names = list(res.columns)
     buf = io.StringIO()
     buf.write(",".join(["time"] + names) + "\n")
+    if any(np.asarray(res.columns[n]).dtype == object for n in names):
+        import csv
+
+        w = csv.writer(buf, lineterminator="\n")
+        cols = [res.time] + [res.columns[n] for n in names]
+        for k in range(len(res.time)):
+            w.writerow([c[k] if isinstance(c[k], str) else f"{c[k]:.10g}" for c in cols])
+        return buf.getvalue()
     M = np.column_stack([res.time] + [res.columns[n] for n in names]) if names else res.time[:, None]
     np.savetxt(buf, M, delimiter=",", fmt="%.10g")
     return buf.getvalue()
@@ -453,6 +492,8 @@ def _write_outputs(sc, res, folder, plots, input_warnings, fmu_paths=None) -> di
     else:
         try:
             iso = evaluate_iso(sc, res)
+        except NothingToEvaluate as exc:
+            iso = {"skipped": str(exc)}
         except EvaluationError as exc:  # the run itself is complete: the summary says why there is no verdict
             iso = {"error": str(exc)}
     stht = run_transmissibility(sc, res) if res.complete else None
@@ -869,11 +910,11 @@ def plot(sc: Scenario, res: Result, out_dir, iso=None, stht=None, names=PLOT_FIL
             seat_az = f"{veh[0]}.seat_az{occupant_seat_suffix(sc, o) if o else ''}" if veh else None
             if seat_az in res.columns:
                 acc[f"{o} seat" if several else "seat"] = res.columns[seat_az]
-        force = {
-            lbl: res.columns[key]
-            for key, lbl in ((f"{occ[0]}.force_total_z", "total z"), (f"{occ[0]}.force_total_x", "total x"))
-            if occ and key in res.columns
-        }
+        force = {}
+        if occ:
+            for key, lbl in ((f"{occ[0]}.force_total_z", "total z"), (f"{occ[0]}.force_total_x", "total x")):
+                if key in res.columns:
+                    force[lbl] = res.columns[key]
         elevation = {
             c.split(".", 1)[1]: 1e3 * res.columns[c] for c in res.columns if road and c.startswith(f"{road[0]}.zr_")
         }
@@ -882,6 +923,8 @@ def plot(sc: Scenario, res: Result, out_dir, iso=None, stht=None, names=PLOT_FIL
             ("occupant force on body [N]", force),
             ("road elevation [mm]", elevation),
         ]
+        if not any(g[1] for g in groups):  # FMUs of other kinds: the recorded numbers, one panel per unit
+            groups = _by_unit(res)
         if any(g[1] for g in groups):
             plot_time_histories(t, groups, out / "plots.png", sc.title)
     if "comfort.png" in names:
@@ -923,6 +966,16 @@ def _plot_stht(plot_transmissibility, stht, path, title):
         model_estimate=stht.get("model_estimate"),
         **seated,
     )
+
+
+def _by_unit(res: Result) -> list:
+    """The recorded numeric columns as time-history groups, one per unit
+    (``(unit or "-", {column: values})``)."""
+    groups = {}
+    for name, col in res.columns.items():
+        if np.asarray(col).dtype.kind in "fiub":
+            groups.setdefault(res.units.get(name) or "-", {})[name] = col
+    return [(f"[{u}]", cols) for u, cols in groups.items()]
 
 
 def run(sc: Scenario, out_dir, progress=True, echo=True, abort_after=None, standalone: bool = False):

@@ -7,7 +7,7 @@ A scenario::
 
     [experiment]
     start = 0.0          # s
-    stop = 60.0          # s
+    stop = 60.0          # s (between two steps: the last step is shortened, for FMUs that can vary it)
     step = 0.001         # s, communication step
     scheme = "gauss-seidel"            # or "jacobi"
     order = ["road", "vehicle", "occupant"]
@@ -50,7 +50,10 @@ A scenario::
                                        # each FMU what its sources have now (classic Gauss-Seidel);
                                        # "start" always the value at t_k (then GS = Jacobi)
 
-    connections = "standard"           # or a list: [[connections]] from = "a.x", to = "b.y", timing = "start"|"live"
+    connections = "standard"           # or a list: [[connections]] from = "a.x", to = "b.y", timing = "start"|"live",
+                                       #   iterate = true|false (with coupling_iterations > 1: the link's end-of-step
+                                       #   value is iterated to its fixed point; default: true on a loop of the
+                                       #   connections, false elsewhere)
 
     [outputs]
     record = ["occupant.head_az", "vehicle.seat_az"]   # default: see DEFAULT_RECORD
@@ -59,6 +62,9 @@ A scenario::
     segments = ["head", "thorax", "abdomen", "pelvis"]
     exposure_hours = 8.0
     discard_initial = 2.0              # s of start-up transient not evaluated
+    # signals = {"rig.platform_acc" = "z"}  # any recorded accelerations [m/s2] and their axes: evaluated
+                                       #   instead of the occupant's; without an occupant, a vehicle or
+                                       #   signals there is nothing to evaluate (summary: "skipped")
 
 :func:`load` parses and checks the document itself; :func:`validate`
 additionally opens every FMU's model description and checks every variable,
@@ -121,7 +127,16 @@ _EXPERIMENT = {
     "coupling_relaxation",
 }
 _FMU = {"fmu", "role", "parameters", "seat_point", "signal"}
-_ISO = {"segments", "axes", "exposure_hours", "discard_initial", "weighting_z", "weighting_x", "include_seat"}
+_ISO = {
+    "segments",
+    "axes",
+    "exposure_hours",
+    "discard_initial",
+    "weighting_z",
+    "weighting_x",
+    "include_seat",
+    "signals",
+}
 
 
 class ScenarioError(ValueError):
@@ -580,10 +595,6 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
             else:
                 record_every = int(round(ratio))
     control = _control_settings(ex, step, rec_int, P)
-    if _num(start) and _num(stop) and _num(step) and step > 0 and stop > start:
-        n = (stop - start) / step
-        if abs(n - round(n)) > 1e-6 * max(1.0, n):
-            P.append(f"experiment: (stop - start) / step = {n:g} is not a whole number of steps")
 
     fm = doc.get("fmus")
     fmus = {}
@@ -692,12 +703,22 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
             if not isinstance(c, dict) or "from" not in c or "to" not in c:
                 P.append(f"connections[{i}] must be a table with from = 'instance.variable', to = 'instance.variable'")
                 continue
-            bad = [k for k in c if k not in ("from", "to", "timing")]
+            bad = [k for k in c if k not in ("from", "to", "timing", "iterate")]
             if bad:
-                P.append(f"connections[{i}]: unknown key(s) {bad}; valid: from, to, timing")
+                P.append(f"connections[{i}]: unknown key(s) {bad}; valid: from, to, timing, iterate")
             timing = c.get("timing", "start")
             if timing not in ("start", "live"):
                 P.append(f"connections[{i}].timing must be 'start' or 'live', got {timing!r}")
+            iterate = c.get("iterate")
+            if iterate is not None and not isinstance(iterate, bool):
+                P.append(f"connections[{i}].iterate must be true or false, got {iterate!r}")
+                iterate = None
+            its = ex.get("coupling_iterations", 1)
+            if iterate and not (isinstance(its, int) and its > 1):
+                P.append(
+                    f"connections[{i}].iterate = true repeats each step until the link agrees: it needs "
+                    f"experiment.coupling_iterations > 1 (got {its!r})"
+                )
             ok = True
             for end in ("from", "to"):
                 s = c[end]
@@ -710,8 +731,8 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
                     )
                     ok = False
             if ok:
-                parsed.append((c["from"], c["to"], timing))
-        conns = parsed
+                parsed.append((c["from"], c["to"], timing, iterate))
+        conns = _iterated_by_default(parsed, control.get("coupling_iterations"))
     else:
         P.append("connections must be 'standard' or a list of [[connections]] tables")
         conns = []
@@ -774,6 +795,19 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
     for a in iso["axes"]:
         if a not in ("x", "z"):
             P.append(f"iso2631.axes: {a!r} is not 'x' or 'z'")
+    named = iso.get("signals", {})
+    if not isinstance(named, dict) or not all(
+        isinstance(k, str) and "." in k and v in ("x", "y", "z") for k, v in named.items()
+    ):
+        P.append(
+            f"iso2631.signals must be a table of recorded accelerations and their axes, "
+            f'{{"instance.variable" = "z"}} (x, y or z), got {named!r}'
+        )
+        iso["signals"] = {}
+    else:
+        for col in named:
+            if record is not None and col not in record:
+                P.append(f"iso2631.signals: {col!r} is not recorded; add it to [outputs] record")
 
     if P and collect is None:
         raise ScenarioError(P, where)
@@ -805,6 +839,38 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
         link_timing=link_timing,
         **control,
     )
+
+
+def _iterated_by_default(conns: list, iterations) -> list:
+    """``(from, to, timing, iterate)`` with ``iterate`` decided where the
+    scenario leaves it out: with ``coupling_iterations > 1`` a connection on
+    a loop of the connection graph (its destination's outputs lead back to
+    its source: an algebraic loop, or a feedback through states) is
+    iterated, every other one not; with one pass none is."""
+    iterated = isinstance(iterations, int) and not isinstance(iterations, bool) and iterations > 1
+    edges = {}
+    for frm, to, _timing, _it in conns:
+        edges.setdefault(to.split(".", 1)[0], set()).add(frm.split(".", 1)[0])  # dst -> its sources
+
+    def reaches(a, b):  # does a's output lead to b's input? (b depends on a, through the edges)
+        seen, todo = set(), [b]
+        while todo:
+            n = todo.pop()
+            for m in edges.get(n, ()):
+                if m == a:
+                    return True
+                if m not in seen:
+                    seen.add(m)
+                    todo.append(m)
+        return False
+
+    out = []
+    for frm, to, timing, it in conns:
+        src, dst = frm.split(".", 1)[0], to.split(".", 1)[0]
+        if it is None:
+            it = iterated and (src == dst or reaches(dst, src))
+        out.append((frm, to, timing, it))
+    return out
 
 
 def _control_settings(ex: dict, step, rec_int, P: list) -> dict:
@@ -950,10 +1016,12 @@ def links_for(sc: Scenario, variables: dict) -> list:
         out = standard_links(sc, variables)
     else:
         out = []
-        for frm, to, timing in sc.connections:
+        for frm, to, timing, iterate in sc.connections:
             a, av = frm.split(".", 1)
             b, bv = to.split(".", 1)
-            out.append(Link(a, av, b, bv, timing == "start"))
+            # an iterated link hands its destination the source's end-of-step value (live where the source
+            # has stepped in this pass, else the last pass's): the fixed point of the step's loop
+            out.append(Link(a, av, b, bv, timing == "start" and not iterate, end_of_step=bool(iterate)))
     out += evaluator.links(sc, variables)  # an ISO 2631-1 evaluator on its signal
     # into an FMU that reads its inputs at the end of the step: end-of-step links (live where their source
     # has stepped, else iterated; never the start value)
@@ -1174,8 +1242,8 @@ def validate(sc: Scenario, fmu_paths: dict, warnings=None) -> list:
     road, vehicle and occupant from the same values, reading profile and
     parameter-set files) and the road's resolution by the communication step.
     Plausibility warnings go to ``warnings`` (a list) when given."""
-    from .fmuhost import constant_problem, read_variables
-    from .master import Master
+    from .fmuhost import binary_problem, constant_problem, read_variables, reading_warnings
+    from .master import Master, shortened_step_problem, split_steps
 
     P = []
     W = [] if warnings is None else warnings
@@ -1187,6 +1255,10 @@ def validate(sc: Scenario, fmu_paths: dict, warnings=None) -> list:
             P.append(f"fmus.{name}: cannot read {path}: {exc}")
             continue
         variables[name] = vs
+        W += [f"fmus.{name} ({Path(path).name}): {w}" for w in reading_warnings(md)]
+        missing = binary_problem(path, md)
+        if missing:
+            P.append(f"fmus.{name}: {missing}")
         bounds = {v.name: (v.min, v.max) for v in md.modelVariables if v.type in ("Real", "Integer")}
         choices = _string_choices(path)
         for pname, value in sc.fmus[name].parameters.items():
@@ -1248,16 +1320,25 @@ def validate(sc: Scenario, fmu_paths: dict, warnings=None) -> list:
     from . import evaluator
 
     P += evaluator.problems(sc, variables)
+    if split_steps(sc.start, sc.stop, sc.step)[1] is not None:  # a shortened last step (the master's tolerance)
+        for name, path in fmu_paths.items():
+            cs = read_variables(path)[0].coSimulation
+            adaptive = sc.step_control == "adaptive"
+            if cs is not None and not cs.canHandleVariableCommunicationStepSize and not adaptive:
+                P.append(f"fmus.{name}: " + shortened_step_problem(name, Path(path).name, sc.start, sc.stop, sc.step))
     links = links_for(sc, variables)
-    P += Master.check_links({n: _MD(vs) for n, vs in variables.items()}, links)
+    P += Master.check_links({n: _MD(vs) for n, vs in variables.items()}, links, W)
+    if sc.coupling_iterations > 1 and not any(ln.iterate or ln.end_of_step for ln in links):
+        W.append(
+            f"experiment.coupling_iterations = {sc.coupling_iterations}, but no connection is iterated (none "
+            "marked iterate = true, none on a loop of the connections): every step is one pass"
+        )
     for r in sc.record:
         inst, var = r.split(".", 1)
         vs = variables.get(inst, {})
         if var not in vs:
             outs = sorted(k for k, x in vs.items() if x.causality == "output")
             P.append(f"outputs.record: {inst} has no variable {var!r}; outputs: {', '.join(outs)}")
-        elif vs[var].type == "String":
-            P.append(f"outputs.record: {r} is a String; only Real, Integer, Enumeration and Boolean can be recorded")
     seat_p, seat_w = seat_loop_problems(sc)
     P += seat_p
     W += seat_w

@@ -411,13 +411,14 @@ def read_ssp(
     roles: dict | None = None,
     iso2631: dict | None = None,
     record: list | None = None,
+    coupling_iterations: int | None = None,
 ) -> Scenario:
     """The scenario of the SSP archive at ``path``, its FMUs unpacked into
     ``folder`` (which must stay while the scenario runs).
 
     ``step`` [s], ``stop`` [s], ``scheme``, ``record`` (``instance.variable``
-    strings) and ``iso2631`` (keys of a TOML scenario's ``[iso2631]``)
-    override the archive's settings; ``roles``: ``{instance: role}`` for
+    strings, any type), ``coupling_iterations`` and ``iso2631`` (keys of a
+    TOML scenario's ``[iso2631]``) override the archive's settings; ``roles``: ``{instance: role}`` for
     components whose role the FMU does not say; ``parameter_set``: the set
     a component with sets of several names applies.
 
@@ -517,6 +518,8 @@ def read_ssp(
         experiment["record_interval"] = step
     if scheme is not None:
         experiment["scheme"] = scheme
+    if coupling_iterations is not None:
+        experiment["coupling_iterations"] = coupling_iterations
     experiment.setdefault("record_interval", experiment["step"])
     if isinstance(experiment.get("order"), list) and sorted(experiment["order"]) != sorted(comps):
         experiment.pop("order")  # the annotation's order is of another set of components: the role order
@@ -892,13 +895,18 @@ def _connections(links: list, comps: dict, role_of: dict, saved, experiment: dic
         }
         if have == std:
             return "standard"
-    timing = {}
-    if isinstance(saved, list):
-        timing = {(x[0], x[1]): x[2] for x in saved if isinstance(x, list) and len(x) == 3}
-    return [
-        {"from": f"{a}.{av}", "to": f"{b}.{bv}", "timing": timing.get((f"{a}.{av}", f"{b}.{bv}"), "start")}
-        for a, av, b, bv in links
-    ]
+    timing, iterate = {}, {}
+    if isinstance(saved, list):  # [from, to, timing] or [from, to, timing, iterate]
+        timing = {(x[0], x[1]): x[2] for x in saved if isinstance(x, list) and len(x) in (3, 4)}
+        iterate = {(x[0], x[1]): x[3] for x in saved if isinstance(x, list) and len(x) == 4}
+    out = []
+    for a, av, b, bv in links:
+        key = (f"{a}.{av}", f"{b}.{bv}")
+        entry = {"from": key[0], "to": key[1], "timing": timing.get(key, "start")}
+        if key in iterate:  # else the default: iterated on a loop when coupling_iterations > 1
+            entry["iterate"] = iterate[key]
+        out.append(entry)
+    return out
 
 
 def _record(settings: dict, comps: dict, role_of: dict) -> list:
