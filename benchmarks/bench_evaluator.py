@@ -5,9 +5,11 @@ input channel, against an EMPTY pythonfmu FMU measured in the same run.
 
 The evaluator is instantiated with 1, 3 and 6 axes weighted (Wk) and
 stepped through FMPy at h = 1 ms with every input set and every output read
-each step (what a master does). Printed per variant: microseconds per step,
-the ratio to the empty FMU, and the cost per channel above the empty FMU's
-(the slope between 1 and 6 channels). Best of R round-robin repeats.
+each step (what a master does), as the pythonfmu FMU and as the standalone
+C FMU (exported for 1000 Hz; skipped without a C compiler). Printed per
+variant: microseconds per step, the ratio to the empty pythonfmu FMU, and
+per build the cost per channel (the slope between 1 and 6 channels). Best
+of R round-robin repeats.
 """
 
 from __future__ import annotations
@@ -53,6 +55,15 @@ def main(argv=None) -> int:
     try:
         cases = {"empty pythonfmu FMU": (build_empty(tmp), {})}
         cases.update({k: (fmu, s) for k, s in variants().items()})
+        from orchestrator import native_loader, standalone
+
+        if native_loader.find_compiler() is not None:
+            jobs = {
+                tmp / f"sa_{i}.fmu": ("iso2631", dict(s, sample_rate=1000.0)) for i, s in enumerate(variants().values())
+            }
+            standalone.build(jobs)
+            for (name, _), path in zip(variants().items(), jobs):
+                cases[name.replace("iso2631", "standalone")] = (path, {})
         with ExitStack() as stack:
             runs = {}
             for name, (path, settings) in cases.items():
@@ -64,6 +75,7 @@ def main(argv=None) -> int:
                     "out": inst.refs(inst.real_outputs),
                     "k": 0,
                     "best": math.inf,
+                    "step": math.inf,
                 }
             for _ in range(args.repeats):
                 for r in runs.values():
@@ -75,17 +87,28 @@ def main(argv=None) -> int:
                         slave.getReal(outs)
                         k += 1
                     r["best"] = min(r["best"], (time.perf_counter() - t0) / args.steps)
+                    t0 = time.perf_counter()
+                    for _ in range(args.steps):  # doStep alone (the inputs as last set)
+                        slave.doStep(k * h, h)
+                        k += 1
+                    r["step"] = min(r["step"], (time.perf_counter() - t0) / args.steps)
                     r["k"] = k
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     base = runs["empty pythonfmu FMU"]["best"] * 1e6
-    print(f"FMPy, h = 1 ms, every input set and every output read each step, best of {args.repeats} x {args.steps}")
-    print(f"{'FMU':24s} {'us/step':>9s} {'x empty':>8s}")
+    base_step = runs["empty pythonfmu FMU"]["step"] * 1e6
+    print(f"FMPy, h = 1 ms, best of {args.repeats} x {args.steps} steps; exchange = every input set, doStep, every")
+    print("output read (what a master does each step); doStep = the call alone")
+    print(f"{'FMU':24s} {'exchange us':>12s} {'x empty':>8s} {'doStep us':>10s} {'x empty':>8s}")
     for name, r in runs.items():
-        us = r["best"] * 1e6
-        print(f"{name:24s} {us:9.1f} {us / base:8.2f}")
-    one, six = runs["iso2631, 1 axis"]["best"] * 1e6, runs["iso2631, 6 axes"]["best"] * 1e6
-    print(f"per input channel: {(six - one) / 5:.1f} us per step (slope 1 -> 6 axes); fixed part {one - base:.1f} us")
+        us, st = r["best"] * 1e6, r["step"] * 1e6
+        print(f"{name:24s} {us:12.1f} {us / base:8.2f} {st:10.2f} {st / base_step:8.2f}")
+    for build in ("iso2631", "standalone"):
+        if f"{build}, 1 axis" not in runs:
+            print(f"{build}: not measured (no C compiler)")
+            continue
+        one, six = runs[f"{build}, 1 axis"]["step"] * 1e6, runs[f"{build}, 6 axes"]["step"] * 1e6
+        print(f"{build}: doStep {(six - one) / 5:.3f} us per input channel (slope 1 -> 6 axes), {one:.2f} us at 1 axis")
     return 0
 
 

@@ -134,7 +134,8 @@ def run_case(spec: dict, fmu_files: dict) -> dict:
                 ]
                 for n in exported:
                     e = sc.fmus[n]
-                    paths[n] = standalone.fmu_path(e.fmu, e.parameters, in_process=True)
+                    values = standalone.export_values(e.fmu, e.parameters, sc.step)
+                    paths[n] = standalone.fmu_path(e.fmu, values, in_process=True)
                 rec["standalone_fmus"] = {n: paths[n].name for n in exported}
             res = simulate(sc, paths, progress=False, echo=False)
         rec["steps"] = res.steps

@@ -79,8 +79,9 @@ def resolve_fmus(sc: Scenario, build_dir=None, standalone: bool = False) -> dict
 
         out = sa.default_out_dir() if build_dir is None else Path(build_dir) / sa.SUBFOLDER
         exported = {n: e for n, e in sc.fmus.items() if e.fmu in BUILTIN_FMUS and e.fmu not in sa.NOT_EXPORTED}
-        jobs = {n: sa.cache_path(e.fmu, e.parameters, out) for n, e in exported.items()}
-        sa.build({p: (sc.fmus[n].fmu, sc.fmus[n].parameters) for n, p in jobs.items()})
+        values = {n: sa.export_values(e.fmu, e.parameters, sc.step) for n, e in exported.items()}
+        jobs = {n: sa.cache_path(e.fmu, values[n], out) for n, e in exported.items()}
+        sa.build({p: (sc.fmus[n].fmu, values[n]) for n, p in jobs.items()})
         # a built-in FMU with no standalone export (the seat) runs as its pythonfmu build
         rest = resolve_fmus(
             dataclasses.replace(sc, fmus={n: e for n, e in sc.fmus.items() if n not in jobs}), build_dir

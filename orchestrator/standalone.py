@@ -81,7 +81,7 @@ __all__ = [
 
 #: the generic runtime, shipped with the FMU sources (``fmus/standalone/`` in a checkout)
 RUNTIME_DIR = package_folder("ridecomfort_fmus") / "standalone"
-RUNTIME_FILES = ("rc_runtime.c", "rc_runtime.h")
+RUNTIME_FILES = ("rc_runtime.c", "rc_runtime.h", "rc_evaluator.h")
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 GENERATION_TOOL = STANDALONE_GENERATION_TOOL
 #: RC_GLIBC_2_17: bind libm calls to symbol versions glibc 2.17 has (rc_runtime.c, "portable Linux binaries")
@@ -247,8 +247,11 @@ def _engine(name: str, settings: dict):
         raise BuildError(f"FMU script {name}: expected one FMU class with an ENGINE, found {len(classes)}")
     warnings = []
     with tempfile.TemporaryDirectory(prefix=f"rc_sa_res_{name}_") as res:
-        for folder in builder.DATA_FILES.get(name, ()):  # the resources the pythonfmu FMU carries
-            shutil.copytree(folder, Path(res) / Path(folder).name)
+        for item in builder.DATA_FILES.get(name, ()):  # the resources the pythonfmu FMU carries
+            if Path(item).is_dir():
+                shutil.copytree(item, Path(res) / Path(item).name)
+            else:
+                shutil.copy2(item, Path(res) / Path(item).name)
         try:
             engine = classes[0].ENGINE(dict(settings), res, warnings.append)
         except (ValueError, OSError) as exc:
@@ -488,6 +491,70 @@ def road_c(road) -> tuple:
     raise BuildError(f"road {type(road).__name__} has no standalone form")
 
 
+def evaluator_c(engine, n_out: int) -> tuple:
+    """``(header lines, body parts)`` of an ISO 2631-1 evaluator (the
+    ``iso2631`` FMU's engine, ``fmus/standalone/rc_evaluator.h``): each
+    channel's second-order sections designed at the exported sample rate
+    (the offline evaluation's filter at that rate), its input, axis and
+    factors, and the Annex B, Annex C and Directive 2002/44/EC numbers."""
+    from ridecomfort_core import iso2631 as w8
+    from ridecomfort_core import iso2631_meter as meter
+
+    fs = float(engine.fs_setting)
+    if not fs > 0:
+        raise BuildError(
+            "iso2631: the standalone evaluator's filters are designed at export, so it needs sample_rate > 0 "
+            "(e.g. --set iso2631.sample_rate=1000 for a 1 ms communication step; run --standalone sets 1 / step)"
+        )
+    if n_out != 6 * len(meter.AXES) + 13:
+        raise BuildError(f"iso2631: {n_out} outputs in the model description, the runtime knows 49")
+    sos = [np.asarray(w8.design_sos(c[2], fs), dtype=float) for c in engine.channels]
+    sections = max(len(x) for x in sos)
+    table = np.zeros((len(sos), sections, 5))
+    for j, x in enumerate(sos):
+        x = x / x[:, 3:4]
+        table[j, : len(x)] = x[:, [0, 1, 2, 4, 5]]
+    window = max(1, int(round(engine.tau * fs)))
+    limits = [
+        *meter.B1_ANCHOR,
+        *meter.VDV_ZONE,
+        meter.DIRECTIVE["A8_action"],
+        meter.DIRECTIVE["A8_limit"],
+        meter.DIRECTIVE["VDV_action"],
+        meter.DIRECTIVE["VDV_limit"],
+    ]
+    head = [
+        "#define RC_EVALUATOR 1",
+        f"#define RC_EV_CHANNELS {len(sos)}",
+        f"#define RC_EV_SECTIONS {sections}",
+        f"#define RC_EV_WINDOW {window}",
+        f"#define RC_EV_DISCARD {int(round(engine.discard_time * fs))}LL",
+        f"#define RC_EV_FS {fs.hex()}",
+        f"#define RC_EV_HEALTH {int(engine.health)}",
+        f"#define RC_EV_EXPOSURE_H {float(engine.exposure).hex()}",
+        "extern const double RC_EV_SOS[], RC_EV_K[], RC_EV_KH[], RC_EV_COMFORT_LOWER[], RC_EV_LIMITS[];",
+        "extern const int RC_EV_NSEC[], RC_EV_INPUT[], RC_EV_AXIS[];",
+    ]
+
+    def ints(name, values):
+        return f"const int {name}[{len(values)}] = {{" + ", ".join(str(int(v)) for v in values) + "};\n"
+
+    body = [
+        "/* the weighting filters: channel x section x {b0, b1, b2, a1, a2} (a0 = 1) */",
+        _c_doubles("RC_EV_SOS", table, per_line=5),
+        ints("RC_EV_NSEC", [len(x) for x in sos]),
+        ints("RC_EV_INPUT", [c[0] for c in engine.channels]),
+        ints("RC_EV_AXIS", [meter.AXES.index(c[1]) for c in engine.channels]),
+        "/* comfort and health factors (health < 0: none) */",
+        _c_doubles("RC_EV_K", [c[3] for c in engine.channels]),
+        _c_doubles("RC_EV_KH", [-1.0 if c[4] is None else c[4] for c in engine.channels]),
+        "/* Annex C lower bounds; Annex B (B.1 lower, upper, hours; VDV zone) and Directive 2002/44/EC limits */",
+        _c_doubles("RC_EV_COMFORT_LOWER", engine.comfort_lower),
+        _c_doubles("RC_EV_LIMITS", limits),
+    ]
+    return head, body
+
+
 def generate_sources(name: str, xml_bytes: bytes, settings: dict, engine, guid: str) -> tuple:
     """``({file name: text}, {resource name: bytes})``: ``rc_model.h`` and
     ``rc_model.c`` for one export, and the road table if it has one."""
@@ -572,8 +639,12 @@ def generate_sources(name: str, xml_bytes: bytes, settings: dict, engine, guid: 
         body += [f"const rc_road RC_ROAD_MODEL = {{{init}}};\n"]
         if data:
             resources["rc_road_table.bin"] = data
+    elif getattr(engine, "channels", None) is not None and hasattr(engine, "comfort_lower"):
+        ev_head, ev_body = evaluator_c(engine, n_out)
+        head += ev_head
+        body += ev_body
     else:
-        raise BuildError(f"{name}: its engine ({type(engine).__name__}) is neither linear nor a road")
+        raise BuildError(f"{name}: its engine ({type(engine).__name__}) is neither linear, a road nor an evaluator")
     head.append("#endif")
     return {"rc_model.h": "\n".join(head) + "\n", "rc_model.c": "\n".join(body)}, resources
 
@@ -805,11 +876,24 @@ NOT_EXPORTED = {
         "(the surfaces' accelerations are their mean over the step, the suspension preset switches between "
         "end-stop regimes within a step); use seat.fmu"
     ),
-    "iso2631": (
-        "the ISO 2631-1 evaluator FMU has no standalone export yet: its engine (weighting filters and running "
-        "metrics, ridecomfort_core.iso2631_meter) is not a linear model or a road the C runtime knows; use iso2631.fmu"
-    ),
 }
+
+
+def export_values(fmu: str, parameters: dict, step: float) -> dict:
+    """The values a scenario's instance of built-in FMU ``fmu`` is exported
+    with: its parameters, and for the ISO 2631-1 evaluator without a
+    ``sample_rate`` the rate its pythonfmu build would choose at the
+    scenario's communication step ``step`` (1 / step, times the smallest
+    whole number reaching the weightings' minimum): a standalone evaluator
+    designs its filters at export."""
+    values = dict(parameters)
+    if fmu == "iso2631" and not values.get("sample_rate"):
+        from ridecomfort.iso2631 import axis_factor_table
+        from ridecomfort_core.iso2631_meter import evaluation_plan
+
+        fs_min = evaluation_plan(values, axis_factor_table())["min_sample_rate"]
+        values["sample_rate"] = max(1, math.ceil(fs_min * step - 1e-9)) / step
+    return values
 
 
 def _names(names):
@@ -965,7 +1049,7 @@ def scenario_jobs(scenario, out_dir: Path) -> dict:
     jobs = {}
     for inst, e in entries:
         stem = e.fmu if count[e.fmu] == 1 else f"{e.fmu}_{inst}"
-        jobs[out_dir / f"{stem}.fmu"] = (e.fmu, dict(e.parameters))
+        jobs[out_dir / f"{stem}.fmu"] = (e.fmu, export_values(e.fmu, e.parameters, sc.step))
     return jobs
 
 

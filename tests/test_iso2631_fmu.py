@@ -380,3 +380,66 @@ def test_a_scenario_evaluator_takes_its_place_from_its_signal():
     assert scenario.parse(given).fmus["head"].parameters["location"] == "seat"
     with pytest.raises(scenario.ScenarioError, match="not known from its name"):
         scenario.parse(doc(odd="occupant.sensor"))
+
+
+# --- the standalone evaluator ------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def standalone_evaluator(evaluator):
+    from orchestrator import native_loader, standalone
+
+    if native_loader.find_compiler() is None:
+        pytest.skip("no C compiler (cc, gcc, clang): the standalone evaluator cannot be exported")
+    values = {"sample_rate": 1000.0, "discard_time": 2.0, "weighting_rx": "We", "exposure_duration": 4.0}
+    path = standalone.default_out_dir() / "test_iso2631.fmu"
+    standalone.build({path: ("iso2631", values)})
+    return path, values
+
+
+def test_the_standalone_evaluator_equals_the_pythonfmu_one(evaluator, standalone_evaluator):
+    """Every output, Integer and Boolean included, at every step of a 12 s
+    noise record on four axes: the C runtime performs the Python meter's
+    operations in its order (measured: equal to the last bit)."""
+    path, values = standalone_evaluator
+    from fmpy import read_model_description
+
+    outs = [v.name for v in read_model_description(str(path)).modelVariables if v.causality == "output"]
+    sig = {"a_x": _noise(11), "a_y": _noise(12), "a_z": _noise(13), "a_rx": _noise(14)}
+    py = _run(evaluator, 12.0, 1e-3, sig, outs, **values)
+    c = _run(path, 12.0, 1e-3, sig, outs)
+    for name in outs:
+        a, b = py[name].astype(float), c[name].astype(float)
+        assert np.max(np.abs(a - b)) <= 1e-12 * max(float(np.max(np.abs(a))), 1e-300), name
+    assert c["aw_rx"][-1] > 0 and c["health_zone"][-1] >= 0
+
+
+def test_the_standalone_evaluator_needs_no_python_and_validates(standalone_evaluator, tmp_path):
+    import shutil
+    import zipfile
+
+    from fmpy.validation import validate_fmu
+
+    path, _ = standalone_evaluator
+    assert validate_fmu(str(path)) == []
+    if shutil.which("nm") is None or shutil.which("readelf") is None:
+        pytest.skip("binutils (nm, readelf) not installed")
+    with zipfile.ZipFile(path) as zf:
+        so = [n for n in zf.namelist() if n.startswith("binaries/linux64/") and n.endswith(".so")]
+        target = tmp_path / "iso2631.so"
+        target.write_bytes(zf.read(so[0]))
+    syms = subprocess.run(["nm", "-D", str(target)], capture_output=True, text=True, check=True).stdout
+    assert not [line for line in syms.splitlines() if line.split()[-1].startswith("Py")]
+    needed = subprocess.run(["readelf", "-d", str(target)], capture_output=True, text=True, check=True).stdout
+    libs = sorted(line.split("[")[1].rstrip("]") for line in needed.splitlines() if "(NEEDED)" in line)
+    assert libs == ["libc.so.6", "libm.so.6"], libs
+
+
+def test_a_standalone_export_without_a_sample_rate_is_refused_saying_why():
+    from orchestrator import builder, standalone
+
+    with pytest.raises(builder.BuildError, match="needs sample_rate > 0"):
+        standalone.export("iso2631", {}, dest=Path("/nonexistent/never_written.fmu"))
+    assert standalone.export_values("iso2631", {}, 0.005)["sample_rate"] == pytest.approx(200.0)
+    assert standalone.export_values("iso2631", {}, 0.001)["sample_rate"] == pytest.approx(1000.0)
+    assert standalone.export_values("iso2631", {}, 0.01)["sample_rate"] == pytest.approx(200.0)

@@ -42,6 +42,9 @@
 
 #include "fmi2Functions.h"
 #include "rc_model.h"
+#ifdef RC_EVALUATOR
+#include "rc_evaluator.h"
+#endif
 
 /* --- portable Linux binaries: the glibc 2.17 floor ---------------------------------------------------
  * glibc 2.29 gave exp, log, log2 and pow new symbol versions (2.38 did the same for fmod); a binary
@@ -96,6 +99,9 @@ typedef struct {
     double setup_h, setup_hp;
     int setup_hp_none;
     double setup_end;
+#endif
+#ifdef RC_EVALUATOR
+    rc_eval_state ev; /* filters, sums, running window and sample clock (rc_evaluator.h) */
 #endif
 } rc_dynamic;
 
@@ -739,6 +745,12 @@ static double output_value(rc_instance *c, int slot) {
             if (RC_INDICATORS[k].out == slot) return affine_row(c, RC_INDICATORS[k].src) < 0.0 ? 1.0 : 0.0;
         y = affine_row(c, slot);
     }
+#elif defined(RC_EVALUATOR)
+    if (!c->y_valid) {
+        ev_outputs(&c->d.ev, c->y);
+        c->y_valid = 1;
+    }
+    y = c->y[slot];
 #else
     if (!c->y_valid) {
         road_values(&c->road, c->d.time, c->y);
@@ -1040,7 +1052,8 @@ fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
             value[k] = 0, status = fmi2Error;
             continue;
         }
-        value[k] = RC_VARIABLES[vr[k]].int_value;
+        value[k] = RC_VARIABLES[vr[k]].causality == RC_OUTPUT ? (fmi2Integer)output_value(c, RC_VARIABLES[vr[k]].slot)
+                                                               : RC_VARIABLES[vr[k]].int_value;
     }
     return status;
 }
@@ -1054,7 +1067,10 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
             value[k] = fmi2False, status = fmi2Error;
             continue;
         }
-        value[k] = RC_VARIABLES[vr[k]].int_value ? fmi2True : fmi2False;
+        if (RC_VARIABLES[vr[k]].causality == RC_OUTPUT)
+            value[k] = output_value(c, RC_VARIABLES[vr[k]].slot) != 0.0 ? fmi2True : fmi2False;
+        else
+            value[k] = RC_VARIABLES[vr[k]].int_value ? fmi2True : fmi2False;
     }
     return status;
 }
@@ -1185,6 +1201,9 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
     }
 #else
     (void)msg;
+#endif
+#ifdef RC_EVALUATOR
+    ev_step(&i->d.ev, i->d.u, t);
 #endif
     i->d.time = t + h;
     i->d.after_step = 1;
