@@ -41,6 +41,7 @@ import hashlib
 import json
 import os
 import socket
+import stat
 import sys
 import tempfile
 import time
@@ -493,6 +494,17 @@ def resolve_study_fmus(study, cases) -> dict:
     return out
 
 
+def _is_copy(path: Path, sha256: str) -> bool:
+    """True if ``path`` is a regular file (not a symbolic link) whose
+    content has the SHA-256 ``sha256``."""
+    try:
+        if not path.parent.is_dir() or path.parent.is_symlink() or not stat.S_ISREG(os.lstat(path).st_mode):
+            return False
+        return hashlib.sha256(path.read_bytes()).hexdigest() == sha256
+    except OSError:
+        return False
+
+
 def snapshot_fmus(fmu_files: dict, out_dir) -> tuple:
     """Copy the FMUs into ``out_dir/fmus/<sha256[:16]>/`` so that every case
     of a run uses the same files even if ``build/fmus`` is rebuilt meanwhile;
@@ -504,8 +516,10 @@ def snapshot_fmus(fmu_files: dict, out_dir) -> tuple:
         data = Path(path).read_bytes()
         digest = hashlib.sha256(data).hexdigest()[:16]
         dest = Path(out_dir) / "fmus" / digest / Path(path).name
-        if not dest.exists():
+        if not _is_copy(dest, hashlib.sha256(data).hexdigest()):  # a planted or changed copy is replaced
             dest.parent.mkdir(parents=True, exist_ok=True)
+            if dest.parent.is_symlink():
+                raise OSError(f"{dest.parent} is a symbolic link; the FMU snapshot is not written through it")
             tmp = dest.with_name(f".{dest.name}.{os.getpid()}.tmp")
             shutil.copyfile(path, tmp)
             os.replace(tmp, dest)
@@ -546,7 +560,9 @@ def run_study(
     from ridecomfort.outputs import OutputFolder
 
     out = Path(out_dir)
-    with OutputFolder(out, "sweep", "sweep output folder"):  # one sweep at a time, and only into its own folder
+    with OutputFolder(out, "sweep", "sweep output folder") as folder:  # one sweep at a time, only into its own
+        folder.subfolder("cases")  # real folders, not links out of it (ridecomfort.outputs.OutputFolder.subfolder)
+        folder.subfolder("fmus")
         return _run_study(study, out, executor, retry_failed, progress, runner, fmu_files, plots, standalone)
 
 
@@ -556,7 +572,6 @@ def _run_study(study, out, executor, retry_failed, progress, runner, fmu_files, 
     from ._common import dumps
     from .study import plot_study, write_table
 
-    (out / "cases").mkdir(parents=True, exist_ok=True)
     executor = executor or LocalExecutor()
     atomic_write_text(
         out / "study.json",

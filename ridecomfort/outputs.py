@@ -21,8 +21,10 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import os
+import stat
 from pathlib import Path
 
 from .atomic import OutputPathError, atomic_write_text, refuse_shipped, shipped_folders
@@ -71,9 +73,29 @@ def output_file(folder, name, what: str, suffixes=None) -> Path:
     return Path(folder) / check_output_name(name, what, suffixes)
 
 
+def _plain_name(name) -> bool:
+    """True for a plain file name in a folder: a non-empty string with no
+    folder part, not ``.`` or ``..``, no NUL, not the marker or the lock."""
+    return isinstance(name, str) and name not in ("", ".", "..", MARKER, LOCK) and not any(c in name for c in "/\\\0")
+
+
+def _read_plain(path: Path, limit: int = 1 << 24) -> str:
+    """The UTF-8 text of ``path`` if it is a regular file, read without
+    following a symbolic link (``O_NOFOLLOW``) and at most ``limit`` bytes;
+    :class:`OSError` otherwise."""
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0))
+    with os.fdopen(fd, "rb") as fh:
+        if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
+            raise OSError(f"{path} is not a regular file")
+        data = fh.read(limit + 1)
+    if len(data) > limit:
+        raise OSError(f"{path} is larger than {limit} bytes")
+    return data.decode("utf-8")
+
+
 def _read_marker(folder: Path):
     try:
-        data = json.loads((folder / MARKER).read_text(encoding="utf-8"))
+        data = json.loads(_read_plain(folder / MARKER))
     except (OSError, ValueError):
         return None
     return data if isinstance(data, dict) and isinstance(data.get("kind"), str) else None
@@ -122,24 +144,7 @@ class OutputFolder:
 
     def __enter__(self):
         p = writable_folder(self.path, self.what)
-        try:
-            fd = os.open(p / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
-        except OSError as exc:
-            raise OutputFolderError(f"{self.what} {p} cannot be created or written: {exc}") from None
-        try:
-            import fcntl
-
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except ImportError:  # pragma: no cover - not POSIX: no lock, the other checks still hold
-            pass
-        except OSError:
-            os.close(fd)
-            holder = ""
-            with contextlib.suppress(OSError, ValueError):
-                holder = f" (process {int((p / LOCK).read_text().split()[0])})"
-            raise OutputFolderError(
-                f"{self.what} {p} is in use by another run{holder}; wait for it to finish or name another folder"
-            ) from None
+        fd = self._open_lock(p)
         self._lock = fd
         try:
             os.ftruncate(fd, 0)
@@ -149,6 +154,56 @@ class OutputFolder:
             self._release()
             raise
         return self
+
+    def _open_lock(self, p: Path) -> int:
+        """Open and ``flock`` the lock file of folder ``p``: never through a
+        symbolic link (``O_NOFOLLOW``), only a regular file, and the file
+        still of that name once locked (an earlier holder unlinks it on
+        release); :class:`OutputFolderError` for a folder in use or a lock
+        name that is not a plain file of ours."""
+        lock = p / LOCK
+        flags = os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0)
+        flags |= getattr(os, "O_NONBLOCK", 0)  # a FIFO planted under the lock's name must not block the open
+        for _ in range(10):  # another holder may unlink the lock between our open and flock
+            try:
+                fd = os.open(lock, flags, 0o644)
+            except OSError as exc:
+                kind = "a symbolic link" if lock.is_symlink() else "not a regular file"
+                if lock.is_symlink() or exc.errno in (errno.ELOOP, errno.EISDIR):
+                    raise OutputFolderError(
+                        f"{self.what} {p}: its lock {LOCK} is {kind}; nothing is written through it "
+                        "(remove it or name another folder)"
+                    ) from None
+                raise OutputFolderError(f"{self.what} {p} cannot be created or written: {exc}") from None
+            st = os.fstat(fd)
+            if not stat.S_ISREG(st.st_mode) or st.st_nlink > 1:
+                os.close(fd)
+                raise OutputFolderError(
+                    f"{self.what} {p}: its lock {LOCK} is not a regular file of its own (a device, FIFO or "
+                    "hard link); nothing is written through it (remove it or name another folder)"
+                )
+            try:
+                import fcntl
+
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except ImportError:  # pragma: no cover - not POSIX: no lock, the other checks still hold
+                return fd
+            except OSError:
+                os.close(fd)
+                holder = ""
+                with contextlib.suppress(OSError, ValueError):
+                    holder = f" (process {int(_read_plain(lock).split()[0])})"
+                raise OutputFolderError(
+                    f"{self.what} {p} is in use by another run{holder}; wait for it to finish or name another folder"
+                ) from None
+            try:
+                same = os.path.samestat(st, os.lstat(lock))
+            except OSError:
+                same = False
+            if same:
+                return fd
+            os.close(fd)  # unlinked (or replaced) by its last holder meanwhile: open the new one
+        raise OutputFolderError(f"{self.what} {p}: its lock {LOCK} keeps changing; try again")
 
     def _check_owner(self):
         p = self.path
@@ -166,8 +221,10 @@ class OutputFolder:
                 f"{self.what} {p} holds the output of '{marker['kind']}', not of '{self.kind}'; name another folder"
             )
         files = (marker or {}).get("files", {})
-        self.files = (
-            {k: v for k, v in files.items() if isinstance(v, (str, type(None)))} if isinstance(files, dict) else {}
+        self.files = (  # a name with a folder part or '..' is never ours, whatever the marker says
+            {k: v for k, v in files.items() if _plain_name(k) and isinstance(v, (str, type(None)))}
+            if isinstance(files, dict)
+            else {}
         )
         self._write_marker()
 
@@ -180,21 +237,40 @@ class OutputFolder:
         import hashlib
 
         h = hashlib.sha256()
-        with open(self.path / name, "rb") as fh:
+        fd = os.open(self.path / name, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0))
+        with os.fdopen(fd, "rb") as fh:
+            if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
+                raise OSError(f"{self.path / name} is not a regular file")
             for block in iter(lambda: fh.read(1 << 20), b""):
                 h.update(block)
         return h.hexdigest()
 
+    def _lstat(self, name: str):
+        """``os.lstat`` of ``name`` in the folder (the entry itself, never
+        what a symbolic link names), None if there is none."""
+        try:
+            return os.lstat(self.path / name)
+        except FileNotFoundError:
+            return None
+
     def owns(self, name: str) -> bool:
         """True if ``name`` does not exist, or is a file a command wrote here
         and nobody changed since (its SHA-256 is the one recorded; a file
-        being written has none yet)."""
-        if not (self.path / name).exists():
+        being written has none yet). Only a plain name (:func:`_plain_name`)
+        for a regular file in the folder itself can be owned: a symbolic
+        link, a folder part or ``..`` never."""
+        if not _plain_name(name):
+            return False
+        st = self._lstat(name)
+        if st is None:
             return True
-        if name not in self.files:
+        if name not in self.files or not stat.S_ISREG(st.st_mode):
             return False
         digest = self.files[name]
-        return digest is None or (self.path / name).is_file() and self._digest(name) == digest
+        try:
+            return digest is None or self._digest(name) == digest
+        except OSError:
+            return False
 
     def check_writable(self, names):
         """:class:`OutputFolderError` if any of ``names`` exists and was not
@@ -213,14 +289,38 @@ class OutputFolder:
 
     def record(self, *names):
         """Note files written here, with their SHA-256 (after writing them)."""
-        self.files.update({n: self._digest(n) for n in names if (self.path / n).is_file()})
+        for n in names:
+            st = self._lstat(n) if _plain_name(n) else None
+            if st is not None and stat.S_ISREG(st.st_mode):
+                self.files[n] = self._digest(n)
         self._write_marker()
 
-    def remove(self, name: str) -> bool:
-        """Delete ``name`` if a command wrote it here (:meth:`owns`); returns whether it did."""
+    def subfolder(self, name: str) -> Path:
+        """The folder ``name`` inside this one (a plain name), created if
+        needed: a real folder, never a symbolic link to one elsewhere
+        (:class:`OutputFolderError` otherwise), so that what is written into
+        it stays inside the output folder."""
+        if not _plain_name(name):
+            raise OutputFolderError(f"{self.what} {self.path}: {name!r} is not a plain folder name")
         target = self.path / name
-        if name in self.files and target.is_file() and self.owns(name):
-            target.unlink()
+        with contextlib.suppress(FileExistsError):
+            target.mkdir()
+        st = self._lstat(name)
+        if st is None or not stat.S_ISDIR(st.st_mode):
+            kind = "a symbolic link" if st is not None and stat.S_ISLNK(st.st_mode) else "not a folder"
+            raise OutputFolderError(
+                f"{self.what} {self.path}: {name}/ is {kind}; nothing is written through it "
+                "(remove it or name another folder)"
+            )
+        return target
+
+    def remove(self, name: str) -> bool:
+        """Delete ``name`` if a command wrote it here (:meth:`owns`: a plain
+        name of a regular file in this folder, listed in the marker and
+        unchanged since); returns whether it did. Nothing outside the
+        folder can be named: the marker is input like any file there."""
+        if name in self.files and _plain_name(name) and self._lstat(name) is not None and self.owns(name):
+            os.unlink(self.path / name)  # a plain name: the entry in this folder, no link followed
             del self.files[name]
             self._write_marker()
             return True
@@ -228,6 +328,9 @@ class OutputFolder:
 
     def _release(self):
         if self._lock is not None:
+            with contextlib.suppress(OSError):  # while still held: no stray lock file stays behind
+                if os.path.samestat(os.fstat(self._lock), os.lstat(self.path / LOCK)):
+                    os.unlink(self.path / LOCK)
             with contextlib.suppress(OSError):
                 os.close(self._lock)  # closing the descriptor releases the flock
             self._lock = None

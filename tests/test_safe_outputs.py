@@ -1,0 +1,209 @@
+"""Nothing outside the output folder, ever (issue 24): each test reproduces
+one case of the second hostile-input audit, numbered as in the issue.
+
+The rules and where they are enforced are listed in ``docs/input_checks.md``."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from pathlib import Path
+
+import pytest
+
+from orchestrator.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+SCENARIO = """
+title = "short harmonic"
+[experiment]
+stop = {stop}
+step = 0.001
+[fmus.road]
+fmu = "road"
+[fmus.vehicle]
+fmu = "full_car"
+[fmus.occupant]
+fmu = "occupant"
+[road]
+mode = "harmonic"
+amplitude = 0.01
+frequency = 5.0
+{extra}
+"""
+
+
+def _scenario(tmp_path, name="s.toml", stop=0.2, extra=""):
+    p = tmp_path / name
+    p.write_text(SCENARIO.format(stop=stop, extra=extra))
+    return p
+
+
+def _cli(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def _victim(tmp_path, name="victim.txt", text="precious\n"):
+    v = tmp_path / "elsewhere" / name
+    v.parent.mkdir(exist_ok=True)
+    v.write_text(text)
+    return v
+
+
+# --- 1. a symbolic link named as the lock ------------------------------------------------------------------
+
+
+def test_a_lock_symlink_leaves_its_target_intact(tmp_path):
+    from ridecomfort.outputs import LOCK, OutputFolder, OutputFolderError
+
+    victim = _victim(tmp_path)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / LOCK).symlink_to(victim)
+    with pytest.raises(OutputFolderError, match=f"its lock {LOCK} is a symbolic link"), OutputFolder(out, "run"):
+        pass
+    assert victim.read_text() == "precious\n"
+    dangling = tmp_path / "elsewhere" / "not_there.txt"  # O_CREAT through a dangling link would create it
+    (out / LOCK).unlink()
+    (out / LOCK).symlink_to(dangling)
+    with pytest.raises(OutputFolderError, match="symbolic link"), OutputFolder(out, "run"):
+        pass
+    assert not dangling.exists()
+
+
+def test_a_lock_hard_link_is_not_truncated(tmp_path):
+    from ridecomfort.outputs import LOCK, OutputFolder, OutputFolderError
+
+    victim = _victim(tmp_path)
+    out = tmp_path / "out"
+    out.mkdir()
+    os.link(victim, out / LOCK)
+    with pytest.raises(OutputFolderError, match="hard link"), OutputFolder(out, "run"):
+        pass
+    assert victim.read_text() == "precious\n"
+
+
+def test_the_cli_refuses_a_lock_symlink_and_writes_nothing_through_it(capsys, tmp_path):
+    from ridecomfort.outputs import LOCK
+
+    victim = _victim(tmp_path)
+    out = tmp_path / "ride"
+    out.mkdir()
+    (out / LOCK).symlink_to(victim)
+    code, _out, err = _cli(capsys, "ride-study", "--no-cosim", "--out", out)
+    assert code == 2 and "is a symbolic link" in err and "Traceback" not in err, err
+    assert victim.read_text() == "precious\n"
+    assert sorted(p.name for p in out.iterdir()) == [LOCK]  # nothing else written
+
+
+def test_no_lock_file_is_left_behind_in_a_used_or_refused_folder(capsys, tmp_path):
+    from ridecomfort.outputs import LOCK, OutputFolder, OutputFolderError
+
+    out = tmp_path / "out"
+    with OutputFolder(out, "run") as folder:
+        assert (out / LOCK).is_file()
+        folder.expect("a.txt")
+    assert not (out / LOCK).exists()
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("mine\n")
+    with pytest.raises(OutputFolderError, match="not written by ridecomfort"), OutputFolder(foreign, "run"):
+        pass
+    assert sorted(p.name for p in foreign.iterdir()) == ["notes.txt"]  # no stray lock
+
+
+def test_a_second_claim_is_still_refused_while_the_first_holds_the_lock(tmp_path):
+    from ridecomfort.outputs import OutputFolder, OutputFolderError
+
+    out = tmp_path / "out"
+    in_use = f"in use by another run \\(process {os.getpid()}\\)"
+    with OutputFolder(out, "run"), pytest.raises(OutputFolderError, match=in_use), OutputFolder(out, "run"):
+        pass
+    with OutputFolder(out, "run"):  # released (and its lock file removed): free again
+        pass
+
+
+# --- 3. a crafted marker names a file outside ----------------------------------------------------------------
+
+
+def _marker(out, files, kind="run"):
+    from ridecomfort.outputs import MARKER
+
+    (out / MARKER).write_text(json.dumps({"kind": kind, "files": files}))
+
+
+def test_a_crafted_marker_deletes_nothing_outside(tmp_path):
+    from ridecomfort.outputs import OutputFolder
+
+    victim = _victim(tmp_path, "victim.png", "a figure of mine\n")
+    digest = hashlib.sha256(victim.read_bytes()).hexdigest()
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "comfort_").mkdir()  # so that out/comfort_/../../elsewhere/victim.png resolves
+    up = "comfort_/../../elsewhere/victim.png"
+    assert (out / up).resolve() == victim.resolve()
+    (out / "spectra_x.png").symlink_to(victim)  # a plain name, but a link to the same file
+    _marker(out, {up: digest, str(victim): digest, "spectra_x.png": digest})
+    with OutputFolder(out, "run") as folder:
+        assert up not in folder.files and str(victim) not in folder.files  # never ours
+        assert not folder.remove(up) and not folder.remove(str(victim))
+        assert not folder.remove("spectra_x.png") and not folder.owns("spectra_x.png")
+    assert victim.read_text() == "a figure of mine\n"
+    assert (out / "spectra_x.png").is_symlink()
+
+
+@pytest.mark.fmu
+def test_run_with_a_crafted_marker_deletes_nothing_outside(capsys, tmp_path, built_fmus):
+    victim = _victim(tmp_path, "victim.png", "a figure of mine\n")
+    digest = hashlib.sha256(victim.read_bytes()).hexdigest()
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "comfort_").mkdir()
+    _marker(out, {"comfort_/../../elsewhere/victim.png": digest})
+    code, _out, err = _cli(capsys, "run", _scenario(tmp_path), "--out", out, "--quiet")
+    assert code == 0, err
+    assert victim.read_text() == "a figure of mine\n"
+
+
+# --- 4. a symbolic link for a sweep's cases/ or fmus/ folder --------------------------------------------------
+
+
+@pytest.mark.parametrize("sub", ["cases", "fmus"])
+def test_a_symlinked_sweep_subfolder_is_refused(capsys, tmp_path, sub):
+    from orchestrator import study as st
+    from orchestrator.executors import run_study
+    from ridecomfort.outputs import OutputFolderError
+
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "c0000.json").write_text("not yours\n")
+    out = tmp_path / "out"
+    out.mkdir()
+    _marker(out, {}, kind="sweep")
+    (out / sub).symlink_to(elsewhere, target_is_directory=True)
+    study = st.parse({"study": {"title": "t", "base": "class_c_72kmh", "grid": {"road.speed_kmh": [36.0]}}})
+
+    def no_work(*a, **k):
+        raise AssertionError("a case ran although the sweep folder is refused")
+
+    with pytest.raises(OutputFolderError, match=f"{sub}/ is a symbolic link"):
+        run_study(study, out, runner=no_work, fmu_files={}, progress=False, plots=False)
+    assert sorted(p.name for p in elsewhere.iterdir()) == ["c0000.json"]
+    assert (elsewhere / "c0000.json").read_text() == "not yours\n"
+
+
+def test_a_planted_fmu_snapshot_is_replaced_not_used(tmp_path):
+    from orchestrator.executors import snapshot_fmus
+
+    src = tmp_path / "road.fmu"
+    src.write_bytes(b"the real one")
+    digest = hashlib.sha256(b"the real one").hexdigest()[:16]
+    planted = tmp_path / "out" / "fmus" / digest / "road.fmu"
+    planted.parent.mkdir(parents=True)
+    planted.write_bytes(b"planted")
+    paths, _ = snapshot_fmus({"road": str(src)}, tmp_path / "out")
+    assert Path(paths["road"]).read_bytes() == b"the real one"
