@@ -103,11 +103,18 @@ def dumps(obj, **kw) -> str:
 PLOT_SUFFIXES = (".png", ".svg", ".pdf")
 
 
-def check_output_path(path, option: str, suffixes=None):
+def add_force_argument(p) -> None:
+    """The ``--force`` option of a command that writes single files named
+    on its command line (:func:`check_output_path`)."""
+    p.add_argument("--force", action="store_true", help="replace an output file that exists already")
+
+
+def check_output_path(path, option: str, suffixes=None, force: bool = False):
     """Fail early (before any computation) on an output file named on the
     command line that cannot be written: a suffix the writer does not
     produce, a folder that does not exist or is not writable, a path inside
-    the shipped package folders (:func:`ridecomfort.outputs.refuse_shipped`)."""
+    the shipped package folders (:func:`ridecomfort.outputs.refuse_shipped`),
+    a file that exists already unless ``force`` (``--force``)."""
     import os
 
     from ridecomfort.outputs import refuse_shipped
@@ -125,11 +132,13 @@ def check_output_path(path, option: str, suffixes=None):
     if not os.access(folder, os.W_OK):
         raise ValueError(f"{option} {path}: folder {folder} is not writable")
     refuse_shipped(p, option)
+    if not force and (p.exists() or p.is_symlink()):
+        raise ValueError(f"{option} {path} exists already and is not replaced; add --force to replace it")
 
 
-def check_plot_path(path):
+def check_plot_path(path, force: bool = False):
     """:func:`check_output_path` for a ``--plot`` figure."""
-    check_output_path(path, "--plot", PLOT_SUFFIXES)
+    check_output_path(path, "--plot", PLOT_SUFFIXES, force)
 
 
 def forget_unpacked_fmu(unzipdir) -> int:

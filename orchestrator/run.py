@@ -480,8 +480,8 @@ def _write_outputs(sc, res, folder, plots, input_warnings, fmu_paths=None) -> di
     name = "results.csv" if res.complete else "results.partial.csv"
     folder.check_writable(OUTPUT_FILES)
     # a previous complete result in the same folder must not be mistaken for this run's
-    for stale in ("results.csv", "results.partial.csv") + PLOT_FILES:
-        folder.remove(stale)
+    for stale in ("summary.json", "results.csv", "results.partial.csv") + PLOT_FILES:
+        folder.remove(stale)  # the summary too: written last, a summary there is this run's
     for stale in [n for n in folder.files if _OCCUPANT_PLOT.fullmatch(n)]:
         folder.remove(stale)
     folder.expect(name, "units.json", "summary.json")
@@ -542,10 +542,20 @@ def _write_outputs(sc, res, folder, plots, input_warnings, fmu_paths=None) -> di
         "occupants": occupants,
         "evaluators": evaluator.results(sc, res) if res.complete else None,
     }
-    atomic_write_text(out / "summary.json", json.dumps(to_jsonable(summary), indent=1))
     if figures:
         folder.expect(*figures)
-        plot(sc, res, out, iso, stht, figures, seat_curves, each)
+        try:
+            plot(sc, res, out, iso, stht, figures, seat_curves, each)
+        except BaseException as exc:  # Ctrl-C, a full disk...: the summary lists only the figures that exist
+            summary["plots"] = [f for f in figures if (out / f).is_file()]
+            summary["complete"] = False
+            summary["interrupted"] = summary["interrupted"] or isinstance(exc, KeyboardInterrupt)
+            summary["error"] = f"the figures were not all written: {type(exc).__name__}: {exc}".rstrip(": ")
+            with contextlib.suppress(OSError):
+                atomic_write_text(out / "summary.json", json.dumps(to_jsonable(summary), indent=1))
+            folder.record(name, "units.json", "summary.json", *summary["plots"])
+            raise
+    atomic_write_text(out / "summary.json", json.dumps(to_jsonable(summary), indent=1))  # last: lists what exists
     folder.record(name, "units.json", "summary.json", *figures)
     return summary
 

@@ -207,3 +207,68 @@ def test_a_planted_fmu_snapshot_is_replaced_not_used(tmp_path):
     planted.write_bytes(b"planted")
     paths, _ = snapshot_fmus({"road": str(src)}, tmp_path / "out")
     assert Path(paths["road"]).read_bytes() == b"the real one"
+
+
+# --- 10. summaries that tell the truth; single files not replaced without --force ---------------------------
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize(
+    "fault, code", [(OSError(28, "No space left on device"), 2), (KeyboardInterrupt(), 130)], ids=["full", "ctrl-c"]
+)
+def test_a_figure_that_fails_leaves_a_summary_listing_only_what_exists(
+    capsys, tmp_path, monkeypatch, built_fmus, fault, code
+):
+    import ridecomfort.run_figures as figs
+
+    def fail(*a, **k):
+        raise fault
+
+    monkeypatch.setattr(figs, "plot_spectra", fail)
+    out = tmp_path / "out"
+    scen = _scenario(tmp_path, stop=3.0, extra="[iso2631]\ndiscard_initial = 0.5")
+    got = _cli(capsys, "run", scen, "--out", out, "--quiet")[0]
+    assert got == code
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] is False and "the figures were not all written" in summary["error"]
+    assert summary["interrupted"] is isinstance(fault, KeyboardInterrupt)
+    assert "plots.png" in summary["plots"] and "spectra.png" not in summary["plots"]
+    assert all((out / f).is_file() for f in summary["plots"])
+    assert not (out / "spectra.png").exists()
+
+
+@pytest.mark.fmu
+def test_a_stale_summary_does_not_survive_a_failed_rerun(capsys, tmp_path, monkeypatch, built_fmus):
+    import orchestrator.run as run_mod
+
+    out = tmp_path / "out"
+    scen = _scenario(tmp_path)
+    assert _cli(capsys, "run", scen, "--out", out, "--quiet")[0] == 0
+    assert json.loads((out / "summary.json").read_text())["complete"] is True
+
+    def broken(*a, **k):
+        raise OSError("the disk went away")
+
+    monkeypatch.setattr(run_mod, "evaluate_iso", broken)
+    assert _cli(capsys, "run", scen, "--out", out, "--quiet")[0] != 0
+    assert not (out / "summary.json").exists()  # the earlier run's complete: true is not left to be read
+
+
+def test_single_file_outputs_are_not_replaced_without_force(capsys, tmp_path):
+    mine = tmp_path / "mine.png"
+    mine.write_bytes(b"my figure")
+    code, _out, err = _cli(capsys, "response", "--plot", mine, "--points", 50)
+    assert code == 2 and f"--plot {mine} exists already and is not replaced; add --force" in err, err
+    assert mine.read_bytes() == b"my figure"
+    code, _out, err = _cli(capsys, "response", "--plot", mine, "--points", 50, "--force")
+    assert code == 0, err
+    assert mine.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+    archive = tmp_path / "mine.ssp"
+    archive.write_bytes(b"my archive")
+    code, _out, err = _cli(capsys, "export-ssp", "class_c_72kmh", archive)
+    assert code == 2 and "exists already" in err and archive.read_bytes() == b"my archive", err
+    params = tmp_path / "mine.toml"
+    params.write_text("# mine\n")
+    code, _out, err = _cli(capsys, "fit", "--swarm", 4, "--iterations", 1, "--out", params)
+    assert code == 2 and "--out" in err and "exists already" in err and params.read_text() == "# mine\n", err

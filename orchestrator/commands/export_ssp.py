@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from orchestrator._common import add_force_argument, check_output_path
+
 NAME = "export-ssp"
 HELP = "write a scenario as an SSP 1.0 archive (system structure, FMUs, parameter values)"
 
@@ -14,6 +16,7 @@ def add_arguments(p):
         action="store_true",
         help="with standalone C FMUs exported for the scenario's values (refused for a component that has none)",
     )
+    add_force_argument(p)
 
 
 def run(args) -> int:
@@ -24,6 +27,7 @@ def run(args) -> int:
 
     if not args.out.endswith(".ssp"):
         raise ValueError(f"the output archive must end in .ssp, got {args.out!r}")
+    check_output_path(args.out, "OUT", (".ssp",), args.force)  # before the FMUs are built or exported
     sc = scn.load(shipped.scenario(args.scenario))
     if args.standalone:
         refused = standalone_refusals(sc)

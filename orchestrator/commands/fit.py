@@ -6,6 +6,8 @@ from __future__ import annotations
 import json
 import sys
 
+from orchestrator._common import add_force_argument
+
 NAME = "fit"
 HELP = "identify the 32-DOF passenger's parameters (firefly algorithm, Eqs. (8)-(10))"
 DESCRIPTION = (
@@ -88,6 +90,7 @@ def add_arguments(p):
         "--ensemble-seed", type=int, default=0, metavar="S", help="random seed of the ensemble's samples (default 0)"
     )
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
+    add_force_argument(p)
     p.add_argument(
         "--plot",
         metavar="FILE.png",
@@ -214,11 +217,13 @@ def run(args) -> int:
     from ridecomfort.targets import load_target
 
     # every output is checked before the fit, not after it
-    check_output_path(args.out, "--out", (".toml",))
-    check_plot_path(args.plot)
+    check_output_path(args.out, "--out", (".toml",), args.force)
+    check_plot_path(args.plot, args.force)
     if args.plot:
         p = Path(args.plot)
-        check_output_path(p.with_name(f"{p.stem}_segmental.png"), "--plot (its _segmental.png)", PLOT_SUFFIXES)
+        check_output_path(
+            p.with_name(f"{p.stem}_segmental.png"), "--plot (its _segmental.png)", PLOT_SUFFIXES, args.force
+        )
     ens_dir = None
     if args.ensemble is not None:
         if args.ensemble < 2:

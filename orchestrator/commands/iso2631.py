@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator._common import check_plot_path, dumps
+from orchestrator._common import add_force_argument, check_plot_path, dumps
 from orchestrator.limits import MAX_DAILY_EXPOSURE_H
 from ridecomfort.atomic import atomic_savefig
 
@@ -98,6 +98,7 @@ def add_arguments(p):
     )
     p.add_argument("--json", action="store_true", help="print one JSON object (SI units)")
     p.add_argument("--plot", default=None, metavar="FILE.png", help="write a figure (time history and bands)")
+    add_force_argument(p)
 
 
 # --- reading ---------------------------------------------------------------------
@@ -174,7 +175,7 @@ def _per_column(option, values, columns, what):
 def run(args) -> int:
     from ridecomfort import iso2631 as iso
 
-    check_plot_path(args.plot)
+    check_plot_path(args.plot, args.force)
     columns = list(args.column)
     if len(set(columns)) != len(columns):
         raise ValueError(f"--column given twice for the same column: {columns}")

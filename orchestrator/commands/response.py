@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 
-from orchestrator._common import check_plot_path, dumps
+from orchestrator._common import add_force_argument, check_plot_path, dumps
 from orchestrator.limits import MAX_RESPONSE_POINTS
 from ridecomfort.atomic import atomic_savefig
 
@@ -42,6 +42,7 @@ def add_arguments(p):
     p.add_argument("--points", type=int, default=200, help="number of frequencies (linear spacing)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", default=None, metavar="FILE.png", help="write a figure")
+    add_force_argument(p)
 
 
 def frequencies(fmin, fmax, points):
@@ -141,7 +142,7 @@ def plot(out, path):
 def run(args) -> int:
     from ridecomfort.params import load_parameters
 
-    check_plot_path(args.plot)
+    check_plot_path(args.plot, args.force)
     f = frequencies(args.fmin, args.fmax, args.points)
     params = load_parameters(args.params)
     posture = None
