@@ -74,6 +74,7 @@ causality and unit, and returns every problem at once.
 from __future__ import annotations
 
 import math
+import re
 import tempfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -537,6 +538,11 @@ def occupant_seat_suffix(sc: Scenario, occupant: str) -> str:
     return "" if k is None else f"_{k}"
 
 
+#: what an FMU instance may be called: it names result columns (``<instance>.<variable>``),
+#: figures and temporary folders, so no '.', '/', space or control character
+INSTANCE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_-]{0,63}")
+
+
 def parse(doc: dict, path=None, collect=None) -> Scenario:
     """Check the document's own structure (no FMU opened).
 
@@ -602,6 +608,12 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
         P.append("missing [fmus.<instance>] tables (at least one FMU)")
         fm = {}
     for name, e in fm.items():
+        if not INSTANCE_NAME.fullmatch(str(name)):  # it names columns (<instance>.<variable>) and temp folders
+            P.append(
+                f"fmus.{name!r}: an instance name is a letter or '_' then letters, digits, '_' or '-' "
+                "(at most 64 characters; no '.', '/', space or control character), e.g. 'rear_passenger'"
+            )
+            continue
         if not isinstance(e, dict):
             P.append(f"fmus.{name} must be a table with fmu = ..., role = ...")
             continue
@@ -1086,7 +1098,7 @@ def core_problems(sc: Scenario, variables: dict, warnings: list, fmu_paths=None)
                         raise ValueError(text) from None
                 P += _road_problems(sc, name, s, road, ProfileRoad, warnings)
             elif kind in FMU_PARAMETER_NAMES:
-                vehicle_from_parameters(kind, s)
+                _finite_vehicle(vehicle_from_parameters(kind, s), s)
             elif kind in ("occupant", "occupant_supports"):
                 supports = "separate" if kind == "occupant_supports" else "seat_point"
                 warnings += [f"fmus.{name}: {w}" for w in _check_occupant(s, supports)]
@@ -1095,9 +1107,44 @@ def core_problems(sc: Scenario, variables: dict, warnings: list, fmu_paths=None)
                 from ridecomfort_core.iso2631_meter import evaluation_plan
 
                 evaluation_plan(s, axis_factor_table())
+            elif kind == "seat":  # the seat FMU's own checks at initialisation (SeatParameters.problems)
+                from ridecomfort_core.seat import seat_model_from_parameters
+
+                seat_model_from_parameters(s)
         except (ValueError, OSError) as exc:
             P.append(f"fmus.{name}: {exc}")
     return P
+
+
+def _finite_vehicle(model, settings) -> None:
+    """The vehicle FMU's own finite-value check, before the run: its
+    state-space matrices and static tyre loads must be finite numbers (a
+    mass of 1e308 kg or 5e-324 kg passes every sign check but overflows,
+    and the FMU stops at t = 0 with non-finite outputs); ValueError naming
+    the parameters of extreme magnitude otherwise."""
+    import warnings
+
+    import numpy as np
+
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            ss = model.state_space()
+            values = [ss.A, ss.B, ss.Cy, ss.Dy, model.static_wheel_loads()]
+            finite = all(np.all(np.isfinite(v)) for v in values)
+        except (ArithmeticError, np.linalg.LinAlgError, ValueError):
+            finite = False
+    if not finite:
+        extreme = [
+            f"{k} = {v!r}"
+            for k, v in settings.items()
+            if isinstance(v, float) and v != 0 and (abs(v) > 1e100 or abs(v) < 1e-100)
+        ]
+        raise ValueError(
+            "the vehicle's state-space matrices or static tyre loads are not finite (overflow): "
+            + (", ".join(extreme) + " " if extreme else "a parameter ")
+            + "is far outside the model's range and the FMU would stop at t = 0; give physical values"
+        )
 
 
 def _with_carried_files(settings: dict, fmu_path, folder) -> tuple:

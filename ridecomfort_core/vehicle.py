@@ -1040,6 +1040,8 @@ def tyre_lift_off(time, tyre_loads, wheels) -> dict | None:
     "wheels"}`` (``wheels``: every wheel that goes tensile at some time, with
     its first time [s]), or ``None`` if every load stays >= 0."""
     t = np.asarray(time, dtype=float)
+    if t.size == 0:  # nothing recorded (a run that failed at its start): nothing went tensile
+        return None
     L = np.asarray(tyre_loads, dtype=float).reshape(len(t), -1)
     if L.shape[1] != len(wheels):
         raise ParameterError(f"tyre loads have {L.shape[1]} columns, wheels {tuple(wheels)} need {len(wheels)}")

@@ -272,3 +272,79 @@ def test_single_file_outputs_are_not_replaced_without_force(capsys, tmp_path):
     params.write_text("# mine\n")
     code, _out, err = _cli(capsys, "fit", "--swarm", 4, "--iterations", 1, "--out", params)
     assert code == 2 and "--out" in err and "exists already" in err and params.read_text() == "# mine\n", err
+
+
+# --- 9. what validate calls OK starts; a failure at t = 0 leaves a true summary --------------------------------
+
+
+def _seat_scenario(tmp_path, seat_lines, stop=0.3):
+    import tomllib
+
+    with open(ROOT / "scenarios" / "cushion_seat.toml", "rb") as fh:
+        text = (ROOT / "scenarios" / "cushion_seat.toml").read_text()
+        tomllib.load(fh)  # it parses
+    text = text.replace("stop = 60.0", f"stop = {stop}").replace("discard_initial = 2.0", "discard_initial = 0.1")
+    text = text.replace('preset = "cushion"', 'preset = "cushion"\n' + seat_lines)
+    p = tmp_path / "seat.toml"
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize(
+    "lines, message",
+    [
+        ("cushion_stiffness_z = 0.0", "cushion_stiffness_z = 0.0 N/m: a compliant seat needs a stiffness > 0"),
+        ("pan_mass = 0.0", "pan_mass = 0.0 kg and backrest_mass"),
+        ("frame_mass = 5.0\nsuspension_stiffness = 2e4\nfree_travel = 0.0", "free_travel = 0.0 m"),
+    ],
+)
+def test_validate_runs_the_seat_fmus_own_checks(capsys, tmp_path, built_fmus, lines, message):
+    code, _out, err = _cli(capsys, "validate", _seat_scenario(tmp_path, lines))
+    assert code == 1 and "fmus.seat: invalid seat parameters 'cushion'" in err and message in err, err
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("mass", ["1e308", "5e-324"])
+def test_validate_refuses_a_finite_mass_the_vehicle_fmu_overflows_on(capsys, tmp_path, built_fmus, mass):
+    scen = _scenario(tmp_path, extra=f"[fmus.vehicle.parameters]\nsprung_mass = {mass}")
+    code, _out, err = _cli(capsys, "validate", scen)
+    assert code == 1 and "fmus.vehicle: the vehicle's state-space matrices or static tyre loads are not finite" in err
+    assert f"sprung_mass = {float(mass)!r}" in err, err
+    ok = _scenario(tmp_path, "ok.toml", extra="[fmus.vehicle.parameters]\nsprung_mass = 1500.0")
+    assert _cli(capsys, "validate", ok)[0] == 0
+
+
+def test_an_instance_name_that_is_a_path_is_refused():
+    from orchestrator import scenario as scn
+
+    doc = {
+        "experiment": {"stop": 0.1, "step": 0.001},
+        "fmus": {"x/y": {"fmu": "road"}, "a.b": {"fmu": "occupant"}},
+        "road": {"mode": "harmonic"},
+    }
+    with pytest.raises(scn.ScenarioError) as info:
+        scn.parse(doc)
+    text = str(info.value)
+    assert "fmus.'x/y': an instance name is a letter" in text and "fmus.'a.b': an instance name" in text
+
+
+@pytest.mark.fmu
+def test_a_failure_at_t0_leaves_partial_results_and_a_complete_false_summary(tmp_path, monkeypatch, built_fmus):
+    import orchestrator.run as run_mod
+    from orchestrator import scenario as scn
+
+    # an FMU that refuses its parameters at initialisation, as a third-party FMU may where no host check
+    # foresees it: the seat's own refusal with the host's checks switched off
+    monkeypatch.setattr(run_mod, "validate", lambda *a, **k: [])
+    sc = scn.load(_seat_scenario(tmp_path, "cushion_stiffness_z = 0.0"))
+    out = tmp_path / "out"
+    res, _summary = run_mod.run(sc, out, progress=False, echo=False)
+    assert not res.complete
+    saved = json.loads((out / "summary.json").read_text())
+    assert saved["complete"] is False and saved["results_file"] == "results.partial.csv"
+    assert "instance 'seat'" in saved["error"] and "cushion_stiffness_z = 0.0 N/m" in saved["error"]
+    assert "reshape" not in saved["error"]
+    header = (out / "results.partial.csv").read_text().splitlines()
+    assert header[0].startswith("time,") and len(header) == 1  # no step completed: the columns, no rows
+    assert saved["plots"] == [] and not list(out.glob("*.png"))
