@@ -61,6 +61,7 @@ import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 from types import SimpleNamespace
+from xml.parsers import expat
 
 from ridecomfort_core.vehicle import BUILTIN_VEHICLES
 
@@ -150,6 +151,31 @@ _UNSUPPORTED = {
 }
 
 
+class DocumentTypeError(ValueError):
+    """An XML document of an archive declares a document type or an entity."""
+
+
+def parse_untrusted_xml(data: bytes):
+    """The root element of ``data``, an XML document from an untrusted
+    archive, parsed with no document type declaration allowed in any
+    encoding: the parser itself reports one (expat's ``StartDoctypeDecl``
+    and ``EntityDecl`` handlers, :class:`DocumentTypeError`), after it has
+    decoded the bytes as the document says (UTF-8, UTF-16 with or without
+    a byte-order mark, a declared single-byte encoding), so no encoding hides
+    one from a search of the raw bytes. Not well-formed: ``ExpatError``."""
+
+    def refuse(*_args):
+        raise DocumentTypeError("a document type declaration")
+
+    pre = expat.ParserCreate()
+    pre.StartDoctypeDeclHandler = refuse
+    pre.EntityDeclHandler = refuse
+    pre.UnparsedEntityDeclHandler = refuse
+    pre.ExternalEntityRefHandler = refuse
+    pre.Parse(data, True)
+    return ET.fromstring(data)
+
+
 class _Archive:
     """The members of an SSP archive, read with size limits."""
 
@@ -199,12 +225,12 @@ class _Archive:
         data = self.read(name, P)
         if data is None:
             return None
-        if b"<!DOCTYPE" in data or b"<!ENTITY" in data:
+        try:
+            return parse_untrusted_xml(data)
+        except DocumentTypeError:
             P.append(f"{name}: a document type declaration (<!DOCTYPE/<!ENTITY) is not accepted in SSP files")
             return None
-        try:
-            return ET.fromstring(data)
-        except (ET.ParseError, LookupError) as exc:  # LookupError: an encoding Python does not know
+        except (ET.ParseError, expat.ExpatError, LookupError, ValueError) as exc:  # LookupError: an unknown encoding
             P.append(f"{name}: not well-formed XML: {exc}")
             return None
 

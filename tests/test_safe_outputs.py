@@ -348,3 +348,46 @@ def test_a_failure_at_t0_leaves_partial_results_and_a_complete_false_summary(tmp
     header = (out / "results.partial.csv").read_text().splitlines()
     assert header[0].startswith("time,") and len(header) == 1  # no step completed: the columns, no rows
     assert saved["plots"] == [] and not list(out.glob("*.png"))
+
+
+# --- 6. a document type declaration in any encoding --------------------------------------------------------
+
+
+def _xml_archive(tmp_path, ssd: bytes, name="x.ssp"):
+    import zipfile
+
+    path = tmp_path / name
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr("SystemStructure.ssd", ssd)
+    return path
+
+
+DTD_SSD = '<?xml version="1.0" encoding="{enc}"?><!DOCTYPE x [<!ENTITY a "0.5">]><x v="&a;"/>'
+
+
+@pytest.mark.parametrize(
+    "codec, declared",
+    [
+        ("utf-16", "UTF-16"),
+        ("utf-16-le", "UTF-16"),
+        ("utf-16-be", "UTF-16"),
+        ("utf-8", "UTF-8"),
+        ("latin-1", "ISO-8859-1"),
+    ],
+)
+def test_a_dtd_is_refused_in_every_encoding(tmp_path, codec, declared):
+    from orchestrator.ssp_import import SSPError, read_ssp
+
+    data = DTD_SSD.format(enc=declared).encode(codec)
+    assert b"<!DOCTYPE" not in data or codec in ("utf-8", "latin-1")  # the bytes a search looked for
+    with pytest.raises(SSPError) as exc:
+        read_ssp(_xml_archive(tmp_path, data), tmp_path / "fmus")
+    assert "a document type declaration (<!DOCTYPE/<!ENTITY) is not accepted" in str(exc.value), str(exc.value)
+
+
+def test_a_utf16_document_without_a_dtd_is_parsed(tmp_path):
+    from orchestrator.ssp_import import SSPError, read_ssp
+
+    data = '<?xml version="1.0" encoding="UTF-16"?><root/>'.encode("utf-16")
+    with pytest.raises(SSPError, match="the root element is root, expected ssd:SystemStructureDescription"):
+        read_ssp(_xml_archive(tmp_path, data), tmp_path / "fmus")
