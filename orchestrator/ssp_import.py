@@ -519,6 +519,8 @@ def read_ssp(
         c.sets = _read_bindings(name, c, ar, units, P)
 
     parameters = _pick_sets(comps, parameter_set, P)
+    for name, values in parameters.items():
+        P += file_parameter_problems(name, values, comps[name].fmu)
     _unpack_carried_sets(comps, parameters, folder, P)
     links = _read_connections(sk[f"{_SSD}Connections"], comps, named, P)
     experiment = _table(settings, "experiment")
@@ -783,6 +785,60 @@ def _read_bindings(name: str, c, ar: _Archive, units: dict, P: list) -> dict:
                 if v is not None:
                     got[pname] = v
     return sets
+
+
+#: String parameters that name a file an FMU reads, with how a bare name is
+#: looked up among the FMU's own files (its folder in resources/ and suffix)
+ARCHIVE_FILE_PARAMETERS = {
+    "profile_file": None,
+    "parameter_set": ("params", ".toml"),
+    "occupant_parameter_set": ("params", ".toml"),
+}
+
+
+def file_parameter_problems(name: str, values: dict, fmu) -> list:
+    """An archive's values of file parameters (:data:`ARCHIVE_FILE_PARAMETERS`)
+    for component ``name`` whose FMU is ``fmu``: each must name a file the
+    FMU itself carries, ``resources/<value>`` (or, for a bare parameter-set
+    name, ``resources/params/<value>.toml``). An absolute path, a URI, a
+    ``..`` that leaves resources/ or a file the FMU does not carry would be
+    read from the host (the FMU falls back to the working folder): refused
+    here without opening it, so that an untrusted archive cannot make
+    ``validate`` or ``run`` read a host file."""
+    import zipfile
+
+    from ._common import ZIP_READ_ERRORS
+
+    P = []
+    try:
+        with zipfile.ZipFile(fmu) as z:
+            members = set(z.namelist())
+    except ZIP_READ_ERRORS:
+        members = set()  # an unreadable FMU is reported on its own
+    for pname, lookup in ARCHIVE_FILE_PARAMETERS.items():
+        value = values.get(pname)
+        if not isinstance(value, str) or not value.strip():
+            continue
+        v = value.strip()
+        where = f"ssd:Component {name!r}: parameter {pname} = {value!r}"
+        norm = posixpath.normpath(v.replace("\\", "/"))
+        if v.startswith(("/", "\\", "~")) or re.match(r"^[A-Za-z][A-Za-z0-9+.-]*:", v) or "\0" in v:
+            P.append(f"{where}: an absolute path or URI; a file parameter in an archive names a file its FMU carries")
+            continue
+        if norm == ".." or norm.startswith("../"):
+            P.append(
+                f"{where}: leaves the FMU's resources/ ('..'); a file parameter in an archive names a file its FMU carries"
+            )
+            continue
+        candidates = [f"resources/{norm}"]
+        if lookup is not None and "/" not in norm and not norm.endswith(lookup[1]):
+            candidates.insert(0, f"resources/{lookup[0]}/{norm}{lookup[1]}")
+        if not any(c in members for c in candidates):
+            P.append(
+                f"{where}: the FMU carries no such file ({' or '.join(candidates)}); a file parameter in an "
+                "archive names a file its FMU carries, never one of the host"
+            )
+    return P
 
 
 def _pick_sets(comps: dict, parameter_set, P: list) -> dict:

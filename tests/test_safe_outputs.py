@@ -391,3 +391,76 @@ def test_a_utf16_document_without_a_dtd_is_parsed(tmp_path):
     data = '<?xml version="1.0" encoding="UTF-16"?><root/>'.encode("utf-16")
     with pytest.raises(SSPError, match="the root element is root, expected ssd:SystemStructureDescription"):
         read_ssp(_xml_archive(tmp_path, data), tmp_path / "fmus")
+
+
+# --- 7. an archive's file parameters name files inside it ----------------------------------------------------
+
+_OPENED = []
+
+
+def _record_opens(event, args):
+    if event == "open" and _OPENED and isinstance(args[0], (str, os.PathLike)):
+        _OPENED.append(os.fspath(args[0]))
+
+
+@pytest.fixture
+def opened_files():
+    import sys
+
+    if not getattr(sys, "_rc_test_open_hook", False):  # an audit hook cannot be removed: add it once
+        sys.addaudithook(_record_opens)
+        sys._rc_test_open_hook = True
+    _OPENED[:] = ["(recording)"]
+    yield _OPENED
+    _OPENED.clear()
+
+
+def _archive_naming(tmp_path, profile_value):
+    import zipfile
+
+    base = tmp_path / "base.ssp"
+    assert main(["export-ssp", "harmonic_5hz", str(base)]) == 0
+    path = tmp_path / "hostile.ssp"
+    with zipfile.ZipFile(base) as src, zipfile.ZipFile(path, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "SystemStructure.ssd":
+                text = data.decode()
+                old = '<ssv:Parameter name="mode"><ssv:String value="harmonic"/></ssv:Parameter>'
+                assert old in text
+                text = text.replace(
+                    old,
+                    '<ssv:Parameter name="mode"><ssv:String value="csv"/></ssv:Parameter>'
+                    f'<ssv:Parameter name="profile_file"><ssv:String value="{profile_value}"/></ssv:Parameter>',
+                )
+                data = text.encode()
+            dst.writestr(item, data)
+    return path
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("how", ["absolute", "dotdot", "not-carried"])
+def test_validate_of_an_archive_naming_a_host_file_refuses_it_without_reading_it(
+    capsys, tmp_path, monkeypatch, built_fmus, opened_files, how
+):
+    secret = tmp_path / "secret" / "profile.csv"
+    secret.parent.mkdir()
+    secret.write_text("SECRET-FIRST-LINE\n0,0\n1,0\n")
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    value = {
+        "absolute": str(secret),
+        "dotdot": "../" * 12 + str(secret).lstrip("/"),
+        "not-carried": "../secret/profile.csv",  # relative to the working folder, where the FMU would look next
+    }[how]
+    archive = _archive_naming(tmp_path, value)
+    capsys.readouterr()
+    opened_files[:] = ["(recording)"]  # from here: what validate and run open
+    code, out, err = _cli(capsys, "validate", archive)
+    assert code == 1, err
+    assert f"parameter profile_file = {value!r}" in err and "names a file its FMU carries" in err, err
+    assert "SECRET" not in out + err
+    assert not [p for p in opened_files if Path(p).name == "profile.csv"], opened_files
+    code, _out, err = _cli(capsys, "run", archive, "--out", tmp_path / "out", "--quiet")
+    assert code == 2 and "SECRET" not in err and "names a file its FMU carries" in err
