@@ -81,7 +81,7 @@ from pathlib import Path
 
 from ridecomfort_core.vehicle import BUILTIN_VEHICLES
 
-from .limits import MAX_DAILY_EXPOSURE_H, MIN_STEPS_PER_PERIOD, fmi_integer_problem, run_size_problems
+from .limits import MAX_DAILY_EXPOSURE_H, MAX_STEPS, MIN_STEPS_PER_PERIOD, fmi_integer_problem, run_size_problems
 from .master import SCHEMES, STEP_CONTROLS, Link
 
 __all__ = [
@@ -769,6 +769,15 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
         record = default_record(fmus)
     if _num(start) and _num(stop) and _num(step) and step > 0 and stop > start:
         P += run_size_problems(int(round((stop - start) / step)), record_every, len(record))
+        shortest = control.get("min_step") or step / 10  # an adaptive run may take steps down to min_step
+        if control.get("step_control") == "adaptive" and _num(shortest) and 0 < shortest < step:
+            most = (stop - start) / shortest
+            if most > MAX_STEPS >= (stop - start) / step:
+                P.append(
+                    f"experiment: adaptive steps down to min_step = {shortest:g} s may take (stop - start) / "
+                    f"min_step = {most:.6g} communication steps, more than the {MAX_STEPS:.6g} allowed "
+                    "(MAX_STEPS); give a longer min_step or a shorter run"
+                )
 
     iso = doc.get("iso2631", {})
     if not isinstance(iso, dict):

@@ -88,6 +88,9 @@ DEFAULT_STEP = 1e-3
 MAX_MEMBER_BYTES = 2**30
 #: the largest XML file (system structure, parameter values) parsed [bytes]
 MAX_XML_BYTES = 64 * 2**20
+#: the most an archive may unpack in all [bytes]: its members (as their zip entries declare them,
+#: which bounds what zipfile will decompress) and every FMU's own unpacked content together
+MAX_UNPACKED_BYTES = 4 * 2**30
 PARAMETER_SET_TYPE = "application/x-ssp-parameter-set"
 #: the annotation in which OSP tools (libcosim) give the base step of ``ssd:DefaultExperiment``
 OSP_ANNOTATION = "com.opensimulationplatform"
@@ -186,6 +189,33 @@ class _Archive:
         except (zipfile.BadZipFile, OSError) as exc:
             raise SSPError([f"not a readable SSP archive (a zip file): {exc}"], str(path)) from None
         self.names = {i.filename: i for i in self.zip.infolist() if not i.is_dir()}
+        self.total = sum(i.file_size for i in self.names.values())  # what it would unpack, FMU contents added below
+        if self.total > MAX_UNPACKED_BYTES:
+            raise SSPError(
+                [
+                    f"the archive's members unpack to {self.total} bytes, above the {MAX_UNPACKED_BYTES} "
+                    "allowed in all (MAX_UNPACKED_BYTES)"
+                ],
+                str(path),
+            )
+
+    def add_fmu_content(self, fmu: Path, where: str, P: list) -> bool:
+        """Count what the FMU ``fmu`` unpacks to into :attr:`total`; False
+        with a problem above :data:`MAX_UNPACKED_BYTES` in all (a zip bomb
+        inside an FMU is refused before it is unpacked)."""
+        try:
+            with zipfile.ZipFile(fmu) as z:
+                size = sum(i.file_size for i in z.infolist())
+        except ZIP_READ_ERRORS:
+            return True  # not a zip: reported as an unreadable FMU next
+        self.total += size
+        if self.total > MAX_UNPACKED_BYTES:
+            P.append(
+                f"{where}: its FMU unpacks to {size} bytes, which takes the archive's total to {self.total}, "
+                f"above the {MAX_UNPACKED_BYTES} allowed (MAX_UNPACKED_BYTES)"
+            )
+            return False
+        return True
 
     def member(self, ref: str, what: str, P: list) -> str | None:
         """The archive member a relative reference of the SSD names, or
@@ -665,6 +695,9 @@ def _read_components(groups: list, ar: _Archive, folder: Path, where_sys: str, P
                 unpacked[member] = ar.unpack(member, folder / f"{len(unpacked):02d}_{stem}.fmu", P)
             fmu = unpacked[member]
             if fmu is None:
+                continue
+            if not ar.add_fmu_content(fmu, where, P):
+                unpacked[member] = None
                 continue
             try:
                 md, variables = read_variables(fmu)

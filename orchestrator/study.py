@@ -68,6 +68,7 @@ line and map plots.
 
 from __future__ import annotations
 
+import collections
 import copy
 import csv
 import hashlib
@@ -356,6 +357,14 @@ def _expand(mode, st, base, P):
         if not isinstance(g, dict) or not g:
             P.append('study.grid must be a table of "dotted.path" = [values]')
         else:
+            lengths = [len(v) if isinstance(v, list) else 1 for v in g.values()]
+            size = math.prod(lengths)
+            if size > MAX_STUDY_CASES:  # before any per-axis work: the count is known from the lengths alone
+                P.append(
+                    f"study.grid: {' x '.join(map(str, lengths))} = {size} cases, more than the "
+                    f"{MAX_STUDY_CASES} allowed (MAX_STUDY_CASES); vary fewer values or sample at random"
+                )
+                return [str(k) for k in g], []
             axes = []
             for k, vals in g.items():
                 prob = _check_path(k, base)
@@ -367,19 +376,13 @@ def _expand(mode, st, base, P):
                 bad = [v for v in vals if not _is_value(v)]
                 if bad:
                     P.append(f"study.grid.{k!r}: values must be numbers, strings or booleans, got {bad!r}")
-                dup = sorted({_canon(v) for v in vals if sum(_canon(w) == _canon(v) for w in vals) > 1})
+                counts = collections.Counter(_canon(v) for v in vals)  # linear in the values, not quadratic
+                dup = sorted(c for c, n in counts.items() if n > 1)
                 if dup:
                     P.append(f"study.grid.{k!r}: repeated value(s) {', '.join(dup)}")
                 axes.append((k, vals))
             parameters = [k for k, _ in axes]
-            size = math.prod(len(v) for _, v in axes)
-            if size > MAX_STUDY_CASES:
-                P.append(
-                    f"study.grid: {' x '.join(str(len(v)) for _, v in axes)} = {size} cases, more than the "
-                    f"{MAX_STUDY_CASES} allowed (MAX_STUDY_CASES); vary fewer values or sample at random"
-                )
-            else:
-                rows = [dict(zip(parameters, combo)) for combo in itertools.product(*[v for _, v in axes])]
+            rows = [dict(zip(parameters, combo)) for combo in itertools.product(*[v for _, v in axes])]
     elif mode == "cases":
         cl = st["cases"]
         if not isinstance(cl, list) or not cl:

@@ -464,3 +464,71 @@ def test_validate_of_an_archive_naming_a_host_file_refuses_it_without_reading_it
     assert not [p for p in opened_files if Path(p).name == "profile.csv"], opened_files
     code, _out, err = _cli(capsys, "run", archive, "--out", tmp_path / "out", "--quiet")
     assert code == 2 and "SECRET" not in err and "names a file its FMU carries" in err
+
+
+# --- 8. bounds checked before the work ----------------------------------------------------------------------
+
+
+def test_a_ten_million_case_grid_is_refused_before_any_per_axis_work(monkeypatch):
+    import time
+
+    from orchestrator import study as st
+
+    calls = []
+    real = st._canon
+    monkeypatch.setattr(st, "_canon", lambda obj: calls.append(1) or real(obj))
+    doc = {
+        "study": {
+            "base": "class_c_72kmh",
+            "grid": {"road.speed_kmh": [float(i) for i in range(2000)], "road.seed": list(range(5000))},
+        }
+    }
+    t0 = time.perf_counter()
+    with pytest.raises(st.StudyError) as exc:
+        st.parse(doc)
+    elapsed = time.perf_counter() - t0
+    assert "study.grid: 2000 x 5000 = 10000000 cases, more than the 100000 allowed" in str(exc.value)
+    assert calls == []  # no value of either axis was looked at (the duplicate check was quadratic)
+    assert elapsed < 10.0  # generous: the work is the document's lengths (measured well under 0.1 s)
+
+
+def test_a_repeated_grid_value_is_still_found(monkeypatch):
+    from orchestrator import study as st
+
+    doc = {"study": {"base": "class_c_72kmh", "grid": {"road.speed_kmh": [36.0, 72.0, 36.0]}}}
+    with pytest.raises(st.StudyError, match=r"study.grid.'road.speed_kmh': repeated value\(s\) 36.0"):
+        st.parse(doc)
+
+
+def test_adaptive_steps_are_bounded_by_min_step():
+    from orchestrator import scenario as scn
+
+    doc = {
+        "experiment": {"stop": 1.0, "step": 0.001, "step_control": "adaptive", "min_step": 1e-12, "tolerance": 1e-14},
+        "fmus": {"road": {"fmu": "road"}, "vehicle": {"fmu": "full_car"}, "occupant": {"fmu": "occupant"}},
+        "road": {"mode": "harmonic"},
+        "outputs": {"record": ["occupant.head_az"]},
+    }
+    with pytest.raises(scn.ScenarioError, match=r"min_step = 1e-12 s may take .* = 1e\+12 communication steps"):
+        scn.parse(doc)
+    doc["experiment"].update(min_step=1e-4, tolerance=1e-2)
+    doc["experiment"]["record_interval"] = 0.001
+    scn.parse(doc)  # a tenth of the step: 1e4 steps at most
+
+
+@pytest.mark.fmu
+def test_what_an_archive_unpacks_is_bounded_in_all(tmp_path, monkeypatch, built_fmus):
+    import zipfile
+
+    import orchestrator.ssp_import as si
+
+    archive = tmp_path / "a.ssp"
+    assert main(["export-ssp", "harmonic_5hz", str(archive)]) == 0
+    with zipfile.ZipFile(archive) as z:
+        members = sum(i.file_size for i in z.infolist())
+    monkeypatch.setattr(si, "MAX_UNPACKED_BYTES", members - 1)
+    with pytest.raises(si.SSPError, match=f"unpack to {members} bytes, above the {members - 1} allowed in all"):
+        si.read_ssp(archive, tmp_path / "f1")
+    monkeypatch.setattr(si, "MAX_UNPACKED_BYTES", members + 1)  # the members pass, the FMUs' contents do not
+    with pytest.raises(si.SSPError, match="its FMU unpacks to .* above the .* allowed .MAX_UNPACKED_BYTES"):
+        si.read_ssp(archive, tmp_path / "f2")
