@@ -179,3 +179,101 @@ def hash_sources(paths) -> str:
                 h.update(f.read_bytes())
                 h.update(b"\0")
     return h.hexdigest()
+
+
+# --- caches that check what they hand out ---------------------------------------------------------------------
+
+#: the suffix of the file beside a cache entry that records the SHA-256 of its content when it was made
+DIGEST_SUFFIX = ".sha256"
+
+
+def sha256_file(path) -> str:
+    """SHA-256 (hex) of a file's bytes."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def sha256_tree(folder) -> str:
+    """SHA-256 (hex) over every entry under ``folder``: each file's path
+    relative to it and bytes, each symbolic link's target (a link is
+    content too: never followed)."""
+    import hashlib
+    import os
+
+    h = hashlib.sha256()
+    root = Path(folder)
+    for dirpath, dirnames, filenames in os.walk(root):
+        dirnames.sort()
+        for name in sorted(filenames) + [d for d in dirnames if os.path.islink(os.path.join(dirpath, d))]:
+            p = Path(dirpath) / name
+            h.update(str(p.relative_to(root)).encode() + b"\0")
+            h.update(b"L" + os.readlink(p).encode() if p.is_symlink() else b"F" + sha256_file(p).encode())
+            h.update(b"\0")
+    return h.hexdigest()
+
+
+def private_folder(folder) -> bool:
+    """True if ``folder`` is a real folder (not a symbolic link) owned by
+    this user and writable by nobody else (no group or other write bit):
+    what a cache of runnable files needs, since anyone who can write there
+    can replace an entry and its recorded digest alike. Not POSIX: True."""
+    import os
+    import stat
+
+    try:
+        st = os.lstat(folder)
+    except OSError:
+        return False
+    if not stat.S_ISDIR(st.st_mode):
+        return False
+    if not hasattr(os, "getuid"):  # pragma: no cover - not POSIX
+        return True
+    return st.st_uid == os.getuid() and not st.st_mode & (stat.S_IWGRP | stat.S_IWOTH)
+
+
+def make_private_folder(folder) -> bool:
+    """Create cache folder ``folder`` if needed and take the group and
+    other write bits off it if this user owns it (a cache folder of ours:
+    a umask of 002 would leave it group-writable); returns
+    :func:`private_folder` of it."""
+    import os
+    import stat
+
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        st = os.lstat(folder)
+        if hasattr(os, "getuid") and st.st_uid == os.getuid() and st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+            os.chmod(folder, stat.S_IMODE(st.st_mode) & ~(stat.S_IWGRP | stat.S_IWOTH))
+    except OSError:
+        return False
+    return private_folder(folder)
+
+
+def record_digest(entry, digest: str) -> None:
+    """Record ``digest`` as the content of cache entry ``entry`` (in
+    ``<entry>.sha256`` beside it, written atomically)."""
+    from ridecomfort.atomic import atomic_write_text
+
+    atomic_write_text(Path(f"{entry}{DIGEST_SUFFIX}"), digest + "\n")
+
+
+def cached_entry_ok(entry, digest_of=sha256_file) -> bool:
+    """True if cache entry ``entry`` (a file, or a folder with
+    ``digest_of=sha256_tree``) has the content recorded when it was made
+    (:func:`record_digest`) and its folder is private (:func:`private_folder`).
+    Anything else (no record, a changed or truncated file, a cache others can
+    write) is False: the caller makes the entry again."""
+    entry = Path(entry)
+    try:
+        if entry.is_symlink() or not private_folder(entry.parent):
+            return False
+        recorded = Path(f"{entry}{DIGEST_SUFFIX}").read_text(encoding="utf-8").strip()
+        return bool(recorded) and digest_of(entry) == recorded
+    except (OSError, UnicodeDecodeError):
+        return False

@@ -99,11 +99,14 @@ def _compile(dest: Path) -> None:
 
 @functools.lru_cache(maxsize=1)
 def _library(digest: str):
+    from ._common import cached_entry_ok, make_private_folder, record_digest, sha256_file
     from .builder import default_out_dir
 
     path = default_out_dir() / "master" / f"native_loop-{digest[:16]}.so"
-    if not path.is_file():
+    make_private_folder(path.parent)
+    if not cached_entry_ok(path):  # missing, truncated, changed or in a folder others can write: compiled again
         _compile(path)
+        record_digest(path, sha256_file(path))
     lib = ctypes.CDLL(str(path))
     fn = lib.rc_fixed_steps
     fn.restype = ctypes.c_int

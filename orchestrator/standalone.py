@@ -65,7 +65,17 @@ from pathlib import Path
 import numpy as np
 
 from . import builder, native_loader
-from ._common import STANDALONE_GENERATION_TOOL, archive_member, hash_sources, package_folder
+from ._common import (
+    STANDALONE_GENERATION_TOOL,
+    archive_member,
+    cached_entry_ok,
+    hash_sources,
+    make_private_folder,
+    package_folder,
+    record_digest,
+    sha256_file,
+    sha256_tree,
+)
 from .builder import BuildError
 
 __all__ = [
@@ -839,12 +849,13 @@ def export(name: str, values=None, dest=None) -> Path:
         problems = builder.check_fmu(staged)
         if problems:
             raise BuildError(f"standalone FMU {name!r} failed its checks:\n  " + "\n  ".join(problems))
-        dest.parent.mkdir(parents=True, exist_ok=True)
+        make_private_folder(dest.parent)
         fd, part = tempfile.mkstemp(dir=dest.parent, prefix=f".{dest.stem}.", suffix=".fmu.tmp")
         os.close(fd)
         shutil.copyfile(staged, part)
         os.chmod(part, builder.FMU_MODE)  # mkstemp makes it 0600; an FMU is for others to read
         os.replace(part, dest)
+        record_digest(dest, sha256_file(dest))  # what is_stale checks before the FMU is handed out again
     return dest
 
 
@@ -866,7 +877,26 @@ def cache_path(name: str, values=None, out_dir=None) -> Path:
 
 
 def is_stale(path: Path, name: str, values=None) -> bool:
-    return not path.is_file() or builder.read_build_info(path).get("export_key") != export_key(name, values)
+    """True unless ``path`` is the export of ``name`` for ``values`` (its
+    ``export_key``) with the content recorded when it was exported
+    (:func:`orchestrator._common.cached_entry_ok`: a binary changed or
+    replaced since, or a folder others can write, makes it stale)."""
+    if not path.is_file():
+        return True
+    try:
+        key = builder.read_build_info(path).get("export_key")
+    except (OSError, ValueError, zipfile.BadZipFile, AttributeError):
+        return True
+    if key != export_key(name, values):
+        return True
+    if not cached_entry_ok(path):
+        print(
+            f"note: {path} is not the file exported there (its content differs from the SHA-256 recorded "
+            "when it was made, or its folder is writable by others): exported again",
+            file=sys.stderr,
+        )
+        return True
+    return False
 
 
 #: FMUs with no standalone export, and why (the default export leaves them out; asking for one is refused)
@@ -956,12 +986,17 @@ def unpacked(path, out_dir=None) -> Path | None:
     as usual)."""
     path = Path(path).resolve()
     try:
-        st = path.stat()
-        key = hashlib.sha256(f"{path}\0{st.st_size}\0{st.st_mtime_ns}\0{st.st_ino}".encode()).hexdigest()[:20]
+        key = sha256_file(path)[:20]  # the file's content, not its name, size and time
         dest = Path(out_dir or default_out_dir()) / "unpacked" / f"{path.stem}-{key}"
+        if not make_private_folder(dest.parent):
+            return None  # a folder others can write: nothing in it is run
         if (dest / "modelDescription.xml").is_file():
-            return dest
-        dest.parent.mkdir(parents=True, exist_ok=True)
+            if cached_entry_ok(dest, sha256_tree):
+                return dest
+            bad = Path(tempfile.mkdtemp(prefix=f".{dest.name}.changed.", dir=dest.parent))
+            with contextlib.suppress(OSError):  # changed since it was unpacked: moved aside, unpacked again
+                os.rename(dest, bad / "old")
+            shutil.rmtree(bad, ignore_errors=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", dir=dest.parent))
         try:
             tmp.chmod(0o755)  # mkdtemp makes it 0700; its files are readable by all, as the archive's members
@@ -969,10 +1004,13 @@ def unpacked(path, out_dir=None) -> Path | None:
                 zf.extractall(tmp)
             for so in (tmp / "binaries").rglob("*.so"):
                 so.chmod(so.stat().st_mode | 0o111)
+            digest = sha256_tree(tmp)
             os.rename(tmp, dest)  # atomic; another process that got there first wins
+            record_digest(dest, digest)
         except OSError:
             shutil.rmtree(tmp, ignore_errors=True)
-        return dest if (dest / "modelDescription.xml").is_file() else None
+        ok = (dest / "modelDescription.xml").is_file() and cached_entry_ok(dest, sha256_tree)
+        return dest if ok else None
     except (OSError, zipfile.BadZipFile):
         return None
 

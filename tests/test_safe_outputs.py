@@ -532,3 +532,102 @@ def test_what_an_archive_unpacks_is_bounded_in_all(tmp_path, monkeypatch, built_
     monkeypatch.setattr(si, "MAX_UNPACKED_BYTES", members + 1)  # the members pass, the FMUs' contents do not
     with pytest.raises(si.SSPError, match="its FMU unpacks to .* above the .* allowed .MAX_UNPACKED_BYTES"):
         si.read_ssp(archive, tmp_path / "f2")
+
+
+# --- 2. caches that check what they hand out -----------------------------------------------------------------
+
+
+def _rewrite_member(fmu: Path, predicate, change):
+    """Rewrite the zip ``fmu`` with each member whose name satisfies ``predicate`` replaced by ``change(bytes)``."""
+    import zipfile
+
+    tmp = fmu.with_name(fmu.name + ".new")
+    with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            dst.writestr(item, change(data) if predicate(item.filename) else data)
+    tmp.replace(fmu)
+
+
+def _binary(fmu: Path) -> bytes:
+    import zipfile
+
+    with zipfile.ZipFile(fmu) as z:
+        return next(z.read(n) for n in z.namelist() if n.startswith("binaries/") and n.endswith(".so"))
+
+
+@pytest.mark.fmu
+def test_a_tampered_cached_standalone_fmu_is_rebuilt_not_run(capsys, tmp_path, built_fmus):
+    from orchestrator import standalone
+    from orchestrator._common import cached_entry_ok
+
+    path = standalone.fmu_path("road", {"amplitude": 0.02}, out_dir=tmp_path)
+    original = _binary(path)
+    assert cached_entry_ok(path) and not standalone.is_stale(path, "road", {"amplitude": 0.02})
+    # the binary swapped for another one (here: the original with a changed byte), build_info.json untouched
+    tampered = original[:-1] + bytes([original[-1] ^ 0xFF])
+    _rewrite_member(path, lambda n: n.startswith("binaries/"), lambda data: tampered)
+    capsys.readouterr()
+    assert standalone.is_stale(path, "road", {"amplitude": 0.02})
+    assert "is not the file exported there" in capsys.readouterr().err
+    again = standalone.fmu_path("road", {"amplitude": 0.02}, out_dir=tmp_path)
+    assert again == path and _binary(path) != tampered and cached_entry_ok(path)
+
+
+def test_a_cache_entry_others_can_write_is_not_trusted(tmp_path):
+    from orchestrator._common import cached_entry_ok, record_digest, sha256_file
+
+    folder = tmp_path / "cache"
+    folder.mkdir(mode=0o755)
+    entry = folder / "x.fmu"
+    entry.write_bytes(b"made here")
+    record_digest(entry, sha256_file(entry))
+    assert cached_entry_ok(entry)
+    folder.chmod(0o777)  # anyone could have replaced the entry and its record
+    assert not cached_entry_ok(entry)
+    folder.chmod(0o755)
+    entry.write_bytes(b"made elsewhere")
+    assert not cached_entry_ok(entry)
+
+
+@pytest.mark.fmu
+def test_a_changed_shared_unpacked_folder_is_unpacked_again(tmp_path, built_fmus):
+    import shutil
+
+    from orchestrator import standalone
+    from orchestrator._common import sha256_file
+
+    src = standalone.fmu_path("road", {"amplitude": 0.03}, out_dir=tmp_path)
+    first = standalone.unpacked(src, tmp_path / "shared")
+    so = next((first / "binaries").rglob("*.so"))
+    good = sha256_file(so)
+    so.write_bytes(so.read_bytes()[:100])  # truncated in the shared folder (the audit's SIGBUS)
+    again = standalone.unpacked(src, tmp_path / "shared")
+    assert again is not None
+    assert sha256_file(next((again / "binaries").rglob("*.so"))) == good
+    shutil.rmtree(tmp_path / "shared")
+
+
+def test_a_truncated_native_loop_library_is_compiled_again(tmp_path):
+    """In fresh processes, as the audit found it: a library truncated after
+    it was made crashed the next run with SIGBUS when loaded."""
+    import subprocess
+    import sys
+
+    from orchestrator._common import cached_entry_ok
+
+    env = {**os.environ, "RIDECOMFORT_FMU_DIR": str(tmp_path)}
+    probe = [sys.executable, "-c", "from orchestrator import native_loop as n; print(n.library() is not None)"]
+
+    def load():
+        return subprocess.run(probe, env=env, capture_output=True, text=True, timeout=300, cwd=ROOT, check=False)
+
+    r = load()
+    assert (r.returncode, r.stdout.strip()) == (0, "True"), r.stderr
+    (lib,) = (tmp_path / "master").glob("native_loop-*.so")
+    size = lib.stat().st_size
+    lib.write_bytes(lib.read_bytes()[: size // 3])  # truncated after it was made
+    assert not cached_entry_ok(lib)
+    r = load()
+    assert (r.returncode, r.stdout.strip()) == (0, "True"), (r.returncode, r.stderr)
+    assert lib.stat().st_size == size and cached_entry_ok(lib)

@@ -186,7 +186,10 @@ def test_standalone_fmus_are_unpacked_once_per_file_version(built_fmus, standalo
     res = Master({"o": src}, [], stop=0.01, step=1e-3, record=["o.head_az"], echo=False, unzipdirs=shared).run()
     assert res.complete, res.error
     assert (shared["o"] / "modelDescription.xml").is_file()  # used by the run and still there
-    os.utime(src, ns=(1, 1))  # another version of the file
+    os.utime(src, ns=(1, 1))  # the same content at another time: the same folder (keyed on the content)
+    assert standalone.unpacked(src, tmp_path / "out") == first
+    with zipfile.ZipFile(src, "a") as z:  # another version of the file
+        z.writestr("documentation/note.txt", "another version\n")
     assert standalone.unpacked(src, tmp_path / "out") not in (None, first)
 
 
