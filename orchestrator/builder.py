@@ -59,6 +59,8 @@ import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
+from ridecomfort.atomic import refuse_shipped
+
 from . import native_loader
 from ._common import archive_member, hash_sources, package_folder
 
@@ -634,6 +636,7 @@ def build(names=None, out_dir=None, force: bool = False, verbose: bool = False) 
     out_dir = Path(out_dir or default_out_dir())
     if not out_dir.is_absolute():
         out_dir = Path.cwd() / out_dir
+    refuse_shipped(out_dir, f"FMU folder (--out or ${ENV_OUT})")  # never into the package's own folders
     todo = [n for n in selected if force or is_stale(n, out_dir)]
     if todo:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -675,6 +678,7 @@ def main(argv=None) -> int:
     try:
         out_dir = Path(args.out) if args.out else default_out_dir()
         out_dir = out_dir if out_dir.is_absolute() else Path.cwd() / out_dir
+        refuse_shipped(out_dir, f"FMU folder (--out or ${ENV_OUT})")
         paths = _build_here(_check_names(args.names or None), out_dir, args.force, verbose=True)
     except (BuildError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)

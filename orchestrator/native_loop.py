@@ -35,7 +35,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ._common import STANDALONE_GENERATION_TOOL, package_folder
+from ridecomfort.atomic import refuse_shipped
+
+from ._common import STANDALONE_GENERATION_TOOL, make_private_folder, package_folder
 
 __all__ = ["CHUNK", "ENV", "SOURCE", "NativeLoop", "library", "wanted"]
 
@@ -83,12 +85,14 @@ class _Outcome(ctypes.Structure):
 
 
 def _compile(dest: Path) -> None:
+    from .builder import ENV_OUT
     from .native_loader import find_compiler
 
     cc = find_compiler()
     if cc is None:
         raise RuntimeError("no C compiler (looked for $CC, cc, gcc, clang)")
-    dest.parent.mkdir(parents=True, exist_ok=True)
+    refuse_shipped(dest, f"the compiled master loop (under ${ENV_OUT})")  # never into the package's folders
+    make_private_folder(dest.parent)
     tmp = dest.with_name(f".{dest.name}.{os.getpid()}.tmp")
     cmd = [cc, "-shared", "-fPIC", "-O2", "-ffp-contract=off", "-o", str(tmp), str(SOURCE), "-lm"]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=False)
@@ -99,11 +103,10 @@ def _compile(dest: Path) -> None:
 
 @functools.lru_cache(maxsize=1)
 def _library(digest: str):
-    from ._common import cached_entry_ok, make_private_folder, record_digest, sha256_file
+    from ._common import cached_entry_ok, record_digest, sha256_file
     from .builder import default_out_dir
 
     path = default_out_dir() / "master" / f"native_loop-{digest[:16]}.so"
-    make_private_folder(path.parent)
     if not cached_entry_ok(path):  # missing, truncated, changed or in a folder others can write: compiled again
         _compile(path)
         record_digest(path, sha256_file(path))
@@ -131,7 +134,7 @@ def library():
     global last_problem
     try:
         return _library(hashlib.sha256(SOURCE.read_bytes()).hexdigest())
-    except (OSError, RuntimeError, subprocess.SubprocessError) as exc:
+    except (OSError, RuntimeError, ValueError, subprocess.SubprocessError) as exc:
         last_problem = str(exc)
         return None
 

@@ -64,6 +64,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ridecomfort.atomic import refuse_shipped
+
 from . import builder, native_loader
 from ._common import (
     STANDALONE_GENERATION_TOOL,
@@ -790,6 +792,7 @@ def export(name: str, values=None, dest=None) -> Path:
     md = _model_description(xml_bytes, settings, guid)
     ident = ET.fromstring(md).find("CoSimulation").get("modelIdentifier")
     dest = Path(dest) if dest else default_out_dir() / f"{name}.fmu"
+    refuse_shipped(dest, f"standalone FMU (--out or ${builder.ENV_OUT})")  # never into the package's folders
     with tempfile.TemporaryDirectory(prefix=f"rc_sa_{name}_") as tmp:
         tmp = Path(tmp)
         src = tmp / "sources"
@@ -948,8 +951,9 @@ def build(jobs, force: bool = False, verbose: bool = False, in_process: bool = F
     interpreter's start); returns ``{dest path: Path}``. Raises
     :class:`BuildError`."""
     jobs = {Path(p): (n, dict(v or {})) for p, (n, v) in jobs.items()}
-    for n, _v in jobs.values():
+    for p, (n, _v) in jobs.items():
         _names([n])
+        refuse_shipped(p, f"standalone FMU (under ${builder.ENV_OUT})")  # before any lock or build
     todo = {str(p): [n, v] for p, (n, v) in jobs.items() if force or is_stale(p, n, v)}
     if todo:  # the pythonfmu FMUs the exports read (a cache hit reads none)
         builder.build(sorted({n for n, _ in todo.values()}))
@@ -976,6 +980,14 @@ def fmu_path(name: str, values=None, out_dir=None, in_process: bool = False) -> 
     return path
 
 
+def _shipped(path) -> bool:
+    try:
+        refuse_shipped(path)
+    except ValueError:
+        return True
+    return False
+
+
 def unpacked(path, out_dir=None) -> Path | None:
     """A folder with the standalone FMU at ``path`` unpacked, made once per
     version of the file and shared by every instance and process after
@@ -988,7 +1000,7 @@ def unpacked(path, out_dir=None) -> Path | None:
     try:
         key = sha256_file(path)[:20]  # the file's content, not its name, size and time
         dest = Path(out_dir or default_out_dir()) / "unpacked" / f"{path.stem}-{key}"
-        if not make_private_folder(dest.parent):
+        if _shipped(dest.parent) or not make_private_folder(dest.parent):
             return None  # a folder others can write: nothing in it is run
         if (dest / "modelDescription.xml").is_file():
             if cached_entry_ok(dest, sha256_tree):
@@ -1100,6 +1112,7 @@ def command(names, out=None, scenario=None, sets=None, force=False) -> int:
     try:
         out_dir = Path(out) if out else default_out_dir()
         out_dir = out_dir if out_dir.is_absolute() else Path.cwd() / out_dir
+        refuse_shipped(out_dir, f"standalone FMU folder (--out or ${builder.ENV_OUT})")  # before any work
         sets = _parse_set(sets)
         if scenario:
             jobs = scenario_jobs(scenario, out_dir)

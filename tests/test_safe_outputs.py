@@ -631,3 +631,38 @@ def test_a_truncated_native_loop_library_is_compiled_again(tmp_path):
     r = load()
     assert (r.returncode, r.stdout.strip()) == (0, "True"), (r.returncode, r.stderr)
     assert lib.stat().st_size == size and cached_entry_ok(lib)
+
+
+# --- 5. nothing written into the package's own folders by any route --------------------------------------------
+
+
+def _listing(folder: Path) -> list:
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*"))
+
+
+def test_standalone_export_into_a_shipped_folder_is_refused_before_any_work(capsys):
+    from orchestrator import standalone
+
+    folder = ROOT / "fmus" / "road"
+    before = _listing(folder)
+    assert standalone.command(["road"], out=str(folder)) == 1
+    err = capsys.readouterr().err
+    assert "is inside the shipped package folder" in err and "FAILED after" in err, err
+    assert _listing(folder) == before  # no FMU, no lock file
+
+
+def test_an_fmu_folder_inside_the_package_is_refused(capsys, tmp_path, monkeypatch):
+    from orchestrator import builder
+    from ridecomfort.outputs import OutputPathError
+
+    data = ROOT / "ridecomfort" / "data"
+    before = _listing(data)
+    with pytest.raises(OutputPathError, match="inside the shipped package folder"):
+        builder.build(["road"], out_dir=data)
+    assert builder.main(["road", "--out", str(data)]) == 1
+    monkeypatch.setenv("RIDECOMFORT_FMU_DIR", str(data))
+    code, _out, err = _cli(capsys, "run", "harmonic_5hz", "--out", tmp_path / "out", "--quiet")
+    assert code == 2 and "RIDECOMFORT_FMU_DIR" in err and "inside the shipped package folder" in err, err
+    code, _out, err = _cli(capsys, "run", "harmonic_5hz", "--standalone", "--out", tmp_path / "out2", "--quiet")
+    assert code == 2 and "inside the shipped package folder" in err, err
+    assert _listing(data) == before
