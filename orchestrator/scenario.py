@@ -543,6 +543,31 @@ def occupant_seat_suffix(sc: Scenario, occupant: str) -> str:
 INSTANCE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_-]{0,63}")
 
 
+#: characters no text value may hold: C0 controls but tab, line feed and carriage return (XML 1.0 cannot
+#: carry them: an SSP export would be malformed), DEL and C1 controls, and the noncharacters U+FFFE, U+FFFF
+CONTROL_CHARACTERS = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\x7f-\x9f\ufffe\uffff\ud800-\udfff]")
+
+
+def control_character_problems(doc, where: str = "") -> list:
+    """One message for each key or string value of ``doc`` (nested tables
+    and lists) that holds a control character (:data:`CONTROL_CHARACTERS`),
+    naming its dotted path and the character."""
+    out = []
+    items = doc.items() if isinstance(doc, dict) else enumerate(doc) if isinstance(doc, list) else ()
+    for k, v in items:
+        path = f"{where}[{k}]" if isinstance(k, int) else f"{where}.{k}" if where else str(k)
+        for text, what in ((k, "key"), (v, "value")):
+            m = CONTROL_CHARACTERS.search(text) if isinstance(text, str) else None
+            if m:
+                out.append(
+                    f"{path}: the {what} holds the control character {m.group()!r} at position {m.start()}; "
+                    "text values are printable (tab and line breaks allowed)"
+                )
+        if isinstance(v, (dict, list)):
+            out += control_character_problems(v, path)
+    return out
+
+
 def parse(doc: dict, path=None, collect=None) -> Scenario:
     """Check the document's own structure (no FMU opened).
 
@@ -555,6 +580,7 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
         raise ScenarioError(["expected a TOML table"], where)
     for k in sorted(set(doc) - _TOP):
         P.append(f"unknown top-level key {k!r}; valid: {', '.join(sorted(_TOP))}")
+    P += control_character_problems(doc)
     ex = doc.get("experiment")
     if not isinstance(ex, dict):
         P.append("missing [experiment] table (start, stop, step)")

@@ -666,3 +666,36 @@ def test_an_fmu_folder_inside_the_package_is_refused(capsys, tmp_path, monkeypat
     code, _out, err = _cli(capsys, "run", "harmonic_5hz", "--standalone", "--out", tmp_path / "out2", "--quiet")
     assert code == 2 and "inside the shipped package folder" in err, err
     assert _listing(data) == before
+
+
+# --- 11. control characters refused where they enter -----------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "edit, path",
+    [
+        (lambda d: d.update(title="short\x01harmonic"), "title"),
+        (lambda d: d["road"].update(mode="harm\x1bonic"), "road.mode"),
+        (lambda d: d["fmus"]["occupant"].setdefault("parameters", {}).update(parameter_set="a\x7fb"), "parameter_set"),
+    ],
+    ids=["title", "road-string", "fmu-string"],
+)
+def test_a_control_character_is_refused_naming_the_field(capsys, tmp_path, edit, path):
+    import tomllib
+
+    from orchestrator import scenario as scn
+
+    doc = tomllib.loads(SCENARIO.format(stop=0.2, extra=""))
+    edit(doc)
+    with pytest.raises(scn.ScenarioError) as exc:
+        scn.parse(doc)
+    assert any(path in p and "control character" in p for p in exc.value.problems), exc.value.problems
+
+
+def test_export_ssp_of_a_title_with_a_control_character_writes_nothing(capsys, tmp_path):
+    scen = tmp_path / "s.toml"
+    scen.write_text(SCENARIO.format(stop=0.2, extra="").replace('"short harmonic"', '"short\\u0007harmonic"'))
+    archive = tmp_path / "out.ssp"
+    code, _out, err = _cli(capsys, "export-ssp", scen, archive)
+    assert code == 2 and "title: the value holds the control character '\\x07' at position 5" in err, err
+    assert "Traceback" not in err and not archive.exists()
