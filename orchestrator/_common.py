@@ -277,3 +277,44 @@ def cached_entry_ok(entry, digest_of=sha256_file) -> bool:
         return bool(recorded) and digest_of(entry) == recorded
     except (OSError, UnicodeDecodeError):
         return False
+
+
+def run_child(cmd, timeout=None, grace: float = 10.0, private_tmp: bool = True, **kw):
+    """``subprocess.run(cmd, capture_output=True, text=True, **kw)``, except
+    that when this process is interrupted meanwhile (Ctrl-C, SIGTERM through
+    the CLI, the ``timeout``) the child gets SIGINT, as on Ctrl-C, and
+    ``grace`` seconds to clean up (its temporary folders) before it is
+    killed; then the exception goes on (``subprocess.TimeoutExpired`` for
+    the timeout). The child runs in a session of its own with SIGINT at its
+    default (a background job inherits it ignored), so it is interrupted by
+    this forwarding only, never half by a terminal's Ctrl-C. With
+    ``private_tmp`` the child's ``TMPDIR`` is a folder of its own, removed
+    when it has ended however it ended (killed included)."""
+    import os
+    import shutil
+    import signal
+    import subprocess
+    import tempfile
+
+    if os.name == "posix":
+        kw.setdefault("start_new_session", True)
+        kw.setdefault("preexec_fn", lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    tmp = tempfile.mkdtemp(prefix="rc_child_") if private_tmp else None
+    try:
+        if tmp is not None:
+            kw["env"] = {**(kw.get("env") or os.environ), "TMPDIR": tmp, "TEMP": tmp, "TMP": tmp}
+        with subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw) as p:
+            try:
+                out, err = p.communicate(timeout=timeout)
+            except BaseException:
+                try:
+                    p.send_signal(signal.SIGINT)
+                    p.communicate(timeout=grace)
+                except BaseException:  # noqa: BLE001 - a second interrupt, or the grace is over: no more waiting
+                    p.kill()
+                    p.communicate()
+                raise
+        return subprocess.CompletedProcess(cmd, p.returncode, out, err)
+    finally:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)

@@ -9,6 +9,7 @@ printed as one line on stderr with exit code 2; no traceback.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import pkgutil
 import sys
@@ -42,6 +43,37 @@ def build_parser():
     return parser
 
 
+@contextlib.contextmanager
+def _sigterm_as_interrupt(terminated: list):
+    """While a command runs, SIGTERM is handled as Ctrl-C is (during a
+    co-simulation the master's deferred interrupt, else Python's
+    KeyboardInterrupt; also where SIGINT is ignored, as in a script's
+    background job), so that temporary folders, locks and FMU instances are
+    released on the way out and a run keeps its partial results;
+    ``terminated`` gets the signal number. Only in the main thread."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "SIGTERM"):
+        yield
+        return
+
+    def handler(signum, frame):
+        from orchestrator.master import RUNNING_INTERRUPT_FLAGS, defer_interrupt
+
+        terminated.append(signum)
+        if RUNNING_INTERRUPT_FLAGS:  # a co-simulation runs: it stops after its step, as on Ctrl-C
+            defer_interrupt(RUNNING_INTERRUPT_FLAGS[-1], signum)
+        else:
+            raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -53,13 +85,15 @@ def main(argv=None) -> int:
     def show(message, category, *_args, **_kw):  # a library's warning, as one line like every message here
         print(f"warning: {message}", file=sys.stderr)
 
+    terminated = []
     try:
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), _sigterm_as_interrupt(terminated):
             warnings.showwarning = show
-            return int(args._run(args) or 0)
+            code = int(args._run(args) or 0)
+        return 143 if terminated and code == 130 else code
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+        print("terminated" if terminated else "interrupted", file=sys.stderr)
+        return 143 if terminated else 130
     except (ValueError, FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

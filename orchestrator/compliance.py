@@ -49,6 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._common import run_child
 from .fmuhost import FmuInstance
 
 __all__ = [
@@ -366,7 +367,7 @@ def check_fmpy_simulate(path, timeout=120) -> list:
         out = Path(tmp) / "result.csv"
         cmd = [sys.executable, "-m", "fmpy", "simulate", str(Path(path).resolve()), "--output-file", str(out)]
         try:
-            r = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=tmp, check=False)
+            r = run_child(cmd, timeout=timeout, cwd=tmp)
         except subprocess.TimeoutExpired:
             return [f"fmpy simulate did not finish within {timeout} s"]
         if r.returncode != 0:
@@ -752,12 +753,7 @@ def run_checks(path, isolate: bool = True, names=None) -> dict:
         "import json, sys; from orchestrator.compliance import _run_in_process; "
         "_run_in_process(sys.argv[1], json.loads(sys.argv[2]), report=True)"
     )
-    r = subprocess.run(
-        [sys.executable, "-c", code, str(path.resolve()), json.dumps(names)],
-        capture_output=True,
-        text=True,
-        check=False,
-    )
+    r = run_child([sys.executable, "-c", code, str(path.resolve()), json.dumps(names)])  # SIGINT first if stopped
     results = {}
     for line in r.stdout.splitlines():
         try:

@@ -250,7 +250,11 @@ class FmuInstance:
         self._own_dir = unzipdir is None
         if self._own_dir:
             tmp = tempfile.mkdtemp(prefix=f"ridecomfort-{name}-")
-            self.unzipdir = extract(str(self.path), unzipdir=tmp)
+            try:
+                self.unzipdir = extract(str(self.path), unzipdir=tmp)
+            except BaseException:  # an interrupt (Ctrl-C, SIGTERM) while unpacking: nothing left behind
+                shutil.rmtree(tmp, ignore_errors=True)
+                raise
         else:
             self.unzipdir = str(unzipdir)
         self.slave = None

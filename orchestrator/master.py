@@ -1066,22 +1066,38 @@ def _deferred_interrupt():
     import threading
 
     flag = []
-    if threading.current_thread() is not threading.main_thread() or (
-        signal.getsignal(signal.SIGINT) is not signal.default_int_handler
-    ):
+    if threading.current_thread() is not threading.main_thread():
         yield flag
         return
-
-    def handler(signum, frame):
-        if flag:
-            raise KeyboardInterrupt
-        flag.append(signum)
-
-    previous = signal.signal(signal.SIGINT, handler)
+    RUNNING_INTERRUPT_FLAGS.append(flag)  # for a SIGTERM handler (the CLI's) to stop the run as Ctrl-C does
     try:
-        yield flag
+        if signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+            yield flag
+            return
+
+        def handler(signum, frame):
+            defer_interrupt(flag, signum)
+
+        previous = signal.signal(signal.SIGINT, handler)
+        try:
+            yield flag
+        finally:
+            signal.signal(signal.SIGINT, previous)
     finally:
-        signal.signal(signal.SIGINT, previous)
+        RUNNING_INTERRUPT_FLAGS.remove(flag)
+
+
+#: the interrupt flags of the master runs in progress in the main thread (see :func:`_deferred_interrupt`)
+RUNNING_INTERRUPT_FLAGS: list = []
+
+
+def defer_interrupt(flag: list, signum: int) -> None:
+    """An interrupt (``signum``) of a run whose flag is ``flag``: the first
+    sets the flag (the run stops after its step), a second raises
+    ``KeyboardInterrupt`` at once."""
+    if flag:
+        raise KeyboardInterrupt
+    flag.append(signum)
 
 
 class _FastIO:

@@ -699,3 +699,66 @@ def test_export_ssp_of_a_title_with_a_control_character_writes_nothing(capsys, t
     code, _out, err = _cli(capsys, "export-ssp", scen, archive)
     assert code == 2 and "title: the value holds the control character '\\x07' at position 5" in err, err
     assert "Traceback" not in err and not archive.exists()
+
+
+# --- 12. SIGTERM leaves no temporary folder and no lock -----------------------------------------------------
+
+
+def _terminate_when(cmd, tmpdir: Path, ready, cwd, timeout=180.0):
+    """Start ``cmd`` with ``TMPDIR=tmpdir``, send it SIGTERM once
+    ``ready(tmpdir)`` holds, and return ``(exit code, stderr)``."""
+    import signal
+    import subprocess
+    import time
+
+    env = {**os.environ, "TMPDIR": str(tmpdir), "PYTHONPATH": str(ROOT)}
+    p = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        t0 = time.monotonic()
+        while not ready(tmpdir) and p.poll() is None and time.monotonic() - t0 < timeout:
+            time.sleep(0.05)
+        assert p.poll() is None, "the command ended before it could be terminated"
+        p.send_signal(signal.SIGTERM)
+        _out, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
+    return p.returncode, err
+
+
+def _has(pattern):
+    return lambda folder: any(folder.glob(pattern))
+
+
+@pytest.mark.fmu
+def test_sigterm_of_run_archive_leaves_no_temp_folder_and_a_true_summary(tmp_path, built_fmus):
+    import sys
+
+    from ridecomfort.outputs import LOCK
+
+    archive = tmp_path / "h.ssp"
+    assert main(["export-ssp", "harmonic_5hz", str(archive)]) == 0
+    tmpdir = tmp_path / "tmp"
+    tmpdir.mkdir()
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "orchestrator", "run", str(archive), "--out", str(out), "--quiet"]
+    code, err = _terminate_when(cmd, tmpdir, _has("ridecomfort-occupant-*"), tmp_path)
+    assert code == 143, err
+    assert list(tmpdir.iterdir()) == [], err  # the archive's folder and every unpacked FMU removed
+    assert not (out / LOCK).exists()
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] is False and summary["interrupted"] is True
+    assert (out / "results.partial.csv").is_file()
+
+
+@pytest.mark.fmu
+def test_sigterm_of_check_leaves_no_temp_folder(tmp_path, built_fmus):
+    import sys
+
+    tmpdir = tmp_path / "tmp"
+    tmpdir.mkdir()
+    cmd = [sys.executable, "-m", "orchestrator", "check", "road"]
+    code, err = _terminate_when(cmd, tmpdir, _has("rc_child_*/*"), tmp_path)  # the checks have begun
+    assert code == 143 and "terminated" in err, err
+    assert list(tmpdir.iterdir()) == [], err
