@@ -318,3 +318,16 @@ def run_child(cmd, timeout=None, grace: float = 10.0, private_tmp: bool = True, 
     finally:
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+def read_build_info(path) -> dict:
+    """The ``resources/build_info.json`` of a ridecomfort FMU at ``path``
+    (``{}`` if absent, not JSON or not a JSON object: a file of another kind
+    is not ours). The one reader: builder, standalone, compliance, scenario
+    and SSP import use it."""
+    try:
+        with zipfile.ZipFile(path) as zf:
+            info = json.loads(zf.read("resources/build_info.json"))
+    except (KeyError, OSError, zipfile.BadZipFile, ValueError, RuntimeError):  # RuntimeError: an encrypted member
+        return {}
+    return info if isinstance(info, dict) else {}

@@ -61,7 +61,7 @@ from pathlib import Path
 
 from ridecomfort.atomic import refuse_shipped
 
-from . import native_loader
+from . import _common, native_loader
 from ._common import archive_member, hash_sources, package_folder
 
 __all__ = [
@@ -275,13 +275,7 @@ def core_stamp() -> str:
     return f"{core_version()}+g{git_stamp()}.core{core_hash()}"
 
 
-def read_build_info(path) -> dict:
-    """The ``build_info.json`` stored in a built FMU (``{}`` if absent)."""
-    try:
-        with zipfile.ZipFile(path) as zf:
-            return json.loads(zf.read(BUILD_INFO))
-    except (KeyError, OSError, zipfile.BadZipFile, ValueError):
-        return {}
+read_build_info = _common.read_build_info
 
 
 # --- private module names inside an FMU --------------------------------------------------

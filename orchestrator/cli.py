@@ -100,3 +100,10 @@ def main(argv=None) -> int:
     except OSError as exc:  # a path that cannot be written or read for another reason (disk full, ...)
         print(f"error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 2
+    except RuntimeError as exc:  # an FMU that cannot be built or exported: its reasons, not a traceback
+        from orchestrator.builder import BuildError
+
+        if not isinstance(exc, BuildError):
+            raise
+        print(f"error: {exc}", file=sys.stderr)
+        return 2

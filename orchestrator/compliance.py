@@ -44,12 +44,11 @@ import shutil
 import subprocess
 import sys
 import tempfile
-import zipfile
 from pathlib import Path
 
 import numpy as np
 
-from ._common import run_child
+from ._common import read_build_info, run_child
 from .fmuhost import FmuInstance
 
 __all__ = [
@@ -203,11 +202,7 @@ def fixed_at_export(path) -> bool:
     """Whether the FMU's parameters are fixed at export (a standalone FMU of
     :mod:`orchestrator.standalone`, marked in its ``resources/build_info.json``):
     the checks then vary no parameter (every other value is refused by design)."""
-    try:
-        with zipfile.ZipFile(path) as zf:
-            return bool(json.loads(zf.read("resources/build_info.json")).get("standalone"))
-    except (KeyError, OSError, ValueError, zipfile.BadZipFile):
-        return False
+    return bool(read_build_info(path).get("standalone"))
 
 
 def _variant(md, path=None):

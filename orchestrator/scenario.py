@@ -1276,15 +1276,9 @@ def _road_problems(sc, name, s, road, profile_class, warnings) -> list:
 def _string_choices(path) -> dict:
     """The valid values of an FMU's String parameters where it lists them
     (the ridecomfort FMUs: ``resources/build_info.json``); ``{}`` otherwise."""
-    import json
-    import zipfile
+    from ._common import read_build_info
 
-    try:
-        with zipfile.ZipFile(path) as z:
-            info = json.loads(z.read("resources/build_info.json"))
-    except (KeyError, OSError, ValueError, zipfile.BadZipFile):
-        return {}
-    got = info.get("string_choices")
+    got = read_build_info(path).get("string_choices")
     return {k: [str(c) for c in v] for k, v in got.items()} if isinstance(got, dict) else {}
 
 

@@ -65,7 +65,7 @@ from xml.parsers import expat
 
 from ridecomfort_core.vehicle import BUILTIN_VEHICLES
 
-from ._common import ZIP_READ_ERRORS
+from ._common import ZIP_READ_ERRORS, read_build_info
 from .scenario import (
     BUILTIN_FMUS,
     ROLES,
@@ -414,12 +414,8 @@ def _parameter_set(el, name_of: str, P: list) -> tuple:
 def builtin_kind(fmu_path) -> str | None:
     """The built-in FMU a file is (:data:`orchestrator.scenario.BUILTIN_FMUS`),
     by the name its ``resources/build_info.json`` gives; ``None`` for another FMU."""
-    try:
-        with zipfile.ZipFile(fmu_path) as z:
-            name = json.loads(z.read("resources/build_info.json")).get("name")
-    except (KeyError, OSError, ValueError, AttributeError, zipfile.BadZipFile):
-        return None
-    return name if name in BUILTIN_FMUS else None
+    name = read_build_info(fmu_path).get("name")
+    return name if isinstance(name, str) and name in BUILTIN_FMUS else None
 
 
 def _role_of(kind) -> str:
@@ -839,8 +835,6 @@ def file_parameter_problems(name: str, values: dict, fmu) -> list:
     here without opening it, so that an untrusted archive cannot make
     ``validate`` or ``run`` read a host file."""
     import zipfile
-
-    from ._common import ZIP_READ_ERRORS
 
     P = []
     try:

@@ -363,8 +363,12 @@ def output_extras(engine, n_out: int) -> tuple:
             indicators.append((i, j, f"tyre lift-off: wheel {wheel}", "total tyre load", rest, 0))
     if hasattr(engine, "_lifted"):
         engine._lifted.clear()
-    if y0.shape != (n_out,) or not np.all(np.isfinite(y0)):
+    if y0.shape != (n_out,):
         raise BuildError(f"the engine's output offsets have shape {y0.shape}, expected ({n_out},)")
+    if not np.all(np.isfinite(y0)):
+        raise BuildError(
+            "the engine's static outputs are not finite (overflow): a parameter is far outside the model's range"
+        )
     return y0, indicators
 
 
@@ -968,7 +972,9 @@ def build(jobs, force: bool = False, verbose: bool = False, in_process: bool = F
         if verbose and r.stdout:
             print(r.stdout, end="")
         if r.returncode != 0:
-            raise BuildError((r.stderr or r.stdout).strip() or f"the standalone exporter exited with {r.returncode}")
+            text = (r.stderr or r.stdout).strip()
+            errors = [line[len("error: ") :] for line in text.splitlines() if line.startswith("error: ")]
+            raise BuildError("; ".join(errors) or text or f"the standalone exporter exited with {r.returncode}")
     return {p: p for p in jobs}
 
 

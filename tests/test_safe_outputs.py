@@ -762,3 +762,35 @@ def test_sigterm_of_check_leaves_no_temp_folder(tmp_path, built_fmus):
     code, err = _terminate_when(cmd, tmpdir, _has("rc_child_*/*"), tmp_path)  # the checks have begun
     assert code == 143 and "terminated" in err, err
     assert list(tmpdir.iterdir()) == [], err
+
+
+# --- 12. one-line messages, not tracebacks --------------------------------------------------------------------
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("info", [b"[1, 2]", b'"a string"', b"not json"])
+def test_a_build_info_of_another_kind_is_not_ours_and_no_traceback(capsys, tmp_path, built_fmus, info):
+    import shutil
+
+    from orchestrator import builder, compliance, standalone
+    from orchestrator.ssp_import import builtin_kind
+
+    fmu = tmp_path / "road.fmu"
+    shutil.copyfile(built_fmus["road"], fmu)
+    _rewrite_member(fmu, lambda n: n == "resources/build_info.json", lambda data: info)
+    assert builder.read_build_info(fmu) == {}
+    assert builtin_kind(fmu) is None and not compliance.fixed_at_export(fmu)
+    assert standalone.is_stale(fmu, "road")
+    scen = tmp_path / "s.toml"
+    scen.write_text(SCENARIO.format(stop=0.2, extra="").replace('fmu = "road"', f'fmu = "{fmu}"'))
+    code, _out, err = _cli(capsys, "validate", scen)
+    assert code in (0, 1) and "Traceback" not in err, err
+
+
+@pytest.mark.fmu
+def test_standalone_export_failures_are_one_line(capsys, tmp_path, built_fmus):
+    scen = _scenario(tmp_path, extra="[fmus.vehicle.parameters]\nsprung_mass = 1e308")
+    code, _out, err = _cli(capsys, "run", scen, "--standalone", "--out", tmp_path / "out", "--quiet")
+    assert code == 2 and "not finite (overflow)" in err and "Traceback" not in err, err
+    assert "shape (28,), expected (28,)" not in err
+    assert len([line for line in err.splitlines() if line.startswith("error:")]) == 1
