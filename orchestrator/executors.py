@@ -344,6 +344,45 @@ def _dask_task(runner, spec, payload):
     return runner(spec, _materialise(payload))
 
 
+async def _identity(address: str, timeout: float):
+    from distributed.comm import connect
+
+    comm = await connect(address, timeout=timeout)
+    try:
+        await comm.write({"op": "identity", "reply": True})
+        return await comm.read()
+    finally:
+        comm.abort()
+
+
+def _probe_scheduler(address: str, timeout: float) -> None:
+    """:class:`ExecutorError` unless a Dask scheduler at ``address`` answers
+    Dask's ``identity`` request within ``timeout`` seconds, the whole
+    exchange included: a TCP service that accepts and stays silent made the
+    client wait without end, one that answers something else raised from
+    deep inside the protocol (a MemoryError for a made-up frame length)."""
+    import asyncio
+
+    hint = "start one with 'dask scheduler' or leave --scheduler out for a LocalCluster"
+    try:
+        reply = asyncio.run(asyncio.wait_for(_identity(address, timeout), timeout + 2.0))
+    except TimeoutError:
+        raise ExecutorError(
+            f"--scheduler {address}: nothing answered as a Dask scheduler within {timeout + 2.0:g} s; {hint}"
+        ) from None
+    except Exception as exc:  # noqa: BLE001 - whatever the other end sent, one line
+        text = str(exc).splitlines()[0][:200] if str(exc) else ""
+        raise ExecutorError(
+            f"--scheduler {address}: cannot reach a Dask scheduler there within {timeout:g} s "
+            f"({type(exc).__name__}: {text}); {hint}"
+        ) from None
+    if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
+        kind = reply.get("type") if isinstance(reply, dict) else type(reply).__name__
+        raise ExecutorError(
+            f"--scheduler {address}: the service there answers, but as {kind!r}, not as a Dask scheduler"
+        )
+
+
 class DaskExecutor:
     """Cases as ``dask.distributed`` tasks on a cluster or a LocalCluster."""
 
@@ -370,6 +409,7 @@ class DaskExecutor:
             from distributed import Client, LocalCluster
 
             if self.scheduler:
+                _probe_scheduler(self.scheduler, self.timeout)  # a Dask scheduler answers there, in bounded time
                 try:
                     self._client = Client(self.scheduler, timeout=f"{self.timeout}s")
                 except (OSError, ValueError) as exc:

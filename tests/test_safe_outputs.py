@@ -794,3 +794,55 @@ def test_standalone_export_failures_are_one_line(capsys, tmp_path, built_fmus):
     assert code == 2 and "not finite (overflow)" in err and "Traceback" not in err, err
     assert "shape (28,), expected (28,)" not in err
     assert len([line for line in err.splitlines() if line.startswith("error:")]) == 1
+
+
+@pytest.fixture
+def tcp_service():
+    """A TCP service on localhost that is not a Dask scheduler: ``start(reply)``
+    returns its address; it accepts and sends ``reply`` (b"": stays silent)."""
+    import socket
+    import threading
+
+    servers = []
+
+    def start(reply: bytes) -> str:
+        s = socket.socket()
+        s.bind(("127.0.0.1", 0))
+        s.listen(4)
+        servers.append(s)
+        held = []
+
+        def serve():
+            while True:
+                try:
+                    c, _ = s.accept()
+                except OSError:
+                    return
+                held.append(c)
+                if reply:
+                    c.sendall(reply)
+
+        threading.Thread(target=serve, daemon=True).start()
+        return f"tcp://127.0.0.1:{s.getsockname()[1]}"
+
+    yield start
+    for s in servers:
+        s.close()
+
+
+@pytest.mark.parametrize(
+    "reply, message",
+    [(b"", "nothing answered as a Dask scheduler within 3 s"), (b"HTTP/1.1 200 OK\r\n\r\n" * 64, "cannot reach")],
+    ids=["silent", "another-protocol"],
+)
+def test_a_scheduler_address_of_another_service_is_a_bounded_one_line_error(tcp_service, reply, message):
+    import time
+
+    from orchestrator.executors import DaskExecutor, ExecutorError
+
+    address = tcp_service(reply)
+    t0 = time.monotonic()
+    with pytest.raises(ExecutorError, match=message) as exc:
+        DaskExecutor(scheduler=address, timeout=1.0).client()
+    assert "\n" not in str(exc.value)
+    assert time.monotonic() - t0 < 60  # bounded (about the timeout plus 2 s; it hung without end)
