@@ -248,14 +248,38 @@ def _check_mounting(fmus: dict) -> list:
             # the seat steps with the occupant's contact impedance and shares its backrest angle: the same
             # values as the occupant's unless the scenario sets them
             o = occupants[0].parameters
-            for mine, theirs in (
-                ("occupant_parameter_set", "parameter_set"),
-                ("occupant_lower_limbs", "lower_limbs"),
-                ("backrest_angle", "backrest_angle"),
+            for mine, theirs, default in (
+                ("occupant_parameter_set", "parameter_set", ""),
+                ("occupant_lower_limbs", "lower_limbs", True),
+                ("backrest_angle", "backrest_angle", 24.0),
             ):
-                if theirs in o:
+                if mine in e.parameters and not _same_setting(e.parameters[mine], o.get(theirs, default)):
+                    # the seat would step with another occupant than the one it carries: a silent error
+                    P.append(
+                        f"fmus.{e.name}.parameters.{mine} = {e.parameters[mine]!r} differs from the "
+                        f"{theirs} of the occupant it carries (fmus.{occupants[0].name}: "
+                        f"{o.get(theirs, default)!r}{'' if theirs in o else ', its default'}); the seat steps "
+                        f"with its occupant's values: set {theirs} on the occupant and leave it out of the seat"
+                    )
+                elif theirs in o:
                     e.parameters.setdefault(mine, o[theirs])
     return P
+
+
+def _same_setting(a, b) -> bool:
+    """Whether two values of one FMU setting mean the same: numbers by
+    value, a parameter set's empty name and its default name alike."""
+    from ridecomfort_core.naming import DEFAULT_PARAMETER_SET
+
+    if isinstance(a, str) or isinstance(b, str):
+        norm = {"": DEFAULT_PARAMETER_SET}
+        return norm.get(str(a).strip(), str(a).strip()) == norm.get(str(b).strip(), str(b).strip())
+    if isinstance(a, bool) or isinstance(b, bool):
+        return bool(a) == bool(b)
+    try:
+        return float(a) == float(b)
+    except (TypeError, ValueError):
+        return a == b
 
 
 def control_defaults(fmus: dict, step_control, coupling_iterations):
@@ -1165,7 +1189,7 @@ def _finite_vehicle(model, settings) -> None:
         warnings.simplefilter("ignore")
         try:
             ss = model.state_space()
-            values = [ss.A, ss.B, ss.Cy, ss.Dy, model.static_wheel_loads()]
+            values = [ss.A, ss.B, ss.Cy, ss.Dy, model.static_wheel_loads(np.zeros(model.n_seats))]
             finite = all(np.all(np.isfinite(v)) for v in values)
         except (ArithmeticError, np.linalg.LinAlgError, ValueError):
             finite = False

@@ -846,3 +846,23 @@ def test_a_scheduler_address_of_another_service_is_a_bounded_one_line_error(tcp_
         DaskExecutor(scheduler=address, timeout=1.0).client()
     assert "\n" not in str(exc.value)
     assert time.monotonic() - t0 < 60  # bounded (about the timeout plus 2 s; it hung without end)
+
+
+# --- 12. settings that were silently ignored ------------------------------------------------------------------
+
+
+@pytest.mark.fmu
+def test_a_seat_told_another_occupant_than_the_one_it_carries_is_refused(capsys, tmp_path, built_fmus):
+    scen = _seat_scenario(tmp_path, 'backrest_angle = 10.0\noccupant_parameter_set = "initial"')
+    code, _out, err = _cli(capsys, "validate", scen)
+    assert code == 1, err
+    assert "fmus.seat.parameters.backrest_angle = 10.0 differs from the backrest_angle of the occupant" in err
+    assert "fmus.seat.parameters.occupant_parameter_set = 'initial' differs from the parameter_set" in err
+    same = _seat_scenario(tmp_path, 'backrest_angle = 24.0\noccupant_parameter_set = "identified"')
+    assert _cli(capsys, "validate", same)[0] == 0  # the occupant's own values (24 deg, the default set)
+
+
+@pytest.mark.fmu
+def test_the_finite_value_check_takes_every_seat_point_of_a_vehicle(capsys, built_fmus):
+    code, _out, err = _cli(capsys, "validate", "driver_and_rear_passenger")  # full_car_4seats: 4 seat points
+    assert code == 0, err
