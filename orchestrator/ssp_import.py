@@ -400,6 +400,7 @@ def _parameter_set(el, name_of: str, P: list) -> tuple:
     for u in kids[f"{_SSV}Units"]:
         units.update(_units(u, P, name_of))
     out = []
+    seen = set()
     for ps in kids[f"{_SSV}Parameters"]:
         for p in _children(ps, {f"{_SSV}Parameter": "one value"}, name_of, P)[f"{_SSV}Parameter"]:
             pname = p.get("name")
@@ -407,6 +408,10 @@ def _parameter_set(el, name_of: str, P: list) -> tuple:
             if not pname or len(vals) != 1:
                 P.append(f"{name_of}: ssv:Parameter {pname!r} needs a name and exactly one value element")
                 continue
+            if pname in seen:  # the last one silently won
+                P.append(f"{name_of}: ssv:Parameter {pname!r} is given twice in one parameter set; give it once")
+                continue
+            seen.add(pname)
             out.append((pname, vals[0]))
     return el.get("name") or "", out, units
 

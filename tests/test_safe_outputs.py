@@ -866,3 +866,25 @@ def test_a_seat_told_another_occupant_than_the_one_it_carries_is_refused(capsys,
 def test_the_finite_value_check_takes_every_seat_point_of_a_vehicle(capsys, built_fmus):
     code, _out, err = _cli(capsys, "validate", "driver_and_rear_passenger")  # full_car_4seats: 4 seat points
     assert code == 0, err
+
+
+@pytest.mark.fmu
+def test_a_parameter_given_twice_in_one_set_is_refused(tmp_path, built_fmus):
+    import zipfile
+
+    from orchestrator.ssp_import import SSPError, read_ssp
+
+    base = tmp_path / "base.ssp"
+    assert main(["export-ssp", "harmonic_5hz", str(base)]) == 0
+    path = tmp_path / "twice.ssp"
+    one = '<ssv:Parameter name="amplitude"><ssv:Real value="0.025" unit="m"/></ssv:Parameter>'
+    with zipfile.ZipFile(base) as src, zipfile.ZipFile(path, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "SystemStructure.ssd":
+                text = data.decode()
+                assert one in text
+                data = text.replace(one, one + one.replace("0.025", "0.5")).encode()
+            dst.writestr(item, data)
+    with pytest.raises(SSPError, match="ssv:Parameter 'amplitude' is given twice in one parameter set"):
+        read_ssp(path, tmp_path / "fmus")
