@@ -1169,10 +1169,40 @@ def core_problems(sc: Scenario, variables: dict, warnings: list, fmu_paths=None)
             elif kind == "seat":  # the seat FMU's own checks at initialisation (SeatParameters.problems)
                 from ridecomfort_core.seat import seat_model_from_parameters
 
-                seat_model_from_parameters(s)
+                P += _unused_seat_parameters(name, e.parameters, seat_model_from_parameters(s).params)
         except (ValueError, OSError) as exc:
             P.append(f"fmus.{name}: {exc}")
     return P
+
+
+#: the seat parameters a seat without a suspension (frame_mass = 0) does not use
+_SUSPENSION_PARAMETERS = ("suspension_stiffness", "suspension_damping", "free_travel", "end_stop_stiffness")
+
+
+def _unused_seat_parameters(name: str, given: dict, params) -> list:
+    """Seat parameters the scenario sets (>= 0: a negative value means the
+    preset's) that the resulting seat does not use: any on a rigid seat, the
+    suspension's on a seat without one. They were silently ignored."""
+    from ridecomfort_core.seat import SEAT_PARAMETER_UNITS
+
+    def set_here(f):
+        v = given.get(f)
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and v >= 0
+
+    if params.rigid:
+        unused = [f for f in SEAT_PARAMETER_UNITS if set_here(f)]
+        why = "a rigid seat (pan_mass = backrest_mass = 0) has no cushion or suspension"
+    elif not params.suspended:
+        unused = [f for f in _SUSPENSION_PARAMETERS if set_here(f)]
+        why = "a seat without a suspension (frame_mass = 0) has none"
+    else:
+        unused = []
+    if not unused:
+        return []
+    return [
+        f"fmus.{name}.parameters: {', '.join(unused)} would be ignored: {why}; choose the preset that has "
+        "them ('cushion', 'suspension') or leave them out"
+    ]
 
 
 def _finite_vehicle(model, settings) -> None:

@@ -888,3 +888,14 @@ def test_a_parameter_given_twice_in_one_set_is_refused(tmp_path, built_fmus):
             dst.writestr(item, data)
     with pytest.raises(SSPError, match="ssv:Parameter 'amplitude' is given twice in one parameter set"):
         read_ssp(path, tmp_path / "fmus")
+
+
+@pytest.mark.fmu
+def test_seat_parameters_the_seat_does_not_use_are_refused(capsys, tmp_path, built_fmus):
+    scen = _seat_scenario(tmp_path, "suspension_stiffness = 2e4\nfree_travel = 0.05")  # a cushion seat: no suspension
+    code, _out, err = _cli(capsys, "validate", scen)
+    assert code == 1 and "suspension_stiffness, free_travel would be ignored: a seat without a suspension" in err
+    text = scen.read_text().replace('preset = "cushion"', 'preset = "rigid"')
+    scen.write_text(text.replace("suspension_stiffness = 2e4\nfree_travel = 0.05", "cushion_damping_z = 300.0"))
+    code, _out, err = _cli(capsys, "validate", scen)
+    assert code == 1 and "cushion_damping_z would be ignored: a rigid seat" in err, err
