@@ -103,11 +103,18 @@ def dumps(obj, **kw) -> str:
 PLOT_SUFFIXES = (".png", ".svg", ".pdf")
 
 
-def check_output_path(path, option: str, suffixes=None):
+def add_force_argument(p) -> None:
+    """The ``--force`` option of a command that writes single files named
+    on its command line (:func:`check_output_path`)."""
+    p.add_argument("--force", action="store_true", help="replace an output file that exists already")
+
+
+def check_output_path(path, option: str, suffixes=None, force: bool = False):
     """Fail early (before any computation) on an output file named on the
     command line that cannot be written: a suffix the writer does not
     produce, a folder that does not exist or is not writable, a path inside
-    the shipped package folders (:func:`ridecomfort.outputs.refuse_shipped`)."""
+    the shipped package folders (:func:`ridecomfort.outputs.refuse_shipped`),
+    a file that exists already unless ``force`` (``--force``)."""
     import os
 
     from ridecomfort.outputs import refuse_shipped
@@ -125,11 +132,13 @@ def check_output_path(path, option: str, suffixes=None):
     if not os.access(folder, os.W_OK):
         raise ValueError(f"{option} {path}: folder {folder} is not writable")
     refuse_shipped(p, option)
+    if not force and (p.exists() or p.is_symlink()):
+        raise ValueError(f"{option} {path} exists already and is not replaced; add --force to replace it")
 
 
-def check_plot_path(path):
+def check_plot_path(path, force: bool = False):
     """:func:`check_output_path` for a ``--plot`` figure."""
-    check_output_path(path, "--plot", PLOT_SUFFIXES)
+    check_output_path(path, "--plot", PLOT_SUFFIXES, force)
 
 
 def forget_unpacked_fmu(unzipdir) -> int:
@@ -170,3 +179,155 @@ def hash_sources(paths) -> str:
                 h.update(f.read_bytes())
                 h.update(b"\0")
     return h.hexdigest()
+
+
+# --- caches that check what they hand out ---------------------------------------------------------------------
+
+#: the suffix of the file beside a cache entry that records the SHA-256 of its content when it was made
+DIGEST_SUFFIX = ".sha256"
+
+
+def sha256_file(path) -> str:
+    """SHA-256 (hex) of a file's bytes."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def sha256_tree(folder) -> str:
+    """SHA-256 (hex) over every entry under ``folder``: each file's path
+    relative to it and bytes, each symbolic link's target (a link is
+    content too: never followed)."""
+    import hashlib
+    import os
+
+    h = hashlib.sha256()
+    root = Path(folder)
+    for dirpath, dirnames, filenames in os.walk(root):
+        dirnames.sort()
+        for name in sorted(filenames) + [d for d in dirnames if os.path.islink(os.path.join(dirpath, d))]:
+            p = Path(dirpath) / name
+            h.update(str(p.relative_to(root)).encode() + b"\0")
+            h.update(b"L" + os.readlink(p).encode() if p.is_symlink() else b"F" + sha256_file(p).encode())
+            h.update(b"\0")
+    return h.hexdigest()
+
+
+def private_folder(folder) -> bool:
+    """True if ``folder`` is a real folder (not a symbolic link) owned by
+    this user and writable by nobody else (no group or other write bit):
+    what a cache of runnable files needs, since anyone who can write there
+    can replace an entry and its recorded digest alike. Not POSIX: True."""
+    import os
+    import stat
+
+    try:
+        st = os.lstat(folder)
+    except OSError:
+        return False
+    if not stat.S_ISDIR(st.st_mode):
+        return False
+    if not hasattr(os, "getuid"):  # pragma: no cover - not POSIX
+        return True
+    return st.st_uid == os.getuid() and not st.st_mode & (stat.S_IWGRP | stat.S_IWOTH)
+
+
+def make_private_folder(folder) -> bool:
+    """Create cache folder ``folder`` if needed and take the group and
+    other write bits off it if this user owns it (a cache folder of ours:
+    a umask of 002 would leave it group-writable); returns
+    :func:`private_folder` of it."""
+    import os
+    import stat
+
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        st = os.lstat(folder)
+        if hasattr(os, "getuid") and st.st_uid == os.getuid() and st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+            os.chmod(folder, stat.S_IMODE(st.st_mode) & ~(stat.S_IWGRP | stat.S_IWOTH))
+    except OSError:
+        return False
+    return private_folder(folder)
+
+
+def record_digest(entry, digest: str) -> None:
+    """Record ``digest`` as the content of cache entry ``entry`` (in
+    ``<entry>.sha256`` beside it, written atomically)."""
+    from ridecomfort.atomic import atomic_write_text
+
+    atomic_write_text(Path(f"{entry}{DIGEST_SUFFIX}"), digest + "\n")
+
+
+def cached_entry_ok(entry, digest_of=sha256_file) -> bool:
+    """True if cache entry ``entry`` (a file, or a folder with
+    ``digest_of=sha256_tree``) has the content recorded when it was made
+    (:func:`record_digest`) and its folder is private (:func:`private_folder`).
+    Anything else (no record, a changed or truncated file, a cache others can
+    write) is False: the caller makes the entry again."""
+    entry = Path(entry)
+    try:
+        if entry.is_symlink() or not private_folder(entry.parent):
+            return False
+        recorded = Path(f"{entry}{DIGEST_SUFFIX}").read_text(encoding="utf-8").strip()
+        return bool(recorded) and digest_of(entry) == recorded
+    except (OSError, UnicodeDecodeError):
+        return False
+
+
+def run_child(cmd, timeout=None, grace: float = 10.0, private_tmp: bool = True, **kw):
+    """``subprocess.run(cmd, capture_output=True, text=True, **kw)``, except
+    that when this process is interrupted meanwhile (Ctrl-C, SIGTERM through
+    the CLI, the ``timeout``) the child gets SIGINT, as on Ctrl-C, and
+    ``grace`` seconds to clean up (its temporary folders) before it is
+    killed; then the exception goes on (``subprocess.TimeoutExpired`` for
+    the timeout). The child runs in a session of its own with SIGINT at its
+    default (a background job inherits it ignored), so it is interrupted by
+    this forwarding only, never half by a terminal's Ctrl-C. With
+    ``private_tmp`` the child's ``TMPDIR`` is a folder of its own, removed
+    when it has ended however it ended (killed included)."""
+    import os
+    import shutil
+    import signal
+    import subprocess
+    import tempfile
+
+    if os.name == "posix":
+        kw.setdefault("start_new_session", True)
+        kw.setdefault("preexec_fn", lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    tmp = tempfile.mkdtemp(prefix="rc_child_") if private_tmp else None
+    try:
+        if tmp is not None:
+            kw["env"] = {**(kw.get("env") or os.environ), "TMPDIR": tmp, "TEMP": tmp, "TMP": tmp}
+        with subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw) as p:
+            try:
+                out, err = p.communicate(timeout=timeout)
+            except BaseException:
+                try:
+                    p.send_signal(signal.SIGINT)
+                    p.communicate(timeout=grace)
+                except BaseException:  # noqa: BLE001 - a second interrupt, or the grace is over: no more waiting
+                    p.kill()
+                    p.communicate()
+                raise
+        return subprocess.CompletedProcess(cmd, p.returncode, out, err)
+    finally:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def read_build_info(path) -> dict:
+    """The ``resources/build_info.json`` of a ridecomfort FMU at ``path``
+    (``{}`` if absent, not JSON or not a JSON object: a file of another kind
+    is not ours). The one reader: builder, standalone, compliance, scenario
+    and SSP import use it."""
+    try:
+        with zipfile.ZipFile(path) as zf:
+            info = json.loads(zf.read("resources/build_info.json"))
+    except (KeyError, OSError, zipfile.BadZipFile, ValueError, RuntimeError):  # RuntimeError: an encrypted member
+        return {}
+    return info if isinstance(info, dict) else {}

@@ -59,7 +59,9 @@ import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
-from . import native_loader
+from ridecomfort.atomic import refuse_shipped
+
+from . import _common, native_loader
 from ._common import archive_member, hash_sources, package_folder
 
 __all__ = [
@@ -273,13 +275,7 @@ def core_stamp() -> str:
     return f"{core_version()}+g{git_stamp()}.core{core_hash()}"
 
 
-def read_build_info(path) -> dict:
-    """The ``build_info.json`` stored in a built FMU (``{}`` if absent)."""
-    try:
-        with zipfile.ZipFile(path) as zf:
-            return json.loads(zf.read(BUILD_INFO))
-    except (KeyError, OSError, zipfile.BadZipFile, ValueError):
-        return {}
+read_build_info = _common.read_build_info
 
 
 # --- private module names inside an FMU --------------------------------------------------
@@ -634,6 +630,7 @@ def build(names=None, out_dir=None, force: bool = False, verbose: bool = False) 
     out_dir = Path(out_dir or default_out_dir())
     if not out_dir.is_absolute():
         out_dir = Path.cwd() / out_dir
+    refuse_shipped(out_dir, f"FMU folder (--out or ${ENV_OUT})")  # never into the package's own folders
     todo = [n for n in selected if force or is_stale(n, out_dir)]
     if todo:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -675,6 +672,7 @@ def main(argv=None) -> int:
     try:
         out_dir = Path(args.out) if args.out else default_out_dir()
         out_dir = out_dir if out_dir.is_absolute() else Path.cwd() / out_dir
+        refuse_shipped(out_dir, f"FMU folder (--out or ${ENV_OUT})")
         paths = _build_here(_check_names(args.names or None), out_dir, args.force, verbose=True)
     except (BuildError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)

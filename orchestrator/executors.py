@@ -41,6 +41,7 @@ import hashlib
 import json
 import os
 import socket
+import stat
 import sys
 import tempfile
 import time
@@ -343,6 +344,45 @@ def _dask_task(runner, spec, payload):
     return runner(spec, _materialise(payload))
 
 
+async def _identity(address: str, timeout: float):
+    from distributed.comm import connect
+
+    comm = await connect(address, timeout=timeout)
+    try:
+        await comm.write({"op": "identity", "reply": True})
+        return await comm.read()
+    finally:
+        comm.abort()
+
+
+def _probe_scheduler(address: str, timeout: float) -> None:
+    """:class:`ExecutorError` unless a Dask scheduler at ``address`` answers
+    Dask's ``identity`` request within ``timeout`` seconds, the whole
+    exchange included: a TCP service that accepts and stays silent made the
+    client wait without end, one that answers something else raised from
+    deep inside the protocol (a MemoryError for a made-up frame length)."""
+    import asyncio
+
+    hint = "start one with 'dask scheduler' or leave --scheduler out for a LocalCluster"
+    try:
+        reply = asyncio.run(asyncio.wait_for(_identity(address, timeout), timeout + 2.0))
+    except TimeoutError:
+        raise ExecutorError(
+            f"--scheduler {address}: nothing answered as a Dask scheduler within {timeout + 2.0:g} s; {hint}"
+        ) from None
+    except Exception as exc:  # noqa: BLE001 - whatever the other end sent, one line
+        text = str(exc).splitlines()[0][:200] if str(exc) else ""
+        raise ExecutorError(
+            f"--scheduler {address}: cannot reach a Dask scheduler there within {timeout:g} s "
+            f"({type(exc).__name__}: {text}); {hint}"
+        ) from None
+    if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
+        kind = reply.get("type") if isinstance(reply, dict) else type(reply).__name__
+        raise ExecutorError(
+            f"--scheduler {address}: the service there answers, but as {kind!r}, not as a Dask scheduler"
+        )
+
+
 class DaskExecutor:
     """Cases as ``dask.distributed`` tasks on a cluster or a LocalCluster."""
 
@@ -369,6 +409,7 @@ class DaskExecutor:
             from distributed import Client, LocalCluster
 
             if self.scheduler:
+                _probe_scheduler(self.scheduler, self.timeout)  # a Dask scheduler answers there, in bounded time
                 try:
                     self._client = Client(self.scheduler, timeout=f"{self.timeout}s")
                 except (OSError, ValueError) as exc:
@@ -493,6 +534,17 @@ def resolve_study_fmus(study, cases) -> dict:
     return out
 
 
+def _is_copy(path: Path, sha256: str) -> bool:
+    """True if ``path`` is a regular file (not a symbolic link) whose
+    content has the SHA-256 ``sha256``."""
+    try:
+        if not path.parent.is_dir() or path.parent.is_symlink() or not stat.S_ISREG(os.lstat(path).st_mode):
+            return False
+        return hashlib.sha256(path.read_bytes()).hexdigest() == sha256
+    except OSError:
+        return False
+
+
 def snapshot_fmus(fmu_files: dict, out_dir) -> tuple:
     """Copy the FMUs into ``out_dir/fmus/<sha256[:16]>/`` so that every case
     of a run uses the same files even if ``build/fmus`` is rebuilt meanwhile;
@@ -504,8 +556,10 @@ def snapshot_fmus(fmu_files: dict, out_dir) -> tuple:
         data = Path(path).read_bytes()
         digest = hashlib.sha256(data).hexdigest()[:16]
         dest = Path(out_dir) / "fmus" / digest / Path(path).name
-        if not dest.exists():
+        if not _is_copy(dest, hashlib.sha256(data).hexdigest()):  # a planted or changed copy is replaced
             dest.parent.mkdir(parents=True, exist_ok=True)
+            if dest.parent.is_symlink():
+                raise OSError(f"{dest.parent} is a symbolic link; the FMU snapshot is not written through it")
             tmp = dest.with_name(f".{dest.name}.{os.getpid()}.tmp")
             shutil.copyfile(path, tmp)
             os.replace(tmp, dest)
@@ -546,7 +600,9 @@ def run_study(
     from ridecomfort.outputs import OutputFolder
 
     out = Path(out_dir)
-    with OutputFolder(out, "sweep", "sweep output folder"):  # one sweep at a time, and only into its own folder
+    with OutputFolder(out, "sweep", "sweep output folder") as folder:  # one sweep at a time, only into its own
+        folder.subfolder("cases")  # real folders, not links out of it (ridecomfort.outputs.OutputFolder.subfolder)
+        folder.subfolder("fmus")
         return _run_study(study, out, executor, retry_failed, progress, runner, fmu_files, plots, standalone)
 
 
@@ -556,7 +612,6 @@ def _run_study(study, out, executor, retry_failed, progress, runner, fmu_files, 
     from ._common import dumps
     from .study import plot_study, write_table
 
-    (out / "cases").mkdir(parents=True, exist_ok=True)
     executor = executor or LocalExecutor()
     atomic_write_text(
         out / "study.json",

@@ -74,13 +74,14 @@ causality and unit, and returns every problem at once.
 from __future__ import annotations
 
 import math
+import re
 import tempfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from ridecomfort_core.vehicle import BUILTIN_VEHICLES
 
-from .limits import MAX_DAILY_EXPOSURE_H, MIN_STEPS_PER_PERIOD, fmi_integer_problem, run_size_problems
+from .limits import MAX_DAILY_EXPOSURE_H, MAX_STEPS, MIN_STEPS_PER_PERIOD, fmi_integer_problem, run_size_problems
 from .master import SCHEMES, STEP_CONTROLS, Link
 
 __all__ = [
@@ -247,14 +248,38 @@ def _check_mounting(fmus: dict) -> list:
             # the seat steps with the occupant's contact impedance and shares its backrest angle: the same
             # values as the occupant's unless the scenario sets them
             o = occupants[0].parameters
-            for mine, theirs in (
-                ("occupant_parameter_set", "parameter_set"),
-                ("occupant_lower_limbs", "lower_limbs"),
-                ("backrest_angle", "backrest_angle"),
+            for mine, theirs, default in (
+                ("occupant_parameter_set", "parameter_set", ""),
+                ("occupant_lower_limbs", "lower_limbs", True),
+                ("backrest_angle", "backrest_angle", 24.0),
             ):
-                if theirs in o:
+                if mine in e.parameters and not _same_setting(e.parameters[mine], o.get(theirs, default)):
+                    # the seat would step with another occupant than the one it carries: a silent error
+                    P.append(
+                        f"fmus.{e.name}.parameters.{mine} = {e.parameters[mine]!r} differs from the "
+                        f"{theirs} of the occupant it carries (fmus.{occupants[0].name}: "
+                        f"{o.get(theirs, default)!r}{'' if theirs in o else ', its default'}); the seat steps "
+                        f"with its occupant's values: set {theirs} on the occupant and leave it out of the seat"
+                    )
+                elif theirs in o:
                     e.parameters.setdefault(mine, o[theirs])
     return P
+
+
+def _same_setting(a, b) -> bool:
+    """Whether two values of one FMU setting mean the same: numbers by
+    value, a parameter set's empty name and its default name alike."""
+    from ridecomfort_core.naming import DEFAULT_PARAMETER_SET
+
+    if isinstance(a, str) or isinstance(b, str):
+        norm = {"": DEFAULT_PARAMETER_SET}
+        return norm.get(str(a).strip(), str(a).strip()) == norm.get(str(b).strip(), str(b).strip())
+    if isinstance(a, bool) or isinstance(b, bool):
+        return bool(a) == bool(b)
+    try:
+        return float(a) == float(b)
+    except (TypeError, ValueError):
+        return a == b
 
 
 def control_defaults(fmus: dict, step_control, coupling_iterations):
@@ -537,6 +562,36 @@ def occupant_seat_suffix(sc: Scenario, occupant: str) -> str:
     return "" if k is None else f"_{k}"
 
 
+#: what an FMU instance may be called: it names result columns (``<instance>.<variable>``),
+#: figures and temporary folders, so no '.', '/', space or control character
+INSTANCE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_-]{0,63}")
+
+
+#: characters no text value may hold: C0 controls but tab, line feed and carriage return (XML 1.0 cannot
+#: carry them: an SSP export would be malformed), DEL and C1 controls, and the noncharacters U+FFFE, U+FFFF
+CONTROL_CHARACTERS = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\x7f-\x9f\ufffe\uffff\ud800-\udfff]")
+
+
+def control_character_problems(doc, where: str = "") -> list:
+    """One message for each key or string value of ``doc`` (nested tables
+    and lists) that holds a control character (:data:`CONTROL_CHARACTERS`),
+    naming its dotted path and the character."""
+    out = []
+    items = doc.items() if isinstance(doc, dict) else enumerate(doc) if isinstance(doc, list) else ()
+    for k, v in items:
+        path = f"{where}[{k}]" if isinstance(k, int) else f"{where}.{k}" if where else str(k)
+        for text, what in ((k, "key"), (v, "value")):
+            m = CONTROL_CHARACTERS.search(text) if isinstance(text, str) else None
+            if m:
+                out.append(
+                    f"{path}: the {what} holds the control character {m.group()!r} at position {m.start()}; "
+                    "text values are printable (tab and line breaks allowed)"
+                )
+        if isinstance(v, (dict, list)):
+            out += control_character_problems(v, path)
+    return out
+
+
 def parse(doc: dict, path=None, collect=None) -> Scenario:
     """Check the document's own structure (no FMU opened).
 
@@ -549,6 +604,7 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
         raise ScenarioError(["expected a TOML table"], where)
     for k in sorted(set(doc) - _TOP):
         P.append(f"unknown top-level key {k!r}; valid: {', '.join(sorted(_TOP))}")
+    P += control_character_problems(doc)
     ex = doc.get("experiment")
     if not isinstance(ex, dict):
         P.append("missing [experiment] table (start, stop, step)")
@@ -602,6 +658,12 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
         P.append("missing [fmus.<instance>] tables (at least one FMU)")
         fm = {}
     for name, e in fm.items():
+        if not INSTANCE_NAME.fullmatch(str(name)):  # it names columns (<instance>.<variable>) and temp folders
+            P.append(
+                f"fmus.{name!r}: an instance name is a letter or '_' then letters, digits, '_' or '-' "
+                "(at most 64 characters; no '.', '/', space or control character), e.g. 'rear_passenger'"
+            )
+            continue
         if not isinstance(e, dict):
             P.append(f"fmus.{name} must be a table with fmu = ..., role = ...")
             continue
@@ -757,6 +819,15 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
         record = default_record(fmus)
     if _num(start) and _num(stop) and _num(step) and step > 0 and stop > start:
         P += run_size_problems(int(round((stop - start) / step)), record_every, len(record))
+        shortest = control.get("min_step") or step / 10  # an adaptive run may take steps down to min_step
+        if control.get("step_control") == "adaptive" and _num(shortest) and 0 < shortest < step:
+            most = (stop - start) / shortest
+            if most > MAX_STEPS >= (stop - start) / step:
+                P.append(
+                    f"experiment: adaptive steps down to min_step = {shortest:g} s may take (stop - start) / "
+                    f"min_step = {most:.6g} communication steps, more than the {MAX_STEPS:.6g} allowed "
+                    "(MAX_STEPS); give a longer min_step or a shorter run"
+                )
 
     iso = doc.get("iso2631", {})
     if not isinstance(iso, dict):
@@ -1086,7 +1157,7 @@ def core_problems(sc: Scenario, variables: dict, warnings: list, fmu_paths=None)
                         raise ValueError(text) from None
                 P += _road_problems(sc, name, s, road, ProfileRoad, warnings)
             elif kind in FMU_PARAMETER_NAMES:
-                vehicle_from_parameters(kind, s)
+                _finite_vehicle(vehicle_from_parameters(kind, s), s)
             elif kind in ("occupant", "occupant_supports"):
                 supports = "separate" if kind == "occupant_supports" else "seat_point"
                 warnings += [f"fmus.{name}: {w}" for w in _check_occupant(s, supports)]
@@ -1095,9 +1166,74 @@ def core_problems(sc: Scenario, variables: dict, warnings: list, fmu_paths=None)
                 from ridecomfort_core.iso2631_meter import evaluation_plan
 
                 evaluation_plan(s, axis_factor_table())
+            elif kind == "seat":  # the seat FMU's own checks at initialisation (SeatParameters.problems)
+                from ridecomfort_core.seat import seat_model_from_parameters
+
+                P += _unused_seat_parameters(name, e.parameters, seat_model_from_parameters(s).params)
         except (ValueError, OSError) as exc:
             P.append(f"fmus.{name}: {exc}")
     return P
+
+
+#: the seat parameters a seat without a suspension (frame_mass = 0) does not use
+_SUSPENSION_PARAMETERS = ("suspension_stiffness", "suspension_damping", "free_travel", "end_stop_stiffness")
+
+
+def _unused_seat_parameters(name: str, given: dict, params) -> list:
+    """Seat parameters the scenario sets (>= 0: a negative value means the
+    preset's) that the resulting seat does not use: any on a rigid seat, the
+    suspension's on a seat without one. They were silently ignored."""
+    from ridecomfort_core.seat import SEAT_PARAMETER_UNITS
+
+    def set_here(f):
+        v = given.get(f)
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and v >= 0
+
+    if params.rigid:
+        unused = [f for f in SEAT_PARAMETER_UNITS if set_here(f)]
+        why = "a rigid seat (pan_mass = backrest_mass = 0) has no cushion or suspension"
+    elif not params.suspended:
+        unused = [f for f in _SUSPENSION_PARAMETERS if set_here(f)]
+        why = "a seat without a suspension (frame_mass = 0) has none"
+    else:
+        unused = []
+    if not unused:
+        return []
+    return [
+        f"fmus.{name}.parameters: {', '.join(unused)} would be ignored: {why}; choose the preset that has "
+        "them ('cushion', 'suspension') or leave them out"
+    ]
+
+
+def _finite_vehicle(model, settings) -> None:
+    """The vehicle FMU's own finite-value check, before the run: its
+    state-space matrices and static tyre loads must be finite numbers (a
+    mass of 1e308 kg or 5e-324 kg passes every sign check but overflows,
+    and the FMU stops at t = 0 with non-finite outputs); ValueError naming
+    the parameters of extreme magnitude otherwise."""
+    import warnings
+
+    import numpy as np
+
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            ss = model.state_space()
+            values = [ss.A, ss.B, ss.Cy, ss.Dy, model.static_wheel_loads(np.zeros(model.n_seats))]
+            finite = all(np.all(np.isfinite(v)) for v in values)
+        except (ArithmeticError, np.linalg.LinAlgError, ValueError):
+            finite = False
+    if not finite:
+        extreme = [
+            f"{k} = {v!r}"
+            for k, v in settings.items()
+            if isinstance(v, float) and v != 0 and (abs(v) > 1e100 or abs(v) < 1e-100)
+        ]
+        raise ValueError(
+            "the vehicle's state-space matrices or static tyre loads are not finite (overflow): "
+            + (", ".join(extreme) + " " if extreme else "a parameter ")
+            + "is far outside the model's range and the FMU would stop at t = 0; give physical values"
+        )
 
 
 def _with_carried_files(settings: dict, fmu_path, folder) -> tuple:
@@ -1194,15 +1330,9 @@ def _road_problems(sc, name, s, road, profile_class, warnings) -> list:
 def _string_choices(path) -> dict:
     """The valid values of an FMU's String parameters where it lists them
     (the ridecomfort FMUs: ``resources/build_info.json``); ``{}`` otherwise."""
-    import json
-    import zipfile
+    from ._common import read_build_info
 
-    try:
-        with zipfile.ZipFile(path) as z:
-            info = json.loads(z.read("resources/build_info.json"))
-    except (KeyError, OSError, ValueError, zipfile.BadZipFile):
-        return {}
-    got = info.get("string_choices")
+    got = read_build_info(path).get("string_choices")
     return {k: [str(c) for c in v] for k, v in got.items()} if isinstance(got, dict) else {}
 
 

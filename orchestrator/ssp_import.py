@@ -61,10 +61,11 @@ import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 from types import SimpleNamespace
+from xml.parsers import expat
 
 from ridecomfort_core.vehicle import BUILTIN_VEHICLES
 
-from ._common import ZIP_READ_ERRORS
+from ._common import ZIP_READ_ERRORS, read_build_info
 from .scenario import (
     BUILTIN_FMUS,
     ROLES,
@@ -87,6 +88,9 @@ DEFAULT_STEP = 1e-3
 MAX_MEMBER_BYTES = 2**30
 #: the largest XML file (system structure, parameter values) parsed [bytes]
 MAX_XML_BYTES = 64 * 2**20
+#: the most an archive may unpack in all [bytes]: its members (as their zip entries declare them,
+#: which bounds what zipfile will decompress) and every FMU's own unpacked content together
+MAX_UNPACKED_BYTES = 4 * 2**30
 PARAMETER_SET_TYPE = "application/x-ssp-parameter-set"
 #: the annotation in which OSP tools (libcosim) give the base step of ``ssd:DefaultExperiment``
 OSP_ANNOTATION = "com.opensimulationplatform"
@@ -150,6 +154,31 @@ _UNSUPPORTED = {
 }
 
 
+class DocumentTypeError(ValueError):
+    """An XML document of an archive declares a document type or an entity."""
+
+
+def parse_untrusted_xml(data: bytes):
+    """The root element of ``data``, an XML document from an untrusted
+    archive, parsed with no document type declaration allowed in any
+    encoding: the parser itself reports one (expat's ``StartDoctypeDecl``
+    and ``EntityDecl`` handlers, :class:`DocumentTypeError`), after it has
+    decoded the bytes as the document says (UTF-8, UTF-16 with or without
+    a byte-order mark, a declared single-byte encoding), so no encoding hides
+    one from a search of the raw bytes. Not well-formed: ``ExpatError``."""
+
+    def refuse(*_args):
+        raise DocumentTypeError("a document type declaration")
+
+    pre = expat.ParserCreate()
+    pre.StartDoctypeDeclHandler = refuse
+    pre.EntityDeclHandler = refuse
+    pre.UnparsedEntityDeclHandler = refuse
+    pre.ExternalEntityRefHandler = refuse
+    pre.Parse(data, True)
+    return ET.fromstring(data)
+
+
 class _Archive:
     """The members of an SSP archive, read with size limits."""
 
@@ -160,6 +189,33 @@ class _Archive:
         except (zipfile.BadZipFile, OSError) as exc:
             raise SSPError([f"not a readable SSP archive (a zip file): {exc}"], str(path)) from None
         self.names = {i.filename: i for i in self.zip.infolist() if not i.is_dir()}
+        self.total = sum(i.file_size for i in self.names.values())  # what it would unpack, FMU contents added below
+        if self.total > MAX_UNPACKED_BYTES:
+            raise SSPError(
+                [
+                    f"the archive's members unpack to {self.total} bytes, above the {MAX_UNPACKED_BYTES} "
+                    "allowed in all (MAX_UNPACKED_BYTES)"
+                ],
+                str(path),
+            )
+
+    def add_fmu_content(self, fmu: Path, where: str, P: list) -> bool:
+        """Count what the FMU ``fmu`` unpacks to into :attr:`total`; False
+        with a problem above :data:`MAX_UNPACKED_BYTES` in all (a zip bomb
+        inside an FMU is refused before it is unpacked)."""
+        try:
+            with zipfile.ZipFile(fmu) as z:
+                size = sum(i.file_size for i in z.infolist())
+        except ZIP_READ_ERRORS:
+            return True  # not a zip: reported as an unreadable FMU next
+        self.total += size
+        if self.total > MAX_UNPACKED_BYTES:
+            P.append(
+                f"{where}: its FMU unpacks to {size} bytes, which takes the archive's total to {self.total}, "
+                f"above the {MAX_UNPACKED_BYTES} allowed (MAX_UNPACKED_BYTES)"
+            )
+            return False
+        return True
 
     def member(self, ref: str, what: str, P: list) -> str | None:
         """The archive member a relative reference of the SSD names, or
@@ -199,12 +255,12 @@ class _Archive:
         data = self.read(name, P)
         if data is None:
             return None
-        if b"<!DOCTYPE" in data or b"<!ENTITY" in data:
+        try:
+            return parse_untrusted_xml(data)
+        except DocumentTypeError:
             P.append(f"{name}: a document type declaration (<!DOCTYPE/<!ENTITY) is not accepted in SSP files")
             return None
-        try:
-            return ET.fromstring(data)
-        except (ET.ParseError, LookupError) as exc:  # LookupError: an encoding Python does not know
+        except (ET.ParseError, expat.ExpatError, LookupError, ValueError) as exc:  # LookupError: an unknown encoding
             P.append(f"{name}: not well-formed XML: {exc}")
             return None
 
@@ -344,6 +400,7 @@ def _parameter_set(el, name_of: str, P: list) -> tuple:
     for u in kids[f"{_SSV}Units"]:
         units.update(_units(u, P, name_of))
     out = []
+    seen = set()
     for ps in kids[f"{_SSV}Parameters"]:
         for p in _children(ps, {f"{_SSV}Parameter": "one value"}, name_of, P)[f"{_SSV}Parameter"]:
             pname = p.get("name")
@@ -351,6 +408,10 @@ def _parameter_set(el, name_of: str, P: list) -> tuple:
             if not pname or len(vals) != 1:
                 P.append(f"{name_of}: ssv:Parameter {pname!r} needs a name and exactly one value element")
                 continue
+            if pname in seen:  # the last one silently won
+                P.append(f"{name_of}: ssv:Parameter {pname!r} is given twice in one parameter set; give it once")
+                continue
+            seen.add(pname)
             out.append((pname, vals[0]))
     return el.get("name") or "", out, units
 
@@ -358,12 +419,8 @@ def _parameter_set(el, name_of: str, P: list) -> tuple:
 def builtin_kind(fmu_path) -> str | None:
     """The built-in FMU a file is (:data:`orchestrator.scenario.BUILTIN_FMUS`),
     by the name its ``resources/build_info.json`` gives; ``None`` for another FMU."""
-    try:
-        with zipfile.ZipFile(fmu_path) as z:
-            name = json.loads(z.read("resources/build_info.json")).get("name")
-    except (KeyError, OSError, ValueError, AttributeError, zipfile.BadZipFile):
-        return None
-    return name if name in BUILTIN_FMUS else None
+    name = read_build_info(fmu_path).get("name")
+    return name if isinstance(name, str) and name in BUILTIN_FMUS else None
 
 
 def _role_of(kind) -> str:
@@ -493,6 +550,8 @@ def read_ssp(
         c.sets = _read_bindings(name, c, ar, units, P)
 
     parameters = _pick_sets(comps, parameter_set, P)
+    for name, values in parameters.items():
+        P += file_parameter_problems(name, values, comps[name].fmu)
     _unpack_carried_sets(comps, parameters, folder, P)
     links = _read_connections(sk[f"{_SSD}Connections"], comps, named, P)
     experiment = _table(settings, "experiment")
@@ -638,6 +697,9 @@ def _read_components(groups: list, ar: _Archive, folder: Path, where_sys: str, P
             fmu = unpacked[member]
             if fmu is None:
                 continue
+            if not ar.add_fmu_content(fmu, where, P):
+                unpacked[member] = None
+                continue
             try:
                 md, variables = read_variables(fmu)
             except Exception as exc:  # noqa: BLE001 - any unreadable FMU is one listed problem
@@ -757,6 +819,58 @@ def _read_bindings(name: str, c, ar: _Archive, units: dict, P: list) -> dict:
                 if v is not None:
                     got[pname] = v
     return sets
+
+
+#: String parameters that name a file an FMU reads, with how a bare name is
+#: looked up among the FMU's own files (its folder in resources/ and suffix)
+ARCHIVE_FILE_PARAMETERS = {
+    "profile_file": None,
+    "parameter_set": ("params", ".toml"),
+    "occupant_parameter_set": ("params", ".toml"),
+}
+
+
+def file_parameter_problems(name: str, values: dict, fmu) -> list:
+    """An archive's values of file parameters (:data:`ARCHIVE_FILE_PARAMETERS`)
+    for component ``name`` whose FMU is ``fmu``: each must name a file the
+    FMU itself carries, ``resources/<value>`` (or, for a bare parameter-set
+    name, ``resources/params/<value>.toml``). An absolute path, a URI, a
+    ``..`` that leaves resources/ or a file the FMU does not carry would be
+    read from the host (the FMU falls back to the working folder): refused
+    here without opening it, so that an untrusted archive cannot make
+    ``validate`` or ``run`` read a host file."""
+    import zipfile
+
+    P = []
+    try:
+        with zipfile.ZipFile(fmu) as z:
+            members = set(z.namelist())
+    except ZIP_READ_ERRORS:
+        members = set()  # an unreadable FMU is reported on its own
+    for pname, lookup in ARCHIVE_FILE_PARAMETERS.items():
+        value = values.get(pname)
+        if not isinstance(value, str) or not value.strip():
+            continue
+        v = value.strip()
+        where = f"ssd:Component {name!r}: parameter {pname} = {value!r}"
+        norm = posixpath.normpath(v.replace("\\", "/"))
+        if v.startswith(("/", "\\", "~")) or re.match(r"^[A-Za-z][A-Za-z0-9+.-]*:", v) or "\0" in v:
+            P.append(f"{where}: an absolute path or URI; a file parameter in an archive names a file its FMU carries")
+            continue
+        if norm == ".." or norm.startswith("../"):
+            P.append(
+                f"{where}: leaves the FMU's resources/ ('..'); a file parameter in an archive names a file its FMU carries"
+            )
+            continue
+        candidates = [f"resources/{norm}"]
+        if lookup is not None and "/" not in norm and not norm.endswith(lookup[1]):
+            candidates.insert(0, f"resources/{lookup[0]}/{norm}{lookup[1]}")
+        if not any(c in members for c in candidates):
+            P.append(
+                f"{where}: the FMU carries no such file ({' or '.join(candidates)}); a file parameter in an "
+                "archive names a file its FMU carries, never one of the host"
+            )
+    return P
 
 
 def _pick_sets(comps: dict, parameter_set, P: list) -> dict:

@@ -1,0 +1,901 @@
+"""Nothing outside the output folder, ever (issue 24): each test reproduces
+one case of the second hostile-input audit, numbered as in the issue.
+
+The rules and where they are enforced are listed in ``docs/input_checks.md``."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from pathlib import Path
+
+import pytest
+
+from orchestrator.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+SCENARIO = """
+title = "short harmonic"
+[experiment]
+stop = {stop}
+step = 0.001
+[fmus.road]
+fmu = "road"
+[fmus.vehicle]
+fmu = "full_car"
+[fmus.occupant]
+fmu = "occupant"
+[road]
+mode = "harmonic"
+amplitude = 0.01
+frequency = 5.0
+{extra}
+"""
+
+
+def _scenario(tmp_path, name="s.toml", stop=0.2, extra=""):
+    p = tmp_path / name
+    p.write_text(SCENARIO.format(stop=stop, extra=extra))
+    return p
+
+
+def _cli(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def _victim(tmp_path, name="victim.txt", text="precious\n"):
+    v = tmp_path / "elsewhere" / name
+    v.parent.mkdir(exist_ok=True)
+    v.write_text(text)
+    return v
+
+
+# --- 1. a symbolic link named as the lock ------------------------------------------------------------------
+
+
+def test_a_lock_symlink_leaves_its_target_intact(tmp_path):
+    from ridecomfort.outputs import LOCK, OutputFolder, OutputFolderError
+
+    victim = _victim(tmp_path)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / LOCK).symlink_to(victim)
+    with pytest.raises(OutputFolderError, match=f"its lock {LOCK} is a symbolic link"), OutputFolder(out, "run"):
+        pass
+    assert victim.read_text() == "precious\n"
+    dangling = tmp_path / "elsewhere" / "not_there.txt"  # O_CREAT through a dangling link would create it
+    (out / LOCK).unlink()
+    (out / LOCK).symlink_to(dangling)
+    with pytest.raises(OutputFolderError, match="symbolic link"), OutputFolder(out, "run"):
+        pass
+    assert not dangling.exists()
+
+
+def test_a_lock_hard_link_is_not_truncated(tmp_path):
+    from ridecomfort.outputs import LOCK, OutputFolder, OutputFolderError
+
+    victim = _victim(tmp_path)
+    out = tmp_path / "out"
+    out.mkdir()
+    os.link(victim, out / LOCK)
+    with pytest.raises(OutputFolderError, match="hard link"), OutputFolder(out, "run"):
+        pass
+    assert victim.read_text() == "precious\n"
+
+
+def test_the_cli_refuses_a_lock_symlink_and_writes_nothing_through_it(capsys, tmp_path):
+    from ridecomfort.outputs import LOCK
+
+    victim = _victim(tmp_path)
+    out = tmp_path / "ride"
+    out.mkdir()
+    (out / LOCK).symlink_to(victim)
+    code, _out, err = _cli(capsys, "ride-study", "--no-cosim", "--out", out)
+    assert code == 2 and "is a symbolic link" in err and "Traceback" not in err, err
+    assert victim.read_text() == "precious\n"
+    assert sorted(p.name for p in out.iterdir()) == [LOCK]  # nothing else written
+
+
+def test_no_lock_file_is_left_behind_in_a_used_or_refused_folder(capsys, tmp_path):
+    from ridecomfort.outputs import LOCK, OutputFolder, OutputFolderError
+
+    out = tmp_path / "out"
+    with OutputFolder(out, "run") as folder:
+        assert (out / LOCK).is_file()
+        folder.expect("a.txt")
+    assert not (out / LOCK).exists()
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("mine\n")
+    with pytest.raises(OutputFolderError, match="not written by ridecomfort"), OutputFolder(foreign, "run"):
+        pass
+    assert sorted(p.name for p in foreign.iterdir()) == ["notes.txt"]  # no stray lock
+
+
+def test_a_second_claim_is_still_refused_while_the_first_holds_the_lock(tmp_path):
+    from ridecomfort.outputs import OutputFolder, OutputFolderError
+
+    out = tmp_path / "out"
+    in_use = f"in use by another run \\(process {os.getpid()}\\)"
+    with OutputFolder(out, "run"), pytest.raises(OutputFolderError, match=in_use), OutputFolder(out, "run"):
+        pass
+    with OutputFolder(out, "run"):  # released (and its lock file removed): free again
+        pass
+
+
+# --- 3. a crafted marker names a file outside ----------------------------------------------------------------
+
+
+def _marker(out, files, kind="run"):
+    from ridecomfort.outputs import MARKER
+
+    (out / MARKER).write_text(json.dumps({"kind": kind, "files": files}))
+
+
+def test_a_crafted_marker_deletes_nothing_outside(tmp_path):
+    from ridecomfort.outputs import OutputFolder
+
+    victim = _victim(tmp_path, "victim.png", "a figure of mine\n")
+    digest = hashlib.sha256(victim.read_bytes()).hexdigest()
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "comfort_").mkdir()  # so that out/comfort_/../../elsewhere/victim.png resolves
+    up = "comfort_/../../elsewhere/victim.png"
+    assert (out / up).resolve() == victim.resolve()
+    (out / "spectra_x.png").symlink_to(victim)  # a plain name, but a link to the same file
+    _marker(out, {up: digest, str(victim): digest, "spectra_x.png": digest})
+    with OutputFolder(out, "run") as folder:
+        assert up not in folder.files and str(victim) not in folder.files  # never ours
+        assert not folder.remove(up) and not folder.remove(str(victim))
+        assert not folder.remove("spectra_x.png") and not folder.owns("spectra_x.png")
+    assert victim.read_text() == "a figure of mine\n"
+    assert (out / "spectra_x.png").is_symlink()
+
+
+@pytest.mark.fmu
+def test_run_with_a_crafted_marker_deletes_nothing_outside(capsys, tmp_path, built_fmus):
+    victim = _victim(tmp_path, "victim.png", "a figure of mine\n")
+    digest = hashlib.sha256(victim.read_bytes()).hexdigest()
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "comfort_").mkdir()
+    _marker(out, {"comfort_/../../elsewhere/victim.png": digest})
+    code, _out, err = _cli(capsys, "run", _scenario(tmp_path), "--out", out, "--quiet")
+    assert code == 0, err
+    assert victim.read_text() == "a figure of mine\n"
+
+
+# --- 4. a symbolic link for a sweep's cases/ or fmus/ folder --------------------------------------------------
+
+
+@pytest.mark.parametrize("sub", ["cases", "fmus"])
+def test_a_symlinked_sweep_subfolder_is_refused(capsys, tmp_path, sub):
+    from orchestrator import study as st
+    from orchestrator.executors import run_study
+    from ridecomfort.outputs import OutputFolderError
+
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "c0000.json").write_text("not yours\n")
+    out = tmp_path / "out"
+    out.mkdir()
+    _marker(out, {}, kind="sweep")
+    (out / sub).symlink_to(elsewhere, target_is_directory=True)
+    study = st.parse({"study": {"title": "t", "base": "class_c_72kmh", "grid": {"road.speed_kmh": [36.0]}}})
+
+    def no_work(*a, **k):
+        raise AssertionError("a case ran although the sweep folder is refused")
+
+    with pytest.raises(OutputFolderError, match=f"{sub}/ is a symbolic link"):
+        run_study(study, out, runner=no_work, fmu_files={}, progress=False, plots=False)
+    assert sorted(p.name for p in elsewhere.iterdir()) == ["c0000.json"]
+    assert (elsewhere / "c0000.json").read_text() == "not yours\n"
+
+
+def test_a_planted_fmu_snapshot_is_replaced_not_used(tmp_path):
+    from orchestrator.executors import snapshot_fmus
+
+    src = tmp_path / "road.fmu"
+    src.write_bytes(b"the real one")
+    digest = hashlib.sha256(b"the real one").hexdigest()[:16]
+    planted = tmp_path / "out" / "fmus" / digest / "road.fmu"
+    planted.parent.mkdir(parents=True)
+    planted.write_bytes(b"planted")
+    paths, _ = snapshot_fmus({"road": str(src)}, tmp_path / "out")
+    assert Path(paths["road"]).read_bytes() == b"the real one"
+
+
+# --- 10. summaries that tell the truth; single files not replaced without --force ---------------------------
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize(
+    "fault, code", [(OSError(28, "No space left on device"), 2), (KeyboardInterrupt(), 130)], ids=["full", "ctrl-c"]
+)
+def test_a_figure_that_fails_leaves_a_summary_listing_only_what_exists(
+    capsys, tmp_path, monkeypatch, built_fmus, fault, code
+):
+    import ridecomfort.run_figures as figs
+
+    def fail(*a, **k):
+        raise fault
+
+    monkeypatch.setattr(figs, "plot_spectra", fail)
+    out = tmp_path / "out"
+    scen = _scenario(tmp_path, stop=3.0, extra="[iso2631]\ndiscard_initial = 0.5")
+    got = _cli(capsys, "run", scen, "--out", out, "--quiet")[0]
+    assert got == code
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] is False and "the figures were not all written" in summary["error"]
+    assert summary["interrupted"] is isinstance(fault, KeyboardInterrupt)
+    assert "plots.png" in summary["plots"] and "spectra.png" not in summary["plots"]
+    assert all((out / f).is_file() for f in summary["plots"])
+    assert not (out / "spectra.png").exists()
+
+
+@pytest.mark.fmu
+def test_a_stale_summary_does_not_survive_a_failed_rerun(capsys, tmp_path, monkeypatch, built_fmus):
+    import orchestrator.run as run_mod
+
+    out = tmp_path / "out"
+    scen = _scenario(tmp_path)
+    assert _cli(capsys, "run", scen, "--out", out, "--quiet")[0] == 0
+    assert json.loads((out / "summary.json").read_text())["complete"] is True
+
+    def broken(*a, **k):
+        raise OSError("the disk went away")
+
+    monkeypatch.setattr(run_mod, "evaluate_iso", broken)
+    assert _cli(capsys, "run", scen, "--out", out, "--quiet")[0] != 0
+    assert not (out / "summary.json").exists()  # the earlier run's complete: true is not left to be read
+
+
+def test_single_file_outputs_are_not_replaced_without_force(capsys, tmp_path):
+    mine = tmp_path / "mine.png"
+    mine.write_bytes(b"my figure")
+    code, _out, err = _cli(capsys, "response", "--plot", mine, "--points", 50)
+    assert code == 2 and f"--plot {mine} exists already and is not replaced; add --force" in err, err
+    assert mine.read_bytes() == b"my figure"
+    code, _out, err = _cli(capsys, "response", "--plot", mine, "--points", 50, "--force")
+    assert code == 0, err
+    assert mine.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+    archive = tmp_path / "mine.ssp"
+    archive.write_bytes(b"my archive")
+    code, _out, err = _cli(capsys, "export-ssp", "class_c_72kmh", archive)
+    assert code == 2 and "exists already" in err and archive.read_bytes() == b"my archive", err
+    params = tmp_path / "mine.toml"
+    params.write_text("# mine\n")
+    code, _out, err = _cli(capsys, "fit", "--swarm", 4, "--iterations", 1, "--out", params)
+    assert code == 2 and "--out" in err and "exists already" in err and params.read_text() == "# mine\n", err
+
+
+# --- 9. what validate calls OK starts; a failure at t = 0 leaves a true summary --------------------------------
+
+
+def _seat_scenario(tmp_path, seat_lines, stop=0.3):
+    import tomllib
+
+    with open(ROOT / "scenarios" / "cushion_seat.toml", "rb") as fh:
+        text = (ROOT / "scenarios" / "cushion_seat.toml").read_text()
+        tomllib.load(fh)  # it parses
+    text = text.replace("stop = 60.0", f"stop = {stop}").replace("discard_initial = 2.0", "discard_initial = 0.1")
+    text = text.replace('preset = "cushion"', 'preset = "cushion"\n' + seat_lines)
+    p = tmp_path / "seat.toml"
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize(
+    "lines, message",
+    [
+        ("cushion_stiffness_z = 0.0", "cushion_stiffness_z = 0.0 N/m: a compliant seat needs a stiffness > 0"),
+        ("pan_mass = 0.0", "pan_mass = 0.0 kg and backrest_mass"),
+        ("frame_mass = 5.0\nsuspension_stiffness = 2e4\nfree_travel = 0.0", "free_travel = 0.0 m"),
+    ],
+)
+def test_validate_runs_the_seat_fmus_own_checks(capsys, tmp_path, built_fmus, lines, message):
+    code, _out, err = _cli(capsys, "validate", _seat_scenario(tmp_path, lines))
+    assert code == 1 and "fmus.seat: invalid seat parameters 'cushion'" in err and message in err, err
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("mass", ["1e308", "5e-324"])
+def test_validate_refuses_a_finite_mass_the_vehicle_fmu_overflows_on(capsys, tmp_path, built_fmus, mass):
+    scen = _scenario(tmp_path, extra=f"[fmus.vehicle.parameters]\nsprung_mass = {mass}")
+    code, _out, err = _cli(capsys, "validate", scen)
+    assert code == 1 and "fmus.vehicle: the vehicle's state-space matrices or static tyre loads are not finite" in err
+    assert f"sprung_mass = {float(mass)!r}" in err, err
+    ok = _scenario(tmp_path, "ok.toml", extra="[fmus.vehicle.parameters]\nsprung_mass = 1500.0")
+    assert _cli(capsys, "validate", ok)[0] == 0
+
+
+def test_an_instance_name_that_is_a_path_is_refused():
+    from orchestrator import scenario as scn
+
+    doc = {
+        "experiment": {"stop": 0.1, "step": 0.001},
+        "fmus": {"x/y": {"fmu": "road"}, "a.b": {"fmu": "occupant"}},
+        "road": {"mode": "harmonic"},
+    }
+    with pytest.raises(scn.ScenarioError) as info:
+        scn.parse(doc)
+    text = str(info.value)
+    assert "fmus.'x/y': an instance name is a letter" in text and "fmus.'a.b': an instance name" in text
+
+
+@pytest.mark.fmu
+def test_a_failure_at_t0_leaves_partial_results_and_a_complete_false_summary(tmp_path, monkeypatch, built_fmus):
+    import orchestrator.run as run_mod
+    from orchestrator import scenario as scn
+
+    # an FMU that refuses its parameters at initialisation, as a third-party FMU may where no host check
+    # foresees it: the seat's own refusal with the host's checks switched off
+    monkeypatch.setattr(run_mod, "validate", lambda *a, **k: [])
+    sc = scn.load(_seat_scenario(tmp_path, "cushion_stiffness_z = 0.0"))
+    out = tmp_path / "out"
+    res, _summary = run_mod.run(sc, out, progress=False, echo=False)
+    assert not res.complete
+    saved = json.loads((out / "summary.json").read_text())
+    assert saved["complete"] is False and saved["results_file"] == "results.partial.csv"
+    assert "instance 'seat'" in saved["error"] and "cushion_stiffness_z = 0.0 N/m" in saved["error"]
+    assert "reshape" not in saved["error"]
+    header = (out / "results.partial.csv").read_text().splitlines()
+    assert header[0].startswith("time,") and len(header) == 1  # no step completed: the columns, no rows
+    assert saved["plots"] == [] and not list(out.glob("*.png"))
+
+
+# --- 6. a document type declaration in any encoding --------------------------------------------------------
+
+
+def _xml_archive(tmp_path, ssd: bytes, name="x.ssp"):
+    import zipfile
+
+    path = tmp_path / name
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr("SystemStructure.ssd", ssd)
+    return path
+
+
+DTD_SSD = '<?xml version="1.0" encoding="{enc}"?><!DOCTYPE x [<!ENTITY a "0.5">]><x v="&a;"/>'
+
+
+@pytest.mark.parametrize(
+    "codec, declared",
+    [
+        ("utf-16", "UTF-16"),
+        ("utf-16-le", "UTF-16"),
+        ("utf-16-be", "UTF-16"),
+        ("utf-8", "UTF-8"),
+        ("latin-1", "ISO-8859-1"),
+    ],
+)
+def test_a_dtd_is_refused_in_every_encoding(tmp_path, codec, declared):
+    from orchestrator.ssp_import import SSPError, read_ssp
+
+    data = DTD_SSD.format(enc=declared).encode(codec)
+    assert b"<!DOCTYPE" not in data or codec in ("utf-8", "latin-1")  # the bytes a search looked for
+    with pytest.raises(SSPError) as exc:
+        read_ssp(_xml_archive(tmp_path, data), tmp_path / "fmus")
+    assert "a document type declaration (<!DOCTYPE/<!ENTITY) is not accepted" in str(exc.value), str(exc.value)
+
+
+def test_a_utf16_document_without_a_dtd_is_parsed(tmp_path):
+    from orchestrator.ssp_import import SSPError, read_ssp
+
+    data = '<?xml version="1.0" encoding="UTF-16"?><root/>'.encode("utf-16")
+    with pytest.raises(SSPError, match="the root element is root, expected ssd:SystemStructureDescription"):
+        read_ssp(_xml_archive(tmp_path, data), tmp_path / "fmus")
+
+
+# --- 7. an archive's file parameters name files inside it ----------------------------------------------------
+
+_OPENED = []
+
+
+def _record_opens(event, args):
+    if event == "open" and _OPENED and isinstance(args[0], (str, os.PathLike)):
+        _OPENED.append(os.fspath(args[0]))
+
+
+@pytest.fixture
+def opened_files():
+    import sys
+
+    if not getattr(sys, "_rc_test_open_hook", False):  # an audit hook cannot be removed: add it once
+        sys.addaudithook(_record_opens)
+        sys._rc_test_open_hook = True
+    _OPENED[:] = ["(recording)"]
+    yield _OPENED
+    _OPENED.clear()
+
+
+def _archive_naming(tmp_path, profile_value):
+    import zipfile
+
+    base = tmp_path / "base.ssp"
+    assert main(["export-ssp", "harmonic_5hz", str(base)]) == 0
+    path = tmp_path / "hostile.ssp"
+    with zipfile.ZipFile(base) as src, zipfile.ZipFile(path, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "SystemStructure.ssd":
+                text = data.decode()
+                old = '<ssv:Parameter name="mode"><ssv:String value="harmonic"/></ssv:Parameter>'
+                assert old in text
+                text = text.replace(
+                    old,
+                    '<ssv:Parameter name="mode"><ssv:String value="csv"/></ssv:Parameter>'
+                    f'<ssv:Parameter name="profile_file"><ssv:String value="{profile_value}"/></ssv:Parameter>',
+                )
+                data = text.encode()
+            dst.writestr(item, data)
+    return path
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("how", ["absolute", "dotdot", "not-carried"])
+def test_validate_of_an_archive_naming_a_host_file_refuses_it_without_reading_it(
+    capsys, tmp_path, monkeypatch, built_fmus, opened_files, how
+):
+    secret = tmp_path / "secret" / "profile.csv"
+    secret.parent.mkdir()
+    secret.write_text("SECRET-FIRST-LINE\n0,0\n1,0\n")
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    value = {
+        "absolute": str(secret),
+        "dotdot": "../" * 12 + str(secret).lstrip("/"),
+        "not-carried": "../secret/profile.csv",  # relative to the working folder, where the FMU would look next
+    }[how]
+    archive = _archive_naming(tmp_path, value)
+    capsys.readouterr()
+    opened_files[:] = ["(recording)"]  # from here: what validate and run open
+    code, out, err = _cli(capsys, "validate", archive)
+    assert code == 1, err
+    assert f"parameter profile_file = {value!r}" in err and "names a file its FMU carries" in err, err
+    assert "SECRET" not in out + err
+    assert not [p for p in opened_files if Path(p).name == "profile.csv"], opened_files
+    code, _out, err = _cli(capsys, "run", archive, "--out", tmp_path / "out", "--quiet")
+    assert code == 2 and "SECRET" not in err and "names a file its FMU carries" in err
+
+
+# --- 8. bounds checked before the work ----------------------------------------------------------------------
+
+
+def test_a_ten_million_case_grid_is_refused_before_any_per_axis_work(monkeypatch):
+    import time
+
+    from orchestrator import study as st
+
+    calls = []
+    real = st._canon
+    monkeypatch.setattr(st, "_canon", lambda obj: calls.append(1) or real(obj))
+    doc = {
+        "study": {
+            "base": "class_c_72kmh",
+            "grid": {"road.speed_kmh": [float(i) for i in range(2000)], "road.seed": list(range(5000))},
+        }
+    }
+    t0 = time.perf_counter()
+    with pytest.raises(st.StudyError) as exc:
+        st.parse(doc)
+    elapsed = time.perf_counter() - t0
+    assert "study.grid: 2000 x 5000 = 10000000 cases, more than the 100000 allowed" in str(exc.value)
+    assert calls == []  # no value of either axis was looked at (the duplicate check was quadratic)
+    assert elapsed < 10.0  # generous: the work is the document's lengths (measured well under 0.1 s)
+
+
+def test_a_repeated_grid_value_is_still_found(monkeypatch):
+    from orchestrator import study as st
+
+    doc = {"study": {"base": "class_c_72kmh", "grid": {"road.speed_kmh": [36.0, 72.0, 36.0]}}}
+    with pytest.raises(st.StudyError, match=r"study.grid.'road.speed_kmh': repeated value\(s\) 36.0"):
+        st.parse(doc)
+
+
+def test_adaptive_steps_are_bounded_by_min_step():
+    from orchestrator import scenario as scn
+
+    doc = {
+        "experiment": {"stop": 1.0, "step": 0.001, "step_control": "adaptive", "min_step": 1e-12, "tolerance": 1e-14},
+        "fmus": {"road": {"fmu": "road"}, "vehicle": {"fmu": "full_car"}, "occupant": {"fmu": "occupant"}},
+        "road": {"mode": "harmonic"},
+        "outputs": {"record": ["occupant.head_az"]},
+    }
+    with pytest.raises(scn.ScenarioError, match=r"min_step = 1e-12 s may take .* = 1e\+12 communication steps"):
+        scn.parse(doc)
+    doc["experiment"].update(min_step=1e-4, tolerance=1e-2)
+    doc["experiment"]["record_interval"] = 0.001
+    scn.parse(doc)  # a tenth of the step: 1e4 steps at most
+
+
+@pytest.mark.fmu
+def test_what_an_archive_unpacks_is_bounded_in_all(tmp_path, monkeypatch, built_fmus):
+    import zipfile
+
+    import orchestrator.ssp_import as si
+
+    archive = tmp_path / "a.ssp"
+    assert main(["export-ssp", "harmonic_5hz", str(archive)]) == 0
+    with zipfile.ZipFile(archive) as z:
+        members = sum(i.file_size for i in z.infolist())
+    monkeypatch.setattr(si, "MAX_UNPACKED_BYTES", members - 1)
+    with pytest.raises(si.SSPError, match=f"unpack to {members} bytes, above the {members - 1} allowed in all"):
+        si.read_ssp(archive, tmp_path / "f1")
+    monkeypatch.setattr(si, "MAX_UNPACKED_BYTES", members + 1)  # the members pass, the FMUs' contents do not
+    with pytest.raises(si.SSPError, match="its FMU unpacks to .* above the .* allowed .MAX_UNPACKED_BYTES"):
+        si.read_ssp(archive, tmp_path / "f2")
+
+
+# --- 2. caches that check what they hand out -----------------------------------------------------------------
+
+
+def _rewrite_member(fmu: Path, predicate, change):
+    """Rewrite the zip ``fmu`` with each member whose name satisfies ``predicate`` replaced by ``change(bytes)``."""
+    import zipfile
+
+    tmp = fmu.with_name(fmu.name + ".new")
+    with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            dst.writestr(item, change(data) if predicate(item.filename) else data)
+    tmp.replace(fmu)
+
+
+def _binary(fmu: Path) -> bytes:
+    import zipfile
+
+    with zipfile.ZipFile(fmu) as z:
+        return next(z.read(n) for n in z.namelist() if n.startswith("binaries/") and n.endswith(".so"))
+
+
+@pytest.mark.fmu
+def test_a_tampered_cached_standalone_fmu_is_rebuilt_not_run(capsys, tmp_path, built_fmus):
+    from orchestrator import standalone
+    from orchestrator._common import cached_entry_ok
+
+    path = standalone.fmu_path("road", {"amplitude": 0.02}, out_dir=tmp_path)
+    original = _binary(path)
+    assert cached_entry_ok(path) and not standalone.is_stale(path, "road", {"amplitude": 0.02})
+    # the binary swapped for another one (here: the original with a changed byte), build_info.json untouched
+    tampered = original[:-1] + bytes([original[-1] ^ 0xFF])
+    _rewrite_member(path, lambda n: n.startswith("binaries/"), lambda data: tampered)
+    capsys.readouterr()
+    assert standalone.is_stale(path, "road", {"amplitude": 0.02})
+    assert "is not the file exported there" in capsys.readouterr().err
+    again = standalone.fmu_path("road", {"amplitude": 0.02}, out_dir=tmp_path)
+    assert again == path and _binary(path) != tampered and cached_entry_ok(path)
+
+
+def test_a_cache_entry_others_can_write_is_not_trusted(tmp_path):
+    from orchestrator._common import cached_entry_ok, record_digest, sha256_file
+
+    folder = tmp_path / "cache"
+    folder.mkdir(mode=0o755)
+    entry = folder / "x.fmu"
+    entry.write_bytes(b"made here")
+    record_digest(entry, sha256_file(entry))
+    assert cached_entry_ok(entry)
+    folder.chmod(0o777)  # anyone could have replaced the entry and its record
+    assert not cached_entry_ok(entry)
+    folder.chmod(0o755)
+    entry.write_bytes(b"made elsewhere")
+    assert not cached_entry_ok(entry)
+
+
+@pytest.mark.fmu
+def test_a_changed_shared_unpacked_folder_is_unpacked_again(tmp_path, built_fmus):
+    import shutil
+
+    from orchestrator import standalone
+    from orchestrator._common import sha256_file
+
+    src = standalone.fmu_path("road", {"amplitude": 0.03}, out_dir=tmp_path)
+    first = standalone.unpacked(src, tmp_path / "shared")
+    so = next((first / "binaries").rglob("*.so"))
+    good = sha256_file(so)
+    so.write_bytes(so.read_bytes()[:100])  # truncated in the shared folder (the audit's SIGBUS)
+    again = standalone.unpacked(src, tmp_path / "shared")
+    assert again is not None
+    assert sha256_file(next((again / "binaries").rglob("*.so"))) == good
+    shutil.rmtree(tmp_path / "shared")
+
+
+def test_a_truncated_native_loop_library_is_compiled_again(tmp_path):
+    """In fresh processes, as the audit found it: a library truncated after
+    it was made crashed the next run with SIGBUS when loaded."""
+    import subprocess
+    import sys
+
+    from orchestrator._common import cached_entry_ok
+
+    env = {**os.environ, "RIDECOMFORT_FMU_DIR": str(tmp_path)}
+    probe = [sys.executable, "-c", "from orchestrator import native_loop as n; print(n.library() is not None)"]
+
+    def load():
+        return subprocess.run(probe, env=env, capture_output=True, text=True, timeout=300, cwd=ROOT, check=False)
+
+    r = load()
+    assert (r.returncode, r.stdout.strip()) == (0, "True"), r.stderr
+    (lib,) = (tmp_path / "master").glob("native_loop-*.so")
+    size = lib.stat().st_size
+    lib.write_bytes(lib.read_bytes()[: size // 3])  # truncated after it was made
+    assert not cached_entry_ok(lib)
+    r = load()
+    assert (r.returncode, r.stdout.strip()) == (0, "True"), (r.returncode, r.stderr)
+    assert lib.stat().st_size == size and cached_entry_ok(lib)
+
+
+# --- 5. nothing written into the package's own folders by any route --------------------------------------------
+
+
+def _listing(folder: Path) -> list:
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*"))
+
+
+def test_standalone_export_into_a_shipped_folder_is_refused_before_any_work(capsys):
+    from orchestrator import standalone
+
+    folder = ROOT / "fmus" / "road"
+    before = _listing(folder)
+    assert standalone.command(["road"], out=str(folder)) == 1
+    err = capsys.readouterr().err
+    assert "is inside the shipped package folder" in err and "FAILED after" in err, err
+    assert _listing(folder) == before  # no FMU, no lock file
+
+
+def test_an_fmu_folder_inside_the_package_is_refused(capsys, tmp_path, monkeypatch):
+    from orchestrator import builder
+    from ridecomfort.outputs import OutputPathError
+
+    data = ROOT / "ridecomfort" / "data"
+    before = _listing(data)
+    with pytest.raises(OutputPathError, match="inside the shipped package folder"):
+        builder.build(["road"], out_dir=data)
+    assert builder.main(["road", "--out", str(data)]) == 1
+    monkeypatch.setenv("RIDECOMFORT_FMU_DIR", str(data))
+    code, _out, err = _cli(capsys, "run", "harmonic_5hz", "--out", tmp_path / "out", "--quiet")
+    assert code == 2 and "RIDECOMFORT_FMU_DIR" in err and "inside the shipped package folder" in err, err
+    code, _out, err = _cli(capsys, "run", "harmonic_5hz", "--standalone", "--out", tmp_path / "out2", "--quiet")
+    assert code == 2 and "inside the shipped package folder" in err, err
+    assert _listing(data) == before
+
+
+# --- 11. control characters refused where they enter -----------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "edit, path",
+    [
+        (lambda d: d.update(title="short\x01harmonic"), "title"),
+        (lambda d: d["road"].update(mode="harm\x1bonic"), "road.mode"),
+        (lambda d: d["fmus"]["occupant"].setdefault("parameters", {}).update(parameter_set="a\x7fb"), "parameter_set"),
+    ],
+    ids=["title", "road-string", "fmu-string"],
+)
+def test_a_control_character_is_refused_naming_the_field(capsys, tmp_path, edit, path):
+    import tomllib
+
+    from orchestrator import scenario as scn
+
+    doc = tomllib.loads(SCENARIO.format(stop=0.2, extra=""))
+    edit(doc)
+    with pytest.raises(scn.ScenarioError) as exc:
+        scn.parse(doc)
+    assert any(path in p and "control character" in p for p in exc.value.problems), exc.value.problems
+
+
+def test_export_ssp_of_a_title_with_a_control_character_writes_nothing(capsys, tmp_path):
+    scen = tmp_path / "s.toml"
+    scen.write_text(SCENARIO.format(stop=0.2, extra="").replace('"short harmonic"', '"short\\u0007harmonic"'))
+    archive = tmp_path / "out.ssp"
+    code, _out, err = _cli(capsys, "export-ssp", scen, archive)
+    assert code == 2 and "title: the value holds the control character '\\x07' at position 5" in err, err
+    assert "Traceback" not in err and not archive.exists()
+
+
+# --- 12. SIGTERM leaves no temporary folder and no lock -----------------------------------------------------
+
+
+def _terminate_when(cmd, tmpdir: Path, ready, cwd, timeout=180.0):
+    """Start ``cmd`` with ``TMPDIR=tmpdir``, send it SIGTERM once
+    ``ready(tmpdir)`` holds, and return ``(exit code, stderr)``."""
+    import signal
+    import subprocess
+    import time
+
+    env = {**os.environ, "TMPDIR": str(tmpdir), "PYTHONPATH": str(ROOT)}
+    p = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        t0 = time.monotonic()
+        while not ready(tmpdir) and p.poll() is None and time.monotonic() - t0 < timeout:
+            time.sleep(0.05)
+        assert p.poll() is None, "the command ended before it could be terminated"
+        p.send_signal(signal.SIGTERM)
+        _out, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
+    return p.returncode, err
+
+
+def _has(pattern):
+    return lambda folder: any(folder.glob(pattern))
+
+
+@pytest.mark.fmu
+def test_sigterm_of_run_archive_leaves_no_temp_folder_and_a_true_summary(tmp_path, built_fmus):
+    import sys
+
+    from ridecomfort.outputs import LOCK
+
+    archive = tmp_path / "h.ssp"
+    assert main(["export-ssp", "harmonic_5hz", str(archive)]) == 0
+    tmpdir = tmp_path / "tmp"
+    tmpdir.mkdir()
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "orchestrator", "run", str(archive), "--out", str(out), "--quiet"]
+    code, err = _terminate_when(cmd, tmpdir, _has("ridecomfort-occupant-*"), tmp_path)
+    assert code == 143, err
+    assert list(tmpdir.iterdir()) == [], err  # the archive's folder and every unpacked FMU removed
+    assert not (out / LOCK).exists()
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] is False and summary["interrupted"] is True
+    assert (out / "results.partial.csv").is_file()
+
+
+@pytest.mark.fmu
+def test_sigterm_of_check_leaves_no_temp_folder(tmp_path, built_fmus):
+    import sys
+
+    tmpdir = tmp_path / "tmp"
+    tmpdir.mkdir()
+    cmd = [sys.executable, "-m", "orchestrator", "check", "road"]
+    code, err = _terminate_when(cmd, tmpdir, _has("rc_child_*/*"), tmp_path)  # the checks have begun
+    assert code == 143 and "terminated" in err, err
+    assert list(tmpdir.iterdir()) == [], err
+
+
+# --- 12. one-line messages, not tracebacks --------------------------------------------------------------------
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("info", [b"[1, 2]", b'"a string"', b"not json"])
+def test_a_build_info_of_another_kind_is_not_ours_and_no_traceback(capsys, tmp_path, built_fmus, info):
+    import shutil
+
+    from orchestrator import builder, compliance, standalone
+    from orchestrator.ssp_import import builtin_kind
+
+    fmu = tmp_path / "road.fmu"
+    shutil.copyfile(built_fmus["road"], fmu)
+    _rewrite_member(fmu, lambda n: n == "resources/build_info.json", lambda data: info)
+    assert builder.read_build_info(fmu) == {}
+    assert builtin_kind(fmu) is None and not compliance.fixed_at_export(fmu)
+    assert standalone.is_stale(fmu, "road")
+    scen = tmp_path / "s.toml"
+    scen.write_text(SCENARIO.format(stop=0.2, extra="").replace('fmu = "road"', f'fmu = "{fmu}"'))
+    code, _out, err = _cli(capsys, "validate", scen)
+    assert code in (0, 1) and "Traceback" not in err, err
+
+
+@pytest.mark.fmu
+def test_standalone_export_failures_are_one_line(capsys, tmp_path, built_fmus):
+    scen = _scenario(tmp_path, extra="[fmus.vehicle.parameters]\nsprung_mass = 1e308")
+    code, _out, err = _cli(capsys, "run", scen, "--standalone", "--out", tmp_path / "out", "--quiet")
+    assert code == 2 and "Traceback" not in err, err  # the reason the export gives (it names the values)
+    assert "shape (28,), expected (28,)" not in err
+    assert len([line for line in err.splitlines() if line.startswith("error:")]) == 1
+
+
+@pytest.fixture
+def tcp_service():
+    """A TCP service on localhost that is not a Dask scheduler: ``start(reply)``
+    returns its address; it accepts and sends ``reply`` (b"": stays silent)."""
+    import socket
+    import threading
+
+    servers = []
+
+    def start(reply: bytes) -> str:
+        s = socket.socket()
+        s.bind(("127.0.0.1", 0))
+        s.listen(4)
+        servers.append(s)
+        held = []
+
+        def serve():
+            while True:
+                try:
+                    c, _ = s.accept()
+                except OSError:
+                    return
+                held.append(c)
+                if reply:
+                    c.sendall(reply)
+
+        threading.Thread(target=serve, daemon=True).start()
+        return f"tcp://127.0.0.1:{s.getsockname()[1]}"
+
+    yield start
+    for s in servers:
+        s.close()
+
+
+@pytest.mark.parametrize(
+    "reply, message",
+    [(b"", "nothing answered as a Dask scheduler within 3 s"), (b"HTTP/1.1 200 OK\r\n\r\n" * 64, "cannot reach")],
+    ids=["silent", "another-protocol"],
+)
+def test_a_scheduler_address_of_another_service_is_a_bounded_one_line_error(tcp_service, reply, message):
+    import time
+
+    from orchestrator.executors import DaskExecutor, ExecutorError
+
+    address = tcp_service(reply)
+    t0 = time.monotonic()
+    with pytest.raises(ExecutorError, match=message) as exc:
+        DaskExecutor(scheduler=address, timeout=1.0).client()
+    assert "\n" not in str(exc.value)
+    assert time.monotonic() - t0 < 60  # bounded (about the timeout plus 2 s; it hung without end)
+
+
+# --- 12. settings that were silently ignored ------------------------------------------------------------------
+
+
+@pytest.mark.fmu
+def test_a_seat_told_another_occupant_than_the_one_it_carries_is_refused(capsys, tmp_path, built_fmus):
+    scen = _seat_scenario(tmp_path, 'backrest_angle = 10.0\noccupant_parameter_set = "initial"')
+    code, _out, err = _cli(capsys, "validate", scen)
+    assert code == 1, err
+    assert "fmus.seat.parameters.backrest_angle = 10.0 differs from the backrest_angle of the occupant" in err
+    assert "fmus.seat.parameters.occupant_parameter_set = 'initial' differs from the parameter_set" in err
+    same = _seat_scenario(tmp_path, 'backrest_angle = 24.0\noccupant_parameter_set = "identified"')
+    assert _cli(capsys, "validate", same)[0] == 0  # the occupant's own values (24 deg, the default set)
+
+
+@pytest.mark.fmu
+def test_the_finite_value_check_takes_every_seat_point_of_a_vehicle(capsys, built_fmus):
+    code, _out, err = _cli(capsys, "validate", "driver_and_rear_passenger")  # full_car_4seats: 4 seat points
+    assert code == 0, err
+
+
+@pytest.mark.fmu
+def test_a_parameter_given_twice_in_one_set_is_refused(tmp_path, built_fmus):
+    import zipfile
+
+    from orchestrator.ssp_import import SSPError, read_ssp
+
+    base = tmp_path / "base.ssp"
+    assert main(["export-ssp", "harmonic_5hz", str(base)]) == 0
+    path = tmp_path / "twice.ssp"
+    one = '<ssv:Parameter name="amplitude"><ssv:Real value="0.025" unit="m"/></ssv:Parameter>'
+    with zipfile.ZipFile(base) as src, zipfile.ZipFile(path, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "SystemStructure.ssd":
+                text = data.decode()
+                assert one in text
+                data = text.replace(one, one + one.replace("0.025", "0.5")).encode()
+            dst.writestr(item, data)
+    with pytest.raises(SSPError, match="ssv:Parameter 'amplitude' is given twice in one parameter set"):
+        read_ssp(path, tmp_path / "fmus")
+
+
+@pytest.mark.fmu
+def test_seat_parameters_the_seat_does_not_use_are_refused(capsys, tmp_path, built_fmus):
+    scen = _seat_scenario(tmp_path, "suspension_stiffness = 2e4\nfree_travel = 0.05")  # a cushion seat: no suspension
+    code, _out, err = _cli(capsys, "validate", scen)
+    assert code == 1 and "suspension_stiffness, free_travel would be ignored: a seat without a suspension" in err
+    text = scen.read_text().replace('preset = "cushion"', 'preset = "rigid"')
+    scen.write_text(text.replace("suspension_stiffness = 2e4\nfree_travel = 0.05", "cushion_damping_z = 300.0"))
+    code, _out, err = _cli(capsys, "validate", scen)
+    assert code == 1 and "cushion_damping_z would be ignored: a rigid seat" in err, err
