@@ -353,8 +353,9 @@ def test_fixed_values_are_declared_constants(standalone_fmus):
 def test_after_an_error_every_real_output_reads_nan(standalone_fmus, what, how):
     """A host that discards every status (as the Ecos CLI does) and runs on
     after a refusal reads NaN from every Real output, never a plausible zero:
-    the refusal is fmi2Error with a message saying how to export for the
-    value, leaving initialisation and every step are fmi2Error, and the
+    the refusal is logged with a message saying how to export for the
+    value and answers fmi2OK until the first step (libcosim's rule), every
+    step is fmi2Error, and the
     messages are one per cause, not one per step. The exported value itself
     is accepted (a no-op), so a host that writes back every start value
     still runs."""
@@ -364,9 +365,13 @@ def test_after_an_error_every_real_output_reads_nan(standalone_fmus, what, how):
         inst.slave.enterInitializationMode()
         inst.initialized = True
         assert fn["set_real"](inst.refs(["backrest_angle"]), [24.0]) == 0  # its own value: accepted
-        assert how(fn, inst) == 3  # fmi2Error
-        assert fn["exit_init"]() == 3
+        # before the first step a refusal answers fmi2OK (libcosim aborts on an fmi2Error in initialisation),
+        # its outputs read NaN already, and the first step returns fmi2Error
+        assert how(fn, inst) == 0
+        assert fn["exit_init"]() == 0
         outs = inst.real_outputs
+        status, values = fn["get_real"](inst.refs(outs))
+        assert status == 0 and all(math.isnan(v) for v in values)
         for k in range(20):
             assert fn["do_step"](k * 1e-3, 1e-3) == 3
             status, values = fn["get_real"](inst.refs(outs))
@@ -914,3 +919,53 @@ def test_win64_fmus_under_wine_match_the_linux64_run(built_fmus, monkeypatch, tm
     err = _rel(want[:, moving], got["win64"][:, moving])
     print(f"{scenario}: win64 under Wine against linux64, {steps} steps: largest relative difference {err:.3g}")
     assert err <= 1e-12
+
+
+_LIBCOSIM_NAN_INPUT = """
+import json, sys
+from libcosimpy.CosimExecution import CosimExecution
+from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+from libcosimpy.CosimObserver import CosimObserver
+from libcosimpy.CosimSlave import CosimLocalSlave
+
+log_output_level(CosimLogLevel.ERROR)
+fmu, value = sys.argv[1], float(sys.argv[2])
+ex = CosimExecution.from_step_size(1_000_000)  # 1 ms [ns]
+occ = ex.add_local_slave(CosimLocalSlave(fmu_path=fmu, instance_name="occupant"))
+vr = {v.name.decode(): v.reference for v in ex.slave_variables(occ)}
+obs = CosimObserver.create_last_value()
+ex.add_observer(obs)
+accepted = ex.real_initial_value(occ, vr["seat_z"], value)
+steps = [bool(ex.step()) for _ in range(3)]
+print(json.dumps({"accepted": accepted, "steps": steps, "head_az": obs.last_real_values(occ, [vr["head_az"]])}))
+"""
+
+
+@pytest.mark.parametrize("value", [1e-3, math.nan], ids=["accepted", "refused"])
+def test_libcosim_survives_a_refused_initial_value_in_a_standalone_fmu(standalone_fmus, tmp_path, value):
+    """A NaN initial value for an input, refused by the standalone occupant:
+    libcosim makes the calls of initialisation in threads that catch nothing,
+    so an fmi2Error there aborted its process (SIGABRT). The runtime answers
+    fmi2OK until the first step, which returns fmi2Error: the process lives,
+    every step fails, the reason is in the log and the outputs are NaN. In a
+    subprocess, where an abort cannot take the test run with it."""
+    from conftest import import_or_skip
+
+    import_or_skip("libcosimpy", "pip install libcosimpy")
+    r = subprocess.run(
+        [sys.executable, "-c", _LIBCOSIM_NAN_INPUT, str(standalone_fmus["occupant"]), repr(value)],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=300,
+        check=False,
+    )
+    assert r.returncode == 0, f"exit {r.returncode}\n{r.stdout}\n{r.stderr[-3000:]}"
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    log = r.stdout + r.stderr
+    if math.isfinite(value):
+        assert out["steps"] == [True, True, True] and math.isfinite(out["head_az"][0])
+    else:
+        assert out["steps"] == [False, False, False], out
+        assert "seat_z = nan is not a finite number" in log, log[-2000:]
+        assert math.isnan(out["head_az"][0])

@@ -24,8 +24,12 @@
  * one to its exported value is accepted as a no-op (before initialisation), any other value is
  * refused with fmi2Error and a message saying how to export the FMU for that value. A NaN or
  * infinite input, a refused value or an unusable FMU state put the instance in its error state:
- * fmi2Error, every later step refused until fmi2Reset, and every Real output reads NaN, so a
- * host that discards statuses never records plausible numbers. A step size that is not a
+ * every later step refused until fmi2Reset, and every Real output reads NaN, so a host that
+ * discards statuses never records plausible numbers. A refused call returns fmi2Error from the
+ * first fmi2DoStep on; before it (instantiation to initialisation) it returns fmi2OK and the
+ * first step returns fmi2Error, as pythonfmu's own binary and the native loader answer: OSP
+ * libcosim makes the calls of initialisation in threads that catch nothing, and an fmi2Error
+ * there aborts the host's process (the refusal is logged either way). A step size that is not a
  * positive finite number returns fmi2Discard and leaves the instance usable.
  *
  * Needs libc and libm only. Build: cc -shared -fPIC -O2 -ffp-contract=off -fvisibility=hidden
@@ -85,6 +89,7 @@ typedef struct {
     int in_init;
     int failed;
     int after_step; /* outputs use the inputs extrapolated to the end of the last step */
+    int stepped;    /* fmi2DoStep was called: refusals return fmi2Error (before: fmi2OK, see the header) */
     char failed_msg[RC_MSG];
 #ifdef RC_LINEAR
     double z[2][RC_NZ]; /* [x, u_prev, u_k] */
@@ -181,7 +186,7 @@ static fmi2Status rc_fail(rc_instance *c, const char *msg) {
         snprintf(c->d.failed_msg, sizeof c->d.failed_msg, "%s", msg);
     }
     rc_log(c, fmi2Error, "logStatusError", "%s", msg);
-    return fmi2Error;
+    return c->d.stepped ? fmi2Error : fmi2OK;
 }
 
 static int rc_bad_instance(fmi2Component c) { return c == NULL; }
@@ -211,7 +216,8 @@ static void rc_cannot_start(rc_instance *c, const char *fmt, ...) {
 static fmi2Status rc_error_state(rc_instance *c, const char *what, double t) {
     char first[RC_MSG / 2];
     size_t n;
-    if (c->error_noted) return fmi2Error;
+    fmi2Status refused = c->d.stepped ? fmi2Error : fmi2OK;
+    if (c->error_noted) return refused;
     c->error_noted = 1;
     n = strcspn(c->d.failed_msg, "\n");
     snprintf(first, sizeof first, "%.*s", (int)(n < sizeof first - 1 ? n : sizeof first - 1), c->d.failed_msg);
@@ -225,7 +231,7 @@ static fmi2Status rc_error_state(rc_instance *c, const char *what, double t) {
                "%s refused: the instance is in the error state after: %s (fmi2Reset to start again; every Real "
                "output reads NaN until then)",
                what, first);
-    return fmi2Error;
+    return refused;
 }
 
 /* --- linear algebra (small dense matrices, row-major unless noted) ------------------------------- */
@@ -1003,7 +1009,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
                         "fmi2ExitInitializationMode refused: the instance is in the error state after: %s (fmi2Reset "
                         "to start again; every Real output reads NaN until then)",
                         first);
-        return fmi2Error;
+        return fmi2OK; /* fmi2Error from the first step on (the header: libcosim) */
     }
     return fmi2OK;
 }
@@ -1179,6 +1185,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
     char msg[RC_MSG];
     (void)noSetFMUStatePriorToCurrentPoint;
     if (rc_bad_instance(c)) return fmi2Error;
+    i->d.stepped = 1;
     if (i->d.failed) return rc_error_state(i, "doStep", t);
     if (!(isfinite(h) && h > 0)) {
         rc_log(i, fmi2Error, "logStatusError",
