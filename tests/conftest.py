@@ -4,6 +4,8 @@ that several test modules need.
 * ``built_fmus`` (session): ``{name: Path}`` of every FMU, built once per
   test session into the builder's default folder (``build/fmus/`` of the
   checkout; rebuilt only when stale).
+* ``libcosim_initial_value(fmu, name, value, cwd)``: libcosim on an
+  occupant FMU with one initial value, in a subprocess.
 * ``import_or_skip(module, install)``: a third-party module, or the test
   skipped naming what is missing (``from conftest import import_or_skip``).
 """
@@ -38,3 +40,45 @@ def import_or_skip(module: str, install: str):
         pytest.skip(f"{module} is not installed ({install}): {exc}")
     except OSError as exc:
         pytest.skip(f"{module} is installed but its C library does not load here: {exc}")
+
+
+#: libcosim on one occupant FMU with one Real initial value, three steps; prints the outcome as JSON
+_LIBCOSIM_INITIAL_VALUE = """
+import json, sys
+from libcosimpy.CosimExecution import CosimExecution
+from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+from libcosimpy.CosimObserver import CosimObserver
+from libcosimpy.CosimSlave import CosimLocalSlave
+
+log_output_level(CosimLogLevel.ERROR)
+fmu, name, value = sys.argv[1], sys.argv[2], float(sys.argv[3])
+ex = CosimExecution.from_step_size(1_000_000)  # 1 ms [ns]
+occ = ex.add_local_slave(CosimLocalSlave(fmu_path=fmu, instance_name="occupant"))
+vr = {v.name.decode(): v.reference for v in ex.slave_variables(occ)}
+obs = CosimObserver.create_last_value()
+ex.add_observer(obs)
+accepted = ex.real_initial_value(occ, vr[name], value)
+steps = [bool(ex.step()) for _ in range(3)]
+print(json.dumps({"accepted": accepted, "steps": steps, "head_az": obs.last_real_values(occ, [vr["head_az"]])}))
+"""
+
+
+def libcosim_initial_value(fmu, name: str, value: float, cwd):
+    """``(returncode, outcome dict or None, log)`` of libcosim (libcosimpy)
+    stepping the occupant FMU ``fmu`` three times after the initial value
+    ``name`` = ``value``, in a subprocess: libcosim can abort its process
+    (a C++ exception through its C API), which must not end the test run."""
+    import json
+    import subprocess
+    import sys
+
+    r = subprocess.run(
+        [sys.executable, "-c", _LIBCOSIM_INITIAL_VALUE, str(fmu), name, repr(value)],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=300,
+        check=False,
+    )
+    out = json.loads(r.stdout.strip().splitlines()[-1]) if r.returncode == 0 else None
+    return r.returncode, out, r.stdout + r.stderr  # libcosim logs to stdout

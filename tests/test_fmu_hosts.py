@@ -757,28 +757,6 @@ def test_a_value_the_fmu_refuses_shows_in_ecos_as_nan_and_one_line(built_fmus, e
     np.testing.assert_allclose(refused.columns["road.zr_fl"], good.columns["road.zr_fl"], rtol=0, atol=0)
 
 
-_LIBCOSIM_REFUSED = textwrap.dedent(
-    """
-    import json, sys
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-    from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy.CosimSlave import CosimLocalSlave
-
-    log_output_level(CosimLogLevel.ERROR)
-    fmu, angle = sys.argv[1], float(sys.argv[2])
-    ex = CosimExecution.from_step_size(1_000_000)  # 1 ms [ns]
-    occ = ex.add_local_slave(CosimLocalSlave(fmu_path=fmu, instance_name="occupant"))
-    vr = {v.name.decode(): v.reference for v in ex.slave_variables(occ)}
-    obs = CosimObserver.create_last_value()
-    ex.add_observer(obs)
-    accepted = ex.real_initial_value(occ, vr["backrest_angle"], angle)
-    steps = [bool(ex.step()) for _ in range(3)]
-    print(json.dumps({"accepted": accepted, "steps": steps, "head_az": obs.last_real_values(occ, [vr["head_az"]])}))
-    """
-)
-
-
 @pytest.mark.parametrize("angle", [18.0, 7500.0], ids=["accepted", "refused"])
 def test_libcosim_survives_a_refused_initial_value(built_fmus, tmp_path, angle):
     """libcosim makes every call of initialisation in worker threads that
@@ -789,17 +767,10 @@ def test_libcosim_survives_a_refused_initial_value(built_fmus, tmp_path, angle):
     reports the failure and the reason is in libcosim's log. Run in a
     subprocess, where an abort cannot take the test run with it."""
     pytest.importorskip("libcosimpy", reason="libcosimpy (OSP libcosim) is not installed: pip install libcosimpy")
-    r = subprocess.run(
-        [sys.executable, "-c", _LIBCOSIM_REFUSED, str(built_fmus["occupant"]), repr(angle)],
-        capture_output=True,
-        text=True,
-        cwd=tmp_path,
-        timeout=300,
-        check=False,
-    )
-    assert r.returncode == 0, f"exit {r.returncode}\n{r.stdout}\n{r.stderr[-3000:]}"
-    out = json.loads(r.stdout.strip().splitlines()[-1])
-    log = r.stdout + r.stderr  # libcosim logs to stdout
+    from conftest import libcosim_initial_value
+
+    code, out, log = libcosim_initial_value(built_fmus["occupant"], "backrest_angle", angle, tmp_path)
+    assert code == 0, f"exit {code}\n{log[-3000:]}"
     if angle == 18.0:
         assert out["steps"] == [True, True, True] and "logStatusError" not in log, log[-2000:]
         assert math.isfinite(out["head_az"][0])

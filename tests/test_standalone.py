@@ -921,26 +921,6 @@ def test_win64_fmus_under_wine_match_the_linux64_run(built_fmus, monkeypatch, tm
     assert err <= 1e-12
 
 
-_LIBCOSIM_NAN_INPUT = """
-import json, sys
-from libcosimpy.CosimExecution import CosimExecution
-from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-from libcosimpy.CosimObserver import CosimObserver
-from libcosimpy.CosimSlave import CosimLocalSlave
-
-log_output_level(CosimLogLevel.ERROR)
-fmu, value = sys.argv[1], float(sys.argv[2])
-ex = CosimExecution.from_step_size(1_000_000)  # 1 ms [ns]
-occ = ex.add_local_slave(CosimLocalSlave(fmu_path=fmu, instance_name="occupant"))
-vr = {v.name.decode(): v.reference for v in ex.slave_variables(occ)}
-obs = CosimObserver.create_last_value()
-ex.add_observer(obs)
-accepted = ex.real_initial_value(occ, vr["seat_z"], value)
-steps = [bool(ex.step()) for _ in range(3)]
-print(json.dumps({"accepted": accepted, "steps": steps, "head_az": obs.last_real_values(occ, [vr["head_az"]])}))
-"""
-
-
 @pytest.mark.parametrize("value", [1e-3, math.nan], ids=["accepted", "refused"])
 def test_libcosim_survives_a_refused_initial_value_in_a_standalone_fmu(standalone_fmus, tmp_path, value):
     """A NaN initial value for an input, refused by the standalone occupant:
@@ -949,20 +929,11 @@ def test_libcosim_survives_a_refused_initial_value_in_a_standalone_fmu(standalon
     fmi2OK until the first step, which returns fmi2Error: the process lives,
     every step fails, the reason is in the log and the outputs are NaN. In a
     subprocess, where an abort cannot take the test run with it."""
-    from conftest import import_or_skip
+    from conftest import import_or_skip, libcosim_initial_value
 
     import_or_skip("libcosimpy", "pip install libcosimpy")
-    r = subprocess.run(
-        [sys.executable, "-c", _LIBCOSIM_NAN_INPUT, str(standalone_fmus["occupant"]), repr(value)],
-        capture_output=True,
-        text=True,
-        cwd=tmp_path,
-        timeout=300,
-        check=False,
-    )
-    assert r.returncode == 0, f"exit {r.returncode}\n{r.stdout}\n{r.stderr[-3000:]}"
-    out = json.loads(r.stdout.strip().splitlines()[-1])
-    log = r.stdout + r.stderr
+    code, out, log = libcosim_initial_value(standalone_fmus["occupant"], "seat_z", value, tmp_path)
+    assert code == 0, f"exit {code}\n{log[-3000:]}"
     if math.isfinite(value):
         assert out["steps"] == [True, True, True] and math.isfinite(out["head_az"][0])
     else:
