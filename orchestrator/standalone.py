@@ -926,10 +926,10 @@ def export_values(fmu: str, parameters: dict, step: float) -> dict:
     values = dict(parameters)
     if fmu == "iso2631" and not values.get("sample_rate"):
         from ridecomfort.iso2631 import axis_factor_table
-        from ridecomfort_core.iso2631_meter import evaluation_plan
+        from ridecomfort_core.iso2631_meter import evaluation_plan, sample_rate_for_step
 
         fs_min = evaluation_plan(values, axis_factor_table())["min_sample_rate"]
-        values["sample_rate"] = max(1, math.ceil(fs_min * step - 1e-9)) / step
+        values["sample_rate"] = sample_rate_for_step(fs_min, step)
     return values
 
 

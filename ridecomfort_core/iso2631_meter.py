@@ -47,6 +47,7 @@ __all__ = [
     "daily_exposure",
     "evaluation_plan",
     "factor_table",
+    "sample_rate_for_step",
     "zone_index",
 ]
 
@@ -160,12 +161,7 @@ class ChannelMeter:
 
     def push(self, x: float) -> float:
         """Weight one sample [m/s2 or rad/s2]; returns the weighted value."""
-        y = float(x)
-        for (b0, b1, b2, _, a1, a2), z in zip(self.filter._coef, self.filter._z):  # SosFilter.step, inlined
-            xin = y
-            y = b0 * xin + z[0]
-            z[0] = b1 * xin - a1 * y + z[1]
-            z[1] = b2 * xin - a2 * y
+        y = self.filter.step(x)
         self.last = y
         self.seen += 1
         if self.seen <= self.discard:
@@ -393,6 +389,14 @@ def evaluation_plan(settings: dict, factors: dict) -> dict:
         "sample_rate": fs,
         "min_sample_rate": fs_min,
     }
+
+
+def sample_rate_for_step(min_rate: float, h: float) -> float:
+    """The evaluator's default sample rate for communication step ``h``
+    [s]: 1 / h times the smallest whole number that reaches ``min_rate``
+    [Hz] (the weightings' minimum), so that every communication point is a
+    sample."""
+    return max(1, math.ceil(min_rate * h - 1e-9)) / h
 
 
 def factor_table(rows) -> dict:

@@ -233,14 +233,14 @@ class EvaluatorEngine:
         self.clock = None
         self.idx = [c[0] for c in self.channels]
 
-    def _start(self, t, h):
-        fs = self.fs_setting
-        if not fs:
-            m = max(1, math.ceil(self.fs_min * h - 1e-9))
-            fs = m / h
+    def _build(self, fs, t0):
+        """The meters and the sample clock at sample rate ``fs`` from ``t0``."""
         discard = int(round(self.discard_time * fs))
         self.meters = [meter.ChannelMeter(c[2], fs, self.tau, discard) for c in self.channels]
-        self.clock = meter.SampleClock(fs, t)
+        self.clock = meter.SampleClock(fs, t0)
+
+    def _start(self, t, h):
+        self._build(self.fs_setting or meter.sample_rate_for_step(self.fs_min, h), t)
 
     def step(self, t, h, u):
         if self.clock is None:
@@ -287,10 +287,7 @@ class EvaluatorEngine:
         if state["clock"] is None:
             self.clock = self.meters = None
             return
-        fs = float(state["fs"])
-        discard = int(round(self.discard_time * fs))
-        self.meters = [meter.ChannelMeter(c[2], fs, self.tau, discard) for c in self.channels]
-        self.clock = meter.SampleClock(fs, float(state["t0"]))
+        self._build(float(state["fs"]), float(state["t0"]))
         self.clock.set_state(state["clock"])
         for m, s in zip(self.meters, state["meters"]):
             m.set_state(s)
