@@ -142,18 +142,6 @@ def extra_records(sc, variables: dict) -> list:
     return out
 
 
-def _settings(sc, name: str) -> dict:
-    p = sc.fmus[name].parameters
-    return {
-        "location": p.get("location", "seat"),
-        "discard_time": float(p.get("discard_time", 0.0)),
-        "integration_time": float(p.get("integration_time", 1.0)),
-        "exposure_duration": float(p.get("exposure_duration", 8.0)),
-        "weightings": {ax: p.get(f"weighting_{ax}", "auto" if ax in ("x", "y", "z") else "off") for ax in AXES},
-        "sample_rate": float(p.get("sample_rate", 0.0)),
-    }
-
-
 def _rel(a, b):
     if a is None or b is None or not (math.isfinite(a) and math.isfinite(b)):
         return None
@@ -173,14 +161,17 @@ def results(sc, res) -> dict | None:
     if not names:
         return None
     from ridecomfort import iso2631 as iso
+    from ridecomfort_core.iso2631_meter import evaluation_plan
 
+    factors = iso.axis_factor_table()
     out = {}
     t = res.time
     for n in names:
-        s = _settings(sc, n)
-        entry = {"signal": sc.fmus[n].signal, "location": s["location"], "axes": {}}
+        s = evaluation_plan(sc.fmus[n].parameters, factors)  # what the FMU evaluates, by its own rule
+        weighting = {ax: w for ax, w, _, _ in s["channels"]}
+        entry = {"signal": sc.fmus[n].signal, "location": sc.fmus[n].parameters.get("location", "seat"), "axes": {}}
         out[n] = entry
-        axes = [ax for ax in AXES if f"{n}.aw_{ax}" in res.columns and s["weightings"][ax] != "off"]
+        axes = [ax for ax in AXES if f"{n}.aw_{ax}" in res.columns and ax in weighting]
         src = {ax: c for ax in axes for c in [_source_column(sc, n, ax, res)] if c is not None}
         last = {ax: {q: float(res.columns[f"{n}.{q}_{ax}"][-1]) for q in RECORDED_PER_AXIS} for ax in axes}
         for q in RECORDED_TOTALS:
@@ -200,12 +191,11 @@ def results(sc, res) -> dict | None:
             entry["axes"][ax] = item
             if why is not None or ax not in src:
                 continue
-            w = s["weightings"][ax]
             try:
                 r = iso.evaluate(
                     np.asarray(src[ax])[:-1],  # rows t_0 .. t_N-1: what a start-of-step link handed over
                     fs_run,
-                    None if w == "auto" else w,
+                    weighting[ax],
                     ax,
                     s["location"],
                     s["exposure_duration"],
