@@ -411,7 +411,21 @@ def interrupting_fmu(tmp_path_factory):
     return folder / "InterruptAt.fmu"
 
 
+@pytest.fixture
+def default_sigint():
+    """Python's own Ctrl-C handler installed for the test (the master defers
+    an interrupt only where it finds that handler): a test session started
+    in the background of a non-interactive shell inherits SIGINT ignored, and
+    Python then installs no handler at all."""
+    import signal
+
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
 @pytest.mark.fmu
+@pytest.mark.usefixtures("default_sigint")
 def test_ctrl_c_inside_an_fmu_stops_the_master_as_an_interruption(interrupting_fmu):
     from orchestrator.master import Master
 
@@ -424,6 +438,7 @@ def test_ctrl_c_inside_an_fmu_stops_the_master_as_an_interruption(interrupting_f
 
 
 @pytest.mark.fmu
+@pytest.mark.usefixtures("default_sigint")
 def test_run_exits_130_and_keeps_the_last_completed_step(capsys, tmp_path, interrupting_fmu):
     scen = tmp_path / "sig.toml"
     scen.write_text(
