@@ -40,17 +40,21 @@ from .linear import PolynomialInputStepper, StateSpace
 from .occupant import rotation
 
 __all__ = [
+    "CUSHION_STIFFNESS",
     "SEAT_DOFS",
     "SEAT_PARAMETER_UNITS",
     "SEAT_PRESETS",
+    "SUSPENSION_STIFFNESS",
     "EndStopStepper",
     "SeatModel",
     "SeatParameters",
     "check_seat_variables",
+    "cushion_parameters",
     "occupant_contact_impedance",
     "seat_contract",
     "seat_model_from_parameters",
     "seat_parameters",
+    "suspension_parameters",
 ]
 
 #: coordinates of a compliant seat, in this order
@@ -194,10 +198,14 @@ _CUSHION_SOURCE = (
     "seats with a person on them resonate around 4 Hz and attenuate above about 6 Hz (a secondary quote of "
     "an unidentified paper, trust low; the 3.5-4.5 Hz band the tests use is our reading of 'around'; "
     "ridecomfort/data/seat_resonance_published.csv gives where it was read). The vertical cushion stiffness "
-    "was chosen for that resonance with the identified passenger (24 deg backrest): 3.93 Hz, attenuating "
-    "from 5.3 Hz. Fore-aft cushion and backrest tangent stiffness are taken as half, the backrest normal "
-    "stiffness as a third of it (assumed); every damper gives a damping ratio of 0.15 for a 50 kg load on "
-    "its spring (assumed, foam); surface masses 2 kg (assumed: foam top layer and trim)."
+    "(43.8 kN/m) is the one at which the seat with the identified passenger on it (24 deg backrest; the set "
+    "identified in its target's posture, issue 22) resonates at 4.0 Hz, seat-pan surface over floor, "
+    "attenuating from 5.6 Hz: solved for, not tried (ridecomfort.seats.stiffness_for_resonance; "
+    "tests/test_seat.py checks it against the shipped passenger). Until issue 22 it was 80 kN/m, chosen for "
+    "the earlier passenger (fitted with backrest contacts: 3.93 Hz, attenuating from 5.3 Hz; with the "
+    "refitted one 4.41 Hz and 6.29 Hz). Fore-aft cushion and backrest tangent stiffness are taken as half, "
+    "the backrest normal stiffness as a third of it (assumed); every damper gives a damping ratio of 0.15 "
+    "for a 50 kg load on its spring (assumed, foam); surface masses 2 kg (assumed: foam top layer and trim)."
 )
 
 
@@ -209,50 +217,100 @@ def _damping(k, ratio=0.15, load=50.0):
 _SUSPENSION_SOURCE = (
     "ASSUMPTION, no measured seat at hand: a driver's suspension seat as commonly described (a sprung "
     "frame under the cushion, a vertical spring and damper, bump stops at the ends of the stroke). Frame "
-    "mass 15 kg, free travel +-40 mm about the ride position and end-stop rate 200 kN/m assumed; the "
-    "suspension spring (12 kN/m) and damper (600 N.s/m) assumed for a seat-plus-passenger vertical resonance "
-    "near 2 Hz with the identified passenger (2.07 Hz). No published resonance frequency of a suspension "
-    "seat was found (ridecomfort/data/seat_resonance_published.csv, which also says why an abstract's 1.13 Hz for "
-    "off-road machine seats is not used). The cushion and backrest on the frame "
-    "are the cushion preset's."
+    "mass 15 kg, free travel +-40 mm about the ride position, end-stop rate 200 kN/m and damper 600 N.s/m "
+    "assumed. The suspension spring (2.53 kN/m) is the one at which the seat with the identified passenger "
+    "(24 deg backrest, issue 22's refit) resonates at 2.25 Hz, seat-pan surface over floor: solved for "
+    "(ridecomfort.seats.stiffness_for_resonance). The design aim is a resonance near 2 Hz, which this "
+    "passenger cannot reach: its feet stay on the floor, so its legs tie the frame to the seat point, and "
+    "even with no spring the seat resonates at 2.07 Hz; 2.25 Hz lies between that and the top of the "
+    "1.5-2.5 Hz band the tests read 'near 2 Hz' as (assumed), isolating from 3.5 Hz. Until issue 22 the spring was "
+    "12 kN/m, chosen for 2.07 Hz with the earlier passenger (2.70 Hz with the refitted one). No published "
+    "resonance frequency of a suspension seat was found (ridecomfort/data/seat_resonance_published.csv, "
+    "which also says why an abstract's 1.13 Hz for off-road machine seats is not used). The cushion and "
+    "backrest on the frame are the cushion preset's."
 )
 
-_K_CUSHION = 80000.0  # [N/m] vertical cushion stiffness (assumption: chosen for a ~4 Hz resonance, see _CUSHION_SOURCE)
+#: vertical cushion stiffness of the ``cushion`` preset [N/m] (derived for a 4.0 Hz resonance, see _CUSHION_SOURCE)
+CUSHION_STIFFNESS = 43800.0
+#: suspension spring of the ``suspension`` preset [N/m] (derived for a 2.25 Hz resonance, see _SUSPENSION_SOURCE)
+SUSPENSION_STIFFNESS = 2530.0
 
-#: named seats: ``rigid`` (today's behaviour: seat pan and backrest are the vehicle's seat point) and
-#: ``cushion`` (a car seat, assumed values: see its source)
+
+def cushion_parameters(stiffness_z: float, name: str = "cushion", source: str = _CUSHION_SOURCE) -> SeatParameters:
+    """The ``cushion`` preset's form for a vertical cushion stiffness.
+
+    Parameters
+    ----------
+    stiffness_z : float
+        Vertical seat-pan cushion stiffness [N/m]; the others follow in the
+        preset's fixed ratios (fore-aft cushion and backrest tangent half of
+        it, backrest normal a third), every damper for a damping ratio of
+        0.15 with 50 kg on its spring, surface masses 2 kg (all assumed, see
+        ``SEAT_PRESETS["cushion"].source``).
+    name, source : str
+        Label and provenance of the result.
+
+    Returns
+    -------
+    SeatParameters
+    """
+    k = float(stiffness_z)
+    return SeatParameters(
+        pan_mass=2.0,
+        backrest_mass=2.0,
+        cushion_stiffness_z=k,
+        cushion_stiffness_x=k / 2,
+        cushion_damping_z=_damping(k),
+        cushion_damping_x=_damping(k / 2),
+        backrest_stiffness_normal=k / 3,
+        backrest_stiffness_tangent=k / 2,
+        backrest_damping_normal=_damping(k / 3),
+        backrest_damping_tangent=_damping(k / 2),
+        name=name,
+        source=source,
+    )
+
+
+def suspension_parameters(
+    stiffness: float, cushion: SeatParameters | None = None, source: str = _SUSPENSION_SOURCE
+) -> SeatParameters:
+    """The ``suspension`` preset's form for a suspension spring.
+
+    Parameters
+    ----------
+    stiffness : float
+        Vertical suspension spring between the seat point and the frame [N/m].
+    cushion : SeatParameters, optional
+        The cushion and backrest on the frame (default: the ``cushion``
+        preset).
+    source : str
+        Provenance of the result.
+
+    Returns
+    -------
+    SeatParameters
+        Frame 15 kg, damper 600 N.s/m, free travel +-40 mm, end-stops
+        200 kN/m (assumed, see ``SEAT_PRESETS["suspension"].source``).
+    """
+    return replace(
+        cushion_parameters(CUSHION_STIFFNESS) if cushion is None else cushion,
+        frame_mass=15.0,
+        suspension_stiffness=float(stiffness),
+        suspension_damping=600.0,
+        free_travel=0.04,
+        end_stop_stiffness=200000.0,
+        name="suspension",
+        source=source,
+    )
+
+
+#: named seats: ``rigid`` (today's behaviour: seat pan and backrest are the vehicle's seat point),
+#: ``cushion`` (a car seat) and ``suspension`` (a driver's suspension seat); assumed values, see each source
 SEAT_PRESETS = MappingProxyType(
     {
         "rigid": SeatParameters(name="rigid", source="seat pan and backrest move with the seat point (no seat model)"),
-        "cushion": SeatParameters(
-            pan_mass=2.0,
-            backrest_mass=2.0,
-            cushion_stiffness_z=_K_CUSHION,
-            cushion_stiffness_x=_K_CUSHION / 2,
-            cushion_damping_z=_damping(_K_CUSHION),
-            cushion_damping_x=_damping(_K_CUSHION / 2),
-            backrest_stiffness_normal=_K_CUSHION / 3,
-            backrest_stiffness_tangent=_K_CUSHION / 2,
-            backrest_damping_normal=_damping(_K_CUSHION / 3),
-            backrest_damping_tangent=_damping(_K_CUSHION / 2),
-            name="cushion",
-            source=_CUSHION_SOURCE,
-        ),
-    }
-)
-SEAT_PRESETS = MappingProxyType(
-    {
-        **SEAT_PRESETS,
-        "suspension": replace(
-            SEAT_PRESETS["cushion"],
-            frame_mass=15.0,
-            suspension_stiffness=12000.0,
-            suspension_damping=600.0,
-            free_travel=0.04,
-            end_stop_stiffness=200000.0,
-            name="suspension",
-            source=_SUSPENSION_SOURCE,
-        ),
+        "cushion": cushion_parameters(CUSHION_STIFFNESS),
+        "suspension": suspension_parameters(SUSPENSION_STIFFNESS),
     }
 )
 

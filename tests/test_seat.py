@@ -10,11 +10,24 @@ import numpy as np
 import pytest
 
 from ridecomfort.params import load_parameters
-from ridecomfort.seats import against_published, published_seat_figures, transmissibility_figures
+from ridecomfort.seats import (
+    against_published,
+    published_seat_figures,
+    resonance_frequency,
+    stiffness_for_resonance,
+    transmissibility_figures,
+)
 from ridecomfort_core.coupled import Place, couple, couple_places, seat_response
 from ridecomfort_core.errors import ParameterError
 from ridecomfort_core.occupant import OccupantModel
-from ridecomfort_core.seat import SEAT_PRESETS, SeatModel, check_seat_variables, seat_contract, seat_parameters
+from ridecomfort_core.seat import (
+    SEAT_PRESETS,
+    SeatModel,
+    check_seat_variables,
+    seat_contract,
+    seat_parameters,
+    suspension_parameters,
+)
 from ridecomfort_core.vehicle import FullCar
 
 
@@ -77,22 +90,7 @@ def test_cushion_with_the_identified_passenger_resonates_near_4_hz(occupant):
     np.testing.assert_allclose(T[0], 1.0, atol=0.05)  # follows the floor at 0.5 Hz
 
 
-@pytest.mark.parametrize(
-    "seat_type, quantity",
-    [
-        ("cushion", "resonance_frequency"),
-        pytest.param(
-            "cushion",
-            "isolation_onset",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="since the passenger was identified in its target's posture (no backrest; its backrest "
-                "contacts at the 'initial' prior), the cushion preset, whose stiffness was chosen with the earlier "
-                "passenger, isolates from 6.29 Hz, past the text's 'above about 6 Hz': recorded, not retuned",
-            ),
-        ),
-    ],
-)
+@pytest.mark.parametrize("seat_type, quantity", [("cushion", "resonance_frequency"), ("cushion", "isolation_onset")])
 def test_presets_against_the_published_seat_figures(occupant, seat_type, quantity):
     """Every row of the published table with a number, against the preset of
     its seat type with the identified passenger (against_published)."""
@@ -110,7 +108,7 @@ def test_the_published_table_says_what_it_lacks():
     rows = {(r["seat_type"], r["quantity"]): r for r in published_seat_figures()}
     assert rows[("suspension", "resonance_frequency")]["value_hz"] is None
     assert rows[("suspension", "resonance_frequency")]["trust"] == "none"
-    got = {r["quantity"]: r["inside"] for r in against_published("suspension", {"resonance_frequency": 2.07})}
+    got = {r["quantity"]: r["inside"] for r in against_published("suspension", {"resonance_frequency": 2.25})}
     assert got["resonance_frequency"] is None
     assert all(r["url"] and r["trust"] in ("secondary quote", "abstract only") for r in rows.values() if r["value_hz"])
 
@@ -127,23 +125,48 @@ def test_seat_parameters_are_checked():
         seat_parameters("suspension", free_travel=0.0)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the suspension spring was chosen for a 2 Hz resonance with the earlier passenger (fitted with backrest "
-    "contacts); with the passenger identified in its target's posture it resonates at 2.70 Hz: recorded, not retuned",
-)
 def test_suspension_seat_with_the_identified_passenger_resonates_near_2_hz(occupant):
     """The suspension preset's spring was chosen for a seat-plus-passenger
     resonance near 2 Hz (an ASSUMPTION, SEAT_PRESETS['suspension'].source: no
-    published number for it was found, see seat_resonance_published.csv):
-    guarded here, 1.5-2.5 Hz; above about 3 Hz it isolates better than the
-    cushion alone (the point of a suspension seat)."""
+    published number for it was found, see seat_resonance_published.csv; with
+    this passenger 2.25 Hz, as near as a spring gets): guarded here,
+    1.5-2.5 Hz; above about 3 Hz it isolates better than the cushion alone
+    (the point of a suspension seat)."""
     f = np.linspace(0.5, 20.0, 3901)
     sus = np.abs(seat_response(Place(None, SeatModel(seat_parameters("suspension")), occupant), f)["transmissibility"])
     cus = np.abs(seat_response(Place(None, SeatModel(seat_parameters("cushion")), occupant), f)["transmissibility"])
     assert 1.5 <= f[sus.argmax()] <= 2.5
     above = f >= 3.0
     assert np.all(sus[above] < cus[above])
+
+
+@pytest.mark.parametrize("preset, target_hz", [("cushion", 4.0), ("suspension", 2.25)])
+def test_preset_springs_are_derived_for_their_resonance_with_the_identified_passenger(occupant, preset, target_hz):
+    """The presets' springs are what their rule gives with the shipped
+    passenger (SEAT_PRESETS[...].source: the spring at which the seat with it
+    resonates at the target), to the preset's rounding (3 significant
+    figures): a refit of the passenger that moves the seat's resonance fails
+    here instead of leaving a stale preset. The oracle of the resonance is
+    the grid maximum of seat_response, not the refined search the rule
+    solves with."""
+    k = stiffness_for_resonance(preset, occupant, target_hz)
+    got = SEAT_PRESETS[preset].cushion_stiffness_z if preset == "cushion" else SEAT_PRESETS[preset].suspension_stiffness
+    assert got == pytest.approx(k, rel=5e-3)
+    _, _, fig = _figures(occupant, preset)
+    assert fig["resonance_frequency"] == pytest.approx(target_hz, abs=0.01)
+
+
+def test_a_resonance_no_spring_reaches_is_refused_with_the_reachable_range(occupant):
+    """With this passenger's feet on the floor its legs hold the suspension
+    frame: with no spring (1 N/m) the seat still resonates above 2 Hz, so a
+    2 Hz target is refused, naming the range a spring gives."""
+    assert resonance_frequency(suspension_parameters(1.0), occupant) > 2.0
+    with pytest.raises(
+        ParameterError, match=r"suspension resonance target 2 Hz: .* gives 2\.0\d*-.*give a target in that range"
+    ):
+        stiffness_for_resonance("suspension", occupant, 2.0)
+    with pytest.raises(ParameterError, match="one of cushion, suspension"):
+        stiffness_for_resonance("rigid", occupant, 2.0)
 
 
 def test_seat_contract_check_names_what_is_wrong():
