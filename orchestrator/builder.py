@@ -51,6 +51,7 @@ import json
 import math
 import os
 import re
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -381,6 +382,31 @@ def _load_script(name: str):
     for mod in (script.stem, GLUE.stem):
         sys.modules.pop(mod, None)  # never a stale copy from an earlier build in this process
     return importlib.import_module(script.stem)
+
+
+def script_engine(name: str, settings: dict):
+    """The FMU script's engine for ``settings`` (the pythonfmu FMU's own
+    class), with the warnings it gave."""
+    module = _load_script(name)
+    classes = [
+        c
+        for c in vars(module).values()
+        if isinstance(c, type) and c.__module__ == module.__name__ and getattr(c, "ENGINE", None) is not None
+    ]
+    if len(classes) != 1:
+        raise BuildError(f"FMU script {name}: expected one FMU class with an ENGINE, found {len(classes)}")
+    warnings = []
+    with tempfile.TemporaryDirectory(prefix=f"rc_sa_res_{name}_") as res:
+        for item in DATA_FILES.get(name, ()):  # the resources the pythonfmu FMU carries
+            if Path(item).is_dir():
+                shutil.copytree(item, Path(res) / Path(item).name)
+            else:
+                shutil.copy2(item, Path(res) / Path(item).name)
+        try:
+            engine = classes[0].ENGINE(dict(settings), res, warnings.append)
+        except (ValueError, OSError) as exc:
+            raise BuildError(f"{name}: the model cannot be built for these parameter values: {exc}") from None
+    return engine, warnings
 
 
 def _pythonfmu_build(name: str, dest: Path) -> Path:

@@ -53,7 +53,16 @@ from ridecomfort_core.naming import evaluation_key
 from . import evaluator
 from ._common import hash_sources, to_jsonable
 from .master import Master, Result
-from .scenario import BUILTIN_FMUS, Scenario, ScenarioError, links_for, occupant_seat_suffix, seat_of, validate
+from .scenario import (
+    BUILTIN_FMUS,
+    Scenario,
+    ScenarioError,
+    fmu_settings,
+    links_for,
+    occupant_seat_suffix,
+    seat_of,
+    validate,
+)
 
 __all__ = [
     "EvaluationError",
@@ -120,6 +129,13 @@ def simulate(
 
     variables = {n: read_variables(p)[1] for n, p in fmu_paths.items()}
     links = links_for(sc, variables)
+    if (step or sc.step) != sc.step or (scheme or sc.scheme) != sc.scheme:
+        from .stability import stability_problems  # validate checked the scenario's own step and scheme
+
+        settings = {n: fmu_settings(vs, sc.fmus[n].parameters) for n, vs in variables.items()}
+        problems = stability_problems(sc, fmu_paths, variables, links, settings, step=step, scheme=scheme)
+        if problems:
+            raise ScenarioError(problems, str(sc.path or "scenario"))
     h = step or sc.step
     record_every = sc.record_every if step is None else max(1, int(round(sc.record_every * sc.step / h)))
     m = Master(

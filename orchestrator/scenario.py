@@ -1472,4 +1472,9 @@ def validate(sc: Scenario, fmu_paths: dict, warnings=None) -> list:
     seat_p, seat_w = seat_loop_problems(sc)
     P += seat_p
     W += seat_w
+    if not P:
+        from .stability import stability_problems
+
+        settings = {n: fmu_settings(vs, sc.fmus[n].parameters) for n, vs in variables.items()}
+        P += stability_problems(sc, fmu_paths, variables, links, settings)
     return P

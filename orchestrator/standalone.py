@@ -246,31 +246,6 @@ def export_key(name: str, values=None) -> str:
 # --- the model from the core ---------------------------------------------------------------------------
 
 
-def _engine(name: str, settings: dict):
-    """The FMU script's engine for ``settings`` (the pythonfmu FMU's own
-    class), with the warnings it gave."""
-    module = builder._load_script(name)
-    classes = [
-        c
-        for c in vars(module).values()
-        if isinstance(c, type) and c.__module__ == module.__name__ and getattr(c, "ENGINE", None) is not None
-    ]
-    if len(classes) != 1:
-        raise BuildError(f"FMU script {name}: expected one FMU class with an ENGINE, found {len(classes)}")
-    warnings = []
-    with tempfile.TemporaryDirectory(prefix=f"rc_sa_res_{name}_") as res:
-        for item in builder.DATA_FILES.get(name, ()):  # the resources the pythonfmu FMU carries
-            if Path(item).is_dir():
-                shutil.copytree(item, Path(res) / Path(item).name)
-            else:
-                shutil.copy2(item, Path(res) / Path(item).name)
-        try:
-            engine = classes[0].ENGINE(dict(settings), res, warnings.append)
-        except (ValueError, OSError) as exc:
-            raise BuildError(f"{name}: the model cannot be built for these parameter values: {exc}") from None
-    return engine, warnings
-
-
 def _scaled_maps(ext, rows_of, label):
     """``(unit, powers, taylor)`` of the maps ``rows_of(ext.maps(h, h_prev))``:
     at ``h_prev = 1``, the integer power of ``h_prev`` of every entry, and
@@ -791,7 +766,7 @@ def export(name: str, values=None, dest=None) -> Path:
     settings = model_settings(name, values)
     key = export_key(name, values)
     guid = str(uuid.uuid5(uuid.NAMESPACE_URL, f"ridecomfort-standalone:{key}"))
-    engine, warnings = _engine(name, settings)
+    engine, warnings = builder.script_engine(name, settings)
     generated, resources = generate_sources(name, xml_bytes, settings, engine, guid)
     md = _model_description(xml_bytes, settings, guid)
     ident = ET.fromstring(md).find("CoSimulation").get("modelIdentifier")

@@ -18,7 +18,7 @@ import numpy as np
 
 from .linear import PolynomialInputStepper
 
-__all__ = ["MATRIX_CACHE_SIZE", "ExactLinearStepper", "InputExtension", "hermite_map"]
+__all__ = ["MATRIX_CACHE_SIZE", "ExactLinearStepper", "InputExtension", "coupled_step_matrix", "hermite_map"]
 
 #: step matrices an :class:`ExactLinearStepper` keeps, by ``(h, h_prev)``, least recently used out first: an
 #: adaptive master's ladder of step sizes and the changes between neighbouring rungs fit (each new pair costs a
@@ -355,3 +355,111 @@ class ExactLinearStepper:
         self._xu_x[...] = self._cur[4]
         self._xu_u[...] = u
         return self._C_dot(self._xu).tolist()
+
+    def steady_matrices(self, h):
+        """``(M, E, C)`` of steady stepping at ``h`` (every step ``h`` after
+        one of ``h``): ``[x, u_prev, u_k] <- M [x, u_prev, u_k]``, the raw
+        inputs at the end of the step ``u_end = E [x, u_prev, u_k]`` (before
+        it) and the outputs ``y = C [x, u]``; what :func:`coupled_step_matrix`
+        composes."""
+        hp = -h if self.end_timing else h if self.ext.hermite else None
+        M, E = self._matrices(h, hp)
+        return M, E, self.C
+
+
+def coupled_step_matrix(parts, links, h, order=None):
+    """The matrix that advances a co-simulation of linear parts by one
+    communication step ``h``, every input linked to another part's output
+    at the START of the step and every unlinked input zero: its spectral
+    radius above 1 means the coupled run grows without bound whatever the
+    models' own stability (an explicit-coupling limit).
+
+    Parameters
+    ----------
+    parts : dict
+        name -> ``(stepper, input_names, output_names)``: an
+        :class:`ExactLinearStepper` with start timing, the names of its raw
+        inputs (in order) and of its output rows (in order).
+    links : iterable
+        ``(destination, input_name, source, output_name)`` or the same with a
+        fifth item ``at_start`` (bool): the destination input takes the
+        source output's value; with ``at_start`` its value at the start of
+        the step even under Gauss-Seidel.
+    h : float
+        Communication step [s].
+    order : sequence of str, optional
+        ``None``: Jacobi (every part reads the outputs of the start of the
+        step, then all step). A list of part names: Gauss-Seidel in that
+        order, each part reading its sources' outputs as they are when it
+        steps (after their step if they stepped before it).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``G`` with ``s_{k+1} = G s_k`` for the global state ``s_k`` = per part
+        (in ``parts`` order) ``[x(t_k), u(t_{k-1}), u(t_{k-2})]``: the part's
+        state and the inputs of its last two steps. A part's outputs at
+        ``t_k`` are ``C [x(t_k), u_end]`` with ``u_end`` its inputs
+        extrapolated to ``t_k`` from its last step (FMI outputs read after
+        a step and before the next inputs are set), as the FMUs give them.
+    """
+    names = list(parts)
+    blocks, size = {}, 0
+    mats = {}
+    for nm in names:
+        stepper, inputs, outputs = parts[nm]
+        if getattr(stepper, "end_timing", False):
+            raise ValueError(f"{nm}: coupled_step_matrix is for start timing (inputs at the start of the step)")
+        n, k = stepper.n, stepper.k
+        if len(inputs) != k or len(outputs) != stepper.C.shape[0]:
+            raise ValueError(
+                f"{nm}: {len(inputs)} input and {len(outputs)} output names for {k} inputs and "
+                f"{stepper.C.shape[0]} outputs"
+            )
+        blocks[nm] = (size, n, k)
+        mats[nm] = stepper.steady_matrices(h)
+        size += n + 2 * k
+    # output maps over the global state: y = C_x x + C_u (E_c a + E_p b)
+    Y = {}
+    for nm in names:
+        o, n, k = blocks[nm]
+        _M, E, C = mats[nm]
+        Yn = np.zeros((C.shape[0], size))
+        Yn[:, o : o + n] = C[:, :n]
+        Cu = C[:, n:]
+        Yn[:, o + n : o + n + k] = Cu @ E[:, n + k :]  # a = u(t_{k-1}), in the u_k slot before the last step
+        Yn[:, o + n + k : o + n + 2 * k] = Cu @ E[:, n : n + k]  # b = u(t_{k-2}), in the u_prev slot
+        Y[nm] = Yn
+    into = {nm: [] for nm in names}
+    for link in links:
+        dst, inp, src, out = link[:4]
+        at_start = order is None or (len(link) > 4 and bool(link[4]))
+        into[dst].append((parts[dst][1].index(inp), src, parts[src][2].index(out), at_start))
+
+    identity = np.eye(size)
+
+    def step_of(nm, G):
+        """The map of ``nm``'s step applied after ``G`` (live outputs read
+        from ``G s``, start-of-step ones from ``s``)."""
+        o, n, k = blocks[nm]
+        M = mats[nm][0]
+        U = np.zeros((k, size))
+        for i, src, j, at_start in into[nm]:
+            U[i] += Y[src][j] if at_start else Y[src][j] @ G
+        a = G[o + n : o + n + k]
+        out = G.copy()
+        out[o : o + n] = M[:n, :n] @ G[o : o + n] + M[:n, n : n + k] @ a + M[:n, n + k :] @ U
+        out[o + n + k : o + n + 2 * k] = a
+        out[o + n : o + n + k] = U
+        return out
+
+    if order is None:
+        G = np.zeros((size, size))
+        for nm in names:
+            o, n, k = blocks[nm]
+            G[o : o + n + 2 * k] = step_of(nm, identity)[o : o + n + 2 * k]
+        return G
+    G = identity
+    for nm in order:
+        G = step_of(nm, G)
+    return G

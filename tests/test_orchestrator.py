@@ -96,49 +96,104 @@ def test_schemes_converge_to_monolithic_reference(fmus, scheme):
     assert errs[0] < errs[1]
 
 
-@pytest.mark.parametrize(
-    "vehicle",
-    [
-        "full_car",
-        "half_car",
-        pytest.param(
-            "quarter_car",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="with the passenger identified in its target's posture (issue 22) the quarter car's Jacobi "
-                "run with the linearly extended seat force DIVERGES at 5 ms (relative error 1.9e18; 0.16 % at "
-                "2.5 ms; held force 2.3 % / 0.65 %): an explicit-coupling stability limit the earlier passenger "
-                "stayed inside; recorded, not yet understood",
-            ),
-        ),
-    ],
-)
+#: the step pairs of the second-order check: the quarter car's one-pass coupling with the linear force is
+#: unstable above 4.33 ms (test_validate_refuses_a_step_past_the_coupling_stability_limit)
+SECOND_ORDER_STEPS = {"full_car": (0.005, 0.0025), "half_car": (0.005, 0.0025), "quarter_car": (0.004, 0.002)}
+
+
+@pytest.mark.parametrize("vehicle", list(SECOND_ORDER_STEPS))
 def test_linear_seat_force_makes_jacobi_second_order(built_fmus, vehicle):
     """The vehicle extending the occupant's force along the line through the
     last two steps (seat_force_extension = "linear") removes the first-order
-    coupling error of the held force under Jacobi: at 5 ms the error against
-    the monolithic reference falls below the held force's, and halving
-    the step cuts it by at least four (second order). Measured on the full
-    car with the passenger identified in its target's posture (issue 22):
-    hold 0.82 % / 0.22 % at 5 / 2.5 ms, linear 0.33 % / 0.052 % (0.41 x the
-    held force's at 5 ms; with the earlier passenger it was below 0.3 x)."""
+    coupling error of the held force under Jacobi: at the larger step the
+    error against the monolithic reference falls below the held force's,
+    and halving the step cuts it by at least four (second order). Measured
+    on the full car with the passenger identified in its target's posture
+    (issue 22): hold 0.82 % / 0.22 % at 5 / 2.5 ms, linear 0.33 % / 0.052 %
+    (0.41 x the held force's at 5 ms; with the earlier passenger it was
+    below 0.3 x). The quarter car is checked at 4 and 2 ms: at 5 ms its
+    one-pass coupling with the linear force is unstable (validate refuses
+    it, below)."""
     fm = {"road": built_fmus["road"], "vehicle": built_fmus[vehicle], "occupant": built_fmus["occupant"]}
     d = copy.deepcopy(doc("harmonic_5hz"))
     d["experiment"]["stop"] = 6.0
     d["fmus"]["vehicle"]["fmu"] = vehicle
     d["iso2631"]["discard_initial"] = 3.0
+    big, small = SECOND_ORDER_STEPS[vehicle]
     err = {}
     for force in ("hold", "linear"):
         d["fmus"]["vehicle"]["parameters"] = {"seat_force_extension": force}
         sc = scn.parse(d, SCEN / "harmonic_5hz.toml")
-        for h in (0.005, 0.0025):
+        for h in (big, small):
             res = simulate(sc, fm, echo=False, step=h, scheme="jacobi")
             assert res.complete, res.error
             t, ref, _ = simulate_reference(sc, fm, h=h)
             c = compare(sc, res, t, ref)
             err[force, h] = max(abs(v["relative_error"]) for v in c.values())
-    assert err["linear", 0.005] < 0.5 * err["hold", 0.005], err
-    assert err["linear", 0.0025] < 0.35 * err["linear", 0.005], err  # at least second order (1/4)
+    assert err["linear", big] < 0.5 * err["hold", big], err
+    assert err["linear", small] < 0.35 * err["linear", big], err  # at least second order (1/4)
+
+
+def _quarter_car_doc(scheme, force, step, stop=2.0):
+    d = copy.deepcopy(doc("harmonic_5hz"))
+    d["fmus"]["vehicle"]["fmu"] = "quarter_car"
+    d["fmus"]["vehicle"]["parameters"] = {"seat_force_extension": force, "tyre": "linear"}
+    d["experiment"].update(scheme=scheme, step=step, record_interval=step, stop=stop)
+    d["iso2631"]["discard_initial"] = 0.5
+    return d
+
+
+@pytest.mark.parametrize(
+    "scheme, force, step, limit_ms",
+    [("jacobi", "linear", 0.005, 4.33), ("gauss-seidel", "hold", 0.01, 6.92)],
+)
+def test_validate_refuses_a_step_past_the_coupling_stability_limit(built_fmus, scheme, force, step, limit_ms):
+    """Quarter car and identified passenger in one pass per step: the
+    coupled step's amplification matrix (orchestrator.stability, from the
+    FMUs' own steppers) has a spectral radius above 1, so validate refuses
+    the run in one line naming the largest stable step, and a step below it
+    is accepted (the second-order test above runs the quarter car at 4 ms)."""
+    fm = {n: built_fmus[k] for n, k in (("road", "road"), ("vehicle", "quarter_car"), ("occupant", "occupant"))}
+    problems = scn.validate(scn.parse(_quarter_car_doc(scheme, force, step)), fm)
+    assert len(problems) == 1, problems
+    assert f"experiment.step = {step:g} s, scheme = {scheme!r}: the one-pass coupling of vehicle" in problems[0]
+    assert f"is stable up to {limit_ms:g} ms: use experiment.step <= " in problems[0], problems[0]
+    assert "\n" not in problems[0]
+    ok = 0.002 if step == 0.005 else 0.005
+    assert scn.validate(scn.parse(_quarter_car_doc(scheme, force, ok)), fm) == []
+    # simulate's own step override is checked too
+    with pytest.raises(scn.ScenarioError, match="is unstable at this step"):
+        simulate(scn.parse(_quarter_car_doc(scheme, force, ok)), fm, echo=False, step=step)
+
+
+@pytest.mark.parametrize("scheme, force, step", [("jacobi", "linear", 0.005), ("gauss-seidel", "hold", 0.01)])
+def test_coupled_step_radius_is_the_growth_of_the_run(built_fmus, monkeypatch, scheme, force, step):
+    """The oracle of the stability check: the run it refuses, forced past
+    validation (2 s, linear tyre so that no wheel leaves the road and the
+    system stays the linear one analysed), grows at the rate the spectral
+    radius gives, ln(rho) / h per second: the slope of the log of the
+    largest |pelvis az| over 0.1 s windows from 1 to 2 s, fitted by least
+    squares (measured 22.92 / s against 22.80 for Gauss-Seidel, whose
+    dominant eigenvalue is real: a clean exponential; 8.59 against 8.48 for
+    Jacobi, where a complex pair at 65 Hz beats with the modes near it, so
+    the bound is looser)."""
+    from orchestrator import run as run_module
+    from orchestrator.fmuhost import read_variables
+    from orchestrator.stability import coupled_radius, coupling_parts
+
+    fm = {n: built_fmus[k] for n, k in (("road", "road"), ("vehicle", "quarter_car"), ("occupant", "occupant"))}
+    sc = scn.parse(_quarter_car_doc(scheme, force, step))
+    variables = {n: read_variables(p)[1] for n, p in fm.items()}
+    settings = {n: scn.fmu_settings(vs, sc.fmus[n].parameters) for n, vs in variables.items()}
+    parts, links = coupling_parts(sc, variables, scn.links_for(sc, variables), settings)
+    rate = np.log(coupled_radius(parts, links, step, scheme, sc.order)) / step
+    monkeypatch.setattr(run_module, "validate", lambda *a, **k: [])
+    res = simulate(sc, fm, echo=False)
+    a, t = np.abs(res.columns["occupant.pelvis_az"]), res.time
+    edges = np.arange(1.0, 2.0 - 1e-9, 0.1)
+    peaks = [np.log(a[(t >= e) & (t < e + 0.1)].max()) for e in edges]
+    slope = np.polyfit(edges, peaks, 1)[0]
+    assert slope == pytest.approx(rate, rel=0.02 if scheme == "gauss-seidel" else 0.05), (slope, rate)
 
 
 def test_class_c_road_coupling_error(fmus):
