@@ -213,7 +213,8 @@ SEAT_STATIC_MASS = parameter(
     "seat_static_mass",
     "Real",
     "mass whose weight rests on the seat point, added to the vehicle's own weight in the static tyre "
-    "loads (e.g. the passenger; 0: none beyond the sprung mass)",
+    "loads (the ridecomfort orchestrator sets it to the occupant's and seat's mass; the start value 0: "
+    "nothing beyond the sprung mass, for a host that does not set it)",
     0.0,
     "kg",
     minimum=0.0,
@@ -361,7 +362,8 @@ def _several_seats_ports(wheels, parameters, body, wheel_words, seat_words, seat
             SEAT_STATIC_MASS._replace(
                 name=f"seat_static_mass{suffix}",
                 description=f"mass whose weight rests on seat point {k}, added to the vehicle's own weight in "
-                "the static tyre loads (e.g. its occupant; 0: none)",
+                "the static tyre loads (the ridecomfort orchestrator sets it to its occupant's and seat's mass; "
+                "the start value 0: none, for a host that does not set it)",
             )
         )
     for _, outputs in per_seat:
