@@ -1473,8 +1473,9 @@ def validate(sc: Scenario, fmu_paths: dict, warnings=None) -> list:
     P += seat_p
     W += seat_w
     if not P:
-        from .stability import stability_problems
+        from .stability import stability_problems, stability_warnings
 
         settings = {n: fmu_settings(vs, sc.fmus[n].parameters) for n, vs in variables.items()}
         P += stability_problems(sc, fmu_paths, variables, links, settings)
+        W += stability_warnings(sc, fmu_paths, variables, links, settings)
     return P

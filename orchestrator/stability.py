@@ -31,7 +31,7 @@ import numpy as np
 from ridecomfort_core.stepping import coupled_step_matrix
 from ridecomfort_core.vehicle import BUILTIN_VEHICLES
 
-__all__ = ["coupled_radius", "coupling_parts", "largest_stable_step", "stability_problems"]
+__all__ = ["coupled_radius", "coupling_parts", "largest_stable_step", "stability_problems", "stability_warnings"]
 
 #: the built-in occupant FMU whose stepper is checked (on a seat point, no seat FMU)
 _OCCUPANTS = ("occupant",)
@@ -127,6 +127,36 @@ def largest_stable_step(parts, links, h: float, scheme: str, order, resolution: 
     return lo
 
 
+def stability_warnings(sc, fmu_paths: dict, variables: dict, links, settings: dict) -> list:
+    """Adaptive steps in one pass (every link at the start of the step, as
+    under Jacobi): a warning when the coupled step is unstable at
+    ``max_step``, naming the largest stable step; the controller then
+    rejects the growing steps (its estimate sees them) instead of the run
+    diverging, at the cost of the rejections. ``[]`` otherwise."""
+    if sc.step_control != "adaptive" or sc.max_step is None:
+        return []
+    found = coupling_parts(sc, variables, links, settings)
+    if found is None:
+        return []
+    parts, inner = found
+    h = float(sc.max_step)
+    radius = coupled_radius(parts, inner, h, "jacobi", sc.order)
+    if radius <= 1.0 + _RADIUS_TOLERANCE:
+        return []
+    stable = largest_stable_step(parts, inner, h, "jacobi", sc.order)
+    return [
+        f"experiment.max_step = {h:g} s: the one-pass coupling of {', '.join(parts)} is unstable at steps that "
+        f"long (spectral radius {radius:.4f} > 1), stable up to {stable * 1e3:.3g} ms; the step controller "
+        f"rejects the steps that grow, but max_step <= {_rounded_down(stable):.3g} s avoids them"
+    ]
+
+
+def _rounded_down(h: float) -> float:
+    """``h`` rounded down to 3 significant figures."""
+    unit = 10.0 ** (math.floor(math.log10(h)) - 2)
+    return math.floor(h / unit) * unit
+
+
 def stability_problems(sc, fmu_paths: dict, variables: dict, links, settings: dict, step=None, scheme=None) -> list:
     """The refusal of a fixed-step run whose explicit coupling diverges at
     its step (``step``/``scheme``: overrides of the scenario's, as
@@ -149,9 +179,8 @@ def stability_problems(sc, fmu_paths: dict, variables: dict, links, settings: di
     vehicle = next(n for n in parts if sc.fmus[n].role == "vehicle")
     force = sc.fmus[vehicle].parameters.get("seat_force_extension", "hold")
     fmus = ", ".join(f"{n} ({Path(fmu_paths[n]).name})" for n in parts)
-    if stable > 0:  # rounded down to 3 significant figures
-        unit = 10.0 ** (math.floor(math.log10(stable)) - 2)
-        advice = f"use experiment.step <= {math.floor(stable / unit) * unit:.3g} s"
+    if stable > 0:
+        advice = f"use experiment.step <= {_rounded_down(stable):.3g} s"
     else:
         advice = "iterate the step (coupling_iterations > 1)"
     return [

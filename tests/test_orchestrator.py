@@ -166,6 +166,26 @@ def test_validate_refuses_a_step_past_the_coupling_stability_limit(built_fmus, s
         simulate(scn.parse(_quarter_car_doc(scheme, force, ok)), fm, echo=False, step=step)
 
 
+def test_validate_warns_when_adaptive_steps_may_reach_past_the_stability_limit(built_fmus):
+    """Adaptive steps (one pass, links at the start of the step, the linear
+    force): a max_step past the quarter car's 4.33 ms is warned about, not
+    refused (the controller rejects the steps that grow: 5 s of class C at
+    max_step 10 ms completed in 2280 steps with 321 rejections, pelvis a_w
+    1.1 % off the reference; at 4 ms 2103 steps, 219 rejections, 0.77 %)."""
+    fm = {n: built_fmus[k] for n, k in (("road", "road"), ("vehicle", "quarter_car"), ("occupant", "occupant"))}
+    d = copy.deepcopy(doc("class_c_72kmh_quarter_car"))
+    d["experiment"].update(step_control="adaptive", tolerance=0.03, min_step=1e-4, stop=5.0)
+    d["iso2631"]["discard_initial"] = 1.0
+    hits = {}
+    for max_step in (0.01, 0.004):
+        d["experiment"]["max_step"] = max_step
+        W = []
+        assert scn.validate(scn.parse(d), fm, warnings=W) == []
+        hits[max_step] = [w for w in W if "is unstable at steps that long" in w]
+    assert len(hits[0.01]) == 1 and "stable up to 4.33 ms" in hits[0.01][0], hits
+    assert hits[0.004] == []
+
+
 @pytest.mark.parametrize("scheme, force, step", [("jacobi", "linear", 0.005), ("gauss-seidel", "hold", 0.01)])
 def test_coupled_step_radius_is_the_growth_of_the_run(built_fmus, monkeypatch, scheme, force, step):
     """The oracle of the stability check: the run it refuses, forced past
