@@ -129,9 +129,9 @@ def test_suspension_seat_with_the_identified_passenger_resonates_near_2_hz(occup
     """The suspension preset's spring was chosen for a seat-plus-passenger
     resonance near 2 Hz (an ASSUMPTION, SEAT_PRESETS['suspension'].source: no
     published number for it was found, see seat_resonance_published.csv; with
-    this passenger 2.25 Hz, as near as a spring gets): guarded here,
-    1.5-2.5 Hz; above about 3 Hz it isolates better than the cushion alone
-    (the point of a suspension seat)."""
+    this passenger 2.25 Hz, since 2 Hz is out of a spring's reach, below):
+    guarded here, 1.5-2.5 Hz; above about 3 Hz it isolates better than the
+    cushion alone (the point of a suspension seat)."""
     f = np.linspace(0.5, 20.0, 3901)
     sus = np.abs(seat_response(Place(None, SeatModel(seat_parameters("suspension")), occupant), f)["transmissibility"])
     cus = np.abs(seat_response(Place(None, SeatModel(seat_parameters("cushion")), occupant), f)["transmissibility"])
