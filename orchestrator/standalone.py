@@ -313,9 +313,10 @@ def linear_model(stepper) -> dict:
 def output_extras(engine, n_out: int) -> tuple:
     """``(y0, indicators)``: what a linear engine adds to its state space's
     outputs (``ridecomfort_fmi.VehicleEngine``: the static wheel load on each
-    ``tyre_load_<w>``, and the ``lift_off_<w>`` flags set from it with a
-    warning the first time), as a constant per output and
-    ``(flag output, source output, what, quantity, rest of the warning)``."""
+    ``tyre_load_<w>``; with the linear tyre the ``lift_off_<w>`` flags set
+    from it with a warning the first time), as a constant per output and
+    ``(flag output, source output, what, quantity, rest of the warning)``. The unilateral tyre's flags and times in the air are its
+    contact state (:func:`tyre_model`), not indicators."""
     stepper = engine.stepper
     zeros = np.zeros(stepper.k)
     flags = tuple(getattr(engine, "_flags", ()))
@@ -324,18 +325,11 @@ def output_extras(engine, n_out: int) -> tuple:
     unilateral = getattr(engine, "tyre", "linear") == "unilateral"
     for i, j, wheel, static in flags:
         y0[i] = 0.0
-        if unilateral:  # the C runtime steps the linear model only: it refuses to go on where a wheel lifts
-            rest = (
-                f" N (static {static:.6g} N): the wheel leaves the road, which this standalone FMU does not model "
-                "(it steps the tyre in contact only); run with the pythonfmu vehicle FMU, or export with "
-                "tyre = 'linear' for the linear tyre"
-            )
-            indicators.append((i, j, f"tyre lift-off: wheel {wheel}", "total tyre load", rest, 1))
-        else:
+        if not unilateral:
             rest = (
                 f" N (static {static:.6g} N): the linear tyre pulls on the road, results from here on are not physical"
             )
-            indicators.append((i, j, f"tyre lift-off: wheel {wheel}", "total tyre load", rest, 0))
+            indicators.append((i, j, f"tyre lift-off: wheel {wheel}", "total tyre load", rest))
     if hasattr(engine, "_lifted"):
         engine._lifted.clear()
     if y0.shape != (n_out,):
@@ -345,6 +339,85 @@ def output_extras(engine, n_out: int) -> tuple:
             "the engine's static outputs are not finite (overflow): a parameter is far outside the model's range"
         )
     return y0, indicators
+
+
+def tyre_model(engine) -> dict | None:
+    """The numbers of a vehicle engine's unilateral tyres
+    (:class:`ridecomfort_core.tyre.UnilateralTyreStepper`) the runtime
+    steps with event location, or ``None`` (no unilateral tyre): the
+    sampling and tolerances, each regime's ``A`` and ``B`` (inputs the
+    stepper's and the preload, ``TyreRegimes.regime``: bit ``c`` of the
+    regime's index set for wheel ``c`` in the air), the loads' rows over the
+    state, the stepper inputs and the raw inputs, the static loads, each
+    output's share of an upward force on each wheel and the output slots of
+    ``lift_off_<w>`` and ``airborne_time_<w>``."""
+    from ridecomfort_core.tyre import MAX_EVENTS_PER_STEP, UnilateralTyreStepper
+
+    stepper = engine.stepper
+    if not isinstance(stepper, UnilateralTyreStepper):
+        return None
+    reg = stepper.regimes
+    con = reg.contacts
+    nc = reg.nc
+    if not 1 <= nc <= 4:
+        raise BuildError(f"{nc} unilateral tyres: the standalone runtime steps 1 to 4 (2^nc regimes)")
+    regimes = [reg.regime([bool(mask >> c & 1) for c in range(nc)]) for mask in range(1 << nc)]
+    fy = np.zeros((len(stepper._rows), nc))
+    for r, j in enumerate(stepper._rows):
+        if j >= 0:
+            fy[r] = con.force_y[j]
+    flag, air = [-1] * nc, [-1] * nc
+    for i, j, c in engine._airborne:
+        air[c], flag[c] = i, j
+    return {
+        "nc": nc,
+        "checks": reg.checks,
+        "time_tol": reg.time_tol,
+        "load_tol": reg.load_tol,
+        "max_events": MAX_EVENTS_PER_STEP,
+        "A": np.array([r.A for r in regimes]),
+        "B": np.array([r.B for r in regimes]),
+        "W": reg.W,
+        "LX": con.load_x,
+        "LW": con.load_w,
+        "LU": con.load_w @ stepper._S,
+        "FY": fy,
+        "flag": flag,
+        "air": air,
+    }
+
+
+def _tyre_c(tm: dict) -> tuple:
+    """``(header lines, body parts)`` of :func:`tyre_model`'s numbers."""
+    head = [
+        "#define RC_TYRES 1",
+        f"#define RC_NC {tm['nc']}",
+        f"#define RC_CHECKS {tm['checks']}",
+        f"#define RC_TIME_TOL {float(tm['time_tol']).hex()}",
+        f"#define RC_LOAD_TOL {float(tm['load_tol']).hex()}",
+        f"#define RC_MAX_EVENTS {tm['max_events']}",
+        "extern const double RC_REG_A[], RC_REG_B[], RC_TYRE_W[], RC_TYRE_LX[], RC_TYRE_LW[], RC_TYRE_LU[];",
+        "extern const double RC_TYRE_FY[];",
+        "extern const int RC_TYRE_FLAG[], RC_TYRE_AIR[];",
+    ]
+
+    ints = _c_ints
+    body = [
+        "/* the unilateral tyres: per regime (bit c: wheel c in the air) x' = A x + B [w, 1] (row-major) */",
+        _c_doubles("RC_REG_A", tm["A"]),
+        _c_doubles("RC_REG_B", tm["B"]),
+        "/* static loads; dynamic loads over the state, the stepper inputs and the raw inputs (row-major) */",
+        _c_doubles("RC_TYRE_W", tm["W"]),
+        _c_doubles("RC_TYRE_LX", tm["LX"]),
+        _c_doubles("RC_TYRE_LW", tm["LW"]),
+        _c_doubles("RC_TYRE_LU", tm["LU"]),
+        "/* each output per newton of an upward force on each wheel (row-major) */",
+        _c_doubles("RC_TYRE_FY", tm["FY"]),
+        "/* the output slots of lift_off_<w> and airborne_time_<w> (-1: none) */",
+        ints("RC_TYRE_FLAG", tm["flag"]),
+        ints("RC_TYRE_AIR", tm["air"]),
+    ]
+    return head, body
 
 
 # --- C source ----------------------------------------------------------------------------------------------
@@ -368,6 +441,10 @@ def _c_chars(name: str, values) -> str:
     flat = [int(v) for v in np.asarray(values).ravel()] or [0]
     lines = [", ".join(str(v) for v in flat[i : i + 24]) for i in range(0, len(flat), 24)]
     return f"const signed char {name}[{len(flat)}] = {{\n    " + ",\n    ".join(lines) + "\n};\n"
+
+
+def _c_ints(name: str, values) -> str:
+    return f"const int {name}[{len(values)}] = {{" + ", ".join(str(int(v)) for v in values) + "};\n"
 
 
 def _value_text(type_: str, value) -> str:
@@ -527,9 +604,7 @@ def evaluator_c(engine, n_out: int) -> tuple:
         "extern const int RC_EV_NSEC[], RC_EV_INPUT[], RC_EV_AXIS[];",
     ]
 
-    def ints(name, values):
-        return f"const int {name}[{len(values)}] = {{" + ", ".join(str(int(v)) for v in values) + "};\n"
-
+    ints = _c_ints
     body = [
         "/* the weighting filters: channel x section x {b0, b1, b2, a1, a2} (a0 = 1) */",
         _c_doubles("RC_EV_SOS", table, per_line=5),
@@ -606,10 +681,10 @@ def generate_sources(name: str, xml_bytes: bytes, settings: dict, engine, guid: 
             "/* outputs that flag another going negative */",
             "const rc_indicator RC_INDICATORS[] = {\n"
             + ",\n".join(
-                f"    {{{i}, {j}, {_c_string(what)}, {_c_string(qty)}, {_c_string(rest)}, {fatal}}}"
-                for i, j, what, qty, rest, fatal in indicators
+                f"    {{{i}, {j}, {_c_string(what)}, {_c_string(qty)}, {_c_string(rest)}}}"
+                for i, j, what, qty, rest in indicators
             )
-            + ("\n};\n" if indicators else "    {-1, -1, 0, 0, 0, 0}\n};\n"),
+            + ("\n};\n" if indicators else "    {-1, -1, 0, 0, 0}\n};\n"),
             "/* InputExtension.maps: W_j at h_prev = 1, powers of h_prev, without history (row-major) */",
             _c_doubles("RC_W_UNIT", lm["W"][0]),
             _c_chars("RC_W_POW", lm["W"][1]),
@@ -619,6 +694,11 @@ def generate_sources(name: str, xml_bytes: bytes, settings: dict, engine, guid: 
             _c_chars("RC_R_POW", lm["R"][1]),
             _c_doubles("RC_R_TAYLOR", lm["R"][2]),
         ]
+        tm = tyre_model(engine)
+        if tm is not None:
+            tyre_head, tyre_body = _tyre_c(tm)
+            head += tyre_head
+            body += tyre_body
     elif getattr(engine, "road", None) is not None:
         init, data = road_c(engine.road)
         head += [

@@ -19,7 +19,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import import_or_skip
-from fmpy.fmi1 import FMICallException
 
 from orchestrator import builder, standalone
 from orchestrator.compliance import _run, run_checks
@@ -726,44 +725,155 @@ def test_sweep_standalone_gives_the_pythonfmu_sweeps_results(built_fmus, tmp_pat
             assert abs(r["aw"] - want) <= 1e-9 * abs(want), (cid, sig)
 
 
-def _throw_the_wheel(path, label, **start):
-    """The quarter car on a 50 mm road sine at 12 Hz (400 steps of 1 ms):
-    ``(outputs tyre_load_fl, lift_off_fl, seat_az per step, lift-off log
-    messages with their status, doStep statuses)``."""
+#: the wheels of each built-in vehicle
+WHEELS = {"quarter_car": ("fl",), "half_car": ("fl", "rl"), "full_car": ("fl", "fr", "rl", "rr")}
+WHEELS["full_car_4seats"] = WHEELS["full_car"]
+
+
+def _hop_road(nw):
+    """25 mm-ish at 12 Hz (wheel hop), each wheel its own amplitude and phase
+    (on a full car body pitch and roll join in): ``t -> (zr, vr)``."""
+    amp = np.array([0.025, 0.02, 0.03, 0.022])[:nw]
+    phase = np.array([0.0, 0.9, 1.7, 2.6])[:nw]
     w = 2 * math.pi * 12.0
+
+    def road(t):
+        return amp * np.sin(w * t + phase), amp * w * np.cos(w * t + phase)
+
+    return road
+
+
+def _hop(path, label, kind, steps, h=1e-3, state_at=None):
+    """The vehicle FMU at ``path`` on :func:`_hop_road`: ``(names, every
+    Real output after every step, error messages)``; ``state_at``: the FMU
+    state is got after that many steps, the rest run, the state set and the
+    rest run again (``(names, first run, repeat)``)."""
+    wheels = WHEELS[kind]
+    road = _hop_road(len(wheels))
     with FmuInstance(path, label) as inst:
-        inst.initialize(**start)
-        refs = inst.refs(["zr_fl", "vr_fl"])
-        outs = inst.refs(["tyre_load_fl", "lift_off_fl", "seat_az"])
-        rows, refused = [], None
-        for k in range(400):
-            t = k * 1e-3
-            try:
-                inst.slave.setReal(refs, [0.05 * math.sin(w * t), 0.05 * w * math.cos(w * t)])
-                inst.slave.doStep(t, 1e-3)
+        inst.initialize()
+        ins = inst.refs([f"zr_{w}" for w in wheels] + [f"vr_{w}" for w in wheels])
+        names = inst.real_outputs
+        outs = inst.refs(names)
+
+        def run(k0, k1):
+            rows = []
+            for k in range(k0, k1):
+                z, v = road(k * h)
+                inst.slave.setReal(ins, [*z, *v])
+                inst.slave.doStep(k * h, h)
                 rows.append(inst.slave.getReal(outs))
-            except FMICallException as exc:  # fmpy raises on an error status
-                refused = (k, exc.status)
-                break
-        return np.array(rows), [(s, m) for s, _, m in inst.log if "lift-off" in m], refused
+            return np.array(rows)
+
+        if state_at is None:
+            return names, run(0, steps), inst.errors()
+        run(0, state_at)
+        state = inst.slave.getFMUstate()
+        first = run(state_at, steps)
+        data = inst.slave.serializeFMUstate(state)
+        inst.slave.setFMUstate(inst.slave.deSerializeFMUstate(data))
+        return names, first, run(state_at, steps)
 
 
-def test_default_unilateral_tyre_export_refuses_to_go_on_where_a_wheel_lifts(built_fmus, standalone_fmus):
-    """The default tyre leaves the road, which the standalone (linear) C
-    model does not follow: up to the first lift-off it is the pythonfmu
-    FMU's ride; there it reports an error naming the wheel, the time and
-    what to do, instead of going on with a tyre that pulls on the road."""
-    py, py_log, py_refused = _throw_the_wheel(built_fmus["quarter_car"], "py")
-    c, c_log, refused = _throw_the_wheel(standalone_fmus["quarter_car"], "c")
-    assert not py_log and py_refused is None  # the pythonfmu FMU models it: nothing to warn about
-    assert refused is not None and refused[1] == 3  # fmi2Error, at the step whose outputs pull on the road
-    k = refused[0]
-    first_off = int(np.argmax(py[:, 1] > 0))
-    assert 0 < first_off <= k  # the wheel is off the road by then in the pythonfmu FMU
-    assert _rel(py[:first_off], c[:first_off]) < 1e-9  # the same ride while the wheel is on the road
-    assert c_log and all(status == 3 for status, _ in c_log)  # the error, and its repeat on the next call
-    message = c_log[0][1]
-    assert "tyre lift-off: wheel fl at t = " in message and "tyre = 'linear'" in message
+@pytest.mark.parametrize("kind", ["quarter_car", "half_car", "full_car", "full_car_4seats"])
+def test_standalone_vehicles_leave_the_road_as_the_pythonfmu_fmus(built_fmus, standalone_fmus, kind):
+    """Every built-in vehicle exported with its default (unilateral) tyre, on
+    a 20-30 mm road sine at 12 Hz (0.3 s at 1 ms): its wheels leave the road
+    and land again as in the pythonfmu FMU. The C runtime takes the Python
+    stepper's path (the same samples, regimes and Illinois iterations; its
+    own exponentials and sums, equal to rounding): contact flags identical
+    at every step, each wheel's time in the air to 1e-9 s (each instant is
+    located to 1e-10 s, so rounding may move it by that much: measured
+    1.3e-10 s after some 10 events), every output to 1e-9 of its largest
+    value (measured 1e-11); never a tensile load and no error."""
+    path = standalone_fmus[kind] if kind in standalone_fmus else standalone.fmu_path(kind, {})
+    names, py, py_err = _hop(built_fmus[kind], "py", kind, 300)
+    names_c, c, c_err = _hop(path, "c", kind, 300)
+    assert names == names_c and py_err == [] and c_err == []
+    col = {n: i for i, n in enumerate(names)}
+    wheels = WHEELS[kind]
+    air = [col[f"airborne_time_{w}"] for w in wheels]
+    flags = [col[f"lift_off_{w}"] for w in wheels]
+    loads = [col[f"tyre_load_{w}"] for w in wheels]
+    assert py[-1, air].min() > 0.03  # every wheel flew, several times
+    np.testing.assert_array_equal(py[:, flags], c[:, flags])
+    np.testing.assert_allclose(c[:, air], py[:, air], rtol=0, atol=1e-9)
+    rest = [i for i in range(len(names)) if i not in air]
+    assert _rel(py[:, rest], c[:, rest]) < 1e-9
+    assert c[:, loads].min() >= 0.0 and np.all(c[:, loads][c[:, flags] == 1.0] == 0.0)  # exactly 0 in the air
+
+
+def test_standalone_flight_state_is_saved_and_restored(standalone_fmus):
+    """The contact state and the time in the air are part of the FMU state:
+    got while a wheel is off the road, serialised and set again, the same
+    steps repeat bit for bit."""
+    names, first, again = _hop(standalone_fmus["quarter_car"], "c", "quarter_car", 120, state_at=40)
+    flag = names.index("lift_off_fl")
+    assert first[0, flag] == 1.0 and 0.0 in first[:, flag]  # in the air when saved; lands after
+    np.testing.assert_array_equal(first, again)
+
+
+def _events_from_outputs(t_end, air, flag, h):
+    """Lift-offs and touch-downs ``(time, wheel, 1 | 0)`` from the outputs
+    after every step: a wheel's time in the air grows in the step it lifts
+    off by the time from the instant to the step's end, in the step it lands
+    by the time from the step's start to the instant (one event per wheel
+    and step: flights and contacts here last many steps)."""
+    events = []
+    prev_air, prev_flag = np.zeros(air.shape[1]), np.zeros(air.shape[1])
+    for k in range(len(t_end)):
+        for j in range(air.shape[1]):
+            d = air[k, j] - prev_air[j]
+            if flag[k, j] != prev_flag[j]:
+                t = t_end[k] - d if flag[k, j] else t_end[k] - h + d
+                events.append((t, j, int(flag[k, j])))
+            else:
+                assert d in (0.0, h) or abs(d - h) < 1e-12, "a flight or a contact within one step"
+        prev_air, prev_flag = air[k], flag[k]
+    return sorted(events)
+
+
+@pytest.mark.parametrize("kind, T, h", [("quarter_car", 1.0, 5e-4), ("full_car", 0.5, 2.5e-4)])
+def test_standalone_contact_times_against_an_independent_integration(standalone_fmus, kind, T, h):
+    """The standalone vehicle against tests/test_tyre.py's oracle (scipy
+    solve_ivp, DOP853, with the tyre force max(0, W + k_t (zr - z)) written
+    out and its own event location), built from the FMU's exported values,
+    at steps where the hermite3 road extension's own error (the linear
+    tyre's too) is below 1e-6 (the full car here, without its passenger's
+    weight, 3.8e-6 of a state's range at 0.5 ms, 4.8e-7 at 0.25 ms):
+    every lift-off and touch-down, read from the FMU's airborne_time and
+    lift_off outputs, to 1e-6 s; seat and suspension motion as the core's
+    stepper is checked there, each state to 1e-6 of its range (an output
+    ``Cy x`` to ``1e-6 sum_i |Cy_i| range(x_i)``: seat_vz, the body's
+    heave plus its pitch and roll rates at the seat, has a smaller range
+    than its terms)."""
+    from test_tyre import _independent
+
+    from ridecomfort_core.vehicle import vehicle_from_parameters, vehicle_static_loads
+
+    wheels = WHEELS[kind]
+    settings = builder.read_build_info(standalone_fmus[kind])["settings"]
+    model = vehicle_from_parameters(kind, settings)
+    road = _hop_road(len(wheels))
+    steps = int(round(T / h))
+    names, got, errors = _hop(standalone_fmus[kind], "c", kind, steps, h)
+    assert errors == []
+    col = {n: i for i, n in enumerate(names)}
+    t_end = h * np.arange(1, steps + 1)
+    X, ref_events = _independent(model, road, T, vehicle_static_loads(model, settings), t_end)
+    events = _events_from_outputs(
+        t_end, got[:, [col[f"airborne_time_{w}"] for w in wheels]], got[:, [col[f"lift_off_{w}"] for w in wheels]], h
+    )
+    assert len(ref_events) >= 6 * len(wheels)
+    assert [(j, k) for _, j, k in events] == [(j, k) for _, j, k in ref_events]
+    np.testing.assert_allclose([t for t, _, _ in events], [t for t, _, _ in ref_events], rtol=0, atol=1e-6)
+    ss = model.state_space()
+    for name in ["seat_z", "seat_vz", *(f"suspension_travel_{w}" for w in wheels)]:
+        r = ss.output_index(name)
+        assert not np.any(ss.Dy[r]), name  # a function of the state alone
+        want = X @ ss.Cy[r]
+        tol = 1e-6 * np.abs(ss.Cy[r]) @ np.ptp(X, axis=0)
+        assert np.abs(got[:, col[name]] - want).max() <= tol, name
 
 
 def test_tyre_lift_off_flags_and_warning_match_the_pythonfmu_fmu(built_fmus, tmp_path):

@@ -105,6 +105,11 @@ typedef struct {
     int setup_hp_none;
     double setup_end;
 #endif
+#ifdef RC_TYRES
+    int air;                     /* the wheels in the air: bit c for wheel c (the regime) */
+    double air_time[RC_NC];      /* each wheel's time in the air so far [s] */
+    long tyre_events;            /* lift-offs and touch-downs so far */
+#endif
 #ifdef RC_EVALUATOR
     rc_eval_state ev; /* filters, sums, running window and sample clock (rc_evaluator.h) */
 #endif
@@ -120,7 +125,27 @@ typedef struct {
     int hp_none;
     double Mx[RC_N * RC_NZ]; /* column-major: x rows of the step map over [x, u_prev, u_k] */
     double Ez[RC_K * RC_NZ]; /* column-major: raw inputs at the end of the step */
+#ifdef RC_TYRES
+    double P[RC_CHECKS * RC_NC * RC_NZ]; /* column-major: every wheel's dynamic load at the step's sample times */
+    double Wm[(RC_DEG + 1) * RC_M * 2 * RC_K]; /* the maps W_j(h_prev), rows x [u_k, u_prev] */
+#endif
 } rc_matrices;
+#endif
+
+#ifdef RC_TYRES
+/* the unilateral tyres (ridecomfort_core.tyre.TyreRegimes): one linear regime per set of wheels in the air,
+   inputs the stepper's and a preload (always 1); a regime's state and loads at a sample time of the step,
+   over the stacked vector s = [x, W_0, 1, W_1, 0, ..., W_deg, 0] of the input polynomial's coefficients */
+#define RC_MP (RC_M + 1)
+#define RC_NS (RC_N + (RC_DEG + 1) * RC_MP)
+#define RC_REG_CACHE 64
+typedef struct {
+    int used;
+    int air;
+    double tau;
+    double X[RC_N * RC_NS];  /* column-major: the state at tau */
+    double L[RC_NC * RC_NS]; /* column-major: the linear tyres' dynamic loads at tau */
+} rc_regime_step;
 #endif
 
 typedef struct {
@@ -146,6 +171,11 @@ typedef struct {
     int steady;         /* cache index of the armed steady matrices, -1 none */
     int setup;          /* cache index of the last setup step's matrices, -1 none */
     double *work;       /* expm workspace */
+#endif
+#ifdef RC_TYRES
+    rc_regime_step *regimes; /* RC_REG_CACHE entries, allocated when a wheel first nears lifting off */
+    int next_regime;
+    double air_load[RC_NC];  /* outputs: the linear tyres' total loads at xu (of the wheels in the air) */
 #endif
 } rc_instance;
 
@@ -345,26 +375,102 @@ static void extension_map(const double *unit, const signed char *pw, const doubl
     for (i = 0; i < size; i++) out[i] = hp_none || src[i] == 0.0 ? src[i] : src[i] * ipow(hp, p[i]);
 }
 
+/* the largest Van Loan matrix an instance makes (the tyres' regimes have one input more, the preload) */
+#ifdef RC_TYRES
+#define RC_NB_MAX RC_NS
+#else
+#define RC_NB_MAX (RC_N + (RC_DEG + 1) * RC_M)
+#endif
+
+/* expm([[A, B, 0 ..], [0, 0, I ..], .., [0 .. 0]] tau) (PolynomialInputStepper) of x' = A x + B w, mi inputs
+   (A n x n, B n x mi, row-major); returns the exponential (nb x nb, nb = n + (deg + 1) mi, row-major, in the
+   instance's workspace) or NULL */
+static double *van_loan(rc_instance *c, const double *A, const double *B, int mi, double tau) {
+    const int n = RC_N, d = RC_DEG + 1, nb = RC_N + (RC_DEG + 1) * mi;
+    double *big = c->work + 8 * RC_NB_MAX * RC_NB_MAX;
+    int i, j;
+    memset(big, 0, sizeof(double) * nb * nb);
+    for (i = 0; i < n; i++) {
+        for (j = 0; j < n; j++) big[i * nb + j] = A[i * n + j] * tau;
+        for (j = 0; j < mi; j++) big[i * nb + n + j] = B[i * mi + j] * tau;
+    }
+    for (j = 0; j + 1 < d; j++)
+        for (i = 0; i < mi; i++) big[(n + j * mi + i) * nb + n + (j + 1) * mi + i] = tau;
+    return expm(nb, big, c->work) != 0 ? NULL : big;
+}
+
+#ifdef RC_TYRES
+static const double FACTORIAL[6] = {1.0, 1.0, 2.0, 6.0, 24.0, 120.0};
+
+/* UnilateralTyreStepper._sample_matrix: every wheel's dynamic tyre force at the RC_CHECKS sample times
+   tau_i = h i / RC_CHECKS of the step in the all-contact model, one matrix over the start buffer
+   z = [x, u_prev, u_k] (column-major, rows sample-major: (i - 1) RC_NC + wheel) */
+static int sample_matrix(rc_instance *c, rc_matrices *e, double h) {
+    const int n = RC_N, m = RC_M, k = RC_K, d = RC_DEG + 1, nb = RC_N + (RC_DEG + 1) * RC_M;
+    const int rows = RC_CHECKS * RC_NC;
+    double G[RC_N * 2 * RC_K], w[RC_M * 2 * RC_K], Lw[RC_NC * 2 * RC_K], X[RC_N * RC_NZ];
+    int i, j, q, r, s, wh;
+    for (s = 1; s <= RC_CHECKS; s++) {
+        const double tau = h * s / RC_CHECKS;
+        const double *big = van_loan(c, RC_A, RC_B, RC_M, tau);
+        if (big == NULL) return -1;
+        memset(G, 0, sizeof G);
+        memset(w, 0, sizeof w);
+        for (j = 0; j < d; j++) {
+            const double *Wj = e->Wm + (size_t)j * m * 2 * k, tj = pow(tau, j) / FACTORIAL[j];
+            for (i = 0; i < n; i++)
+                for (q = 0; q < m; q++) {
+                    double g = big[i * nb + n + j * m + q];
+                    if (g == 0.0) continue;
+                    for (r = 0; r < 2 * k; r++) G[i * 2 * k + r] += g * Wj[q * 2 * k + r];
+                }
+            for (i = 0; i < m * 2 * k; i++) w[i] += Wj[i] * tj; /* the inputs at tau */
+        }
+        for (i = 0; i < n; i++) { /* X = [Phi, G over the slots]: the state at tau */
+            for (j = 0; j < n; j++) X[j * n + i] = big[i * nb + j];
+            for (j = 0; j < k; j++) {
+                X[(n + j) * n + i] = G[i * 2 * k + k + j];     /* u_prev */
+                X[(n + k + j) * n + i] = G[i * 2 * k + j];     /* u_k */
+            }
+        }
+        for (wh = 0; wh < RC_NC; wh++)
+            for (r = 0; r < 2 * k; r++) {
+                double v = 0.0;
+                for (q = 0; q < m; q++) v += RC_TYRE_LW[wh * m + q] * w[q * 2 * k + r];
+                Lw[wh * 2 * k + r] = v;
+            }
+        for (wh = 0; wh < RC_NC; wh++) {
+            const int row = (s - 1) * RC_NC + wh;
+            for (j = 0; j < RC_NZ; j++) {
+                double v = 0.0;
+                for (i = 0; i < n; i++) v += RC_TYRE_LX[wh * n + i] * X[j * n + i];
+                if (j >= n + k) v += Lw[wh * 2 * k + (j - n - k)];
+                else if (j >= n) v += Lw[wh * 2 * k + k + (j - n)];
+                e->P[(size_t)j * rows + row] = v;
+            }
+        }
+    }
+    return 0;
+}
+#endif
+
 /* step and end-of-step matrices for (h, h_prev), computed into cache entry e */
 static int compute_matrices(rc_instance *c, rc_matrices *e, double h, double hp, int hp_none) {
     const int n = RC_N, m = RC_M, d = RC_DEG + 1, nb = RC_N + (RC_DEG + 1) * RC_M, k = RC_K;
-    double *big = c->work + 8 * nb * nb;
+    double *big;
     double W[RC_M * 2 * RC_K], R[RC_K * 2 * RC_K], G[RC_N * 2 * RC_K], Ek[RC_K * 2 * RC_K];
     int i, j, q, r;
     double fact = 1.0, hj = 1.0;
-    memset(big, 0, sizeof(double) * nb * nb);
-    for (i = 0; i < n; i++) {
-        for (j = 0; j < n; j++) big[i * nb + j] = RC_A[i * n + j] * h;
-        for (j = 0; j < m; j++) big[i * nb + n + j] = RC_B[i * m + j] * h;
-    }
-    for (j = 0; j + 1 < d; j++)
-        for (i = 0; i < m; i++) big[(n + j * m + i) * nb + n + (j + 1) * m + i] = h;
-    if (expm(nb, big, c->work) != 0) return -1;
+    big = van_loan(c, RC_A, RC_B, RC_M, h);
+    if (big == NULL) return -1;
     /* G = sum_j Gamma_j W_j (n x 2k), E = sum_j R_j h^j / j! (k x 2k) */
     memset(G, 0, sizeof G);
     memset(Ek, 0, sizeof Ek);
     for (j = 0; j < d; j++) {
         extension_map(RC_W_UNIT, RC_W_POW, RC_W_TAYLOR, m, j, hp, hp_none, W);
+#ifdef RC_TYRES
+        memcpy(e->Wm + (size_t)j * m * 2 * k, W, sizeof W);
+#endif
         for (i = 0; i < n; i++)
             for (q = 0; q < m; q++) {
                 double g = big[i * nb + n + j * m + q];
@@ -390,6 +496,9 @@ static int compute_matrices(rc_instance *c, rc_matrices *e, double h, double hp,
             e->Ez[(n + k + j) * k + i] = Ek[i * 2 * k + j];
         }
     }
+#ifdef RC_TYRES
+    if (sample_matrix(c, e, h) != 0) return -1;
+#endif
     e->used = 1;
     e->h = h;
     e->hp = hp;
@@ -424,6 +533,266 @@ static void mat_vec_cm(int rows, int cols, const double *restrict M, const doubl
         for (i = 0; i < rows; i++) y[i] += col[i] * zj;
     }
 }
+
+#ifdef RC_TYRES
+/* --- the unilateral tyres (ridecomfort_core.tyre.TyreRegimes.advance, step for step) ----------------- */
+
+enum { RC_STEP_OK = 0, RC_STEP_MATRICES = -1, RC_STEP_EVENTS = -2, RC_STEP_MEMORY = -3 };
+
+/* the stacked vector [x, W_0, 1, W_1, 0, ..., W_deg, 0] the regimes' step matrices multiply */
+static void stacked(const double *x, double W[][RC_M], double *s) {
+    int j;
+    memcpy(s, x, sizeof(double) * RC_N);
+    for (j = 0; j <= RC_DEG; j++) {
+        memcpy(s + RC_N + j * RC_MP, W[j], sizeof(double) * RC_M);
+        s[RC_N + j * RC_MP + RC_M] = j == 0 ? 1.0 : 0.0;
+    }
+}
+
+/* TyreRegimes._matrices: the state and the loads at tau of regime `air` over the stacked vector, kept in a
+   bounded cache (round robin over RC_REG_CACHE entries; the sample times of a step recur); NULL on failure */
+static const rc_regime_step *regime_step(rc_instance *c, int air, double tau) {
+    const int n = RC_N, m = RC_M, nb = RC_NS;
+    rc_regime_step *e;
+    const double *big;
+    int i, j, q, w;
+    if (c->regimes == NULL) {
+        c->regimes = calloc(RC_REG_CACHE, sizeof(rc_regime_step));
+        if (c->regimes == NULL) return NULL;
+    }
+    for (i = 0; i < RC_REG_CACHE; i++)
+        if (c->regimes[i].used && c->regimes[i].air == air && c->regimes[i].tau == tau) return &c->regimes[i];
+    e = &c->regimes[c->next_regime];
+    c->next_regime = (c->next_regime + 1) % RC_REG_CACHE;
+    e->used = 0;
+    big = van_loan(c, RC_REG_A + (size_t)air * n * n, RC_REG_B + (size_t)air * n * RC_MP, RC_MP, tau);
+    if (big == NULL) return NULL;
+    for (i = 0; i < n; i++)
+        for (j = 0; j < RC_NS; j++) e->X[j * n + i] = big[i * nb + j];
+    for (w = 0; w < RC_NC; w++)
+        for (j = 0; j < RC_NS; j++) {
+            double v = 0.0;
+            for (i = 0; i < n; i++) v += RC_TYRE_LX[w * n + i] * e->X[j * n + i];
+            e->L[j * RC_NC + w] = v;
+        }
+    for (j = 0; j <= RC_DEG; j++) { /* the inputs' own part: load_w tau^j / j! */
+        const double tj = pow(tau, j) / FACTORIAL[j];
+        for (w = 0; w < RC_NC; w++)
+            for (q = 0; q < m; q++) e->L[(RC_N + j * RC_MP + q) * RC_NC + w] += RC_TYRE_LW[w * m + q] * tj;
+    }
+    e->air = air;
+    e->tau = tau;
+    e->used = 1;
+    return e;
+}
+
+/* TyreRegimes._propagate_once: the exact state at tau from x in regime `air` for the input polynomial W,
+   through one exponential of z' = [[A, b], [0, N]] z, z = [x, p_0 .. p_deg], p_j = tau^j / j!; 0 on success */
+static int propagate_once(rc_instance *c, int air, double tau, const double *x, double W[][RC_M], double *out) {
+    const int n = RC_N, m = RC_M, d = RC_DEG + 1, nz = RC_N + RC_DEG + 1;
+    const double *A = RC_REG_A + (size_t)air * n * n, *B = RC_REG_B + (size_t)air * n * RC_MP;
+    double *Z = c->work + 8 * RC_NB_MAX * RC_NB_MAX;
+    int i, j, q;
+    memset(Z, 0, sizeof(double) * nz * nz);
+    for (i = 0; i < n; i++) {
+        for (j = 0; j < n; j++) Z[i * nz + j] = A[i * n + j];
+        for (j = 0; j < d; j++) {
+            double v = 0.0;
+            for (q = 0; q < m; q++) v += B[i * RC_MP + q] * W[j][q];
+            Z[i * nz + n + j] = v;
+        }
+        Z[i * nz + n] += B[i * RC_MP + m]; /* the preload */
+    }
+    for (j = 1; j < d; j++) Z[(n + j) * nz + n + j - 1] = 1.0;
+    for (i = 0; i < nz * nz; i++) Z[i] *= tau;
+    if (expm(nz, Z, c->work) != 0) return -1;
+    for (i = 0; i < n; i++) {
+        double v = 0.0;
+        for (j = 0; j < n; j++) v += Z[i * nz + j] * x[j];
+        out[i] = v + Z[i * nz + n];
+    }
+    return 0;
+}
+
+/* TyreRegimes._margin: per wheel its load (on the road) or minus it (in the air), at state x and tau */
+static void margins(const double *x, double W[][RC_M], double tau, int air, double *g) {
+    double w[RC_M];
+    int j, q, k;
+    for (q = 0; q < RC_M; q++) w[q] = 0.0;
+    for (j = 0; j <= RC_DEG; j++) {
+        const double tj = pow(tau, j) / FACTORIAL[j];
+        for (q = 0; q < RC_M; q++) w[q] += W[j][q] * tj;
+    }
+    for (k = 0; k < RC_NC; k++) {
+        double a = 0.0, b = 0.0, L;
+        for (j = 0; j < RC_N; j++) a += RC_TYRE_LX[k * RC_N + j] * x[j];
+        for (q = 0; q < RC_M; q++) b += RC_TYRE_LW[k * RC_M + q] * w[q];
+        L = RC_TYRE_W[k] + a + b;
+        g[k] = (air >> k) & 1 ? -L : L;
+    }
+}
+
+static double least(const double *g) {
+    double v = g[0];
+    int k;
+    for (k = 1; k < RC_NC; k++)
+        if (g[k] < v) v = g[k];
+    return v;
+}
+
+/* the polynomial's coefficients about tau later (TyreRegimes' _shift) */
+static void shift(double W[][RC_M], double tau) {
+    double out[RC_DEG + 1][RC_M];
+    int i, j, q;
+    for (j = 0; j <= RC_DEG; j++)
+        for (q = 0; q < RC_M; q++) {
+            double v = 0.0;
+            for (i = j; i <= RC_DEG; i++) v += W[i][q] * (pow(tau, i - j) / FACTORIAL[i - j]);
+            out[j][q] = v;
+        }
+    memcpy(W, out, sizeof out);
+}
+
+/* TyreRegimes._locate: the first change of regime in (a, b] by Illinois regula falsi on the least margin;
+   xb, gb: the state and margins at b on entry, just past the change on return; *at its time */
+static int locate(rc_instance *c, int air, const double *x, double W[][RC_M], double a, double b, double *xb,
+                  double *gb, int cached, double *at) {
+    double xa[RC_N], ga[RC_NC], xc[RC_N], gc[RC_NC], fa, fb;
+    int side = 0, it;
+    if (a > 0) {
+        if (cached) {
+            double s[RC_NS];
+            const rc_regime_step *e = regime_step(c, air, a);
+            if (e == NULL) return RC_STEP_MATRICES;
+            stacked(x, W, s);
+            mat_vec_cm(RC_N, RC_NS, e->X, s, xa);
+        } else if (propagate_once(c, air, a, x, W, xa) != 0) {
+            return RC_STEP_MATRICES;
+        }
+        margins(xa, W, a, air, ga);
+    } else {
+        margins(x, W, 0.0, air, ga);
+    }
+    fa = least(ga);
+    fb = least(gb);
+    for (it = 0; it < 200; it++) {
+        double t, fc;
+        if (b - a <= RC_TIME_TOL || least(gb) >= -RC_LOAD_TOL) break; /* the true margin, not a halved one */
+        t = fb != fa ? (a * fb - b * fa) / (fb - fa) : 0.5 * (a + b);
+        if (!(a < t && t < b)) t = 0.5 * (a + b);
+        if (propagate_once(c, air, t, x, W, xc) != 0) return RC_STEP_MATRICES;
+        margins(xc, W, t, air, gc);
+        fc = least(gc);
+        if (fc < 0) {
+            b = t, fb = fc;
+            memcpy(xb, xc, sizeof xc);
+            memcpy(gb, gc, sizeof gc);
+            if (side == -1) fa *= 0.5;
+            side = -1;
+        } else {
+            a = t, fa = fc;
+            if (side == 1) fb *= 0.5;
+            side = 1;
+        }
+    }
+    *at = b;
+    return RC_STEP_OK;
+}
+
+/* TyreRegimes.advance: x over h from the regime c->d.air for the input polynomial W (coefficients at the
+   start), through every lift-off and touch-down on the way; the wheels' time in the air added to in_air */
+static int advance(rc_instance *c, double *x, double W[][RC_M], double h, double *in_air) {
+    rc_dynamic *d = &c->d;
+    int air = d->air, events = 0, k;
+    double t0 = 0.0;
+    for (;;) {
+        const double rest = h - t0;
+        const int whole = t0 == 0.0; /* the step's own sample times: cached matrices; after an event: one-off */
+        const int checks = whole ? RC_CHECKS : (int)fmax(1.0, ceil(RC_CHECKS * rest / h - 1e-9));
+        double s[RC_NS], g[RC_NC], xi[RC_N], prev = 0.0, tau = 0.0, b;
+        const rc_regime_step *e = NULL;
+        int i, hit = 0, flip = 0, r;
+        if (whole) stacked(x, W, s);
+        for (i = 1; i <= checks && !hit; i++) {
+            tau = i == checks ? rest : rest * i / checks;
+            if (whole) { /* the loads first, from one small product; the state only where needed */
+                double L[RC_NC];
+                e = regime_step(c, air, tau);
+                if (e == NULL) return c->regimes == NULL ? RC_STEP_MEMORY : RC_STEP_MATRICES;
+                mat_vec_cm(RC_NC, RC_NS, e->L, s, L);
+                for (k = 0; k < RC_NC; k++) {
+                    const double load = RC_TYRE_W[k] + L[k];
+                    g[k] = (air >> k) & 1 ? -load : load;
+                }
+            } else {
+                if (propagate_once(c, air, tau, x, W, xi) != 0) return RC_STEP_MATRICES;
+                margins(xi, W, tau, air, g);
+            }
+            for (k = 0; k < RC_NC; k++) hit |= g[k] < 0;
+            if (!hit) prev = tau;
+        }
+        if (whole) mat_vec_cm(RC_N, RC_NS, e->X, s, xi);
+        if (!hit) {
+            for (k = 0; k < RC_NC; k++)
+                if ((air >> k) & 1) in_air[k] += rest;
+            memcpy(x, xi, sizeof xi);
+            d->air = air;
+            d->tyre_events += events;
+            return RC_STEP_OK;
+        }
+        r = locate(c, air, x, W, prev, tau, xi, g, whole, &b);
+        if (r != RC_STEP_OK) return r;
+        for (k = 0; k < RC_NC; k++) {
+            if ((air >> k) & 1) in_air[k] += b;
+            if (g[k] < 0) flip |= 1 << k, events++;
+        }
+        air ^= flip;
+        memcpy(x, xi, sizeof xi);
+        shift(W, b);
+        t0 += b;
+        if (events > RC_MAX_EVENTS) return RC_STEP_EVENTS;
+        if (h - t0 <= RC_TIME_TOL) {
+            for (k = 0; k < RC_NC; k++)
+                if ((air >> k) & 1) in_air[k] += h - t0;
+            d->air = air;
+            d->tyre_events += events;
+            return RC_STEP_OK;
+        }
+    }
+}
+
+/* UnilateralTyreStepper.step after the linear step from the start buffer z (into nxt) with the matrices
+   of cache entry idx: that step stands while every wheel is on the road and every sampled load is
+   positive (bit for bit the linear tyre); else the step is taken again through the regimes */
+static int tyre_step(rc_instance *c, int idx, const double *z, double *nxt, double h) {
+    const rc_matrices *e = &c->cache[idx];
+    const int m = RC_M, k = RC_K;
+    double W[RC_DEG + 1][RC_M], x[RC_N], in_air[RC_NC];
+    int j, q, r;
+    if (!c->d.air) {
+        double loads[RC_CHECKS * RC_NC];
+        int low = 0;
+        mat_vec_cm(RC_CHECKS * RC_NC, RC_NZ, e->P, z, loads);
+        for (r = 0; r < RC_CHECKS * RC_NC; r++) low |= loads[r] < -RC_TYRE_W[r % RC_NC];
+        if (!low) return RC_STEP_OK;
+    }
+    for (j = 0; j <= RC_DEG; j++) /* the stepper inputs' derivatives at the start: W_j [u_k, u_prev] */
+        for (q = 0; q < m; q++) {
+            const double *row = e->Wm + ((size_t)j * m + q) * 2 * k;
+            double v = 0.0;
+            for (r = 0; r < k; r++) v += row[r] * z[RC_N + k + r];
+            for (r = 0; r < k; r++) v += row[k + r] * z[RC_N + r];
+            W[j][q] = v;
+        }
+    memcpy(x, z, sizeof x);
+    for (r = 0; r < RC_NC; r++) in_air[r] = 0.0;
+    r = advance(c, x, W, h, in_air);
+    if (r != RC_STEP_OK) return r;
+    memcpy(nxt, x, sizeof x);
+    for (r = 0; r < RC_NC; r++) c->d.air_time[r] = c->d.air_time[r] + in_air[r];
+    return RC_STEP_OK;
+}
+#endif /* RC_TYRES */
 
 static int step_setup(rc_instance *c, double t, double h) {
     rc_dynamic *d = &c->d;
@@ -479,6 +848,12 @@ static int linear_step(rc_instance *c, double t, double h) {
     mat_vec_cm(RC_N, RC_NZ, c->cache[idx].Mx, cur, nxt);
     memcpy(nxt + RC_N, cur + RC_N + RC_K, sizeof(double) * RC_K); /* u_prev <- u_k */
     memcpy(nxt + RC_N + RC_K, cur + RC_N + RC_K, sizeof(double) * RC_K);
+#ifdef RC_TYRES
+    {
+        int r = tyre_step(c, idx, cur, nxt, h);
+        if (r != 0) return r;
+    }
+#endif
     d->cur = 1 - d->cur;
     d->t_next = t + h;
     return 0;
@@ -718,17 +1093,27 @@ static double affine_row(const rc_instance *c, int slot) {
     return y + RC_Y0[slot];
 }
 
-/* indicator k's source went negative (value v) for the first time: a warning, or for a fatal one
-   (a tyre that leaves the road, which this linear export cannot follow) an error */
+#ifdef RC_TYRES
+/* the linear tyres' total loads at xu (TyreRegimes.loads; summed as affine_row, so that a wheel in the air
+   carries exactly 0) */
+static void tyre_loads(rc_instance *c) {
+    int k, j;
+    for (k = 0; k < RC_NC; k++) {
+        double v = 0.0;
+        for (j = 0; j < RC_N; j++) v += RC_TYRE_LX[k * RC_N + j] * c->xu[j];
+        for (j = 0; j < RC_K; j++) v += RC_TYRE_LU[k * RC_K + j] * c->xu[RC_N + j];
+        c->air_load[k] = v + RC_TYRE_W[k];
+    }
+}
+#endif
+
+/* indicator k's source went negative (value v) for the first time: a warning (a linear tyre pulling on the
+   road) */
 static void indicator_fired(rc_instance *c, int k, double v) {
     const rc_indicator *ind = &RC_INDICATORS[k];
-    char msg[RC_MSG];
     c->lifted[k] = 1;
-    snprintf(msg, sizeof msg, "%s at t = %.6g s, %s %.6g%s", ind->what, c->d.time, ind->quantity, v, ind->rest);
-    if (ind->fatal)
-        rc_fail(c, msg);
-    else
-        rc_log(c, fmi2Warning, "logStatusWarning", "%s", msg);
+    rc_log(c, fmi2Warning, "logStatusWarning", "%s at t = %.6g s, %s %.6g%s", ind->what, c->d.time, ind->quantity, v,
+           ind->rest);
 }
 #endif
 
@@ -746,10 +1131,24 @@ static double output_value(rc_instance *c, int slot) {
                 double v = affine_row(c, RC_INDICATORS[k].src);
                 if (v < 0.0 && !c->lifted[k]) indicator_fired(c, k, v);
             }
+#ifdef RC_TYRES
+            if (c->d.air) tyre_loads(c);
+#endif
         }
         for (k = 0; k < RC_N_INDICATORS; k++)
             if (RC_INDICATORS[k].out == slot) return affine_row(c, RC_INDICATORS[k].src) < 0.0 ? 1.0 : 0.0;
+#ifdef RC_TYRES
+        for (k = 0; k < RC_NC; k++) { /* the contact state, not a row of the linear model */
+            if (RC_TYRE_FLAG[k] == slot) return (c->d.air >> k) & 1 ? 1.0 : 0.0;
+            if (RC_TYRE_AIR[k] == slot) return c->d.air_time[k];
+        }
+#endif
         y = affine_row(c, slot);
+#ifdef RC_TYRES
+        if (c->d.air) /* a wheel in the air: the linear tyre's force taken off again (TyreContacts.force_y) */
+            for (k = 0; k < RC_NC; k++)
+                if ((c->d.air >> k) & 1) y -= RC_TYRE_FY[slot * RC_NC + k] * c->air_load[k];
+#endif
     }
 #elif defined(RC_EVALUATOR)
     if (!c->y_valid) {
@@ -931,7 +1330,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     }
 #ifdef RC_LINEAR
     {
-        const int nb = RC_N + (RC_DEG + 1) * RC_M;
+        const int nb = RC_NB_MAX;
         c->cache = calloc(RC_CACHE, sizeof(rc_matrices));
         c->work = malloc(sizeof(double) * 9 * nb * nb);
         if (c->cache == NULL || c->work == NULL) {
@@ -951,6 +1350,9 @@ fail:
     free(c->cache);
     free(c->work);
 #endif
+#ifdef RC_TYRES
+    free(c->regimes);
+#endif
 #ifdef RC_ROAD
     free(c->table);
 #endif
@@ -968,6 +1370,9 @@ void fmi2FreeInstance(fmi2Component c) {
 #ifdef RC_LINEAR
     free(i->cache);
     free(i->work);
+#endif
+#ifdef RC_TYRES
+    free(i->regimes);
 #endif
     free(i->name);
     free(i);
@@ -1201,7 +1606,21 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
         return fmi2Discard;
     }
 #ifdef RC_LINEAR
-    if (linear_step(i, t, h) != 0) {
+    switch (linear_step(i, t, h)) {
+    case 0:
+        break;
+#ifdef RC_TYRES
+    case RC_STEP_EVENTS:
+        snprintf(msg, sizeof msg,
+                 "doStep at t = %.17g s: the tyres changed contact more than %d times within one step of %g s (a "
+                 "wheel grazing the road?): take a shorter step",
+                 t, RC_MAX_EVENTS, h);
+        return rc_fail(i, msg);
+    case RC_STEP_MEMORY:
+        snprintf(msg, sizeof msg, "doStep at t = %.17g s: out of memory for the tyres' step matrices", t);
+        return rc_fail(i, msg);
+#endif
+    default:
         snprintf(msg, sizeof msg, "doStep at t = %.17g s: the step matrices for h = %.17g s cannot be computed", t,
                  h);
         return rc_fail(i, msg);

@@ -25,13 +25,11 @@ typedef struct {
     const char *text;         /* the value as the export wrote it (for messages) */
 } rc_variable;
 
-/* an output that flags another one going negative (a tyre lifting off): out = 1 if y[src] < 0 else 0;
-   the first time, per instance, a warning "<what> at t = <t> s, <quantity> <y[src]><rest>" is logged;
-   fatal: an error instead (the model exported cannot follow: a unilateral tyre leaving the road) */
+/* an output that flags another one going negative (a linear tyre pulling on the road): out = 1 if y[src] < 0
+   else 0; the first time, per instance, a warning "<what> at t = <t> s, <quantity> <y[src]><rest>" is logged */
 typedef struct {
     int out, src;
     const char *what, *quantity, *rest;
-    int fatal;
 } rc_indicator;
 
 /* one track of a road profile: a half-sine bump or a table (see ridecomfort_core.road) */
