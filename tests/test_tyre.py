@@ -216,10 +216,11 @@ def _scenario(tmp_path, name, road_class, speed_kmh, stop, tyre=None):
     return path
 
 
-def _run(path, out, capsys):
+def _run(path, out, capsys, *options):
+    """``(results.csv columns, summary.json, stderr)`` of ``run`` with ``options`` (e.g. ``--standalone``)."""
     from orchestrator import cli
 
-    assert cli.main(["run", str(path), "--out", str(out), "--quiet"]) == 0
+    assert cli.main(["run", str(path), "--out", str(out), "--quiet", *options]) == 0
     err = capsys.readouterr().err
     data = np.genfromtxt(out / "results.csv", delimiter=",", names=True)
     return data, json.loads((out / "summary.json").read_text()), err
