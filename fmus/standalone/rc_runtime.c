@@ -138,10 +138,11 @@ typedef struct {
    over the stacked vector s = [x, W_0, 1, W_1, 0, ..., W_deg, 0] of the input polynomial's coefficients */
 #define RC_MP (RC_M + 1)
 #define RC_NS (RC_N + (RC_DEG + 1) * RC_MP)
-#define RC_REG_CACHE 64
+/* every regime's matrices at the sample times of one step size, entry air RC_CHECKS + i - 1 for sample i:
+   8 x 2^nc entries (full car: 128, 1.1 MB) */
+#define RC_REG_CACHE (RC_CHECKS << RC_NC)
 typedef struct {
     int used;
-    int air;
     double tau;
     double X[RC_N * RC_NS];  /* column-major: the state at tau */
     double L[RC_NC * RC_NS]; /* column-major: the linear tyres' dynamic loads at tau */
@@ -174,7 +175,6 @@ typedef struct {
 #endif
 #ifdef RC_TYRES
     rc_regime_step *regimes; /* RC_REG_CACHE entries, allocated when a wheel first nears lifting off */
-    int next_regime;
     double air_load[RC_NC];  /* outputs: the linear tyres' total loads at xu (of the wheels in the air) */
 #endif
 } rc_instance;
@@ -549,9 +549,10 @@ static void stacked(const double *x, double W[][RC_M], double *s) {
     }
 }
 
-/* TyreRegimes._matrices: the state and the loads at tau of regime `air` over the stacked vector, kept in a
-   bounded cache (round robin over RC_REG_CACHE entries; the sample times of a step recur); NULL on failure */
-static const rc_regime_step *regime_step(rc_instance *c, int air, double tau) {
+/* TyreRegimes._matrices: the state and the loads at tau, the step's sample `sample` (1 .. RC_CHECKS), of regime
+   `air` over the stacked vector, kept per regime and sample (made again for another step size); NULL on
+   failure */
+static const rc_regime_step *regime_step(rc_instance *c, int air, int sample, double tau) {
     const int n = RC_N, m = RC_M, nb = RC_NS;
     rc_regime_step *e;
     const double *big;
@@ -560,10 +561,8 @@ static const rc_regime_step *regime_step(rc_instance *c, int air, double tau) {
         c->regimes = calloc(RC_REG_CACHE, sizeof(rc_regime_step));
         if (c->regimes == NULL) return NULL;
     }
-    for (i = 0; i < RC_REG_CACHE; i++)
-        if (c->regimes[i].used && c->regimes[i].air == air && c->regimes[i].tau == tau) return &c->regimes[i];
-    e = &c->regimes[c->next_regime];
-    c->next_regime = (c->next_regime + 1) % RC_REG_CACHE;
+    e = &c->regimes[air * RC_CHECKS + sample - 1];
+    if (e->used && e->tau == tau) return e;
     e->used = 0;
     big = van_loan(c, RC_REG_A + (size_t)air * n * n, RC_REG_B + (size_t)air * n * RC_MP, RC_MP, tau);
     if (big == NULL) return NULL;
@@ -580,7 +579,6 @@ static const rc_regime_step *regime_step(rc_instance *c, int air, double tau) {
         for (w = 0; w < RC_NC; w++)
             for (q = 0; q < m; q++) e->L[(RC_N + j * RC_MP + q) * RC_NC + w] += RC_TYRE_LW[w * m + q] * tj;
     }
-    e->air = air;
     e->tau = tau;
     e->used = 1;
     return e;
@@ -654,15 +652,16 @@ static void shift(double W[][RC_M], double tau) {
 }
 
 /* TyreRegimes._locate: the first change of regime in (a, b] by Illinois regula falsi on the least margin;
-   xb, gb: the state and margins at b on entry, just past the change on return; *at its time */
+   xb, gb: the state and margins at b on entry, just past the change on return; *at its time; cached: a is
+   the step's sample sample_a */
 static int locate(rc_instance *c, int air, const double *x, double W[][RC_M], double a, double b, double *xb,
-                  double *gb, int cached, double *at) {
+                  double *gb, int cached, int sample_a, double *at) {
     double xa[RC_N], ga[RC_NC], xc[RC_N], gc[RC_NC], fa, fb;
     int side = 0, it;
     if (a > 0) {
         if (cached) {
             double s[RC_NS];
-            const rc_regime_step *e = regime_step(c, air, a);
+            const rc_regime_step *e = regime_step(c, air, sample_a, a);
             if (e == NULL) return RC_STEP_MATRICES;
             stacked(x, W, s);
             mat_vec_cm(RC_N, RC_NS, e->X, s, xa);
@@ -717,7 +716,7 @@ static int advance(rc_instance *c, double *x, double W[][RC_M], double h, double
             tau = i == checks ? rest : rest * i / checks;
             if (whole) { /* the loads first, from one small product; the state only where needed */
                 double L[RC_NC];
-                e = regime_step(c, air, tau);
+                e = regime_step(c, air, i, tau);
                 if (e == NULL) return c->regimes == NULL ? RC_STEP_MEMORY : RC_STEP_MATRICES;
                 mat_vec_cm(RC_NC, RC_NS, e->L, s, L);
                 for (k = 0; k < RC_NC; k++) {
@@ -740,7 +739,7 @@ static int advance(rc_instance *c, double *x, double W[][RC_M], double h, double
             d->tyre_events += events;
             return RC_STEP_OK;
         }
-        r = locate(c, air, x, W, prev, tau, xi, g, whole, &b);
+        r = locate(c, air, x, W, prev, tau, xi, g, whole, i - 2, &b);
         if (r != RC_STEP_OK) return r;
         for (k = 0; k < RC_NC; k++) {
             if ((air >> k) & 1) in_air[k] += b;
