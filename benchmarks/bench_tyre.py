@@ -144,7 +144,9 @@ def standalone_rounds(a, car, h) -> None:
             f"standalone full car (C loop: setReal 8, doStep, getReal of every output), {a.seconds:g} s at h = 1 ms, "
             f"least of {a.repeats} rounds"
         )
-        print(f"{'road':>14} {'linear ns/step':>15} {'unilateral ns/step':>19} {'ratio':>6}  time in the air fl fr rl rr [s]")
+        print(
+            f"{'road':>14} {'linear ns/step':>15} {'unilateral ns/step':>19} {'ratio':>6}  time in the air fl fr rl rr [s]"
+        )
         for cls, kmh in ROADS:
             road = iso8608_road(cls, speed=kmh / 3.6, wheelbase=car.params.wheelbase, seed=1, fade_in=10.0)
             Z, V = road.evaluate(h * np.arange(int(round(a.seconds / h))))
