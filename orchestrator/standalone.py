@@ -24,7 +24,10 @@ previous step ``h_prev``; Hermite polynomials scale so that every entry of
 ``h_prev``. The generator writes the maps at ``h_prev = 1``, the Taylor maps
 (no history) and those powers, and checks the scaling against the core at
 other ``h_prev`` (and the end-of-step map ``E`` against the core's) before it
-writes anything; the runtime only multiplies.
+writes anything; the runtime only multiplies. A vehicle with unilateral tyres
+(:class:`ridecomfort_core.tyre.UnilateralTyreStepper`) also gets its
+regimes' matrices and the tyre loads' rows (:func:`tyre_model`): the runtime
+steps it with event location as the core does.
 
 The model description is the pythonfmu FMU's (names, value references,
 units, descriptions, model structure), with every parameter declared a

@@ -15,6 +15,16 @@
  *   step is one product z <- M z of z = [x, u_prev, u_k]. Outputs y = C [x, u] are computed when
  *   read; read after a step and before the next fmi2SetReal they use the inputs extrapolated to
  *   the end of the step, as the Python FMUs do.
+ * - RC_TYRES (a vehicle with unilateral tyres, ridecomfort_core.tyre.UnilateralTyreStepper): after the
+ *   linear step, every wheel's load at RC_CHECKS sample times of the step from one more product (a matrix
+ *   per (h, h_prev) beside the step matrix); where none is negative and no wheel is in the air the linear
+ *   step stands. Otherwise the step is taken again as TyreRegimes.advance does: in the regime of the wheels
+ *   in the air (bit c of RC_REG_A / RC_REG_B's index for wheel c; inputs the stepper's and a preload),
+ *   sampled at the step's sample times through that regime's Van Loan matrices (computed when first met,
+ *   kept per regime and sample), the first change of sign located by Illinois regula falsi on one-off
+ *   exponentials of the state and the input polynomial, the polynomial re-expanded there and the rest of
+ *   the step sampled likewise in the new regime. The outputs of a wheel in the air lose its linear tyre
+ *   force (RC_TYRE_FY); lift_off_<w> and airborne_time_<w> are the contact state.
  * - RC_ROAD: the road's elevation and rate at the four wheels at the FMU's time, evaluated with
  *   the same operations in the same order as ridecomfort_core.road (bit for bit on x86-64).
  *   Tabulated profiles (ISO 8608, measured) are in resources/rc_road_table.bin (raw doubles,
