@@ -1014,7 +1014,17 @@ def _write_host_plan(file, plan, sc, steps, folders, windows, csv):
     Path(file).write_text("\n".join(lines) + "\n")
 
 
-@pytest.mark.parametrize("scenario", ["class_c_72kmh", "harmonic_5hz"])
+#: a scenario whose wheel leaves the road (the quarter car on 25 mm at 12 Hz): the tyres' event location on win64
+WHEEL_HOP = {
+    "title": "wheel hop",
+    "experiment": {"start": 0.0, "stop": 1.0, "step": 0.001},
+    "fmus": {"road": {"fmu": "road"}, "vehicle": {"fmu": "quarter_car"}, "occupant": {"fmu": "occupant"}},
+    "road": {"mode": "harmonic", "amplitude": 0.025, "frequency": 12.0},
+    "iso2631": {"discard_initial": 0.0},
+}
+
+
+@pytest.mark.parametrize("scenario", ["class_c_72kmh", "harmonic_5hz", "wheel_hop"])
 def test_win64_fmus_under_wine_match_the_linux64_run(built_fmus, monkeypatch, tmp_path, scenario):
     """The class C system (road, full car, occupant; and the 5 Hz harmonic
     road, whose sin and cos come from msvcrt's libm on win64) as standalone
@@ -1024,14 +1034,15 @@ def test_win64_fmus_under_wine_match_the_linux64_run(built_fmus, monkeypatch, tm
     Wine, and for linux64 runs the linux64 binaries. The linux64 host gives
     the orchestrator's run bit for bit (the same loop and initialisation);
     the win64 run equals it to 1e-12 relative (msvcrt's libm is not glibc's
-    in the last bits). 0.3 s of simulated time each: one short Wine run per
-    system."""
+    in the last bits). ``wheel_hop``: the quarter car's wheel leaves the
+    road and lands again (the unilateral tyre's event location in the
+    DLL). 0.3 s of simulated time each: one short Wine run per system."""
     wine, objdump = _wine()
     from orchestrator import native_loader, native_loop, shipped
     from orchestrator import run as rn
     from orchestrator import scenario as scn
 
-    sc = scn.load(shipped.scenario(scenario))
+    sc = scn.parse(WHEEL_HOP) if scenario == "wheel_hop" else scn.load(shipped.scenario(scenario))
     sc.stop = 0.3
     paths = rn.resolve_fmus(sc, standalone=True)
     folders = {}
@@ -1081,6 +1092,9 @@ def test_win64_fmus_under_wine_match_the_linux64_run(built_fmus, monkeypatch, tm
     np.testing.assert_array_equal(got["win64"][:, 0], want[:, 0])
     moving = np.abs(want).max(axis=0) > 0
     assert moving[1:].sum() >= 3  # the head, pelvis and seat move: the comparison is not of zeros
+    if scenario == "wheel_hop":  # the wheel flew, on both platforms
+        air = 1 + list(ref.columns).index("vehicle.airborne_time_fl")
+        assert want[-1, air] > 0.05 and got["win64"][-1, air] > 0.05
     err = _rel(want[:, moving], got["win64"][:, moving])
     print(f"{scenario}: win64 under Wine against linux64, {steps} steps: largest relative difference {err:.3g}")
     assert err <= 1e-12
