@@ -47,8 +47,9 @@ from orchestrator.reference import simulate_reference
 from orchestrator.run import resolve_fmus, simulate
 from orchestrator.ssp import export_ssp
 
-# a C host that times fmi2DoStep of one FMU: argv = library, GUID, resource URI, steps
-C_HOST = r"""
+# the start of a C host timing an FMU's calls (bench_tyre.py's too): the FMI 2.0 functions from the library
+# argv[1], a logger and a clock
+C_HOST_HEAD = r"""
 #include <dlfcn.h>
 #include <math.h>
 #include <stdio.h>
@@ -67,7 +68,14 @@ int main(int argc, char **argv) {
     int (*dostep)(C, double, double, int) = dlsym(so, "fmi2DoStep");
     int (*setreal)(C, const unsigned *, size_t, const double *) = dlsym(so, "fmi2SetReal");
     int (*getreal)(C, const unsigned *, size_t, double *) = dlsym(so, "fmi2GetReal");
+    void (*freeinst)(C) = dlsym(so, "fmi2FreeInstance");
     F f = {logger, calloc, free, 0, 0};
+"""
+
+# a C host that times fmi2DoStep of one FMU: argv = library, GUID, resource URI, steps
+C_HOST = (
+    C_HOST_HEAD
+    + r"""
     long n = atol(argv[4]), k;
     unsigned in[6] = {0, 1, 2, 3, 4, 5}, out[72];
     double u[6], y[72], h = 1e-3, t0, t1, t2, sink = 0;
@@ -94,6 +102,7 @@ int main(int argc, char **argv) {
     return 0;
 }
 """
+)
 
 
 def c_dostep(path: Path, steps: int):

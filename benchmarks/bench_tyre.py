@@ -32,6 +32,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from bench_standalone import C_HOST_HEAD
+
 from ridecomfort_core.road import iso8608_road
 from ridecomfort_core.stepping import ExactLinearStepper, InputExtension
 from ridecomfort_core.tyre import UnilateralTyreStepper
@@ -64,26 +66,9 @@ def once(make, Z, V, h):
 # a C host that times one vehicle FMU on recorded road inputs: argv = library, GUID, resource URI, input file
 # (steps x 8 doubles: zr, vr per wheel), steps, repeats, then the value references of the 8 inputs, of the
 # outputs and of the 4 airborne_time_<w>; prints the least seconds per step and the final times in the air
-C_HOST = r"""
-#include <dlfcn.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <time.h>
-typedef void *C;
-typedef struct { void (*logger)(void *, const char *, int, const char *, const char *, ...);
-                 void *(*alloc)(size_t, size_t); void (*free)(void *); void *step; void *env; } F;
-static void logger(void *e, const char *n, int s, const char *c, const char *m, ...) { fprintf(stderr, "%s\n", m); }
-static double now(void) { struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t); return t.tv_sec + 1e-9 * t.tv_nsec; }
-int main(int argc, char **argv) {
-    void *so = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
-    C (*inst)(const char *, int, const char *, const char *, const F *, int, int) = dlsym(so, "fmi2Instantiate");
-    int (*setup)(C, int, double, double, int, double) = dlsym(so, "fmi2SetupExperiment");
-    int (*enter)(C) = dlsym(so, "fmi2EnterInitializationMode"), (*leave)(C) = dlsym(so, "fmi2ExitInitializationMode");
-    int (*dostep)(C, double, double, int) = dlsym(so, "fmi2DoStep");
-    int (*setreal)(C, const unsigned *, size_t, const double *) = dlsym(so, "fmi2SetReal");
-    int (*getreal)(C, const unsigned *, size_t, double *) = dlsym(so, "fmi2GetReal");
-    void (*freeinst)(C) = dlsym(so, "fmi2FreeInstance");
-    F f = {logger, calloc, free, 0, 0};
+C_HOST = (
+    C_HOST_HEAD
+    + r"""
     long n = atol(argv[5]), reps = atol(argv[6]), k, r, i, nout = argc - 7 - 8 - 4;
     unsigned in[8], *out = malloc(sizeof(unsigned) * nout), air[4];
     double *u = malloc(sizeof(double) * 8 * n), *y = malloc(sizeof(double) * nout), h = 1e-3, best = 1e30, a[4];
@@ -112,6 +97,7 @@ int main(int argc, char **argv) {
     return 0;
 }
 """
+)
 
 
 def standalone_rounds(a, car, h) -> None:

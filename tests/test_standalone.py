@@ -1014,16 +1014,6 @@ def _write_host_plan(file, plan, sc, steps, folders, windows, csv):
     Path(file).write_text("\n".join(lines) + "\n")
 
 
-#: a scenario whose wheel leaves the road (the quarter car on 25 mm at 12 Hz): the tyres' event location on win64
-WHEEL_HOP = {
-    "title": "wheel hop",
-    "experiment": {"start": 0.0, "stop": 1.0, "step": 0.001},
-    "fmus": {"road": {"fmu": "road"}, "vehicle": {"fmu": "quarter_car"}, "occupant": {"fmu": "occupant"}},
-    "road": {"mode": "harmonic", "amplitude": 0.025, "frequency": 12.0},
-    "iso2631": {"discard_initial": 0.0},
-}
-
-
 @pytest.mark.parametrize("scenario", ["class_c_72kmh", "harmonic_5hz", "wheel_hop"])
 def test_win64_fmus_under_wine_match_the_linux64_run(built_fmus, monkeypatch, tmp_path, scenario):
     """The class C system (road, full car, occupant; and the 5 Hz harmonic
@@ -1042,7 +1032,12 @@ def test_win64_fmus_under_wine_match_the_linux64_run(built_fmus, monkeypatch, tm
     from orchestrator import run as rn
     from orchestrator import scenario as scn
 
-    sc = scn.parse(WHEEL_HOP) if scenario == "wheel_hop" else scn.load(shipped.scenario(scenario))
+    if scenario == "wheel_hop":  # the quarter car's wheel leaves the road: the tyres' event location on win64
+        from test_tyre_lift_off import wheel_hop_scenario
+
+        sc = scn.parse(wheel_hop_scenario(0.0))
+    else:
+        sc = scn.load(shipped.scenario(scenario))
     sc.stop = 0.3
     paths = rn.resolve_fmus(sc, standalone=True)
     folders = {}

@@ -357,19 +357,14 @@ def test_monolithic_reference_leaves_the_road_as_the_cosimulation_does(built_fmu
     agree on the wheel's time in the air (to 2 ms in 1 s) and on the
     occupant's weighted r.m.s. (to 1 %, the co-simulation's coupling error),
     where the linear tyre's reference would be far off."""
+    from test_tyre_lift_off import wheel_hop_scenario
+
     from orchestrator.reference import compare, reference_models, reference_static_loads
     from orchestrator.run import run
     from orchestrator.scenario import parse
     from ridecomfort_core.coupled import couple
 
-    doc = {
-        "title": "lift-off",
-        "experiment": {"start": 0.0, "stop": 1.0, "step": 0.001},
-        "fmus": {"road": {"fmu": "road"}, "vehicle": {"fmu": "quarter_car"}, "occupant": {"fmu": "occupant"}},
-        "road": {"mode": "harmonic", "amplitude": 0.025, "frequency": 12.0},
-        "iso2631": {"discard_initial": 0.2},
-    }
-    sc = parse(doc)
+    sc = parse(wheel_hop_scenario(0.2))
     res, summary = run(sc, tmp_path / "out", progress=False)
     paths = {n: built_fmus[e.fmu] for n, e in sc.fmus.items()}
     road, vehicle, occ = reference_models(sc, paths)

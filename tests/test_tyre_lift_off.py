@@ -92,6 +92,19 @@ def test_ride_study_lifted_frequencies_are_where_dynamic_exceeds_static():
     assert r["first_hz"] is not None and 5.0 < r["first_hz"] < 15.0  # around wheel hop
 
 
+def wheel_hop_scenario(discard_initial=0.5) -> dict:
+    """The quarter car with its passenger on a 25 mm road sine at 12 Hz, 1 s
+    at 1 ms, as a scenario document: the wheel leaves the road every cycle
+    or so (the ride study finds lift-off from 9.2 Hz)."""
+    return {
+        "title": "lift-off",
+        "experiment": {"start": 0.0, "stop": 1.0, "step": 0.001},
+        "fmus": {"road": {"fmu": "road"}, "vehicle": {"fmu": "quarter_car"}, "occupant": {"fmu": "occupant"}},
+        "road": {"mode": "harmonic", "amplitude": 0.025, "frequency": 12.0},
+        "iso2631": {"discard_initial": discard_initial},
+    }
+
+
 _LIFT = (
     'title = "lift-off"\n[experiment]\nstart = 0.0\nstop = 1.0\nstep = 0.001\n'
     '[fmus.road]\nfmu = "road"\n[fmus.vehicle]\nfmu = "quarter_car"\n{vehicle}[fmus.occupant]\nfmu = "occupant"\n'
@@ -109,14 +122,7 @@ def test_run_warns_with_first_time_and_wheel_with_the_linear_tyre(built_fmus, tm
     from orchestrator import cli
     from orchestrator.scenario import parse
 
-    doc = {
-        "title": "lift-off",
-        "experiment": {"start": 0.0, "stop": 1.0, "step": 0.001},
-        "fmus": {"road": {"fmu": "road"}, "vehicle": {"fmu": "quarter_car"}, "occupant": {"fmu": "occupant"}},
-        "road": {"mode": "harmonic", "amplitude": 0.025, "frequency": 12.0},
-        "iso2631": {"discard_initial": 0.5},
-    }
-    sc = parse(doc)
+    sc = parse(wheel_hop_scenario())
     assert "vehicle.tyre_load_fl" in sc.record  # recorded by default for the built-in vehicles
     assert "vehicle.airborne_time_fl" in sc.record
     path = tmp_path / "lift.toml"
