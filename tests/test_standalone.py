@@ -803,6 +803,40 @@ def test_standalone_vehicles_leave_the_road_as_the_pythonfmu_fmus(built_fmus, st
     assert c[:, loads].min() >= 0.0 and np.all(c[:, loads][c[:, flags] == 1.0] == 0.0)  # exactly 0 in the air
 
 
+def test_standalone_vehicle_in_flight_follows_variable_steps_and_a_time_jump(built_fmus, standalone_fmus):
+    """The full car on the wheel-hop road with step sizes changing every few
+    steps, up to 4 ms (the regimes' sample matrices made again per step
+    size, the Hermite history scaled to the previous step) and a jump in
+    time: the pythonfmu FMU's times in the air to 1e-9 s and outputs to
+    1e-9 relative (measured 2e-13 s and 6e-11)."""
+    steps = [1e-3] * 40 + [5e-4] * 7 + [2e-3] * 9 + [1e-3, 3e-3, 7e-4] * 5 + [1e-3] * 20 + [4e-3] * 30
+    wheels = WHEELS["full_car"]
+    got = {}
+    for label, path in (("py", built_fmus["full_car"]), ("c", standalone_fmus["full_car"])):
+        road = _hop_road(len(wheels))
+        with FmuInstance(path, label) as inst:
+            inst.initialize()
+            ins = inst.refs([f"zr_{w}" for w in wheels] + [f"vr_{w}" for w in wheels])
+            names = inst.real_outputs
+            outs = inst.refs(names)
+            rows, t = [], 0.0
+            for i, h in enumerate(steps):
+                if i == 70:
+                    t += 0.0123  # a jump: no history across it
+                z, v = road(t)
+                inst.slave.setReal(ins, [*z, *v])
+                inst.slave.doStep(t, h)
+                rows.append(inst.slave.getReal(outs))
+                t += h
+            got[label] = np.array(rows)
+            assert inst.errors() == []
+    air = [names.index(f"airborne_time_{w}") for w in wheels]
+    assert got["py"][-1, air].min() > 0.03
+    np.testing.assert_allclose(got["c"][:, air], got["py"][:, air], rtol=0, atol=1e-9)
+    rest = [i for i in range(len(names)) if i not in air]
+    assert _rel(got["py"][:, rest], got["c"][:, rest]) < 1e-9
+
+
 def test_standalone_flight_state_is_saved_and_restored(standalone_fmus):
     """The contact state and the time in the air are part of the FMU state:
     got while a wheel is off the road, serialised and set again, the same
