@@ -847,6 +847,38 @@ def test_standalone_flight_state_is_saved_and_restored(standalone_fmus):
     np.testing.assert_array_equal(first, again)
 
 
+def test_a_step_with_too_many_contact_changes_is_refused_in_one_line(built_fmus, monkeypatch, tmp_path):
+    """A wheel that changes contact more often within one step than the
+    core allows (ridecomfort_core.tyre.MAX_EVENTS_PER_STEP; here an export
+    whose limit is set to 0, so that the first lift-off exceeds it) gets the
+    core's refusal: fmi2Error at that step with one message naming the limit
+    and what to do, and NaN from every Real output after it."""
+    from ridecomfort_core import tyre
+
+    monkeypatch.setattr(tyre, "MAX_EVENTS_PER_STEP", 0)
+    monkeypatch.setenv(standalone.MINGW_ENV, "0")  # linux64 only: one compile
+    path = standalone.export("quarter_car", {}, tmp_path / "quarter_car.fmu")
+    road = _hop_road(1)
+    with FmuInstance(path, "c") as inst:
+        inst.initialize()
+        fn = _raw(inst)
+        ins = inst.refs(["zr_fl", "vr_fl"])
+        statuses = []
+        for k in range(200):
+            z, v = road(k * 1e-3)
+            fn["set_real"](ins, [*z, *v])
+            statuses.append(fn["do_step"](k * 1e-3, 1e-3))
+            if statuses[-1]:
+                break
+        assert statuses[-1] == 3 and set(statuses[:-1]) == {0} and len(statuses) > 10
+        status, values = fn["get_real"](inst.refs(inst.real_outputs))
+        assert status == 3 and all(math.isnan(v) for v in values)
+        (message, *_) = inst.errors()
+        assert "the tyres changed contact more than 0 times within one step of 0.001 s" in message
+        assert "take a shorter step" in message and "\n" not in message
+        inst.failed_status = 3  # only fmi2FreeInstance now (FMI 2.0)
+
+
 def _events_from_outputs(t_end, air, flag, h):
     """Lift-offs and touch-downs ``(time, wheel, 1 | 0)`` from the outputs
     after every step: a wheel's time in the air grows in the step it lifts
