@@ -943,47 +943,58 @@ def test_standalone_contact_times_against_an_independent_integration(standalone_
 
 
 @pytest.mark.slow
-def test_run_standalone_on_class_c_is_the_linear_tyre_where_no_wheel_lifts(built_fmus, tmp_path, capsys):
-    """``run --standalone`` of class C at 72 km/h (3 s): no wheel leaves the
-    road, and every recorded column with the default (unilateral) tyre is
-    the ``tyre = "linear"`` export's to 1e-12 of its range (the unilateral
-    runtime keeps the linear step where no sampled load is negative: the
-    same bits)."""
-    from test_tyre import _run, _scenario
+def test_standalone_class_c_is_the_linear_tyre_where_no_wheel_lifts(built_fmus, tmp_path):
+    """Class C at 72 km/h (3 s) with standalone FMUs: no wheel leaves the
+    road (``tyre_contact``, as ``run`` writes it), and every recorded column
+    with the default (unilateral) tyre is the ``tyre = "linear"`` export's
+    to 1e-12 of its range (the unilateral runtime keeps the linear step
+    where no sampled load is negative: the same bits)."""
+    from test_tyre import _scenario
 
-    uni, s_uni, _ = _run(_scenario(tmp_path, "uni", "C", 72.0, 3.0), tmp_path / "uni", capsys, "--standalone")
-    path = _scenario(tmp_path, "lin", "C", 72.0, 3.0, tyre="linear")
-    lin, s_lin, _ = _run(path, tmp_path / "lin", capsys, "--standalone")
-    assert set(s_uni["fmu_build"].values()) == {"standalone"} == set(s_lin["fmu_build"].values())
-    assert s_uni["tyre_contact"]["tyre"] == "unilateral" and s_lin["tyre_contact"]["tyre"] == "linear"
-    assert set(s_uni["tyre_contact"]["airborne_time_s"].values()) == {0.0} and s_uni["tyre_contact"]["message"] is None
-    assert s_lin["tyre_lift_off"] is None
-    assert uni.dtype.names == lin.dtype.names and "vehicleairborne_time_fl" in uni.dtype.names
-    for name in uni.dtype.names:
+    from orchestrator import run as rn
+    from orchestrator import scenario as scn
+
+    got = {}
+    for tyre in (None, "linear"):
+        sc = scn.load(_scenario(tmp_path, str(tyre), "C", 72.0, 3.0, tyre=tyre))
+        res = rn.simulate(sc, echo=False, standalone=True)
+        assert res.complete and set(rn.fmu_build(res.fmu_info).values()) == {"standalone"}
+        got[tyre] = (res, rn.tyre_contact(sc, res), rn.tyre_lift_off(sc, res))
+    (uni, c_uni, _), (lin, c_lin, lifted) = got[None], got["linear"]
+    assert c_uni["tyre"] == "unilateral" and c_lin["tyre"] == "linear" and lifted is None
+    assert set(c_uni["airborne_time_s"].values()) == {0.0} and c_uni["message"] is None
+    assert sorted(uni.columns) == sorted(lin.columns) and "vehicle.airborne_time_fl" in uni.columns
+    for name in uni.columns:
         scale = max(float(np.ptp(lin[name])), 1e-300)
         assert np.abs(uni[name] - lin[name]).max() <= 1e-12 * scale, name
 
 
 @pytest.mark.slow
 def test_run_standalone_reports_time_in_the_air_as_the_pythonfmu_run(built_fmus, tmp_path, capsys):
-    """Class E at 100 km/h (1 s), where the wheels leave the road: ``run
-    --standalone`` gives summary.json's ``tyre_contact`` of the pythonfmu
-    run (each wheel's time in the air and first lift-off to 1e-9 s), no
-    tensile load and no "not physical" warning. Every ISO 2631-1 a_w to
-    1e-5 relative (measured: 4e-9 at the seat, 4e-8 head, 7e-7 pelvis.x):
-    in flight the C and Python steps round differently (the vehicle's
-    outputs agree to 1e-10 relative), and the occupant's exact input
-    extension amplifies step-to-step noise on its seat inputs (1e-11
-    relative noise gives 4e-6 r.m.s. of its pelvis acceleration); with the
-    linear tyre the two builds agree to 1e-10 there."""
+    """Class E at 100 km/h (1 s), where the wheels leave the road: ``python
+    -m orchestrator run --standalone`` writes summary.json's
+    ``tyre_contact`` of the pythonfmu run (each wheel's time in the air and
+    first lift-off to 1e-9 s), no tensile load and no "not physical"
+    warning. Every ISO 2631-1 a_w to 1e-5 relative (measured: 4e-9 at the
+    seat, 4e-8 head, 7e-7 pelvis.x): in flight the C and Python steps round
+    differently (the vehicle's outputs agree to 1e-10 relative), and the
+    occupant's exact input extension amplifies step-to-step noise on its
+    seat inputs (1e-11 relative noise gives 4e-6 r.m.s. of its pelvis
+    acceleration); with the linear tyre the two builds agree to 1e-10
+    there."""
     from test_tyre import _run, _scenario
 
+    from orchestrator import run as rn
+    from orchestrator import scenario as scn
+
     path = _scenario(tmp_path, "e", "E", 100.0, 1.0)
-    _, s_py, _ = _run(path, tmp_path / "py", capsys)
+    sc = scn.load(path)
+    py = rn.simulate(sc, echo=False)
+    a, iso_py = rn.tyre_contact(sc, py), rn.evaluate_iso(sc, py)
     c, s_c, err = _run(path, tmp_path / "c", capsys, "--standalone")
     assert set(s_c["fmu_build"].values()) == {"standalone"}
     assert s_c["tyre_lift_off"] is None and "not physical" not in err and "tyre lift-off" not in err
-    a, b = s_py["tyre_contact"], s_c["tyre_contact"]
+    b = s_c["tyre_contact"]
     assert b["tyre"] == "unilateral" and max(b["airborne_time_s"].values()) > 0.01 and b["message"]
     assert set(a["airborne_time_s"]) == set(b["airborne_time_s"]) == {"fl", "fr", "rl", "rr"}
     for w, t in a["airborne_time_s"].items():
@@ -993,7 +1004,7 @@ def test_run_standalone_reports_time_in_the_air_as_the_pythonfmu_run(built_fmus,
         assert first is None or abs(b["first_lift_off_s"][w] - first) <= 1e-9, w
     loads = np.column_stack([c[f"vehicletyre_load_{w}"] for w in a["airborne_time_s"]])
     assert loads.min() >= 0.0
-    for sig, r in s_py["iso2631"]["signals"].items():
+    for sig, r in iso_py["signals"].items():
         assert abs(s_c["iso2631"]["signals"][sig]["aw"] / r["aw"] - 1) <= 1e-5, sig
 
 
