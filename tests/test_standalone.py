@@ -743,13 +743,19 @@ def _hop_road(nw):
     return road
 
 
-def _hop(path, label, kind, steps, h=1e-3, state_at=None):
+def _hop(path, label, kind, steps, h=1e-3, state_at=None, jump=None):
     """The vehicle FMU at ``path`` on :func:`_hop_road`: ``(names, every
-    Real output after every step, error messages)``; ``state_at``: the FMU
-    state is got after that many steps, the rest run, the state set and the
-    rest run again (``(names, first run, repeat)``)."""
+    Real output after every step, error messages)``. ``steps``: their
+    number (of ``h`` each) or the step sizes; ``jump``: ``(step index, time
+    [s])`` skipped before that step; ``state_at``: the FMU state is got
+    after that many steps, the rest run, the state set and the rest run
+    again (``(names, first run, repeat)``)."""
     wheels = WHEELS[kind]
     road = _hop_road(len(wheels))
+    sizes = [h] * steps if isinstance(steps, int) else list(steps)
+    starts = np.concatenate([[0.0], np.cumsum(sizes)[:-1]])
+    if jump is not None:
+        starts[jump[0] :] += jump[1]
     with FmuInstance(path, label) as inst:
         inst.initialize()
         ins = inst.refs([f"zr_{w}" for w in wheels] + [f"vr_{w}" for w in wheels])
@@ -759,20 +765,20 @@ def _hop(path, label, kind, steps, h=1e-3, state_at=None):
         def run(k0, k1):
             rows = []
             for k in range(k0, k1):
-                z, v = road(k * h)
+                z, v = road(starts[k])
                 inst.slave.setReal(ins, [*z, *v])
-                inst.slave.doStep(k * h, h)
+                inst.slave.doStep(starts[k], sizes[k])
                 rows.append(inst.slave.getReal(outs))
             return np.array(rows)
 
         if state_at is None:
-            return names, run(0, steps), inst.errors()
+            return names, run(0, len(sizes)), inst.errors()
         run(0, state_at)
         state = inst.slave.getFMUstate()
-        first = run(state_at, steps)
+        first = run(state_at, len(sizes))
         data = inst.slave.serializeFMUstate(state)
         inst.slave.setFMUstate(inst.slave.deSerializeFMUstate(data))
-        return names, first, run(state_at, steps)
+        return names, first, run(state_at, len(sizes))
 
 
 @pytest.mark.parametrize("kind", ["quarter_car", "half_car", "full_car", "full_car_4seats"])
@@ -813,23 +819,8 @@ def test_standalone_vehicle_in_flight_follows_variable_steps_and_a_time_jump(bui
     wheels = WHEELS["full_car"]
     got = {}
     for label, path in (("py", built_fmus["full_car"]), ("c", standalone_fmus["full_car"])):
-        road = _hop_road(len(wheels))
-        with FmuInstance(path, label) as inst:
-            inst.initialize()
-            ins = inst.refs([f"zr_{w}" for w in wheels] + [f"vr_{w}" for w in wheels])
-            names = inst.real_outputs
-            outs = inst.refs(names)
-            rows, t = [], 0.0
-            for i, h in enumerate(steps):
-                if i == 70:
-                    t += 0.0123  # a jump: no history across it
-                z, v = road(t)
-                inst.slave.setReal(ins, [*z, *v])
-                inst.slave.doStep(t, h)
-                rows.append(inst.slave.getReal(outs))
-                t += h
-            got[label] = np.array(rows)
-            assert inst.errors() == []
+        names, got[label], errors = _hop(path, label, "full_car", steps, jump=(70, 0.0123))  # no history across it
+        assert errors == []
     air = [names.index(f"airborne_time_{w}") for w in wheels]
     assert got["py"][-1, air].min() > 0.03
     np.testing.assert_allclose(got["c"][:, air], got["py"][:, air], rtol=0, atol=1e-9)
