@@ -19,7 +19,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import import_or_skip
-from fmpy.fmi1 import FMICallException
 
 from orchestrator import builder, standalone
 from orchestrator.compliance import _run, run_checks
@@ -726,44 +725,278 @@ def test_sweep_standalone_gives_the_pythonfmu_sweeps_results(built_fmus, tmp_pat
             assert abs(r["aw"] - want) <= 1e-9 * abs(want), (cid, sig)
 
 
-def _throw_the_wheel(path, label, **start):
-    """The quarter car on a 50 mm road sine at 12 Hz (400 steps of 1 ms):
-    ``(outputs tyre_load_fl, lift_off_fl, seat_az per step, lift-off log
-    messages with their status, doStep statuses)``."""
+#: the wheels of each built-in vehicle
+WHEELS = {"quarter_car": ("fl",), "half_car": ("fl", "rl"), "full_car": ("fl", "fr", "rl", "rr")}
+WHEELS["full_car_4seats"] = WHEELS["full_car"]
+
+
+def _hop_road(nw):
+    """25 mm-ish at 12 Hz (wheel hop), each wheel its own amplitude and phase
+    (on a full car body pitch and roll join in): ``t -> (zr, vr)``."""
+    amp = np.array([0.025, 0.02, 0.03, 0.022])[:nw]
+    phase = np.array([0.0, 0.9, 1.7, 2.6])[:nw]
     w = 2 * math.pi * 12.0
+
+    def road(t):
+        return amp * np.sin(w * t + phase), amp * w * np.cos(w * t + phase)
+
+    return road
+
+
+def _hop(path, label, kind, steps, h=1e-3, state_at=None, jump=None):
+    """The vehicle FMU at ``path`` on :func:`_hop_road`: ``(names, every
+    Real output after every step, error messages)``. ``steps``: their
+    number (of ``h`` each) or the step sizes; ``jump``: ``(step index, time
+    [s])`` skipped before that step; ``state_at``: the FMU state is got
+    after that many steps, the rest run, the state set and the rest run
+    again (``(names, first run, repeat)``)."""
+    wheels = WHEELS[kind]
+    road = _hop_road(len(wheels))
+    sizes = [h] * steps if isinstance(steps, int) else list(steps)
+    starts = np.concatenate([[0.0], np.cumsum(sizes)[:-1]])
+    if jump is not None:
+        starts[jump[0] :] += jump[1]
     with FmuInstance(path, label) as inst:
-        inst.initialize(**start)
-        refs = inst.refs(["zr_fl", "vr_fl"])
-        outs = inst.refs(["tyre_load_fl", "lift_off_fl", "seat_az"])
-        rows, refused = [], None
-        for k in range(400):
-            t = k * 1e-3
-            try:
-                inst.slave.setReal(refs, [0.05 * math.sin(w * t), 0.05 * w * math.cos(w * t)])
-                inst.slave.doStep(t, 1e-3)
+        inst.initialize()
+        ins = inst.refs([f"zr_{w}" for w in wheels] + [f"vr_{w}" for w in wheels])
+        names = inst.real_outputs
+        outs = inst.refs(names)
+
+        def run(k0, k1):
+            rows = []
+            for k in range(k0, k1):
+                z, v = road(starts[k])
+                inst.slave.setReal(ins, [*z, *v])
+                inst.slave.doStep(starts[k], sizes[k])
                 rows.append(inst.slave.getReal(outs))
-            except FMICallException as exc:  # fmpy raises on an error status
-                refused = (k, exc.status)
+            return np.array(rows)
+
+        if state_at is None:
+            return names, run(0, len(sizes)), inst.errors()
+        run(0, state_at)
+        state = inst.slave.getFMUstate()
+        first = run(state_at, len(sizes))
+        data = inst.slave.serializeFMUstate(state)
+        inst.slave.setFMUstate(inst.slave.deSerializeFMUstate(data))
+        return names, first, run(state_at, len(sizes))
+
+
+@pytest.mark.parametrize("kind", ["quarter_car", "half_car", "full_car", "full_car_4seats"])
+def test_standalone_vehicles_leave_the_road_as_the_pythonfmu_fmus(built_fmus, standalone_fmus, kind):
+    """Every built-in vehicle exported with its default (unilateral) tyre, on
+    a 20-30 mm road sine at 12 Hz (0.3 s at 1 ms): its wheels leave the road
+    and land again as in the pythonfmu FMU. The C runtime takes the Python
+    stepper's path (the same samples, regimes and Illinois iterations; its
+    own exponentials and sums, equal to rounding): contact flags identical
+    at every step, each wheel's time in the air to 1e-9 s (each instant is
+    located to 1e-10 s, so rounding may move it by that much: measured
+    1.3e-10 s after some 10 events), every output to 1e-9 of its largest
+    value (measured 1e-11); never a tensile load and no error."""
+    path = standalone_fmus[kind] if kind in standalone_fmus else standalone.fmu_path(kind, {})
+    names, py, py_err = _hop(built_fmus[kind], "py", kind, 300)
+    names_c, c, c_err = _hop(path, "c", kind, 300)
+    assert names == names_c and py_err == [] and c_err == []
+    col = {n: i for i, n in enumerate(names)}
+    wheels = WHEELS[kind]
+    air = [col[f"airborne_time_{w}"] for w in wheels]
+    flags = [col[f"lift_off_{w}"] for w in wheels]
+    loads = [col[f"tyre_load_{w}"] for w in wheels]
+    assert py[-1, air].min() > 0.03  # every wheel flew, several times
+    np.testing.assert_array_equal(py[:, flags], c[:, flags])
+    np.testing.assert_allclose(c[:, air], py[:, air], rtol=0, atol=1e-9)
+    rest = [i for i in range(len(names)) if i not in air]
+    assert _rel(py[:, rest], c[:, rest]) < 1e-9
+    assert c[:, loads].min() >= 0.0 and np.all(c[:, loads][c[:, flags] == 1.0] == 0.0)  # exactly 0 in the air
+
+
+def test_standalone_vehicle_in_flight_follows_variable_steps_and_a_time_jump(built_fmus, standalone_fmus):
+    """The full car on the wheel-hop road with step sizes changing every few
+    steps, up to 4 ms (the regimes' sample matrices made again per step
+    size, the Hermite history scaled to the previous step) and a jump in
+    time: the pythonfmu FMU's times in the air to 1e-9 s and outputs to
+    1e-9 relative (measured 2e-13 s and 6e-11)."""
+    steps = [1e-3] * 40 + [5e-4] * 7 + [2e-3] * 9 + [1e-3, 3e-3, 7e-4] * 5 + [1e-3] * 20 + [4e-3] * 30
+    wheels = WHEELS["full_car"]
+    got = {}
+    for label, path in (("py", built_fmus["full_car"]), ("c", standalone_fmus["full_car"])):
+        names, got[label], errors = _hop(path, label, "full_car", steps, jump=(70, 0.0123))  # no history across it
+        assert errors == []
+    air = [names.index(f"airborne_time_{w}") for w in wheels]
+    assert got["py"][-1, air].min() > 0.03
+    np.testing.assert_allclose(got["c"][:, air], got["py"][:, air], rtol=0, atol=1e-9)
+    rest = [i for i in range(len(names)) if i not in air]
+    assert _rel(got["py"][:, rest], got["c"][:, rest]) < 1e-9
+
+
+def test_standalone_flight_state_is_saved_and_restored(standalone_fmus):
+    """The contact state and the time in the air are part of the FMU state:
+    got while a wheel is off the road, serialised and set again, the same
+    steps repeat bit for bit."""
+    names, first, again = _hop(standalone_fmus["quarter_car"], "c", "quarter_car", 120, state_at=40)
+    flag = names.index("lift_off_fl")
+    assert first[0, flag] == 1.0 and 0.0 in first[:, flag]  # in the air when saved; lands after
+    np.testing.assert_array_equal(first, again)
+
+
+def test_a_step_with_too_many_contact_changes_is_refused_in_one_line(built_fmus, monkeypatch, tmp_path):
+    """A wheel that changes contact more often within one step than the
+    core allows (ridecomfort_core.tyre.MAX_EVENTS_PER_STEP; here an export
+    whose limit is set to 0, so that the first lift-off exceeds it) gets the
+    core's refusal: fmi2Error at that step with one message naming the limit
+    and what to do, and NaN from every Real output after it."""
+    from ridecomfort_core import tyre
+
+    monkeypatch.setattr(tyre, "MAX_EVENTS_PER_STEP", 0)
+    monkeypatch.setenv(standalone.MINGW_ENV, "0")  # linux64 only: one compile
+    path = standalone.export("quarter_car", {}, tmp_path / "quarter_car.fmu")
+    road = _hop_road(1)
+    with FmuInstance(path, "c") as inst:
+        inst.initialize()
+        fn = _raw(inst)
+        ins = inst.refs(["zr_fl", "vr_fl"])
+        statuses = []
+        for k in range(200):
+            z, v = road(k * 1e-3)
+            fn["set_real"](ins, [*z, *v])
+            statuses.append(fn["do_step"](k * 1e-3, 1e-3))
+            if statuses[-1]:
                 break
-        return np.array(rows), [(s, m) for s, _, m in inst.log if "lift-off" in m], refused
+        assert statuses[-1] == 3 and set(statuses[:-1]) == {0} and len(statuses) > 10
+        status, values = fn["get_real"](inst.refs(inst.real_outputs))
+        assert status == 3 and all(math.isnan(v) for v in values)
+        (message, *_) = inst.errors()
+        assert "the tyres changed contact more than 0 times within one step of 0.001 s" in message
+        assert "take a shorter step" in message and "\n" not in message
+        inst.failed_status = 3  # only fmi2FreeInstance now (FMI 2.0)
 
 
-def test_default_unilateral_tyre_export_refuses_to_go_on_where_a_wheel_lifts(built_fmus, standalone_fmus):
-    """The default tyre leaves the road, which the standalone (linear) C
-    model does not follow: up to the first lift-off it is the pythonfmu
-    FMU's ride; there it reports an error naming the wheel, the time and
-    what to do, instead of going on with a tyre that pulls on the road."""
-    py, py_log, py_refused = _throw_the_wheel(built_fmus["quarter_car"], "py")
-    c, c_log, refused = _throw_the_wheel(standalone_fmus["quarter_car"], "c")
-    assert not py_log and py_refused is None  # the pythonfmu FMU models it: nothing to warn about
-    assert refused is not None and refused[1] == 3  # fmi2Error, at the step whose outputs pull on the road
-    k = refused[0]
-    first_off = int(np.argmax(py[:, 1] > 0))
-    assert 0 < first_off <= k  # the wheel is off the road by then in the pythonfmu FMU
-    assert _rel(py[:first_off], c[:first_off]) < 1e-9  # the same ride while the wheel is on the road
-    assert c_log and all(status == 3 for status, _ in c_log)  # the error, and its repeat on the next call
-    message = c_log[0][1]
-    assert "tyre lift-off: wheel fl at t = " in message and "tyre = 'linear'" in message
+def _events_from_outputs(t_end, air, flag, h):
+    """Lift-offs and touch-downs ``(time, wheel, 1 | 0)`` from the outputs
+    after every step: a wheel's time in the air grows in the step it lifts
+    off by the time from the instant to the step's end, in the step it lands
+    by the time from the step's start to the instant (one event per wheel
+    and step: flights and contacts here last many steps)."""
+    events = []
+    prev_air, prev_flag = np.zeros(air.shape[1]), np.zeros(air.shape[1])
+    for k in range(len(t_end)):
+        for j in range(air.shape[1]):
+            d = air[k, j] - prev_air[j]
+            if flag[k, j] != prev_flag[j]:
+                t = t_end[k] - d if flag[k, j] else t_end[k] - h + d
+                events.append((t, j, int(flag[k, j])))
+            else:
+                assert d in (0.0, h) or abs(d - h) < 1e-12, "a flight or a contact within one step"
+        prev_air, prev_flag = air[k], flag[k]
+    return sorted(events)
+
+
+@pytest.mark.parametrize("kind, T, h", [("quarter_car", 1.0, 5e-4), ("full_car", 0.5, 2.5e-4)])
+def test_standalone_contact_times_against_an_independent_integration(standalone_fmus, kind, T, h):
+    """The standalone vehicle against tests/test_tyre.py's oracle (scipy
+    solve_ivp, DOP853, with the tyre force max(0, W + k_t (zr - z)) written
+    out and its own event location), built from the FMU's exported values,
+    at steps where the hermite3 road extension's own error (the linear
+    tyre's too) is below 1e-6 (the full car here, without its passenger's
+    weight, 3.8e-6 of a state's range at 0.5 ms, 4.8e-7 at 0.25 ms):
+    every lift-off and touch-down, read from the FMU's airborne_time and
+    lift_off outputs, to 1e-6 s; seat and suspension motion as the core's
+    stepper is checked there, each state to 1e-6 of its range (an output
+    ``Cy x`` to ``1e-6 sum_i |Cy_i| range(x_i)``: seat_vz, the body's
+    heave plus its pitch and roll rates at the seat, has a smaller range
+    than its terms)."""
+    from test_tyre import _independent
+
+    from ridecomfort_core.vehicle import vehicle_from_parameters, vehicle_static_loads
+
+    wheels = WHEELS[kind]
+    settings = builder.read_build_info(standalone_fmus[kind])["settings"]
+    model = vehicle_from_parameters(kind, settings)
+    road = _hop_road(len(wheels))
+    steps = int(round(T / h))
+    names, got, errors = _hop(standalone_fmus[kind], "c", kind, steps, h)
+    assert errors == []
+    col = {n: i for i, n in enumerate(names)}
+    t_end = h * np.arange(1, steps + 1)
+    X, ref_events = _independent(model, road, T, vehicle_static_loads(model, settings), t_end)
+    events = _events_from_outputs(
+        t_end, got[:, [col[f"airborne_time_{w}"] for w in wheels]], got[:, [col[f"lift_off_{w}"] for w in wheels]], h
+    )
+    assert len(ref_events) >= 6 * len(wheels)
+    assert [(j, k) for _, j, k in events] == [(j, k) for _, j, k in ref_events]
+    np.testing.assert_allclose([t for t, _, _ in events], [t for t, _, _ in ref_events], rtol=0, atol=1e-6)
+    ss = model.state_space()
+    for name in ["seat_z", "seat_vz", *(f"suspension_travel_{w}" for w in wheels)]:
+        r = ss.output_index(name)
+        assert not np.any(ss.Dy[r]), name  # a function of the state alone
+        want = X @ ss.Cy[r]
+        tol = 1e-6 * np.abs(ss.Cy[r]) @ np.ptp(X, axis=0)
+        assert np.abs(got[:, col[name]] - want).max() <= tol, name
+
+
+@pytest.mark.slow
+def test_standalone_class_c_is_the_linear_tyre_where_no_wheel_lifts(built_fmus, tmp_path):
+    """Class C at 72 km/h (3 s) with standalone FMUs: no wheel leaves the
+    road (``tyre_contact``, as ``run`` writes it), and every recorded column
+    with the default (unilateral) tyre is the ``tyre = "linear"`` export's
+    to 1e-12 of its range (the unilateral runtime keeps the linear step
+    where no sampled load is negative: the same bits)."""
+    from test_tyre import _scenario
+
+    from orchestrator import run as rn
+    from orchestrator import scenario as scn
+
+    got = {}
+    for tyre in (None, "linear"):
+        sc = scn.load(_scenario(tmp_path, str(tyre), "C", 72.0, 3.0, tyre=tyre))
+        res = rn.simulate(sc, echo=False, standalone=True)
+        assert res.complete and set(rn.fmu_build(res.fmu_info).values()) == {"standalone"}
+        got[tyre] = (res, rn.tyre_contact(sc, res), rn.tyre_lift_off(sc, res))
+    (uni, c_uni, _), (lin, c_lin, lifted) = got[None], got["linear"]
+    assert c_uni["tyre"] == "unilateral" and c_lin["tyre"] == "linear" and lifted is None
+    assert set(c_uni["airborne_time_s"].values()) == {0.0} and c_uni["message"] is None
+    assert sorted(uni.columns) == sorted(lin.columns) and "vehicle.airborne_time_fl" in uni.columns
+    for name in uni.columns:
+        scale = max(float(np.ptp(lin[name])), 1e-300)
+        assert np.abs(uni[name] - lin[name]).max() <= 1e-12 * scale, name
+
+
+@pytest.mark.slow
+def test_run_standalone_reports_time_in_the_air_as_the_pythonfmu_run(built_fmus, tmp_path, capsys):
+    """Class E at 100 km/h (1 s), where the wheels leave the road: ``python
+    -m orchestrator run --standalone`` writes summary.json's
+    ``tyre_contact`` of the pythonfmu run (each wheel's time in the air and
+    first lift-off to 1e-9 s), no tensile load and no "not physical"
+    warning. Every ISO 2631-1 a_w to 1e-5 relative (measured: 4e-9 at the
+    seat, 4e-8 head, 7e-7 pelvis.x): in flight the C and Python steps round
+    differently (the vehicle's outputs agree to 1e-10 relative), and the
+    occupant's exact input extension amplifies step-to-step noise on its
+    seat inputs (1e-11 relative noise gives 4e-6 r.m.s. of its pelvis
+    acceleration); with the linear tyre the two builds agree to 1e-10
+    there."""
+    from test_tyre import _run, _scenario
+
+    from orchestrator import run as rn
+    from orchestrator import scenario as scn
+
+    path = _scenario(tmp_path, "e", "E", 100.0, 1.0)
+    sc = scn.load(path)
+    py = rn.simulate(sc, echo=False)
+    a, iso_py = rn.tyre_contact(sc, py), rn.evaluate_iso(sc, py)
+    c, s_c, err = _run(path, tmp_path / "c", capsys, "--standalone")
+    assert set(s_c["fmu_build"].values()) == {"standalone"}
+    assert s_c["tyre_lift_off"] is None and "not physical" not in err and "tyre lift-off" not in err
+    b = s_c["tyre_contact"]
+    assert b["tyre"] == "unilateral" and max(b["airborne_time_s"].values()) > 0.01 and b["message"]
+    assert set(a["airborne_time_s"]) == set(b["airborne_time_s"]) == {"fl", "fr", "rl", "rr"}
+    for w, t in a["airborne_time_s"].items():
+        assert abs(b["airborne_time_s"][w] - t) <= 1e-9, w
+        first = a["first_lift_off_s"][w]
+        assert (first is None) == (b["first_lift_off_s"][w] is None)
+        assert first is None or abs(b["first_lift_off_s"][w] - first) <= 1e-9, w
+    loads = np.column_stack([c[f"vehicletyre_load_{w}"] for w in a["airborne_time_s"]])
+    assert loads.min() >= 0.0
+    for sig, r in iso_py["signals"].items():
+        assert abs(s_c["iso2631"]["signals"][sig]["aw"] / r["aw"] - 1) <= 1e-5, sig
 
 
 def test_tyre_lift_off_flags_and_warning_match_the_pythonfmu_fmu(built_fmus, tmp_path):
@@ -849,7 +1082,7 @@ def _write_host_plan(file, plan, sc, steps, folders, windows, csv):
     Path(file).write_text("\n".join(lines) + "\n")
 
 
-@pytest.mark.parametrize("scenario", ["class_c_72kmh", "harmonic_5hz"])
+@pytest.mark.parametrize("scenario", ["class_c_72kmh", "harmonic_5hz", "wheel_hop"])
 def test_win64_fmus_under_wine_match_the_linux64_run(built_fmus, monkeypatch, tmp_path, scenario):
     """The class C system (road, full car, occupant; and the 5 Hz harmonic
     road, whose sin and cos come from msvcrt's libm on win64) as standalone
@@ -859,14 +1092,20 @@ def test_win64_fmus_under_wine_match_the_linux64_run(built_fmus, monkeypatch, tm
     Wine, and for linux64 runs the linux64 binaries. The linux64 host gives
     the orchestrator's run bit for bit (the same loop and initialisation);
     the win64 run equals it to 1e-12 relative (msvcrt's libm is not glibc's
-    in the last bits). 0.3 s of simulated time each: one short Wine run per
-    system."""
+    in the last bits). ``wheel_hop``: the quarter car's wheel leaves the
+    road and lands again (the unilateral tyre's event location in the
+    DLL). 0.3 s of simulated time each: one short Wine run per system."""
     wine, objdump = _wine()
     from orchestrator import native_loader, native_loop, shipped
     from orchestrator import run as rn
     from orchestrator import scenario as scn
 
-    sc = scn.load(shipped.scenario(scenario))
+    if scenario == "wheel_hop":  # the quarter car's wheel leaves the road: the tyres' event location on win64
+        from test_tyre_lift_off import wheel_hop_scenario
+
+        sc = scn.parse(wheel_hop_scenario(0.0))
+    else:
+        sc = scn.load(shipped.scenario(scenario))
     sc.stop = 0.3
     paths = rn.resolve_fmus(sc, standalone=True)
     folders = {}
@@ -916,6 +1155,9 @@ def test_win64_fmus_under_wine_match_the_linux64_run(built_fmus, monkeypatch, tm
     np.testing.assert_array_equal(got["win64"][:, 0], want[:, 0])
     moving = np.abs(want).max(axis=0) > 0
     assert moving[1:].sum() >= 3  # the head, pelvis and seat move: the comparison is not of zeros
+    if scenario == "wheel_hop":  # the wheel flew, on both platforms
+        air = 1 + list(ref.columns).index("vehicle.airborne_time_fl")
+        assert want[-1, air] > 0.05 and got["win64"][-1, air] > 0.05
     err = _rel(want[:, moving], got["win64"][:, moving])
     print(f"{scenario}: win64 under Wine against linux64, {steps} steps: largest relative difference {err:.3g}")
     assert err <= 1e-12

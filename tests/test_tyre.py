@@ -216,10 +216,11 @@ def _scenario(tmp_path, name, road_class, speed_kmh, stop, tyre=None):
     return path
 
 
-def _run(path, out, capsys):
+def _run(path, out, capsys, *options):
+    """``(results.csv columns, summary.json, stderr)`` of ``run`` with ``options`` (e.g. ``--standalone``)."""
     from orchestrator import cli
 
-    assert cli.main(["run", str(path), "--out", str(out), "--quiet"]) == 0
+    assert cli.main(["run", str(path), "--out", str(out), "--quiet", *options]) == 0
     err = capsys.readouterr().err
     data = np.genfromtxt(out / "results.csv", delimiter=",", names=True)
     return data, json.loads((out / "summary.json").read_text()), err
@@ -356,19 +357,14 @@ def test_monolithic_reference_leaves_the_road_as_the_cosimulation_does(built_fmu
     agree on the wheel's time in the air (to 2 ms in 1 s) and on the
     occupant's weighted r.m.s. (to 1 %, the co-simulation's coupling error),
     where the linear tyre's reference would be far off."""
+    from test_tyre_lift_off import wheel_hop_scenario
+
     from orchestrator.reference import compare, reference_models, reference_static_loads
     from orchestrator.run import run
     from orchestrator.scenario import parse
     from ridecomfort_core.coupled import couple
 
-    doc = {
-        "title": "lift-off",
-        "experiment": {"start": 0.0, "stop": 1.0, "step": 0.001},
-        "fmus": {"road": {"fmu": "road"}, "vehicle": {"fmu": "quarter_car"}, "occupant": {"fmu": "occupant"}},
-        "road": {"mode": "harmonic", "amplitude": 0.025, "frequency": 12.0},
-        "iso2631": {"discard_initial": 0.2},
-    }
-    sc = parse(doc)
+    sc = parse(wheel_hop_scenario(0.2))
     res, summary = run(sc, tmp_path / "out", progress=False)
     paths = {n: built_fmus[e.fmu] for n, e in sc.fmus.items()}
     road, vehicle, occ = reference_models(sc, paths)
