@@ -42,6 +42,7 @@ __all__ = [
     "FmuInstance",
     "Variable",
     "binary_problem",
+    "python_code_problem",
     "read_variables",
     "reading_warnings",
     "status_label",
@@ -219,6 +220,63 @@ def binary_problem(path, md, label=None) -> str | None:
     )
 
 
+def python_code_problem(path, label=None) -> str | None:
+    """The first Python file of a pythonfmu FMU (``resources/slavemodule.txt``
+    names its module) that does not compile, naming the FMU (``label``,
+    default its file name), the file, the line and Python's message; ``None``
+    for an FMU whose Python compiles or that carries none. Such an FMU fails
+    when it is instantiated, at t = 0 (its loader then says the same). Every
+    ``.py`` under ``resources/`` is compiled, none run. Once per file version
+    in a process (cached like :func:`read_variables`); ``path`` is an archive
+    or an unpacked folder."""
+    p = Path(path)
+    f = p / "modelDescription.xml" if p.is_dir() else p
+    try:
+        st = f.stat()
+    except OSError:
+        return None  # unreadable: reported where it is read
+    stamp = (st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
+    problem = _python_code_problem(str(f.resolve()), str(path), stamp)
+    return None if problem is None else f"{label or p.name}: {problem}"
+
+
+@functools.lru_cache(maxsize=32)
+def _python_code_problem(_file: str, path: str, _stamp: tuple) -> str | None:
+    import zipfile
+
+    from ._common import ZIP_READ_ERRORS
+
+    p = Path(path)
+    try:
+        if p.is_dir():
+            res = p / "resources"
+            if not (res / "slavemodule.txt").is_file():
+                return None
+            sources = [
+                (f"resources/{q.relative_to(res).as_posix()}", q.read_bytes()) for q in sorted(res.rglob("*.py"))
+            ]
+        else:
+            with zipfile.ZipFile(p) as z:
+                names = sorted(n for n in z.namelist() if n.startswith("resources/"))
+                if "resources/slavemodule.txt" not in names:
+                    return None
+                sources = [(n, z.read(n)) for n in names if n.endswith(".py")]
+    except ZIP_READ_ERRORS:
+        return None  # unreadable: reported where it is read
+    for name, source in sources:
+        try:
+            compile(source, name, "exec", dont_inherit=True)
+        except SyntaxError as exc:  # IndentationError and TabError too
+            where = f", line {exc.lineno}" if exc.lineno else ""
+            return (
+                f"its Python code does not compile: {type(exc).__name__} in {name}{where}: {exc.msg}; the FMU "
+                "would fail when instantiated: correct that code (the FMU's sources) and build the FMU again"
+            )
+        except ValueError as exc:  # a NUL byte, an undecodable source
+            return f"its Python code does not compile: {name}: {exc}; correct it and build the FMU again"
+    return None
+
+
 def status_label(status) -> str:
     """``"OK"`` ... ``"PENDING"`` for an FMI status code."""
     return STATUS_LABELS[status] if isinstance(status, int) and 0 <= status < len(STATUS_LABELS) else str(status)
@@ -349,15 +407,17 @@ class FmuInstance:
             raise self.failure(what, "failed", time, f": {exc}", getattr(exc, "status", None)) from None
 
     def failure(self, what, outcome, time=None, reason="", status=None) -> CosimError:
-        """The :class:`CosimError` of a failed call: ``instance 'name': <what>
-        <outcome> at t = ... s<reason>; FMU said: <its last complaint>``."""
+        """The :class:`CosimError` of a failed call: ``instance 'name' (file):
+        <what> <outcome> at t = ... s<reason>; FMU said: <its last complaint>``
+        (the FMU's file named first: a scenario may use one FMU twice, or one
+        of its own beside a built-in one of the same kind)."""
         if isinstance(status, int) and status >= 3:
             self.failed_status = max(self.failed_status, status)
         complaints = [m for (s, _, m) in self.log if s > 0]
         detail = f"; FMU said: {complaints[-1]}" if complaints else ""
         when = f" at t = {time:.6g} s" if time is not None else ""
         return CosimError(
-            f"instance {self.name!r}: {what} {outcome}{when}{reason}{detail}",
+            f"instance {self.name!r} ({self.path.name}): {what} {outcome}{when}{reason}{detail}",
             instance=self.name,
             call=what,
             time=time,

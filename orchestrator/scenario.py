@@ -1372,7 +1372,7 @@ def validate(sc: Scenario, fmu_paths: dict, warnings=None) -> list:
     road, vehicle and occupant from the same values, reading profile and
     parameter-set files) and the road's resolution by the communication step.
     Plausibility warnings go to ``warnings`` (a list) when given."""
-    from .fmuhost import binary_problem, constant_problem, read_variables, reading_warnings
+    from .fmuhost import binary_problem, constant_problem, python_code_problem, read_variables, reading_warnings
     from .master import Master, shortened_step_problem, split_steps
 
     P = []
@@ -1389,6 +1389,9 @@ def validate(sc: Scenario, fmu_paths: dict, warnings=None) -> list:
         missing = binary_problem(path, md)
         if missing:
             P.append(f"fmus.{name}: {missing}")
+        broken = None if sc.fmus[name].fmu in BUILTIN_FMUS else python_code_problem(path)  # built from our sources
+        if broken:
+            P.append(f"fmus.{name}: {broken}")
         bounds = {v.name: (v.min, v.max) for v in md.modelVariables if v.type in ("Real", "Integer")}
         choices = _string_choices(path)
         for pname, value in sc.fmus[name].parameters.items():

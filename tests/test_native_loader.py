@@ -317,6 +317,31 @@ def test_missing_numpy_is_logged_with_the_fix(host, occupant, tmp_path):
     assert err and "numpy is not installed here (test)" in err[-1] and "RIDECOMFORT_PYTHONPATH" in err[-1], r.logs
 
 
+def test_a_syntax_error_in_the_fmus_code_is_named_first_without_advice_on_python(host, occupant, tmp_path):
+    """The FMU's own module does not compile (issue 24, point 9): the log names
+    the SyntaxError, its file and its line first, and does not send the user
+    after numpy or the Python environment (which the message did before)."""
+    fmu = Unpacked(occupant, tmp_path / "fmu")
+    module = (fmu.folder / "resources" / "slavemodule.txt").read_text().strip()
+    script = fmu.folder / "resources" / f"{module}.py"
+    lines = script.read_text().splitlines(keepends=True)
+    script.write_text("".join(lines) + "def broken(:\n")  # the line after the module's last
+    r = run_host(host, fmu)
+    assert r.rc == 2 and "instantiate NULL" in r.text, r.text
+    err = [m for m in r.logs if m.startswith("3 logStatusError ")]
+    assert err, r.logs
+    first = err[-1].split("\n")[0]
+    assert (
+        f"the FMU's own Python code is broken: SyntaxError: invalid syntax ({module}.py, line {len(lines) + 1})"
+        in first
+    ), err
+    assert (
+        "numpy" not in err[-1]
+        and "RIDECOMFORT_" not in err[-1]
+        and "the Python environment is not the cause" in err[-1]
+    )
+
+
 @pytest.mark.parametrize("version", ["3.13", "3.12"])
 def test_another_python_without_numpy_is_logged(host, occupant, tmp_path, version):
     libs = sorted(PYENV.glob(f"{version}*/lib/libpython{version}.so.1.0"))

@@ -350,6 +350,93 @@ def test_a_failure_at_t0_leaves_partial_results_and_a_complete_false_summary(tmp
     assert saved["plots"] == [] and not list(out.glob("*.png"))
 
 
+def _fmu_with_a_syntax_error(tmp_path, built_fmus) -> tuple:
+    """``(path, module file, line)``: a copy of the road FMU whose own module
+    does not compile (a line appended after its last)."""
+    import shutil
+    import zipfile
+
+    fmu = tmp_path / "road_bad.fmu"
+    shutil.copyfile(built_fmus["road"], fmu)
+    with zipfile.ZipFile(fmu) as z:
+        module = z.read("resources/slavemodule.txt").decode().strip()
+        line = len(z.read(f"resources/{module}.py").decode().splitlines()) + 1
+    _rewrite_member(fmu, lambda n: n == f"resources/{module}.py", lambda data: data + b"\ndef broken(:\n")
+    return fmu, f"{module}.py", line + 1  # the blank line appended first
+
+
+@pytest.mark.fmu
+def test_validate_refuses_an_fmu_whose_python_does_not_compile(capsys, tmp_path, built_fmus):
+    fmu, module, line = _fmu_with_a_syntax_error(tmp_path, built_fmus)
+    scen = tmp_path / "s.toml"
+    scen.write_text(SCENARIO.format(stop=0.2, extra="").replace('fmu = "road"', f'fmu = "{fmu}"\nrole = "road"'))
+    code, _out, err = _cli(capsys, "validate", scen)
+    assert code == 1, err
+    assert (
+        f"fmus.road: road_bad.fmu: its Python code does not compile: SyntaxError in resources/{module}, line {line}"
+        in err
+    )
+    code, _out, err = _cli(capsys, "run", scen, "--out", tmp_path / "out", "--quiet")
+    assert code == 2 and f"resources/{module}, line {line}" in err and "Traceback" not in err, err
+
+
+@pytest.mark.fmu
+def test_a_syntax_error_at_t0_is_named_first_in_a_complete_false_summary(tmp_path, monkeypatch, built_fmus):
+    """Past validate (an FMU whose fault no check foresees): the summary's
+    error names the instance, the FMU file, the SyntaxError, its file and
+    line, before any advice; it used to send the user after numpy."""
+    import orchestrator.run as run_mod
+    from orchestrator import scenario as scn
+
+    fmu, module, line = _fmu_with_a_syntax_error(tmp_path, built_fmus)
+    scen = tmp_path / "s.toml"
+    scen.write_text(SCENARIO.format(stop=0.2, extra="").replace('fmu = "road"', f'fmu = "{fmu}"\nrole = "road"'))
+    monkeypatch.setattr(run_mod, "validate", lambda *a, **k: [])
+    out = tmp_path / "out"
+    res, _summary = run_mod.run(scn.load(scen), out, progress=False, echo=False)
+    saved = json.loads((out / "summary.json").read_text())
+    assert not res.complete and saved["complete"] is False and (out / "results.partial.csv").is_file()
+    error = saved["error"]
+    assert error.startswith("instance 'road' (road_bad.fmu): instantiate failed"), error
+    head = error.split("\n")[0]
+    assert f"the FMU's own Python code is broken: SyntaxError: invalid syntax ({module}, line {line})" in head, error
+    assert "numpy" not in error and "RIDECOMFORT_" not in error
+
+
+#: a sound FMU instantiated, then a copy of it whose module does not compile, in one FMPy host process
+_SOUND_THEN_BROKEN = """
+import sys
+from orchestrator.fmuhost import CosimError, FmuInstance
+with FmuInstance(sys.argv[1], "road", echo=False) as sound:
+    sound.initialize()
+try:
+    FmuInstance(sys.argv[2], "road", echo=False)
+except CosimError as exc:
+    print(exc)
+"""
+
+
+@pytest.mark.fmu
+def test_a_broken_copy_of_an_fmu_loaded_before_does_not_crash_the_host(tmp_path, built_fmus):
+    """pythonfmu 0.7 imports an FMU's module by name (a sound copy's, loaded
+    earlier in the process), compiles the file itself and, when that fails,
+    finalises the host's Python: the FMPy host died of SIGSEGV. The loader
+    compiles the module first and refuses the instance with the reason."""
+    import subprocess
+    import sys
+
+    fmu, module, line = _fmu_with_a_syntax_error(tmp_path, built_fmus)
+    r = subprocess.run(
+        [sys.executable, "-c", _SOUND_THEN_BROKEN, str(built_fmus["road"]), str(fmu)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert r.returncode == 0, f"exit {r.returncode}: {r.stderr[-2000:]}"
+    assert f"the FMU's own Python code is broken: SyntaxError: invalid syntax ({module}, line {line})" in r.stdout
+
+
 # --- 6. a document type declaration in any encoding --------------------------------------------------------
 
 

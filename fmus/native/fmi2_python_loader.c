@@ -669,54 +669,162 @@ static const char *python_home_for_start(const char *resources, char *used, size
     return used;
 }
 
-/* Why the FMU's Python code did not start (pythonfmu 0.7 returns NULL without a word): import
- * its module again in the interpreter pythonfmu started and report the exception. Stable-ABI
- * calls only, looked up at run time. */
-static void diagnose_python(const char *resources, Buf *out) {
-    typedef void *PyObj;
+/* The few Python C API calls the loader makes itself (stable ABI, looked up at run time in the
+ * process's interpreter); NULL when there is no running interpreter or a call is missing. */
+typedef void *PyObj;
+typedef struct {
+    int (*gil_ensure)(void);
+    void (*gil_release)(int);
+    PyObj (*import)(const char *);
+    PyObj (*compile)(const char *, const char *, int);
+    void (*fetch)(PyObj *, PyObj *, PyObj *);
+    void (*normalize)(PyObj *, PyObj *, PyObj *);
+    void (*clear)(void);
+    PyObj (*str)(PyObj);
+    PyObj (*getattr)(PyObj, const char *);
+    const char *(*utf8)(PyObj, long *);
+    void (*decref)(PyObj);
+    int (*is_subclass)(PyObj, PyObj);
+    PyObj *import_error;
+} PyApi;
+
+static const PyApi *python_api(void) {
+    static PyApi api;
     int (*initialized)(void) = (int (*)(void))dlsym(RTLD_DEFAULT, "Py_IsInitialized");
-    int (*gil_ensure)(void) = (int (*)(void))dlsym(RTLD_DEFAULT, "PyGILState_Ensure");
-    void (*gil_release)(int) = (void (*)(int))dlsym(RTLD_DEFAULT, "PyGILState_Release");
-    PyObj (*import)(const char *) = (PyObj(*)(const char *))dlsym(RTLD_DEFAULT, "PyImport_ImportModule");
-    void (*fetch)(PyObj *, PyObj *, PyObj *) = (void (*)(PyObj *, PyObj *, PyObj *))dlsym(RTLD_DEFAULT, "PyErr_Fetch");
-    void (*clear)(void) = (void (*)(void))dlsym(RTLD_DEFAULT, "PyErr_Clear");
-    PyObj (*str)(PyObj) = (PyObj(*)(PyObj))dlsym(RTLD_DEFAULT, "PyObject_Str");
-    PyObj (*getattr)(PyObj, const char *) = (PyObj(*)(PyObj, const char *))dlsym(RTLD_DEFAULT, "PyObject_GetAttrString");
-    const char *(*utf8)(PyObj, long *) = (const char *(*)(PyObj, long *))dlsym(RTLD_DEFAULT, "PyUnicode_AsUTF8AndSize");
-    void (*decref)(PyObj) = (void (*)(PyObj))dlsym(RTLD_DEFAULT, "Py_DecRef");
-    if (!initialized || !gil_ensure || !gil_release || !import || !fetch || !clear || !str || !getattr || !utf8 ||
-        !decref || !initialized())
-        return;
-    char module[256];
+    if (!initialized || !initialized()) return NULL;
+    api.gil_ensure = (int (*)(void))dlsym(RTLD_DEFAULT, "PyGILState_Ensure");
+    api.gil_release = (void (*)(int))dlsym(RTLD_DEFAULT, "PyGILState_Release");
+    api.import = (PyObj(*)(const char *))dlsym(RTLD_DEFAULT, "PyImport_ImportModule");
+    api.compile = (PyObj(*)(const char *, const char *, int))dlsym(RTLD_DEFAULT, "Py_CompileString");
+    api.fetch = (void (*)(PyObj *, PyObj *, PyObj *))dlsym(RTLD_DEFAULT, "PyErr_Fetch");
+    api.normalize = (void (*)(PyObj *, PyObj *, PyObj *))dlsym(RTLD_DEFAULT, "PyErr_NormalizeException");
+    api.clear = (void (*)(void))dlsym(RTLD_DEFAULT, "PyErr_Clear");
+    api.str = (PyObj(*)(PyObj))dlsym(RTLD_DEFAULT, "PyObject_Str");
+    api.getattr = (PyObj(*)(PyObj, const char *))dlsym(RTLD_DEFAULT, "PyObject_GetAttrString");
+    api.utf8 = (const char *(*)(PyObj, long *))dlsym(RTLD_DEFAULT, "PyUnicode_AsUTF8AndSize");
+    api.decref = (void (*)(PyObj))dlsym(RTLD_DEFAULT, "Py_DecRef");
+    api.is_subclass = (int (*)(PyObj, PyObj))dlsym(RTLD_DEFAULT, "PyObject_IsSubclass");
+    api.import_error = (PyObj *)dlsym(RTLD_DEFAULT, "PyExc_ImportError");
+    if (!api.gil_ensure || !api.gil_release || !api.import || !api.compile || !api.fetch || !api.normalize ||
+        !api.clear || !api.str || !api.getattr || !api.utf8 || !api.decref || !api.is_subclass || !api.import_error ||
+        !*api.import_error)
+        return NULL;
+    return &api;
+}
+
+/* The exception being raised as "Name: text" into *out (cleared); returns 1 if it is not an
+ * ImportError (a SyntaxError, a NameError...: the fault is in the FMU's own code, whatever the
+ * Python environment), 0 if it is one (numpy missing, a module of another Python). The GIL held. */
+static int take_exception(const PyApi *py, Buf *out) {
+    PyObj type = NULL, value = NULL, tb = NULL;
+    py->fetch(&type, &value, &tb);
+    if (type) py->normalize(&type, &value, &tb); /* the exception object, not its arguments */
+    PyObj name = type ? py->getattr(type, "__name__") : NULL;
+    PyObj text = value ? py->str(value) : NULL;
+    const char *n = name ? py->utf8(name, NULL) : NULL;
+    const char *t = text ? py->utf8(text, NULL) : NULL;
+    buf_add(out, "%s: %s", n ? n : "an exception", t ? t : "?");
+    int own_code = type && py->is_subclass(type, *py->import_error) == 0;
+    py->clear();
+    if (name) py->decref(name);
+    if (text) py->decref(text);
+    if (type) py->decref(type);
+    if (value) py->decref(value);
+    if (tb) py->decref(tb);
+    return own_code;
+}
+
+/* The FMU's module name from resources/slavemodule.txt into module[size]; 0 if there is none. */
+static int slave_module(const char *resources, char *module, size_t size) {
     char file[4200];
     snprintf(file, sizeof file, "%s/slavemodule.txt", resources);
     FILE *f = fopen(file, "r");
-    if (!f) return;
-    if (!fgets(module, sizeof module, f)) module[0] = '\0';
+    if (!f) return 0;
+    if (!fgets(module, (int)size, f)) module[0] = '\0';
     fclose(f);
     module[strcspn(module, "\r\n")] = '\0';
-    if (!*module) return;
-    int gil = gil_ensure();
-    PyObj mod = import(module);
+    return *module != '\0';
+}
+
+/* Why the FMU's Python code did not start (pythonfmu 0.7 returns NULL without a word): import
+ * its module again in the interpreter pythonfmu started and report the exception. Returns 1 when
+ * the fault is the FMU's own code (see take_exception), 0 otherwise. */
+static int diagnose_python(const char *resources, Buf *out) {
+    const PyApi *py = python_api();
+    char module[256];
+    if (!py || !slave_module(resources, module, sizeof module)) return 0;
+    int own_code = 0;
+    int gil = py->gil_ensure();
+    PyObj mod = py->import(module);
     if (mod) {
-        decref(mod);
+        py->decref(mod);
         buf_add(out, " Its module %s imports; its FMU class failed to start.", module);
     } else {
-        PyObj type = NULL, value = NULL, tb = NULL;
-        fetch(&type, &value, &tb);
-        PyObj name = type ? getattr(type, "__name__") : NULL;
-        PyObj text = value ? str(value) : NULL;
-        const char *n = name ? utf8(name, NULL) : NULL;
-        const char *t = text ? utf8(text, NULL) : NULL;
-        buf_add(out, " Importing its module %s raised %s: %s.", module, n ? n : "an exception", t ? t : "?");
-        clear();
-        if (name) decref(name);
-        if (text) decref(text);
-        if (type) decref(type);
-        if (value) decref(value);
-        if (tb) decref(tb);
+        Buf why = {{0}, 0};
+        own_code = take_exception(py, &why);
+        if (own_code)
+            buf_add(out, " %s, raised importing its module %s.", why.text, module);
+        else
+            buf_add(out, " Importing its module %s raised %s.", module, why.text);
     }
-    gil_release(gil);
+    py->gil_release(gil);
+    return own_code;
+}
+
+/* 1 (and why, into *msg) if the FMU's module file does not compile, checked in a running
+ * interpreter before pythonfmu is asked: pythonfmu 0.7 imports the module by name, which gives
+ * back a module of that name imported earlier in the process (a sound copy of the same FMU),
+ * then compiles the file itself and, when that fails, calls Py_Finalize on the host's Python and
+ * releases objects it does not own: the host process crashed (SIGSEGV). Reads the file as
+ * pythonfmu does (resources/<module>.py). */
+static int module_does_not_compile(const char *resources, const char *ident, Buf *msg) {
+    const PyApi *py = python_api();
+    char module[256], file[4400];
+    if (!py || !slave_module(resources, module, sizeof module)) return 0;
+    snprintf(file, sizeof file, "%s/%s.py", resources, module);
+    FILE *f = fopen(file, "rb");
+    if (!f) return 0; /* pythonfmu says what is missing */
+    char *text = NULL;
+    size_t len = 0, cap = 0, n;
+    char block[65536];
+    while ((n = fread(block, 1, sizeof block, f)) > 0) {
+        if (len + n + 1 > cap) {
+            cap = 2 * (len + n + 1);
+            char *more = realloc(text, cap);
+            if (!more) {
+                free(text);
+                fclose(f);
+                return 0;
+            }
+            text = more;
+        }
+        memcpy(text + len, block, n);
+        len += n;
+    }
+    fclose(f);
+    if (!text) return 0;
+    text[len] = '\0';
+    char name[300];
+    snprintf(name, sizeof name, "%s.py", module);
+    int broken = 0;
+    int gil = py->gil_ensure();
+    PyObj code = strlen(text) == len ? py->compile(text, name, 257 /* Py_file_input */) : NULL;
+    if (code)
+        py->decref(code);
+    else {
+        Buf why = {{0}, 0};
+        if (strlen(text) == len)
+            take_exception(py, &why);
+        else
+            buf_add(&why, "ValueError: the file holds a NUL byte");
+        buf_add(msg, "%s: the FMU's own Python code is broken: %s, compiling its module %s.\nFix: correct that code "
+                "(the FMU's sources) and build the FMU again; the Python environment is not the cause.", ident,
+                why.text, module);
+        broken = 1;
+    }
+    py->gil_release(gil);
+    free(text);
+    return broken;
 }
 
 /* Why pythonfmu returned NULL, and what would fix it, into *msg. */
@@ -731,8 +839,13 @@ static void explain_start_failure(const char *resources, const char *handed, con
         python_in_process(where, sizeof where);
         strncat(where, ", already in the process", sizeof where - strlen(where) - 1);
     }
-    buf_add(msg, "%s: the FMU's Python code could not be started.", ident);
-    diagnose_python(handed, msg);
+    Buf why = {{0}, 0};
+    if (diagnose_python(handed, &why)) { /* its own code's fault: that first, and no advice on Python */
+        buf_add(msg, "%s: the FMU's own Python code is broken:%s\nFix: correct that code (the FMU's sources) and "
+                "build the FMU again; the Python environment is not the cause.", ident, why.text);
+        return;
+    }
+    buf_add(msg, "%s: the FMU's Python code could not be started.%s", ident, why.text);
     buf_add(msg, " Python %s (%s); home: %s; Python path: %s.", *v ? v : "?", where,
             set_home ? set_home : "the interpreter's own search",
             set_path ? set_path : "the interpreter's default (PYTHONPATH as the host has it)");
@@ -863,12 +976,14 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
             memcpy(&in->quiet, &quiet, sizeof quiet);
             handed_functions = &in->quiet;
         }
-        in->real = R.fmi2Instantiate(instanceName, fmuType, fmuGUID, handed, handed_functions, visible, 1);
+        int broken = module_does_not_compile(handed, ident, &msg); /* before pythonfmu crashes the host on it */
+        if (!broken)
+            in->real = R.fmi2Instantiate(instanceName, fmuType, fmuGUID, handed, handed_functions, visible, 1);
         /* read by the interpreter's start, which is over: the host's environment as it was */
         if (set_path) unsetenv("PYTHONPATH");
         if (set_home) unsetenv("PYTHONHOME");
         if (!in->real) {
-            explain_start_failure(resources, handed, ident, set_path, set_home, &msg);
+            if (!broken) explain_start_failure(resources, handed, ident, set_path, set_home, &msg);
             ok = 0;
         }
     }
