@@ -4,6 +4,7 @@ encoding, output-folder checks and source hashing (atomic file output is
 
 from __future__ import annotations
 
+import contextlib
 import json
 import zipfile
 import zlib
@@ -253,6 +254,35 @@ def make_private_folder(folder) -> bool:
     except OSError:
         return False
     return private_folder(folder)
+
+
+@contextlib.contextmanager
+def cache_lock(lock):
+    """Hold an exclusive ``flock`` on the file ``lock`` (created if needed)
+    while the block runs: builds and exports into one cache folder from
+    parallel processes are serialised. The file is opened without following a
+    symbolic link and never truncated, so a link planted under its name does
+    not reach the file it names (:class:`OSError` naming the lock); not
+    POSIX: no lock."""
+    import os
+
+    lock = Path(lock)
+    flags = os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0)
+    try:
+        fd = os.open(lock, flags, 0o644)
+    except OSError as exc:
+        kind = "is a symbolic link" if lock.is_symlink() else "cannot be opened"
+        raise OSError(f"the lock file {lock} {kind} ({exc.strerror}); remove it or name another folder") from None
+    try:
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - not on POSIX: no lock
+            fcntl = None
+        if fcntl is not None:
+            fcntl.flock(fd, fcntl.LOCK_EX)  # released when the descriptor is closed
+        yield
+    finally:
+        os.close(fd)
 
 
 def record_digest(entry, digest: str) -> None:

@@ -358,18 +358,10 @@ def _bundle_member(filename: str, data: bytes, modules: tuple, problems: list):
 # --- building ------------------------------------------------------------------------------
 
 
-@contextlib.contextmanager
 def _lock(out_dir: Path):
     """Serialise builds into one folder (parallel test sessions)."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    with open(out_dir / ".build.lock", "w") as fh:
-        try:
-            import fcntl
-        except ImportError:  # pragma: no cover - not on POSIX: no lock
-            fcntl = None
-        if fcntl is not None:
-            fcntl.flock(fh, fcntl.LOCK_EX)  # released when the file is closed
-        yield
+    return _common.cache_lock(out_dir / ".build.lock")
 
 
 def _load_script(name: str):
@@ -643,6 +635,20 @@ def _build_here(names, out_dir: Path, force: bool, verbose: bool) -> dict:
     return result
 
 
+def writable_fmu_folder(folder, what: str) -> Path:
+    """``folder`` created if needed and checked writable before anything is
+    built or exported into it (:func:`ridecomfort.outputs.writable_folder`);
+    the :class:`~ridecomfort.outputs.OutputFolderError` says ``what`` must be
+    made there and names ``$RIDECOMFORT_FMU_DIR`` when that chose the folder
+    (a read-only or immutable one gave a traceback)."""
+    from ridecomfort.outputs import writable_folder
+
+    folder = Path(folder)
+    env = os.environ.get(ENV_OUT, "").strip()
+    named = bool(env) and folder.resolve().is_relative_to(default_out_dir())
+    return writable_folder(folder, f"FMU folder ({f'${ENV_OUT}, ' if named else ''}where {what})")
+
+
 def build(names=None, out_dir=None, force: bool = False, verbose: bool = False) -> dict:
     """Build the FMUs ``names`` (default: all) into ``out_dir`` when missing,
     stale or ``force``; returns ``{name: Path}``. Raises :class:`BuildError`
@@ -658,8 +664,8 @@ def build(names=None, out_dir=None, force: bool = False, verbose: bool = False) 
         out_dir = Path.cwd() / out_dir
     refuse_shipped(out_dir, f"FMU folder (--out or ${ENV_OUT})")  # never into the package's own folders
     todo = [n for n in selected if force or is_stale(n, out_dir)]
-    if todo:
-        out_dir.mkdir(parents=True, exist_ok=True)
+    if todo:  # FMUs up to date in a folder that cannot be written are used as they are
+        writable_fmu_folder(out_dir, f"{', '.join(todo)} must be built")
         cmd = [sys.executable, "-m", "orchestrator.builder", "--out", str(out_dir), *todo]
         if force:
             cmd.append("--force")
@@ -700,7 +706,7 @@ def main(argv=None) -> int:
         out_dir = out_dir if out_dir.is_absolute() else Path.cwd() / out_dir
         refuse_shipped(out_dir, f"FMU folder (--out or ${ENV_OUT})")
         paths = _build_here(_check_names(args.names or None), out_dir, args.force, verbose=True)
-    except (BuildError, ValueError) as exc:
+    except (BuildError, ValueError, OSError) as exc:  # an unwritable folder too: one line, no traceback
         print(f"error: {exc}", file=sys.stderr)
         print(f"FMU build: FAILED after {time.perf_counter() - t0:.2f} s", file=sys.stderr)
         return 1

@@ -73,6 +73,7 @@ from . import builder, native_loader
 from ._common import (
     STANDALONE_GENERATION_TOOL,
     archive_member,
+    cache_lock,
     cached_entry_ok,
     hash_sources,
     make_private_folder,
@@ -1017,6 +1018,8 @@ def build(jobs, force: bool = False, verbose: bool = False, in_process: bool = F
         _names([n])
         refuse_shipped(p, f"standalone FMU (under ${builder.ENV_OUT})")  # before any lock or build
     todo = {str(p): [n, v] for p, (n, v) in jobs.items() if force or is_stale(p, n, v)}
+    for folder in sorted({Path(p).parent for p in todo}):  # a cache hit in a read-only folder is used as it is
+        builder.writable_fmu_folder(folder, "standalone FMUs must be exported")
     if todo:  # the pythonfmu FMUs the exports read (a cache hit reads none)
         builder.build(sorted({n for n, _ in todo.values()}))
     if todo and in_process:
@@ -1091,19 +1094,11 @@ def unpacked(path, out_dir=None) -> Path | None:
         return None
 
 
-@contextlib.contextmanager
 def _file_lock(dest: Path):
     """Serialise exports to one file (parallel workers, test sessions);
     exports to other files go on meanwhile."""
     dest.parent.mkdir(parents=True, exist_ok=True)
-    with open(dest.parent / f".{dest.name}.lock", "w") as fh:
-        try:
-            import fcntl
-        except ImportError:  # pragma: no cover - not on POSIX: no lock
-            fcntl = None
-        if fcntl is not None:
-            fcntl.flock(fh, fcntl.LOCK_EX)
-        yield
+    return cache_lock(dest.parent / f".{dest.name}.lock")
 
 
 def _export_jobs(jobs: dict, force: bool, verbose: bool) -> dict:

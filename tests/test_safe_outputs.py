@@ -854,6 +854,75 @@ def test_sigterm_of_check_leaves_no_temp_folder(tmp_path, built_fmus):
 # --- 12. one-line messages, not tracebacks --------------------------------------------------------------------
 
 
+def _unwritable(folder: Path, how: str):
+    """``(prefix of the command, undo)`` that makes ``folder`` unwritable for
+    the command: ``read-only`` (mode 0555; as root, the child also loses
+    CAP_DAC_OVERRIDE, which writes through any mode) or ``immutable``
+    (``chattr +i``, root only); the test is skipped where that cannot be done."""
+    import shutil
+    import subprocess
+
+    if how == "immutable":
+        if os.geteuid() != 0 or not shutil.which("chattr"):
+            pytest.skip("chattr +i needs root and chattr")
+        if subprocess.run(["chattr", "+i", str(folder)], capture_output=True, check=False).returncode != 0:
+            pytest.skip("this file system does not take the immutable attribute")
+        return [], lambda: subprocess.run(["chattr", "-i", str(folder)], check=False)
+    folder.chmod(0o555)
+    if os.geteuid() != 0:
+        return [], lambda: folder.chmod(0o755)
+    if not shutil.which("setpriv"):
+        folder.chmod(0o755)
+        pytest.skip("as root a read-only folder needs setpriv to drop CAP_DAC_OVERRIDE")
+    return ["setpriv", "--bounding-set", "-dac_override,-dac_read_search", "--"], lambda: folder.chmod(0o755)
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("how", ["read-only", "immutable"])
+@pytest.mark.parametrize("standalone", [False, True], ids=["pythonfmu", "standalone"])
+def test_an_fmu_folder_that_cannot_be_written_is_one_line_naming_the_variable(tmp_path, built_fmus, how, standalone):
+    import shutil
+    import subprocess
+    import sys
+
+    fmus = tmp_path / "fmus"
+    fmus.mkdir()
+    if standalone:  # the pythonfmu FMUs up to date there (they are used as they are): the export cannot be written
+        for name in ("road", "full_car", "occupant"):
+            shutil.copyfile(built_fmus[name], fmus / f"{name}.fmu")
+    scen = _scenario(tmp_path)
+    prefix, undo = _unwritable(fmus, how)
+    try:
+        cmd = [sys.executable, "-m", "orchestrator", "run", str(scen), "--out", str(tmp_path / "out"), "--quiet"]
+        r = subprocess.run(
+            prefix + cmd + (["--standalone"] if standalone else []),
+            capture_output=True,
+            text=True,
+            env={**os.environ, "RIDECOMFORT_FMU_DIR": str(fmus), "PYTHONPATH": str(ROOT)},
+            timeout=300,
+            check=False,
+        )
+    finally:
+        undo()
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    (line,) = [x for x in r.stderr.splitlines() if x.startswith("error:")]
+    what = "standalone FMUs must be exported" if standalone else "full_car, occupant, road must be built"
+    assert f"error: FMU folder ($RIDECOMFORT_FMU_DIR, where {what}) {fmus}" in line, line
+    assert "cannot be created or written" in line, line
+
+
+def test_a_lock_symlink_in_an_fmu_folder_leaves_its_target_intact(tmp_path):
+    from orchestrator import builder
+
+    victim = _victim(tmp_path)
+    fmus = tmp_path / "fmus"
+    fmus.mkdir()
+    (fmus / ".build.lock").symlink_to(victim)
+    with pytest.raises(builder.BuildError, match=r"the lock file .*\.build\.lock is a symbolic link"):
+        builder.build(["road"], out_dir=fmus)
+    assert victim.read_text() == "precious\n"
+
+
 @pytest.mark.fmu
 @pytest.mark.parametrize("info", [b"[1, 2]", b'"a string"', b"not json"])
 def test_a_build_info_of_another_kind_is_not_ours_and_no_traceback(capsys, tmp_path, built_fmus, info):
