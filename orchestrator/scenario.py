@@ -414,6 +414,50 @@ def other_host_parameters(sc: Scenario, name: str) -> tuple:
     return values, own
 
 
+#: experiment keys only adaptive steps use (``min_step`` and ``max_step`` with fixed steps are refused by parse)
+ADAPTIVE_ONLY = ("tolerance",)
+#: experiment keys only iterated coupling (``coupling_iterations > 1``) uses
+ITERATED_ONLY = ("coupling_tolerance", "coupling_relaxation")
+
+
+def applies(key: str, step_control: str, coupling_iterations) -> bool:
+    """Whether experiment setting ``key`` is used with these step control and
+    iteration settings (one rule for the warning below and the SSP export,
+    which carries only the settings that apply)."""
+    if key in ADAPTIVE_ONLY or key in ("min_step", "max_step"):
+        return step_control == "adaptive"
+    if key in ITERATED_ONLY:
+        return isinstance(coupling_iterations, int) and coupling_iterations > 1
+    return True
+
+
+def unused_setting_warnings(sc) -> list:
+    """One warning for each experiment setting the scenario gives that its
+    step control or iteration does not use (they were ignored without a
+    word): ``tolerance`` with fixed steps, ``coupling_tolerance`` and
+    ``coupling_relaxation`` in one pass per step. Warned, not refused: an
+    archive's or a study's coupling_iterations is often overridden to 1."""
+    ex = sc.raw.get("experiment") if isinstance(sc.raw, dict) else None
+    ex = ex if isinstance(ex, dict) else {}
+    out = []
+    for key in ADAPTIVE_ONLY:
+        if key in ex and not applies(key, sc.step_control, sc.coupling_iterations):
+            out.append(
+                f"experiment.{key} = {ex[key]!r} is not used: it is for step_control = 'adaptive' (step_control is "
+                f"{sc.step_control!r}); set step_control = 'adaptive' or leave it out"
+            )
+    unused = [k for k in ITERATED_ONLY if k in ex and not applies(k, sc.step_control, sc.coupling_iterations)]
+    if unused:
+        given = ", ".join(f"{k} = {ex[k]!r}" for k in unused)
+        out.append(
+            f"experiment.{given} {'is' if len(unused) == 1 else 'are'} not used: "
+            f"{'it is' if len(unused) == 1 else 'they are'} for iterated coupling and coupling_iterations is "
+            f"{sc.coupling_iterations!r} (one pass per step); set coupling_iterations > 1 or leave "
+            f"{'it' if len(unused) == 1 else 'them'} out"
+        )
+    return out
+
+
 def seat_loop_problems(sc) -> tuple:
     """``(problems, warnings)`` of the controlled loop with a seat FMU.
     Iterated, every seat and the occupant on it must read their inputs as
@@ -1481,4 +1525,5 @@ def validate(sc: Scenario, fmu_paths: dict, warnings=None) -> list:
         settings = {n: fmu_settings(vs, sc.fmus[n].parameters) for n, vs in variables.items()}
         P += stability_problems(sc, fmu_paths, variables, links, settings)
         W += stability_warnings(sc, fmu_paths, variables, links, settings)
+    W += unused_setting_warnings(sc)
     return P

@@ -59,7 +59,7 @@ from xml.sax.saxutils import escape, quoteattr
 from ridecomfort.atomic import atomic_path
 
 from ._common import archive_member
-from .scenario import FILE_PARAMETERS, SET_PARAMETERS, Scenario, links_for, other_host_parameters
+from .scenario import FILE_PARAMETERS, SET_PARAMETERS, Scenario, applies, links_for, other_host_parameters
 
 #: the SSP 1.0 namespaces by the prefixes the standard's examples use
 NAMESPACES = {
@@ -262,7 +262,12 @@ def scenario_settings(sc: Scenario) -> dict:
         "order": list(sc.order),
         "record_interval": sc.step * sc.record_every,
         "link_timing": sc.link_timing,
-        **{k: v for k, v in sc.control().items() if v is not None},
+        # only the settings that apply (scenario.applies): the others would be warned about when read back
+        **{
+            k: v
+            for k, v in sc.control().items()
+            if v is not None and applies(k, sc.step_control, sc.coupling_iterations)
+        },
     }
     if sc.connections == "standard":
         connections = "standard"

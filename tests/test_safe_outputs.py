@@ -1025,6 +1025,52 @@ def test_the_finite_value_check_takes_every_seat_point_of_a_vehicle(capsys, buil
 
 
 @pytest.mark.fmu
+@pytest.mark.parametrize(
+    "experiment, unused",
+    [
+        ("tolerance = 1e-4", "experiment.tolerance = 0.0001 is not used: it is for step_control = 'adaptive'"),
+        ("coupling_tolerance = 1e-3", "experiment.coupling_tolerance = 0.001 is not used: it is for iterated"),
+        (
+            "coupling_tolerance = 1e-3\ncoupling_relaxation = 0.5",
+            "experiment.coupling_tolerance = 0.001, coupling_relaxation = 0.5 are not used: they are for iterated",
+        ),
+        ('step_control = "adaptive"\ntolerance = 1e-4', None),
+        ("coupling_iterations = 3\ncoupling_tolerance = 1e-3\ncoupling_relaxation = 0.5", None),
+    ],
+)
+def test_settings_where_they_do_not_apply_are_warned_about(capsys, tmp_path, built_fmus, experiment, unused):
+    scen = tmp_path / "s.toml"
+    scen.write_text(SCENARIO.format(stop=0.2, extra="").replace("step = 0.001", "step = 0.001\n" + experiment))
+    code, _out, err = _cli(capsys, "validate", scen)
+    assert code == 0, err
+    if unused is None:
+        assert "is not used" not in err and "are not used" not in err, err
+        return
+    assert f"warning: {unused}" in err, err
+    code, _out, err = _cli(capsys, "run", scen, "--out", tmp_path / "out", "--quiet")
+    assert code == 0 and unused in err, err
+    assert any(unused in w for w in json.loads((tmp_path / "out" / "summary.json").read_text())["input_warnings"])
+
+
+def test_an_ssp_export_carries_only_the_settings_that_apply():
+    from orchestrator import scenario as scn
+    from orchestrator.ssp import scenario_settings
+
+    def experiment(**ex):
+        fmus = {"road": {"fmu": "road"}, "vehicle": {"fmu": "full_car"}, "occupant": {"fmu": "occupant"}}
+        doc = {"experiment": {"stop": 0.1, "step": 0.001, **ex}, "fmus": fmus, "road": {"mode": "harmonic"}}
+        return scenario_settings(scn.parse(doc))["experiment"]
+
+    fixed = experiment()
+    assert not {"tolerance", "min_step", "max_step", "coupling_tolerance", "coupling_relaxation"} & set(fixed)
+    adaptive = experiment(step_control="adaptive", tolerance=1e-3)
+    assert adaptive["tolerance"] == 1e-3 and "coupling_tolerance" not in adaptive
+    iterated = experiment(coupling_iterations=4, coupling_tolerance=1e-4)
+    assert iterated["coupling_tolerance"] == 1e-4 and iterated["coupling_relaxation"] == 1.0
+    assert "tolerance" not in iterated
+
+
+@pytest.mark.fmu
 def test_a_parameter_given_twice_in_one_set_is_refused(tmp_path, built_fmus):
     import zipfile
 
