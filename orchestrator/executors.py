@@ -112,7 +112,7 @@ def run_case(spec: dict, fmu_files: dict) -> dict:
     ``fmu_files`` maps each FMU reference of the scenario (a built-in name
     or an FMU path as the scenario parser resolved it) to a local file."""
     from . import scenario as scn
-    from .run import EvaluationError, evaluate_iso, occupants_iso, seat_results, simulate
+    from .run import EvaluationError, case_evaluation, simulate
     from .study import apply_occupant_scale
 
     t0 = time.perf_counter()
@@ -147,11 +147,7 @@ def run_case(spec: dict, fmu_files: dict) -> dict:
             rec["error"] = f"co-simulation incomplete: {res.error}"
         else:
             try:
-                rec["iso2631"] = evaluate_iso(sc, res)
-                rec["seats"] = seat_results(sc, res)
-                several = occupants_iso(sc, res)  # several occupants: each one's (the top level is the first's)
-                if several:
-                    rec["occupants"] = several
+                rec.update(case_evaluation(sc, res))
                 rec["status"] = "ok"
             except EvaluationError as exc:
                 rec["iso2631"] = {"error": str(exc)}

@@ -257,6 +257,19 @@ def evaluate_iso(sc: Scenario, res: Result, occupant: str | None = None) -> dict
         raise EvaluationError(str(exc)) from None
 
 
+def case_evaluation(sc: Scenario, res: Result) -> dict:
+    """What a sweep records of a complete case's result (and the columns of
+    its ``cases.csv`` are made of): ``iso2631`` (:func:`evaluate_iso`),
+    ``seats`` (:func:`seat_results`) and, with several occupants,
+    ``occupants`` (:func:`occupants_iso`); :class:`EvaluationError` as
+    :func:`evaluate_iso` raises it."""
+    out = {"iso2631": evaluate_iso(sc, res), "seats": seat_results(sc, res)}
+    several = occupants_iso(sc, res)  # several occupants: each one's (the top level is the first's)
+    if several:
+        out["occupants"] = several
+    return out
+
+
 def occupants_iso(sc: Scenario, res: Result, every: bool = False) -> dict | None:
     """``{occupant: {"seat_point", "iso2631"}}`` (:func:`evaluate_iso` of
     each; an evaluation error as ``{"error": ...}``) when the scenario has

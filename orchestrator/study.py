@@ -558,6 +558,7 @@ def parse(doc: dict, path=None) -> Study:
     width = max(4, len(str(max(len(rows) - 1, 0))))
     cases = []
     case_problems = {}
+    kinds = {}  # one parsed case per kind of result table (what is evaluated and recorded): plot metrics
     for i, row in enumerate(rows):
         cid = f"c{i:0{width}d}"
         d = copy.deepcopy(base)
@@ -570,10 +571,13 @@ def parse(doc: dict, path=None) -> Study:
             elif _check_path(k, base) is None:
                 set_path(d, k, v)
         try:
-            scn.parse(copy.deepcopy(d), scen_path)
+            sc = scn.parse(copy.deepcopy(d), scen_path)
         except scn.ScenarioError as exc:
             for p in exc.problems:
                 case_problems.setdefault(p, []).append(cid)
+        else:
+            roles = {n: (e.role, e.fmu, e.seat_point) for n, e in sc.fmus.items()}
+            kinds.setdefault(_canon([sc.iso2631, sc.record, roles, sc.step, sc.record_every]), sc)
         fp = hashlib.sha256(_canon({"document": d, "derived": derived}).encode()).hexdigest()[:16]
         cases.append(Case(cid, i, dict(row), d, derived, fp))
     for p, ids in case_problems.items():
@@ -581,6 +585,8 @@ def parse(doc: dict, path=None) -> Study:
         P.append(f"case {shown}: {p}")
 
     plots = _parse_plots(st.get("plots"), parameters, P)
+    if plots and not P:
+        P += plot_metric_problems(plots, list(kinds.values()))
     title = st.get("title", Path(path).stem if path else "study")
     if not isinstance(title, str):
         P.append(f"study.title must be a string, got {title!r}")
@@ -599,6 +605,66 @@ def parse(doc: dict, path=None) -> Study:
         raw=doc,
         ensemble=ensemble,
     )
+
+
+#: the length of the synthetic record :func:`case_columns` evaluates, after the discarded start-up [s]
+_SYNTHETIC_RECORD_S = 4.0
+#: at most this many kinds of case (different evaluations or records) are evaluated for the plot check
+_MAX_KINDS_CHECKED = 8
+
+
+def case_columns(sc: scn.Scenario) -> set | None:
+    """The result columns ``cases.csv`` gets for a case of scenario ``sc``
+    (ISO 2631-1, seats, several occupants): the columns :func:`table_rows`
+    takes from the record :func:`orchestrator.run.case_evaluation` makes of
+    a synthetic result (every variable the case records, independent noise
+    over the discarded start-up plus :data:`_SYNTHETIC_RECORD_S` at its
+    recording interval). ``None`` when that cannot be evaluated here (the
+    check is then left to the run)."""
+    import numpy as np
+
+    from .master import Result
+    from .run import case_evaluation
+
+    h = sc.step * sc.record_every
+    t = sc.start + h * np.arange(int(round((sc.iso2631["discard_initial"] + _SYNTHETIC_RECORD_S) / h)) + 1)
+    rng = np.random.default_rng(0)
+    columns = {name: 0.1 * rng.standard_normal(t.size) for name in sc.record}
+    res = Result(time=t, columns=columns, units={}, complete=True, steps=t.size - 1, wall_time=0.0)
+    try:
+        rec = case_evaluation(sc, res)
+    except Exception:  # noqa: BLE001 - what the run itself would report; no refusal on a guess
+        return None
+    return set(_iso_columns(rec)) | set(_occupant_columns(rec)) | set(_seat_columns(rec))
+
+
+def plot_metric_problems(plots: list, scenarios: list) -> list:
+    """One problem per plot whose ``metric`` is a column no case of the study
+    gets (it was left out of the plots without a word), with the nearest
+    column names; ``scenarios``: one case of each kind of result table. Not
+    checked where a kind cannot be evaluated here (:func:`case_columns`)."""
+    import difflib
+
+    known = set()
+    for sc in scenarios[:_MAX_KINDS_CHECKED]:
+        cols = case_columns(sc)
+        if cols is None:
+            return []
+        known |= cols
+    if not known or len(scenarios) > _MAX_KINDS_CHECKED:
+        return []
+    out = []
+    for i, p in enumerate(plots):
+        metric = p.get("metric")
+        if isinstance(metric, str) and metric not in known:
+            near = difflib.get_close_matches(metric, sorted(known), n=4, cutoff=0.6)
+            aw = sorted(c for c in known if c.endswith(".aw"))[:4]
+            out.append(
+                f"study.plots[{i}].metric = {metric!r} is not a column of cases.csv"
+                + (f"; did you mean {', '.join(near)}?" if near else f"; e.g. {', '.join(aw)}")
+                + " (columns: <signal>.<axis>.<result> for each evaluated signal, cases.csv of a run lists them)"
+            )
+    return out
 
 
 def _parse_ensemble(spec, base, scen_path, path, P) -> dict | None:

@@ -1070,6 +1070,61 @@ def test_an_ssp_export_carries_only_the_settings_that_apply():
     assert "tolerance" not in iterated
 
 
+STUDY_WITH_PLOT = """
+[study]
+title = "tiny"
+base = "{base}"
+[study.set]
+"experiment.stop" = 1.3
+"iso2631.discard_initial" = 0.2
+[study.grid]
+"road.speed_kmh" = [36.0, 72.0]
+[[study.plots]]
+kind = "line"
+x = "road.speed_kmh"
+metric = "{metric}"
+"""
+
+
+@pytest.mark.parametrize(
+    "base, metric, near",
+    [
+        ("class_c_72kmh", "head.z.nonsense", None),
+        ("class_c_72kmh", "hed.z.aw", "did you mean head.z.aw"),
+        ("class_c_72kmh", "head.y.aw", "did you mean head.z.aw"),  # an axis the scenario does not evaluate
+        ("cushion_seat", "seats.seat.seat_rms_percen", "did you mean seats.seat.seat_rms_percent"),
+        ("driver_and_rear_passenger", "occupants.passenger.head.z.aw", None),  # no occupant of that name
+    ],
+)
+def test_an_unknown_plot_metric_is_refused_before_the_study_runs(tmp_path, base, metric, near):
+    from orchestrator.study import StudyError, load
+
+    path = tmp_path / "st.toml"
+    path.write_text(STUDY_WITH_PLOT.format(base=base, metric=metric))
+    with pytest.raises(StudyError) as info:
+        load(path)
+    assert f"study.plots[0].metric = {metric!r} is not a column of cases.csv" in str(info.value)
+    if near:
+        assert near in str(info.value), info.value
+
+
+@pytest.mark.parametrize(
+    "base, metric",
+    [
+        ("class_c_72kmh", "seat.z.health.eq_B1.zone_code"),
+        ("class_c_72kmh", "head.a_v_comfort"),
+        ("cushion_seat", "seats.seat.seat_rms_percent"),
+        ("driver_and_rear_passenger", "occupants.rear_passenger.head.z.aw"),
+    ],
+)
+def test_a_plot_metric_of_a_column_the_cases_get_is_accepted(tmp_path, base, metric):
+    from orchestrator.study import load
+
+    path = tmp_path / "st.toml"
+    path.write_text(STUDY_WITH_PLOT.format(base=base, metric=metric))
+    assert load(path).plots[0]["metric"] == metric
+
+
 @pytest.mark.fmu
 def test_a_parameter_given_twice_in_one_set_is_refused(tmp_path, built_fmus):
     import zipfile
