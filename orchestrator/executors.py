@@ -491,6 +491,35 @@ def make_executor(kind: str = "local", workers: int | None = None, scheduler: st
 # --- the driver ---------------------------------------------------------------------------------
 
 
+#: the key of a case record that holds the SHA-256 of the rest of it (:func:`seal_record`)
+RECORD_DIGEST = "record_sha256"
+
+
+def _record_digest(rec: dict) -> str:
+    """SHA-256 of a record as JSON (without :data:`RECORD_DIGEST`), keys
+    sorted: the same for the record written and the one read back."""
+    from ._common import dumps
+
+    body = json.loads(dumps({k: v for k, v in rec.items() if k != RECORD_DIGEST}))
+    return hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
+def seal_record(rec: dict) -> dict:
+    """``rec`` with the SHA-256 of its content under :data:`RECORD_DIGEST`,
+    as the sweep writes it to ``cases/<id>.json``."""
+    return {**rec, RECORD_DIGEST: _record_digest(rec)}
+
+
+def record_intact(rec: dict) -> bool:
+    """True if a case record read back has the content it was written with
+    (:func:`seal_record`): an edited record (a value changed by hand, a
+    record of another sweep copied in) or one written without the digest
+    is not reused on resume but run again. Not proof against a forger who
+    recomputes the digest: it finds edits, as the fingerprint finds a
+    changed case."""
+    return isinstance(rec.get(RECORD_DIGEST), str) and rec[RECORD_DIGEST] == _record_digest(rec)
+
+
 def load_records(out_dir) -> dict:
     """``{case_id: record}`` of every readable ``cases/*.json``."""
     out = {}
@@ -579,7 +608,9 @@ def run_study(
 
     A case is finished when ``cases/<id>.json`` holds a record with the
     case's fingerprint and status ``ok`` (or ``failed``, unless
-    ``retry_failed``). ``runner(spec, fmu_files) -> record`` runs one case
+    ``retry_failed``) whose content is the one written (:func:`record_intact`:
+    an edited record is run again, and a note on stderr and the summary's
+    ``changed_records_run_again`` name it). ``runner(spec, fmu_files) -> record`` runs one case
     (default :func:`run_case`); ``fmu_files`` overrides FMU resolution.
     ``standalone``: each case runs the built-in FMUs as standalone C FMUs
     exported for its values where it runs (:func:`orchestrator.standalone.fmu_path`,
@@ -626,17 +657,28 @@ def _run_study(study, out, executor, retry_failed, progress, runner, fmu_files, 
         ),
     )
     records = load_records(out)
-    done, todo = {}, []
+    done, todo, changed = {}, [], []
     for c in study.cases:
         rec = records.get(c.case_id)
-        if (
+        finished = (
             rec
             and rec.get("fingerprint") == c.fingerprint
             and (rec.get("status") == "ok" or (rec.get("status") == "failed" and not retry_failed))
-        ):
+        )
+        if finished and not record_intact(rec):  # edited since the sweep wrote it: never copied into the table
+            changed.append(c.case_id)
+            finished = False
+        if finished:
             done[c.case_id] = rec
         else:
             todo.append(c)
+    if changed:
+        shown = ", ".join(changed[:10]) + (f" and {len(changed) - 10} more" if len(changed) > 10 else "")
+        print(
+            f"note: the record of case {shown} in {out / 'cases'} is not the one this sweep wrote (changed since, "
+            "or written without its digest): run again",
+            file=sys.stderr,
+        )
     skipped = len(done)
     t0 = time.perf_counter()
     n_ok = n_failed = 0
@@ -664,6 +706,7 @@ def _run_study(study, out, executor, retry_failed, progress, runner, fmu_files, 
             for rec in executor.run(runner, specs, fmu_files):
                 rec["executor"] = executor.name
                 rec["fmus"] = digests
+                rec = seal_record(rec)
                 atomic_write_text(out / "cases" / f"{rec['case_id']}.json", dumps(rec, indent=1))
                 done[rec["case_id"]] = rec
                 if rec.get("status") == "ok":
@@ -690,6 +733,7 @@ def _run_study(study, out, executor, retry_failed, progress, runner, fmu_files, 
             "title": study.title,
             "cases": len(study.cases),
             "skipped": skipped,
+            "changed_records_run_again": changed,
             "ran": n_ok + n_failed,
             "ok_this_run": n_ok,
             "failed_this_run": n_failed,

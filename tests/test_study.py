@@ -355,6 +355,41 @@ def test_resume_skips_finished_cases(tmp_path, monkeypatch):
     assert s["ran"] == 6
 
 
+@pytest.mark.parametrize("edit", ["value", "no digest", "copied from another case"])
+def test_resume_runs_an_edited_record_again_and_says_so(tmp_path, monkeypatch, capsys, edit):
+    """A record changed since the sweep wrote it (issue 24, point 12) is not
+    copied into cases.csv on resume: it is run again, and a note names it."""
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    monkeypatch.setenv("RC_TEST_MARKS", str(marks))
+    st = _study({"grid": {"road.speed_kmh": [36, 72]}})
+    out = tmp_path / "out"
+    run_study(st, out, LocalExecutor(1), progress=False, runner=fake_runner, fmu_files={})
+    path = out / "cases" / "c0000.json"
+    rec = json.loads(path.read_text())
+    if edit == "value":
+        rec["iso2631"]["signals"]["head.z"]["aw"] = 123.456
+    elif edit == "no digest":
+        del rec["record_sha256"]
+    else:  # the other case's sealed record under this case's id: its fingerprint is not this case's
+        rec = {**json.loads((out / "cases" / "c0001.json").read_text()), "case_id": "c0000"}
+    path.write_text(json.dumps(rec, indent=1))
+    for p in marks.iterdir():
+        p.unlink()
+    capsys.readouterr()
+    s = run_study(st, out, LocalExecutor(1), progress=False, runner=fake_runner, fmu_files={})
+    err = capsys.readouterr().err
+    assert (s["ran"], s["skipped"]) == (1, 1) and _marks(marks) == ["c0000"]
+    rows = {r["case_id"]: r for r in _read(out)[1]}
+    assert float(rows["c0000"]["head.z.aw"]) == pytest.approx(_closed_form({"road.speed_kmh": 36}), rel=1e-12)
+    if edit == "copied from another case":  # found by its fingerprint, as before
+        assert s["changed_records_run_again"] == [] and "c0000" not in err
+    else:
+        assert s["changed_records_run_again"] == ["c0000"]
+        assert "note: the record of case c0000" in err and "is not the one this sweep wrote" in err, err
+    assert json.loads(path.read_text())["record_sha256"]  # sealed again
+
+
 def test_retry_failed(tmp_path):
     st = _study(GRID)
     out = tmp_path / "out"
