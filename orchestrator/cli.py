@@ -74,12 +74,59 @@ def _sigterm_as_interrupt(terminated: list):
         signal.signal(signal.SIGTERM, previous)
 
 
+#: a line the CLI writes to stderr longer than this [characters] is cut: its head kept and the rest counted
+MAX_MESSAGE_LINE = 2000
+
+
+def clip_line(line: str, limit: int = MAX_MESSAGE_LINE) -> str:
+    """``line`` if it has at most ``limit`` characters, else its first
+    ``limit`` and how many were cut (an 80 kB value quoted in a message made
+    one 80 kB line)."""
+    if len(line) <= limit:
+        return line
+    return f"{line[:limit]} ... [{len(line) - limit} more characters cut]"
+
+
+class _ClippedLines:
+    """A text stream that writes each line through :func:`clip_line` (every
+    message, warning and FMU log line the command writes to stderr)."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def write(self, text):
+        if len(text) > MAX_MESSAGE_LINE:
+            text = "".join(
+                clip_line(part[:-1]) + "\n" if part.endswith("\n") else clip_line(part)
+                for part in text.splitlines(keepends=True)
+            )
+        return self._stream.write(text)
+
+    def __getattr__(self, name):  # flush, fileno, isatty, encoding ... of the stream
+        return getattr(self._stream, name)
+
+
+@contextlib.contextmanager
+def _clipped_stderr():
+    saved = sys.stderr
+    sys.stderr = _ClippedLines(saved)
+    try:
+        yield
+    finally:
+        sys.stderr = saved
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "command", None):
         parser.print_help()
         return 2
+    with _clipped_stderr():  # one bound for every line the command writes to stderr
+        return _run_command(args)
+
+
+def _run_command(args) -> int:
     import warnings
 
     def show(message, category, *_args, **_kw):  # a library's warning, as one line like every message here

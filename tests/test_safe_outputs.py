@@ -943,6 +943,30 @@ def test_a_build_info_of_another_kind_is_not_ours_and_no_traceback(capsys, tmp_p
     assert code in (0, 1) and "Traceback" not in err, err
 
 
+def test_clip_line_keeps_the_head_and_says_how_much_was_cut():
+    from orchestrator.cli import MAX_MESSAGE_LINE, clip_line
+
+    assert clip_line("short") == "short"
+    line = "a" * 10 + "b" * (MAX_MESSAGE_LINE + 90)
+    assert clip_line(line) == line[:MAX_MESSAGE_LINE] + " ... [100 more characters cut]"
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("command", ["validate", "run"])
+def test_an_80_kb_value_gives_bounded_lines_that_say_what_was_cut(capsys, tmp_path, built_fmus, command):
+    from orchestrator.cli import MAX_MESSAGE_LINE
+
+    scen = _scenario(tmp_path)
+    scen.write_text(scen.read_text().replace('mode = "harmonic"', f'mode = "{"x" * 80_000}"'))
+    argv = [command, scen] + (["--out", tmp_path / "out", "--quiet"] if command == "run" else [])
+    code, _out, err = _cli(capsys, *argv)
+    assert code in (1, 2) and "Traceback" not in err, err[:3000]
+    lines = err.splitlines()
+    assert max(len(x) for x in lines) <= MAX_MESSAGE_LINE + 40, [len(x) for x in lines]
+    (cut,) = [x for x in lines if "more characters cut]" in x]
+    assert "fmus.road.parameters.mode = 'xxx" in cut  # the head: what is wrong, where
+
+
 @pytest.mark.fmu
 def test_standalone_export_failures_are_one_line(capsys, tmp_path, built_fmus):
     scen = _scenario(tmp_path, extra="[fmus.vehicle.parameters]\nsprung_mass = 1e308")
