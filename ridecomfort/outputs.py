@@ -143,6 +143,9 @@ class OutputFolder:
         self.files = {}  # name -> SHA-256 of what was written (None: being written)
 
     def __enter__(self):
+        self._existed = os.path.lexists(self.path)
+        self._had_marker = self._existed and os.path.lexists(self.path / MARKER)
+        self._made = []  # sub-folders this claim created (subfolder)
         p = writable_folder(self.path, self.what)
         fd = self._open_lock(p)
         self._lock = fd
@@ -305,6 +308,7 @@ class OutputFolder:
         target = self.path / name
         with contextlib.suppress(FileExistsError):
             target.mkdir()
+            self._made.append(name)
         st = self._lstat(name)
         if st is None or not stat.S_ISDIR(st.st_mode):
             kind = "a symbolic link" if st is not None and stat.S_ISLNK(st.st_mode) else "not a folder"
@@ -335,6 +339,27 @@ class OutputFolder:
                 os.close(self._lock)  # closing the descriptor releases the flock
             self._lock = None
 
+    def _leave_as_found(self):
+        """A claim that wrote nothing (a command refused after it, for bad
+        input) leaves the folder as it found it: its empty sub-folders, the
+        marker it wrote into a folder without one and, once the lock is
+        released, the folder it created are removed (a refused run left a
+        folder holding only the marker). A folder another process fills
+        meanwhile is not empty and stays."""
+        if self._had_marker or self.files:
+            return
+        for name in reversed(self._made):
+            with contextlib.suppress(OSError):
+                os.rmdir(self.path / name)  # only if empty
+        with contextlib.suppress(OSError):
+            if {e.name for e in os.scandir(self.path)} - {LOCK} == {MARKER}:
+                os.unlink(self.path / MARKER)
+
     def __exit__(self, *exc):
+        if self._lock is not None:
+            self._leave_as_found()
         self._release()
+        if not self._existed:
+            with contextlib.suppress(OSError):
+                os.rmdir(self.path)  # only if empty
         return False

@@ -116,6 +116,40 @@ def test_no_lock_file_is_left_behind_in_a_used_or_refused_folder(capsys, tmp_pat
     assert sorted(p.name for p in foreign.iterdir()) == ["notes.txt"]  # no stray lock
 
 
+def test_a_claim_that_writes_nothing_leaves_the_folder_as_it_found_it(tmp_path):
+    from ridecomfort.outputs import MARKER, OutputFolder
+
+    new = tmp_path / "new"
+    with pytest.raises(ValueError, match="bad input"), OutputFolder(new, "sweep") as folder:
+        folder.subfolder("cases")
+        raise ValueError("bad input")  # a command refused after its claim
+    assert not new.exists()  # created by the claim: removed with its empty sub-folder and marker
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with OutputFolder(empty, "run"):
+        pass
+    assert list(empty.iterdir()) == []  # the user's empty folder stays, empty
+    used = tmp_path / "used"
+    with OutputFolder(used, "run") as folder:
+        folder.expect("a.txt")
+        (used / "a.txt").write_text("1\n")
+        folder.record("a.txt")
+    with OutputFolder(used, "run"):  # a later claim that writes nothing keeps the earlier output and its mark
+        pass
+    assert sorted(p.name for p in used.iterdir()) == sorted([MARKER, "a.txt"])
+
+
+@pytest.mark.fmu
+def test_a_run_refused_for_its_input_leaves_no_folder_and_no_mark(capsys, tmp_path, built_fmus):
+    scen = _scenario(tmp_path, extra="[fmus.vehicle.parameters]\nsprung_mass = -1.0")
+    out = tmp_path / "out"
+    code, _out, err = _cli(capsys, "run", scen, "--out", out, "--quiet")
+    assert code == 2 and "sprung_mass" in err and not out.exists(), err
+    out.mkdir()
+    code, _out, err = _cli(capsys, "run", scen, "--out", out, "--quiet")
+    assert code == 2 and list(out.iterdir()) == [], list(out.iterdir())  # it left a folder holding only the mark
+
+
 def test_a_second_claim_is_still_refused_while_the_first_holds_the_lock(tmp_path):
     from ridecomfort.outputs import OutputFolder, OutputFolderError
 
