@@ -130,6 +130,9 @@ def run_case(spec: dict, fmu_files: dict) -> dict:
             if spec.get("standalone"):  # built-in FMUs as standalone C FMUs for this case's values (cached)
                 from . import standalone
 
+                why = standalone.scenario_problem(sc)
+                if why:
+                    raise ValueError(why)
                 exported = [
                     n for n, e in sc.fmus.items() if e.fmu in scn.BUILTIN_FMUS and e.fmu not in standalone.NOT_EXPORTED
                 ]

@@ -86,6 +86,9 @@ def resolve_fmus(sc: Scenario, build_dir=None, standalone: bool = False) -> dict
     if standalone:
         from . import standalone as sa
 
+        why = sa.scenario_problem(sc)
+        if why:
+            raise ScenarioError([why], str(sc.path or "scenario"))
         out = sa.default_out_dir() if build_dir is None else Path(build_dir) / sa.SUBFOLDER
         exported = {n: e for n, e in sc.fmus.items() if e.fmu in BUILTIN_FMUS and e.fmu not in sa.NOT_EXPORTED}
         values = {n: sa.export_values(e.fmu, e.parameters, sc.step) for n, e in exported.items()}

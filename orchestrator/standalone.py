@@ -975,6 +975,26 @@ NOT_EXPORTED = {
 }
 
 
+def scenario_problem(sc) -> str | None:
+    """Why scenario ``sc`` cannot run on standalone FMUs (``run --standalone``,
+    a sweep's ``--standalone``), or ``None``: iterated coupling and adaptive
+    steps repeat steps from saved FMU states, which the standalone FMUs do
+    not save (the export refused the ``input_timing = 'end'`` that iterating
+    sets, naming neither the option nor the setting the user gave)."""
+    if sc.coupling_iterations > 1 or sc.step_control == "adaptive":
+        given = (
+            f"coupling_iterations = {sc.coupling_iterations}"
+            if sc.coupling_iterations > 1
+            else "step_control = 'adaptive'"
+        )
+        return (
+            f"--standalone: experiment.{given} repeats steps from saved FMU states, which the standalone FMUs do "
+            "not save (canGetAndSetFMUstate = false); run without --standalone, or with coupling_iterations = 1 "
+            "and step_control = 'fixed'"
+        )
+    return None
+
+
 def export_values(fmu: str, parameters: dict, step: float) -> dict:
     """The values a scenario's instance of built-in FMU ``fmu`` is exported
     with: its parameters, and for the ISO 2631-1 evaluator without a

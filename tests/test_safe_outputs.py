@@ -977,6 +977,25 @@ def test_a_build_info_of_another_kind_is_not_ours_and_no_traceback(capsys, tmp_p
     assert code in (0, 1) and "Traceback" not in err, err
 
 
+@pytest.mark.fmu
+@pytest.mark.parametrize(
+    "experiment, given",
+    [
+        ("coupling_iterations = 3", "coupling_iterations = 3"),
+        ('step_control = "adaptive"', "step_control = 'adaptive'"),
+    ],
+)
+def test_run_standalone_with_iterations_or_adaptive_steps_names_the_setting(
+    capsys, tmp_path, built_fmus, experiment, given
+):
+    scen = tmp_path / "s.toml"
+    scen.write_text(SCENARIO.format(stop=0.2, extra="").replace("step = 0.001", "step = 0.001\n" + experiment))
+    code, _out, err = _cli(capsys, "run", scen, "--standalone", "--out", tmp_path / "out", "--quiet")
+    assert code == 2 and "Traceback" not in err, err
+    assert f"--standalone: experiment.{given} repeats steps from saved FMU states" in err, err
+    assert "input_timing" not in err and not (tmp_path / "out").exists()  # it named a setting the user never gave
+
+
 def test_clip_line_keeps_the_head_and_says_how_much_was_cut():
     from orchestrator.cli import MAX_MESSAGE_LINE, clip_line
 
