@@ -369,11 +369,16 @@ def _probe_scheduler(address: str, timeout: float) -> None:
         raise ExecutorError(
             f"--scheduler {address}: nothing answered as a Dask scheduler within {timeout + 2.0:g} s; {hint}"
         ) from None
-    except Exception as exc:  # noqa: BLE001 - whatever the other end sent, one line
+    except OSError as exc:  # refused, unreachable, reset or closed (distributed's CommClosedError is one)
         text = str(exc).splitlines()[0][:200] if str(exc) else ""
         raise ExecutorError(
             f"--scheduler {address}: cannot reach a Dask scheduler there within {timeout:g} s "
             f"({type(exc).__name__}: {text}); {hint}"
+        ) from None
+    except Exception as exc:  # noqa: BLE001 - connected, but the reply is not Dask's (a frame of exabytes ...)
+        raise ExecutorError(
+            f"--scheduler {address}: a service answers there, but not in Dask's protocol (its reply could not be "
+            f"read as one: {type(exc).__name__}); is it the scheduler's port (8786 by default)? {hint}"
         ) from None
     if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
         kind = reply.get("type") if isinstance(reply, dict) else type(reply).__name__

@@ -1065,7 +1065,10 @@ def tcp_service():
 
 @pytest.mark.parametrize(
     "reply, message",
-    [(b"", "nothing answered as a Dask scheduler within 3 s"), (b"HTTP/1.1 200 OK\r\n\r\n" * 64, "cannot reach")],
+    [
+        (b"", "nothing answered as a Dask scheduler within 3 s"),
+        (b"HTTP/1.1 200 OK\r\n\r\n" * 64, "a service answers there, but not in Dask's protocol"),
+    ],
     ids=["silent", "another-protocol"],
 )
 def test_a_scheduler_address_of_another_service_is_a_bounded_one_line_error(tcp_service, reply, message):
