@@ -112,7 +112,7 @@ def run_case(spec: dict, fmu_files: dict) -> dict:
     ``fmu_files`` maps each FMU reference of the scenario (a built-in name
     or an FMU path as the scenario parser resolved it) to a local file."""
     from . import scenario as scn
-    from .run import EvaluationError, evaluate_iso, occupants_iso, seat_results, simulate
+    from .run import EvaluationError, case_evaluation, simulate
     from .study import apply_occupant_scale
 
     t0 = time.perf_counter()
@@ -130,6 +130,9 @@ def run_case(spec: dict, fmu_files: dict) -> dict:
             if spec.get("standalone"):  # built-in FMUs as standalone C FMUs for this case's values (cached)
                 from . import standalone
 
+                why = standalone.scenario_problem(sc)
+                if why:
+                    raise ValueError(why)
                 exported = [
                     n for n, e in sc.fmus.items() if e.fmu in scn.BUILTIN_FMUS and e.fmu not in standalone.NOT_EXPORTED
                 ]
@@ -147,11 +150,7 @@ def run_case(spec: dict, fmu_files: dict) -> dict:
             rec["error"] = f"co-simulation incomplete: {res.error}"
         else:
             try:
-                rec["iso2631"] = evaluate_iso(sc, res)
-                rec["seats"] = seat_results(sc, res)
-                several = occupants_iso(sc, res)  # several occupants: each one's (the top level is the first's)
-                if several:
-                    rec["occupants"] = several
+                rec.update(case_evaluation(sc, res))
                 rec["status"] = "ok"
             except EvaluationError as exc:
                 rec["iso2631"] = {"error": str(exc)}
@@ -370,11 +369,16 @@ def _probe_scheduler(address: str, timeout: float) -> None:
         raise ExecutorError(
             f"--scheduler {address}: nothing answered as a Dask scheduler within {timeout + 2.0:g} s; {hint}"
         ) from None
-    except Exception as exc:  # noqa: BLE001 - whatever the other end sent, one line
+    except OSError as exc:  # refused, unreachable, reset or closed (distributed's CommClosedError is one)
         text = str(exc).splitlines()[0][:200] if str(exc) else ""
         raise ExecutorError(
             f"--scheduler {address}: cannot reach a Dask scheduler there within {timeout:g} s "
             f"({type(exc).__name__}: {text}); {hint}"
+        ) from None
+    except Exception as exc:  # noqa: BLE001 - connected, but the reply is not Dask's (a frame of exabytes ...)
+        raise ExecutorError(
+            f"--scheduler {address}: a service answers there, but not in Dask's protocol (its reply could not be "
+            f"read as one: {type(exc).__name__}); is it the scheduler's port (8786 by default)? {hint}"
         ) from None
     if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
         kind = reply.get("type") if isinstance(reply, dict) else type(reply).__name__
@@ -495,6 +499,35 @@ def make_executor(kind: str = "local", workers: int | None = None, scheduler: st
 # --- the driver ---------------------------------------------------------------------------------
 
 
+#: the key of a case record that holds the SHA-256 of the rest of it (:func:`seal_record`)
+RECORD_DIGEST = "record_sha256"
+
+
+def _record_digest(rec: dict) -> str:
+    """SHA-256 of a record as JSON (without :data:`RECORD_DIGEST`), keys
+    sorted: the same for the record written and the one read back."""
+    from ._common import dumps
+
+    body = json.loads(dumps({k: v for k, v in rec.items() if k != RECORD_DIGEST}))
+    return hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
+def seal_record(rec: dict) -> dict:
+    """``rec`` with the SHA-256 of its content under :data:`RECORD_DIGEST`,
+    as the sweep writes it to ``cases/<id>.json``."""
+    return {**rec, RECORD_DIGEST: _record_digest(rec)}
+
+
+def record_intact(rec: dict) -> bool:
+    """True if a case record read back has the content it was written with
+    (:func:`seal_record`): an edited record (a value changed by hand, a
+    record of another sweep copied in) or one written without the digest
+    is not reused on resume but run again. Not proof against a forger who
+    recomputes the digest: it finds edits, as the fingerprint finds a
+    changed case."""
+    return isinstance(rec.get(RECORD_DIGEST), str) and rec[RECORD_DIGEST] == _record_digest(rec)
+
+
 def load_records(out_dir) -> dict:
     """``{case_id: record}`` of every readable ``cases/*.json``."""
     out = {}
@@ -583,7 +616,9 @@ def run_study(
 
     A case is finished when ``cases/<id>.json`` holds a record with the
     case's fingerprint and status ``ok`` (or ``failed``, unless
-    ``retry_failed``). ``runner(spec, fmu_files) -> record`` runs one case
+    ``retry_failed``) whose content is the one written (:func:`record_intact`:
+    an edited record is run again, and a note on stderr and the summary's
+    ``changed_records_run_again`` name it). ``runner(spec, fmu_files) -> record`` runs one case
     (default :func:`run_case`); ``fmu_files`` overrides FMU resolution.
     ``standalone``: each case runs the built-in FMUs as standalone C FMUs
     exported for its values where it runs (:func:`orchestrator.standalone.fmu_path`,
@@ -630,17 +665,28 @@ def _run_study(study, out, executor, retry_failed, progress, runner, fmu_files, 
         ),
     )
     records = load_records(out)
-    done, todo = {}, []
+    done, todo, changed = {}, [], []
     for c in study.cases:
         rec = records.get(c.case_id)
-        if (
+        finished = (
             rec
             and rec.get("fingerprint") == c.fingerprint
             and (rec.get("status") == "ok" or (rec.get("status") == "failed" and not retry_failed))
-        ):
+        )
+        if finished and not record_intact(rec):  # edited since the sweep wrote it: never copied into the table
+            changed.append(c.case_id)
+            finished = False
+        if finished:
             done[c.case_id] = rec
         else:
             todo.append(c)
+    if changed:
+        shown = ", ".join(changed[:10]) + (f" and {len(changed) - 10} more" if len(changed) > 10 else "")
+        print(
+            f"note: the record of case {shown} in {out / 'cases'} is not the one this sweep wrote (changed since, "
+            "or written without its digest): run again",
+            file=sys.stderr,
+        )
     skipped = len(done)
     t0 = time.perf_counter()
     n_ok = n_failed = 0
@@ -668,6 +714,7 @@ def _run_study(study, out, executor, retry_failed, progress, runner, fmu_files, 
             for rec in executor.run(runner, specs, fmu_files):
                 rec["executor"] = executor.name
                 rec["fmus"] = digests
+                rec = seal_record(rec)
                 atomic_write_text(out / "cases" / f"{rec['case_id']}.json", dumps(rec, indent=1))
                 done[rec["case_id"]] = rec
                 if rec.get("status") == "ok":
@@ -694,6 +741,7 @@ def _run_study(study, out, executor, retry_failed, progress, runner, fmu_files, 
             "title": study.title,
             "cases": len(study.cases),
             "skipped": skipped,
+            "changed_records_run_again": changed,
             "ran": n_ok + n_failed,
             "ok_this_run": n_ok,
             "failed_this_run": n_failed,

@@ -86,6 +86,9 @@ def resolve_fmus(sc: Scenario, build_dir=None, standalone: bool = False) -> dict
     if standalone:
         from . import standalone as sa
 
+        why = sa.scenario_problem(sc)
+        if why:
+            raise ScenarioError([why], str(sc.path or "scenario"))
         out = sa.default_out_dir() if build_dir is None else Path(build_dir) / sa.SUBFOLDER
         exported = {n: e for n, e in sc.fmus.items() if e.fmu in BUILTIN_FMUS and e.fmu not in sa.NOT_EXPORTED}
         values = {n: sa.export_values(e.fmu, e.parameters, sc.step) for n, e in exported.items()}
@@ -255,6 +258,19 @@ def evaluate_iso(sc: Scenario, res: Result, occupant: str | None = None) -> dict
         )
     except ValueError as exc:
         raise EvaluationError(str(exc)) from None
+
+
+def case_evaluation(sc: Scenario, res: Result) -> dict:
+    """What a sweep records of a complete case's result (and the columns of
+    its ``cases.csv`` are made of): ``iso2631`` (:func:`evaluate_iso`),
+    ``seats`` (:func:`seat_results`) and, with several occupants,
+    ``occupants`` (:func:`occupants_iso`); :class:`EvaluationError` as
+    :func:`evaluate_iso` raises it."""
+    out = {"iso2631": evaluate_iso(sc, res), "seats": seat_results(sc, res)}
+    several = occupants_iso(sc, res)  # several occupants: each one's (the top level is the first's)
+    if several:
+        out["occupants"] = several
+    return out
 
 
 def occupants_iso(sc: Scenario, res: Result, every: bool = False) -> dict | None:

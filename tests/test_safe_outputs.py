@@ -116,6 +116,40 @@ def test_no_lock_file_is_left_behind_in_a_used_or_refused_folder(capsys, tmp_pat
     assert sorted(p.name for p in foreign.iterdir()) == ["notes.txt"]  # no stray lock
 
 
+def test_a_claim_that_writes_nothing_leaves_the_folder_as_it_found_it(tmp_path):
+    from ridecomfort.outputs import MARKER, OutputFolder
+
+    new = tmp_path / "new"
+    with pytest.raises(ValueError, match="bad input"), OutputFolder(new, "sweep") as folder:
+        folder.subfolder("cases")
+        raise ValueError("bad input")  # a command refused after its claim
+    assert not new.exists()  # created by the claim: removed with its empty sub-folder and marker
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with OutputFolder(empty, "run"):
+        pass
+    assert list(empty.iterdir()) == []  # the user's empty folder stays, empty
+    used = tmp_path / "used"
+    with OutputFolder(used, "run") as folder:
+        folder.expect("a.txt")
+        (used / "a.txt").write_text("1\n")
+        folder.record("a.txt")
+    with OutputFolder(used, "run"):  # a later claim that writes nothing keeps the earlier output and its mark
+        pass
+    assert sorted(p.name for p in used.iterdir()) == sorted([MARKER, "a.txt"])
+
+
+@pytest.mark.fmu
+def test_a_run_refused_for_its_input_leaves_no_folder_and_no_mark(capsys, tmp_path, built_fmus):
+    scen = _scenario(tmp_path, extra="[fmus.vehicle.parameters]\nsprung_mass = -1.0")
+    out = tmp_path / "out"
+    code, _out, err = _cli(capsys, "run", scen, "--out", out, "--quiet")
+    assert code == 2 and "sprung_mass" in err and not out.exists(), err
+    out.mkdir()
+    code, _out, err = _cli(capsys, "run", scen, "--out", out, "--quiet")
+    assert code == 2 and list(out.iterdir()) == [], list(out.iterdir())  # it left a folder holding only the mark
+
+
 def test_a_second_claim_is_still_refused_while_the_first_holds_the_lock(tmp_path):
     from ridecomfort.outputs import OutputFolder, OutputFolderError
 
@@ -348,6 +382,93 @@ def test_a_failure_at_t0_leaves_partial_results_and_a_complete_false_summary(tmp
     header = (out / "results.partial.csv").read_text().splitlines()
     assert header[0].startswith("time,") and len(header) == 1  # no step completed: the columns, no rows
     assert saved["plots"] == [] and not list(out.glob("*.png"))
+
+
+def _fmu_with_a_syntax_error(tmp_path, built_fmus) -> tuple:
+    """``(path, module file, line)``: a copy of the road FMU whose own module
+    does not compile (a line appended after its last)."""
+    import shutil
+    import zipfile
+
+    fmu = tmp_path / "road_bad.fmu"
+    shutil.copyfile(built_fmus["road"], fmu)
+    with zipfile.ZipFile(fmu) as z:
+        module = z.read("resources/slavemodule.txt").decode().strip()
+        line = len(z.read(f"resources/{module}.py").decode().splitlines()) + 1
+    _rewrite_member(fmu, lambda n: n == f"resources/{module}.py", lambda data: data + b"\ndef broken(:\n")
+    return fmu, f"{module}.py", line + 1  # the blank line appended first
+
+
+@pytest.mark.fmu
+def test_validate_refuses_an_fmu_whose_python_does_not_compile(capsys, tmp_path, built_fmus):
+    fmu, module, line = _fmu_with_a_syntax_error(tmp_path, built_fmus)
+    scen = tmp_path / "s.toml"
+    scen.write_text(SCENARIO.format(stop=0.2, extra="").replace('fmu = "road"', f'fmu = "{fmu}"\nrole = "road"'))
+    code, _out, err = _cli(capsys, "validate", scen)
+    assert code == 1, err
+    assert (
+        f"fmus.road: road_bad.fmu: its Python code does not compile: SyntaxError in resources/{module}, line {line}"
+        in err
+    )
+    code, _out, err = _cli(capsys, "run", scen, "--out", tmp_path / "out", "--quiet")
+    assert code == 2 and f"resources/{module}, line {line}" in err and "Traceback" not in err, err
+
+
+@pytest.mark.fmu
+def test_a_syntax_error_at_t0_is_named_first_in_a_complete_false_summary(tmp_path, monkeypatch, built_fmus):
+    """Past validate (an FMU whose fault no check foresees): the summary's
+    error names the instance, the FMU file, the SyntaxError, its file and
+    line, before any advice; it used to send the user after numpy."""
+    import orchestrator.run as run_mod
+    from orchestrator import scenario as scn
+
+    fmu, module, line = _fmu_with_a_syntax_error(tmp_path, built_fmus)
+    scen = tmp_path / "s.toml"
+    scen.write_text(SCENARIO.format(stop=0.2, extra="").replace('fmu = "road"', f'fmu = "{fmu}"\nrole = "road"'))
+    monkeypatch.setattr(run_mod, "validate", lambda *a, **k: [])
+    out = tmp_path / "out"
+    res, _summary = run_mod.run(scn.load(scen), out, progress=False, echo=False)
+    saved = json.loads((out / "summary.json").read_text())
+    assert not res.complete and saved["complete"] is False and (out / "results.partial.csv").is_file()
+    error = saved["error"]
+    assert error.startswith("instance 'road' (road_bad.fmu): instantiate failed"), error
+    head = error.split("\n")[0]
+    assert f"the FMU's own Python code is broken: SyntaxError: invalid syntax ({module}, line {line})" in head, error
+    assert "numpy" not in error and "RIDECOMFORT_" not in error
+
+
+#: a sound FMU instantiated, then a copy of it whose module does not compile, in one FMPy host process
+_SOUND_THEN_BROKEN = """
+import sys
+from orchestrator.fmuhost import CosimError, FmuInstance
+with FmuInstance(sys.argv[1], "road", echo=False) as sound:
+    sound.initialize()
+try:
+    FmuInstance(sys.argv[2], "road", echo=False)
+except CosimError as exc:
+    print(exc)
+"""
+
+
+@pytest.mark.fmu
+def test_a_broken_copy_of_an_fmu_loaded_before_does_not_crash_the_host(tmp_path, built_fmus):
+    """pythonfmu 0.7 imports an FMU's module by name (a sound copy's, loaded
+    earlier in the process), compiles the file itself and, when that fails,
+    finalises the host's Python: the FMPy host died of SIGSEGV. The loader
+    compiles the module first and refuses the instance with the reason."""
+    import subprocess
+    import sys
+
+    fmu, module, line = _fmu_with_a_syntax_error(tmp_path, built_fmus)
+    r = subprocess.run(
+        [sys.executable, "-c", _SOUND_THEN_BROKEN, str(built_fmus["road"]), str(fmu)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert r.returncode == 0, f"exit {r.returncode}: {r.stderr[-2000:]}"
+    assert f"the FMU's own Python code is broken: SyntaxError: invalid syntax ({module}, line {line})" in r.stdout
 
 
 # --- 6. a document type declaration in any encoding --------------------------------------------------------
@@ -767,6 +888,75 @@ def test_sigterm_of_check_leaves_no_temp_folder(tmp_path, built_fmus):
 # --- 12. one-line messages, not tracebacks --------------------------------------------------------------------
 
 
+def _unwritable(folder: Path, how: str):
+    """``(prefix of the command, undo)`` that makes ``folder`` unwritable for
+    the command: ``read-only`` (mode 0555; as root, the child also loses
+    CAP_DAC_OVERRIDE, which writes through any mode) or ``immutable``
+    (``chattr +i``, root only); the test is skipped where that cannot be done."""
+    import shutil
+    import subprocess
+
+    if how == "immutable":
+        if os.geteuid() != 0 or not shutil.which("chattr"):
+            pytest.skip("chattr +i needs root and chattr")
+        if subprocess.run(["chattr", "+i", str(folder)], capture_output=True, check=False).returncode != 0:
+            pytest.skip("this file system does not take the immutable attribute")
+        return [], lambda: subprocess.run(["chattr", "-i", str(folder)], check=False)
+    folder.chmod(0o555)
+    if os.geteuid() != 0:
+        return [], lambda: folder.chmod(0o755)
+    if not shutil.which("setpriv"):
+        folder.chmod(0o755)
+        pytest.skip("as root a read-only folder needs setpriv to drop CAP_DAC_OVERRIDE")
+    return ["setpriv", "--bounding-set", "-dac_override,-dac_read_search", "--"], lambda: folder.chmod(0o755)
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("how", ["read-only", "immutable"])
+@pytest.mark.parametrize("standalone", [False, True], ids=["pythonfmu", "standalone"])
+def test_an_fmu_folder_that_cannot_be_written_is_one_line_naming_the_variable(tmp_path, built_fmus, how, standalone):
+    import shutil
+    import subprocess
+    import sys
+
+    fmus = tmp_path / "fmus"
+    fmus.mkdir()
+    if standalone:  # the pythonfmu FMUs up to date there (they are used as they are): the export cannot be written
+        for name in ("road", "full_car", "occupant"):
+            shutil.copyfile(built_fmus[name], fmus / f"{name}.fmu")
+    scen = _scenario(tmp_path)
+    prefix, undo = _unwritable(fmus, how)
+    try:
+        cmd = [sys.executable, "-m", "orchestrator", "run", str(scen), "--out", str(tmp_path / "out"), "--quiet"]
+        r = subprocess.run(
+            prefix + cmd + (["--standalone"] if standalone else []),
+            capture_output=True,
+            text=True,
+            env={**os.environ, "RIDECOMFORT_FMU_DIR": str(fmus), "PYTHONPATH": str(ROOT)},
+            timeout=300,
+            check=False,
+        )
+    finally:
+        undo()
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    (line,) = [x for x in r.stderr.splitlines() if x.startswith("error:")]
+    what = "standalone FMUs must be exported" if standalone else "full_car, occupant, road must be built"
+    assert f"error: FMU folder ($RIDECOMFORT_FMU_DIR, where {what}) {fmus}" in line, line
+    assert "cannot be created or written" in line, line
+
+
+def test_a_lock_symlink_in_an_fmu_folder_leaves_its_target_intact(tmp_path):
+    from orchestrator import builder
+
+    victim = _victim(tmp_path)
+    fmus = tmp_path / "fmus"
+    fmus.mkdir()
+    (fmus / ".build.lock").symlink_to(victim)
+    with pytest.raises(builder.BuildError, match=r"the lock file .*\.build\.lock is a symbolic link"):
+        builder.build(["road"], out_dir=fmus)
+    assert victim.read_text() == "precious\n"
+
+
 @pytest.mark.fmu
 @pytest.mark.parametrize("info", [b"[1, 2]", b'"a string"', b"not json"])
 def test_a_build_info_of_another_kind_is_not_ours_and_no_traceback(capsys, tmp_path, built_fmus, info):
@@ -785,6 +975,49 @@ def test_a_build_info_of_another_kind_is_not_ours_and_no_traceback(capsys, tmp_p
     scen.write_text(SCENARIO.format(stop=0.2, extra="").replace('fmu = "road"', f'fmu = "{fmu}"'))
     code, _out, err = _cli(capsys, "validate", scen)
     assert code in (0, 1) and "Traceback" not in err, err
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize(
+    "experiment, given",
+    [
+        ("coupling_iterations = 3", "coupling_iterations = 3"),
+        ('step_control = "adaptive"', "step_control = 'adaptive'"),
+    ],
+)
+def test_run_standalone_with_iterations_or_adaptive_steps_names_the_setting(
+    capsys, tmp_path, built_fmus, experiment, given
+):
+    scen = tmp_path / "s.toml"
+    scen.write_text(SCENARIO.format(stop=0.2, extra="").replace("step = 0.001", "step = 0.001\n" + experiment))
+    code, _out, err = _cli(capsys, "run", scen, "--standalone", "--out", tmp_path / "out", "--quiet")
+    assert code == 2 and "Traceback" not in err, err
+    assert f"--standalone: experiment.{given} repeats steps from saved FMU states" in err, err
+    assert "input_timing" not in err and not (tmp_path / "out").exists()  # it named a setting the user never gave
+
+
+def test_clip_line_keeps_the_head_and_says_how_much_was_cut():
+    from orchestrator.cli import MAX_MESSAGE_LINE, clip_line
+
+    assert clip_line("short") == "short"
+    line = "a" * 10 + "b" * (MAX_MESSAGE_LINE + 90)
+    assert clip_line(line) == line[:MAX_MESSAGE_LINE] + " ... [100 more characters cut]"
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize("command", ["validate", "run"])
+def test_an_80_kb_value_gives_bounded_lines_that_say_what_was_cut(capsys, tmp_path, built_fmus, command):
+    from orchestrator.cli import MAX_MESSAGE_LINE
+
+    scen = _scenario(tmp_path)
+    scen.write_text(scen.read_text().replace('mode = "harmonic"', f'mode = "{"x" * 80_000}"'))
+    argv = [command, scen] + (["--out", tmp_path / "out", "--quiet"] if command == "run" else [])
+    code, _out, err = _cli(capsys, *argv)
+    assert code in (1, 2) and "Traceback" not in err, err[:3000]
+    lines = err.splitlines()
+    assert max(len(x) for x in lines) <= MAX_MESSAGE_LINE + 40, [len(x) for x in lines]
+    (cut,) = [x for x in lines if "more characters cut]" in x]
+    assert "fmus.road.parameters.mode = 'xxx" in cut  # the head: what is wrong, where
 
 
 @pytest.mark.fmu
@@ -832,7 +1065,10 @@ def tcp_service():
 
 @pytest.mark.parametrize(
     "reply, message",
-    [(b"", "nothing answered as a Dask scheduler within 3 s"), (b"HTTP/1.1 200 OK\r\n\r\n" * 64, "cannot reach")],
+    [
+        (b"", "nothing answered as a Dask scheduler within 3 s"),
+        (b"HTTP/1.1 200 OK\r\n\r\n" * 64, "a service answers there, but not in Dask's protocol"),
+    ],
     ids=["silent", "another-protocol"],
 )
 def test_a_scheduler_address_of_another_service_is_a_bounded_one_line_error(tcp_service, reply, message):
@@ -866,6 +1102,107 @@ def test_a_seat_told_another_occupant_than_the_one_it_carries_is_refused(capsys,
 def test_the_finite_value_check_takes_every_seat_point_of_a_vehicle(capsys, built_fmus):
     code, _out, err = _cli(capsys, "validate", "driver_and_rear_passenger")  # full_car_4seats: 4 seat points
     assert code == 0, err
+
+
+@pytest.mark.fmu
+@pytest.mark.parametrize(
+    "experiment, unused",
+    [
+        ("tolerance = 1e-4", "experiment.tolerance = 0.0001 is not used: it is for step_control = 'adaptive'"),
+        ("coupling_tolerance = 1e-3", "experiment.coupling_tolerance = 0.001 is not used: it is for iterated"),
+        (
+            "coupling_tolerance = 1e-3\ncoupling_relaxation = 0.5",
+            "experiment.coupling_tolerance = 0.001, coupling_relaxation = 0.5 are not used: they are for iterated",
+        ),
+        ('step_control = "adaptive"\ntolerance = 1e-4', None),
+        ("coupling_iterations = 3\ncoupling_tolerance = 1e-3\ncoupling_relaxation = 0.5", None),
+    ],
+)
+def test_settings_where_they_do_not_apply_are_warned_about(capsys, tmp_path, built_fmus, experiment, unused):
+    scen = tmp_path / "s.toml"
+    scen.write_text(SCENARIO.format(stop=0.2, extra="").replace("step = 0.001", "step = 0.001\n" + experiment))
+    code, _out, err = _cli(capsys, "validate", scen)
+    assert code == 0, err
+    if unused is None:
+        assert "is not used" not in err and "are not used" not in err, err
+        return
+    assert f"warning: {unused}" in err, err
+    code, _out, err = _cli(capsys, "run", scen, "--out", tmp_path / "out", "--quiet")
+    assert code == 0 and unused in err, err
+    assert any(unused in w for w in json.loads((tmp_path / "out" / "summary.json").read_text())["input_warnings"])
+
+
+def test_an_ssp_export_carries_only_the_settings_that_apply():
+    from orchestrator import scenario as scn
+    from orchestrator.ssp import scenario_settings
+
+    def experiment(**ex):
+        fmus = {"road": {"fmu": "road"}, "vehicle": {"fmu": "full_car"}, "occupant": {"fmu": "occupant"}}
+        doc = {"experiment": {"stop": 0.1, "step": 0.001, **ex}, "fmus": fmus, "road": {"mode": "harmonic"}}
+        return scenario_settings(scn.parse(doc))["experiment"]
+
+    fixed = experiment()
+    assert not {"tolerance", "min_step", "max_step", "coupling_tolerance", "coupling_relaxation"} & set(fixed)
+    adaptive = experiment(step_control="adaptive", tolerance=1e-3)
+    assert adaptive["tolerance"] == 1e-3 and "coupling_tolerance" not in adaptive
+    iterated = experiment(coupling_iterations=4, coupling_tolerance=1e-4)
+    assert iterated["coupling_tolerance"] == 1e-4 and iterated["coupling_relaxation"] == 1.0
+    assert "tolerance" not in iterated
+
+
+STUDY_WITH_PLOT = """
+[study]
+title = "tiny"
+base = "{base}"
+[study.set]
+"experiment.stop" = 1.3
+"iso2631.discard_initial" = 0.2
+[study.grid]
+"road.speed_kmh" = [36.0, 72.0]
+[[study.plots]]
+kind = "line"
+x = "road.speed_kmh"
+metric = "{metric}"
+"""
+
+
+@pytest.mark.parametrize(
+    "base, metric, near",
+    [
+        ("class_c_72kmh", "head.z.nonsense", None),
+        ("class_c_72kmh", "hed.z.aw", "did you mean head.z.aw"),
+        ("class_c_72kmh", "head.y.aw", "did you mean head.z.aw"),  # an axis the scenario does not evaluate
+        ("cushion_seat", "seats.seat.seat_rms_percen", "did you mean seats.seat.seat_rms_percent"),
+        ("driver_and_rear_passenger", "occupants.passenger.head.z.aw", None),  # no occupant of that name
+    ],
+)
+def test_an_unknown_plot_metric_is_refused_before_the_study_runs(tmp_path, base, metric, near):
+    from orchestrator.study import StudyError, load
+
+    path = tmp_path / "st.toml"
+    path.write_text(STUDY_WITH_PLOT.format(base=base, metric=metric))
+    with pytest.raises(StudyError) as info:
+        load(path)
+    assert f"study.plots[0].metric = {metric!r} is not a column of cases.csv" in str(info.value)
+    if near:
+        assert near in str(info.value), info.value
+
+
+@pytest.mark.parametrize(
+    "base, metric",
+    [
+        ("class_c_72kmh", "seat.z.health.eq_B1.zone_code"),
+        ("class_c_72kmh", "head.a_v_comfort"),
+        ("cushion_seat", "seats.seat.seat_rms_percent"),
+        ("driver_and_rear_passenger", "occupants.rear_passenger.head.z.aw"),
+    ],
+)
+def test_a_plot_metric_of_a_column_the_cases_get_is_accepted(tmp_path, base, metric):
+    from orchestrator.study import load
+
+    path = tmp_path / "st.toml"
+    path.write_text(STUDY_WITH_PLOT.format(base=base, metric=metric))
+    assert load(path).plots[0]["metric"] == metric
 
 
 @pytest.mark.fmu
