@@ -24,7 +24,15 @@ from pathlib import Path
 import numpy as np
 
 from ridecomfort.atomic import atomic_write_text
-from ridecomfort.ensembles import BAND, ENSEMBLE_KIND, MEMBER_COLUMN, EnsembleError, load_ensemble, summarise
+from ridecomfort.ensembles import (
+    BAND,
+    ENSEMBLE_KIND,
+    MEMBER_COLUMN,
+    EnsembleError,
+    load_ensemble,
+    resolve_ensemble,
+    summarise,
+)
 from ridecomfort.ensembles import finite_number as _number
 
 __all__ = [
@@ -39,18 +47,21 @@ __all__ = [
 ]
 
 
-def ensemble_study(base, manifest, occupant=None, title: str | None = None):
+def ensemble_study(base, manifest=None, occupant=None, title: str | None = None):
     """A :class:`orchestrator.study.Study` running the scenario ``base`` (a
-    path) once per member of the ensemble ``manifest``, as a study file's
-    ``[study.ensemble]`` does."""
+    path) once per member of the ensemble ``manifest`` (a shipped ensemble's
+    name, a manifest.json or its folder), as a study file's
+    ``[study.ensemble]`` does; ``manifest=None``: the ensemble the scenario
+    names itself (``fmus.<occupant>.ensemble``)."""
     from orchestrator.study import parse
 
     base = Path(base)
-    spec = {"manifest": str(Path(manifest).resolve())}
-    if occupant is not None:
-        spec["occupant"] = occupant
     doc = {"study": {"title": title or f"{base.stem}: occupant parameter ensemble", "base": str(base.resolve())}}
-    doc["study"]["ensemble"] = spec
+    if manifest is not None:
+        spec = {"manifest": str(resolve_ensemble(manifest).resolve())}
+        if occupant is not None:
+            spec["occupant"] = occupant
+        doc["study"]["ensemble"] = spec
     return parse(doc, base)
 
 
@@ -140,8 +151,8 @@ def summarise_study(st, out, table) -> dict:
 
 def run_ensemble(base, manifest, out, executor, occupant=None, progress=True, standalone=False) -> dict:
     """Run the scenario ``base`` (a path) once per member of ``manifest`` (for
-    its ``occupant``, default the scenario's one) and summarise
-    (:func:`summarise_study`)."""
+    its ``occupant``, default the scenario's one; ``None``: the ensemble the
+    scenario names) and summarise (:func:`summarise_study`)."""
     from orchestrator.executors import run_study
 
     st = ensemble_study(base, manifest, occupant)

@@ -38,6 +38,9 @@ A scenario::
     # seat_point = 1                   # on full_car_4seats: the seat point (1 driver, 2 front passenger,
                                        #   3 rear left, 4 rear right); one occupant instance per seat point,
                                        #   a seat FMU (role "seat") with the same seat_point carries it
+    # ensemble = "identified"          # run once per parameter set of an ensemble (a shipped name or a
+                                       #   manifest.json / its folder, relative to this file) and give
+                                       #   every metric as median and 5/95 % band (orchestrator.ensemble)
     [fmus.occupant.parameters]
     backrest_angle = 24.0
 
@@ -89,6 +92,7 @@ __all__ = [
     "Scenario",
     "ScenarioError",
     "apply_static_masses",
+    "ensemble_of",
     "load",
     "occupant_seat_suffix",
     "seat_of",
@@ -127,7 +131,7 @@ _EXPERIMENT = {
     "coupling_tolerance",
     "coupling_relaxation",
 }
-_FMU = {"fmu", "role", "parameters", "seat_point", "signal"}
+_FMU = {"fmu", "role", "parameters", "seat_point", "signal", "ensemble"}
 _ISO = {
     "segments",
     "axes",
@@ -163,6 +167,9 @@ class FMUEntry:
     #: an ISO 2631-1 evaluator's signal: ``"<instance>.<prefix>"`` (``<prefix>_a<axis>``) or a pattern with
     #: ``{axis}`` (:mod:`orchestrator.evaluator`)
     signal: str | None = None
+    #: an occupant's parameter ensemble: the resolved ``manifest.json`` (``ensemble = NAME|PATH`` in the
+    #: scenario, :func:`ridecomfort.ensembles.resolve_ensemble`); ``None`` without one
+    ensemble: str | None = None
 
     def builtin(self) -> str | None:
         """The built-in FMU (:data:`BUILTIN_FMUS`) this entry is, by its name or its ``kind``; else ``None``."""
@@ -554,6 +561,44 @@ def _check_occupants(fmus: dict) -> list:
     return P + _check_seats(fmus)
 
 
+def _ensemble_entry(name, e, fmu, role, pars, path, P) -> str | None:
+    """``fmus.<name>.ensemble``: the resolved manifest of a built-in occupant's
+    ensemble (a shipped name or a path relative to the scenario file), or
+    ``None`` with the problem appended to ``P``."""
+    from ridecomfort.ensembles import EnsembleError, load_ensemble, resolve_ensemble
+
+    value = e["ensemble"]
+    if role != "occupant" or fmu not in ("occupant", "occupant_supports"):
+        P.append(
+            f"fmus.{name}.ensemble is for a built-in occupant (fmu = 'occupant' or 'occupant_supports', role "
+            f"'occupant'), whose parameter_set each member sets; fmus.{name} is fmu = {e.get('fmu')!r}, role {role!r}"
+        )
+        return None
+    if not isinstance(value, str) or not value.strip():
+        P.append(f"fmus.{name}.ensemble must be a shipped ensemble name or a manifest path (a string), got {value!r}")
+        return None
+    if "parameter_set" in pars:
+        P.append(
+            f"fmus.{name}: ensemble = {value!r} and parameters.parameter_set = {pars['parameter_set']!r} both "
+            "choose the occupant's parameters; each member of the ensemble is a parameter set: keep one of them"
+        )
+        return None
+    rel = Path(path).parent if path is not None else None
+    try:
+        manifest = resolve_ensemble(value, relative_to=rel)
+        load_ensemble(manifest)  # a manifest, every member file there
+        return str(manifest.resolve())
+    except EnsembleError as exc:
+        P.append(f"fmus.{name}.ensemble: {exc}")
+        return None
+
+
+def ensemble_of(sc: Scenario):
+    """``(occupant, manifest)`` of the scenario's occupant that names an
+    ensemble (``fmus.<occupant>.ensemble``), or ``None``."""
+    return next(((n, e.ensemble) for n, e in sc.fmus.items() if e.ensemble is not None), None)
+
+
 def occupant_seat_suffix(sc: Scenario, occupant: str) -> str:
     """The suffix of the vehicle's seat ports the occupant sits on: ``""``
     on a single-seat vehicle, ``"_<k>"`` on seat point ``k``
@@ -719,11 +764,18 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
         elif signal is not None and role != "evaluator":
             P.append(f"fmus.{name}.signal is for an ISO 2631-1 evaluator (role 'evaluator'), not for role {role!r}")
             signal = None
-        fmus[name] = FMUEntry(name, f, role, dict(pars), seat_point=point, signal=signal)
+        ens = _ensemble_entry(name, e, f, role, pars, path, P) if "ensemble" in e else None
+        fmus[name] = FMUEntry(name, f, role, dict(pars), seat_point=point, signal=signal, ensemble=ens)
     for role in ("road", "vehicle"):
         have = [n for n, e in fmus.items() if e.role == role]
         if len(have) > 1:
             P.append(f"more than one FMU has role {role!r}: {have}")
+    with_ensemble = [n for n, e in fmus.items() if e.ensemble is not None]
+    if len(with_ensemble) > 1:
+        P.append(
+            f"{len(with_ensemble)} occupants name an ensemble ({', '.join(with_ensemble)}): one ensemble per "
+            "scenario (its members are run one by one); keep ensemble on one occupant"
+        )
     P += _check_occupants(fmus)
     P += _check_mounting(fmus)
     from . import evaluator

@@ -512,8 +512,19 @@ def parse(doc: dict, path=None) -> Study:
         P += [f"base scenario{' (after study.set)' if sets else ''}: {p}" for p in exc.problems]
         raise StudyError(P, where) from None
 
-    # an ensemble of occupant parameter sets: every case once per member
-    ensemble = _parse_ensemble(st.get("ensemble"), base, scen_path, path, P) if "ensemble" in st else None
+    # an ensemble of occupant parameter sets: every case once per member ([study.ensemble], or an occupant's
+    # ensemble = ... in the base scenario, taken out of the base: each case sets the member as parameter_set)
+    named = scn.ensemble_of(scn.parse(copy.deepcopy(base), scen_path))
+    if named is not None and "ensemble" in st:
+        P.append(
+            f"study.ensemble: the base scenario names an ensemble too (fmus.{named[0]}.ensemble); give the "
+            "ensemble in one place"
+        )
+    if named is not None:
+        del base["fmus"][named[0]]["ensemble"]
+        ensemble = _parse_ensemble({"manifest": named[1], "occupant": named[0]}, base, scen_path, None, P)
+    else:
+        ensemble = _parse_ensemble(st.get("ensemble"), base, scen_path, path, P) if "ensemble" in st else None
 
     # the values to vary
     modes = [m for m in ("grid", "cases", "random") if m in st]
@@ -602,20 +613,18 @@ def parse(doc: dict, path=None) -> Study:
 
 
 def _parse_ensemble(spec, base, scen_path, path, P) -> dict | None:
-    """``[study.ensemble]``: ``manifest`` (a manifest.json or its folder,
-    relative to the study file) and ``occupant`` (the instance; default the
+    """``[study.ensemble]``: ``manifest`` (a shipped ensemble's name, or a
+    manifest.json or its folder, relative to the study file) and ``occupant`` (the instance; default the
     base scenario's one occupant)."""
-    from ridecomfort.ensembles import EnsembleError, load_ensemble
+    from ridecomfort.ensembles import EnsembleError, load_ensemble, resolve_ensemble
 
     if not isinstance(spec, dict) or not isinstance(spec.get("manifest"), str) or set(spec) - {"manifest", "occupant"}:
         P.append(
             "study.ensemble must be a table with manifest = 'path/to/manifest.json' and optionally occupant = NAME"
         )
         return None
-    m = Path(spec["manifest"])
-    if not m.is_absolute() and path is not None:
-        m = Path(path).parent / m
     try:
+        m = resolve_ensemble(spec["manifest"], relative_to=Path(path).parent if path is not None else None)
         man, members = load_ensemble(m)
     except EnsembleError as exc:
         P.append(f"study.ensemble: {exc}")

@@ -2,6 +2,11 @@
 writes (``manifest.json`` beside ``member_000.toml`` ...) and the summary of
 results over its members (median and 5/95 % band).
 
+The package ships one ensemble, ``identified`` (50 members about the shipped
+``identified`` set, in ``data/ensembles/identified/``): a bare name of a
+shipped ensemble is found there (:func:`resolve_ensemble`), anything else is
+a manifest path or its folder.
+
 The members are samples of the identification's linearised posterior
 (:func:`ridecomfort.identification.linearised_ensemble`): what the data leave
 open, misfit-scaled, with a prior holding what the data do not see; not a
@@ -15,7 +20,17 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["BAND", "ENSEMBLE_KIND", "MEMBER_COLUMN", "EnsembleError", "load_ensemble", "summarise"]
+__all__ = [
+    "BAND",
+    "ENSEMBLES_DIR",
+    "ENSEMBLE_KIND",
+    "MEMBER_COLUMN",
+    "EnsembleError",
+    "load_ensemble",
+    "resolve_ensemble",
+    "shipped_ensembles",
+    "summarise",
+]
 
 #: the ``kind`` a manifest states
 ENSEMBLE_KIND = "ridecomfort occupant parameter ensemble"
@@ -23,20 +38,48 @@ ENSEMBLE_KIND = "ridecomfort occupant parameter ensemble"
 BAND = (5.0, 95.0)
 #: the column that names a case's member
 MEMBER_COLUMN = "ensemble.member"
+#: the shipped ensembles, one folder (``manifest.json`` and its members) per name
+ENSEMBLES_DIR = Path(__file__).parent / "data" / "ensembles"
 
 
 class EnsembleError(ValueError):
     """An ensemble manifest cannot be used as given; the message says what is wrong."""
 
 
-def load_ensemble(path) -> tuple:
-    """``(manifest, member_paths)`` from a ``manifest.json`` or the folder
-    holding one; every member file must exist."""
-    p = Path(path)
-    if p.is_dir():
-        p = p / "manifest.json"
-    if not p.is_file():
-        raise EnsembleError(f"ensemble {str(path)!r}: no manifest.json there; write one with 'fit --ensemble N'")
+def shipped_ensembles() -> list:
+    """Sorted names of the ensembles shipped with the package."""
+    return sorted(p.parent.name for p in ENSEMBLES_DIR.glob("*/manifest.json") if p.is_file())
+
+
+def resolve_ensemble(name_or_path, relative_to=None) -> Path:
+    """The ``manifest.json`` a user means: a shipped ensemble by its bare name
+    (``identified``), else a manifest or the folder holding one (a relative
+    path tried against the folder ``relative_to`` first, then the working
+    folder). Raises :class:`EnsembleError` naming what was looked for and the
+    shipped names."""
+    s = str(name_or_path).strip()
+    bare = s and "/" not in s and "\\" not in s and not s.endswith(".json")
+    if bare and (ENSEMBLES_DIR / s / "manifest.json").is_file():
+        return ENSEMBLES_DIR / s / "manifest.json"
+    p = Path(s)
+    candidates = [Path(relative_to) / p] if relative_to is not None and s and not p.is_absolute() else []
+    candidates += [p] if s else []
+    for c in candidates:
+        m = c / "manifest.json" if c.is_dir() else c
+        if m.is_file():
+            return m
+    where = " (relative to its file or the working folder)" if relative_to is not None else ""
+    raise EnsembleError(
+        f"ensemble {s!r}: no manifest.json there{where}; name a shipped ensemble "
+        f"({', '.join(shipped_ensembles()) or 'none'}) or write one with 'fit --ensemble N'"
+    )
+
+
+def load_ensemble(name_or_path, relative_to=None) -> tuple:
+    """``(manifest, member_paths)`` of a shipped ensemble by name, a
+    ``manifest.json`` or the folder holding one (:func:`resolve_ensemble`);
+    every member file must exist."""
+    p = resolve_ensemble(name_or_path, relative_to)
     try:
         man = json.loads(p.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:

@@ -17,10 +17,11 @@ from ridecomfort.identification import (
     check_constraints,
     linearised_ensemble,
 )
-from ridecomfort.params import load_parameters
+from ridecomfort.params import load_parameters, resolve
 from ridecomfort.targets import load_target
 from ridecomfort_core.batch import BatchOccupant
 from ridecomfort_core.occupant import DAMPING_BOUNDS, STIFFNESS_BOUNDS, OccupantParameters
+from ridecomfort_core.textfiles import read_toml_file
 
 
 @pytest.fixture(scope="module")
@@ -107,7 +108,8 @@ def test_summarise_is_median_and_band():
 
 
 def test_a_folder_without_a_manifest_is_refused(tmp_path):
-    with pytest.raises(EnsembleError, match="no manifest.json there; write one with 'fit --ensemble N'"):
+    msg = r"no manifest.json there; name a shipped ensemble \(identified\) or write one with 'fit --ensemble N'"
+    with pytest.raises(EnsembleError, match=msg):
         load_ensemble(tmp_path)
 
 
@@ -157,3 +159,127 @@ def test_fit_writes_an_ensemble_that_run_and_sweep_carry(built_fmus, tmp_path, c
     assert_allclose(at72["metrics"]["head.z.aw"]["median"], g["metrics"]["head.z.aw"]["median"], rtol=1e-12)
     assert main(["run", str(scen), "--ensemble", str(tmp_path / "nowhere")]) == 2
     assert "no manifest.json there" in capsys.readouterr().err
+
+
+def test_the_shipped_ensemble_regenerates_from_the_shipped_set(posterior):
+    """The shipped ensemble ``identified`` is what ``fit --swarm 100
+    --iterations 50 --seed 0 --ensemble 50`` writes (the shipped set's own
+    command, docs/identification.md): its members are samples about the
+    shipped set's coordinates, so the set file alone regenerates them. Drawn
+    again here from the shipped set with the manifest's seed, every member's
+    112 values are the shipped ones."""
+    obj, par, x, jac = posterior
+    man, members = load_ensemble("identified")
+    shipped_fit = read_toml_file(resolve("identified"), "parameter set")["fit"]
+    assert man["of"] == "identified" and len(members) == 50 and man["fit"]["command"] == shipped_fit["command"]
+    e = linearised_ensemble(obj, par, x, len(members), seed=man["seed"], prior_sd=man["prior_sd"], jacobian=jac)
+    for k in (0, 1, 26, 49):
+        assert_allclose(load_parameters(members[k]).to_vector(), e["vectors"][k], rtol=1e-12, atol=0)
+    # and the members are not all one set: the band is there
+    head = [load_parameters(m).to_vector()[0] for m in members]  # the head mass [kg]
+    assert np.ptp(head) > 0.05 * load_parameters("identified").to_vector()[0]
+
+
+def _short_scenario(folder, occupant_lines="", name="short.toml"):
+    """The default ride cut to 3 s, with ``occupant_lines`` added to its occupant's table, as ``folder/name``."""
+    from orchestrator import shipped
+
+    text = shipped.scenario("class_c_72kmh").read_text()
+    text = text.replace("stop = 60.0", "stop = 3.0").replace("discard_initial = 2.0", "discard_initial = 1.0")
+    text = text.replace('role = "occupant"\n', f'role = "occupant"\n{occupant_lines}', 1)
+    path = folder / name
+    path.write_text(text)
+    return path
+
+
+def _two_members(folder):
+    """A manifest of the shipped ensemble's first two members, in ``folder``/two."""
+    man, members = load_ensemble("identified")
+    (folder / "two").mkdir()
+    man = {**man, "members": [str(m) for m in members[:2]]}
+    (folder / "two" / "manifest.json").write_text(json.dumps(man))
+    return members[:2]
+
+
+def test_a_scenario_names_an_ensemble_and_validate_says_what_is_wrong(tmp_path):
+    """An occupant's ``ensemble = NAME|PATH``: a shipped name or a manifest
+    folder relative to the scenario file (not the working folder); every
+    misuse is one line naming the key, all reported at once."""
+    from orchestrator import scenario as scn
+
+    _two_members(tmp_path)
+    sc = scn.load(_short_scenario(tmp_path, 'ensemble = "two"\n'))
+    assert scn.ensemble_of(sc) == ("occupant", str((tmp_path / "two" / "manifest.json").resolve()))
+    sc = scn.load(_short_scenario(tmp_path, 'ensemble = "identified"\n'))
+    assert scn.ensemble_of(sc)[1].endswith("ensembles/identified/manifest.json")
+    assert scn.ensemble_of(scn.load(_short_scenario(tmp_path))) is None
+    bad = _short_scenario(tmp_path, 'ensemble = "nowhere"\n[fmus.occupant.parameters.x]\n')
+    text = bad.read_text().replace("[fmus.occupant.parameters.x]\n", "")
+    text = text.replace('role = "road"\n', 'role = "road"\nensemble = "identified"\n')
+    text = text.replace("backrest_angle = 24.0", 'backrest_angle = 24.0\nparameter_set = "initial"')
+    text = text.replace('ensemble = "nowhere"', 'ensemble = "two"')
+    bad.write_text(text)
+    with pytest.raises(scn.ScenarioError) as exc:
+        scn.load(bad)
+    problems = exc.value.problems
+    assert any(p.startswith("fmus.road.ensemble is for a built-in occupant") for p in problems), problems
+    assert any(
+        p.startswith("fmus.occupant: ensemble = 'two' and parameters.parameter_set = 'initial' both") for p in problems
+    ), problems
+    bad.write_text(text.replace('parameter_set = "initial"', "").replace('ensemble = "two"', 'ensemble = "nowhere"'))
+    with pytest.raises(scn.ScenarioError) as exc:
+        scn.load(bad)
+    assert any(
+        p.startswith("fmus.occupant.ensemble: ensemble 'nowhere': no manifest.json there (relative to its file")
+        for p in exc.value.problems
+    ), exc.value.problems
+
+
+def test_a_study_on_a_scenario_with_an_ensemble_runs_its_members(tmp_path):
+    """A study whose base scenario names an ensemble crosses its cases with
+    the members (as [study.ensemble] does): each case sets the member as the
+    occupant's parameter_set and no case carries the ensemble; naming one in
+    both places is refused."""
+    from orchestrator.study import StudyError, parse
+
+    members = _two_members(tmp_path)
+    _short_scenario(tmp_path, 'ensemble = "two"\n')
+    doc = {"study": {"base": "short.toml", "grid": {"road.speed_kmh": [54.0, 72.0]}}}
+    st = parse(doc, tmp_path / "study.toml")
+    assert st.ensemble["members"] == [str(m) for m in members] and st.ensemble["occupant"] == "occupant"
+    assert [c.values["fmus.occupant.parameters.parameter_set"] for c in st.cases] == [str(m) for m in members] * 2
+    assert all("ensemble" not in c.document["fmus"]["occupant"] for c in st.cases)
+    with pytest.raises(StudyError, match="the base scenario names an ensemble too"):
+        parse({"study": {**doc["study"], "ensemble": {"manifest": "identified"}}}, tmp_path / "study.toml")
+
+
+@pytest.mark.fmu
+def test_run_of_a_scenario_with_an_ensemble_prints_the_band(built_fmus, tmp_path, capsys):
+    """``run scenario.toml`` whose occupant names an ensemble runs every
+    member and prints the median and band of head and seat a_w. Oracle: with
+    two members a < b the 5/95 % values are a + 0.05 (b - a) and
+    a + 0.95 (b - a), so the members' own values follow, and a plain run of
+    the first member's set must give one of them."""
+    from orchestrator.cli import main
+
+    members = _two_members(tmp_path)
+    scen = _short_scenario(tmp_path, 'ensemble = "two"\n')
+    assert main(["run", str(scen), "--out", str(tmp_path / "ens"), "--quiet", "--workers", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "ensemble of 2 occupant parameter sets: median [5 % - 95 %]" in out
+    assert "(fmus.occupant.ensemble)" in out and "head.z" in out and "seat.z" in out
+    m = json.loads((tmp_path / "ens" / "ensemble_summary.json").read_text())["groups"][0]["metrics"]["head.z.aw"]
+    lo, hi = m["p5"], m["p95"]
+    a, b = (0.95 * lo - 0.05 * hi) / 0.9, (0.95 * hi - 0.05 * lo) / 0.9
+    assert_allclose(m["median"], 0.5 * (a + b), rtol=1e-12)
+    one = _short_scenario(tmp_path, name="one.toml")
+    one.write_text(
+        one.read_text().replace("backrest_angle = 24.0", f"backrest_angle = 24.0\nparameter_set = {str(members[0])!r}")
+    )
+    assert main(["run", str(one), "--out", str(tmp_path / "one"), "--quiet"]) == 0
+    capsys.readouterr()
+    one = json.loads((tmp_path / "one" / "summary.json").read_text())["iso2631"]["signals"]["head.z"]["aw"]
+    assert min(abs(one - a), abs(one - b)) <= 1e-9 * one and b - a > 1e-4 * one, (one, a, b)
+    # the scenario's ensemble and --ensemble both: refused, in one line
+    assert main(["run", str(scen), "--ensemble", "identified"]) == 2
+    assert "the scenario names an ensemble itself (fmus.occupant.ensemble)" in capsys.readouterr().err

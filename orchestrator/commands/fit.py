@@ -156,7 +156,8 @@ def fit_table(res, args_line: str) -> dict:
 
 def write_ensemble(res, start, folder, members: int, seed: int, table: dict) -> dict:
     """``members`` parameter sets sampled from the fit's linearised posterior
-    (:func:`ridecomfort.identification.linearised_ensemble`) as
+    (:func:`ridecomfort.identification.linearised_ensemble`) about the
+    identified set (its coordinates, :meth:`Parametrisation.encode`) as
     ``member_000.toml`` ... and ``manifest.json`` in ``folder``; returns the
     manifest (without the vectors)."""
     from pathlib import Path
@@ -169,7 +170,9 @@ def write_ensemble(res, start, folder, members: int, seed: int, table: dict) -> 
 
     obj = make_objective(res.targets if len(res.targets) > 1 else res.target, lower_limbs=res.lower_limbs)
     par = Parametrisation(start, models=[o.model for o in getattr(obj, "parts", [obj])])
-    ens = linearised_ensemble(obj, par, res.x, members, seed=seed)
+    # about the set as written (its coordinates, not the fit's own point: the masses' coordinates are one
+    # scale away from it), so that the set file alone regenerates the ensemble
+    ens = linearised_ensemble(obj, par, par.encode(res.params), members, seed=seed)
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     names = []

@@ -35,8 +35,9 @@ def add_arguments(p):
         "--ensemble",
         default=None,
         metavar="MANIFEST",
-        help="run the scenario once per parameter set of an ensemble (its manifest.json or folder, written by "
-        "'fit --ensemble N') for the occupant, and give every ISO 2631-1 metric, SEAT and exposure time as the "
+        help="run the scenario once per parameter set of an ensemble (a shipped one by name: identified, 50 sets "
+        "about the shipped set; or a manifest.json or its folder, written by 'fit --ensemble N') for the occupant "
+        "(a scenario's occupant can name one itself: ensemble = NAME|PATH), and give every ISO 2631-1 metric, SEAT and exposure time as the "
         "median and the 5/95 %% band over the members (out/<scenario>_ensemble/ensemble_summary.json, .csv)",
     )
     p.add_argument("--occupant", default=None, metavar="NAME", help="with --ensemble: the occupant instance it is for")
@@ -45,7 +46,7 @@ def add_arguments(p):
         type=int,
         default=None,
         metavar="N",
-        help="with --ensemble: members run in parallel (default: CPUs)",
+        help="ensemble runs: members run in parallel (default: CPUs)",
     )
     _ssp.add_arguments(p)
 
@@ -109,11 +110,23 @@ def run(args) -> int:
             return _run(sc, path, args)
     path = shipped.scenario(args.scenario)
     _ssp.options(args, path)
-    if args.ensemble is not None:
-        return _run_ensemble(path, args)
+    sc = scn.load(path)
+    named = scn.ensemble_of(sc)  # an occupant's ensemble = ... in the scenario file
+    if named is not None and args.ensemble is not None:
+        raise ValueError(
+            f"--ensemble {args.ensemble}: the scenario names an ensemble itself (fmus.{named[0]}.ensemble); "
+            "drop --ensemble or the scenario's ensemble"
+        )
+    if named is not None and args.occupant is not None:
+        raise ValueError(f"--occupant: the scenario names the ensemble's occupant itself (fmus.{named[0]}.ensemble)")
+    if args.ensemble is not None or named is not None:
+        return _run_ensemble(path, args, named)
     if args.occupant is not None or args.workers is not None:
-        raise ValueError("--occupant and --workers apply to --ensemble runs only")
-    return _run(scn.load(path), path, args)
+        raise ValueError(
+            "--occupant and --workers apply to ensemble runs only (--ensemble, or a scenario whose occupant "
+            "names an ensemble)"
+        )
+    return _run(sc, path, args)
 
 
 #: the metrics printed for every signal of an ensemble run (all are in ensemble_summary.csv)
@@ -145,7 +158,7 @@ def print_ensemble(doc) -> None:
     print(f"summary: {doc['summary_json']}, {doc['summary_csv']}; every case: {doc['cases_table']}")
 
 
-def _run_ensemble(path, args) -> int:
+def _run_ensemble(path, args, named=None) -> int:
     from orchestrator.ensemble import run_ensemble
     from orchestrator.executors import make_executor
 
@@ -153,8 +166,11 @@ def _run_ensemble(path, args) -> int:
         raise ValueError(f"--workers must be at least 1, got {args.workers}")
     ex = make_executor("local", args.workers, None)
     out = Path(args.out) if args.out else Path("out") / f"{path.stem}_ensemble"
-    print(f"scenario: {path}; ensemble: {args.ensemble}; executor: {ex.describe()}; output: {out}")
-    doc = run_ensemble(path, args.ensemble, out, ex, occupant=args.occupant, progress=not args.quiet)
+    which = args.ensemble if named is None else f"{named[1]} (fmus.{named[0]}.ensemble)"
+    print(f"scenario: {path}; ensemble: {which}; executor: {ex.describe()}; output: {out}")
+    doc = run_ensemble(
+        path, args.ensemble, out, ex, occupant=args.occupant, progress=not args.quiet, standalone=args.standalone
+    )
     print_ensemble(doc)
     if doc["failed"]:
         print(f"{doc['failed']} member(s) failed; see {doc['cases_table']}", file=sys.stderr)
