@@ -6,8 +6,10 @@ crosses a scenario (or a study's cases) with the members, each member handed
 to the occupant FMU as its ``parameter_set``; :func:`summarise` gives every
 numeric result column (every ISO 2631-1 metric, SEAT, exposure times) as the
 median and the 5/95 % band over the members; :func:`run_ensemble` runs it
-through the sweep machinery (:func:`orchestrator.executors.run_study`) and
-writes ``ensemble_summary.json`` and ``ensemble_summary.csv``.
+through the sweep machinery (:func:`orchestrator.executors.run_study`),
+writes ``ensemble_summary.json`` and ``ensemble_summary.csv`` and draws the
+bands (:func:`plot_ensemble`: the comfort values as bars with 5/95 %
+whiskers, the members' STHT as a shaded band).
 
 The band is what the linearised posterior of the identification leaves open
 (misfit-scaled, with a prior on what the data do not see; see the manifest's
@@ -38,11 +40,14 @@ from ridecomfort.ensembles import finite_number as _number
 __all__ = [
     "BAND",
     "ENSEMBLE_KIND",
+    "ENSEMBLE_PLOTS",
     "EnsembleError",
     "ensemble_study",
     "exposure_times",
     "load_ensemble",
+    "plot_ensemble",
     "run_ensemble",
+    "run_ensemble_study",
     "summarise",
 ]
 
@@ -117,6 +122,7 @@ def summarise_study(st, out, table) -> dict:
         "scenario": str(st.base_path or st.path),
         "occupant": ens["occupant"],
         "manifest": ens["manifest"],
+        "of": ens.get("of"),
         "members": len(ens["members"]),
         "band_percent": list(BAND),
         "method": ens["method"],
@@ -149,12 +155,98 @@ def summarise_study(st, out, table) -> dict:
     return doc
 
 
-def run_ensemble(base, manifest, out, executor, occupant=None, progress=True, standalone=False) -> dict:
+#: the figures of an ensemble run, in its output folder
+ENSEMBLE_PLOTS = ("ensemble_comfort.png", "ensemble_transmissibility.png")
+#: the frequencies [Hz] of the members' STHT band
+_STHT_F = np.linspace(0.5, 20.0, 240)
+
+
+def members_stht(parameters: dict, members, f=_STHT_F) -> np.ndarray:
+    """The seat-to-head transmissibility (head z over seat z) of every member
+    parameter set (paths) in the posture of a built-in occupant FMU entry's
+    ``parameters`` (backrest angle, lower limbs, excitation), as the run's
+    STHT check builds it (:func:`orchestrator.run.run_transmissibility`);
+    complex, members x frequencies over ``f`` [Hz]."""
+    from ridecomfort.params import load_parameters
+    from ridecomfort_core.occupant import OccupantModel
+
+    kw = {
+        "backrest_angle": float(parameters.get("backrest_angle", 24.0)),
+        "lower_limbs": bool(parameters.get("lower_limbs", True)),
+        "excitation": str(parameters.get("excitation", "platform")),
+    }
+    return np.array(
+        [OccupantModel(load_parameters(m), **kw).response(f)["transmissibility"]["head"]["z"] for m in members]
+    )
+
+
+def plot_ensemble(st, out, doc) -> list:
+    """The figures of an ensemble run of one scenario (one group; a sweep's
+    several groups are in ``ensemble_summary``, not drawn): the members'
+    median comfort value (k a_w) of every signal as bars with the 5/95 %
+    band as whiskers, over the Annex C ranges
+    (:func:`ridecomfort.run_figures.plot_comfort`), and the members' STHT in
+    the occupant's posture as median and shaded band
+    (:func:`ridecomfort.run_figures.plot_response_band`). Returns the paths."""
+    from orchestrator.executors import load_records
+    from ridecomfort.params import named_sets
+    from ridecomfort.run_figures import plot_comfort, plot_response_band
+
+    if len(doc["groups"]) != 1:
+        return []
+    out = Path(out)
+    (g,) = doc["groups"]
+    m = g["metrics"]
+    title = f"{st.title}: median and 5/95 % band over {g['members']} parameter sets"
+    paths = []
+    recs = [r for r in load_records(out).values() if r.get("status") == "ok"]
+    signals = next((r["iso2631"]["signals"] for r in recs if (r.get("iso2631") or {}).get("signals")), {})
+    sig, band = {}, {}
+    for n, r in signals.items():
+        c = m.get(f"{n}.comfort_value")
+        if c is not None:
+            sig[n], band[n] = {**r, "comfort_value": c["median"]}, (c["p5"], c["p95"])
+    if sig:
+        paths.append(plot_comfort({"signals": sig}, out / ENSEMBLE_PLOTS[0], title, band=band))
+    ens = st.ensemble
+    entry = (st.base.get("fmus") or {}).get(ens["occupant"]) or {}
+    params = entry.get("parameters") or {}
+    of = doc.get("of")
+    central = None
+    if of in named_sets():
+        central = members_stht(params, [of])[0]
+    paths.append(
+        plot_response_band(
+            _STHT_F,
+            members_stht(params, ens["members"]),
+            out / ENSEMBLE_PLOTS[1],
+            f"{st.title}: the occupant's seat-to-head transmissibility (OccupantModel.response, backrest "
+            f"{float(params.get('backrest_angle', 24.0)):g} deg)",
+            ylabel="|head z / seat z| [-]",
+            central=central,
+            label=f"{g['members']} parameter sets of the ensemble {Path(ens['manifest']).parent.name!r} "
+            "(what the identification data leave open, not a population of passengers)",
+        )
+    )
+    return [str(p) for p in paths]
+
+
+def run_ensemble(base, manifest, out, executor, occupant=None, progress=True, standalone=False, plots=True) -> dict:
     """Run the scenario ``base`` (a path) once per member of ``manifest`` (for
     its ``occupant``, default the scenario's one; ``None``: the ensemble the
-    scenario names) and summarise (:func:`summarise_study`)."""
+    scenario names): :func:`run_ensemble_study` of :func:`ensemble_study`."""
+    return run_ensemble_study(ensemble_study(base, manifest, occupant), out, executor, progress, standalone, plots)
+
+
+def run_ensemble_study(st, out, executor, progress=True, standalone=False, plots=True) -> dict:
+    """Run a study with an ensemble (``st.ensemble``) through the sweep
+    machinery (:func:`orchestrator.executors.run_study`), summarise
+    (:func:`summarise_study`) and, with ``plots``, draw the bands
+    (:func:`plot_ensemble`; ``plots`` in the returned summary)."""
     from orchestrator.executors import run_study
 
-    st = ensemble_study(base, manifest, occupant)
     s = run_study(st, Path(out), executor, progress=progress, plots=False, standalone=standalone)
-    return summarise_study(st, out, s["table"])
+    doc = summarise_study(st, out, s["table"])
+    doc["plots"] = plot_ensemble(st, out, doc) if plots and doc["ok"] else []
+    doc["wall_time_s"] = s["wall_time_s"]
+    return doc

@@ -648,6 +648,7 @@ def _parse_ensemble(spec, base, scen_path, path, P) -> dict | None:
         "members": [str(x) for x in members],
         "key": f"fmus.{name}.parameters.parameter_set",
         "method": man.get("method", ""),
+        "of": man.get("of"),
     }
 
 

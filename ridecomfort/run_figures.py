@@ -14,7 +14,12 @@
   from the floor to the seat-pan surface estimated from the run, beside the
   core's (the seat with its passenger);
 * :func:`plot_time_histories`: a short window of the time histories and the
-  whole run's envelope.
+  whole run's envelope;
+* :func:`plot_response_band`: an occupant ensemble's frequency responses
+  (the STHT, say) as the median and the shaded 5/95 % band over its members.
+
+An ensemble run (``run --ensemble``) draws :func:`plot_comfort` with the
+members' median as the bar and their 5/95 % band as whiskers.
 
 Each writes a PNG atomically and returns its path.
 """
@@ -26,7 +31,14 @@ import numpy as np
 from .figures import _plt, _save
 from .iso2631 import comfort_table
 
-__all__ = ["plot_comfort", "plot_seat_transmissibility", "plot_spectra", "plot_time_histories", "plot_transmissibility"]
+__all__ = [
+    "plot_comfort",
+    "plot_response_band",
+    "plot_seat_transmissibility",
+    "plot_spectra",
+    "plot_time_histories",
+    "plot_transmissibility",
+]
 
 #: colour of a bar by where the signal is measured
 _LOCATION_COLOURS = {
@@ -44,17 +56,20 @@ def _where(result: dict) -> str:
     return "body segment (study's method)" if loc == "body segment" else f"{loc} (ISO point)"
 
 
-def plot_comfort(iso: dict, path, title: str = ""):
+def plot_comfort(iso: dict, path, title: str = "", band=None):
     """Bars of ``comfort_value`` (k a_w) [m/s2] per signal of an
     :func:`ridecomfort.iso2631.evaluate_record` result over the Annex C
     comfort ranges (they overlap, as in the standard; the lower edge of each
-    is drawn)."""
+    is drawn). ``band``: ``{signal: (low, high)}`` [m/s2], drawn as whiskers
+    on the bars (an ensemble's 5/95 % band about its median)."""
     plt = _plt()
     sig = iso["signals"]
     names = list(sig)
     vals = [sig[n]["comfort_value"] for n in names]
+    band = band or {}
+    ends = [band.get(n, (v, v)) for n, v in zip(names, vals)]
     fig, ax = plt.subplots(figsize=(max(7.0, 0.9 * len(names) + 3), 5.5))
-    top = max(max(vals) * 1.25, 0.4)
+    top = max(max(max(vals), *(hi for _lo, hi in ends)) * 1.25, 0.4)
     table = comfort_table()
     for (lo, hi, reaction), col in zip(table, _BAND_COLOURS):
         ax.axhspan(lo, min(hi, top * 2), color=col, alpha=0.55, lw=0, zorder=0)
@@ -64,8 +79,12 @@ def plot_comfort(iso: dict, path, title: str = ""):
     x = np.arange(len(names))
     cols = [_LOCATION_COLOURS.get(sig[n]["location"], "0.5") for n in names]
     ax.bar(x, vals, color=cols, edgecolor="k", lw=0.6, zorder=2)
-    for xi, n, v in zip(x, names, vals):
-        ax.text(xi, v, f"{v:.3g}\n{sig[n]['weighting']}", ha="center", va="bottom", fontsize=7, zorder=3)
+    if band:
+        lo = [v - e[0] for v, e in zip(vals, ends)]
+        hi = [e[1] - v for v, e in zip(vals, ends)]
+        ax.errorbar(x, vals, yerr=[lo, hi], fmt="none", ecolor="k", elinewidth=1.1, capsize=4, zorder=4)
+    for xi, n, v, (_lo, h) in zip(x, names, vals, ends):
+        ax.text(xi, max(v, h), f"{v:.3g}\n{sig[n]['weighting']}", ha="center", va="bottom", fontsize=7, zorder=3)
     ax.set_xticks(x, [f"{n}\n{_where(sig[n])}" for n in names], fontsize=7, rotation=30, ha="right")
     ax.set_xlim(-0.6, len(names) + 1.6)
     ax.set_ylim(0, top)
@@ -264,5 +283,35 @@ def plot_time_histories(t, groups: list, path, title: str = "", window_s: float 
     axs[-1, 1].set_xlabel("time [s]")
     if title:
         fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_response_band(f, responses, path, title: str = "", ylabel: str = "|H| [-]", central=None, label: str = ""):
+    """The frequency responses of an ensemble's members (``responses``,
+    complex, members x frequencies over ``f`` [Hz]) as the median of the
+    magnitude and phase with the 5/95 % band shaded between; ``central``:
+    one more response (the set the ensemble is about), drawn dashed.
+    ``label`` names what the members are."""
+    plt = _plt()
+    R = np.asarray(responses)
+    f = np.asarray(f, dtype=float)
+    mag = np.abs(R)
+    phase = np.rad2deg(np.unwrap(np.angle(R), axis=1))
+    fig, ax = plt.subplots(2, 1, figsize=(9, 7.5), sharex=True, gridspec_kw={"height_ratios": [3, 2]})
+    for a, y in zip(ax, (mag, phase)):
+        lo, med, hi = np.percentile(y, [5.0, 50.0, 95.0], axis=0)
+        a.fill_between(f, lo, hi, color="tab:blue", alpha=0.3, lw=0, label="5-95 % band over the members")
+        a.plot(f, med, "-", color="tab:blue", lw=1.6, label=f"median of {R.shape[0]} members")
+        a.grid(True, alpha=0.3)
+    if central is not None:
+        c = np.asarray(central)
+        ax[0].plot(f, np.abs(c), "k--", lw=1.1, label="the set the ensemble is about")
+        ax[1].plot(f, np.rad2deg(np.unwrap(np.angle(c))), "k--", lw=1.1)
+    ax[0].set_ylabel(ylabel)
+    ax[0].legend(fontsize=8)
+    ax[1].set_ylabel("phase [deg]")
+    ax[1].set_xlabel("frequency [Hz]")
+    fig.suptitle((title + "\n" if title else "") + (label or "ensemble of parameter sets"), fontsize=9)
     fig.tight_layout()
     return _save(fig, path)

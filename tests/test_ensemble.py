@@ -268,6 +268,8 @@ def test_run_of_a_scenario_with_an_ensemble_prints_the_band(built_fmus, tmp_path
     out = capsys.readouterr().out
     assert "ensemble of 2 occupant parameter sets: median [5 % - 95 %]" in out
     assert "(fmus.occupant.ensemble)" in out and "head.z" in out and "seat.z" in out
+    for fig in ("ensemble_comfort.png", "ensemble_transmissibility.png"):  # the bands drawn
+        assert (tmp_path / "ens" / fig).stat().st_size > 10_000 and f"ens/{fig}" in out
     m = json.loads((tmp_path / "ens" / "ensemble_summary.json").read_text())["groups"][0]["metrics"]["head.z.aw"]
     lo, hi = m["p5"], m["p95"]
     a, b = (0.95 * lo - 0.05 * hi) / 0.9, (0.95 * hi - 0.05 * lo) / 0.9
@@ -283,3 +285,31 @@ def test_run_of_a_scenario_with_an_ensemble_prints_the_band(built_fmus, tmp_path
     # the scenario's ensemble and --ensemble both: refused, in one line
     assert main(["run", str(scen), "--ensemble", "identified"]) == 2
     assert "the scenario names an ensemble itself (fmus.occupant.ensemble)" in capsys.readouterr().err
+
+
+def test_the_report_shows_every_metric_seat_and_exposure_as_median_and_band(capsys):
+    """Section 6b of the report from ensemble summaries (the real
+    :func:`summarise` on hand numbers): each value is ``median [p5 - p95]``,
+    the percentiles by linear interpolation between order statistics, as in
+    :func:`test_summarise_is_median_and_band`."""
+    from orchestrator.cli import main
+    from orchestrator.report import _ensemble_html
+
+    aw = (1.0, 2.0, 3.0, 4.0, 10.0)  # median 3, p5 1 + 0.2 (2 - 1) = 1.2, p95 4 + 0.8 (10 - 4) = 8.8
+    cols = ["head.z.aw", "seat.z.aw", "seat.z.hours_to_A8_action", "seat.z.health.directive_2002_44_ec.A8"]
+    rows = [{"status": "ok", **{c: str(v * (k + 1)) for k, c in enumerate(cols)}} for v in aw]
+    seat = [{"status": "ok", "seats.seat.seat_rms_percent": str(90.0 + v)} for v in aw]
+    note = {"ok": 5, "failed": 0, "of": "identified", "what_the_band_is": "what the data leave open", "method": "m"}
+    d = {**note, "groups": summarise(cols, rows)}
+    ds = {**note, "groups": summarise(["seats.seat.seat_rms_percent"], seat)}
+    html, out = _ensemble_html(d, ds, "identified", 10.0)
+    assert "<td>head.z</td><td>3 [1.2 - 8.8]</td>" in html  # a_w, the first metric column
+    assert "<td>seat.z</td><td>6 [2.4 - 17.6]</td>" in html
+    assert "<td>seat.z.hours_to_A8_action</td><td>9 [3.6 - 26.4]</td>" in html
+    assert "<td>seat.z.health.directive_2002_44_ec.A8</td><td>12 [4.8 - 35.2]</td>" in html
+    assert "<td>seats.seat.seat_rms_percent</td><td>93.00 [91.20 - 98.80]</td>" in html
+    assert out["members"] == 5 and out["seat_metrics"]["seats.seat.seat_rms_percent"]["median"] == 93.0
+    assert main(["report", "--workers", "2"]) == 2
+    assert "--workers and --standalone apply to --ensemble only" in capsys.readouterr().err
+    assert main(["report", "--ensemble", "nowhere", "--out", "unused"]) == 2
+    assert "ensemble 'nowhere': no manifest.json there" in capsys.readouterr().err

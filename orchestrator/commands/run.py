@@ -156,6 +156,8 @@ def print_ensemble(doc) -> None:
             print(f"  {c}: {m[c]['median']:.4g} [{m[c]['p5']:.4g} - {m[c]['p95']:.4g}] h")
     print(f"note: {doc['what_the_band_is']}")
     print(f"summary: {doc['summary_json']}, {doc['summary_csv']}; every case: {doc['cases_table']}")
+    if doc.get("plots"):
+        print(f"figures: {', '.join(doc['plots'])}")
 
 
 def _run_ensemble(path, args, named=None) -> int:
