@@ -13,7 +13,10 @@ writes ``report.html`` atomically. Sections:
 5. the harmonic ride study (Fig. 7; :mod:`ridecomfort.ride_study`, co-simulated by
    :mod:`orchestrator.ride_study`);
 6. a random-road ride (ISO 8608 class C, 72 km/h) through the co-simulation
-   with every ISO 2631-1 result;
+   with every ISO 2631-1 result; with an occupant ensemble (``ensemble=``,
+   ``report --ensemble identified``), 6b: the same ride and the cushion
+   seat's once per member, every metric, SEAT and exposure time as median
+   and 5/95 % band, the figures with the bands;
 7. seats between car and passenger (rigid, cushion, suspension): the
    floor-to-seat-surface transmissibility from the core and SEAT
    (ISO 10326-1) on the class C road from the monolithic reference;
@@ -31,6 +34,7 @@ import base64
 import datetime as _dt
 import html
 import math
+import os
 import subprocess
 import tempfile
 import time
@@ -93,6 +97,8 @@ class ReportResult:
     random_ride: dict = field(default_factory=dict)
     seats: dict = field(default_factory=dict)
     occupants: dict = field(default_factory=dict)
+    #: section 6b with an ensemble: members, ok, failed, metrics (median, p5, p95), seat_metrics, wall_s
+    ensemble: dict = field(default_factory=dict)
 
 
 # --- small HTML helpers ----------------------------------------------------------------
@@ -957,6 +963,128 @@ def _section_random(params_name, tmp, fast, say, fmu_paths) -> tuple:
     return "\n".join(h), {"duration_s": duration, "steps": res.steps, "wall_s": wall, "signals": summary}
 
 
+# --- 6b. the random ride and SEAT over an occupant ensemble ------------------------------------------------
+
+#: the headline metrics of every signal in the ensemble section, with their units
+_ENSEMBLE_SIGNAL_METRICS = (
+    ("aw", "a_w", "m/s2"),
+    ("vdv", "VDV", "m/s1.75"),
+    ("mtvv", "MTVV", "m/s2"),
+    ("peak", "peak", "m/s2"),
+    ("crest_factor", "crest factor", "-"),
+    ("comfort_value", "comfort k a_w", "m/s2"),
+)
+
+
+def _band_cell(m, fmt="{:.4g}") -> str:
+    """``median [p5 - p95]`` of one summary metric."""
+    return f"{fmt.format(m['median'])} [{fmt.format(m['p5'])} - {fmt.format(m['p95'])}]"
+
+
+def _ensemble_run(doc, title, ensemble, tmp, workers, standalone, name, say):
+    """Run the scenario document ``doc`` once per member of ``ensemble``
+    through the sweep machinery (:func:`orchestrator.ensemble.run_ensemble_study`)
+    in ``tmp/name``; returns the ensemble summary."""
+    from orchestrator.ensemble import run_ensemble_study
+    from orchestrator.executors import make_executor
+    from orchestrator.study import parse as parse_study
+    from ridecomfort.ensembles import resolve_ensemble
+
+    st = parse_study(
+        {"study": {"title": title, "ensemble": {"manifest": str(resolve_ensemble(ensemble).resolve())}}, "base": doc}
+    )
+    ex = make_executor("local", workers, None)
+    say(f"  {title}: {len(st.cases)} members on {ex.describe()}")
+    return run_ensemble_study(st, tmp / name, ex, progress=False, standalone=standalone)
+
+
+def _section_ensemble(params_name, ensemble, tmp, fast, say, workers=None, standalone=False, duration=None) -> tuple:
+    """Section 6b: the random-road ride (section 6) and the cushion seat's
+    ride (section 7) once per member of an occupant ensemble, every ISO
+    2631-1 metric, SEAT and exposure time as the median and the 5/95 % band,
+    and the figures with the bands."""
+    from . import shipped
+
+    duration = duration or (10.0 if fast else 60.0)
+    ride = random_ride_scenario(params_name, duration)
+    ride["iso2631"]["discard_initial"] = min(float(ride["iso2631"]["discard_initial"]), duration / 2)
+    d = _ensemble_run(ride, "random road over the ensemble", ensemble, tmp, workers, standalone, "ens_ride", say)
+    seat_doc = tomllib.loads(shipped.scenario("cushion_seat").read_text())
+    seat_doc["experiment"]["stop"] = float(duration)
+    seat_doc["iso2631"]["discard_initial"] = min(float(seat_doc["iso2631"]["discard_initial"]), duration / 2)
+    # the seat has no standalone export: its ride runs the pythonfmu FMUs
+    ds = _ensemble_run(seat_doc, "cushion seat over the ensemble", ensemble, tmp, workers, False, "ens_seat", say)
+    return _ensemble_html(d, ds, ensemble, duration)
+
+
+def _ensemble_html(d, ds, ensemble, duration) -> tuple:
+    """Section 6b's HTML and numbers from the ride's ensemble summary ``d``
+    and the cushion seat's ``ds`` (:func:`orchestrator.ensemble.summarise_study`)."""
+    (g,) = d["groups"]
+    m = g["metrics"]
+    signals = sorted(
+        {c.rsplit(".", 1)[0] for c in m if c.count(".") == 2 and c.endswith(".aw")},
+        key=lambda n: (n.startswith("seat"), n),
+    )
+    rows = [
+        [sig, *(_band_cell(m[f"{sig}.{k}"]) if f"{sig}.{k}" in m else "-" for k, _l, _u in _ENSEMBLE_SIGNAL_METRICS)]
+        for sig in signals
+    ]
+    health = [(c, _band_cell(v)) for c, v in m.items() if ".health." in c or c.endswith(("a_v_comfort", "a_v_health"))]
+    exposure = [
+        (c, _band_cell(v)) for c, v in m.items() if c.endswith(("_h", "hours_to_A8_action", "hours_to_A8_limit"))
+    ]
+    (gs,) = ds["groups"]
+    seat_rows = [(c, _band_cell(v, "{:.2f}")) for c, v in gs["metrics"].items() if c.endswith("_percent")]
+    figures = {os.path.basename(p): p for p in d.get("plots", [])}
+    h = [
+        "<h2 id='ensemble'>6b. The ride over an occupant ensemble: median and 5/95 % band</h2>",
+        f"<p>The random-road ride of section 6 ({duration:g} s) and the cushion seat's ride of section 7 "
+        f"(<code>cushion_seat</code>, {duration:g} s) run once per member of the ensemble "
+        f"<code>{_e(str(ensemble))}</code> ({g['members']} parameter sets of the occupant, about "
+        f"<code>{_e(str(d.get('of')))}</code>; {d['ok']} + {ds['ok']} runs ok, {d['failed'] + ds['failed']} failed) "
+        f"through the sweep machinery; every number is the median over the members and, in brackets, "
+        f"their 5 % and 95 % values. The band is {_e(d['what_the_band_is'])}. Method: {_e(d['method'])}.</p>",
+        "<h3>ISO 2631-1, every evaluated signal</h3>",
+        _table(["signal", *(f"{lab} [{u}]" for _k, lab, u in _ENSEMBLE_SIGNAL_METRICS)], rows),
+        "<h3>SEAT (ISO 10326-1), cushion seat</h3>",
+        _table(("metric", "median [5 % - 95 %] [%]"), seat_rows) if seat_rows else "<p>no SEAT result</p>",
+        "<h3>Exposure times</h3>",
+        "<p>Hours to the Directive 2002/44/EC action and limit values at the seat surface "
+        "(<code>A(8) = a sqrt(T / 8 h)</code> solved for T) and the old FDP allowed exposure (withdrawn "
+        "curves).</p>",
+        _table(("metric", "median [5 % - 95 %] [h]"), exposure),
+        "<h3>Health (Annex B), Directive and point values</h3>",
+        _table(("metric", "median [5 % - 95 %]"), health),
+        "<details><summary>Every numeric metric of the ride over the ensemble</summary>"
+        + _table(("metric", "median [5 % - 95 %]"), [(c, _band_cell(v)) for c, v in m.items()])
+        + "</details>",
+    ]
+    for name, caption in (
+        (
+            "ensemble_comfort.png",
+            "Comfort values k a_w over the ensemble: the bars the median, the whiskers the "
+            "5/95 % band, over the Annex C ranges.",
+        ),
+        (
+            "ensemble_transmissibility.png",
+            "The members' seat-to-head transmissibility at 24 deg: median and "
+            "shaded 5/95 % band; dashed the set the ensemble is about.",
+        ),
+    ):
+        if name in figures:
+            h.append(_img(Path(figures[name]), caption, name.removesuffix(".png").replace("_", " ")))
+    out = {
+        "members": g["members"],
+        "ok": d["ok"] + ds["ok"],
+        "failed": d["failed"] + ds["failed"],
+        "metrics": m,
+        "seat_metrics": gs["metrics"],
+        "wall_s": d.get("wall_time_s", 0.0) + ds.get("wall_time_s", 0.0),
+    }
+    return "\n".join(h), out
+
+
 # --- 7. claims -------------------------------------------------------------------------------
 
 
@@ -1302,25 +1430,43 @@ REPORT_FILE = "report.html"
 
 
 def build_report(
-    out_dir="build/report", fast: bool = False, progress=print, params=None, target=None, fmu_paths=None
+    out_dir="build/report",
+    fast: bool = False,
+    progress=print,
+    params=None,
+    target=None,
+    fmu_paths=None,
+    ensemble=None,
+    workers=None,
+    standalone: bool = False,
 ) -> ReportResult:
     """Build ``out_dir/report.html``; returns a :class:`ReportResult`.
 
     ``progress``: callable taking a message (default ``print``; ``None``: silent).
     ``params``: parameter set name or TOML file (default: the identified set);
     ``target``: target CSV (default: the shipped synthetic one).
+    ``ensemble``: an occupant ensemble (a shipped name such as
+    ``identified``, or a manifest or its folder): section 6b runs the random
+    ride and the cushion seat's ride once per member (on ``workers`` local
+    processes; ``standalone``: the ride's built-in FMUs as standalone C FMUs)
+    and gives every ISO 2631-1 metric, SEAT and exposure time as median and
+    5/95 % band, with the figures' bands.
 
     ``out_dir`` is claimed for the whole build (:class:`ridecomfort.outputs.OutputFolder`,
     kind ``report``): a folder in use by another report, holding another
     command's output, or a ``report.html`` ridecomfort did not write is
     refused before the work starts.
     """
+    if ensemble is not None:
+        from ridecomfort.ensembles import load_ensemble
+
+        load_ensemble(ensemble)  # refused before any work
     with OutputFolder(out_dir, "report", "report output folder") as folder:
         folder.check_writable([REPORT_FILE])
-        return _build_report(folder, fast, progress, params, target, fmu_paths)
+        return _build_report(folder, fast, progress, params, target, fmu_paths, (ensemble, workers, standalone))
 
 
-def _build_report(folder, fast, progress, params, target, fmu_paths) -> ReportResult:
+def _build_report(folder, fast, progress, params, target, fmu_paths, ens=(None, None, False)) -> ReportResult:
     say = progress or (lambda m: None)
     t_all = time.perf_counter()
     out_dir = folder.path
@@ -1346,6 +1492,12 @@ def _build_report(folder, fast, progress, params, target, fmu_paths) -> ReportRe
         h4, svt = step(4, "segmental transmissibility", _section_svt, p, tmp)
         h5, ride = step(5, "harmonic ride study", _section_ride, params, tmp, fast, say, fmu_paths)
         h6, rnd = step(6, "random-road ride", _section_random, params, tmp, fast, say, fmu_paths)
+        ensemble = {}
+        if ens[0] is not None:
+            h6b, ensemble = step(
+                6, "ride over the ensemble", _section_ensemble, params, ens[0], tmp, fast, say, *ens[1:]
+            )
+            h6 += h6b
         h7, seats = step(7, "seats", _section_seats, params, tmp, fast)
         h7b, occupants = step(7, "several occupants", _section_occupants, params, fast)
         h7 += h7b
@@ -1364,6 +1516,7 @@ def _build_report(folder, fast, progress, params, target, fmu_paths) -> ReportRe
             ("svt", "Segmental transmissibility (Fig. 6)"),
             ("ride", "Harmonic ride study (Fig. 7)"),
             ("random", "Random-road ride, ISO 2631-1"),
+            *((("ensemble", "The ride over an occupant ensemble"),) if ensemble else ()),
             ("seats", "Seats between car and passenger"),
             ("claims", "The study's claims against ours"),
         )
@@ -1407,4 +1560,5 @@ reproduced, not checked against the standard's text.</p>
         random_ride=rnd,
         seats=seats,
         occupants=occupants,
+        ensemble=ensemble,
     )
