@@ -1012,7 +1012,19 @@ def run(sc: Scenario, out_dir, progress=True, echo=True, abort_after=None, stand
     The output folder is claimed before the simulation and held until the
     outputs are written (:class:`ridecomfort.outputs.OutputFolder`): a second
     run into it meanwhile is refused, as is a folder holding files
-    ridecomfort did not write."""
+    ridecomfort did not write. A scenario whose occupant names an ensemble
+    is refused: it is many runs (:func:`orchestrator.ensemble.run_ensemble`)."""
+    from .scenario import ScenarioError, ensemble_of
+
+    named = ensemble_of(sc)
+    if named is not None:
+        raise ScenarioError(
+            [
+                f"fmus.{named[0]}.ensemble names an ensemble: one run per member, through "
+                "orchestrator.ensemble.run_ensemble (python -m orchestrator run does it), not one run"
+            ],
+            str(sc.path or "scenario"),
+        )
     t0 = _time.perf_counter()
     with OutputFolder(out_dir, "run") as folder:  # before the simulation, not after it
         folder.check_writable(OUTPUT_FILES)

@@ -213,6 +213,11 @@ def test_a_scenario_names_an_ensemble_and_validate_says_what_is_wrong(tmp_path):
     sc = scn.load(_short_scenario(tmp_path, 'ensemble = "identified"\n'))
     assert scn.ensemble_of(sc)[1].endswith("ensembles/identified/manifest.json")
     assert scn.ensemble_of(scn.load(_short_scenario(tmp_path))) is None
+    from orchestrator.run import run
+
+    with pytest.raises(scn.ScenarioError, match="fmus.occupant.ensemble names an ensemble: one run per member"):
+        run(scn.load(_short_scenario(tmp_path, 'ensemble = "two"\n')), tmp_path / "never")
+    assert not (tmp_path / "never").exists()
     bad = _short_scenario(tmp_path, 'ensemble = "nowhere"\n[fmus.occupant.parameters.x]\n')
     text = bad.read_text().replace("[fmus.occupant.parameters.x]\n", "")
     text = text.replace('role = "road"\n', 'role = "road"\nensemble = "identified"\n')
