@@ -29,6 +29,12 @@ def run(args) -> int:
         raise ValueError(f"the output archive must end in .ssp, got {args.out!r}")
     check_output_path(args.out, "OUT", (".ssp",), args.force)  # before the FMUs are built or exported
     sc = scn.load(shipped.scenario(args.scenario))
+    named = scn.ensemble_of(sc)
+    if named is not None:
+        raise ValueError(
+            f"export-ssp: fmus.{named[0]}.ensemble names an ensemble of parameter sets; an SSP archive is one "
+            "system with one set per component: export the scenario without it (or with parameter_set = a member)"
+        )
     if args.standalone:
         refused = standalone_refusals(sc)
         if refused:
