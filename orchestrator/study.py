@@ -614,8 +614,8 @@ def parse(doc: dict, path=None) -> Study:
 
 def _parse_ensemble(spec, base, scen_path, path, P) -> dict | None:
     """``[study.ensemble]``: ``manifest`` (a shipped ensemble's name, or a
-    manifest.json or its folder, relative to the study file) and ``occupant`` (the instance; default the
-    base scenario's one occupant)."""
+    manifest.json or its folder, relative to the study file) and
+    ``occupant`` (the instance; default the base scenario's one occupant)."""
     from ridecomfort.ensembles import EnsembleError, load_ensemble, resolve_ensemble
 
     if not isinstance(spec, dict) or not isinstance(spec.get("manifest"), str) or set(spec) - {"manifest", "occupant"}:
