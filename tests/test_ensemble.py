@@ -287,6 +287,11 @@ def test_run_of_a_scenario_with_an_ensemble_prints_the_band(built_fmus, tmp_path
     capsys.readouterr()
     one = json.loads((tmp_path / "one" / "summary.json").read_text())["iso2631"]["signals"]["head.z"]["aw"]
     assert min(abs(one - a), abs(one - b)) <= 1e-9 * one and b - a > 1e-4 * one, (one, a, b)
+    # validate and run give the same one-line reason for an ensemble that is not there
+    bad = _short_scenario(tmp_path, 'ensemble = "nowhere"\n', name="bad.toml")
+    why = "fmus.occupant.ensemble: ensemble 'nowhere': no manifest.json there (relative to its file"
+    assert main(["validate", str(bad)]) == 1 and why in capsys.readouterr().err
+    assert main(["run", str(bad)]) == 2 and why in capsys.readouterr().err
     # the scenario's ensemble and --ensemble both: refused, in one line
     assert main(["run", str(scen), "--ensemble", "identified"]) == 2
     assert "the scenario names an ensemble itself (fmus.occupant.ensemble)" in capsys.readouterr().err
