@@ -86,11 +86,14 @@ def run(args) -> int:
     for p in s["plots"]:
         print(f"plot: {p}")
     if st.ensemble is not None:  # [study.ensemble]: median and band over the members, per case of the rest
-        from orchestrator.ensemble import summarise_study
+        from orchestrator.ensemble import plot_ensemble, summarise_study
 
         from .run import print_ensemble
 
-        print_ensemble(summarise_study(st, out, s["table"]))
+        doc = summarise_study(st, out, s["table"])
+        # one group (the members of one scenario): the band figures, as run draws them
+        doc["plots"] = plot_ensemble(st, out, doc) if not args.no_plots and doc["ok"] else []
+        print_ensemble(doc)
     if s["failed"]:
         print(
             f"{s['failed']} case(s) failed; their errors are in {out / 'cases'} and in the table's error column",
