@@ -999,9 +999,11 @@ def default_plots(study: Study, cols) -> list:
     metric = default_metric(cols)
     if metric is None:
         return []
-    ps = [{"kind": "line", "x": p, "metric": metric} for p in study.parameters[:3]]
-    if len(study.parameters) >= 2 and study.mode == "grid":
-        ps.append({"kind": "map", "x": study.parameters[0], "y": study.parameters[1], "metric": metric})
+    # an ensemble's members (parameter-set paths) are no axis: their band is in ensemble_summary
+    varied = [p for p in study.parameters if study.ensemble is None or p != study.ensemble["key"]]
+    ps = [{"kind": "line", "x": p, "metric": metric} for p in varied[:3]]
+    if len(varied) >= 2 and study.mode == "grid":
+        ps.append({"kind": "map", "x": varied[0], "y": varied[1], "metric": metric})
     return ps
 
 

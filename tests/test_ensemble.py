@@ -245,7 +245,7 @@ def test_a_study_on_a_scenario_with_an_ensemble_runs_its_members(tmp_path):
     the members (as [study.ensemble] does): each case sets the member as the
     occupant's parameter_set and no case carries the ensemble; naming one in
     both places is refused."""
-    from orchestrator.study import StudyError, parse
+    from orchestrator.study import StudyError, default_plots, parse
 
     members = _two_members(tmp_path)
     _short_scenario(tmp_path, 'ensemble = "two"\n')
@@ -254,6 +254,8 @@ def test_a_study_on_a_scenario_with_an_ensemble_runs_its_members(tmp_path):
     assert st.ensemble["members"] == [str(m) for m in members] and st.ensemble["occupant"] == "occupant"
     assert [c.values["fmus.occupant.parameters.parameter_set"] for c in st.cases] == [str(m) for m in members] * 2
     assert all("ensemble" not in c.document["fmus"]["occupant"] for c in st.cases)
+    # the default plots vary the speed only: the members' paths are no axis
+    assert [p["x"] for p in default_plots(st, ["case_id", "status", "head.z.aw"])] == ["road.speed_kmh"]
     with pytest.raises(StudyError, match="the base scenario names an ensemble too"):
         parse({"study": {**doc["study"], "ensemble": {"manifest": "identified"}}}, tmp_path / "study.toml")
 
