@@ -14,7 +14,10 @@ processes (``resource.getrusage(RUSAGE_CHILDREN).ru_maxrss``: the largest
 of the command and every descendant it waited for; the pool's workers
 included). The ensemble runs twice: the first exports each member's
 standalone occupant FMU that is not cached yet (one export per parameter
-set), the second finds them all cached. Printed: cases per minute, wall
+set), the second finds them all cached. ``--fresh-cache`` builds into an
+empty FMU folder (``RIDECOMFORT_FMU_DIR``), so that the single run builds
+and exports its FMUs and the first ensemble run exports all 50 members;
+without it, exports cached by an earlier invocation are reused. Printed: cases per minute, wall
 time, peak RSS, and the ratio of the ensemble's wall time to the single
 run's (the ideal on ``W`` free cores is ``members / W``). ``--members``
 below 50 takes the shipped ensemble's first members. The machine's load
@@ -90,11 +93,18 @@ def main(argv=None) -> int:
     ap.add_argument("--members", type=int, default=50, help="members of the shipped ensemble run (default 50)")
     ap.add_argument("--duration", type=float, default=60.0, help="simulated seconds per ride (default 60)")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument(
+        "--fresh-cache", action="store_true", help="build and export into an empty FMU folder (the cold-start cost)"
+    )
     args = ap.parse_args(argv)
     py = [sys.executable, "-m", "orchestrator", "run"]
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     with tempfile.TemporaryDirectory(prefix="bench_ensemble_") as tmp:
         tmp = Path(tmp)
+        if args.fresh_cache:
+            from orchestrator import builder
+
+            os.environ[builder.ENV_OUT] = str(tmp / "fmus")  # the children inherit it
         plain, ens = scenarios(tmp, args.duration, args.members)
         runs = {
             "single run": measure([*py, str(plain), "--standalone", "--quiet", "--out", str(tmp / "single")]),
@@ -106,7 +116,8 @@ def main(argv=None) -> int:
         summary = json.loads((tmp / "ens2" / "ensemble_summary.json").read_text())
     print(
         f"class C at 72 km/h, {args.duration:g} s at 1 ms, standalone C FMUs; ensemble: {args.members} members of "
-        f"the shipped 'identified', {args.workers} local workers"
+        f"the shipped 'identified', {args.workers} local workers; "
+        + ("FMUs built and exported into an empty folder" if args.fresh_cache else "the FMU cache as found")
     )
     single = runs["single run"]["wall_s"]
     print(f"{'':26s} {'wall [s]':>9s} {'cases/min':>10s} {'peak RSS [MiB]':>15s} {'x single run':>13s}")
