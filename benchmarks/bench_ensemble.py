@@ -16,8 +16,10 @@ included). The ensemble runs twice: the first exports each member's
 standalone occupant FMU that is not cached yet (one export per parameter
 set), the second finds them all cached. ``--fresh-cache`` builds into an
 empty FMU folder (``RIDECOMFORT_FMU_DIR``), so that the single run builds
-and exports its FMUs and the first ensemble run exports all 50 members;
-without it, exports cached by an earlier invocation are reused. Printed: cases per minute, wall
+and exports its FMUs (measured as ``single run, cold``, then once more
+with everything cached: the ``single run`` every ratio is against) and the
+first ensemble run exports all 50 members; without it, exports cached by an
+earlier invocation are reused. Printed: cases per minute, wall
 time, peak RSS, and the ratio of the ensemble's wall time to the single
 run's (the ideal on ``W`` free cores is ``members / W``). ``--members``
 below 50 takes the shipped ensemble's first members. The machine's load
@@ -106,9 +108,10 @@ def main(argv=None) -> int:
 
             os.environ[builder.ENV_OUT] = str(tmp / "fmus")  # the children inherit it
         plain, ens = scenarios(tmp, args.duration, args.members)
-        runs = {
-            "single run": measure([*py, str(plain), "--standalone", "--quiet", "--out", str(tmp / "single")]),
-        }
+        runs = {}
+        if args.fresh_cache:  # the cold start: the FMUs built, the road's, vehicle's and occupant's exported
+            runs["single run, cold"] = measure([*py, str(plain), "--standalone", "--quiet", "--out", str(tmp / "s0")])
+        runs["single run"] = measure([*py, str(plain), "--standalone", "--quiet", "--out", str(tmp / "single")])
         for label, out in (("ensemble, first run", "ens1"), ("ensemble, exports cached", "ens2")):
             runs[label] = measure(
                 [*py, str(ens), "--standalone", "--quiet", "--workers", str(args.workers), "--out", str(tmp / out)]
@@ -122,7 +125,7 @@ def main(argv=None) -> int:
     single = runs["single run"]["wall_s"]
     print(f"{'':26s} {'wall [s]':>9s} {'cases/min':>10s} {'peak RSS [MiB]':>15s} {'x single run':>13s}")
     for label, r in runs.items():
-        n = 1 if label == "single run" else args.members
+        n = 1 if label.startswith("single run") else args.members
         print(
             f"{label:26s} {r['wall_s']:9.1f} {60.0 * n / r['wall_s']:10.2f} {r['peak_rss_mib']:15.1f} "
             f"{r['wall_s'] / single:13.2f}" + ("" if r["rc"] == 0 else f"  FAILED (exit {r['rc']})")
