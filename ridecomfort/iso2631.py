@@ -5,7 +5,9 @@ guidance caution zones, Annex C comfort reactions, Directive 2002/44/EC daily
 exposure values, one-third-octave spectra and the old ISO 2631 (1978/1985)
 "fatigue-decreased proficiency" curves. The weightings themselves are in the
 core (:mod:`ridecomfort_core.iso2631`); this layer applies them to records
-(with ``scipy.signal.sosfilt`` for speed) and reads the reference tables
+(with ``scipy.signal.sosfilt`` for speed; scipy is imported on first use,
+so that a command that only reads the tables, as ``validate`` does, does not
+pay for it) and reads the reference tables
 copied, with their provenance headers, into ``ridecomfort/data/``.
 
 Entry points (all SI: acceleration [m/s2], time [s], frequency [Hz]):
@@ -33,8 +35,6 @@ from functools import cache, lru_cache
 from pathlib import Path
 
 import numpy as np
-from scipy import fft as _fft
-from scipy import signal as _signal
 
 from ridecomfort_core import iso2631 as core
 from ridecomfort_core import iso2631_meter as meter
@@ -372,8 +372,10 @@ def frequency_weighted(acceleration, fs: float, weighting: str = "Wk", method: s
     """
     a = _as_signal(acceleration)
     fs = _check_fs(fs)
+    from scipy.signal import sosfilt
+
     sos = _sos(core.get_weighting(weighting).name, fs, method)
-    return _signal.sosfilt(sos, a)
+    return sosfilt(sos, a)
 
 
 def running_rms(aw, fs: float, tau: float = 1.0, method: str = "linear") -> np.ndarray:
@@ -397,8 +399,10 @@ def running_rms(aw, fs: float, tau: float = 1.0, method: str = "linear") -> np.n
         ms = (c[n:] - c[:-n]) / n
         return np.sqrt(np.maximum(ms, 0.0))
     if method == "exponential":
+        from scipy.signal import lfilter
+
         alpha = math.exp(-1.0 / (fs * tau))
-        ms = _signal.lfilter([1.0 - alpha], [1.0, -alpha], a * a)
+        ms = lfilter([1.0 - alpha], [1.0, -alpha], a * a)
         return np.sqrt(np.maximum(ms, 0.0))
     raise ParameterError(f"running r.m.s. method must be 'linear' or 'exponential', got {method!r}")
 
@@ -459,7 +463,9 @@ def one_third_octave_spectrum(acceleration, fs: float, f_low: float = 0.5, f_hig
     fs = _check_fs(fs)
     bands = core.one_third_octave_bands(f_low, f_high)
     n = a.size
-    X = _fft.rfft(a - a.mean(), workers=-1)
+    from scipy.fft import rfft
+
+    X = rfft(a - a.mean(), workers=-1)
     p = X.real**2 + X.imag**2
     p *= 2.0 / (n * n)
     p[0] *= 0.5
@@ -920,6 +926,14 @@ def evaluate_axes(
             discard_s=discard_s,
             _keep_series=_keep_series,
         )
+    return _combined(axes, exposure_hours)
+
+
+def _combined(axes: dict, exposure_hours: float) -> dict:
+    """:func:`evaluate_axes`'s combination of the per-axis results ``axes``
+    (``{axis: evaluate(...)}`` of one location, one record): what
+    :func:`evaluate_record` gives a point from the signals it has evaluated
+    already."""
     any_r = next(iter(axes.values()))
     duration = any_r["duration_s"]
     a_v_c = math.sqrt(sum((r["k_comfort"] or 0.0) ** 2 * r["aw"] ** 2 for r in axes.values()))
@@ -1090,15 +1104,8 @@ def evaluate_record(time, accelerations: dict, settings: dict | None = None) -> 
     for (point, loc), members in groups.items():
         if len(members) < 2:
             continue
-        comb = evaluate_axes(
-            {ax: v[1] for ax, v in members.items()},
-            fs,
-            loc,
-            exposure,
-            {ax: v[2] for ax, v in members.items() if v[2]},
-            tau,
-            discard,
-        )
+        # the signals' own results (the same evaluation evaluate_axes would repeat), combined
+        comb = _combined({ax: signals[v[0]] for ax, v in members.items()}, exposure)
         comb.pop("axes")
         comb["signals"] = {ax: v[0] for ax, v in members.items()}
         points[point] = comb
