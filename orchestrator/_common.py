@@ -6,11 +6,11 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
+import sys
 import zipfile
 import zlib
 from pathlib import Path
-
-import numpy as np
 
 #: what reading a member of a zip archive (an FMU, an SSP) raises when the archive is damaged, encrypted or
 #: compressed in a way Python does not read
@@ -80,18 +80,25 @@ def read_toml(path, error_class, what="file"):
 
 
 def to_jsonable(obj):
+    """``obj`` with numpy arrays and scalars as lists and Python numbers, and
+    a non-finite float as ``None`` (JSON has no NaN)."""
+    # numpy is not imported here: where it is not loaded, no numpy object can be in ``obj``
+    return _jsonable(obj, sys.modules.get("numpy"))
+
+
+def _jsonable(obj, np):
     if isinstance(obj, dict):
-        return {str(k): to_jsonable(v) for k, v in obj.items()}
+        return {str(k): _jsonable(v, np) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [to_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return to_jsonable(obj.tolist())
-    if isinstance(obj, (np.floating, float)):
+        return [_jsonable(v, np) for v in obj]
+    if np is not None and isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist(), np)
+    if isinstance(obj, float) or (np is not None and isinstance(obj, np.floating)):
         v = float(obj)
-        return v if np.isfinite(v) else None
-    if isinstance(obj, (np.integer,)):
+        return v if math.isfinite(v) else None
+    if np is not None and isinstance(obj, np.integer):
         return int(obj)
-    if isinstance(obj, (np.bool_,)):
+    if np is not None and isinstance(obj, np.bool_):
         return bool(obj)
     return obj
 

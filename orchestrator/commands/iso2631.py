@@ -36,8 +36,6 @@ import math
 import re
 from pathlib import Path
 
-import numpy as np
-
 from orchestrator._common import add_force_argument, check_plot_path, dumps
 from orchestrator.limits import MAX_DAILY_EXPOSURE_H
 from ridecomfort.atomic import atomic_savefig
@@ -126,6 +124,8 @@ def read_columns(path, names, table=None) -> dict:
     Raises ``ValueError`` (one line) for a missing column (listing the
     available ones) or a non-numeric value; empty fields become NaN.
     """
+    import numpy as np
+
     from ridecomfort_core.textfiles import split_line
 
     cols, delim, body = table if table is not None else read_header(path)
@@ -173,6 +173,8 @@ def _per_column(option, values, columns, what):
 
 
 def run(args) -> int:
+    import numpy as np
+
     from ridecomfort import iso2631 as iso
 
     check_plot_path(args.plot, args.force)
@@ -354,6 +356,7 @@ def _print_text(args, results, combined, fs):
 
 
 def _plot(path, results, series, fs, t0, combined):
+    import numpy as np
     from matplotlib.figure import Figure
 
     from ridecomfort import iso2631 as iso

@@ -3,8 +3,6 @@ shapes of the seated passenger (seat, backrest and floor held fixed)."""
 
 from __future__ import annotations
 
-import numpy as np
-
 from orchestrator._common import dumps
 
 NAME = "modes"
@@ -19,6 +17,8 @@ def add_arguments(p):
 
 
 def compute(params, backrest_angle=24.0, lower_limbs=True):
+    import numpy as np
+
     from ridecomfort_core.occupant import OccupantModel
 
     model = OccupantModel(params, backrest_angle=backrest_angle, lower_limbs=lower_limbs)

@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import sys
 
-import numpy as np
-
 from orchestrator._common import add_force_argument, check_plot_path, dumps
 from orchestrator.limits import MAX_RESPONSE_POINTS
 from ridecomfort.atomic import atomic_savefig
@@ -46,6 +44,8 @@ def add_arguments(p):
 
 
 def frequencies(fmin, fmax, points):
+    import numpy as np
+
     if not (np.isfinite(fmin) and np.isfinite(fmax)) or fmin < 0 or fmax < 0:
         raise ValueError(f"--fmin and --fmax must be frequencies >= 0 Hz, got {fmin} and {fmax}")
     if points < 1:
@@ -62,6 +62,8 @@ def frequencies(fmin, fmax, points):
 
 
 def compute(params, backrest_angle, lower_limbs, excitation, f, posture=None):
+    import numpy as np
+
     from ridecomfort_core.occupant import OccupantModel
 
     model = OccupantModel(
@@ -140,6 +142,8 @@ def plot(out, path):
 
 
 def run(args) -> int:
+    import numpy as np
+
     from ridecomfort.params import load_parameters
 
     check_plot_path(args.plot, args.force)
