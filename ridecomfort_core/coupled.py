@@ -391,20 +391,29 @@ def seat_response(place: Place, f) -> dict:
     f = np.atleast_1d(np.asarray(f, float))
     w = 2 * np.pi * f
     keys = ("transmissibility", "transmissibility_x", "stht", "stht_pan", "head_per_seat_point")
-    out = {"frequency_hz": f, **{k: [] for k in keys}}
+    out = {k: [] for k in keys}
     occ = place.occupant
     head = place.seat.n + occ.dof("head", "z")
-    for wk in w:
-        Z = K[:n, :n] - wk**2 * M + 1j * wk * C[:n, :n]
-        Q = np.linalg.solve(Z, -(K[:n, n:] + 1j * wk * C[:n, n:]))  # per seat-point x and z
-        L = np.vstack([Q, np.eye(2)])
-        pan = Po[occ.n : occ.n + 2] @ L  # surface (x, z) per seat point (x, z)
-        out["transmissibility"].append(pan[1, 1])
-        out["transmissibility_x"].append(pan[0, 1])
-        out["stht"].append(Q[head, 1])
-        out["stht_pan"].append((Q[head] @ np.linalg.inv(pan))[1])
-        out["head_per_seat_point"].append(Q[head])
-    return {k: np.asarray(v) for k, v in out.items()}
+    Kq, Cq, Km, Cm, Pp = K[:n, :n], C[:n, :n], K[:n, n:], C[:n, n:], Po[occ.n : occ.n + 2]
+    eye = np.eye(2)
+    # w^2 as a numpy scalar squares it (pow), which an array's ** 2 (a product) differs from in the last bit
+    w2 = np.array([wk**2 for wk in w])
+    for i in range(0, w.size, _BLOCK):  # a block of frequencies per solve: the same operations, batched
+        wk, wk2 = w[i : i + _BLOCK, None, None], w2[i : i + _BLOCK, None, None]
+        Z = Kq - wk2 * M + 1j * wk * Cq
+        Q = np.linalg.solve(Z, -(Km + 1j * wk * Cm))  # per seat-point x and z
+        L = np.concatenate([Q, np.broadcast_to(eye, (Q.shape[0], 2, 2))], axis=1)
+        pan = Pp @ L  # surface (x, z) per seat point (x, z)
+        out["transmissibility"].append(pan[:, 1, 1])
+        out["transmissibility_x"].append(pan[:, 0, 1])
+        out["stht"].append(Q[:, head, 1])
+        out["stht_pan"].append((Q[:, head, None, :] @ np.linalg.inv(pan))[:, 0, 1])
+        out["head_per_seat_point"].append(Q[:, head])
+    return {"frequency_hz": f, **{k: np.concatenate(out[k]) if out[k] else np.asarray([]) for k in keys}}
+
+
+#: frequencies per batched solve in :func:`seat_response` (bounds the memory of the stacked matrices)
+_BLOCK = 256
 
 
 def couple_places(vehicle, places, static_loads=None) -> CoupledSystem:
