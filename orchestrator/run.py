@@ -424,8 +424,16 @@ def _csv(res: Result) -> str:
             w.writerow([c[k] if isinstance(c[k], str) else f"{c[k]:.10g}" for c in cols])
         return buf.getvalue()
     M = np.column_stack([res.time] + [res.columns[n] for n in names]) if names else res.time[:, None]
-    np.savetxt(buf, M, delimiter=",", fmt="%.10g")
+    # what np.savetxt(fmt="%.10g", delimiter=",") writes, a block of rows per % operation instead of one
+    row = ",".join(["%.10g"] * M.shape[1]) + "\n"
+    for i in range(0, M.shape[0], _CSV_BLOCK_ROWS):
+        block = M[i : i + _CSV_BLOCK_ROWS]
+        buf.write((row * block.shape[0]) % tuple(block.ravel().tolist()))
     return buf.getvalue()
+
+
+#: rows formatted at a time by :func:`_csv` (bounds the memory of its argument tuple)
+_CSV_BLOCK_ROWS = 4096
 
 
 _CORE_TAG = re.compile(r"\.core([0-9a-f]{12})\b")
