@@ -516,6 +516,8 @@ def write_outputs(
 
 
 def _write_outputs(sc, res, folder, plots, input_warnings, fmu_paths=None) -> dict:
+    from ridecomfort.forked import ForkedJobs
+
     out = folder.path
     name = "results.csv" if res.complete else "results.partial.csv"
     folder.check_writable(OUTPUT_FILES)
@@ -525,6 +527,20 @@ def _write_outputs(sc, res, folder, plots, input_warnings, fmu_paths=None) -> di
     for stale in [n for n in folder.files if _OCCUPANT_PLOT.fullmatch(n)]:
         folder.remove(stale)
     folder.expect(name, "units.json", "summary.json")
+    # the figures are drawn in child processes (ridecomfort.forked) while this one writes the record and
+    # evaluates it: the time histories from now on, the others once their numbers are known
+    with ForkedJobs() as jobs:
+        if plots and res.complete:
+            folder.expect("plots.png")  # planned_plots always lists it
+            plot(sc, res, out, names=("plots.png",), jobs=jobs)
+        return _write_numbers_and_figures(sc, res, folder, plots, input_warnings, fmu_paths, name, jobs)
+
+
+def _write_numbers_and_figures(sc, res, folder, plots, input_warnings, fmu_paths, name, jobs) -> dict:
+    """:func:`_write_outputs` from the record on: ``results.csv``, the
+    evaluation, the figures other than the time histories (already in
+    ``jobs``), then the summary, listing only the figures that exist."""
+    out = folder.path
     atomic_write_text(out / name, _csv(res))
     units = {"time": "s", **res.units}
     atomic_write_text(out / "units.json", json.dumps(units, indent=1))
@@ -585,8 +601,10 @@ def _write_outputs(sc, res, folder, plots, input_warnings, fmu_paths=None) -> di
     if figures:
         folder.expect(*figures)
         try:
-            plot(sc, res, out, iso, stht, figures, seat_curves, each)
+            plot(sc, res, out, iso, stht, [f for f in figures if f != "plots.png"], seat_curves, each, jobs=jobs)
+            jobs.wait()
         except BaseException as exc:  # Ctrl-C, a full disk...: the summary lists only the figures that exist
+            jobs.terminate()  # none still drawing: what exists now is what there is
             summary["plots"] = [f for f in figures if (out / f).is_file()]
             summary["complete"] = False
             summary["interrupted"] = summary["interrupted"] or isinstance(exc, KeyboardInterrupt)
@@ -934,20 +952,32 @@ def planned_plots(iso: dict, stht, seat_curves=None, each=None) -> list:
     return names
 
 
-def plot(sc: Scenario, res: Result, out_dir, iso=None, stht=None, names=PLOT_FILES, seat_curves=None, each=None):
+def plot(
+    sc: Scenario, res: Result, out_dir, iso=None, stht=None, names=PLOT_FILES, seat_curves=None, each=None, jobs=None
+):
     """Write the figures ``names`` (of :data:`PLOT_FILES`, and the
     per-occupant ones of :func:`planned_plots` from ``each``) of a run into
-    ``out_dir``."""
-    from ridecomfort.run_figures import (
-        plot_comfort,
-        plot_seat_transmissibility,
-        plot_spectra,
-        plot_time_histories,
-        plot_transmissibility,
-    )
+    ``out_dir``; with ``jobs`` (a :class:`ridecomfort.forked.ForkedJobs`),
+    each figure is submitted to it (drawn in a child process; the caller
+    waits) instead of drawn here."""
+    todo = _figure_jobs(sc, res, Path(out_dir), iso, stht, names, seat_curves, each)
+    if jobs is None:
+        for _name, draw in todo:
+            draw()
+        return
+    if todo and jobs.forked:  # matplotlib started once here, not once per child
+        from ridecomfort.figures import _plt
 
-    out = Path(out_dir)
-    t = res.time
+        _plt()
+    for name, draw in todo:
+        jobs.submit(name, draw)
+
+
+def _figure_jobs(sc: Scenario, res: Result, out: Path, iso, stht, names, seat_curves, each) -> list:
+    """``[(file name, draw)]``: :func:`plot`'s figures, each a callable that writes it."""
+    from ridecomfort import run_figures as rf
+
+    todo = []
     occ, veh, road = sc.role("occupant"), sc.role("vehicle"), sc.role("road")
     if "plots.png" in names:
         acc = {}
@@ -977,24 +1007,43 @@ def plot(sc: Scenario, res: Result, out_dir, iso=None, stht=None, names=PLOT_FIL
         if not any(g[1] for g in groups):  # FMUs of other kinds: the recorded numbers, one panel per unit
             groups = _by_unit(res)
         if any(g[1] for g in groups):
-            plot_time_histories(t, groups, out / "plots.png", sc.title)
+            todo.append(("plots.png", lambda: rf.plot_time_histories(res.time, groups, out / "plots.png", sc.title)))
     if "comfort.png" in names:
-        plot_comfort(iso, out / "comfort.png", sc.title)
+        todo.append(("comfort.png", lambda: rf.plot_comfort(iso, out / "comfort.png", sc.title)))
     if "spectra.png" in names:
-        plot_spectra(iso, out / "spectra.png", sc.title)
+        todo.append(("spectra.png", lambda: rf.plot_spectra(iso, out / "spectra.png", sc.title)))
     if "transmissibility.png" in names:
-        _plot_stht(plot_transmissibility, stht, out / "transmissibility.png", sc.title)
+        todo.append(
+            (
+                "transmissibility.png",
+                lambda: _plot_stht(rf.plot_transmissibility, stht, out / "transmissibility.png", sc.title),
+            )
+        )
     if "seat_transmissibility.png" in names and seat_curves:
-        plot_seat_transmissibility(seat_curves, out / "seat_transmissibility.png", sc.title, STHT_COHERENCE_MIN)
+        todo.append(
+            (
+                "seat_transmissibility.png",
+                lambda: rf.plot_seat_transmissibility(
+                    seat_curves, out / "seat_transmissibility.png", sc.title, STHT_COHERENCE_MIN
+                ),
+            )
+        )
     for o, (o_iso, o_stht) in (each or {}).items():
         comfort, transmissibility, spectra = occupant_plot_files(o)
         title = f"{sc.title} - {o}"
+        # default arguments: each lambda keeps its own occupant's values
         if comfort in names:
-            plot_comfort(o_iso, out / comfort, title)
+            todo.append((comfort, lambda p=out / comfort, i=o_iso, t=title: rf.plot_comfort(i, p, t)))
         if spectra in names:
-            plot_spectra(o_iso, out / spectra, title)
+            todo.append((spectra, lambda p=out / spectra, i=o_iso, t=title: rf.plot_spectra(i, p, t)))
         if transmissibility in names:
-            _plot_stht(plot_transmissibility, o_stht, out / transmissibility, title)
+            todo.append(
+                (
+                    transmissibility,
+                    lambda p=out / transmissibility, st=o_stht, t=title: _plot_stht(rf.plot_transmissibility, st, p, t),
+                )
+            )
+    return todo
 
 
 def _plot_stht(plot_transmissibility, stht, path, title):
@@ -1029,9 +1078,10 @@ def _by_unit(res: Result) -> list:
     return [(f"[{u}]", cols) for u, cols in groups.items()]
 
 
-def run(sc: Scenario, out_dir, progress=True, echo=True, abort_after=None, standalone: bool = False):
+def run(sc: Scenario, out_dir, progress=True, echo=True, abort_after=None, standalone: bool = False, plots=True):
     """Simulate and write the outputs; returns ``(result, summary)``;
-    ``standalone``: with standalone C FMUs (:func:`resolve_fmus`).
+    ``standalone``: with standalone C FMUs (:func:`resolve_fmus`);
+    ``plots``: False writes no figures (``summary["plots"]`` is empty).
 
     The output folder is claimed before the simulation and held until the
     outputs are written (:class:`ridecomfort.outputs.OutputFolder`): a second
@@ -1043,6 +1093,6 @@ def run(sc: Scenario, out_dir, progress=True, echo=True, abort_after=None, stand
         warnings = []
         paths = resolve_fmus(sc, standalone=standalone)
         res = simulate(sc, fmu_paths=paths, progress=progress, echo=echo, abort_after=abort_after, warnings=warnings)
-        summary = write_outputs(sc, res, out_dir, folder=folder, input_warnings=warnings, fmu_paths=paths)
+        summary = write_outputs(sc, res, out_dir, plots=plots, folder=folder, input_warnings=warnings, fmu_paths=paths)
     summary["total_time_s"] = _time.perf_counter() - t0
     return res, summary

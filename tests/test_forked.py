@@ -1,0 +1,81 @@
+"""ridecomfort.forked: jobs in forked children give what they would give
+in the parent (files written, the first failure raised with its own type
+and message after the others have finished), and without fork the same
+jobs run in the parent, in order, when it waits."""
+
+import os
+import time
+
+import pytest
+
+from ridecomfort.forked import ForkedJobs, can_fork
+
+forking = pytest.mark.skipif(not can_fork(), reason="no fork here: the jobs run in the parent (tested below)")
+
+
+def _write(path, text):
+    def job():
+        path.write_text(text)
+
+    return job
+
+
+@forking
+def test_children_write_and_the_first_failure_is_raised_after_the_others(tmp_path):
+    def full_disk():
+        raise OSError(28, "No space left on device")
+
+    def slow():
+        time.sleep(0.3)
+        (tmp_path / "slow.txt").write_text(str(os.getpid()))
+
+    with ForkedJobs(workers=2) as jobs:
+        assert jobs.forked
+        jobs.submit("a", _write(tmp_path / "a.txt", "a"))
+        jobs.submit("disk", full_disk)
+        jobs.submit("slow", slow)  # a third job waits for a free worker
+        with pytest.raises(OSError, match="No space left on device") as err:
+            jobs.wait()
+    assert err.value.errno == 28
+    assert (tmp_path / "a.txt").read_text() == "a"
+    assert int((tmp_path / "slow.txt").read_text()) != os.getpid()  # drawn in a child, finished before the raise
+
+
+@forking
+def test_a_child_that_dies_without_a_word_is_an_error_naming_its_job(tmp_path):
+    with ForkedJobs(workers=2) as jobs:
+        jobs.submit("figure.png", lambda: os._exit(3))
+        with pytest.raises(RuntimeError, match=r"figure\.png: the process drawing it ended with exit code 3"):
+            jobs.wait()
+
+
+@forking
+def test_an_interrupted_parent_stops_its_children(tmp_path):
+    started = tmp_path / "started"
+
+    def sleeper():
+        started.write_text("")
+        try:
+            time.sleep(30)
+        except KeyboardInterrupt:  # SIGTERM from terminate() arrives as Ctrl-C does
+            (tmp_path / "stopped").write_text("")
+            raise
+
+    t0 = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt), ForkedJobs(workers=2) as jobs:
+        jobs.submit("sleeper", sleeper)
+        while not started.exists():
+            time.sleep(0.01)
+        raise KeyboardInterrupt
+    assert time.perf_counter() - t0 < 10 and (tmp_path / "stopped").exists()
+
+
+def test_without_fork_the_jobs_run_in_the_parent_in_order_when_it_waits(tmp_path):
+    order = []
+    with ForkedJobs(workers=1) as jobs:
+        assert not jobs.forked
+        jobs.submit("one", lambda: order.append(1))
+        jobs.submit("two", lambda: order.append(2))
+        assert order == []
+        jobs.wait()
+    assert order == [1, 2]
