@@ -23,6 +23,11 @@ def add_arguments(p):
     p.add_argument("--out", default=None, help="output folder (default: out/<scenario name>)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument(
+        "--no-plots",
+        action="store_true",
+        help="write no figures (results.csv, units.json and summary.json, with every check, as with them)",
+    )
+    p.add_argument(
         "--verbose", action="store_true", help="show every FMU log message (by default: warnings and errors only)"
     )
     p.add_argument(
@@ -168,7 +173,12 @@ def _run(sc, path, args) -> int:
     out = Path(args.out) if args.out else Path("out") / path.stem
     print(f"scenario: {sc.title} ({path})")
     res, summary = run_scenario(
-        sc, out, progress=not args.quiet, echo="all" if args.verbose else True, standalone=args.standalone
+        sc,
+        out,
+        progress=not args.quiet,
+        echo="all" if args.verbose else True,
+        standalone=args.standalone,
+        plots=not args.no_plots,
     )
     for w in summary.get("input_warnings", []):
         print(f"warning: {w}", file=sys.stderr)
@@ -197,5 +207,6 @@ def _run(sc, path, args) -> int:
     else:
         print_iso(summary["iso2631"])
     print(f"note: {summary['data_note']}")
-    print(f"results: {out / 'results.csv'}, summary: {out / 'summary.json'}, plots: {out / 'plots.png'}")
+    figures = f", plots: {out / 'plots.png'}" if summary.get("plots") else " (no figures)"
+    print(f"results: {out / 'results.csv'}, summary: {out / 'summary.json'}{figures}")
     return 0
