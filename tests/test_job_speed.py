@@ -1,0 +1,75 @@
+"""The faster run path gives what the slower one gave (issue 26): each
+shortcut against the computation it replaced, kept here as the oracle.
+
+* ``results.csv``: the block-formatted writer against ``np.savetxt`` (the
+  writer it replaced), byte for byte, across block boundaries and on NaN,
+  inf, -0, integers and extreme magnitudes;
+* ``seat_response``: the batched solve against one ``np.linalg.solve`` per
+  frequency of the place's own matrices (its definition), bit for bit;
+* ``evaluate_record``: a point's combination from the evaluated signals
+  against ``evaluate_axes`` evaluating the same signals itself.
+"""
+
+import io
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from orchestrator.run import _CSV_BLOCK_ROWS, _csv
+
+
+def _result(n, rng):
+    cols = {f"c{i}": rng.standard_normal(n) * 10.0 ** rng.integers(-300, 300, n) for i in range(4)}
+    cols["c0"][[1, 5, 9]] = [np.nan, np.inf, -np.inf]
+    cols["c1"][[2, 3]] = [-0.0, 0.0]
+    cols["steps"] = np.arange(n)  # an integer record
+    cols["flag"] = (np.arange(n) % 3 == 0).astype(float)
+    return SimpleNamespace(time=np.arange(n) * 1e-3, columns=cols)
+
+
+@pytest.mark.parametrize("n", [12, _CSV_BLOCK_ROWS, 2 * _CSV_BLOCK_ROWS + 3])
+def test_results_csv_has_the_bytes_savetxt_wrote(n):
+    res = _result(n, np.random.default_rng(n))
+    buf = io.StringIO()
+    buf.write(",".join(["time", *res.columns]) + "\n")
+    np.savetxt(buf, np.column_stack([res.time, *res.columns.values()]), delimiter=",", fmt="%.10g")
+    assert _csv(res) == buf.getvalue()
+
+
+@pytest.mark.parametrize("preset", ["rigid", "cushion", "suspension"])
+def test_batched_seat_response_is_the_per_frequency_solve(preset):
+    from ridecomfort.params import load_parameters
+    from ridecomfort_core.coupled import Place, place_matrices, seat_response
+    from ridecomfort_core.occupant import OccupantModel
+    from ridecomfort_core.seat import SeatModel, seat_parameters
+
+    place = Place(None, SeatModel(seat_parameters(preset)), OccupantModel(load_parameters(None), backrest_angle=24.0))
+    f = np.linspace(0.05, 100.0, 300)  # more than one block
+    got = seat_response(place, f)
+    M, K, C, Po = place_matrices(place)
+    n = M.shape[0]
+    head = place.seat.n + place.occupant.dof("head", "z")
+    no = place.occupant.n
+    for k, wk in enumerate(2 * np.pi * f):
+        Q = np.linalg.solve(K[:n, :n] - wk**2 * M + 1j * wk * C[:n, :n], -(K[:n, n:] + 1j * wk * C[:n, n:]))
+        pan = Po[no : no + 2] @ np.vstack([Q, np.eye(2)])
+        assert got["transmissibility"][k] == pan[1, 1] and got["transmissibility_x"][k] == pan[0, 1]
+        assert got["stht"][k] == Q[head, 1]
+        assert np.array_equal(got["head_per_seat_point"][k], Q[head])
+        assert got["stht_pan"][k] == (Q[head] @ np.linalg.inv(pan))[1]
+
+
+def test_a_points_combination_is_evaluate_axes_of_its_signals():
+    from ridecomfort.iso2631 import evaluate_axes, evaluate_record
+
+    fs = 200.0
+    t = np.arange(int(20 * fs)) / fs
+    rng = np.random.default_rng(3)
+    sig = {"seat.z": rng.standard_normal(t.size), "seat.x": 0.4 * rng.standard_normal(t.size)}
+    rec = evaluate_record(t, sig, {"exposure_hours": 4.0, "discard_s": 1.0})
+    alone = evaluate_axes({"z": sig["seat.z"], "x": sig["seat.x"]}, fs, "seat", 4.0, discard_s=1.0)
+    alone.pop("axes")
+    point = dict(rec["points"]["seat"])
+    assert point.pop("signals") == {"z": "seat.z", "x": "seat.x"}
+    assert point == alone
