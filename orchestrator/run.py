@@ -527,21 +527,23 @@ def _write_outputs(sc, res, folder, plots, input_warnings, fmu_paths=None) -> di
     for stale in [n for n in folder.files if _OCCUPANT_PLOT.fullmatch(n)]:
         folder.remove(stale)
     folder.expect(name, "units.json", "summary.json")
-    # the figures are drawn in child processes (ridecomfort.forked) while this one writes the record and
-    # evaluates it: the time histories from now on, the others once their numbers are known
-    with ForkedJobs() as jobs:
+    # results.csv and the figures are written by child processes (ridecomfort.forked) while this one
+    # evaluates the record: the table and the time histories from now on, the other figures once their
+    # numbers are known
+    with ForkedJobs() as record, ForkedJobs() as jobs:
+        record.submit(name, lambda: atomic_write_text(out / name, _csv(res)))
         if plots and res.complete:
             folder.expect("plots.png")  # planned_plots always lists it
             plot(sc, res, out, names=("plots.png",), jobs=jobs)
-        return _write_numbers_and_figures(sc, res, folder, plots, input_warnings, fmu_paths, name, jobs)
+        return _write_numbers_and_figures(sc, res, folder, plots, input_warnings, fmu_paths, name, record, jobs)
 
 
-def _write_numbers_and_figures(sc, res, folder, plots, input_warnings, fmu_paths, name, jobs) -> dict:
-    """:func:`_write_outputs` from the record on: ``results.csv``, the
-    evaluation, the figures other than the time histories (already in
-    ``jobs``), then the summary, listing only the figures that exist."""
+def _write_numbers_and_figures(sc, res, folder, plots, input_warnings, fmu_paths, name, record, jobs) -> dict:
+    """:func:`_write_outputs` once ``results.csv`` (in ``record``) and the
+    time histories (in ``jobs``) are under way: the evaluation, the other
+    figures, then the summary (after the table is written, or its error
+    raised), listing only the figures that exist."""
     out = folder.path
-    atomic_write_text(out / name, _csv(res))
     units = {"time": "s", **res.units}
     atomic_write_text(out / "units.json", json.dumps(units, indent=1))
     if not res.complete:
@@ -565,6 +567,7 @@ def _write_numbers_and_figures(sc, res, folder, plots, input_warnings, fmu_paths
             entry["transmissibility"] = None if st is None else st["summary"]
             each[o] = (entry["iso2631"], st)
     figures = planned_plots(iso, stht, seat_curves, each) if plots and res.complete else []
+    record.wait()  # results.csv written, or its error raised before any summary is
     summary = {
         "scenario": {"title": sc.title, "path": str(sc.path) if sc.path else None, "document": sc.raw},
         "complete": res.complete,

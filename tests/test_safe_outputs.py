@@ -272,6 +272,21 @@ def test_a_figure_that_fails_leaves_a_summary_listing_only_what_exists(
 
 
 @pytest.mark.fmu
+def test_a_results_table_that_cannot_be_written_leaves_no_summary(capsys, tmp_path, monkeypatch, built_fmus):
+    import orchestrator.run as run_mod
+
+    def full(*a, **k):  # results.csv is written by a child process: its error must still reach the CLI
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(run_mod, "_csv", full)
+    out = tmp_path / "out"
+    code, _out, err = _cli(capsys, "run", _scenario(tmp_path, stop=3.0), "--out", out, "--quiet")
+    assert code == 2 and "No space left on device" in err and "Traceback" not in err
+    assert not (out / "summary.json").exists() and not (out / "results.csv").exists()
+    assert not [p.name for p in out.iterdir() if p.name.startswith(".results")]  # no temporary file left
+
+
+@pytest.mark.fmu
 def test_a_stale_summary_does_not_survive_a_failed_rerun(capsys, tmp_path, monkeypatch, built_fmus):
     import orchestrator.run as run_mod
 
