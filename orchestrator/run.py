@@ -530,18 +530,33 @@ def _write_outputs(sc, res, folder, plots, input_warnings, fmu_paths=None) -> di
     # results.csv and the figures are written by child processes (ridecomfort.forked) while this one
     # evaluates the record: the table and the time histories from now on, the other figures once their
     # numbers are known
-    with ForkedJobs() as record, ForkedJobs() as jobs:
+    with ForkedJobs() as record, ForkedJobs(_figure_workers()) as jobs:
         record.submit(name, lambda: atomic_write_text(out / name, _csv(res)))
+        started = set()
         if plots and res.complete:
             folder.expect("plots.png")  # planned_plots always lists it
             plot(sc, res, out, names=("plots.png",), jobs=jobs)
-        return _write_numbers_and_figures(sc, res, folder, plots, input_warnings, fmu_paths, name, record, jobs)
+            started.add("plots.png")
+        return _write_numbers_and_figures(
+            sc, res, folder, plots, input_warnings, fmu_paths, name, record, jobs, started
+        )
 
 
-def _write_numbers_and_figures(sc, res, folder, plots, input_warnings, fmu_paths, name, record, jobs) -> dict:
+def _figure_workers() -> int:
+    """Figures drawn at a time: more than the CPUs where there are several,
+    so that the parent never waits to start one (the system shares the CPUs
+    among them); one where there is one CPU (drawn in the parent)."""
+    from ridecomfort.forked import usable_cpus
+
+    cpus = usable_cpus()
+    return max(len(PLOT_FILES), cpus) if cpus > 1 else 1
+
+
+def _write_numbers_and_figures(sc, res, folder, plots, input_warnings, fmu_paths, name, record, jobs, started) -> dict:
     """:func:`_write_outputs` once ``results.csv`` (in ``record``) and the
-    time histories (in ``jobs``) are under way: the evaluation, the other
-    figures, then the summary (after the table is written, or its error
+    time histories (in ``jobs``, named in ``started``) are under way: the
+    evaluation, the other figures, each started as soon as its numbers are
+    known, then the summary (after the table is written, or its error
     raised), listing only the figures that exist."""
     out = folder.path
     units = {"time": "s", **res.units}
@@ -555,6 +570,12 @@ def _write_numbers_and_figures(sc, res, folder, plots, input_warnings, fmu_paths
             iso = {"skipped": str(exc)}
         except EvaluationError as exc:  # the run itself is complete: the summary says why there is no verdict
             iso = {"error": str(exc)}
+    if plots and res.complete:  # the comfort bars and the spectra need no more than the evaluation
+        early = [f for f in planned_plots(iso, None) if f not in started]
+        if early:
+            folder.expect(*early)
+            plot(sc, res, out, iso, names=early, jobs=jobs)
+            started.update(early)
     stht = run_transmissibility(sc, res) if res.complete else None
     seat_curves = {}
     seats = seat_results(sc, res, curves=seat_curves) if res.complete else None
@@ -604,7 +625,7 @@ def _write_numbers_and_figures(sc, res, folder, plots, input_warnings, fmu_paths
     if figures:
         folder.expect(*figures)
         try:
-            plot(sc, res, out, iso, stht, [f for f in figures if f != "plots.png"], seat_curves, each, jobs=jobs)
+            plot(sc, res, out, iso, stht, [f for f in figures if f not in started], seat_curves, each, jobs=jobs)
             jobs.wait()
         except BaseException as exc:  # Ctrl-C, a full disk...: the summary lists only the figures that exist
             jobs.terminate()  # none still drawing: what exists now is what there is

@@ -25,13 +25,18 @@ import signal
 import sys
 import warnings
 
-__all__ = ["ForkedJobs", "can_fork"]
+__all__ = ["ForkedJobs", "can_fork", "usable_cpus"]
 
 
 def can_fork() -> bool:
     """Whether :class:`ForkedJobs` runs jobs in child processes here (Linux
     with ``os.fork``; macOS's system libraries do not survive a fork)."""
     return hasattr(os, "fork") and sys.platform.startswith("linux")
+
+
+def usable_cpus() -> int:
+    """The CPUs this process may run on."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
 def _interrupt(signum, frame):
@@ -52,7 +57,7 @@ class ForkedJobs:
 
     def __init__(self, workers: int | None = None):
         if workers is None:
-            workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+            workers = usable_cpus()
         self.workers = max(1, int(workers))
         self.forked = self.workers > 1 and can_fork()
         self._queued = []  # (label, fn) to run in the parent (no fork)
