@@ -74,7 +74,8 @@ class ForkedJobs:
 
     def submit(self, label: str, fn) -> None:
         """Run ``fn()`` (its result is dropped: it writes what it makes) in a
-        child, once fewer than ``workers`` run; ``label`` names it in an error."""
+        child, once fewer than ``workers`` run (where no child can be made,
+        in the parent when it waits); ``label`` names it in an error."""
         if not self.forked:
             self._queued.append((label, fn))
             return
@@ -83,9 +84,15 @@ class ForkedJobs:
         read, write = os.pipe()
         sys.stdout.flush()
         sys.stderr.flush()
-        with warnings.catch_warnings():  # Python 3.12+ warns of a fork with threads (tqdm's idle monitor)
-            warnings.simplefilter("ignore", DeprecationWarning)
-            pid = os.fork()
+        try:
+            with warnings.catch_warnings():  # Python 3.12+ warns of a fork with threads (tqdm's idle monitor)
+                warnings.simplefilter("ignore", DeprecationWarning)
+                pid = os.fork()
+        except OSError:  # no process to be had (a process limit, no memory): the job runs here when waited for
+            os.close(read)
+            os.close(write)
+            self._queued.append((label, fn))
+            return
         if pid == 0:  # the child: run the job, send its exception if any, leave without unwinding the parent
             code = 1
             try:

@@ -79,3 +79,16 @@ def test_without_fork_the_jobs_run_in_the_parent_in_order_when_it_waits(tmp_path
         assert order == []
         jobs.wait()
     assert order == [1, 2]
+
+
+@forking
+def test_where_no_child_can_be_made_the_job_runs_in_the_parent(tmp_path, monkeypatch):
+    def no_fork():
+        raise BlockingIOError(11, "Resource temporarily unavailable")
+
+    monkeypatch.setattr(os, "fork", no_fork)
+    with ForkedJobs(workers=2) as jobs:
+        jobs.submit("a", lambda: (tmp_path / "a.txt").write_text(str(os.getpid())))
+        assert not (tmp_path / "a.txt").exists()
+        jobs.wait()
+    assert int((tmp_path / "a.txt").read_text()) == os.getpid()
