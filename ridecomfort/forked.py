@@ -104,9 +104,10 @@ class ForkedJobs:
                     code = 0
                 except BaseException as exc:  # noqa: BLE001 - every failure goes to the parent, Ctrl-C too
                     try:
-                        payload = pickle.dumps(exc)
-                    except Exception:  # noqa: BLE001 - an exception that does not pickle: its text
-                        payload = pickle.dumps(RuntimeError(f"{type(exc).__name__}: {exc}"))
+                        pickled = pickle.dumps(exc)
+                    except Exception:  # noqa: BLE001 - an exception that does not pickle: its text only
+                        pickled = None
+                    payload = pickle.dumps({"text": f"{type(exc).__name__}: {exc}", "exception": pickled})
                     view = memoryview(payload)
                     while view:
                         view = view[os.write(write, view) :]
@@ -130,10 +131,11 @@ class ForkedJobs:
             os.close(read)
         _, status = os.waitpid(pid, 0)
         if chunks:
+            sent = pickle.loads(b"".join(chunks))
             try:
-                self._errors.append(pickle.loads(b"".join(chunks)))
-            except Exception:  # noqa: BLE001 - an exception whose class cannot be rebuilt here
-                self._errors.append(RuntimeError(f"{label}: the process drawing it failed"))
+                self._errors.append(pickle.loads(sent["exception"]))
+            except Exception:  # noqa: BLE001 - not pickled, or its class cannot be rebuilt here: its text
+                self._errors.append(RuntimeError(f"{label}: {sent['text']}"))
         elif status != 0:
             how = f"signal {os.WTERMSIG(status)}" if os.WIFSIGNALED(status) else f"exit code {os.WEXITSTATUS(status)}"
             self._errors.append(RuntimeError(f"{label}: the process drawing it ended with {how}"))

@@ -92,3 +92,19 @@ def test_where_no_child_can_be_made_the_job_runs_in_the_parent(tmp_path, monkeyp
         assert not (tmp_path / "a.txt").exists()
         jobs.wait()
     assert int((tmp_path / "a.txt").read_text()) == os.getpid()
+
+
+class _Odd(Exception):
+    def __init__(self, a, b):  # rebuilt from its args (one string) on unpickling, this fails
+        super().__init__(f"{a} and {b}")
+
+
+@forking
+def test_an_exception_that_cannot_be_rebuilt_keeps_its_text(tmp_path):
+    def odd():
+        raise _Odd("this", "that")
+
+    with ForkedJobs(workers=2) as jobs:
+        jobs.submit("odd.png", odd)
+        with pytest.raises(RuntimeError, match=r"odd\.png: _Odd: this and that"):
+            jobs.wait()
