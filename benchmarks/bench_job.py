@@ -22,6 +22,9 @@ summary.json and the figures unless said):
   timed, by ``fit --ensemble 50`` (a short fit: its members are what the
   timing needs, not a good identification) unless ``--ensemble MANIFEST``
   names one;
+* CPU time: user + system seconds of the command and every descendant it
+  waited for (``RUSAGE_CHILDREN`` in the same wrapper): on a machine shared
+  with other work, the figure least moved by it;
 * peak memory: the largest resident set of any process of the command
   (``resource.getrusage(RUSAGE_CHILDREN).ru_maxrss`` in a small wrapper
   process that starts the command and waits for it: the maximum over the
@@ -49,14 +52,15 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: runs argv[1:] and prints {"wall_s", "maxrss_kb", "code"}: the wrapper's own start is not timed
+#: runs argv[1:] and prints {"wall_s", "cpu_s", "maxrss_kb", "code"}: the wrapper's own start is not timed
 WRAPPER = r"""
 import json, resource, subprocess, sys, time
 t0 = time.perf_counter()
 r = subprocess.run(sys.argv[1:], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 wall = time.perf_counter() - t0
-rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-print(json.dumps({"wall_s": wall, "maxrss_kb": rss, "code": r.returncode, "stderr": r.stderr[-1500:]}))
+u = resource.getrusage(resource.RUSAGE_CHILDREN)
+print(json.dumps({"wall_s": wall, "cpu_s": u.ru_utime + u.ru_stime, "maxrss_kb": u.ru_maxrss, "code": r.returncode,
+                  "stderr": r.stderr[-1500:]}))
 """
 
 
@@ -151,6 +155,9 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="2 rounds, fewer sweep cases, a 20-member ensemble")
     ap.add_argument("--ensemble", type=Path, default=None, help="an ensemble manifest (default: one fitted here)")
     ap.add_argument("--workers", type=int, default=2, help="sweep workers (default 2)")
+    ap.add_argument(
+        "--only", default=None, metavar="WORD", help="only the commands whose label starts with WORD (run, sweep)"
+    )
     args = ap.parse_args(argv)
     rounds = args.rounds or (2 if args.quick else 3)
     checkouts = [Checkout("new", ROOT)] + ([Checkout("baseline", args.baseline)] if args.baseline else [])
@@ -165,7 +172,8 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="bench_job_") as tmp:
         tmp = Path(tmp)
         manifest = args.ensemble
-        if manifest is None:
+        sweeps = not args.only or "sweep".startswith(args.only) or args.only.startswith("sweep")
+        if manifest is None and sweeps:
             t0 = time.perf_counter()
             manifest = make_ensemble(checkouts[0], tmp / "ensemble", members)
             print(
@@ -174,7 +182,7 @@ def main(argv=None) -> int:
             )
         n_sa = write_study(tmp / "sweep_sa.toml", seeds_sa, speeds, 10.0)
         n_py = write_study(tmp / "sweep_py.toml", seeds_py, speeds, 10.0)
-        n_ens = write_study(tmp / "sweep_ens.toml", None, None, 10.0, ensemble=manifest)
+        n_ens = write_study(tmp / "sweep_ens.toml", None, None, 10.0, ensemble=manifest) if manifest else members
         w = ["--workers", str(args.workers), "--quiet", "--no-plots"]
         jobs = {
             "python -c pass": (["-c", "pass"], None),
@@ -187,6 +195,8 @@ def main(argv=None) -> int:
                 n_ens,
             ),
         }
+        if args.only:  # the interpreter start stays: the targets need it
+            jobs = {k: v for k, v in jobs.items() if k.startswith(args.only) or k == "python -c pass"}
         for r in range(rounds + 1):  # round 0: the warm-up, not counted
             for name, (cmd, kind) in jobs.items():
                 for c in checkouts:
@@ -201,6 +211,7 @@ def main(argv=None) -> int:
     best = {
         k: {
             "wall_s": min(g["wall_s"] for g in v),
+            "cpu_s": min(g["cpu_s"] for g in v),
             "maxrss_kb": max(g["maxrss_kb"] for g in v),
             "sim_s": min((g["sim_s"] for g in v if "sim_s" in g), default=None),
         }
@@ -222,14 +233,29 @@ def main(argv=None) -> int:
                 f" {b['sim_s']:8.2f} s {n['sim_s'] / b['sim_s']:8.2f}x" if b else ""
             )
             print(sim)
+        cpu = f"  {'CPU time (user + system, all processes)':46s} {n['cpu_s']:8.2f} s" + (
+            f" {b['cpu_s']:8.2f} s {n['cpu_s'] / b['cpu_s']:8.2f}x" if b else ""
+        )
+        print(cpu)
         rss = f"  {'peak RSS':46s} {n['maxrss_kb'] / 1024:7.0f} MB" + (
             f" {b['maxrss_kb'] / 1024:7.0f} MB {n['maxrss_kb'] / b['maxrss_kb']:8.2f}x" if b else ""
         )
         print(rss)
+    print("\ntargets (new):")
+    if ("run --standalone (60 s class C)", "new") in best:
+        _run_targets(best)
+    for name, target in ((f"sweep --standalone, {n_sa} x 10 s", 1000), (f"sweep, pythonfmu, {n_py} x 10 s", 100)):
+        if (name, "new") in best:
+            rate = jobs[name][1] / best[(name, "new")]["wall_s"] * 60
+            print(f"  {name}: {rate:.0f} cases/min >= {target}: {'met' if rate >= target else 'NOT met'}")
+    return 0
+
+
+def _run_targets(best: dict) -> None:
+    """The issue's targets for the two runs, from the least figures ``best``."""
     start = best[("python -c pass", "new")]["wall_s"]
     sa = best[("run --standalone (60 s class C)", "new")]
     py = best[("run, pythonfmu (60 s class C)", "new")]
-    print("\ntargets (new):")
     print(f"  run --standalone {sa['wall_s']:.2f} s <= 1.5 s: {'met' if sa['wall_s'] <= 1.5 else 'NOT met'}")
     lim = 1.5 * (sa["sim_s"] + start)
     print(
@@ -241,10 +267,6 @@ def main(argv=None) -> int:
         f"  run (pythonfmu) {py['wall_s']:.2f} s <= simulation {py['sim_s']:.2f} s + 1 s = {lim:.2f} s: "
         f"{'met' if py['wall_s'] <= lim else 'NOT met'}"
     )
-    for name, target in ((f"sweep --standalone, {n_sa} x 10 s", 1000), (f"sweep, pythonfmu, {n_py} x 10 s", 100)):
-        rate = jobs[name][1] / best[(name, "new")]["wall_s"] * 60
-        print(f"  {name}: {rate:.0f} cases/min >= {target}: {'met' if rate >= target else 'NOT met'}")
-    return 0
 
 
 if __name__ == "__main__":
