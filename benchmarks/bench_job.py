@@ -25,10 +25,13 @@ summary.json and the figures unless said):
 * CPU time: user + system seconds of the command and every descendant it
   waited for (``RUSAGE_CHILDREN`` in the same wrapper): on a machine shared
   with other work, the figure least moved by it;
-* peak memory: the largest resident set of any process of the command
-  (``resource.getrusage(RUSAGE_CHILDREN).ru_maxrss`` in a small wrapper
-  process that starts the command and waits for it: the maximum over the
-  command and every descendant it waited for; not their sum).
+* peak memory, two ways: the largest resident set of any process of the
+  command (``resource.getrusage(RUSAGE_CHILDREN).ru_maxrss`` in a small
+  wrapper process that starts the command and waits for it: the maximum
+  over the command and every descendant waited for, which leaves out a
+  sweep's workers, children of its fork server), and the largest sum of
+  the resident sets of the command's whole process tree, sampled from
+  ``/proc`` every 100 ms (Linux; shared pages counted in each process).
 
 With ``--baseline PATH`` every command runs with that checkout too
 (``PATH/.venv/bin/python`` if it exists, else this interpreter with
@@ -52,15 +55,41 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: runs argv[1:] and prints {"wall_s", "cpu_s", "maxrss_kb", "code"}: the wrapper's own start is not timed
+#: runs argv[1:] and prints {"wall_s", "cpu_s", "maxrss_kb", "tree_kb", "code"}: the wrapper's own start is not
+#: timed; its sampling of /proc every 100 ms is (a few ms of CPU each)
 WRAPPER = r"""
-import json, resource, subprocess, sys, time
+import json, os, resource, subprocess, sys, time
+
+def tree_rss_kb(root):
+    # resident set [kB] of root and every descendant now alive, from /proc (Linux)
+    kids, rss = {}, {}
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                with open(f"/proc/{d}/status") as fh:
+                    st = dict(line.split(":", 1) for line in fh if ":" in line)
+                kids.setdefault(int(st["PPid"]), []).append(int(d))
+                rss[int(d)] = int(st.get("VmRSS", "0 kB").split()[0])
+            except (OSError, ValueError, KeyError):
+                pass
+    total, todo = 0, [root]
+    while todo:
+        p = todo.pop()
+        total += rss.get(p, 0)
+        todo += kids.get(p, [])
+    return total
+
 t0 = time.perf_counter()
-r = subprocess.run(sys.argv[1:], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+p = subprocess.Popen(sys.argv[1:], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+peak = 0
+while p.poll() is None:
+    peak = max(peak, tree_rss_kb(p.pid))
+    time.sleep(0.1)
 wall = time.perf_counter() - t0
+err = p.stderr.read()
 u = resource.getrusage(resource.RUSAGE_CHILDREN)
-print(json.dumps({"wall_s": wall, "cpu_s": u.ru_utime + u.ru_stime, "maxrss_kb": u.ru_maxrss, "code": r.returncode,
-                  "stderr": r.stderr[-1500:]}))
+print(json.dumps({"wall_s": wall, "cpu_s": u.ru_utime + u.ru_stime, "maxrss_kb": u.ru_maxrss, "tree_kb": peak,
+                  "code": p.returncode, "stderr": err[-1500:]}))
 """
 
 
@@ -213,6 +242,7 @@ def main(argv=None) -> int:
             "wall_s": min(g["wall_s"] for g in v),
             "cpu_s": min(g["cpu_s"] for g in v),
             "maxrss_kb": max(g["maxrss_kb"] for g in v),
+            "tree_kb": max(g["tree_kb"] for g in v),
             "sim_s": min((g["sim_s"] for g in v if "sim_s" in g), default=None),
         }
         for k, v in results.items()
@@ -241,6 +271,10 @@ def main(argv=None) -> int:
             f" {b['maxrss_kb'] / 1024:7.0f} MB {n['maxrss_kb'] / b['maxrss_kb']:8.2f}x" if b else ""
         )
         print(rss)
+        tree = f"  {'peak RSS of the process tree (sum, sampled)':46s} {n['tree_kb'] / 1024:7.0f} MB" + (
+            f" {b['tree_kb'] / 1024:7.0f} MB {n['tree_kb'] / b['tree_kb']:8.2f}x" if b else ""
+        )
+        print(tree)
     print("\ntargets (new):")
     if ("run --standalone (60 s class C)", "new") in best:
         _run_targets(best)
