@@ -289,13 +289,15 @@ def _run_targets(best: dict) -> None:
     """The issue's targets for the two runs, from the least figures ``best``."""
     start = best[("python -c pass", "new")]["wall_s"]
     sa = best[("run --standalone (60 s class C)", "new")]
-    py = best[("run, pythonfmu (60 s class C)", "new")]
+    py = best.get(("run, pythonfmu (60 s class C)", "new"))
     print(f"  run --standalone {sa['wall_s']:.2f} s <= 1.5 s: {'met' if sa['wall_s'] <= 1.5 else 'NOT met'}")
     lim = 1.5 * (sa["sim_s"] + start)
     print(
         f"  run --standalone {sa['wall_s']:.2f} s <= 1.5 x (simulation {sa['sim_s']:.2f} s + interpreter start "
         f"{start:.2f} s) = {lim:.2f} s: {'met' if sa['wall_s'] <= lim else 'NOT met'}"
     )
+    if py is None:
+        return
     lim = py["sim_s"] + 1.0
     print(
         f"  run (pythonfmu) {py['wall_s']:.2f} s <= simulation {py['sim_s']:.2f} s + 1 s = {lim:.2f} s: "
