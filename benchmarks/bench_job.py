@@ -167,6 +167,14 @@ def make_ensemble(checkout: Checkout, folder: Path, members: int) -> Path:
     return folder / "manifest.json"
 
 
+def _row(label: str, new: dict, base, key: str, unit: str, scale: float, fmt: str) -> None:
+    """One indented line: ``new[key] / scale`` in ``unit``, and beside it the baseline's and the ratio."""
+    line = f"  {label:46s} {format(new[key] / scale, fmt)} {unit}"
+    if base:
+        line += f" {format(base[key] / scale, fmt)} {unit} {new[key] / base[key]:8.2f}x"
+    print(line)
+
+
 def _figure(best: dict, kind) -> str:
     """A sweep's cases per minute (``kind``: its cases), else the wall time."""
     return f"{kind / best['wall_s'] * 60:7.0f}/min" if isinstance(kind, int) else f"{best['wall_s']:8.2f} s"
@@ -259,22 +267,10 @@ def main(argv=None) -> int:
         line = f"{name:48s} {_figure(n, kind):>10s}" + (f" {_figure(b, kind):>10s} {ratio:8.2f}x" if b else "")
         print(line)
         if kind == "run":
-            sim = f"  {'of which simulation (summary wall_time_s)':46s} {n['sim_s']:8.2f} s" + (
-                f" {b['sim_s']:8.2f} s {n['sim_s'] / b['sim_s']:8.2f}x" if b else ""
-            )
-            print(sim)
-        cpu = f"  {'CPU time (user + system, all processes)':46s} {n['cpu_s']:8.2f} s" + (
-            f" {b['cpu_s']:8.2f} s {n['cpu_s'] / b['cpu_s']:8.2f}x" if b else ""
-        )
-        print(cpu)
-        rss = f"  {'peak RSS':46s} {n['maxrss_kb'] / 1024:7.0f} MB" + (
-            f" {b['maxrss_kb'] / 1024:7.0f} MB {n['maxrss_kb'] / b['maxrss_kb']:8.2f}x" if b else ""
-        )
-        print(rss)
-        tree = f"  {'peak RSS of the process tree (sum, sampled)':46s} {n['tree_kb'] / 1024:7.0f} MB" + (
-            f" {b['tree_kb'] / 1024:7.0f} MB {n['tree_kb'] / b['tree_kb']:8.2f}x" if b else ""
-        )
-        print(tree)
+            _row("of which simulation (summary wall_time_s)", n, b, "sim_s", "s", 1.0, "8.2f")
+        _row("CPU time (user + system, all processes)", n, b, "cpu_s", "s", 1.0, "8.2f")
+        _row("peak RSS", n, b, "maxrss_kb", "MB", 1024.0, "7.0f")
+        _row("peak RSS of the process tree (sum, sampled)", n, b, "tree_kb", "MB", 1024.0, "7.0f")
     print("\ntargets (new):")
     if ("run --standalone (60 s class C)", "new") in best:
         _run_targets(best)
