@@ -424,8 +424,16 @@ def _csv(res: Result) -> str:
             w.writerow([c[k] if isinstance(c[k], str) else f"{c[k]:.10g}" for c in cols])
         return buf.getvalue()
     M = np.column_stack([res.time] + [res.columns[n] for n in names]) if names else res.time[:, None]
-    np.savetxt(buf, M, delimiter=",", fmt="%.10g")
+    # what np.savetxt(fmt="%.10g", delimiter=",") writes, a block of rows per % operation instead of one
+    row = ",".join(["%.10g"] * M.shape[1]) + "\n"
+    for i in range(0, M.shape[0], _CSV_BLOCK_ROWS):
+        block = M[i : i + _CSV_BLOCK_ROWS]
+        buf.write((row * block.shape[0]) % tuple(block.ravel().tolist()))
     return buf.getvalue()
+
+
+#: rows formatted at a time by :func:`_csv` (bounds the memory of its argument tuple)
+_CSV_BLOCK_ROWS = 4096
 
 
 _CORE_TAG = re.compile(r"\.core([0-9a-f]{12})\b")
@@ -508,6 +516,8 @@ def write_outputs(
 
 
 def _write_outputs(sc, res, folder, plots, input_warnings, fmu_paths=None) -> dict:
+    from ridecomfort.forked import ForkedJobs
+
     out = folder.path
     name = "results.csv" if res.complete else "results.partial.csv"
     folder.check_writable(OUTPUT_FILES)
@@ -517,7 +527,38 @@ def _write_outputs(sc, res, folder, plots, input_warnings, fmu_paths=None) -> di
     for stale in [n for n in folder.files if _OCCUPANT_PLOT.fullmatch(n)]:
         folder.remove(stale)
     folder.expect(name, "units.json", "summary.json")
-    atomic_write_text(out / name, _csv(res))
+    # results.csv and the figures are written by child processes (ridecomfort.forked) while this one
+    # evaluates the record: the table and the time histories from now on, the other figures once their
+    # numbers are known
+    with ForkedJobs() as record, ForkedJobs(_figure_workers()) as jobs:
+        record.submit(name, lambda: atomic_write_text(out / name, _csv(res)))
+        started = set()
+        if plots and res.complete:
+            folder.expect("plots.png")  # planned_plots always lists it
+            plot(sc, res, out, names=("plots.png",), jobs=jobs)
+            started.add("plots.png")
+        return _write_numbers_and_figures(
+            sc, res, folder, plots, input_warnings, fmu_paths, name, record, jobs, started
+        )
+
+
+def _figure_workers() -> int:
+    """Figures drawn at a time: more than the CPUs where there are several,
+    so that the parent never waits to start one (the system shares the CPUs
+    among them); one where there is one CPU (drawn in the parent)."""
+    from ridecomfort.forked import usable_cpus
+
+    cpus = usable_cpus()
+    return max(len(PLOT_FILES), cpus) if cpus > 1 else 1
+
+
+def _write_numbers_and_figures(sc, res, folder, plots, input_warnings, fmu_paths, name, record, jobs, started) -> dict:
+    """:func:`_write_outputs` once ``results.csv`` (in ``record``) and the
+    time histories (in ``jobs``, named in ``started``) are under way: the
+    evaluation, the other figures, each started as soon as its numbers are
+    known, then the summary (after the table is written, or its error
+    raised), listing only the figures that exist."""
+    out = folder.path
     units = {"time": "s", **res.units}
     atomic_write_text(out / "units.json", json.dumps(units, indent=1))
     if not res.complete:
@@ -529,6 +570,12 @@ def _write_outputs(sc, res, folder, plots, input_warnings, fmu_paths=None) -> di
             iso = {"skipped": str(exc)}
         except EvaluationError as exc:  # the run itself is complete: the summary says why there is no verdict
             iso = {"error": str(exc)}
+    if plots and res.complete:  # the comfort bars and the spectra need no more than the evaluation
+        early = [f for f in planned_plots(iso, None) if f not in started]
+        if early:
+            folder.expect(*early)
+            plot(sc, res, out, iso, names=early, jobs=jobs)
+            started.update(early)
     stht = run_transmissibility(sc, res) if res.complete else None
     seat_curves = {}
     seats = seat_results(sc, res, curves=seat_curves) if res.complete else None
@@ -541,6 +588,7 @@ def _write_outputs(sc, res, folder, plots, input_warnings, fmu_paths=None) -> di
             entry["transmissibility"] = None if st is None else st["summary"]
             each[o] = (entry["iso2631"], st)
     figures = planned_plots(iso, stht, seat_curves, each) if plots and res.complete else []
+    record.wait()  # results.csv written, or its error raised before any summary is
     summary = {
         "scenario": {"title": sc.title, "path": str(sc.path) if sc.path else None, "document": sc.raw},
         "complete": res.complete,
@@ -577,8 +625,10 @@ def _write_outputs(sc, res, folder, plots, input_warnings, fmu_paths=None) -> di
     if figures:
         folder.expect(*figures)
         try:
-            plot(sc, res, out, iso, stht, figures, seat_curves, each)
+            plot(sc, res, out, iso, stht, [f for f in figures if f not in started], seat_curves, each, jobs=jobs)
+            jobs.wait()
         except BaseException as exc:  # Ctrl-C, a full disk...: the summary lists only the figures that exist
+            jobs.terminate()  # none still drawing: what exists now is what there is
             summary["plots"] = [f for f in figures if (out / f).is_file()]
             summary["complete"] = False
             summary["interrupted"] = summary["interrupted"] or isinstance(exc, KeyboardInterrupt)
@@ -926,20 +976,32 @@ def planned_plots(iso: dict, stht, seat_curves=None, each=None) -> list:
     return names
 
 
-def plot(sc: Scenario, res: Result, out_dir, iso=None, stht=None, names=PLOT_FILES, seat_curves=None, each=None):
+def plot(
+    sc: Scenario, res: Result, out_dir, iso=None, stht=None, names=PLOT_FILES, seat_curves=None, each=None, jobs=None
+):
     """Write the figures ``names`` (of :data:`PLOT_FILES`, and the
     per-occupant ones of :func:`planned_plots` from ``each``) of a run into
-    ``out_dir``."""
-    from ridecomfort.run_figures import (
-        plot_comfort,
-        plot_seat_transmissibility,
-        plot_spectra,
-        plot_time_histories,
-        plot_transmissibility,
-    )
+    ``out_dir``; with ``jobs`` (a :class:`ridecomfort.forked.ForkedJobs`),
+    each figure is submitted to it (drawn in a child process; the caller
+    waits) instead of drawn here."""
+    todo = _figure_jobs(sc, res, Path(out_dir), iso, stht, names, seat_curves, each)
+    if jobs is None:
+        for _name, draw in todo:
+            draw()
+        return
+    if todo and jobs.forked:  # matplotlib started once here, not once per child
+        from ridecomfort.figures import _plt
 
-    out = Path(out_dir)
-    t = res.time
+        _plt()
+    for name, draw in todo:
+        jobs.submit(name, draw)
+
+
+def _figure_jobs(sc: Scenario, res: Result, out: Path, iso, stht, names, seat_curves, each) -> list:
+    """``[(file name, draw)]``: :func:`plot`'s figures, each a callable that writes it."""
+    from ridecomfort import run_figures as rf
+
+    todo = []
     occ, veh, road = sc.role("occupant"), sc.role("vehicle"), sc.role("road")
     if "plots.png" in names:
         acc = {}
@@ -969,24 +1031,43 @@ def plot(sc: Scenario, res: Result, out_dir, iso=None, stht=None, names=PLOT_FIL
         if not any(g[1] for g in groups):  # FMUs of other kinds: the recorded numbers, one panel per unit
             groups = _by_unit(res)
         if any(g[1] for g in groups):
-            plot_time_histories(t, groups, out / "plots.png", sc.title)
+            todo.append(("plots.png", lambda: rf.plot_time_histories(res.time, groups, out / "plots.png", sc.title)))
     if "comfort.png" in names:
-        plot_comfort(iso, out / "comfort.png", sc.title)
+        todo.append(("comfort.png", lambda: rf.plot_comfort(iso, out / "comfort.png", sc.title)))
     if "spectra.png" in names:
-        plot_spectra(iso, out / "spectra.png", sc.title)
+        todo.append(("spectra.png", lambda: rf.plot_spectra(iso, out / "spectra.png", sc.title)))
     if "transmissibility.png" in names:
-        _plot_stht(plot_transmissibility, stht, out / "transmissibility.png", sc.title)
+        todo.append(
+            (
+                "transmissibility.png",
+                lambda: _plot_stht(rf.plot_transmissibility, stht, out / "transmissibility.png", sc.title),
+            )
+        )
     if "seat_transmissibility.png" in names and seat_curves:
-        plot_seat_transmissibility(seat_curves, out / "seat_transmissibility.png", sc.title, STHT_COHERENCE_MIN)
+        todo.append(
+            (
+                "seat_transmissibility.png",
+                lambda: rf.plot_seat_transmissibility(
+                    seat_curves, out / "seat_transmissibility.png", sc.title, STHT_COHERENCE_MIN
+                ),
+            )
+        )
     for o, (o_iso, o_stht) in (each or {}).items():
         comfort, transmissibility, spectra = occupant_plot_files(o)
         title = f"{sc.title} - {o}"
+        # default arguments: each lambda keeps its own occupant's values
         if comfort in names:
-            plot_comfort(o_iso, out / comfort, title)
+            todo.append((comfort, lambda p=out / comfort, i=o_iso, t=title: rf.plot_comfort(i, p, t)))
         if spectra in names:
-            plot_spectra(o_iso, out / spectra, title)
+            todo.append((spectra, lambda p=out / spectra, i=o_iso, t=title: rf.plot_spectra(i, p, t)))
         if transmissibility in names:
-            _plot_stht(plot_transmissibility, o_stht, out / transmissibility, title)
+            todo.append(
+                (
+                    transmissibility,
+                    lambda p=out / transmissibility, st=o_stht, t=title: _plot_stht(rf.plot_transmissibility, st, p, t),
+                )
+            )
+    return todo
 
 
 def _plot_stht(plot_transmissibility, stht, path, title):
@@ -1021,9 +1102,10 @@ def _by_unit(res: Result) -> list:
     return [(f"[{u}]", cols) for u, cols in groups.items()]
 
 
-def run(sc: Scenario, out_dir, progress=True, echo=True, abort_after=None, standalone: bool = False):
+def run(sc: Scenario, out_dir, progress=True, echo=True, abort_after=None, standalone: bool = False, plots=True):
     """Simulate and write the outputs; returns ``(result, summary)``;
-    ``standalone``: with standalone C FMUs (:func:`resolve_fmus`).
+    ``standalone``: with standalone C FMUs (:func:`resolve_fmus`);
+    ``plots``: False writes no figures (``summary["plots"]`` is empty).
 
     The output folder is claimed before the simulation and held until the
     outputs are written (:class:`ridecomfort.outputs.OutputFolder`): a second
@@ -1047,6 +1129,6 @@ def run(sc: Scenario, out_dir, progress=True, echo=True, abort_after=None, stand
         warnings = []
         paths = resolve_fmus(sc, standalone=standalone)
         res = simulate(sc, fmu_paths=paths, progress=progress, echo=echo, abort_after=abort_after, warnings=warnings)
-        summary = write_outputs(sc, res, out_dir, folder=folder, input_warnings=warnings, fmu_paths=paths)
+        summary = write_outputs(sc, res, out_dir, plots=plots, folder=folder, input_warnings=warnings, fmu_paths=paths)
     summary["total_time_s"] = _time.perf_counter() - t0
     return res, summary
