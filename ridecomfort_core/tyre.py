@@ -17,19 +17,24 @@ damping (the shipped parameter sets) it is the geometric contact (the tyre
 deflection ``W_c / k_t + zr - z`` above or below zero).
 
 :class:`TyreRegimes` advances such a system over an interval exactly for
-polynomial inputs: in the regime at the start, sampled at ``checks`` equally
-spaced times; where a wheel's load changes sign (it lifts off, or touches
-down) the instant is located by regula falsi (Illinois) on the exact
+polynomial inputs: in the regime at the start, decided first from the loads
+there with the inputs of the interval (a wheel in tension leaves the road at
+the start, a wheel in the air whose gap is closed lands there, each beyond
+the load tolerance below), then sampled at ``checks`` equally spaced
+times; where a wheel's load changes sign (it lifts off, or touches down)
+the instant is located by regula falsi (Illinois) on the exact
 solution to ``time_tol`` [s] or a load of ``1e-9`` of the largest static
 load, and the step goes on from there in the new regime. Not seen: a flight
 or a touch of the road shorter than ``h / checks`` that begins and ends
-between two samples.
+between two samples (it needs a load curvature above ``8 L / (h /
+checks)^2`` between samples of load ``L``; not detected).
 
 :class:`UnilateralTyreStepper` is the vehicle FMUs' stepper: the linear
 :class:`~ridecomfort_core.stepping.ExactLinearStepper` while every wheel is
 on the road (its one product per step, untouched), one more product that
-gives every wheel's load at the ``checks`` sample times of the step, and
-the piecewise step where one of them is negative or a wheel is in the air.
+gives every wheel's load at the start (with this step's inputs) and at the
+``checks`` sample times of the step, and the piecewise step where one of
+them is negative or a wheel is in the air.
 Where no wheel lifts, its results are the linear stepper's, bit for bit.
 """
 
@@ -247,7 +252,12 @@ class TyreRegimes:
         x = np.asarray(x, dtype=float)
         t0 = 0.0
         in_air = np.zeros(self.nc)
-        events = []
+        # the contact at the start, from the load there with this step's inputs: a wheel in tension leaves the
+        # road at once, a wheel in the air whose gap is closed lands at once (beyond the event location's
+        # tolerance: a wheel just landed or lifted by it stays so)
+        start = self._margin(x, W, 0.0, air) < -self.load_tol
+        events = [(0.0, int(j), 0 if air[j] else 1) for j in np.flatnonzero(start)]
+        air = air ^ start
         while True:
             rest = h - t0
             whole = t0 == 0.0  # the step's own sample times: cached matrices; after an event: one-off times
@@ -339,7 +349,9 @@ class UnilateralTyreStepper(ExactLinearStepper):
         self.last_events = []
         self._samples = {}
         self._maps = {}
-        self._neg_static = -np.tile(self.regimes.W, checks)
+        # the loads' thresholds: at the step's start beyond the event location's tolerance (as advance decides)
+        W = self.regimes.W
+        self._neg_static = np.concatenate([-W - self.regimes.load_tol, -np.tile(W, checks)])
         self._out = {}
         rows = list(rows)
         self._rows = rows
@@ -372,8 +384,9 @@ class UnilateralTyreStepper(ExactLinearStepper):
         return [Wj @ u for Wj in W]
 
     def _sample_matrix(self, key):
-        """Every wheel's dynamic tyre force at the ``checks`` sample times of
-        the step as one matrix over its start buffer ``[x, u_prev, u_k]``."""
+        """Every wheel's dynamic tyre force at the step's start (with this
+        step's inputs there) and at the ``checks`` sample times of the step as
+        one matrix over its start buffer ``[x, u_prev, u_k]``."""
         P = self._samples.get(key)
         if P is None:
             h = key[0]
@@ -382,13 +395,16 @@ class UnilateralTyreStepper(ExactLinearStepper):
             first, second = self._slots()
             c = self.regimes.contacts
             blocks = []
-            for i in range(1, self.regimes.checks + 1):
+            for i in range(self.regimes.checks + 1):
                 tau = h * i / self.regimes.checks
-                st = PolynomialInputStepper(self.ss, tau, degree=self.ext.degree)
-                G = sum(Gj @ Wj for Gj, Wj in zip(st.Gammas, W))
+                if i:
+                    st = PolynomialInputStepper(self.ss, tau, degree=self.ext.degree)
+                    Phi, G = st.Phi, sum(Gj @ Wj for Gj, Wj in zip(st.Gammas, W))
+                else:  # the start: the state itself
+                    Phi, G = np.eye(n), np.zeros((n, 2 * k))
                 w = sum(Wj * (tau**j / math.factorial(j)) for j, Wj in enumerate(W))  # inputs at tau
                 X = np.zeros((n, n + 2 * k))
-                X[:, :n] = st.Phi
+                X[:, :n] = Phi
                 Lw = np.zeros((len(c.wheels), n + 2 * k))
                 for blk, cols in ((slice(0, k), first), (slice(k, 2 * k), second)):
                     X[:, cols] = G[:, blk]

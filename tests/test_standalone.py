@@ -743,15 +743,16 @@ def _hop_road(nw):
     return road
 
 
-def _hop(path, label, kind, steps, h=1e-3, state_at=None, jump=None):
-    """The vehicle FMU at ``path`` on :func:`_hop_road`: ``(names, every
+def _hop(path, label, kind, steps, h=1e-3, state_at=None, jump=None, road=None):
+    """The vehicle FMU at ``path`` on :func:`_hop_road` (or ``road``: ``t ->
+    (zr, vr)``): ``(names, every
     Real output after every step, error messages)``. ``steps``: their
     number (of ``h`` each) or the step sizes; ``jump``: ``(step index, time
     [s])`` skipped before that step; ``state_at``: the FMU state is got
     after that many steps, the rest run, the state set and the rest run
     again (``(names, first run, repeat)``)."""
     wheels = WHEELS[kind]
-    road = _hop_road(len(wheels))
+    road = _hop_road(len(wheels)) if road is None else road
     sizes = [h] * steps if isinstance(steps, int) else list(steps)
     starts = np.concatenate([[0.0], np.cumsum(sizes)[:-1]])
     if jump is not None:
@@ -888,6 +889,42 @@ def _events_from_outputs(t_end, air, flag, h):
                 assert d in (0.0, h) or abs(d - h) < 1e-12, "a flight or a contact within one step"
         prev_air, prev_flag = air[k], flag[k]
     return sorted(events)
+
+
+def test_standalone_tension_at_the_start_of_a_step_leaves_the_road_there(built_fmus, standalone_fmus):
+    """tests/test_tyre.py's held road drop (0.3 m under the quarter car from
+    t = 0, two steps of 0.5 s: the tyre in tension at the first step's
+    start) through the standalone export and the pythonfmu FMU: the wheel
+    leaves the road at t = 0 and lands within the first step, at the
+    instant of the independent integration to 1e-6 s (the time in the air
+    after the step is that instant), seat and suspension motion to 1e-6 of
+    its range; the two builds as in the wheel-hop comparison (1e-9)."""
+    from test_tyre import DROP, _held_drop, _independent
+
+    from ridecomfort_core.vehicle import vehicle_from_parameters, vehicle_static_loads
+
+    settings = builder.read_build_info(standalone_fmus["quarter_car"])["settings"]
+    model = vehicle_from_parameters("quarter_car", settings)
+    road = _held_drop(DROP)
+    got = {}
+    for label, path in (("py", built_fmus["quarter_car"]), ("c", standalone_fmus["quarter_car"])):
+        names, got[label], errors = _hop(path, label, "quarter_car", [0.5, 0.5], road=road)
+        assert errors == []
+    col = {n: i for i, n in enumerate(names)}
+    X, ref_events = _independent(model, road, 1.0, vehicle_static_loads(model, settings), [0.5, 1.0])
+    assert [(j, k) for _, j, k in ref_events] == [(0, 1), (0, 0)]
+    c = got["c"]
+    np.testing.assert_array_equal(c[:, col["lift_off_fl"]], [0.0, 0.0])  # landed within the first step
+    np.testing.assert_allclose(c[:, col["airborne_time_fl"]], ref_events[1][0], rtol=0, atol=1e-6)
+    ss = model.state_space()
+    for name in ("seat_z", "suspension_travel_fl"):
+        r = ss.output_index(name)
+        want = X @ ss.Cy[r]
+        assert np.abs(c[:, col[name]] - want).max() <= 1e-6 * np.abs(ss.Cy[r]) @ np.abs(X).max(axis=0), name
+    air = [col["airborne_time_fl"]]
+    np.testing.assert_allclose(c[:, air], got["py"][:, air], rtol=0, atol=1e-9)
+    rest = [i for i in range(len(names)) if i not in air]
+    assert _rel(got["py"][:, rest], c[:, rest]) < 1e-9
 
 
 @pytest.mark.parametrize("kind, T, h", [("quarter_car", 1.0, 5e-4), ("full_car", 0.5, 2.5e-4)])

@@ -77,9 +77,9 @@ def _independent(model, road, T, W, t_eval):
         L = np.where(air, 0.0, load(t, y))
         return np.concatenate([y[n:], Minv @ (-Ks @ y[:n] - Cs @ y[n:] + U.T @ (L - W))])
 
-    air = np.zeros(nw, bool)
     t, y = 0.0, np.zeros(2 * n)
-    pieces, events = [], []
+    air = load(t, y) < 0  # no tension: a wheel pulled on at the start leaves the road there
+    pieces, events = [], [(t, int(j), 1) for j in np.flatnonzero(air)]
     while t < T - 1e-12:
         evs = []
         for j in range(nw):
@@ -137,6 +137,55 @@ def test_lift_off_against_an_independent_integration_with_events(model, amplitud
     for j, t in up.items():
         air[j] += T - t
     assert_allclose(st.airborne_time, air, rtol=0, atol=1e-6)
+
+
+def _held_drop(depth):
+    """A road held ``depth`` [m] (negative: a drop) under every wheel from t = 0: ``t -> (zr, vr)``."""
+    return lambda t: (np.array([depth]), np.array([0.0]))
+
+
+#: the held road drop [m] that pulls the quarter car's tyre at t = 0 (W - k_t 0.3: about -54 kN)
+DROP = -0.3
+
+
+def test_tension_at_the_start_of_a_step_leaves_the_road_there():
+    """The quarter car at rest on a road held 0.3 m lower from t = 0, two
+    steps of 0.5 s: the tyre is in tension at the step's start (the load
+    sampling begins at h / 8 and used to miss it, ending the step on the
+    road at +2.8 kN), so the wheel leaves the road at t = 0 and falls to
+    land within the first step. Against the independent integration: the
+    events (lift-off at 0, touch-down) to 1e-6 s, states to 1e-6 of their
+    range, the time in the air."""
+    qc = QuarterCar()
+    W = qc.static_wheel_loads(77.3)
+    assert W[0] + qc.tyre_stiffness[0] * DROP < -4e4  # in tension at t = 0 on the linear tyre
+    road = _held_drop(DROP)
+    h, T = 0.5, 1.0
+    X, ev, st = _stepped(qc, road, h, T, W)
+    ref, ref_ev = _independent(qc, road, T, W, h * np.arange(1, len(X) + 1))
+    assert [(j, k) for _, j, k in ref_ev] == [(0, 1), (0, 0)] and ref_ev[0][0] == 0.0
+    assert [(j, k) for _, j, k in ev] == [(j, k) for _, j, k in ref_ev]
+    assert_allclose([t for t, _, _ in ev], [t for t, _, _ in ref_ev], rtol=0, atol=1e-6)
+    x_all = np.vstack([np.zeros(ref.shape[1]), ref])
+    assert np.all(np.abs(X - ref).max(axis=0) <= 1e-6 * np.ptp(x_all, axis=0))
+    assert_allclose(st.airborne_time, [ref_ev[1][0]], rtol=0, atol=1e-6)
+    assert not st.airborne.any()
+
+
+def test_a_wheel_in_the_air_whose_gap_is_closed_at_the_start_lands_there():
+    """A step begun with the wheel in the air at the static position (gap
+    closed: the linear tyre's load is the static one): it lands at once and
+    the step is the all-contact system's exact step (the linear stepper's
+    state to rounding), one touch-down at 0, no time in the air."""
+    qc = QuarterCar()
+    W = qc.static_wheel_loads(77.3)
+    regimes = UnilateralTyreStepper(qc.state_space(), _extension(1), [0], qc.tyre_contacts(W)).regimes
+    x0 = np.zeros(qc.state_space().A.shape[0])
+    w = [np.array([0.01, 0.0, 0.0, 0.0])]  # the road 10 mm up, held: the tyre more compressed
+    x, air, in_air, events = regimes.advance(x0, [True], w, 0.05)
+    assert events == [(0.0, 0, 0)] and not air.any() and in_air[0] == 0.0
+    want = regimes._propagate_once(np.zeros(1, bool), 0.05, x0, w)
+    assert_allclose(x, want, rtol=0, atol=1e-12 * np.abs(want).max())
 
 
 def test_no_lift_off_is_the_linear_stepper_bit_for_bit():

@@ -16,10 +16,10 @@
  *   read; read after a step and before the next fmi2SetReal they use the inputs extrapolated to
  *   the end of the step, as the Python FMUs do.
  * - RC_TYRES (a vehicle with unilateral tyres, ridecomfort_core.tyre.UnilateralTyreStepper): after the
- *   linear step, every wheel's load at RC_CHECKS sample times of the step from one more product (a matrix
- *   per (h, h_prev) beside the step matrix); where none is negative and no wheel is in the air the linear
+ *   linear step, every wheel's load at the step's start and at RC_CHECKS sample times of the step from one
+ *   more product (a matrix per (h, h_prev) beside the step matrix); where none is negative and no wheel is in the air the linear
  *   step stands. Otherwise the step is taken again as TyreRegimes.advance does: in the regime of the wheels
- *   in the air (bit c of RC_REG_A / RC_REG_B's index for wheel c; inputs the stepper's and a preload),
+ *   in the air (decided first from the loads at the start: in tension off the road, gap closed landed; bit c of RC_REG_A / RC_REG_B's index for wheel c; inputs the stepper's and a preload),
  *   sampled at the step's sample times through that regime's Van Loan matrices (computed when first met,
  *   kept per regime and sample), the first change of sign located by Illinois regula falsi on one-off
  *   exponentials of the state and the input polynomial, the polynomial re-expanded there and the rest of
@@ -136,7 +136,8 @@ typedef struct {
     double Mx[RC_N * RC_NZ]; /* column-major: x rows of the step map over [x, u_prev, u_k] */
     double Ez[RC_K * RC_NZ]; /* column-major: raw inputs at the end of the step */
 #ifdef RC_TYRES
-    double P[RC_CHECKS * RC_NC * RC_NZ]; /* column-major: every wheel's dynamic load at the step's sample times */
+    double P[(RC_CHECKS + 1) * RC_NC * RC_NZ]; /* column-major: every wheel's dynamic load at the step's start and
+                                                  sample times */
     double Wm[(RC_DEG + 1) * RC_M * 2 * RC_K]; /* the maps W_j(h_prev), rows x [u_k, u_prev] */
 #endif
 } rc_matrices;
@@ -412,23 +413,24 @@ static double *van_loan(rc_instance *c, const double *A, const double *B, int mi
 #ifdef RC_TYRES
 static const double FACTORIAL[6] = {1.0, 1.0, 2.0, 6.0, 24.0, 120.0};
 
-/* UnilateralTyreStepper._sample_matrix: every wheel's dynamic tyre force at the RC_CHECKS sample times
-   tau_i = h i / RC_CHECKS of the step in the all-contact model, one matrix over the start buffer
-   z = [x, u_prev, u_k] (column-major, rows sample-major: (i - 1) RC_NC + wheel) */
+/* UnilateralTyreStepper._sample_matrix: every wheel's dynamic tyre force at the step's start (with this
+   step's inputs there) and the RC_CHECKS sample times tau_i = h i / RC_CHECKS of the step in the
+   all-contact model, one matrix over the start buffer z = [x, u_prev, u_k] (column-major, rows
+   sample-major: i RC_NC + wheel, i = 0 the start) */
 static int sample_matrix(rc_instance *c, rc_matrices *e, double h) {
     const int n = RC_N, m = RC_M, k = RC_K, d = RC_DEG + 1, nb = RC_N + (RC_DEG + 1) * RC_M;
-    const int rows = RC_CHECKS * RC_NC;
+    const int rows = (RC_CHECKS + 1) * RC_NC;
     double G[RC_N * 2 * RC_K], w[RC_M * 2 * RC_K], Lw[RC_NC * 2 * RC_K], X[RC_N * RC_NZ];
     int i, j, q, r, s, wh;
-    for (s = 1; s <= RC_CHECKS; s++) {
+    for (s = 0; s <= RC_CHECKS; s++) {
         const double tau = h * s / RC_CHECKS;
-        const double *big = van_loan(c, RC_A, RC_B, RC_M, tau);
-        if (big == NULL) return -1;
+        const double *big = s ? van_loan(c, RC_A, RC_B, RC_M, tau) : NULL; /* the start: the state itself */
+        if (s && big == NULL) return -1;
         memset(G, 0, sizeof G);
         memset(w, 0, sizeof w);
         for (j = 0; j < d; j++) {
             const double *Wj = e->Wm + (size_t)j * m * 2 * k, tj = pow(tau, j) / FACTORIAL[j];
-            for (i = 0; i < n; i++)
+            for (i = 0; i < n && s; i++)
                 for (q = 0; q < m; q++) {
                     double g = big[i * nb + n + j * m + q];
                     if (g == 0.0) continue;
@@ -437,7 +439,7 @@ static int sample_matrix(rc_instance *c, rc_matrices *e, double h) {
             for (i = 0; i < m * 2 * k; i++) w[i] += Wj[i] * tj; /* the inputs at tau */
         }
         for (i = 0; i < n; i++) { /* X = [Phi, G over the slots]: the state at tau */
-            for (j = 0; j < n; j++) X[j * n + i] = big[i * nb + j];
+            for (j = 0; j < n; j++) X[j * n + i] = s ? big[i * nb + j] : (double)(i == j);
             for (j = 0; j < k; j++) {
                 X[(n + j) * n + i] = G[i * 2 * k + k + j];     /* u_prev */
                 X[(n + k + j) * n + i] = G[i * 2 * k + j];     /* u_k */
@@ -450,7 +452,7 @@ static int sample_matrix(rc_instance *c, rc_matrices *e, double h) {
                 Lw[wh * 2 * k + r] = v;
             }
         for (wh = 0; wh < RC_NC; wh++) {
-            const int row = (s - 1) * RC_NC + wh;
+            const int row = s * RC_NC + wh;
             for (j = 0; j < RC_NZ; j++) {
                 double v = 0.0;
                 for (i = 0; i < n; i++) v += RC_TYRE_LX[wh * n + i] * X[j * n + i];
@@ -713,7 +715,13 @@ static int locate(rc_instance *c, int air, const double *x, double W[][RC_M], do
 static int advance(rc_instance *c, double *x, double W[][RC_M], double h, double *in_air) {
     rc_dynamic *d = &c->d;
     int air = d->air, events = 0, k;
-    double t0 = 0.0;
+    double t0 = 0.0, g0[RC_NC];
+    /* the contact at the start, from the load there with this step's inputs: a wheel in tension leaves the
+       road at once, a wheel in the air whose gap is closed lands at once (beyond the event location's
+       tolerance: a wheel just landed or lifted by it stays so) */
+    margins(x, W, 0.0, air, g0);
+    for (k = 0; k < RC_NC; k++)
+        if (g0[k] < -RC_LOAD_TOL) air ^= 1 << k, events++;
     for (;;) {
         const double rest = h - t0;
         const int whole = t0 == 0.0; /* the step's own sample times: cached matrices; after an event: one-off */
@@ -779,10 +787,11 @@ static int tyre_step(rc_instance *c, int idx, const double *z, double *nxt, doub
     double W[RC_DEG + 1][RC_M], x[RC_N], in_air[RC_NC];
     int j, q, r;
     if (!c->d.air) {
-        double loads[RC_CHECKS * RC_NC];
+        double loads[(RC_CHECKS + 1) * RC_NC];
         int low = 0;
-        mat_vec_cm(RC_CHECKS * RC_NC, RC_NZ, e->P, z, loads);
-        for (r = 0; r < RC_CHECKS * RC_NC; r++) low |= loads[r] < -RC_TYRE_W[r % RC_NC];
+        mat_vec_cm((RC_CHECKS + 1) * RC_NC, RC_NZ, e->P, z, loads);
+        for (r = 0; r < RC_NC; r++) low |= loads[r] < -RC_TYRE_W[r] - RC_LOAD_TOL; /* the start: as advance */
+        for (r = RC_NC; r < (RC_CHECKS + 1) * RC_NC; r++) low |= loads[r] < -RC_TYRE_W[r % RC_NC];
         if (!low) return RC_STEP_OK;
     }
     for (j = 0; j <= RC_DEG; j++) /* the stepper inputs' derivatives at the start: W_j [u_k, u_prev] */
