@@ -215,6 +215,31 @@ def test_no_lift_off_is_the_linear_stepper_bit_for_bit():
     assert uni.events == 0 and not uni.airborne.any()
 
 
+def test_class_c_is_the_linear_stepper_bit_for_bit():
+    """The full car with its passenger's weight on a class C road at 72 km/h
+    (1 s at 1 ms, past the fade-in): no wheel lifts, and every state and
+    output of the unilateral stepper (its loads checked at each step's start
+    and samples) is the linear stepper's, bit for bit."""
+    from ridecomfort_core.road import iso8608_road
+
+    car = FullCar()
+    ss = car.state_space()
+    rows = [ss.output_index(n) for n in ("seat_az", "tyre_force_fl", "tyre_force_rr")]
+    uni = UnilateralTyreStepper(ss, _extension(4), rows, car.tyre_contacts(car.static_wheel_loads(77.3)))
+    lin = ExactLinearStepper(ss, _extension(4), rows)
+    road = iso8608_road("C", speed=20.0, wheelbase=car.params.wheelbase, seed=1, fade_in=0.5)
+    h = 1e-3
+    Z, V = road.evaluate(h * np.arange(1000))
+    u = np.zeros(10)
+    for k in range(len(Z)):
+        u[:4], u[4:8] = Z[k], V[k]
+        uni.step(k * h, h, u)
+        lin.step(k * h, h, u)
+        assert_array_equal(uni.x, lin.x)
+        assert uni.outputs(u) == lin.outputs(u)
+    assert uni.events == 0 and np.ptp(Z) > 0.01  # a real road: centimetres under the wheels
+
+
 def test_state_round_trip_in_the_air():
     """Saved while a wheel is off the road and restored, the next steps
     repeat exactly (contact state and time in the air included); a linear
