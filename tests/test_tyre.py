@@ -144,7 +144,7 @@ def _held_drop(depth):
     return lambda t: (np.array([depth]), np.array([0.0]))
 
 
-#: the held road drop [m] that pulls the quarter car's tyre at t = 0 (W - k_t 0.3: about -54 kN)
+#: the held road drop [m] that pulls the quarter car's tyre at t = 0 (W - k_t 0.3 = 5.3 - 54 kN: -48.7 kN)
 DROP = -0.3
 
 
@@ -152,7 +152,7 @@ def test_tension_at_the_start_of_a_step_leaves_the_road_there():
     """The quarter car at rest on a road held 0.3 m lower from t = 0, two
     steps of 0.5 s: the tyre is in tension at the step's start (the load
     sampling begins at h / 8 and used to miss it, ending the step on the
-    road at +2.8 kN), so the wheel leaves the road at t = 0 and falls to
+    road at +8.2 kN), so the wheel leaves the road at t = 0 and falls to
     land within the first step. Against the independent integration: the
     events (lift-off at 0, touch-down) to 1e-6 s, states to 1e-6 of their
     range, the time in the air."""
