@@ -77,9 +77,9 @@ def _independent(model, road, T, W, t_eval):
         L = np.where(air, 0.0, load(t, y))
         return np.concatenate([y[n:], Minv @ (-Ks @ y[:n] - Cs @ y[n:] + U.T @ (L - W))])
 
-    air = np.zeros(nw, bool)
     t, y = 0.0, np.zeros(2 * n)
-    pieces, events = [], []
+    air = load(t, y) < 0  # no tension: a wheel pulled on at the start leaves the road there
+    pieces, events = [], [(t, int(j), 1) for j in np.flatnonzero(air)]
     while t < T - 1e-12:
         evs = []
         for j in range(nw):
@@ -139,6 +139,55 @@ def test_lift_off_against_an_independent_integration_with_events(model, amplitud
     assert_allclose(st.airborne_time, air, rtol=0, atol=1e-6)
 
 
+def _held_drop(depth):
+    """A road held ``depth`` [m] (negative: a drop) under every wheel from t = 0: ``t -> (zr, vr)``."""
+    return lambda t: (np.array([depth]), np.array([0.0]))
+
+
+#: the held road drop [m] that pulls the quarter car's tyre at t = 0 (W - k_t 0.3 = 5.3 - 54 kN: -48.7 kN)
+DROP = -0.3
+
+
+def test_tension_at_the_start_of_a_step_leaves_the_road_there():
+    """The quarter car at rest on a road held 0.3 m lower from t = 0, two
+    steps of 0.5 s: the tyre is in tension at the step's start (the load
+    sampling begins at h / 8 and used to miss it, ending the step on the
+    road at +8.2 kN), so the wheel leaves the road at t = 0 and falls to
+    land within the first step. Against the independent integration: the
+    events (lift-off at 0, touch-down) to 1e-6 s, states to 1e-6 of their
+    range, the time in the air."""
+    qc = QuarterCar()
+    W = qc.static_wheel_loads(77.3)
+    assert W[0] + qc.tyre_stiffness[0] * DROP < -4e4  # in tension at t = 0 on the linear tyre
+    road = _held_drop(DROP)
+    h, T = 0.5, 1.0
+    X, ev, st = _stepped(qc, road, h, T, W)
+    ref, ref_ev = _independent(qc, road, T, W, h * np.arange(1, len(X) + 1))
+    assert [(j, k) for _, j, k in ref_ev] == [(0, 1), (0, 0)] and ref_ev[0][0] == 0.0
+    assert [(j, k) for _, j, k in ev] == [(j, k) for _, j, k in ref_ev]
+    assert_allclose([t for t, _, _ in ev], [t for t, _, _ in ref_ev], rtol=0, atol=1e-6)
+    x_all = np.vstack([np.zeros(ref.shape[1]), ref])
+    assert np.all(np.abs(X - ref).max(axis=0) <= 1e-6 * np.ptp(x_all, axis=0))
+    assert_allclose(st.airborne_time, [ref_ev[1][0]], rtol=0, atol=1e-6)
+    assert not st.airborne.any()
+
+
+def test_a_wheel_in_the_air_whose_gap_is_closed_at_the_start_lands_there():
+    """A step begun with the wheel in the air at the static position (gap
+    closed: the linear tyre's load is the static one): it lands at once and
+    the step is the all-contact system's exact step (the linear stepper's
+    state to rounding), one touch-down at 0, no time in the air."""
+    qc = QuarterCar()
+    W = qc.static_wheel_loads(77.3)
+    regimes = UnilateralTyreStepper(qc.state_space(), _extension(1), [0], qc.tyre_contacts(W)).regimes
+    x0 = np.zeros(qc.state_space().A.shape[0])
+    w = [np.array([0.01, 0.0, 0.0, 0.0])]  # the road 10 mm up, held: the tyre more compressed
+    x, air, in_air, events = regimes.advance(x0, [True], w, 0.05)
+    assert events == [(0.0, 0, 0)] and not air.any() and in_air[0] == 0.0
+    want = regimes._propagate_once(np.zeros(1, bool), 0.05, x0, w)
+    assert_allclose(x, want, rtol=0, atol=1e-12 * np.abs(want).max())
+
+
 def test_no_lift_off_is_the_linear_stepper_bit_for_bit():
     """A road that never unloads a wheel (2 mm, several frequencies, seat
     forces): every state and output of the unilateral stepper is the linear
@@ -164,6 +213,31 @@ def test_no_lift_off_is_the_linear_stepper_bit_for_bit():
         assert uni.outputs(u) == lin.outputs(u)
         t += h
     assert uni.events == 0 and not uni.airborne.any()
+
+
+def test_class_c_is_the_linear_stepper_bit_for_bit():
+    """The full car with its passenger's weight on a class C road at 72 km/h
+    (1 s at 1 ms, past the fade-in): no wheel lifts, and every state and
+    output of the unilateral stepper (its loads checked at each step's start
+    and samples) is the linear stepper's, bit for bit."""
+    from ridecomfort_core.road import iso8608_road
+
+    car = FullCar()
+    ss = car.state_space()
+    rows = [ss.output_index(n) for n in ("seat_az", "tyre_force_fl", "tyre_force_rr")]
+    uni = UnilateralTyreStepper(ss, _extension(4), rows, car.tyre_contacts(car.static_wheel_loads(77.3)))
+    lin = ExactLinearStepper(ss, _extension(4), rows)
+    road = iso8608_road("C", speed=20.0, wheelbase=car.params.wheelbase, seed=1, fade_in=0.5)
+    h = 1e-3
+    Z, V = road.evaluate(h * np.arange(1000))
+    u = np.zeros(10)
+    for k in range(len(Z)):
+        u[:4], u[4:8] = Z[k], V[k]
+        uni.step(k * h, h, u)
+        lin.step(k * h, h, u)
+        assert_array_equal(uni.x, lin.x)
+        assert uni.outputs(u) == lin.outputs(u)
+    assert uni.events == 0 and np.ptp(Z) > 0.01  # a real road: centimetres under the wheels
 
 
 def test_state_round_trip_in_the_air():
