@@ -438,6 +438,24 @@ def applies(key: str, step_control: str, coupling_iterations) -> bool:
     return True
 
 
+def short_record_warnings(sc) -> list:
+    """A warning when the part of the run that ISO 2631-1 evaluates (stop -
+    start - ``iso2631.discard_initial``) is shorter than the standard's 1 s
+    running r.m.s. window: the run itself works, but its evaluation (and
+    every case of a sweep on it) ends in a refusal to read an MTVV."""
+    from ridecomfort.iso2631 import RUNNING_RMS_WINDOW
+
+    span = sc.stop - sc.start - float(sc.iso2631.get("discard_initial", 0.0))
+    evaluated = sc.role("occupant") or sc.role("vehicle") or sc.iso2631.get("signals")
+    if not evaluated or not 0 < span < RUNNING_RMS_WINDOW:
+        return []
+    return [
+        f"the record ISO 2631-1 evaluates is {span:g} s (experiment stop - start - iso2631.discard_initial), "
+        f"shorter than the standard's {RUNNING_RMS_WINDOW:g} s running r.m.s. window (clause 6.3.1): the run gives "
+        f"no ISO 2631-1 results; give at least {RUNNING_RMS_WINDOW:g} s after the discarded part"
+    ]
+
+
 def unused_setting_warnings(sc) -> list:
     """One warning for each experiment setting the scenario gives that its
     step control or iteration does not use (they were ignored without a
@@ -1577,5 +1595,5 @@ def validate(sc: Scenario, fmu_paths: dict, warnings=None) -> list:
         settings = {n: fmu_settings(vs, sc.fmus[n].parameters) for n, vs in variables.items()}
         P += stability_problems(sc, fmu_paths, variables, links, settings)
         W += stability_warnings(sc, fmu_paths, variables, links, settings)
-    W += unused_setting_warnings(sc)
+    W += unused_setting_warnings(sc) + short_record_warnings(sc)
     return P

@@ -77,6 +77,9 @@ DATA_DIR = Path(__file__).parent / "data"
 #: clause 6.3 thresholds above which the basic r.m.s. method may underestimate
 CREST_FACTOR_LIMIT = 9.0
 MTVV_RATIO_LIMIT = 1.5
+
+#: the running r.m.s. window of clause 6.3.1 [s] (tau of Eq. 2): the shortest record the MTVV can be read from
+RUNNING_RMS_WINDOW = 1.0
 VDV_RATIO_LIMIT = 1.75
 
 #: Annex B anchors: Eq. (B.1) zone 0.45-0.90 m/s2 at 8 h; VDV zone
@@ -378,7 +381,7 @@ def frequency_weighted(acceleration, fs: float, weighting: str = "Wk", method: s
     return sosfilt(sos, a)
 
 
-def running_rms(aw, fs: float, tau: float = 1.0, method: str = "linear") -> np.ndarray:
+def running_rms(aw, fs: float, tau: float = RUNNING_RMS_WINDOW, method: str = "linear") -> np.ndarray:
     """Running r.m.s. of a weighted signal [m/s2] (clause 6.3.1).
 
     ``method="linear"``: Eq. (2), the r.m.s. over the last ``tau`` [s]; one

@@ -1147,6 +1147,24 @@ def test_settings_where_they_do_not_apply_are_warned_about(capsys, tmp_path, bui
     assert any(unused in w for w in json.loads((tmp_path / "out" / "summary.json").read_text())["input_warnings"])
 
 
+@pytest.mark.fmu
+def test_a_record_shorter_than_the_running_rms_window_is_warned_about(capsys, tmp_path, built_fmus):
+    """A run whose evaluated part is shorter than ISO 2631-1's 1 s running
+    r.m.s. window works but can give no ISO 2631-1 result (nor can any case
+    of a sweep on it): validate says so before, run in its input warnings."""
+    short = "the record ISO 2631-1 evaluates is 0.5 s"
+    scen = tmp_path / "s.toml"
+    scen.write_text(SCENARIO.format(stop=0.5, extra=""))
+    code, _out, err = _cli(capsys, "validate", scen)
+    assert code == 0 and f"warning: {short}" in err and "1 s running r.m.s. window (clause 6.3.1)" in err, err
+    code, _out, err = _cli(capsys, "run", scen, "--out", tmp_path / "out", "--quiet", "--no-plots")
+    assert code == 0, err
+    assert any(short in w for w in json.loads((tmp_path / "out" / "summary.json").read_text())["input_warnings"])
+    scen.write_text(SCENARIO.format(stop=1.2, extra=""))  # 1.2 s evaluated: no warning
+    code, _out, err = _cli(capsys, "validate", scen)
+    assert code == 0 and "running r.m.s. window" not in err, err
+
+
 def test_an_ssp_export_carries_only_the_settings_that_apply():
     from orchestrator import scenario as scn
     from orchestrator.ssp import scenario_settings
