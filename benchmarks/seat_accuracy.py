@@ -4,7 +4,7 @@
 occupant in one linear system, stepped exactly), for the shipped settings
 and the single pass they replaced (issue 22, item 5).
 
-    python benchmarks/seat_accuracy.py [--stop 20] [--only cushion_seat] [--no-adaptive]
+    python benchmarks/seat_accuracy.py [--stop 20] [--only cushion_seat] [--no-adaptive] [--no-one-pass]
 
 Per scenario and variant it prints the relative error of the a_w of head
 and pelvis, vertical (Wk) and fore-aft (Wd), computed identically on both
@@ -49,7 +49,7 @@ SCENARIOS = ("cushion_seat", "suspension_seat")
 SIGNALS = (("head", "z", "Wk"), ("pelvis", "z", "Wk"), ("head", "x", "Wd"), ("pelvis", "x", "Wd"))
 
 
-def variants(doc, adaptive=True):
+def variants(doc, adaptive=True, one_pass=True):
     def with_experiment(**kw):
         d = copy.deepcopy(doc)
         d["experiment"].update(kw)
@@ -57,8 +57,9 @@ def variants(doc, adaptive=True):
 
     yield "shipped 1 ms", with_experiment()
     yield "shipped 5 ms", with_experiment(step=5e-3, record_interval=5e-3)
-    yield "one pass 1 ms", with_experiment(coupling_iterations=1)
-    yield "one pass 5 ms", with_experiment(coupling_iterations=1, step=5e-3, record_interval=5e-3)
+    if one_pass:
+        yield "one pass 1 ms", with_experiment(coupling_iterations=1)
+        yield "one pass 5 ms", with_experiment(coupling_iterations=1, step=5e-3, record_interval=5e-3)
     if adaptive:
         ad = {"step_control": "adaptive", "tolerance": 0.03, "min_step": 1e-4, "max_step": 2e-2}
         yield "adaptive iterated", with_experiment(**ad)
@@ -70,6 +71,7 @@ def main():
     ap.add_argument("--stop", type=float, default=20.0, help="stop time of every run [s] (shipped: 60)")
     ap.add_argument("--only", default=None, help="one of " + ", ".join(SCENARIOS))
     ap.add_argument("--no-adaptive", action="store_true", help="leave out the adaptive variants")
+    ap.add_argument("--no-one-pass", action="store_true", help="leave out the one-pass variants")
     args = ap.parse_args()
     refs = {}
     for name in SCENARIOS if args.only is None else (args.only,):
@@ -78,7 +80,7 @@ def main():
         print(f"\n{name}, {args.stop:g} s, relative error of a_w against the extended monolithic reference")
         head = "  ".join(f"{s}.{ax} ({w})" for s, ax, w in SIGNALS)
         print(f"{'variant':18s}  {head}   SEAT run / reference       passes  steps   wall")
-        for label, sc in variants(doc, not args.no_adaptive):
+        for label, sc in variants(doc, not args.no_adaptive, not args.no_one_pass):
             paths = resolve_fmus(sc)
             t0 = time.perf_counter()
             res = simulate(sc, paths, echo=False)

@@ -786,8 +786,10 @@ class SlaveAdapter:
         try:
             self._check_state(state)
             values = state["values"]
-            rebuild = self.engine is None or any(
-                values[p.name] != self.values.get(p.name) for p in self.ports if p.causality == "parameter"
+            # the same values as now (a master repeating a step): the parameters too, no port-by-port look
+            rebuild = self.engine is None or (
+                values != self.values
+                and any(values[p.name] != self.values.get(p.name) for p in self.ports if p.causality == "parameter")
             )
             self.values = dict(values)
             self.time = float(state["time"])

@@ -657,21 +657,24 @@ class Master:
 
     # -- one coupling pass and the controlled loop ---------------------------------------
 
-    def _pass(self, io, t, h, iterate=None, prog=None):
+    def _pass(self, io, t, h, iterate=None, prog=None, skip=()):
         """One pass of the coupling scheme from ``t`` over ``h``; with
         ``iterate`` (source -> the iterate of its end-of-step values) the
-        iterated links hold the mean of their start and iterated end values."""
+        iterated links hold the mean of their start and iterated end values.
+        ``skip``: instances already stepped over this step in an earlier pass
+        and left there (:meth:`_FastIO.without_inputs`)."""
+        order = [n for n in self.order if n not in skip] if skip else self.order
         if prog is not None:
-            prog.calls["fmi2DoStep"] += len(self.order)
+            prog.calls["fmi2DoStep"] += len(order)
         if self.scheme == "jacobi":
-            for name in self.order:
+            for name in order:
                 io.set_inputs(name, t, live=False)
                 if iterate is not None:
                     io.set_iterated(name, t, iterate)
-            for name in self.order:
+            for name in order:
                 io.do_step(name, t, h)
         else:
-            for name in self.order:
+            for name in order:
                 io.set_inputs(name, t, live=True)
                 if iterate is not None:
                     io.set_iterated(name, t, iterate)
@@ -724,6 +727,7 @@ class Master:
         # the communication point before the step's start (none yet): its time, recorded row and every
         # instance's values (the slope of the predictors and the parabola of the records inside a step)
         t_before = row_before = before = None
+        t_before2 = before2 = None  # and the point before that (the predictor of the end-of-step links)
         tol = self.tolerance
         # FMU states: iterative coupling repeats every step from its saved state, so it saves one before every
         # step. A single-pass adaptive run (lazy_checkpoints) saves a checkpoint only before a step that may
@@ -764,12 +768,9 @@ class Master:
                     t1 = t_of(K + m_try)
                     hk = t1 - t if K + m_try >= K_stop and not whole else m_try * q
                     guess = None
-                    if ends:  # the end values the first pass hands the end-of-step links: the line through the
-                        # last two points (the start values for the first step)
-                        guess = {n: v.copy() for n, v in start.items()}
-                        if before is not None:
-                            for n, v in guess.items():
-                                v += (v - before[n]) * (hk / h_before)
+                    if ends:  # the end values the first pass hands the end-of-step links (the start values for
+                        # the first step): the parabola through the last three points, the line through two
+                        guess = _extrapolated(hk, t, start, t_before, before, t_before2, before2)
                     # a checkpoint from before t may still be restored: the FMUs must keep what that needs
                     io.no_prior = ckpt is None or ckpt[2] >= t
                     try:
@@ -849,6 +850,7 @@ class Master:
                     times[prog.k_rec] = t1
                     data[prog.k_rec] = row1
                     prog.k_rec += 1
+                t_before2, before2 = t_before, before
                 t_before, row_before, before = t, row0, start
                 row0 = row1
                 K = K1
@@ -906,14 +908,19 @@ class Master:
             io.start_values = {n: v.copy() for n, v in start.items()}
         return self._checkpoint(io, ckpt, start, t, prog), []
 
-    def _restore(self, io, instances, saved, start, t, prog):
-        """Every instance back to its saved state, the master's values to those at the start of the step."""
-        prog.calls["fmi2SetFMUstate"] += len(self.order)
-        io.restore_states(saved, t)
+    def _restore(self, io, instances, saved, start, t, prog, keep=()):
+        """Every instance back to its saved state, the master's values to those
+        at the start of the step; ``keep``: instances left where they are,
+        stepped to the end of the step (their outputs there stay live)."""
+        prog.calls["fmi2SetFMUstate"] += len(self.order) - len(keep)
+        io.restore_states(saved, t, keep)
         io.start_values = {n: v.copy() for n, v in start.items()}
+        live = {n: io.live[n] for n in keep if n in io.live}
         io.stepped.clear()
         io.live.clear()
         io.touched.clear()
+        io.stepped.update(keep)
+        io.live.update(live)
 
     def _iterate(self, io, instances, saved, start, t, h, t1, loop, prog, predicted=None):
         """One communication step, repeated from the saved state until the
@@ -925,16 +932,20 @@ class Master:
         if not loop:
             return 1, True, 0.0
         end = io.pick(loop)
+        if predicted is not None:  # the first pass ran on predicted end values: the same test as between passes
+            residual = _change(end, io.pick(loop, predicted), io.pick(loop, start))
+            if residual <= self.coupling_tolerance:
+                return 1, True, residual
         hat = {n: v.copy() for n, v in io.start_values.items()}
         residual = math.inf
+        # an instance without inputs steps the same in every pass: stepped once, it stays at the step's end
+        keep = io.without_inputs()
         for j in range(2, self.coupling_iterations + 1):
-            self._restore(io, instances, saved, start, t, prog)
-            self._pass(io, t, h, iterate=hat, prog=prog)
+            self._restore(io, instances, saved, start, t, prog, keep)
+            self._pass(io, t, h, iterate=hat, prog=prog, skip=keep)
             io.read_point(t1)
             new = io.pick(loop)
-            denom = np.maximum(np.abs(new), np.abs(io.pick(loop, start)))
-            d = np.abs(new - end)
-            residual = float(np.max(np.where(denom > 0, d / np.where(denom > 0, denom, 1.0), 0.0)))
+            residual = _change(new, end, io.pick(loop, start))
             if residual <= self.coupling_tolerance:
                 return j, True, residual
             w = self.coupling_relaxation
@@ -942,6 +953,38 @@ class Master:
                 hat[n] = hat[n] + w * (v - hat[n])
             end = new
         return self.coupling_iterations, False, residual
+
+
+def _change(new, old, at_start) -> float:
+    """The largest change ``|new - old|`` of the iterated values relative to
+    their magnitude, ``max(|new|, |at_start|)`` (0 where both are zero): what
+    ``coupling_tolerance`` bounds."""
+    denom = np.maximum(np.abs(new), np.abs(at_start))
+    d = np.abs(new - old)
+    return float(np.max(np.where(denom > 0, d / np.where(denom > 0, denom, 1.0), 0.0)))
+
+
+def _extrapolated(h, t, now, tb, before, tbb, before2) -> dict:
+    """Every instance's values extrapolated to ``t + h`` from those at ``t``
+    (``now``), ``tb`` (``before``) and ``tbb`` (``before2``): the Lagrange
+    parabola through the three points, the line through the last two when
+    there is no third, ``now`` itself when there is no second (``None``
+    values: not there yet). Times [s]."""
+    out = {n: v.copy() for n, v in now.items()}
+    if before is None:
+        return out
+    a = t - tb
+    if before2 is None:
+        for n, v in out.items():
+            v += (v - before[n]) * (h / a)
+        return out
+    b = t - tbb  # the nodes at 0, -a, -b relative to t; the Lagrange weights at h
+    w0 = (h + a) * (h + b) / (a * b)
+    w1 = -h * (h + b) / (a * (b - a))
+    w2 = h * (h + a) / (b * (b - a))
+    for n, v in out.items():
+        out[n] = w0 * v + w1 * before[n] + w2 * before2[n]
+    return out
 
 
 def _refused_in_initialisation(instances, order, t0):
@@ -1236,9 +1279,16 @@ class _FastIO:
             raise
         return saved
 
-    def restore_states(self, saved, t):
+    def restore_states(self, saved, t, keep=()):
         for name in self.order:
-            self._status(name, "fmi2SetFMUstate", self.state_fn[name][1](self.fn[name][0], saved[name]), t)
+            if name not in keep:
+                self._status(name, "fmi2SetFMUstate", self.state_fn[name][1](self.fn[name][0], saved[name]), t)
+
+    def without_inputs(self) -> frozenset:
+        """The instances no link feeds: every pass of a step hands them the
+        same (no) inputs, so a repeated pass would step them to the same
+        state and outputs."""
+        return frozenset(n for n in self.order if not self.inputs[n][0])
 
     def free_states(self, saved):
         """``fmi2FreeFMUstate`` of every saved state; a failure is not raised
@@ -1358,6 +1408,9 @@ class _TypedIO(_FastIO):
         inst = self.instances[ln.dst]
         v = inst.variables[ln.dst_var]
         inst.call(f"fmi2Set{v.type}({ln.dst_var})", lambda: inst.set(**{ln.dst_var: value}), time=t)
+
+    def without_inputs(self) -> frozenset:
+        return frozenset(n for n in super().without_inputs() if not any(ln.dst == n for ln in self.typed_links))
 
     def read_point(self, t):
         super().read_point(t)

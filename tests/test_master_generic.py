@@ -615,3 +615,22 @@ def test_iterate_flags_travel_through_an_ssp_export(tmp_path, probe_so):
     path = export_ssp(sc, {n: e.fmu for n, e in sc.fmus.items()}, tmp_path / "loop.ssp")
     back = read_ssp(path, tmp_path / "unpacked")
     assert back.connections == sc.connections and back.coupling_iterations == 40
+
+
+def test_the_first_pass_predictor_is_the_lagrange_parabola():
+    """The end values the first pass of an iterated step hands its end-of-step
+    links: exact for a quadratic in time through three unequally spaced
+    points, the line with two, the value itself with one."""
+    from orchestrator.master import _extrapolated
+
+    def q(t):
+        return {"a": np.array([1.0 + 2.0 * t - 3.0 * t * t, -0.5 * t * t])}
+
+    t, tb, tbb, h = 0.7, 0.65, 0.58, 0.03
+    got = _extrapolated(h, t, q(t), tb, q(tb), tbb, q(tbb))
+    assert np.allclose(got["a"], q(t + h)["a"], rtol=0, atol=1e-13)
+    lin = _extrapolated(h, t, {"a": np.array([2.0])}, tb, {"a": np.array([1.0])}, None, None)
+    assert np.allclose(lin["a"], 2.0 + h / (t - tb), rtol=0, atol=1e-13)
+    now = {"a": np.array([4.0])}
+    alone = _extrapolated(h, t, now, None, None, None, None)
+    assert alone["a"][0] == 4.0 and alone["a"] is not now["a"]

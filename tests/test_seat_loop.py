@@ -281,7 +281,9 @@ def test_iterated_seat_loop_converges_and_matches_the_reference(built_fmus, pres
         res = simulate(sc, paths, echo=False)
         assert res.complete, res.error
         if label != "one pass":
-            assert res.events == [] and 1.5 <= res.iterations_mean <= 6.0, (res.events[:2], res.iterations_mean)
+            # most steps are accepted in the first pass (the predicted end values reproduced to the tolerance),
+            # some need more
+            assert res.events == [] and 1.0 < res.iterations_mean <= 6.0, (res.events[:2], res.iterations_mean)
         errs[label] = max(abs(e) for e in _aw_errors(sc, res, paths, h).values())
     assert errs["1 ms"] < 0.003 and errs["5 ms"] < 0.01, errs
     assert errs["1 ms"] < errs["5 ms"] / 4, errs  # converges with the step (about as h^2: 5 ms is 25x)
