@@ -10,7 +10,7 @@ of the child process (user + system; on a loaded machine the steadier
 figure), the coupling passes per step (``summary.json``), the ratio of each
 seat run to the no-seat run of the same checkout, and the ratio of this
 checkout to the baseline, with the load average before and after. The
-FMUs are built (cached) by a first untimed short run of each scenario.
+FMUs are built (cached) by a first untimed 3 s run of each scenario.
 """
 
 import argparse
@@ -81,7 +81,7 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         for label, co in checkouts.items():  # build the FMUs (cached) outside the timing
             for s in scenarios:
-                _run(co, s, 0.1, Path(tmp) / f"warm_{label}_{s}")
+                _run(co, s, 3.0, Path(tmp) / f"warm_{label}_{s}")
         for s in scenarios:  # interleaved: each scenario in every checkout before the next
             for label, co in checkouts.items():
                 got[(label, s)] = _run(co, s, args.stop, Path(tmp) / f"{label}_{s}")
