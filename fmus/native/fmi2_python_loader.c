@@ -540,12 +540,47 @@ static void own_binary(char *out, size_t size) {
  * ("corrupted double-linked list", SIGABRT at the host's exit). Exit handlers run in reverse
  * order of registration, so a handler registered after pythonfmu's binary is loaded runs
  * before its static destructor: it resets the pointer while it is alive, and both of
- * pythonfmu's own clean-ups then find it empty. rc_unload clears g_real first when the
- * host unloads the FMU, and the handler then does nothing. */
+ * pythonfmu's own clean-ups then find it empty.
+ *
+ * pythonfmu's binary can stay loaded to the end even when the host unloads the FMU (and this
+ * loader, and that handler with it): glibc never unloads the library that gave the process
+ * its first definition of a C++ "unique" symbol (STB_GNU_UNIQUE: the inline statics of
+ * libstdc++'s templates, which pythonfmu's binary defines; LD_DEBUG=files shows "activating
+ * NODELETE" for it), so the first pythonfmu FMU loaded in a process keeps its binary whatever
+ * the host does. FMPy unloads each FMU in fmi2FreeInstance: with four pythonfmu FMUs, one run
+ * in 53 ended in "corrupted double-linked list" (valgrind: the first FMU's binary, at exit). So:
+ * - in a Python host (the interpreter was running before pythonfmu's first instance here),
+ *   pythonfmu's state holds nothing but that pointer: rc_unload resets it when the host
+ *   unloads the FMU, while the binary is still loaded, and nothing is left to release twice;
+ * - where pythonfmu started the interpreter, this loader stays loaded (keep_loaded), as the
+ *   interpreter does, and the exit handler with it.
+ * A host that keeps the FMU loaded to the end (Ecos) gets the exit handler in either case. */
 static void (*g_real_finalize)(void) = NULL;
+static int g_host_python = -1; /* 1: the interpreter was the host's when pythonfmu first ran here, 0: not; -1 not yet */
 
 static void rc_exit(void) {
     if (g_real && g_real_finalize) g_real_finalize();
+    g_real_finalize = NULL; /* done: rc_unload, which runs later at exit, has nothing to reset */
+}
+
+static int python_running(void) {
+    int (*initialized)(void) = (int (*)(void))dlsym(RTLD_DEFAULT, "Py_IsInitialized");
+    return initialized && initialized();
+}
+
+/* Keep this loader (and so pythonfmu's binary, and the exit handler) until the process ends. */
+static void keep_loaded(void) {
+    static int kept = 0;
+    char self[4096];
+    if (kept) return;
+    own_binary(self, sizeof self);
+    void *h = *self ? dlopen(self, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE) : NULL;
+    if (h) {
+        dlclose(h); /* the reference RTLD_NOLOAD took; RTLD_NODELETE keeps the library */
+        kept = 1;
+    } else {
+        dlerror(); /* no error left behind for the host to find */
+    }
 }
 
 /* pythonfmu's binary beside this one (or under the resources' ../binaries/linux64): 0 on
@@ -690,8 +725,7 @@ typedef struct {
 
 static const PyApi *python_api(void) {
     static PyApi api;
-    int (*initialized)(void) = (int (*)(void))dlsym(RTLD_DEFAULT, "Py_IsInitialized");
-    if (!initialized || !initialized()) return NULL;
+    if (!python_running()) return NULL;
     api.gil_ensure = (int (*)(void))dlsym(RTLD_DEFAULT, "PyGILState_Ensure");
     api.gil_release = (void (*)(int))dlsym(RTLD_DEFAULT, "PyGILState_Release");
     api.import = (PyObj(*)(const char *))dlsym(RTLD_DEFAULT, "PyImport_ImportModule");
@@ -977,8 +1011,11 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
             handed_functions = &in->quiet;
         }
         int broken = module_does_not_compile(handed, ident, &msg); /* before pythonfmu crashes the host on it */
-        if (!broken)
+        if (!broken) {
+            if (g_host_python < 0) g_host_python = python_running(); /* when pythonfmu makes its state */
             in->real = R.fmi2Instantiate(instanceName, fmuType, fmuGUID, handed, handed_functions, visible, 1);
+            if (!g_host_python && python_running()) keep_loaded(); /* pythonfmu started it: see g_real_finalize */
+        }
         /* read by the interpreter's start, which is over: the host's environment as it was */
         if (set_path) unsetenv("PYTHONPATH");
         if (set_home) unsetenv("PYTHONHOME");
@@ -1186,10 +1223,15 @@ EXPORT fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s_, 
     RC_CALL(fmi2GetStringStatus(in->real, s_, value));
 }
 
-/* As pythonfmu's binary itself would be when the host unloads the FMU: unloaded with it
- * (its destructor ends the interpreter it started, if any). A libpython this loader loaded
- * stays: unloading an interpreter is not safe. */
+/* As pythonfmu's binary itself would be when the host unloads the FMU: unloaded with it. A
+ * libpython this loader loaded stays: unloading an interpreter is not safe; where pythonfmu
+ * started the interpreter, this loader stays too (keep_loaded) and this runs at exit only. In
+ * a Python host, pythonfmu's state is reset first, while its binary is surely loaded: glibc
+ * may keep the binary to the end (see g_real_finalize), where its own clean-ups would release
+ * that state twice. */
 __attribute__((destructor)) static void rc_unload(void) {
+    if (g_real && g_real_finalize && g_host_python == 1) g_real_finalize();
+    g_real_finalize = NULL;
     if (g_real) dlclose(g_real);
     g_real = NULL;
 }
