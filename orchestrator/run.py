@@ -128,6 +128,18 @@ def simulate(
     problems = validate(sc, fmu_paths, warnings=warnings)
     if problems:
         raise ScenarioError(problems, str(sc.path or "scenario"))
+    return master_for(
+        sc, fmu_paths, progress=progress, echo=echo, step=step, scheme=scheme, abort_after=abort_after
+    ).run()
+
+
+def master_for(sc: Scenario, fmu_paths: dict, progress=False, echo=True, step=None, scheme=None, abort_after=None):
+    """The :class:`~orchestrator.master.Master` that co-simulates ``sc``
+    with the FMUs at ``fmu_paths`` (instance -> path, validated as
+    :func:`simulate` does): its links, parameters, records and control
+    settings, nothing loaded yet (it holds plain values, so it pickles: a
+    test runs it in another process, e.g. under valgrind). ``step`` [s] and
+    ``scheme`` override the scenario's."""
     from .fmuhost import read_variables
 
     variables = {n: read_variables(p)[1] for n, p in fmu_paths.items()}
@@ -141,7 +153,7 @@ def simulate(
             raise ScenarioError(problems, str(sc.path or "scenario"))
     h = step or sc.step
     record_every = sc.record_every if step is None else max(1, int(round(sc.record_every * sc.step / h)))
-    m = Master(
+    return Master(
         {n: str(p) for n, p in fmu_paths.items()},
         links,
         start=sc.start,
@@ -158,7 +170,6 @@ def simulate(
         unzipdirs=_shared_unpacked(fmu_paths),
         **sc.control(),
     )
-    return m.run()
 
 
 def _shared_unpacked(fmu_paths) -> dict:

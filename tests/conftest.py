@@ -8,6 +8,9 @@ that several test modules need.
   occupant FMU with one initial value, in a subprocess.
 * ``import_or_skip(module, install)``: a third-party module, or the test
   skipped naming what is missing (``from conftest import import_or_skip``).
+* ``shipped_experiment(name, stop, iso2631=None, **experiment)``: a
+  shipped scenario parsed with its ``[experiment]`` (and ``[iso2631]``)
+  table changed.
 """
 
 from __future__ import annotations
@@ -40,6 +43,22 @@ def import_or_skip(module: str, install: str):
         pytest.skip(f"{module} is not installed ({install}): {exc}")
     except OSError as exc:
         pytest.skip(f"{module} is installed but its C library does not load here: {exc}")
+
+
+def shipped_experiment(name: str, stop: float, iso2631: dict | None = None, **experiment):
+    """The shipped scenario ``name`` parsed with its experiment table changed
+    (``stop`` [s] and any other ``[experiment]`` key; ``iso2631``: keys of
+    its ``[iso2631]`` table), so that it gets the defaults a user's scenario
+    with these settings gets."""
+    import copy
+
+    from orchestrator import scenario as scn
+    from orchestrator import shipped
+
+    doc = copy.deepcopy(scn.load(shipped.scenario(name)).raw)
+    doc["experiment"].update(stop=stop, **experiment)
+    doc.setdefault("iso2631", {}).update(iso2631 or {})
+    return scn.parse(doc)
 
 
 #: libcosim on one occupant FMU with one Real initial value, three steps; prints the outcome as JSON

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import shipped_experiment
 
 from orchestrator.fmuhost import CosimError, FmuInstance
 from orchestrator.master import Link, Master
@@ -320,21 +321,10 @@ def test_summary_records_the_step_statistics(harmonic, tmp_path):
     assert got["min_step_s"] <= got["max_step_s"]
 
 
-def _experiment(name, stop, **experiment):
-    """A shipped scenario parsed with its experiment table changed (so that it
-    gets the defaults a user's scenario with these settings gets)."""
-    from orchestrator import scenario as scn
-    from orchestrator import shipped
-
-    doc = copy.deepcopy(scn.load(shipped.scenario(name)).raw)
-    doc["experiment"].update(stop=stop, **experiment)
-    return scn.parse(doc)
-
-
 def test_adaptive_steps_extend_the_seat_force_linearly_unless_told():
-    ad = _experiment("harmonic_5hz", 5.0, step_control="adaptive")
+    ad = shipped_experiment("harmonic_5hz", 5.0, step_control="adaptive")
     assert ad.fmus["vehicle"].parameters["seat_force_extension"] == "linear"
-    assert "seat_force_extension" not in _experiment("harmonic_5hz", 5.0).fmus["vehicle"].parameters
+    assert "seat_force_extension" not in shipped_experiment("harmonic_5hz", 5.0).fmus["vehicle"].parameters
     doc = copy.deepcopy(ad.raw)
     doc["fmus"]["vehicle"]["parameters"] = {"seat_force_extension": "hold"}
     from orchestrator import scenario as scn
@@ -347,7 +337,7 @@ def test_adaptive_steps_extend_the_seat_force_linearly_unless_told():
 def test_the_error_estimate_leaves_out_the_rates_of_linked_values():
     from orchestrator.scenario import standard_links
 
-    sc = _experiment("harmonic_5hz", 5.0)
+    sc = shipped_experiment("harmonic_5hz", 5.0)
     names = {"road": {f"{q}_{w}" for q in ("zr", "vr") for w in ("fl", "fr", "rl", "rr")}}
     names["vehicle"] = names["road"] | {f"seat_{q}" for q in ("x", "z", "vx", "vz", "ax", "az")}
     rates = {(ln.src, ln.src_var) for ln in standard_links(sc, names) if ln.rate}
@@ -364,7 +354,7 @@ def test_adaptive_steps_keep_the_fixed_1_ms_accuracy_on_the_speed_bump_with_fewe
     from orchestrator.run import resolve_fmus, simulate
     from ridecomfort.iso2631 import evaluate
 
-    ad = _experiment("speed_bump", 4.0, step_control="adaptive", tolerance=0.03, min_step=1e-4, max_step=2e-2)
+    ad = shipped_experiment("speed_bump", 4.0, step_control="adaptive", tolerance=0.03, min_step=1e-4, max_step=2e-2)
     paths = resolve_fmus(ad)
     _t, ref, _ = simulate_reference(ad, paths, segments=("head", "pelvis"))
     res = simulate(ad, paths, echo=False)
@@ -382,11 +372,11 @@ def test_iterative_coupling_reads_the_seat_loop_at_the_end_of_the_step():
     inputs as end-of-step values unless told otherwise, and their links say so."""
     from orchestrator.scenario import standard_links
 
-    it = _experiment("harmonic_5hz", 5.0, coupling_iterations=6)
+    it = shipped_experiment("harmonic_5hz", 5.0, coupling_iterations=6)
     assert it.fmus["vehicle"].parameters["input_timing"] == "end"
     assert it.fmus["vehicle"].parameters["seat_force_extension"] == "linear"
     assert it.fmus["occupant"].parameters["input_timing"] == "end"
-    assert "input_timing" not in _experiment("harmonic_5hz", 5.0).fmus["occupant"].parameters
+    assert "input_timing" not in shipped_experiment("harmonic_5hz", 5.0).fmus["occupant"].parameters
     from orchestrator import scenario as scn
 
     doc = copy.deepcopy(it.raw)
@@ -402,7 +392,7 @@ def test_iterative_coupling_reads_the_seat_loop_at_the_end_of_the_step():
 
     links = links_for(it, names)
     assert links and all(ln.end_of_step and not ln.start_of_step for ln in links)
-    assert all(not ln.end_of_step for ln in standard_links(_experiment("harmonic_5hz", 5.0), names))
+    assert all(not ln.end_of_step for ln in standard_links(shipped_experiment("harmonic_5hz", 5.0), names))
 
 
 def _coupling_error(sc, paths, h):
@@ -428,8 +418,8 @@ def test_iterative_coupling_at_5_ms_beats_one_pass_at_1_ms(built_fmus):
     reference at its own step (class C road, 3 s)."""
     from orchestrator.run import resolve_fmus
 
-    one = _experiment("class_c_72kmh", 3.0)
-    it = _experiment(
+    one = shipped_experiment("class_c_72kmh", 3.0)
+    it = shipped_experiment(
         "class_c_72kmh", 3.0, step=5e-3, record_interval=5e-3, coupling_iterations=10, coupling_tolerance=1e-6
     )
     paths = resolve_fmus(one)
@@ -444,7 +434,7 @@ def test_end_of_step_links_need_iterations(built_fmus, tmp_path):
     does not iterate, is refused before the run, naming what would work."""
     from orchestrator.run import resolve_fmus, simulate
 
-    sc = _experiment("harmonic_5hz", 5.0)
+    sc = shipped_experiment("harmonic_5hz", 5.0)
     sc.fmus["occupant"].parameters["input_timing"] = "end"
     res = simulate(sc, resolve_fmus(sc), echo=False)
     assert not res.complete
@@ -454,7 +444,7 @@ def test_end_of_step_links_need_iterations(built_fmus, tmp_path):
 def test_the_occupant_refuses_end_timing_without_interpolation(built_fmus):
     from orchestrator.run import resolve_fmus, simulate
 
-    sc = _experiment("harmonic_5hz", 5.0, coupling_iterations=4)
+    sc = shipped_experiment("harmonic_5hz", 5.0, coupling_iterations=4)
     sc.fmus["occupant"].parameters["input_extension"] = "taylor2"
     res = simulate(sc, resolve_fmus(sc), echo=False)
     assert not res.complete and "input_timing = 'end' interpolates" in res.error
@@ -471,7 +461,7 @@ def test_end_timing_stays_with_our_master(built_fmus, tmp_path):
     from orchestrator.ssp import export_ssp
     from orchestrator.ssp_import import read_ssp
 
-    it = _experiment("harmonic_5hz", 5.0, coupling_iterations=4)
+    it = shipped_experiment("harmonic_5hz", 5.0, coupling_iterations=4)
     ssp = export_ssp(it, resolve_fmus(it), tmp_path / "it.ssp")
     with zipfile.ZipFile(ssp) as z:
         # (the settings annotation names it, for our master: master_parameters)

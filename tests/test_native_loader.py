@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import pickle
 import shutil
 import subprocess
 import sys
@@ -279,6 +280,60 @@ def test_the_native_host_exits_without_a_memory_error(host, occupant, tmp_path, 
     report = log.read_text()
     assert r.returncode == (0 if nan_step is None else 3), f"exit {r.returncode}\n{r.stdout}\n{report[-4000:]}"
     assert "Invalid" not in report and "uninitialised" not in report, report[-4000:]
+
+
+#: an FMPy host: the orchestrator's master, pickled by the test, co-simulates and the process exits as usual
+_FMPY_HOST = """
+import json, pickle, sys
+import numpy as np
+with open(sys.argv[1], "rb") as f:
+    master = pickle.load(f)
+res = master.run()
+heads = [v for k, v in res.columns.items() if k.endswith(".head_az")]
+print(json.dumps({"complete": res.complete, "rows": len(res.time), "heads": len(heads),
+                  "finite": bool(all(np.isfinite(v).all() for v in heads))}))
+"""
+
+
+@pytest.mark.slow
+def test_fmpy_runs_two_occupants_without_a_memory_error(built_fmus, tmp_path):
+    """driver_and_rear_passenger (road, full car and two occupant instances:
+    four pythonfmu FMUs) for five steps in FMPy, the whole process under
+    valgrind. FMPy unloads each FMU in fmi2FreeInstance, but glibc keeps the
+    first pythonfmu binary of a process loaded to the end (it defines C++
+    unique symbols), and with its loader gone pythonfmu 0.7 released its
+    interpreter state twice at exit: about one run in fifty of the scenario
+    ended in "corrupted double-linked list", and valgrind showed the invalid
+    read in finalizePythonInterpreter on every run. No invalid read, write or
+    free in the whole process, its exit included (uninitialised values are
+    not checked: CPython's start-up has some valgrind cannot follow)."""
+    valgrind = shutil.which("valgrind")
+    if valgrind is None:
+        pytest.skip("no valgrind for the memory check of the FMPy host: apt-get install valgrind")
+    from conftest import shipped_experiment
+
+    from orchestrator.run import master_for
+    from orchestrator.scenario import validate
+
+    sc = shipped_experiment("driver_and_rear_passenger", 0.005, iso2631={"discard_initial": 0.0})
+    paths = {name: built_fmus[entry.fmu] for name, entry in sc.fmus.items()}
+    assert sorted(e.fmu for e in sc.fmus.values()) == ["full_car_4seats", "occupant", "occupant", "road"]
+    assert not validate(sc, paths)
+    (tmp_path / "master.pickle").write_bytes(pickle.dumps(master_for(sc, paths, echo=False)))
+    supp = tmp_path / "ld.supp"
+    supp.write_text(VALGRIND_SUPPRESSIONS)
+    log = tmp_path / "valgrind.txt"
+    cmd = [valgrind, "-q", "--undef-value-errors=no", "--error-exitcode=99", f"--suppressions={supp}"]
+    cmd += [f"--log-file={log}", sys.executable, "-c", _FMPY_HOST, str(tmp_path / "master.pickle")]
+    # PYTHONMALLOC=malloc: every Python object from malloc, which valgrind watches (pymalloc's arenas it cannot)
+    env = {**os.environ, "PYTHONMALLOC": "malloc"}
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=tmp_path, timeout=900, check=False)
+    report = log.read_text()
+    assert r.returncode == 0, f"exit {r.returncode}\n{r.stdout}\n{r.stderr[-2000:]}\n{report[-6000:]}"
+    for error in ("Invalid read", "Invalid write", "Invalid free", "Mismatched free"):
+        assert error not in report, report[-6000:]
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert out == {"complete": True, "rows": 6, "heads": 2, "finite": True}, out
 
 
 def test_missing_libpython_is_logged_and_instantiate_returns_null(host, occupant, tmp_path):
