@@ -12,25 +12,14 @@ stepped exactly); a rigid seat's seat-pan STHT is the occupant's own."""
 from __future__ import annotations
 
 import contextlib
-import copy
 
 import numpy as np
 import pytest
+from conftest import shipped_experiment
 from scipy.integrate import solve_ivp
 
 MOUNT = ["seat_x", "seat_z", "seat_vx", "seat_vz", "seat_ax", "seat_az"]
 FORCES = [f"still_force_{b}_{ax}" for b in ("seat_pan", "backrest") for ax in "xz"] + ["force_floor_x", "force_floor_z"]
-
-
-def _experiment(name, stop, **experiment):
-    """A shipped scenario parsed with its experiment table changed (the
-    defaults a user's scenario with these settings gets)."""
-    from orchestrator import scenario as scn
-    from orchestrator import shipped
-
-    doc = copy.deepcopy(scn.load(shipped.scenario(name)).raw)
-    doc["experiment"].update(stop=stop, **experiment)
-    return scn.parse(doc)
 
 
 # --- inputs polynomial in time: mount x and z quintics, the six forces lines -------------
@@ -198,14 +187,14 @@ def test_iterated_seat_scenarios_read_the_seat_loop_at_the_end_of_the_step():
     from orchestrator.scenario import links_for
 
     for name in ("cushion_seat", "suspension_seat"):
-        sc = _experiment(name, 3.0)
+        sc = shipped_experiment(name, 3.0)
         assert sc.coupling_iterations > 1
         assert sc.fmus["vehicle"].parameters["input_timing"] == "end"
         assert sc.fmus["vehicle"].parameters["seat_force_extension"] == "linear"
         for n in ("seat", "occupant"):
             assert sc.fmus[n].parameters["input_timing"] == "end"
             assert sc.fmus[n].parameters["input_extension"] == "hermite5"
-        one = _experiment(name, 3.0, coupling_iterations=1)
+        one = shipped_experiment(name, 3.0, coupling_iterations=1)
         for n in ("seat", "occupant"):
             assert one.fmus[n].parameters["input_extension"] == "taylor2"
             assert "input_timing" not in one.fmus[n].parameters
@@ -219,7 +208,7 @@ def test_iterated_seat_scenarios_read_the_seat_loop_at_the_end_of_the_step():
         | {f"{b}_{q}" for b in ("seat_pan", "backrest", "floor") for q in ("x", "z", "vx", "vz", "ax", "az")},
         "road": set(),
     }
-    links = links_for(_experiment("cushion_seat", 3.0), names)
+    links = links_for(shipped_experiment("cushion_seat", 3.0), names)
     assert len(links) == 6 + 12 + 6 + 6 + 2  # mount, surfaces, floor, forces, seat force
     assert all(ln.end_of_step and not ln.start_of_step for ln in links)
 
@@ -232,21 +221,21 @@ def test_a_seat_read_at_the_start_of_the_step_is_not_iterated_and_one_pass_adapt
     from orchestrator.run import resolve_fmus
     from orchestrator.scenario import validate
 
-    it = _experiment("cushion_seat", 3.0)
+    it = shipped_experiment("cushion_seat", 3.0)
     it.fmus["seat"].parameters["input_timing"] = "start"
     problems = validate(it, resolve_fmus(it))
     assert any(
         "fmus.seat reads its inputs at the start of the step" in p and "input_timing = 'end'" in p for p in problems
     )
-    assert validate(_experiment("cushion_seat", 3.0), resolve_fmus(it)) == []
-    ad = _experiment("cushion_seat", 3.0, step_control="adaptive", coupling_iterations=1)
+    assert validate(shipped_experiment("cushion_seat", 3.0), resolve_fmus(it)) == []
+    ad = shipped_experiment("cushion_seat", 3.0, step_control="adaptive", coupling_iterations=1)
     warnings = []
     assert validate(ad, resolve_fmus(ad), warnings=warnings) == []
     assert any(
         "misses most of the seat loop's coupling error" in w and "coupling_iterations > 1" in w for w in warnings
     )
     warnings = []
-    validate(_experiment("cushion_seat", 3.0, step_control="adaptive"), resolve_fmus(ad), warnings=warnings)
+    validate(shipped_experiment("cushion_seat", 3.0, step_control="adaptive"), resolve_fmus(ad), warnings=warnings)
     assert not any("seat loop" in w for w in warnings)
 
 
@@ -276,7 +265,7 @@ def test_iterated_seat_loop_converges_and_matches_the_reference(built_fmus, pres
         ("5 ms", {"step": 5e-3, "record_interval": 5e-3}, 5e-3),
         ("one pass", {"coupling_iterations": 1}, 1e-3),
     ):
-        sc = _experiment(f"{preset}_seat", 6.0, **kw)
+        sc = shipped_experiment(f"{preset}_seat", 6.0, **kw)
         paths = resolve_fmus(sc)
         res = simulate(sc, paths, echo=False)
         assert res.complete, res.error
@@ -346,7 +335,7 @@ def test_seat_runs_stht_check_is_within_5_percent_of_its_model(built_fmus, prese
     monolithic reference's records show it too); the summary gives both."""
     from orchestrator.run import resolve_fmus, run_transmissibility, simulate
 
-    sc = _experiment(f"{preset}_seat", 18.0, step=5e-3, record_interval=5e-3)
+    sc = shipped_experiment(f"{preset}_seat", 18.0, step=5e-3, record_interval=5e-3)
     res = simulate(sc, resolve_fmus(sc), echo=False)
     assert res.complete, res.error
     st = run_transmissibility(sc, res)
@@ -377,7 +366,7 @@ def test_an_exported_seat_scenario_is_one_pass_elsewhere_and_iterated_back_here(
     from orchestrator.ssp import export_ssp
     from orchestrator.ssp_import import read_ssp
 
-    sc = _experiment("cushion_seat", 3.0)
+    sc = shipped_experiment("cushion_seat", 3.0)
     ssp = export_ssp(sc, resolve_fmus(sc), tmp_path / "seat.ssp")
     with zipfile.ZipFile(ssp) as z:
         ssd = z.read("SystemStructure.ssd").decode()
