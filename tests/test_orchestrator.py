@@ -508,7 +508,8 @@ def test_a_value_refused_in_initialisation_stops_the_run_there_naming_it(
         echo=False,
     )
     res = m.run()
-    assert not res.complete and res.error.startswith(f"instance {refused!r}: initialisation refused a value"), res.error
+    named = f"instance {refused!r} ({paths[refused].name}): initialisation refused a value"  # the FMU file too
+    assert not res.complete and res.error.startswith(named), res.error
     assert said in res.error and "t = 0 s" in res.error, res.error
     ok = Master({n: str(p) for n, p in paths.items()}, links, stop=0.01, step=1e-3, echo=False).run()
     assert ok.complete, ok.error  # the same system without the bad value runs
