@@ -10,15 +10,19 @@ plots. A failing case is recorded with its error and the others go on.
 Executors
 ---------
 :class:`LocalExecutor`
-    ``concurrent.futures.ProcessPoolExecutor`` with ``max_tasks_per_child=1``
-    and the ``forkserver`` start method (``spawn`` where there is none):
-    every case runs in a fresh process forked from a server that has
-    imported the libraries but never loaded an FMU, so FMU instances
-    (pythonfmu FMUs share one interpreter and one ``sys.modules`` per
-    process) never meet across cases, and a case does not pay the ~1.8 s of
-    imports a spawned interpreter would. (A sweep of standalone C FMUs only
-    runs case after case in each worker process: no interpreter state to
-    keep apart.) A worker
+    ``concurrent.futures.ProcessPoolExecutor`` with the ``forkserver`` start
+    method (``spawn`` where there is none): worker processes forked from a
+    server that has imported the libraries but never loaded an FMU, so a
+    case does not pay the ~1.8 s of imports a spawned interpreter would.
+    When every FMU of the study is a built-in one (``reuse_process`` in the
+    specs; pythonfmu or standalone C), a worker runs case after case: it
+    unpacks each FMU file once and instantiates every case's FMUs afresh
+    from there (:func:`unpacked_once`), looks each standalone export up
+    once (:func:`standalone_export`), and the built-in FMUs' modules, made
+    to share an interpreter (unique module names, no module-level state),
+    are imported once. A study with an FMU of its own keeps one fresh
+    process per case (``max_tasks_per_child=1``): its FMUs never meet
+    across cases. A worker
     process that dies (a crash inside an FMU) breaks the pool; the cases it
     took down with it are then re-run one per pool, so only the culprit is
     recorded as failed.
@@ -105,6 +109,82 @@ def failed_record(spec, error: str, tb: str | None = None) -> dict:
     return rec
 
 
+# --- what a worker process prepares once -------------------------------------------------------
+
+#: per process (a pool's worker runs case after case): every FMU file unpacked once,
+#: ``{(file, stamp): folder}``, and every standalone export looked up once, ``{(fmu, values): (file, stamp)}``
+_UNPACKED: dict = {}
+_EXPORTS: dict = {}
+_WORKER_FOLDER: list = []
+
+
+def _stamp(path) -> tuple | None:
+    """``(inode, size, modification and change time)`` of a file, or None:
+    a file replaced or rewritten since it was looked at has another."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return (st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
+
+
+def _worker_folder() -> Path:
+    """This process's folder for unpacked FMUs, removed when it exits
+    (``multiprocessing.util.Finalize``: in a pool's worker process and in a
+    main process alike)."""
+    if not _WORKER_FOLDER:
+        import shutil
+        from multiprocessing.util import Finalize
+
+        folder = tempfile.mkdtemp(prefix="ridecomfort-worker-")
+        Finalize(None, shutil.rmtree, args=(folder,), kwargs={"ignore_errors": True}, exitpriority=0)
+        _WORKER_FOLDER.append(Path(folder))
+    return _WORKER_FOLDER[0]
+
+
+def unpacked_once(paths: dict) -> dict:
+    """``{instance: folder}``: each FMU file of ``paths`` (instance -> file)
+    unpacked once in this process and instantiated from there by every later
+    case (FMI lets any number of instances share one unpacked FMU): a
+    standalone FMU in its shared, checked folder
+    (:func:`orchestrator.run._shared_unpacked`), any other in this process's
+    own folder (:func:`_worker_folder`). A file that changed since (another
+    stamp) is unpacked again."""
+    from fmpy import extract
+
+    from .run import _shared_unpacked
+
+    out = {}
+    for name, path in paths.items():
+        key = (str(Path(path).resolve()), _stamp(path))
+        folder = _UNPACKED.get(key)
+        if folder is None or not (folder / "modelDescription.xml").is_file():
+            folder = _shared_unpacked({name: path}).get(name)
+            if folder is None:
+                folder = Path(tempfile.mkdtemp(prefix=f"{Path(path).stem}-", dir=_worker_folder()))
+                extract(str(path), unzipdir=str(folder))
+            _UNPACKED[key] = folder = Path(folder)
+        out[name] = folder
+    return out
+
+
+def standalone_export(fmu: str, values: dict) -> Path:
+    """The standalone export of built-in FMU ``fmu`` for ``values``
+    (:func:`orchestrator.standalone.fmu_path`, exported here if missing),
+    looked up once per process: the next case with the same values takes
+    the same file unless it changed since (another stamp)."""
+    from . import standalone
+    from .study import _canon
+
+    key = (fmu, _canon(values))
+    hit = _EXPORTS.get(key)
+    if hit is not None and _stamp(hit[0]) == hit[1]:
+        return hit[0]
+    path = standalone.fmu_path(fmu, values, in_process=True)
+    _EXPORTS[key] = (path, _stamp(path))
+    return path
+
+
 def run_case(spec: dict, fmu_files: dict) -> dict:
     """Co-simulate one case and evaluate ISO 2631-1; never raises (a
     failure is returned as a record with ``status = "failed"``).
@@ -138,10 +218,9 @@ def run_case(spec: dict, fmu_files: dict) -> dict:
                 ]
                 for n in exported:
                     e = sc.fmus[n]
-                    values = standalone.export_values(e.fmu, e.parameters, sc.step)
-                    paths[n] = standalone.fmu_path(e.fmu, values, in_process=True)
+                    paths[n] = standalone_export(e.fmu, standalone.export_values(e.fmu, e.parameters, sc.step))
                 rec["standalone_fmus"] = {n: paths[n].name for n in exported}
-            res = simulate(sc, paths, progress=False, echo=False)
+            res = simulate(sc, paths, progress=False, echo=False, unzipdirs=unpacked_once(paths))
         rec["steps"] = res.steps
         rec["simulation_wall_time_s"] = res.wall_time
         msgs = {n: [m for m in ms if m[0] != "OK"] for n, ms in (res.messages or {}).items()}
@@ -214,17 +293,15 @@ def _environ(values):
 
 
 class LocalExecutor:
-    """One case per fresh process, ``workers`` at a time.
+    """Cases on ``workers`` processes at a time.
 
-    ``start_method``: ``"forkserver"`` (default on POSIX: every case process
-    is forked from a server that has imported :data:`PRELOAD` and never
-    loaded an FMU) or ``"spawn"`` (a new interpreter per case; the default
-    elsewhere). Either way ``max_tasks_per_child=1``: no process runs two
-    cases, except in a sweep whose every FMU is a built-in one run as its
-    standalone C export (``python_free`` in the specs: no FMU loads Python,
-    so nothing of a case outlives it but the closed instances), where a
-    worker process runs case after case. The seat has no standalone export,
-    so a sweep with a seat keeps one process per case."""
+    ``start_method``: ``"forkserver"`` (default on POSIX: every worker
+    process is forked from a server that has imported :data:`PRELOAD` and
+    never loaded an FMU) or ``"spawn"`` (a new interpreter per process; the
+    default elsewhere). A worker process runs case after case when every
+    spec says ``reuse_process`` (every FMU a built-in one: nothing of a case
+    outlives it but the closed instances and the modules of the built-in
+    FMUs); otherwise ``max_tasks_per_child=1``: no process runs two cases."""
 
     name = "local"
 
@@ -244,8 +321,8 @@ class LocalExecutor:
 
     def describe(self) -> str:
         return (
-            f"local process pool, {self.workers} worker(s), {self.start_method}, one case per process "
-            "(standalone FMUs only: case after case)"
+            f"local process pool, {self.workers} worker(s), {self.start_method}, case after case per process "
+            "(built-in FMUs only; one case per process with FMUs of the study's own)"
         )
 
     def _context(self):
@@ -278,9 +355,8 @@ class LocalExecutor:
 
         ctx = self._context()
         broken = []
-        # a process runs one case, unless no case loads a Python FMU (sweep --standalone with built-in FMUs
-        # only: C FMUs leave no interpreter state behind), when a worker runs case after case
-        per_child = None if specs and all(s.get("python_free") for s in specs) else 1
+        # a worker runs case after case when every FMU is a built-in one, else one case per process
+        per_child = None if specs and all(s.get("reuse_process") for s in specs) else 1
         pool = ProcessPoolExecutor(
             max_workers=min(self.workers, max(1, len(specs))), mp_context=ctx, max_tasks_per_child=per_child
         )
@@ -701,11 +777,10 @@ def _run_study(study, out, executor, retry_failed, progress, runner, fmu_files, 
                 fmu_files = resolve_study_fmus(study, todo)
             fmu_files, digests = snapshot_fmus(fmu_files, out)
             from .scenario import BUILTIN_FMUS
-            from .standalone import NOT_EXPORTED
 
-            # every FMU a built-in one that runs as its standalone C export (the seat has none: pythonfmu)
-            python_free = bool(standalone) and all(r in BUILTIN_FMUS and r not in NOT_EXPORTED for r in fmu_files)
-            specs = [{**case_spec(study, c), "standalone": bool(standalone), "python_free": python_free} for c in todo]
+            # every FMU a built-in one (pythonfmu or its standalone C export): a worker runs case after case
+            reuse = bool(fmu_files) and all(r in BUILTIN_FMUS for r in fmu_files)
+            specs = [{**case_spec(study, c), "standalone": bool(standalone), "reuse_process": reuse} for c in todo]
             if progress:
                 from tqdm import tqdm
 

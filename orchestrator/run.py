@@ -118,28 +118,48 @@ def simulate(
     abort_after=None,
     warnings=None,
     standalone: bool = False,
+    unzipdirs=None,
 ) -> Result:
     """Validate against the FMUs (the checks ``validate`` runs), then
     co-simulate. ``step``/``scheme`` override the scenario's (for
     convergence studies); ``warnings`` (a list) receives the plausibility
     warnings of the inputs; ``standalone``: the built-in FMUs as standalone
-    C FMUs (:func:`resolve_fmus`)."""
+    C FMUs (:func:`resolve_fmus`); ``unzipdirs``: instance -> an unpacked
+    copy of its FMU to instantiate from (kept; a sweep's worker process
+    unpacks each FMU once), by default the standalone FMUs' shared folders
+    (:func:`_shared_unpacked`) and a fresh copy of every other FMU."""
     fmu_paths = fmu_paths or resolve_fmus(sc, standalone=standalone)
     problems = validate(sc, fmu_paths, warnings=warnings)
     if problems:
         raise ScenarioError(problems, str(sc.path or "scenario"))
     return master_for(
-        sc, fmu_paths, progress=progress, echo=echo, step=step, scheme=scheme, abort_after=abort_after
+        sc,
+        fmu_paths,
+        progress=progress,
+        echo=echo,
+        step=step,
+        scheme=scheme,
+        abort_after=abort_after,
+        unzipdirs=unzipdirs,
     ).run()
 
 
-def master_for(sc: Scenario, fmu_paths: dict, progress=False, echo=True, step=None, scheme=None, abort_after=None):
+def master_for(
+    sc: Scenario,
+    fmu_paths: dict,
+    progress=False,
+    echo=True,
+    step=None,
+    scheme=None,
+    abort_after=None,
+    unzipdirs=None,
+):
     """The :class:`~orchestrator.master.Master` that co-simulates ``sc``
     with the FMUs at ``fmu_paths`` (instance -> path, validated as
     :func:`simulate` does): its links, parameters, records and control
     settings, nothing loaded yet (it holds plain values, so it pickles: a
     test runs it in another process, e.g. under valgrind). ``step`` [s] and
-    ``scheme`` override the scenario's."""
+    ``scheme`` override the scenario's; ``unzipdirs`` as in :func:`simulate`."""
     from .fmuhost import read_variables
 
     variables = {n: read_variables(p)[1] for n, p in fmu_paths.items()}
@@ -167,7 +187,7 @@ def master_for(sc: Scenario, fmu_paths: dict, progress=False, echo=True, step=No
         progress=progress,
         echo=echo,
         abort_after=abort_after,
-        unzipdirs=_shared_unpacked(fmu_paths),
+        unzipdirs=_shared_unpacked(fmu_paths) if unzipdirs is None else unzipdirs,
         **sc.control(),
     )
 

@@ -1263,7 +1263,7 @@ def core_problems(sc: Scenario, variables: dict, warnings: list, fmu_paths=None)
                     fmu = (fmu_paths or {}).get(name)
                     carried, copies = _with_carried_files(s, fmu, tmp) if fmu else (s, {})
                     try:
-                        road = road_from_parameters(carried)
+                        road = _road_for_check(carried, road_from_parameters)
                     except (ValueError, OSError) as exc:  # named as the scenario names the file, not the copy
                         text = str(exc)
                         for copy, value in copies.items():
@@ -1287,6 +1287,37 @@ def core_problems(sc: Scenario, variables: dict, warnings: list, fmu_paths=None)
         except (ValueError, OSError) as exc:
             P.append(f"fmus.{name}: {exc}")
     return P
+
+
+#: ISO 8608 roads built for :func:`core_problems`, by their settings other than the seed (a sweep over seeds
+#: builds one); the last few kept
+_CHECKED_ROADS: dict = {}
+
+
+def _road_for_check(settings: dict, build):
+    """``build(settings)``: the road the road FMU would build, for
+    :func:`core_problems` to check. An ISO 8608 road with a valid seed
+    (``int(seed) >= 0``, the core's rule) is built once per process for
+    every seed: what the checks read of it (its highest frequency, speed
+    times ``n_max``; no ends, the profile is periodic) and whether it builds
+    at all (the seed only draws the phases) do not depend on the seed, and
+    the inverse FFTs of a full profile cost tens of milliseconds per case."""
+    import json
+
+    try:
+        memo = settings.get("mode") == "iso8608" and int(settings.get("seed")) >= 0
+    except (TypeError, ValueError):
+        memo = False
+    if not memo:
+        return build(settings)
+    key = json.dumps({k: v for k, v in settings.items() if k != "seed"}, sort_keys=True, default=str)
+    road = _CHECKED_ROADS.get(key)
+    if road is None:
+        road = build(settings)
+        while len(_CHECKED_ROADS) >= 8:
+            _CHECKED_ROADS.pop(next(iter(_CHECKED_ROADS)))
+        _CHECKED_ROADS[key] = road
+    return road
 
 
 #: the seat parameters a seat without a suspension (frame_mass = 0) does not use

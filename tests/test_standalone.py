@@ -715,8 +715,8 @@ def test_sweep_standalone_gives_the_pythonfmu_sweeps_results(built_fmus, tmp_pat
         s = run_study(st, out, LocalExecutor(1), progress=False, plots=False, standalone=flag)
         assert s["ok"] == 3, s
         got[flag] = load_records(out)
-    # pythonfmu FMUs: a fresh process per case; standalone FMUs only (no Python in them): one worker, case after case
-    assert len({r["pid"] for r in got[False].values()}) == 3
+    # built-in FMUs only, pythonfmu or standalone: one worker runs case after case
+    assert len({r["pid"] for r in got[False].values()}) == 1
     assert len({r["pid"] for r in got[True].values()}) == 1
     for cid, rec in got[True].items():
         assert set(rec["standalone_fmus"]) == {"road", "vehicle", "occupant"}

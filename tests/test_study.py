@@ -548,19 +548,21 @@ def test_fmus_are_snapshot_into_the_output_folder(tmp_path):
 @pytest.mark.parametrize(
     "refs, standalone, processes",
     [
-        (("occupant", "full_car", "road"), True, 1),  # standalone C FMUs only: one worker runs case after case
-        (("occupant", "full_car", "road", "seat"), True, 4),  # the seat has no standalone export: pythonfmu
-        (("occupant", "full_car", "road"), False, 4),  # pythonfmu FMUs: a fresh process per case
+        (("occupant", "full_car", "road"), True, 1),  # built-in FMUs only: one worker runs case after case
+        (("occupant", "full_car", "road", "seat"), True, 1),  # the seat (no standalone export) runs as pythonfmu
+        (("occupant", "full_car", "road"), False, 1),  # pythonfmu builds of the built-in FMUs: the same
+        (("occupant", "full_car", "mine.fmu"), False, 4),  # an FMU of the study's own: a fresh process per case
+        (("occupant", "full_car", "mine.fmu"), True, 4),
     ],
 )
-def test_a_worker_process_runs_several_cases_only_when_no_fmu_loads_python(
+def test_a_worker_process_runs_several_cases_only_when_every_fmu_is_a_built_in_one(
     tmp_path, monkeypatch, refs, standalone, processes
 ):
     monkeypatch.setenv("RC_TEST_MARKS", str(tmp_path / "marks"))
     (tmp_path / "marks").mkdir()
     files = {}
     for ref in refs:  # the runner never opens them; the sweep copies them into its folder
-        files[ref] = tmp_path / f"{ref}.fmu"
+        files[ref] = tmp_path / (ref if ref.endswith(".fmu") else f"{ref}.fmu")
         files[ref].write_bytes(b"not an FMU")
     st = _study({"grid": {"road.speed_kmh": [36, 90], "road.road_class": ["A", "B"]}})
     s = run_study(
