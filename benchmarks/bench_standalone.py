@@ -17,6 +17,15 @@ road, its table compiled) and with the exports cached; each the median of
 started before any timed sweep) and end to end through ``python -m
 orchestrator sweep`` in a new interpreter. ``--sweep-only``: just that.
 
+With ``--baseline PATH`` (a checkout of another commit with its own
+``.venv``, e.g. a ``git worktree``) the sweeps are instead measured end to
+end through the CLI for this checkout and the baseline side by side:
+``--cli-rides`` rides (default 12 and 96; fixed seeds, exports cached by
+an untimed first run), pythonfmu and ``--standalone``, the best of
+``--rounds`` interleaved rounds and the ratio (targets, issue 26:
+``--standalone`` >= 1000 cases/min, pythonfmu >= 100 cases/min on 2
+workers).
+
 Targets (issue 18): orchestrator with standalone FMUs within 1.5x of the
 monolithic reference; doStep of the standalone occupant under 1 us; sweep
 throughput with standalone FMUs at least 4x that with pythonfmu FMUs on 2
@@ -181,13 +190,7 @@ def sweep_rates(rides: int, duration: float, workers: int = 2, repeats: int = 3)
         for flag in (False, True):
             run_study(warm, tmp / f"warm{flag}", LocalExecutor(workers), progress=False, plots=False, standalone=flag)
         study_file = tmp / "study.toml"
-        doc = _sweep_study(rides, duration, base)["study"]
-        study_file.write_text(
-            "[study]\n"
-            f'title = "{doc["title"]}"\nbase = "{doc["base"]}"\n[study.set]\n'
-            + "".join(f'"{k}" = {v!r}\n' for k, v in doc["set"].items())
-            + f'[study.grid]\n"road.seed" = {doc["grid"]["road.seed"]!r}\n'
-        )
+        study_file.write_text(_study_toml(rides, duration, base))
         st = S.parse(_sweep_study(rides, duration, base))
         variants = [("pythonfmu", False), ("standalone, cold cache", True), ("standalone, warm cache", True)]
         for rep in range(repeats):
@@ -214,6 +217,76 @@ def sweep_rates(rides: int, duration: float, workers: int = 2, repeats: int = 3)
         label: (float(np.median([r[0] for r in rs])), [r[0] for r in rs], rs[-1][1], rs[-1][2])
         for label, rs in runs.items()
     }
+
+
+def _study_toml(rides: int, duration: float, first_seed: int) -> str:
+    doc = _sweep_study(rides, duration, first_seed)["study"]
+    return (
+        "[study]\n"
+        f'title = "{doc["title"]}"\nbase = "{doc["base"]}"\n[study.set]\n'
+        + "".join(f'"{k}" = {v!r}\n' for k, v in doc["set"].items())
+        + f'[study.grid]\n"road.seed" = {doc["grid"]["road.seed"]!r}\n'
+    )
+
+
+def _cli_sweep(checkout: Path, study: Path, out: Path, workers: int, standalone: bool) -> tuple:
+    """``(wall time [s], cases ok)`` of ``python -m orchestrator sweep`` run
+    by the interpreter of ``checkout`` (its ``.venv``, or this one for this
+    checkout) in a new process: its start, the fork server's, the study's
+    setup and the table included."""
+    python = sys.executable if checkout == ROOT else str(checkout / ".venv" / "bin" / "python")
+    cmd = [python, "-m", "orchestrator", "sweep", str(study), "--workers", str(workers), "--out", str(out)]
+    cmd += ["--quiet", "--no-plots"] + (["--standalone"] if standalone else [])
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, capture_output=True, text=True, cwd=checkout, check=False)
+    wall = time.perf_counter() - t0
+    ok = 0
+    summary = out / "sweep_summary.json"
+    if summary.is_file():
+        import json
+
+        ok = json.loads(summary.read_text()).get("ok_this_run", 0)
+    if r.returncode != 0:
+        print(f"    ({checkout}: exit {r.returncode}: {r.stderr.strip()[-300:]})")
+    return wall, ok
+
+
+def cli_rates(rides_list, duration: float, baseline: Path, workers: int = 2, rounds: int = 3) -> None:
+    """Cases per minute end to end through ``python -m orchestrator sweep``
+    on ``workers`` local workers, this checkout against ``baseline`` (a
+    checkout with its own ``.venv``) in the same run: per number of rides
+    (one road seed each, fixed seeds so that the exports are cached) and per
+    variant (pythonfmu FMUs, ``--standalone``), one untimed run of each
+    checkout first (exports, the FMU builds, the file cache), then
+    ``rounds`` interleaved rounds; the best of each (least wall time: the
+    machine is shared) and the ratio, with the load average of each round."""
+    checkouts = (("this checkout", ROOT), ("baseline", baseline))
+    with tempfile.TemporaryDirectory(prefix="bench_sa_cli_") as tmp:
+        tmp = Path(tmp)
+        for rides in rides_list:
+            study = tmp / f"study{rides}.toml"
+            study.write_text(_study_toml(rides, duration, 1))
+            print(f"sweep end to end through the CLI, {rides} rides of {duration:g} s, {workers} local workers:")
+            for label, flag in (("pythonfmu", False), ("standalone", True)):
+                for _who, checkout in checkouts:  # warm-up, not timed
+                    _cli_sweep(checkout, study, tmp / f"warm{rides}{flag}{checkout.name}", workers, flag)
+                best = {}
+                for rnd in range(rounds):
+                    load = os.getloadavg()[0]
+                    got = []
+                    for who, checkout in checkouts if rnd % 2 == 0 else checkouts[::-1]:
+                        wall, ok = _cli_sweep(
+                            checkout, study, tmp / f"r{rides}{flag}{rnd}{checkout.name}", workers, flag
+                        )
+                        rate = ok / wall * 60 if ok == rides else 0.0
+                        best[who] = max(best.get(who, 0.0), rate)
+                        got.append(f"{who} {rate:.0f} ({wall:.2f} s)")
+                    print(f"  {label:10s} round {rnd + 1}: {'; '.join(got)} cases/min; load average {load:.2f}")
+                ratio = best["this checkout"] / best["baseline"] if best.get("baseline") else float("nan")
+                print(
+                    f"  {label:10s} best of {rounds}: this checkout {best['this checkout']:.0f}, baseline "
+                    f"{best['baseline']:.0f} cases/min: {ratio:.2f}x"
+                )
 
 
 def rel_rms(a, b):
@@ -274,11 +347,21 @@ def main():
     ap.add_argument("--sweep-duration", type=float, default=10.0, help="simulated seconds per ride of the sweep")
     ap.add_argument("--sweep-repeats", type=int, default=3, help="interleaved repeats of each sweep variant")
     ap.add_argument("--sweep-only", action="store_true", help="only the sweep throughput")
+    ap.add_argument(
+        "--baseline",
+        type=Path,
+        default=None,
+        help="a checkout with its own .venv: the sweeps end to end through the CLI against it, instead of the above",
+    )
+    ap.add_argument("--cli-rides", type=int, nargs="+", default=[12, 96], help="rides of the --baseline sweeps")
+    ap.add_argument("--rounds", type=int, default=3, help="interleaved rounds of the --baseline sweeps")
     args = ap.parse_args()
     print(f"load average before: {os.getloadavg()[0]:.2f} ({os.cpu_count()} CPUs)")
     if not args.sweep_only:
         rides_and_steps(args)
-    if args.sweep_rides > 0:
+    if args.baseline is not None:
+        cli_rates(args.cli_rides, args.sweep_duration, args.baseline.resolve(), rounds=args.rounds)
+    elif args.sweep_rides > 0:
         rates = sweep_rates(args.sweep_rides, args.sweep_duration, repeats=args.sweep_repeats)
         print(
             f"sweep, {args.sweep_rides} rides of {args.sweep_duration:g} s (one road seed each), 2 local workers, "

@@ -79,6 +79,9 @@ def read_toml(path, error_class, what="file"):
         raise error_class([f"not valid TOML: {exc}"], str(path)) from None
 
 
+_PLAIN = (str, int, bool, type(None))
+
+
 def to_jsonable(obj):
     """``obj`` with numpy arrays and scalars as lists and Python numbers, and
     a non-finite float as ``None`` (JSON has no NaN)."""
@@ -87,6 +90,11 @@ def to_jsonable(obj):
 
 
 def _jsonable(obj, np):
+    t = type(obj)
+    if t is float:  # the common leaves first (a sweep's record holds thousands)
+        return obj if math.isfinite(obj) else None
+    if t in _PLAIN:
+        return obj
     if isinstance(obj, dict):
         return {str(k): _jsonable(v, np) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):

@@ -73,12 +73,14 @@ def location_defaults(fmus: dict) -> list:
     ``python -m orchestrator iso2631``), so that a segment never gets the
     seat surface's health verdict by default; returns the problems (a
     signal whose place its name does not tell)."""
-    from ridecomfort.iso2631 import default_location, location_name
-
     P = []
     for name, e in fmus.items():
         if e.role != ROLE or not e.signal or "location" in e.parameters:
             continue
+        # here, not above: a scenario without an evaluator (a sweep's driver parsing every case) need not
+        # import scipy.signal with ridecomfort.iso2631
+        from ridecomfort.iso2631 import default_location, location_name
+
         inst, pattern = _pattern(e.signal)
         point = pattern.replace("_a{axis}", "").replace("{axis}", "")
         place = default_location(f"{inst}.{point}")

@@ -627,9 +627,8 @@ def resolve_study_fmus(study, cases) -> dict:
     from .study import case_scenario
 
     refs = set()
-    for c in cases:
-        sc = case_scenario(study, c)
-        refs |= {e.fmu for e in sc.fmus.values()}
+    for c in cases:  # the references found when the study was checked; a case made otherwise is parsed here
+        refs |= set(c.fmu_refs or (e.fmu for e in case_scenario(study, c).fmus.values()))
     builtin = sorted(r for r in refs if r in scn.BUILTIN_FMUS)
     out = {}
     if builtin:
@@ -790,7 +789,8 @@ def _run_study(study, out, executor, retry_failed, progress, runner, fmu_files, 
                 rec["executor"] = executor.name
                 rec["fmus"] = digests
                 rec = seal_record(rec)
-                atomic_write_text(out / "cases" / f"{rec['case_id']}.json", dumps(rec, indent=1))
+                # compact: json.dumps with an indent runs its pure-Python encoder, ~3x slower on a record
+                atomic_write_text(out / "cases" / f"{rec['case_id']}.json", dumps(rec))
                 done[rec["case_id"]] = rec
                 if rec.get("status") == "ok":
                     n_ok += 1

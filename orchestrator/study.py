@@ -139,7 +139,8 @@ class Case:
     value); ``document`` is the base scenario document with every scenario
     path applied; ``derived`` holds the virtual ``occupant_scale.*`` values;
     ``fingerprint`` identifies what is computed (resume recomputes a case
-    whose fingerprint changed)."""
+    whose fingerprint changed); ``fmu_refs``: the FMU references of its
+    scenario (built-in names or resolved paths), found when it was checked."""
 
     case_id: str
     index: int
@@ -147,6 +148,7 @@ class Case:
     document: dict = field(repr=False)
     derived: dict
     fingerprint: str
+    fmu_refs: tuple = field(default=(), compare=False)
 
 
 @dataclass
@@ -581,16 +583,18 @@ def parse(doc: dict, path=None) -> Study:
                     case_problems.setdefault(f"{k} must be a positive scale factor, got {v!r}", []).append(cid)
             elif _check_path(k, base) is None:
                 set_path(d, k, v)
+        refs = ()
         try:
             sc = scn.parse(copy.deepcopy(d), scen_path)
         except scn.ScenarioError as exc:
             for p in exc.problems:
                 case_problems.setdefault(p, []).append(cid)
         else:
+            refs = tuple(sorted({e.fmu for e in sc.fmus.values()}))
             roles = {n: (e.role, e.fmu, e.seat_point) for n, e in sc.fmus.items()}
             kinds.setdefault(_canon([sc.iso2631, sc.record, roles, sc.step, sc.record_every]), sc)
         fp = hashlib.sha256(_canon({"document": d, "derived": derived}).encode()).hexdigest()[:16]
-        cases.append(Case(cid, i, dict(row), d, derived, fp))
+        cases.append(Case(cid, i, dict(row), d, derived, fp, refs))
     for p, ids in case_problems.items():
         shown = ", ".join(ids[:5]) + (f" and {len(ids) - 5} more" if len(ids) > 5 else "")
         P.append(f"case {shown}: {p}")
