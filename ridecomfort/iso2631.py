@@ -451,6 +451,18 @@ def seat_value(
     return 100.0 * num / den
 
 
+@lru_cache(maxsize=8)
+def _third_octave_bands(f_low: float, f_high: float) -> tuple:
+    """``(bands, {"center_hz", "nominal_hz", "lower_hz", "upper_hz": tuple})``
+    of :func:`ridecomfort_core.iso2631.one_third_octave_bands`, made once per
+    range (every signal of every case asks for the same bands; read only)."""
+    bands = core.one_third_octave_bands(f_low, f_high)
+    for arr in (bands.center_hz, bands.lower_hz, bands.upper_hz, bands.nominal_hz):
+        arr.setflags(write=False)
+    keys = ("center_hz", "nominal_hz", "lower_hz", "upper_hz")
+    return bands, {k: tuple(getattr(bands, k).tolist()) for k in keys}
+
+
 def one_third_octave_spectrum(acceleration, fs: float, f_low: float = 0.5, f_high: float = 80.0) -> dict:
     """One-third-octave band r.m.s. values [m/s2] of a record.
 
@@ -464,7 +476,7 @@ def one_third_octave_spectrum(acceleration, fs: float, f_low: float = 0.5, f_hig
     """
     a = _as_signal(acceleration)
     fs = _check_fs(fs)
-    bands = core.one_third_octave_bands(f_low, f_high)
+    bands, lists = _third_octave_bands(f_low, f_high)
     n = a.size
     from scipy.fft import rfft
 
@@ -484,10 +496,7 @@ def one_third_octave_spectrum(acceleration, fs: float, f_low: float = 0.5, f_hig
     ms = cum[hi] - cum[lo]
     rms = [float(math.sqrt(max(v, 0.0))) if up <= 0.45 * fs else None for v, up in zip(ms, bands.upper_hz)]
     return {
-        "center_hz": bands.center_hz.tolist(),
-        "nominal_hz": bands.nominal_hz.tolist(),
-        "lower_hz": bands.lower_hz.tolist(),
-        "upper_hz": bands.upper_hz.tolist(),
+        **{k: list(v) for k, v in lists.items()},
         "rms": rms,
         "method": "ideal base-10 one-third-octave bands from the whole-record periodogram (Parseval-exact)",
         "resolution_hz": df,
@@ -519,10 +528,11 @@ def fdp_comparison(spectrum: dict, boundary: str = "fdp") -> dict:
     hours = hours[order]
     nominal, values, allowed, text = [], [], [], []
     bands = []  # (nominal, rms, tabulated frequency) of every band on the table
-    for fn, rms in zip(spectrum["nominal_hz"], spectrum["rms"]):
-        hit = np.where(np.isclose(f_tab, fn, rtol=1e-6))[0]
-        if hit.size:
-            bands.append((fn, rms, f_tab[hit[0]]))
+    # every band against every tabulated frequency at once: np.isclose(f_tab, fn, rtol=1e-6) per band
+    on_table = np.isclose(f_tab[None, :], np.asarray(spectrum["nominal_hz"], dtype=float)[:, None], rtol=1e-6)
+    for fn, rms, hits in zip(spectrum["nominal_hz"], spectrum["rms"], on_table):
+        if hits.any():
+            bands.append((fn, rms, f_tab[int(np.argmax(hits))]))
     measured = [(f, rms) for _, rms, f in bands if rms is not None and rms > 0]
     # one call for every band (the interpolation is elementwise: the same numbers as band by band)
     times = iter(
