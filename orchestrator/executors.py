@@ -185,6 +185,20 @@ def standalone_export(fmu: str, values: dict) -> Path:
     return path
 
 
+def _inputs_folder(default) -> Path:
+    """Where a standalone sweep's case writes its scaled occupant parameter
+    set (:func:`orchestrator.study.apply_occupant_scale`): a private folder
+    beside the export cache, so that one scaled set has one path in every
+    case, worker and run and is exported once (an export is keyed by its
+    values, the set's path among them); ``default`` (the case's temporary
+    folder) when that folder cannot be made private."""
+    from ._common import make_private_folder
+    from .standalone import default_out_dir
+
+    folder = default_out_dir() / "inputs"
+    return folder if make_private_folder(folder) else Path(default)
+
+
 def run_case(spec: dict, fmu_files: dict) -> dict:
     """Co-simulate one case and evaluate ISO 2631-1; never raises (a
     failure is returned as a record with ``status = "failed"``).
@@ -202,7 +216,7 @@ def run_case(spec: dict, fmu_files: dict) -> dict:
     try:
         sc = scn.parse(copy.deepcopy(spec["document"]), spec.get("scenario_path"))
         with tempfile.TemporaryDirectory(prefix="ridecomfort-case-") as tmp:
-            apply_occupant_scale(sc, spec.get("derived", {}), tmp)
+            apply_occupant_scale(sc, spec.get("derived", {}), _inputs_folder(tmp) if spec.get("standalone") else tmp)
             missing = sorted({e.fmu for e in sc.fmus.values()} - set(fmu_files))
             if missing:
                 raise FileNotFoundError(f"no FMU file was provided for {', '.join(missing)}")

@@ -814,8 +814,9 @@ def apply_occupant_scale(sc: scn.Scenario, derived: dict, folder) -> Path | None
     params, _ = parameters_from_mapping(data, where=f"occupant parameter set scaled by {label}")
     h = hashlib.sha256(_canon(data).encode()).hexdigest()[:12]
     out = Path(folder) / f"occupant_scaled_{h}.toml"
-    if not out.exists():
-        atomic_write_text(out, parameters_to_toml(params, description=f"scaled by a parameter study: {label}"))
+    text = parameters_to_toml(params, description=f"scaled by a parameter study: {label}")
+    if not out.is_file() or out.read_text(encoding="utf-8") != text:  # a shared folder: what it holds is checked
+        atomic_write_text(out, text)
     entry.parameters["parameter_set"] = str(out)
     # the scaled occupant's weight on its seat point (static tyre loads), unless the scenario gives it
     scn.apply_static_masses(sc.fmus, sc.path, scn._given_parameters((sc.raw or {}).get("fmus")))

@@ -725,6 +725,44 @@ def test_sweep_standalone_gives_the_pythonfmu_sweeps_results(built_fmus, tmp_pat
             assert abs(r["aw"] - want) <= 1e-9 * abs(want), (cid, sig)
 
 
+def test_a_standalone_sweep_exports_one_scaled_occupant_for_cases_that_share_its_scale(built_fmus, tmp_path):
+    """Two rides on other road seeds with the same occupant_scale: the scaled
+    set is written where every case finds it under one path, so both cases
+    run the same occupant export (the export is keyed by its values, the
+    set's path among them; it was one export per case)."""
+    from orchestrator import study as S
+    from orchestrator.executors import LocalExecutor, load_records, run_study
+
+    st = S.parse(
+        {
+            "study": {
+                "title": "scaled occupant",
+                "base": "class_c_72kmh",
+                "set": {"experiment.stop": 1.5, "iso2631.discard_initial": 0.2, "occupant_scale.mass": 1.1},
+                "grid": {"road.seed": [1, 2]},
+            }
+        }
+    )
+    s = run_study(st, tmp_path / "out", LocalExecutor(1), progress=False, plots=False, standalone=True)
+    assert s["ok"] == 2, s
+    recs = load_records(tmp_path / "out")
+    assert len({r["standalone_fmus"]["occupant"] for r in recs.values()}) == 1
+    assert len({r["standalone_fmus"]["road"] for r in recs.values()}) == 2
+
+
+def test_a_worker_unpacks_each_fmu_file_once_and_again_when_it_changes(built_fmus, tmp_path):
+    from orchestrator.executors import unpacked_once
+
+    fmu = tmp_path / "road.fmu"
+    shutil.copyfile(built_fmus["road"], fmu)
+    first = unpacked_once({"a": fmu, "b": fmu})
+    assert first["a"] == first["b"] and (first["a"] / "modelDescription.xml").is_file()
+    assert unpacked_once({"c": fmu})["c"] == first["a"]  # the next case: the same folder
+    shutil.copyfile(built_fmus["road"], tmp_path / "new.fmu")
+    os.replace(tmp_path / "new.fmu", fmu)  # replaced (a rebuild): another inode, unpacked again
+    assert unpacked_once({"a": fmu})["a"] != first["a"]
+
+
 #: the wheels of each built-in vehicle
 WHEELS = {"quarter_car": ("fl",), "half_car": ("fl", "rl"), "full_car": ("fl", "fr", "rl", "rr")}
 WHEELS["full_car_4seats"] = WHEELS["full_car"]
