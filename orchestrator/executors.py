@@ -118,16 +118,6 @@ _EXPORTS: dict = {}
 _WORKER_FOLDER: list = []
 
 
-def _stamp(path) -> tuple | None:
-    """``(inode, size, modification and change time)`` of a file, or None:
-    a file replaced or rewritten since it was looked at has another."""
-    try:
-        st = os.stat(path)
-    except OSError:
-        return None
-    return (st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
-
-
 def _worker_folder() -> Path:
     """This process's folder for unpacked FMUs, removed when it exits
     (``multiprocessing.util.Finalize``: in a pool's worker process and in a
@@ -152,11 +142,12 @@ def unpacked_once(paths: dict) -> dict:
     stamp) is unpacked again."""
     from fmpy import extract
 
+    from .fmuhost import file_stamp
     from .run import _shared_unpacked
 
     out = {}
     for name, path in paths.items():
-        key = (str(Path(path).resolve()), _stamp(path))
+        key = (str(Path(path).resolve()), file_stamp(path))
         folder = _UNPACKED.get(key)
         if folder is None or not (folder / "modelDescription.xml").is_file():
             folder = _shared_unpacked({name: path}).get(name)
@@ -174,14 +165,15 @@ def standalone_export(fmu: str, values: dict) -> Path:
     looked up once per process: the next case with the same values takes
     the same file unless it changed since (another stamp)."""
     from . import standalone
+    from .fmuhost import file_stamp
     from .study import _canon
 
     key = (fmu, _canon(values))
     hit = _EXPORTS.get(key)
-    if hit is not None and _stamp(hit[0]) == hit[1]:
+    if hit is not None and file_stamp(hit[0]) == hit[1]:
         return hit[0]
     path = standalone.fmu_path(fmu, values, in_process=True)
-    _EXPORTS[key] = (path, _stamp(path))
+    _EXPORTS[key] = (path, file_stamp(path))
     return path
 
 

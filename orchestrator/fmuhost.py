@@ -113,6 +113,17 @@ def constant_problem(where: str, var: Variable, value) -> str:
     )
 
 
+def file_stamp(path) -> tuple | None:
+    """``(inode, size, modification and change time)`` of a file, or None
+    when it cannot be read: a file replaced or rewritten since it was looked
+    at has another (what the caches of one process check their entries by)."""
+    try:
+        st = Path(path).stat()
+    except OSError:
+        return None
+    return (st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
+
+
 def read_variables(path):
     """``(model_description, {name: Variable})`` of an FMU (a file or an
     unpacked folder); a Real's unit is its own or its declared type's. A
@@ -125,11 +136,9 @@ def read_variables(path):
     size and change times. The dictionary is a fresh copy per call."""
     p = Path(path)
     f = p / "modelDescription.xml" if p.is_dir() else p
-    try:
-        st = f.stat()
-    except OSError:
+    stamp = file_stamp(f)
+    if stamp is None:
         return _read_variables(str(path))
-    stamp = (st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
     md, variables = _read_variables_cached(str(f.resolve()), str(path), stamp)
     return md, dict(variables)
 

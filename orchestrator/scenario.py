@@ -76,6 +76,8 @@ causality and unit, and returns every problem at once.
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import math
 import re
 import tempfile
@@ -1259,9 +1261,14 @@ def core_problems(sc: Scenario, variables: dict, warnings: list, fmu_paths=None)
         s = fmu_settings(vs, e.parameters)
         try:
             if kind == "road":
-                with tempfile.TemporaryDirectory(prefix="rc_carried_") as tmp:
-                    fmu = (fmu_paths or {}).get(name)
-                    carried, copies = _with_carried_files(s, fmu, tmp) if fmu else (s, {})
+                fmu = (fmu_paths or {}).get(name)
+                # a folder for the copies only where a relative file may be carried (a sweep's ride names none)
+                with (
+                    tempfile.TemporaryDirectory(prefix="rc_carried_")
+                    if fmu and _relative_files(s)
+                    else _NO_FOLDER as tmp
+                ):
+                    carried, copies = _with_carried_files(s, fmu, tmp) if tmp else (s, {})
                     try:
                         road = _road_for_check(carried, road_from_parameters)
                     except (ValueError, OSError) as exc:  # named as the scenario names the file, not the copy
@@ -1381,6 +1388,19 @@ def _finite_vehicle(model, settings) -> None:
         )
 
 
+_NO_FOLDER = contextlib.nullcontext(None)
+
+
+def _relative_files(settings: dict) -> list:
+    """The file parameters (:data:`FILE_PARAMETERS`) whose value is a
+    relative path: those :func:`_with_carried_files` may find in an FMU."""
+    return [
+        p
+        for p in FILE_PARAMETERS
+        if isinstance(settings.get(p), str) and settings[p].strip() and not Path(settings[p].strip()).is_absolute()
+    ]
+
+
 def _with_carried_files(settings: dict, fmu_path, folder) -> tuple:
     """``(settings, {copy: value})``: ``settings`` with each relative file
     parameter (:data:`FILE_PARAMETERS`) that names a file
@@ -1395,10 +1415,8 @@ def _with_carried_files(settings: dict, fmu_path, folder) -> tuple:
     try:
         with zipfile.ZipFile(fmu_path) as z:
             names = set(z.namelist())
-            for p in FILE_PARAMETERS:
-                value = out.get(p)
-                if not isinstance(value, str) or not value.strip() or Path(value.strip()).is_absolute():
-                    continue
+            for p in _relative_files(out):
+                value = out[p]
                 member = posixpath.normpath(f"resources/{value.strip()}")
                 if member.startswith("resources/") and member in names:
                     copy = Path(folder) / f"{p}{Path(member).suffix}"
@@ -1410,13 +1428,38 @@ def _with_carried_files(settings: dict, fmu_path, folder) -> tuple:
     return out, copies
 
 
+#: occupant checks passed, by their settings and the parameter set file's stamp: their warnings (a sweep's
+#: cases check the same occupant); the last few kept
+_CHECKED_OCCUPANTS: dict = {}
+
+
 def _check_occupant(s, supports="seat_point") -> list:
-    """The occupant FMU's initialisation on the host; returns its warnings."""
+    """The occupant FMU's initialisation on the host; returns its warnings.
+    Once per process for the same settings and parameter set file (the same
+    file: its inode, size and times), which the check only reads."""
+    import json
+
     from ridecomfort.params import resolve
+
+    from .fmuhost import file_stamp
+
+    path = resolve(s.get("parameter_set") or None)
+    stamp = file_stamp(path)
+    if stamp is None:  # not a file to read: the check says why
+        return _occupant_check(s, supports, path)
+    key = json.dumps([s, supports, str(path), stamp], sort_keys=True, default=str)
+    if key not in _CHECKED_OCCUPANTS:
+        warns = _occupant_check(s, supports, path)  # raises what the FMU would refuse: nothing kept
+        while len(_CHECKED_OCCUPANTS) >= 8:
+            _CHECKED_OCCUPANTS.pop(next(iter(_CHECKED_OCCUPANTS)))
+        _CHECKED_OCCUPANTS[key] = warns
+    return list(_CHECKED_OCCUPANTS[key])
+
+
+def _occupant_check(s, supports, path) -> list:
     from ridecomfort_core.occupant import OccupantModel, parameters_from_mapping
     from ridecomfort_core.textfiles import read_toml_file
 
-    path = resolve(s.get("parameter_set") or None)
     params, warns = parameters_from_mapping(read_toml_file(path, "parameter_set"), where=f"parameter_set {str(path)!r}")
     expected = float(s.get("expected_total_mass", 0.0))
     if expected > 0 and abs(params.total_mass - expected) > 1e-6:
@@ -1474,11 +1517,20 @@ def _road_problems(sc, name, s, road, profile_class, warnings) -> list:
 
 def _string_choices(path) -> dict:
     """The valid values of an FMU's String parameters where it lists them
-    (the ridecomfort FMUs: ``resources/build_info.json``); ``{}`` otherwise."""
+    (the ridecomfort FMUs: ``resources/build_info.json``); ``{}`` otherwise.
+    Read once per file version in a process (a sweep validates every case)."""
+    from .fmuhost import file_stamp
+
+    got = _string_choices_of(str(path), file_stamp(path))
+    return {k: list(v) for k, v in got.items()}
+
+
+@functools.lru_cache(maxsize=32)
+def _string_choices_of(path: str, _stamp) -> dict:
     from ._common import read_build_info
 
     got = read_build_info(path).get("string_choices")
-    return {k: [str(c) for c in v] for k, v in got.items()} if isinstance(got, dict) else {}
+    return {k: tuple(str(c) for c in v) for k, v in got.items()} if isinstance(got, dict) else {}
 
 
 def seat_point_problems(sc: Scenario, v: str, file: str, variables) -> list:
