@@ -463,6 +463,13 @@ def _third_octave_bands(f_low: float, f_high: float) -> tuple:
     return bands, {k: tuple(getattr(bands, k).tolist()) for k in keys}
 
 
+@lru_cache(maxsize=32)
+def _band_weights(weighting: str, center_hz: tuple) -> tuple:
+    """``|W(f)|`` of ``weighting`` at the band centres [Hz], as floats (the
+    same bands for every signal of every case)."""
+    return tuple(float(g) for g in core.magnitude(weighting, list(center_hz)))
+
+
 def one_third_octave_spectrum(acceleration, fs: float, f_low: float = 0.5, f_high: float = 80.0) -> dict:
     """One-third-octave band r.m.s. values [m/s2] of a record.
 
@@ -841,8 +848,8 @@ def evaluate(
     k_h = k_factor("health", ax, location)
     comfort_value = (k_c if k_c is not None else 1.0) * res["aw"]
     spectrum = one_third_octave_spectrum(a, fs)
-    weights = core.magnitude(w, spectrum["center_hz"])
-    aw_bands = [None if r is None else r * float(g) for r, g in zip(spectrum["rms"], weights)]
+    weights = _band_weights(w, tuple(spectrum["center_hz"]))
+    aw_bands = [None if r is None else r * g for r, g in zip(spectrum["rms"], weights)]
     spectrum["weighted_rms"] = aw_bands
     spectrum["aw_from_bands"] = float(math.sqrt(sum(v * v for v in aw_bands if v is not None)))
     out = {

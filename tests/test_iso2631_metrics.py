@@ -212,6 +212,31 @@ def test_vibration_total_value_two_axes():
     assert r["comfort"] == ev.comfort_reactions(r["a_v_comfort"])
 
 
+def test_a_records_points_are_evaluate_axes_of_their_signals():
+    """evaluate_record combines each point's signals from their own results
+    (not evaluating them a second time): the combination is what
+    evaluate_axes gives for the same signals, and the fdp boundary (which
+    evaluate_axes does not take) changes only the signals' band comparison."""
+    fs = 400.0
+    t = np.arange(int(12 * fs)) / fs
+    rng = np.random.default_rng(11)
+    sig = {ax: rng.standard_normal(t.size) * s for ax, s in (("x", 0.4), ("y", 0.2), ("z", 0.9))}
+    settings = {
+        "exposure_hours": 4.0,
+        "tau": 0.5,
+        "discard_s": 2.0,
+        "weighting_x": "Wd",
+        "fdp_boundary": "exposure_limit",
+    }
+    rec = ev.evaluate_record(t, {f"seat.{ax}": a for ax, a in sig.items()}, settings)
+    want = ev.evaluate_axes(sig, fs, "seat", 4.0, {"x": "Wd"}, 0.5, 2.0)
+    got = dict(rec["points"]["seat"])
+    assert got.pop("signals") == {ax: f"seat.{ax}" for ax in sig}
+    assert set(want.pop("axes")) == set(sig)
+    assert json.dumps(got, sort_keys=True) == json.dumps(want, sort_keys=True)
+    assert rec["signals"]["seat.z"]["fdp_1985"]["boundary"] == "exposure_limit"
+
+
 @pytest.mark.parametrize(
     "a_v, labels",
     [
