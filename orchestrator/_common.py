@@ -177,24 +177,49 @@ def forget_unpacked_fmu(unzipdir) -> int:
     return len(stale)
 
 
+def file_stamp(path) -> tuple | None:
+    """``(inode, size, modification and change time)`` of a file, or None
+    when it cannot be read: a file replaced or rewritten since it was looked
+    at has another (what the caches of one process check their entries by)."""
+    try:
+        st = Path(path).stat()
+    except OSError:
+        return None
+    return (st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
+
+
+#: :func:`hash_sources` digests by the files hashed and their stamps (a sweep's worker asks for the same
+#: sources at every export lookup)
+_SOURCE_DIGESTS: dict = {}
+
+
 def hash_sources(paths) -> str:
     """SHA-256 (hex) over the files under ``paths`` (files or folders; no
     ``__pycache__`` or ``.pyc``), each named by its path relative to the
     folder that holds the given path, so the hash does not depend on where
     the package is installed. The builder stamps FMUs with it; ``run``
-    recomputes it for the core it imported, so both use this one definition."""
+    recomputes it for the core it imported, so both use this one definition.
+    Read once per version of the files in a process (:func:`file_stamp` of
+    each: a file changed, added or removed since is read again)."""
     import hashlib
 
-    h = hashlib.sha256()
+    entries = []
     for base in map(Path, paths):
         files = [base] if base.is_file() else sorted(base.rglob("*"))
         for f in files:
             if f.is_file() and "__pycache__" not in f.parts and not f.name.endswith(".pyc"):
-                h.update(str(f.relative_to(base.parent)).encode())
-                h.update(b"\0")
-                h.update(f.read_bytes())
-                h.update(b"\0")
-    return h.hexdigest()
+                entries.append((f, str(f.relative_to(base.parent)), file_stamp(f)))
+    key = tuple((str(f), rel, stamp) for f, rel, stamp in entries)
+    if None not in (stamp for _f, _rel, stamp in entries) and key in _SOURCE_DIGESTS:
+        return _SOURCE_DIGESTS[key]
+    h = hashlib.sha256()
+    for f, rel, _stamp in entries:
+        h.update(rel.encode())
+        h.update(b"\0")
+        h.update(f.read_bytes())
+        h.update(b"\0")
+    _SOURCE_DIGESTS[key] = h.hexdigest()
+    return _SOURCE_DIGESTS[key]
 
 
 # --- caches that check what they hand out ---------------------------------------------------------------------

@@ -142,7 +142,7 @@ def unpacked_once(paths: dict) -> dict:
     stamp) is unpacked again."""
     from fmpy import extract
 
-    from .fmuhost import file_stamp
+    from ._common import file_stamp
     from .run import _shared_unpacked
 
     out = {}
@@ -165,7 +165,7 @@ def standalone_export(fmu: str, values: dict) -> Path:
     looked up once per process: the next case with the same values takes
     the same file unless it changed since (another stamp)."""
     from . import standalone
-    from .fmuhost import file_stamp
+    from ._common import file_stamp
     from .study import _canon
 
     key = (fmu, _canon(values))

@@ -34,7 +34,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from ._common import forget_unpacked_fmu
+from ._common import file_stamp, forget_unpacked_fmu
 
 __all__ = [
     "STATUS_LABELS",
@@ -111,17 +111,6 @@ def constant_problem(where: str, var: Variable, value) -> str:
         "exports the built-in FMUs for the scenario's values, python build_fmus.py --standalone NAME --set "
         "NAME.PARAMETER=VALUE for one value"
     )
-
-
-def file_stamp(path) -> tuple | None:
-    """``(inode, size, modification and change time)`` of a file, or None
-    when it cannot be read: a file replaced or rewritten since it was looked
-    at has another (what the caches of one process check their entries by)."""
-    try:
-        st = Path(path).stat()
-    except OSError:
-        return None
-    return (st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
 
 
 def read_variables(path):

@@ -1441,7 +1441,7 @@ def _check_occupant(s, supports="seat_point") -> list:
 
     from ridecomfort.params import resolve
 
-    from .fmuhost import file_stamp
+    from ._common import file_stamp
 
     path = resolve(s.get("parameter_set") or None)
     stamp = file_stamp(path)
@@ -1519,7 +1519,7 @@ def _string_choices(path) -> dict:
     """The valid values of an FMU's String parameters where it lists them
     (the ridecomfort FMUs: ``resources/build_info.json``); ``{}`` otherwise.
     Read once per file version in a process (a sweep validates every case)."""
-    from .fmuhost import file_stamp
+    from ._common import file_stamp
 
     got = _string_choices_of(str(path), file_stamp(path))
     return {k: list(v) for k, v in got.items()}

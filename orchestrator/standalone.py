@@ -1097,6 +1097,7 @@ def unpacked(path, out_dir=None) -> Path | None:
                 os.rename(dest, bad / "old")
             shutil.rmtree(bad, ignore_errors=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", dir=dest.parent))
+        made = False
         try:
             tmp.chmod(0o755)  # mkdtemp makes it 0700; its files are readable by all, as the archive's members
             with zipfile.ZipFile(path) as zf:
@@ -1106,9 +1107,11 @@ def unpacked(path, out_dir=None) -> Path | None:
             digest = sha256_tree(tmp)
             os.rename(tmp, dest)  # atomic; another process that got there first wins
             record_digest(dest, digest)
+            made = True
         except OSError:
             shutil.rmtree(tmp, ignore_errors=True)
-        ok = (dest / "modelDescription.xml").is_file() and cached_entry_ok(dest, sha256_tree)
+        # the folder this call unpacked and hashed is taken as it is; one another process made is checked
+        ok = (dest / "modelDescription.xml").is_file() and (made or cached_entry_ok(dest, sha256_tree))
         return dest if ok else None
     except (OSError, zipfile.BadZipFile):
         return None
