@@ -251,7 +251,9 @@ def _cli_sweep(checkout: Path, study: Path, out: Path, workers: int, standalone:
     return wall, ok
 
 
-def cli_rates(rides_list, duration: float, baseline: Path, workers: int = 2, rounds: int = 3) -> None:
+def cli_rates(
+    rides_list, duration: float, baseline: Path, workers: int = 2, rounds: int = 3, variants=("pythonfmu", "standalone")
+) -> None:
     """Cases per minute end to end through ``python -m orchestrator sweep``
     on ``workers`` local workers, this checkout against ``baseline`` (a
     checkout with its own ``.venv``) in the same run: per number of rides
@@ -268,6 +270,8 @@ def cli_rates(rides_list, duration: float, baseline: Path, workers: int = 2, rou
             study.write_text(_study_toml(rides, duration, 1))
             print(f"sweep end to end through the CLI, {rides} rides of {duration:g} s, {workers} local workers:")
             for label, flag in (("pythonfmu", False), ("standalone", True)):
+                if label not in variants:
+                    continue
                 for _who, checkout in checkouts:  # warm-up, not timed
                     _cli_sweep(checkout, study, tmp / f"warm{rides}{flag}{checkout.name}", workers, flag)
                 best = {}
@@ -355,12 +359,17 @@ def main():
     )
     ap.add_argument("--cli-rides", type=int, nargs="+", default=[12, 96], help="rides of the --baseline sweeps")
     ap.add_argument("--rounds", type=int, default=3, help="interleaved rounds of the --baseline sweeps")
+    ap.add_argument(
+        "--cli-variants", nargs="+", default=["pythonfmu", "standalone"], choices=["pythonfmu", "standalone"]
+    )
     args = ap.parse_args()
     print(f"load average before: {os.getloadavg()[0]:.2f} ({os.cpu_count()} CPUs)")
     if not args.sweep_only:
         rides_and_steps(args)
     if args.baseline is not None:
-        cli_rates(args.cli_rides, args.sweep_duration, args.baseline.resolve(), rounds=args.rounds)
+        cli_rates(
+            args.cli_rides, args.sweep_duration, args.baseline.resolve(), rounds=args.rounds, variants=args.cli_variants
+        )
     elif args.sweep_rides > 0:
         rates = sweep_rates(args.sweep_rides, args.sweep_duration, repeats=args.sweep_repeats)
         print(
