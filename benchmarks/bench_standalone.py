@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import math
 import os
 import subprocess
 import sys
@@ -230,25 +231,35 @@ def _study_toml(rides: int, duration: float, first_seed: int) -> str:
 
 
 def _cli_sweep(checkout: Path, study: Path, out: Path, workers: int, standalone: bool) -> tuple:
-    """``(wall time [s], cases ok)`` of ``python -m orchestrator sweep`` run
-    by the interpreter of ``checkout`` (its ``.venv``, or this one for this
-    checkout) in a new process: its start, the fork server's, the study's
-    setup and the table included."""
+    """``(wall time [s], cases ok, CPU time [s])`` of ``python -m
+    orchestrator sweep`` run by the interpreter of ``checkout`` (its
+    ``.venv``, or this one for this checkout) in a new process: its start,
+    the fork server's, the study's setup and the table included. The CPU
+    time is the command's own (``RUSAGE_CHILDREN``: the driver; the fork
+    server's case processes are not its children) plus each case's in its
+    worker (the records' ``cpu_time_s``): on a shared machine it stays put
+    where the wall time grows with the load."""
+    import resource
+
     python = sys.executable if checkout == ROOT else str(checkout / ".venv" / "bin" / "python")
     cmd = [python, "-m", "orchestrator", "sweep", str(study), "--workers", str(workers), "--out", str(out)]
     cmd += ["--quiet", "--no-plots"] + (["--standalone"] if standalone else [])
+    ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     r = subprocess.run(cmd, capture_output=True, text=True, cwd=checkout, check=False)
     wall = time.perf_counter() - t0
+    ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)
     ok = 0
     summary = out / "sweep_summary.json"
     if summary.is_file():
         import json
 
         ok = json.loads(summary.read_text()).get("ok_this_run", 0)
+        cpu += sum(json.loads(p.read_text()).get("cpu_time_s", 0.0) for p in (out / "cases").glob("*.json"))
     if r.returncode != 0:
         print(f"    ({checkout}: exit {r.returncode}: {r.stderr.strip()[-300:]})")
-    return wall, ok
+    return wall, ok, cpu
 
 
 def cli_rates(
@@ -274,22 +285,26 @@ def cli_rates(
                     continue
                 for _who, checkout in checkouts:  # warm-up, not timed
                     _cli_sweep(checkout, study, tmp / f"warm{rides}{flag}{checkout.name}", workers, flag)
-                best = {}
+                best, cpu_best = {}, {}
                 for rnd in range(rounds):
                     load = os.getloadavg()[0]
                     got = []
                     for who, checkout in checkouts if rnd % 2 == 0 else checkouts[::-1]:
-                        wall, ok = _cli_sweep(
-                            checkout, study, tmp / f"r{rides}{flag}{rnd}{checkout.name}", workers, flag
-                        )
+                        out = tmp / f"r{rides}{flag}{rnd}{checkout.name}"
+                        wall, ok, cpu = _cli_sweep(checkout, study, out, workers, flag)
                         rate = ok / wall * 60 if ok == rides else 0.0
                         best[who] = max(best.get(who, 0.0), rate)
-                        got.append(f"{who} {rate:.0f} ({wall:.2f} s)")
+                        cpu_best[who] = min(cpu_best.get(who, math.inf), cpu / rides)
+                        got.append(f"{who} {rate:.0f} ({wall:.2f} s, CPU {cpu / rides:.3f} s/case)")
                     print(f"  {label:10s} round {rnd + 1}: {'; '.join(got)} cases/min; load average {load:.2f}")
                 ratio = best["this checkout"] / best["baseline"] if best.get("baseline") else float("nan")
                 print(
                     f"  {label:10s} best of {rounds}: this checkout {best['this checkout']:.0f}, baseline "
-                    f"{best['baseline']:.0f} cases/min: {ratio:.2f}x"
+                    f"{best['baseline']:.0f} cases/min: {ratio:.2f}x; CPU per case (the driver's and the cases' "
+                    f"CPU time / cases) {cpu_best['this checkout']:.3f} s and {cpu_best['baseline']:.3f} s: "
+                    f"{cpu_best['baseline'] / cpu_best['this checkout']:.2f}x less; {workers} cores of it: "
+                    f"{workers * 60 / cpu_best['this checkout']:.0f} and {workers * 60 / cpu_best['baseline']:.0f} "
+                    "cases/min (an estimate for an otherwise idle machine, not a measurement)"
                 )
 
 
