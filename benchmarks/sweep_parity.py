@@ -29,6 +29,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 #: record keys that differ from run to run by their nature
 VOLATILE = {"host", "pid", "started_unix_s", "wall_time_s", "cpu_time_s", "simulation_wall_time_s", "fmus"}
+#: the seal of a record (a digest of all of it, the keys above included), where a checkout writes one
+VOLATILE |= {"record_sha256"}
 
 
 def study_text(rides: int, duration: float, first_seed: int = 1) -> str:
@@ -104,15 +106,15 @@ def main(argv=None) -> int:
         study.write_text(study_text(args.rides, args.duration))
         for standalone in (False, True):
             label = "standalone" if standalone else "pythonfmu"
-            runs = {}
+            runs, ran = {}, True
             for who, checkout in (("baseline", base), ("this checkout", ROOT)):
                 out = tmp / f"{label}-{who.replace(' ', '_')}"
                 r = sweep(checkout, study, out, args.workers, standalone)
                 if r.returncode != 0:
                     print(f"{label}, {who}: the sweep failed ({r.returncode}):\n{r.stderr[-2000:]}")
-                    failed = True
+                    failed, ran = True, False
                 runs[who] = out
-            if failed:
+            if not ran:
                 continue
             problems = compare(runs["this checkout"], runs["baseline"])
             n = len(list((runs["baseline"] / "cases").glob("*.json")))
