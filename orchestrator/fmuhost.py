@@ -34,7 +34,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from ._common import forget_unpacked_fmu
+from ._common import file_stamp, forget_unpacked_fmu
 
 __all__ = [
     "STATUS_LABELS",
@@ -125,11 +125,9 @@ def read_variables(path):
     size and change times. The dictionary is a fresh copy per call."""
     p = Path(path)
     f = p / "modelDescription.xml" if p.is_dir() else p
-    try:
-        st = f.stat()
-    except OSError:
+    stamp = file_stamp(f)
+    if stamp is None:
         return _read_variables(str(path))
-    stamp = (st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
     md, variables = _read_variables_cached(str(f.resolve()), str(path), stamp)
     return md, dict(variables)
 

@@ -139,7 +139,8 @@ class Case:
     value); ``document`` is the base scenario document with every scenario
     path applied; ``derived`` holds the virtual ``occupant_scale.*`` values;
     ``fingerprint`` identifies what is computed (resume recomputes a case
-    whose fingerprint changed)."""
+    whose fingerprint changed); ``fmu_refs``: the FMU references of its
+    scenario (built-in names or resolved paths), found when it was checked."""
 
     case_id: str
     index: int
@@ -147,6 +148,7 @@ class Case:
     document: dict = field(repr=False)
     derived: dict
     fingerprint: str
+    fmu_refs: tuple = field(default=(), compare=False)
 
 
 @dataclass
@@ -581,16 +583,18 @@ def parse(doc: dict, path=None) -> Study:
                     case_problems.setdefault(f"{k} must be a positive scale factor, got {v!r}", []).append(cid)
             elif _check_path(k, base) is None:
                 set_path(d, k, v)
+        refs = ()
         try:
             sc = scn.parse(copy.deepcopy(d), scen_path)
         except scn.ScenarioError as exc:
             for p in exc.problems:
                 case_problems.setdefault(p, []).append(cid)
         else:
+            refs = tuple(sorted({e.fmu for e in sc.fmus.values()}))
             roles = {n: (e.role, e.fmu, e.seat_point) for n, e in sc.fmus.items()}
             kinds.setdefault(_canon([sc.iso2631, sc.record, roles, sc.step, sc.record_every]), sc)
         fp = hashlib.sha256(_canon({"document": d, "derived": derived}).encode()).hexdigest()[:16]
-        cases.append(Case(cid, i, dict(row), d, derived, fp))
+        cases.append(Case(cid, i, dict(row), d, derived, fp, refs))
     for p, ids in case_problems.items():
         shown = ", ".join(ids[:5]) + (f" and {len(ids) - 5} more" if len(ids) > 5 else "")
         P.append(f"case {shown}: {p}")
@@ -810,8 +814,9 @@ def apply_occupant_scale(sc: scn.Scenario, derived: dict, folder) -> Path | None
     params, _ = parameters_from_mapping(data, where=f"occupant parameter set scaled by {label}")
     h = hashlib.sha256(_canon(data).encode()).hexdigest()[:12]
     out = Path(folder) / f"occupant_scaled_{h}.toml"
-    if not out.exists():
-        atomic_write_text(out, parameters_to_toml(params, description=f"scaled by a parameter study: {label}"))
+    text = parameters_to_toml(params, description=f"scaled by a parameter study: {label}")
+    if not out.is_file() or out.read_text(encoding="utf-8") != text:  # a shared folder: what it holds is checked
+        atomic_write_text(out, text)
     entry.parameters["parameter_set"] = str(out)
     # the scaled occupant's weight on its seat point (static tyre loads), unless the scenario gives it
     scn.apply_static_masses(sc.fmus, sc.path, scn._given_parameters((sc.raw or {}).get("fmus")))
