@@ -224,6 +224,11 @@ class TyreRegimes:
             if j:
                 Z[n + j, n + j - 1] = 1.0
         Z[:n, n] += bp
+        if not (np.isfinite(Z).all() and np.isfinite(x).all()):
+            raise ModelError(
+                "the tyre step cannot be integrated: the inputs set for it (or the state they drove) are too large "
+                "(their terms overflow to infinity); give finite road inputs of a physical size"
+            )
         z0 = np.zeros(n + d)
         z0[:n] = x
         z0[n] = 1.0
