@@ -100,10 +100,15 @@ class _Odd(Exception):
 
 
 @forking
-def test_an_exception_that_cannot_be_rebuilt_keeps_its_text(tmp_path):
+def test_an_exception_that_cannot_be_rebuilt_keeps_its_text(tmp_path, monkeypatch):
+    import copyreg
+
     def odd():
         raise _Odd("this", "that")
 
+    # pickled the default way (by its args): dask.distributed, imported by other tests in this process,
+    # installs tblib's pickling of every exception class there is, which rebuilds one from its state
+    monkeypatch.delitem(copyreg.dispatch_table, _Odd, raising=False)
     with ForkedJobs(workers=2) as jobs:
         jobs.submit("odd.png", odd)
         with pytest.raises(RuntimeError, match=r"odd\.png: _Odd: this and that"):
