@@ -146,7 +146,8 @@ def write_study(path: Path, seeds, speeds, duration: float, ensemble=None) -> in
         cases = len(seeds) * len(speeds)
     else:
         text += f"[study.ensemble]\nmanifest = {json.dumps(str(ensemble))}\n"
-        cases = len(json.loads(Path(ensemble).read_text())["members"])
+        manifest = Path(ensemble) / "manifest.json" if Path(ensemble).is_dir() else Path(ensemble)
+        cases = len(json.loads(manifest.read_text())["members"])
     path.write_text(text)
     return cases
 
@@ -190,7 +191,9 @@ def main(argv=None) -> int:
     ap.add_argument("--baseline", type=Path, default=None, help="a checkout to measure beside this one")
     ap.add_argument("--rounds", type=int, default=None, help="timed rounds, least taken (default 3; --quick 2)")
     ap.add_argument("--quick", action="store_true", help="2 rounds, fewer sweep cases, a 20-member ensemble")
-    ap.add_argument("--ensemble", type=Path, default=None, help="an ensemble manifest (default: one fitted here)")
+    ap.add_argument(
+        "--ensemble", type=Path, default=None, help="an ensemble manifest or its folder (default: one fitted here)"
+    )
     ap.add_argument("--workers", type=int, default=2, help="sweep workers (default 2)")
     ap.add_argument(
         "--only", default=None, metavar="WORD", help="only the commands whose label starts with WORD (run, sweep)"
