@@ -235,7 +235,7 @@ def evaluate_iso(sc: Scenario, res: Result, occupant: str | None = None) -> dict
     occ = [occupant] if occupant else sc.role("occupant")
     veh = sc.role("vehicle")
     named = iso.get("signals") or {}
-    if not (occ or veh or named):
+    if not (occupant or sc.evaluates_iso2631()):
         by_fmu = " (the evaluator FMUs' results: summary.json evaluators)" if sc.role("evaluator") else ""
         raise NothingToEvaluate(
             "nothing to evaluate: no occupant or vehicle, and [iso2631] names no signals (signals = "

@@ -217,6 +217,11 @@ class Scenario:
     def role(self, role):
         return [e.name for e in self.fmus.values() if e.role == role]
 
+    def evaluates_iso2631(self) -> bool:
+        """Whether a run of it has something to evaluate against ISO 2631-1:
+        an occupant, a vehicle or ``[iso2631] signals``."""
+        return bool(self.role("occupant") or self.role("vehicle") or self.iso2631.get("signals"))
+
 
 def _num(x):
     return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
@@ -448,8 +453,7 @@ def short_record_warnings(sc) -> list:
     from ridecomfort.iso2631 import RUNNING_RMS_WINDOW
 
     span = sc.stop - sc.start - float(sc.iso2631.get("discard_initial", 0.0))
-    evaluated = sc.role("occupant") or sc.role("vehicle") or sc.iso2631.get("signals")
-    if not evaluated or not 0 < span < RUNNING_RMS_WINDOW:
+    if not sc.evaluates_iso2631() or not 0 < span < RUNNING_RMS_WINDOW:
         return []
     return [
         f"the record ISO 2631-1 evaluates is {span:g} s (experiment stop - start - iso2631.discard_initial), "
