@@ -33,10 +33,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from orchestrator import scenario as scn
-from orchestrator.reference import simulate_reference
-from orchestrator.run import resolve_fmus, simulate
-from ridecomfort.iso2631 import evaluate
+from orchestrator.apps import scenario as scn
+from orchestrator.apps.reference import simulate_reference
+from orchestrator.apps.run import resolve_fmus, simulate
+from ridecomfort_analysis.iso2631 import evaluate
 
 SCENARIOS = {"speed_bump": 8.0, "class_c_72kmh": 20.0, "harmonic_5hz": 10.0}
 SEGMENTS = ("head", "pelvis")

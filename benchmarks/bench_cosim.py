@@ -17,11 +17,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from orchestrator import scenario as scn
-from orchestrator.libcosim import available, run_ssp
-from orchestrator.reference import compare, simulate_reference, weighted_rms
-from orchestrator.run import resolve_fmus, simulate
-from orchestrator.ssp import export_ssp
+from orchestrator.apps import scenario as scn
+from orchestrator.apps.libcosim import available, run_ssp
+from orchestrator.apps.reference import compare, simulate_reference, weighted_rms
+from orchestrator.apps.run import resolve_fmus, simulate
+from orchestrator.apps.ssp import export_ssp
 
 
 def main():

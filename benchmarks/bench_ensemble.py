@@ -66,8 +66,8 @@ def measure(cmd) -> dict:
 
 def scenarios(folder: Path, duration: float, members: int):
     """The default ride cut to ``duration`` [s]: plain, and with the occupant naming the ensemble."""
-    from orchestrator import shipped
-    from ridecomfort.ensembles import load_ensemble
+    from orchestrator.apps import shipped
+    from ridecomfort_analysis.ensembles import load_ensemble
 
     text = shipped.scenario("class_c_72kmh").read_text()
     if duration != 60.0:
@@ -104,7 +104,7 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="bench_ensemble_") as tmp:
         tmp = Path(tmp)
         if args.fresh_cache:
-            from orchestrator import builder
+            from orchestrator.fmubuild import builder
 
             os.environ[builder.ENV_OUT] = str(tmp / "fmus")  # the children inherit it
         plain, ens = scenarios(tmp, args.duration, args.members)

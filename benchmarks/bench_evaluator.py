@@ -46,8 +46,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     from bench_fmu_step import build_empty
 
-    from orchestrator import builder
-    from orchestrator.fmuhost import FmuInstance
+    from orchestrator.engine.fmuhost import FmuInstance
+    from orchestrator.fmubuild import builder
 
     fmu = builder.fmu_path("iso2631")
     tmp = Path(tempfile.mkdtemp(prefix="rc_bench_ev_"))
@@ -55,7 +55,7 @@ def main(argv=None) -> int:
     try:
         cases = {"empty pythonfmu FMU": (build_empty(tmp), {})}
         cases.update({k: (fmu, s) for k, s in variants().items()})
-        from orchestrator import native_loader, standalone
+        from orchestrator.fmubuild import native_loader, standalone
 
         if native_loader.find_compiler() is not None:
             jobs = {

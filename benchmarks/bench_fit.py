@@ -16,9 +16,9 @@ import time
 
 import numpy as np
 
-from ridecomfort.identification import FireflySettings, compare_with_differential_evolution, fit
-from ridecomfort.params import load_parameters
-from ridecomfort.targets import load_target
+from ridecomfort_analysis.identification import FireflySettings, compare_with_differential_evolution, fit
+from ridecomfort_analysis.params import load_parameters
+from ridecomfort_analysis.targets import load_target
 from ridecomfort_core.occupant import OccupantModel, OccupantParameters
 
 

@@ -71,7 +71,7 @@ def measure(paths: dict, steps: int, repeats: int, h: float = 1e-3) -> dict:
     alike instead of flattering or penalising one ratio."""
     from contextlib import ExitStack
 
-    from orchestrator.fmuhost import FmuInstance
+    from orchestrator.engine.fmuhost import FmuInstance
 
     with ExitStack() as stack:
         runs = {}
@@ -129,7 +129,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--no-loader-row", action="store_true", help="skip the occupant without the native loader")
     args = ap.parse_args(argv)
-    from orchestrator import builder as build_fmus
+    from orchestrator.fmubuild import builder as build_fmus
 
     t0 = time.perf_counter()
     paths = build_fmus.build()
@@ -139,7 +139,7 @@ def main(argv=None) -> int:
         empty = build_empty(tmp)
         extra = {}
         if not args.no_loader_row:  # the occupant with pythonfmu's binary alone: the native loader's cost
-            from orchestrator.native_loader import remove_from
+            from orchestrator.fmubuild.native_loader import remove_from
 
             with contextlib.suppress(ValueError):  # built without the loader: no such row
                 extra["occupant, no loader"] = remove_from(paths["occupant"], tmp / "occupant_no_loader.fmu")

@@ -24,7 +24,7 @@ import time
 import numpy as np
 from scipy import signal
 
-from ridecomfort import iso2631 as ev
+from ridecomfort_analysis import iso2631 as ev
 from ridecomfort_core import iso2631 as core
 
 

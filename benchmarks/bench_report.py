@@ -21,8 +21,8 @@ def main(argv=None):
     ap.add_argument("--out", default=None, help="keep the full report in this folder (default: a temporary one)")
     args = ap.parse_args(argv)
 
-    from orchestrator import builder as build_fmus
-    from orchestrator.report import build_report
+    from orchestrator.apps.report import build_report
+    from orchestrator.fmubuild import builder as build_fmus
 
     t0 = time.perf_counter()
     build_fmus.build()

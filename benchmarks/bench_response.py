@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from ridecomfort.params import load_parameters
+from ridecomfort_analysis.params import load_parameters
 from ridecomfort_core.occupant import OccupantModel
 
 

@@ -50,12 +50,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from orchestrator import scenario as scn
-from orchestrator import shipped
-from orchestrator.libcosim import available, run_ssp
-from orchestrator.reference import simulate_reference
-from orchestrator.run import resolve_fmus, simulate
-from orchestrator.ssp import export_ssp
+from orchestrator.apps import scenario as scn
+from orchestrator.apps import shipped
+from orchestrator.apps.libcosim import available, run_ssp
+from orchestrator.apps.reference import simulate_reference
+from orchestrator.apps.run import resolve_fmus, simulate
+from orchestrator.apps.ssp import export_ssp
 
 # the start of a C host timing an FMU's calls (bench_tyre.py's too): the FMI 2.0 functions from the library
 # argv[1], a logger and a clock
@@ -118,7 +118,7 @@ C_HOST = (
 def c_dostep(path: Path, steps: int):
     """``(setReal + doStep, setReal + doStep + getReal of 72 outputs)`` per
     call [s] from the C host, or ``None`` without a C compiler."""
-    from orchestrator.native_loader import find_compiler
+    from orchestrator.fmubuild.native_loader import find_compiler
 
     cc = find_compiler()
     if cc is None:
@@ -145,7 +145,7 @@ def c_dostep(path: Path, steps: int):
 
 def ctypes_dostep(path: Path, steps: int) -> float:
     """``fmi2DoStep`` through FMPy's ctypes function [s per call]."""
-    from orchestrator.fmuhost import FmuInstance
+    from orchestrator.engine.fmuhost import FmuInstance
 
     with FmuInstance(path, "bench") as inst:
         inst.initialize()
@@ -179,8 +179,8 @@ def sweep_rates(rides: int, duration: float, workers: int = 2, repeats: int = 3)
     variant pays for it) and end to end as ``python -m orchestrator sweep``
     in a new interpreter (its start, the fork server's and the study's setup
     included). ``{label: (median cases/min, [each run], ok, failed)}``."""
-    from orchestrator import study as S
-    from orchestrator.executors import LocalExecutor, run_study
+    from orchestrator.apps import study as S
+    from orchestrator.apps.executors import LocalExecutor, run_study
 
     base = 100000 + int(time.time()) % 100000  # seeds no earlier run exported: a cold cache
     warm = S.parse(_sweep_study(2, 0.5, base + rides + 1))

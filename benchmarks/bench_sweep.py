@@ -30,7 +30,7 @@ sys.path.insert(0, str(ROOT))
 
 
 def make_study(rides: int, duration: float):
-    from orchestrator import study as S
+    from orchestrator.apps import study as S
 
     return S.parse(
         {
@@ -52,7 +52,7 @@ def main(argv=None) -> int:
     ap.add_argument("--executors", nargs="+", default=["local", "dask"], choices=["local", "dask"])
     args = ap.parse_args(argv)
 
-    from orchestrator.executors import (
+    from orchestrator.apps.executors import (
         DaskExecutor,
         LocalExecutor,
         load_records,

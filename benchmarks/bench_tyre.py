@@ -102,9 +102,9 @@ C_HOST = (
 
 def standalone_rounds(a, car, h) -> None:
     """The standalone full car, linear and unilateral exports, from the C host (see the module docstring)."""
-    from orchestrator import standalone
-    from orchestrator.fmuhost import read_variables
-    from orchestrator.native_loader import find_compiler
+    from orchestrator.engine.fmuhost import read_variables
+    from orchestrator.fmubuild import standalone
+    from orchestrator.fmubuild.native_loader import find_compiler
 
     cc = find_compiler()
     if cc is None:

@@ -15,9 +15,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from orchestrator import scenario as scn
-from orchestrator.reference import compare, simulate_reference
-from orchestrator.run import resolve_fmus, simulate
+from orchestrator.apps import scenario as scn
+from orchestrator.apps.reference import compare, simulate_reference
+from orchestrator.apps.run import resolve_fmus, simulate
 
 
 def main():

@@ -2,7 +2,7 @@
 FMI host installable from the package registries, and its head and pelvis
 Wk-weighted a_w compared with the orchestrator's run of the same scenario
 (its own scheme, and Jacobi, the scheme libcosim, Ecos and the container
-apply). See :mod:`orchestrator.hosts`.
+apply). See :mod:`orchestrator.apps.hosts`.
 
     python benchmarks/host_matrix.py [SCENARIO ...] [--stop S] [--hosts fmpy,libcosim,ecos,fmu-container]
 
@@ -19,9 +19,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from orchestrator import hosts, shipped
-from orchestrator import scenario as scn
-from orchestrator.run import resolve_fmus
+from orchestrator.apps import hosts, shipped
+from orchestrator.apps import scenario as scn
+from orchestrator.apps.run import resolve_fmus
 
 
 def _pct(x):

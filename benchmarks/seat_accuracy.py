@@ -1,6 +1,6 @@
 """Coupling error of the seat scenarios (``cushion_seat``,
 ``suspension_seat``) against the extended monolithic reference
-(:func:`orchestrator.reference.simulate_reference`: road, vehicle, seat and
+(:func:`orchestrator.apps.reference.simulate_reference`: road, vehicle, seat and
 occupant in one linear system, stepped exactly), for the shipped settings
 and the single pass they replaced (issue 22, item 5).
 
@@ -9,7 +9,7 @@ and the single pass they replaced (issue 22, item 5).
 Per scenario and variant it prints the relative error of the a_w of head
 and pelvis, vertical (Wk) and fore-aft (Wd), computed identically on both
 sides (analog weighting in the frequency domain,
-:func:`orchestrator.reference.weighted_rms`, after the scenario's
+:func:`orchestrator.apps.reference.weighted_rms`, after the scenario's
 ``discard_initial``), the SEAT value (r.m.s., ISO 10326-1) of run and
 reference, the coupling passes per step, the communication steps and the
 wall time. Each fixed-step variant is compared with the reference at its own
@@ -39,11 +39,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from orchestrator import scenario as scn
-from orchestrator import shipped
-from orchestrator.reference import simulate_reference, weighted_rms
-from orchestrator.run import resolve_fmus, simulate
-from ridecomfort.iso2631 import seat_value
+from orchestrator.apps import scenario as scn
+from orchestrator.apps import shipped
+from orchestrator.apps.reference import simulate_reference, weighted_rms
+from orchestrator.apps.run import resolve_fmus, simulate
+from ridecomfort_analysis.iso2631 import seat_value
 
 SCENARIOS = ("cushion_seat", "suspension_seat")
 SIGNALS = (("head", "z", "Wk"), ("pelvis", "z", "Wk"), ("head", "x", "Wd"), ("pelvis", "x", "Wd"))

@@ -1,6 +1,6 @@
 """Coupling error per occupant of a scenario with several occupants against
 the extended monolithic reference (every occupant on its seat point in one
-linear system, ``orchestrator.reference.coupling_errors``), at 1 and 5 ms.
+linear system, ``orchestrator.apps.reference.coupling_errors``), at 1 and 5 ms.
 
     python benchmarks/several_occupants_accuracy.py [SCENARIO] [STOP]
 
@@ -17,9 +17,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from orchestrator import scenario as scn
-from orchestrator.reference import coupling_errors
-from orchestrator.run import resolve_fmus, simulate
+from orchestrator.apps import scenario as scn
+from orchestrator.apps.reference import coupling_errors
+from orchestrator.apps.run import resolve_fmus, simulate
 
 
 def main():

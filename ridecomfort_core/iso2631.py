@@ -25,7 +25,7 @@ What is here
       (IEC 61260-1), nominal 0.5-80 Hz by default.
 
 Analog definition (Annex A.2; parameters in the table of A.2, reproduced in
-``ridecomfort/data/iso2631_1_weighting_filter_parameters.csv``), with
+``ridecomfort_analysis/data/iso2631_1_weighting_filter_parameters.csv``), with
 ``s = j 2 pi f`` and ``w_i = 2 pi f_i``::
 
     high-pass   Hh = 1 / (1 + w1/(Q1 s) + (w1/s)^2),          Q1 = 1/sqrt(2)
@@ -152,7 +152,7 @@ _WB = (0.5, 80.0)  # whole-body range of application, clause 1 / Annex A [Hz]
 _WB_FIT = (0.1, 100.0)
 
 #: Annex A parameters, copied from
-#: ``ridecomfort/data/iso2631_1_weighting_filter_parameters.csv`` (whose
+#: ``ridecomfort_analysis/data/iso2631_1_weighting_filter_parameters.csv`` (whose
 #: header gives the provenance); the core reads no files, so they are
 #: constants here and a test checks them against the CSV.
 WEIGHTINGS = {
@@ -623,7 +623,7 @@ class WeightedMetricsAccumulator:
     (Eq. (5)) [m/s1.75], :attr:`peak` [m/s2], :attr:`running_rms`
     (exponential running r.m.s., Eq. (3), time constant ``tau`` [s]) and
     :attr:`mtvv_exponential` (its maximum). The linear-integration MTVV
-    needs the whole record and is in ``ridecomfort.iso2631``.
+    needs the whole record and is in ``ridecomfort_analysis.iso2631``.
     """
 
     def __init__(self, name, fs: float, tau: float = 1.0, method: str = "matched"):

@@ -1,6 +1,6 @@
 """ISO 2631-1 evaluation as a signal flows (numpy only): the evaluator FMU's engine.
 
-The offline evaluation (``ridecomfort.iso2631.evaluate``) filters a whole
+The offline evaluation (``ridecomfort_analysis.iso2631.evaluate``) filters a whole
 record with the digital weighting filter of :func:`ridecomfort_core.iso2631.design_sos`
 at the record's sampling rate and then computes its metrics. This module does
 the same sample by sample, so that a co-simulation host can read the verdict
@@ -402,6 +402,6 @@ def sample_rate_for_step(min_rate: float, h: float) -> float:
 def factor_table(rows) -> dict:
     """``{(purpose, location, axis): (weighting, k)}`` from the rows (dicts
     with ``purpose, location, axis, weighting, k``) of the ISO 2631-1
-    axis-factor table (``ridecomfort/data/iso2631_1_axis_factors.csv``; an
+    axis-factor table (``ridecomfort_analysis/data/iso2631_1_axis_factors.csv``; an
     axis written ``rx (roll)`` is ``rx``)."""
     return {(r["purpose"], r["location"], r["axis"].split()[0]): (r["weighting"], float(r["k"])) for r in rows}

@@ -131,6 +131,6 @@ def default_parameter_set(folder) -> str:
 def resolve_parameter_set(name, folder) -> Path:
     """An occupant parameter set: a set shipped in ``folder`` by name, or a
     TOML file; ``None`` or an empty name is the default set. The one rule for
-    the host (``ridecomfort.params``) and the occupant FMU."""
+    the host (``ridecomfort_analysis.params``) and the occupant FMU."""
     s = "" if name is None else str(name).strip()
     return resolve_named_file(s or default_parameter_set(folder), folder, "parameter set", noun="set")

@@ -25,7 +25,7 @@ ISO 8608 (2016), road surface profiles: displacement PSD
 ``Gd(n) = Gd(n0) (n / n0)^-w`` with ``n0 = 0.1`` cycles/m and ``w = 2``
 (clause 5.2, Eq. (5)); the class values ``Gd(n0)`` are the geometric means of
 the class limits, as tabulated in the project's reference CSV
-``iso8608_road_classes.csv`` (``ridecomfort/data/``; provenance in its
+``iso8608_road_classes.csv`` (``ridecomfort_analysis/data/``; provenance in its
 header and in ``/work/shared/reference/README.md``).
 """
 

@@ -404,9 +404,9 @@ class HalfCarParameters:
         )
 
 
-# --- named parameter sets (ridecomfort/data/full_car_7dof_parameter_sets.csv) ---------
+# --- named parameter sets (ridecomfort_analysis/data/full_car_7dof_parameter_sets.csv) ---------
 
-_CSV = "full_car_7dof_parameter_sets.csv (ridecomfort/data, copied from the project's reference data)"
+_CSV = "full_car_7dof_parameter_sets.csv (ridecomfort_analysis/data, copied from the project's reference data)"
 
 #: SET_A, the default: sample full-car model of B. P. Minaker, *Fundamentals of
 #: Vehicle Dynamics and Modelling* (Wiley 2019), public repository

@@ -1,2 +1,2 @@
 """Shipped studies (TOML files), installed as package data; found by name through
-:mod:`orchestrator.shipped`."""
+:mod:`orchestrator.apps.shipped`."""

@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.fixture(scope="session")
 def built_fmus():
-    from orchestrator import builder as build_fmus
+    from orchestrator.fmubuild import builder as build_fmus
 
     return build_fmus.build()
 
@@ -52,8 +52,8 @@ def shipped_experiment(name: str, stop: float, iso2631: dict | None = None, **ex
     with these settings gets."""
     import copy
 
-    from orchestrator import scenario as scn
-    from orchestrator import shipped
+    from orchestrator.apps import scenario as scn
+    from orchestrator.apps import shipped
 
     doc = copy.deepcopy(scn.load(shipped.scenario(name)).raw)
     doc["experiment"].update(stop=stop, **experiment)

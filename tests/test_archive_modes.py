@@ -49,10 +49,10 @@ def test_every_member_of_every_built_fmu_is_readable_by_all(built_fmus):
 def test_every_member_of_an_exported_ssp_is_readable_by_all(built_fmus, tmp_path, name):
     """Also the FMUs the export rewrites to carry a file (a measured profile,
     an occupant parameter file), and the archive itself under a private umask."""
-    from orchestrator import scenario as scn
-    from orchestrator import shipped
-    from orchestrator.ssp import export_ssp
-    from ridecomfort.params import load_parameters, save_parameters
+    from orchestrator.apps import scenario as scn
+    from orchestrator.apps import shipped
+    from orchestrator.apps.ssp import export_ssp
+    from ridecomfort_analysis.params import load_parameters, save_parameters
 
     sc = scn.load(shipped.scenario(name))
     profile = tmp_path / "profile.csv"

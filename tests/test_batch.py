@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from ridecomfort.params import load_parameters
+from ridecomfort_analysis.params import load_parameters
 from ridecomfort_core.batch import N_PARAMETERS, BatchOccupant
 from ridecomfort_core.errors import ParameterError
 from ridecomfort_core.occupant import OccupantModel, OccupantParameters

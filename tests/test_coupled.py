@@ -6,7 +6,7 @@ own frequency response."""
 import numpy as np
 import pytest
 
-from ridecomfort.params import load_parameters
+from ridecomfort_analysis.params import load_parameters
 from ridecomfort_core.coupled import couple
 from ridecomfort_core.occupant import OccupantModel
 from ridecomfort_core.vehicle import FullCar, QuarterCar

@@ -121,8 +121,8 @@ def test_seat_fmu_suspension_preset_runs_into_its_stops_as_integrated(built_fmus
     are tied to a still body): its stroke output agrees with the independent
     integration to 1e-6 of its range, it counts the stops' events, and the
     stroke goes beyond the free travel both ways."""
-    from orchestrator.fmuhost import FmuInstance
-    from ridecomfort.params import load_parameters
+    from orchestrator.engine.fmuhost import FmuInstance
+    from ridecomfort_analysis.params import load_parameters
     from ridecomfort_core.occupant import OccupantModel
     from ridecomfort_core.seat import occupant_contact_impedance
 

@@ -9,16 +9,16 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from ridecomfort.ensembles import EnsembleError, load_ensemble, summarise
-from ridecomfort.identification import (
+from ridecomfort_analysis.ensembles import EnsembleError, load_ensemble, summarise
+from ridecomfort_analysis.identification import (
     Objective,
     Parametrisation,
     _jacobian,
     check_constraints,
     linearised_ensemble,
 )
-from ridecomfort.params import load_parameters, resolve
-from ridecomfort.targets import load_target
+from ridecomfort_analysis.params import load_parameters, resolve
+from ridecomfort_analysis.targets import load_target
 from ridecomfort_core.batch import BatchOccupant
 from ridecomfort_core.occupant import DAMPING_BOUNDS, STIFFNESS_BOUNDS, OccupantParameters
 from ridecomfort_core.textfiles import read_toml_file
@@ -115,7 +115,7 @@ def test_a_folder_without_a_manifest_is_refused(tmp_path):
 
 @pytest.mark.fmu
 def test_fit_writes_an_ensemble_that_run_and_sweep_carry(built_fmus, tmp_path, capsys):
-    from orchestrator.cli import main
+    from orchestrator.cli.main import main
 
     ens = tmp_path / "ens"
     argv = ["fit", "--swarm", "4", "--iterations", "1", "--ensemble", "3", "--ensemble-dir", str(ens), "--json"]
@@ -125,7 +125,7 @@ def test_fit_writes_an_ensemble_that_run_and_sweep_carry(built_fmus, tmp_path, c
     assert len(members) == 3 and d["ensemble"]["members"] == man["members"]
     assert man["fit"]["posture"] == "backrest = none; feet = supported; hands = lap"
     scen = tmp_path / "short.toml"
-    from orchestrator import shipped
+    from orchestrator.apps import shipped
 
     text = shipped.scenario("class_c_72kmh").read_text()
     scen.write_text(text.replace("stop = 60.0", "stop = 3.0").replace("discard_initial = 2.0", "discard_initial = 1.0"))
@@ -182,7 +182,7 @@ def test_the_shipped_ensemble_regenerates_from_the_shipped_set(posterior):
 
 def _short_scenario(folder, occupant_lines="", name="short.toml"):
     """The default ride cut to 3 s, with ``occupant_lines`` added to its occupant's table, as ``folder/name``."""
-    from orchestrator import shipped
+    from orchestrator.apps import shipped
 
     text = shipped.scenario("class_c_72kmh").read_text()
     text = text.replace("stop = 60.0", "stop = 3.0").replace("discard_initial = 2.0", "discard_initial = 1.0")
@@ -205,7 +205,7 @@ def test_a_scenario_names_an_ensemble_and_validate_says_what_is_wrong(tmp_path):
     """An occupant's ``ensemble = NAME|PATH``: a shipped name or a manifest
     folder relative to the scenario file (not the working folder); every
     misuse is one line naming the key, all reported at once."""
-    from orchestrator import scenario as scn
+    from orchestrator.apps import scenario as scn
 
     _two_members(tmp_path)
     sc = scn.load(_short_scenario(tmp_path, 'ensemble = "two"\n'))
@@ -213,7 +213,7 @@ def test_a_scenario_names_an_ensemble_and_validate_says_what_is_wrong(tmp_path):
     sc = scn.load(_short_scenario(tmp_path, 'ensemble = "identified"\n'))
     assert scn.ensemble_of(sc)[1].endswith("ensembles/identified/manifest.json")
     assert scn.ensemble_of(scn.load(_short_scenario(tmp_path))) is None
-    from orchestrator.run import run
+    from orchestrator.apps.run import run
 
     with pytest.raises(scn.ScenarioError, match="fmus.occupant.ensemble names an ensemble: one run per member"):
         run(scn.load(_short_scenario(tmp_path, 'ensemble = "two"\n')), tmp_path / "never")
@@ -245,7 +245,7 @@ def test_a_study_on_a_scenario_with_an_ensemble_runs_its_members(tmp_path):
     the members (as [study.ensemble] does): each case sets the member as the
     occupant's parameter_set and no case carries the ensemble; naming one in
     both places is refused."""
-    from orchestrator.study import StudyError, default_plots, parse
+    from orchestrator.apps.study import StudyError, default_plots, parse
 
     members = _two_members(tmp_path)
     _short_scenario(tmp_path, 'ensemble = "two"\n')
@@ -267,7 +267,7 @@ def test_run_of_a_scenario_with_an_ensemble_prints_the_band(built_fmus, tmp_path
     two members a < b the 5/95 % values are a + 0.05 (b - a) and
     a + 0.95 (b - a), so the members' own values follow, and a plain run of
     the first member's set must give one of them."""
-    from orchestrator.cli import main
+    from orchestrator.cli.main import main
 
     members = _two_members(tmp_path)
     scen = _short_scenario(tmp_path, 'ensemble = "two"\n')
@@ -304,8 +304,8 @@ def test_the_report_shows_every_metric_seat_and_exposure_as_median_and_band(caps
     :func:`summarise` on hand numbers): each value is ``median [p5 - p95]``,
     the percentiles by linear interpolation between order statistics, as in
     :func:`test_summarise_is_median_and_band`."""
-    from orchestrator.cli import main
-    from orchestrator.report import _ensemble_html
+    from orchestrator.apps.report import _ensemble_html
+    from orchestrator.cli.main import main
 
     aw = (1.0, 2.0, 3.0, 4.0, 10.0)  # median 3, p5 1 + 0.2 (2 - 1) = 1.2, p95 4 + 0.8 (10 - 4) = 8.8
     cols = ["head.z.aw", "seat.z.aw", "seat.z.hours_to_A8_action", "seat.z.health.directive_2002_44_ec.A8"]

@@ -116,7 +116,7 @@ def test_adapter_keeps_unset_inputs_through_the_buffer_swaps():
     sys.path.insert(0, str(ROOT / "fmus" / "occupant"))
     import occupant_fmu
 
-    resources = str(ROOT / "ridecomfort" / "data")  # holds params/, as an FMU's resources folder does
+    resources = str(ROOT / "ridecomfort_analysis" / "data")  # holds params/, as an FMU's resources folder does
     one, every = (occupant_fmu.RidecomfortOccupant(instance_name=n, resources=resources) for n in ("a", "b"))
     for s in (one, every):
         s.adapter.setup_experiment(0.0)
@@ -144,7 +144,7 @@ def test_get_real_answers_every_kind_of_request_alike():
     sys.path.insert(0, str(ROOT / "fmus" / "occupant"))
     import occupant_fmu
 
-    s = occupant_fmu.RidecomfortOccupant(instance_name="g", resources=str(ROOT / "ridecomfort" / "data"))
+    s = occupant_fmu.RidecomfortOccupant(instance_name="g", resources=str(ROOT / "ridecomfort_analysis" / "data"))
     logged = []
     s.adapter.log_error = logged.append
     s.adapter.setup_experiment(0.0)

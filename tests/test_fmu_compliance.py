@@ -1,5 +1,5 @@
 """FMU compliance: every built FMU passes the checks of
-``orchestrator.compliance``, and the checks themselves catch broken FMUs."""
+``orchestrator.fmubuild.compliance``, and the checks themselves catch broken FMUs."""
 
 from __future__ import annotations
 
@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 
-from orchestrator import compliance as cp
-from orchestrator.contract import check_vehicle_fmu
-from orchestrator.fmuhost import FmuInstance
+from orchestrator.engine.fmuhost import FmuInstance
+from orchestrator.fmubuild import compliance as cp
+from orchestrator.fmubuild.contract import check_vehicle_fmu
 
 pytestmark = pytest.mark.fmu
 
@@ -73,7 +73,7 @@ def test_isolated_run_reports_per_check(built_fmus):
 def test_version_carries_the_core_stamp_and_builds_are_incremental(built_fmus):
     from fmpy import read_model_description
 
-    from orchestrator import builder as build_fmus
+    from orchestrator.fmubuild import builder as build_fmus
 
     path = built_fmus["road"]
     info = build_fmus.read_build_info(path)
@@ -89,7 +89,7 @@ def test_version_carries_the_core_stamp_and_builds_are_incremental(built_fmus):
 
 
 def test_build_rejects_unknown_names():
-    from orchestrator import builder as build_fmus
+    from orchestrator.fmubuild import builder as build_fmus
 
     with pytest.raises(ValueError, match="unknown FMU.*known: .*occupant"):
         build_fmus.build(["no_such_fmu"])
@@ -280,7 +280,7 @@ def test_freed_instances_leave_no_sys_path_entries(built_fmus):
 
 def test_each_instance_gets_its_own_log_messages(built_fmus):
     """FMPy's logger proxy keeps one logger per process; the callbacks of
-    orchestrator.fmilog still deliver every message to its own instance,
+    orchestrator.engine.fmilog still deliver every message to its own instance,
     whichever was set up last and whichever has been freed."""
     with FmuInstance(built_fmus["occupant"], "occ") as occ:
         occ.initialize()
@@ -381,7 +381,7 @@ def test_occupant_lower_limbs_off_zeroes_their_outputs(built_fmus):
 
 
 def test_occupant_expected_total_mass_accepts_the_sets_own_total(built_fmus):
-    from ridecomfort.params import load_parameters
+    from ridecomfort_analysis.params import load_parameters
 
     total = load_parameters().total_mass  # the default set, loaded by the analysis layer
     with FmuInstance(built_fmus["occupant"], "mass") as inst:
@@ -412,7 +412,7 @@ def test_occupant_outputs_follow_the_current_inputs(built_fmus):
 
 
 def test_default_parameter_set_is_the_project_default(built_fmus):
-    from ridecomfort.params import DEFAULT_SET, PARAMS_DIR
+    from ridecomfort_analysis.params import DEFAULT_SET, PARAMS_DIR
 
     expected = DEFAULT_SET if (PARAMS_DIR / f"{DEFAULT_SET}.toml").exists() else "initial"
     with FmuInstance(built_fmus["occupant"], "default_set") as inst:
@@ -443,7 +443,7 @@ def test_after_a_refused_input_every_output_reads_nan_and_the_read_fails(built_f
         assert math.isfinite(angle)
         assert len(inst.errors()) == 1 and "seat_z = nan" in inst.errors()[0], inst.errors()
     # the values themselves, without the loader (pythonfmu's binary returns fmi2OK, so FMPy hands them over)
-    from orchestrator.native_loader import remove_from
+    from orchestrator.fmubuild.native_loader import remove_from
 
     plain = remove_from(built_fmus["occupant"], tmp_path / "plain.fmu")
     with FmuInstance(plain, "nan_plain") as inst:
@@ -482,7 +482,7 @@ def test_fmu_scripts_have_unique_module_names_and_no_mutable_module_state():
     import importlib.util
     import inspect
 
-    from orchestrator import builder as build_fmus
+    from orchestrator.fmubuild import builder as build_fmus
 
     scripts = build_fmus.scripts()
     stems = [p.stem for p in scripts.values()]
@@ -530,7 +530,7 @@ def test_isolated_checks_report_a_crashing_fmu(tmp_path):
 
 
 def test_check_command_report_and_exit_codes(built_fmus, tmp_path, capsys):
-    from orchestrator.cli import main
+    from orchestrator.cli.main import main
 
     assert main(["check", str(built_fmus["road"]), "--only", "lifecycle", "--only", "model-description"]) == 0
     out = capsys.readouterr().out
@@ -555,7 +555,7 @@ _BARE_HOST = textwrap.dedent(
 
     class NoProject(importlib.abc.MetaPathFinder):  # a host where only numpy and FMPy are installed
         def find_spec(self, name, path=None, target=None):
-            if name.split(".")[0] in ("ridecomfort", "ridecomfort_core", "ridecomfort_fmi", "orchestrator", "pythonfmu"):
+            if name.split(".")[0] in ("ridecomfort", "ridecomfort_analysis", "ridecomfort_core", "ridecomfort_fmi", "orchestrator", "pythonfmu"):
                 raise ModuleNotFoundError(name)
             return None
 

@@ -3,7 +3,7 @@
 * OSP libcosim through ``libcosimpy`` (C++ master, in this process);
 * the Ecos command-line simulator from ``ecospy`` (a native executable with
   no Python of its own: libpython preloaded, site-packages on PYTHONPATH, see
-  ``orchestrator.compliance.native_host_environment``), on an SSP archive
+  ``orchestrator.fmubuild.compliance.native_host_environment``), on an SSP archive
   wiring the road to the occupant;
 * one FMPy process holding our FMUs and an FMU built by pythonfmu 0.6
   (installed from PyPI into a virtual environment of its own): each runs its
@@ -30,8 +30,8 @@ import numpy as np
 import pytest
 from conftest import import_or_skip
 
-from orchestrator.compliance import native_host_environment
-from orchestrator.fmuhost import FmuInstance
+from orchestrator.engine.fmuhost import FmuInstance
+from orchestrator.fmubuild.compliance import native_host_environment
 
 pytestmark = pytest.mark.fmu
 
@@ -147,9 +147,9 @@ SSD = """<?xml version="1.0" encoding="UTF-8"?>
 
 
 def _ecos_binary(tmp: Path) -> Path:
-    """The Ecos CLI (:func:`orchestrator.hosts.ecos_executable`), or the test
+    """The Ecos CLI (:func:`orchestrator.apps.hosts.ecos_executable`), or the test
     skipped naming what is missing (ecospy, or Debian's libtbb12)."""
-    from orchestrator.hosts import HostUnavailable, ecos_executable
+    from orchestrator.apps.hosts import HostUnavailable, ecos_executable
 
     try:
         return ecos_executable(tmp)
@@ -221,7 +221,7 @@ def test_ecos_cli_runs_road_into_occupant_like_fmpy(built_fmus, tmp_path):
 
 
 def test_built_fmus_carry_python_under_private_names_compressed_and_readable(built_fmus):
-    from orchestrator.builder import BUNDLED, FMU_MODE
+    from orchestrator.fmubuild.builder import BUNDLED, FMU_MODE
 
     for name, path in built_fmus.items():
         assert stat.S_IMODE(path.stat().st_mode) == FMU_MODE == 0o644, name
@@ -379,8 +379,8 @@ STOP = 6.0  # [s] of the class C and harmonic scenarios in the host tests (2 s s
 def _scenario(name, stop=STOP, **road):
     import tomllib
 
-    from orchestrator import hosts, shipped
-    from orchestrator import scenario as scn
+    from orchestrator.apps import hosts, shipped
+    from orchestrator.apps import scenario as scn
 
     path = shipped.scenario(name)
     with open(path, "rb") as fh:
@@ -411,7 +411,7 @@ def _profile(tmp: Path) -> Path:
 def test_ssp_export_one_parameter_set_every_unit_defined_and_the_profile_carried(built_fmus, tmp_path):
     import xml.etree.ElementTree as ET
 
-    from orchestrator.ssp import PARAMETER_SET, export_ssp
+    from orchestrator.apps.ssp import PARAMETER_SET, export_ssp
 
     csv = _profile(tmp_path)
     sc = _scenario("class_c_72kmh", mode="csv", profile_file=str(csv))
@@ -452,7 +452,7 @@ def test_ssp_export_one_parameter_set_every_unit_defined_and_the_profile_carried
 
 @pytest.fixture(scope="module")
 def ecos_dir(tmp_path_factory):
-    from orchestrator.hosts import HostUnavailable, ecos_executable
+    from orchestrator.apps.hosts import HostUnavailable, ecos_executable
 
     folder = tmp_path_factory.mktemp("ecos")
     try:
@@ -467,8 +467,8 @@ def test_ecos_env_i_runs_the_exported_class_c_ssp_like_the_orchestrator(built_fm
     archive: the road is the scenario's ISO 8608 profile (not the FMU's
     default 2 Hz sine, which applies when the parameter set is not), head
     a_w within 1 % of the orchestrator's run and 1e-6 of its Jacobi run."""
-    from orchestrator import hosts
-    from orchestrator.ssp import export_ssp
+    from orchestrator.apps import hosts
+    from orchestrator.apps.ssp import export_ssp
 
     sc = _scenario("class_c_72kmh")
     fmus = _fmus_for(sc, built_fmus)
@@ -493,8 +493,8 @@ def test_libcosim_applies_the_exported_parameters(built_fmus, tmp_path):
     """libcosim applies the inline parameter set: the harmonic road of the
     scenario (25 mm at 5 Hz) reaches the wheels; head and pelvis a_w as the
     orchestrator's Jacobi run (libcosim feeds last-step values)."""
-    from orchestrator import hosts
-    from orchestrator.ssp import export_ssp
+    from orchestrator.apps import hosts
+    from orchestrator.apps.ssp import export_ssp
 
     import_or_skip("libcosimpy.CosimExecution", "pip install libcosimpy")
     sc = _scenario("harmonic_5hz")
@@ -513,8 +513,8 @@ def test_libcosim_applies_the_exported_parameters(built_fmus, tmp_path):
 def test_ecos_reads_the_profile_carried_in_the_archive(built_fmus, ecos_dir, tmp_path):
     """A csv road exported with a file of this machine: Ecos runs the archive
     from another folder, with the file gone, and the road is the profile."""
-    from orchestrator import hosts
-    from orchestrator.ssp import export_ssp
+    from orchestrator.apps import hosts
+    from orchestrator.apps.ssp import export_ssp
 
     csv = _profile(tmp_path)
     sc = _scenario("class_c_72kmh", stop=3.0, mode="csv", profile_file=str(csv))
@@ -535,9 +535,9 @@ def test_ecos_reads_the_occupant_parameter_file_carried_in_the_archive(built_fmu
     not the default): Ecos runs the archive from another folder with the file
     gone, and head a_w is the orchestrator's Jacobi run on that file, not the
     default set's (which Ecos got, or zeros, when the archive named the path)."""
-    from orchestrator import hosts
-    from orchestrator.ssp import export_ssp
-    from ridecomfort.params import load_parameters, save_parameters
+    from orchestrator.apps import hosts
+    from orchestrator.apps.ssp import export_ssp
+    from ridecomfort_analysis.params import load_parameters, save_parameters
 
     custom = save_parameters(load_parameters("initial"), tmp_path / "passenger.toml")
     sc = _scenario("harmonic_5hz", stop=3.0)
@@ -560,7 +560,7 @@ def test_host_matrix_rows_agree_with_the_orchestrator(built_fmus, name, tmp_path
     within 1 % of the orchestrator's run; hosts that feed last-step values
     (all of them) within 1e-6 of its Jacobi run (Ecos's pelvis: 0.5 %, see
     below); the road each ran is the scenario's."""
-    from orchestrator import hosts
+    from orchestrator.apps import hosts
 
     sc = _scenario(name)
     rows = hosts.host_matrix(sc, _fmus_for(sc, built_fmus), tmp_path)
@@ -630,7 +630,7 @@ def test_ecos_with_an_ordinary_path_runs_the_class_c_ssp_like_the_orchestrator(b
     and every FMU failed to start ("No module named 'math'"). The loader gives
     it the build's home: head a_w within 1 % of the orchestrator's run and
     1e-6 of its Jacobi run, nothing logged."""
-    from orchestrator import hosts
+    from orchestrator.apps import hosts
 
     _another_python3(ORDINARY_PATH)
     ssp = tmp_path / "class_c.ssp"
@@ -682,8 +682,8 @@ def test_ecos_on_fmus_that_cannot_start_records_nan_and_says_why(built_fmus, eco
     showed the reason only at --logLevel debug. Now it ends normally, the
     reason is on stderr at its default log level, and every value it
     records from the FMUs is NaN."""
-    from orchestrator import hosts
-    from orchestrator.ssp import export_ssp
+    from orchestrator.apps import hosts
+    from orchestrator.apps.ssp import export_ssp
 
     sc = _scenario("class_c_72kmh", stop=0.05)  # 50 steps (Ecos 0.7 dies of SIGFPE below 10, FMUs or not)
     ssp = export_ssp(sc, _fmus_for(sc, built_fmus), tmp_path / "class_c.ssp")
@@ -732,8 +732,8 @@ def test_a_value_the_fmu_refuses_shows_in_ecos_as_nan_and_one_line(built_fmus, e
     The unpatched archive logs nothing and records finite numbers."""
     import re
 
-    from orchestrator import hosts
-    from orchestrator.ssp import export_ssp
+    from orchestrator.apps import hosts
+    from orchestrator.apps.ssp import export_ssp
 
     sc = _scenario("harmonic_5hz", stop=0.05)
     ssp = export_ssp(sc, _fmus_for(sc, built_fmus), tmp_path / "harmonic.ssp")

@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from orchestrator.fmuhost import FmuInstance
+from orchestrator.engine.fmuhost import FmuInstance
 
 pytestmark = pytest.mark.fmu
 
@@ -62,7 +62,7 @@ def _sine_run(path, h, f, drive, outputs, t_settle, parameters=None, name="parit
 
 @pytest.fixture(scope="module")
 def occupant_model():
-    from ridecomfort.params import load_parameters
+    from ridecomfort_analysis.params import load_parameters
     from ridecomfort_core.occupant import OccupantModel
 
     return OccupantModel(load_parameters(), backrest_angle=24.0)  # the FMU's defaults

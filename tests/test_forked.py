@@ -1,4 +1,4 @@
-"""ridecomfort.forked: jobs in forked children give what they would give
+"""ridecomfort_analysis.forked: jobs in forked children give what they would give
 in the parent (files written, the first failure raised with its own type
 and message after the others have finished), and without fork the same
 jobs run in the parent, in order, when it waits."""
@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from ridecomfort.forked import ForkedJobs, can_fork
+from ridecomfort_analysis.forked import ForkedJobs, can_fork
 
 forking = pytest.mark.skipif(not can_fork(), reason="no fork here: the jobs run in the parent (tested below)")
 

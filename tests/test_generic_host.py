@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 from conftest import shipped_experiment
 
-from orchestrator.fmuhost import CosimError, FmuInstance
-from orchestrator.master import Link, Master
+from orchestrator.engine.fmuhost import CosimError, FmuInstance
+from orchestrator.engine.master import Link, Master
 
 pytestmark = pytest.mark.fmu
 
@@ -188,7 +188,7 @@ def test_discard_without_termination_is_an_error_at_a_fixed_step(tmp_path, typed
     [{"error_at": 0.0045}, {"discard_at": 0.0055, "discard_terminates": True}, {"discard_at": 0.0055}, {}],
 )
 def test_the_native_loop_fails_and_ends_as_the_python_loop(tmp_path, typed_so, pars):
-    """The C loop (orchestrator/native_loop.py, forced on for this FMU)
+    """The C loop (orchestrator/engine/native_loop.py, forced on for this FMU)
     reports an fmi2Error, a discard that asks to terminate and one that does
     not exactly as the Python loop, and records the same values."""
     p = _fmu(tmp_path, typed_so)
@@ -239,9 +239,9 @@ def test_an_fmi3_fmu_is_refused_naming_its_version(tmp_path, typed_so):
 
 @pytest.fixture(scope="module")
 def harmonic(built_fmus):
-    from orchestrator import scenario as scn
-    from orchestrator import shipped
-    from orchestrator.run import resolve_fmus
+    from orchestrator.apps import scenario as scn
+    from orchestrator.apps import shipped
+    from orchestrator.apps.run import resolve_fmus
 
     sc = scn.load(shipped.scenario("harmonic_5hz"))
     sc.stop = 0.3
@@ -252,7 +252,7 @@ def test_rollback_repeats_rejected_steps_exactly(harmonic):
     """A tolerance no step meets: every step is cut to min_step after
     rejections from the saved states; the run must equal, bit for bit, the
     fixed run at min_step (rejected attempts leave no trace)."""
-    from orchestrator.run import simulate
+    from orchestrator.apps.run import simulate
 
     sc, paths = harmonic
     fixed = copy.copy(sc)
@@ -270,7 +270,7 @@ def test_rollback_repeats_rejected_steps_exactly(harmonic):
 
 
 def test_adaptive_steps_stay_in_bounds_and_land_on_the_record_times(harmonic):
-    from orchestrator.run import simulate
+    from orchestrator.apps.run import simulate
 
     sc, paths = harmonic
     ad = copy.copy(sc)
@@ -285,7 +285,7 @@ def test_adaptive_steps_stay_in_bounds_and_land_on_the_record_times(harmonic):
 
 
 def test_a_non_converging_iteration_is_reported(harmonic):
-    from orchestrator.run import simulate
+    from orchestrator.apps.run import simulate
 
     sc, paths = harmonic
     it = copy.copy(sc)  # live Gauss-Seidel: the occupant sees the re-stepped vehicle, the force moves
@@ -296,7 +296,7 @@ def test_a_non_converging_iteration_is_reported(harmonic):
 
 
 def test_iteration_converges_where_the_loop_is_time_consistent(harmonic):
-    from orchestrator.run import simulate
+    from orchestrator.apps.run import simulate
 
     sc, paths = harmonic
     it = copy.copy(sc)
@@ -307,7 +307,7 @@ def test_iteration_converges_where_the_loop_is_time_consistent(harmonic):
 
 
 def test_summary_records_the_step_statistics(harmonic, tmp_path):
-    from orchestrator.run import run
+    from orchestrator.apps.run import run
 
     sc, _paths = harmonic
     ad = copy.copy(sc)
@@ -327,7 +327,7 @@ def test_adaptive_steps_extend_the_seat_force_linearly_unless_told():
     assert "seat_force_extension" not in shipped_experiment("harmonic_5hz", 5.0).fmus["vehicle"].parameters
     doc = copy.deepcopy(ad.raw)
     doc["fmus"]["vehicle"]["parameters"] = {"seat_force_extension": "hold"}
-    from orchestrator import scenario as scn
+    from orchestrator.apps import scenario as scn
 
     assert scn.parse(doc).fmus["vehicle"].parameters["seat_force_extension"] == "hold"
     doc["fmus"]["vehicle"]["parameters"] = {"input_extension": "linear"}  # no line without the Hermite road
@@ -335,7 +335,7 @@ def test_adaptive_steps_extend_the_seat_force_linearly_unless_told():
 
 
 def test_the_error_estimate_leaves_out_the_rates_of_linked_values():
-    from orchestrator.scenario import standard_links
+    from orchestrator.apps.scenario import standard_links
 
     sc = shipped_experiment("harmonic_5hz", 5.0)
     names = {"road": {f"{q}_{w}" for q in ("zr", "vr") for w in ("fl", "fr", "rl", "rr")}}
@@ -350,9 +350,9 @@ def test_adaptive_steps_keep_the_fixed_1_ms_accuracy_on_the_speed_bump_with_fewe
     """Issue 16's speed-bump target as a test (cost in steps, not time): every
     ISO 2631-1 metric of head and pelvis within 1 % of the monolithic
     reference, with at least 3x fewer communication steps than fixed 1 ms."""
-    from orchestrator.reference import simulate_reference
-    from orchestrator.run import resolve_fmus, simulate
-    from ridecomfort.iso2631 import evaluate
+    from orchestrator.apps.reference import simulate_reference
+    from orchestrator.apps.run import resolve_fmus, simulate
+    from ridecomfort_analysis.iso2631 import evaluate
 
     ad = shipped_experiment("speed_bump", 4.0, step_control="adaptive", tolerance=0.03, min_step=1e-4, max_step=2e-2)
     paths = resolve_fmus(ad)
@@ -370,14 +370,14 @@ def test_adaptive_steps_keep_the_fixed_1_ms_accuracy_on_the_speed_bump_with_fewe
 def test_iterative_coupling_reads_the_seat_loop_at_the_end_of_the_step():
     """coupling_iterations > 1: the built-in vehicle and occupant take their
     inputs as end-of-step values unless told otherwise, and their links say so."""
-    from orchestrator.scenario import standard_links
+    from orchestrator.apps.scenario import standard_links
 
     it = shipped_experiment("harmonic_5hz", 5.0, coupling_iterations=6)
     assert it.fmus["vehicle"].parameters["input_timing"] == "end"
     assert it.fmus["vehicle"].parameters["seat_force_extension"] == "linear"
     assert it.fmus["occupant"].parameters["input_timing"] == "end"
     assert "input_timing" not in shipped_experiment("harmonic_5hz", 5.0).fmus["occupant"].parameters
-    from orchestrator import scenario as scn
+    from orchestrator.apps import scenario as scn
 
     doc = copy.deepcopy(it.raw)
     doc["fmus"]["occupant"]["parameters"]["input_timing"] = "start"
@@ -388,7 +388,7 @@ def test_iterative_coupling_reads_the_seat_loop_at_the_end_of_the_step():
     names = {"road": {f"{q}_{w}" for q in ("zr", "vr") for w in ("fl", "fr", "rl", "rr")}}
     names["vehicle"] = names["road"] | {f"seat_{q}" for q in ("x", "z", "vx", "vz", "ax", "az")}
     names["occupant"] = {"force_total_x", "force_total_z"}
-    from orchestrator.scenario import links_for
+    from orchestrator.apps.scenario import links_for
 
     links = links_for(it, names)
     assert links and all(ln.end_of_step and not ln.start_of_step for ln in links)
@@ -399,8 +399,8 @@ def _coupling_error(sc, paths, h):
     """Largest relative deviation of the occupant's head and pelvis vertical
     accelerations from the monolithic reference at the same step, over the
     run (r.m.s. of the difference over r.m.s. of the reference)."""
-    from orchestrator.reference import simulate_reference
-    from orchestrator.run import simulate
+    from orchestrator.apps.reference import simulate_reference
+    from orchestrator.apps.run import simulate
 
     res = simulate(sc, paths, echo=False, step=h)
     assert res.complete, res.error
@@ -416,7 +416,7 @@ def test_iterative_coupling_at_5_ms_beats_one_pass_at_1_ms(built_fmus):
     """Issue 16's target for iterative coupling: at a 5 ms step no less
     accurate than one Gauss-Seidel pass at 1 ms, each against the monolithic
     reference at its own step (class C road, 3 s)."""
-    from orchestrator.run import resolve_fmus
+    from orchestrator.apps.run import resolve_fmus
 
     one = shipped_experiment("class_c_72kmh", 3.0)
     it = shipped_experiment(
@@ -432,7 +432,7 @@ def test_iterative_coupling_at_5_ms_beats_one_pass_at_1_ms(built_fmus):
 def test_end_of_step_links_need_iterations(built_fmus, tmp_path):
     """An FMU told to read its inputs at the end of the step, in a run that
     does not iterate, is refused before the run, naming what would work."""
-    from orchestrator.run import resolve_fmus, simulate
+    from orchestrator.apps.run import resolve_fmus, simulate
 
     sc = shipped_experiment("harmonic_5hz", 5.0)
     sc.fmus["occupant"].parameters["input_timing"] = "end"
@@ -442,7 +442,7 @@ def test_end_of_step_links_need_iterations(built_fmus, tmp_path):
 
 
 def test_the_occupant_refuses_end_timing_without_interpolation(built_fmus):
-    from orchestrator.run import resolve_fmus, simulate
+    from orchestrator.apps.run import resolve_fmus, simulate
 
     sc = shipped_experiment("harmonic_5hz", 5.0, coupling_iterations=4)
     sc.fmus["occupant"].parameters["input_extension"] = "taylor2"
@@ -455,11 +455,11 @@ def test_end_timing_stays_with_our_master(built_fmus, tmp_path):
     """An SSP archive of an iterated scenario leaves input_timing = 'end' out
     (another host hands inputs at the start of the step) and gets it back when
     run here; the standalone C export refuses it, saying why."""
-    from orchestrator import standalone
-    from orchestrator.builder import BuildError
-    from orchestrator.run import resolve_fmus
-    from orchestrator.ssp import export_ssp
-    from orchestrator.ssp_import import read_ssp
+    from orchestrator.apps.run import resolve_fmus
+    from orchestrator.apps.ssp import export_ssp
+    from orchestrator.apps.ssp_import import read_ssp
+    from orchestrator.fmubuild import standalone
+    from orchestrator.fmubuild.builder import BuildError
 
     it = shipped_experiment("harmonic_5hz", 5.0, coupling_iterations=4)
     ssp = export_ssp(it, resolve_fmus(it), tmp_path / "it.ssp")
@@ -477,8 +477,8 @@ def test_lazy_checkpoints_replay_to_the_same_results(harmonic, monkeypatch):
     """A single-pass adaptive run saves FMU states only before risky steps and
     replays from the last checkpoint on a rejection without one; its results
     must equal, bit for bit, those of a run that saves before every step."""
-    from orchestrator.master import Master
-    from orchestrator.run import simulate
+    from orchestrator.apps.run import simulate
+    from orchestrator.engine.master import Master
 
     sc, paths = harmonic
     ad = copy.copy(sc)

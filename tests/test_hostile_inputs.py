@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from orchestrator.cli import main
+from orchestrator.cli.main import main
 
 ROOT = Path(__file__).resolve().parents[1]
-PARAMS = ROOT / "ridecomfort" / "data" / "params"
+PARAMS = ROOT / "ridecomfort_analysis" / "data" / "params"
 
 SCENARIO = """
 title = "short harmonic"
@@ -87,9 +87,9 @@ def test_a_latin1_file_is_named_with_its_byte(capsys, tmp_path):
 
 
 def test_scenario_parameter_set_and_target_files_with_a_byte_order_mark_load(tmp_path):
-    from orchestrator import scenario as scn
-    from ridecomfort.params import load_parameters
-    from ridecomfort.targets import DEFAULT_TARGET, load_target
+    from orchestrator.apps import scenario as scn
+    from ridecomfort_analysis.params import load_parameters
+    from ridecomfort_analysis.targets import DEFAULT_TARGET, load_target
 
     sc = scn.load(_scenario(tmp_path, bom=True))
     assert sc.stop == 0.2
@@ -144,7 +144,7 @@ def test_a_study_plot_file_cannot_leave_the_output_folder(capsys, tmp_path, name
 
 
 def test_plot_study_refuses_an_escaping_name_handed_to_it_directly(tmp_path):
-    from orchestrator.study import plot_study
+    from orchestrator.apps.study import plot_study
 
     (tmp_path / "cases.csv").write_text("case_id,status,road.frequency,head.z.aw\nc0,ok,4,0.5\nc1,ok,5,0.6\n")
 
@@ -191,8 +191,8 @@ def test_a_rerun_replaces_its_own_outputs_but_not_a_file_put_beside_them(capsys,
 
 @pytest.mark.fmu
 def test_a_second_run_into_a_folder_in_use_is_refused(tmp_path, monkeypatch, built_fmus):
-    import orchestrator.run as run_mod
-    from orchestrator import scenario as scn
+    import orchestrator.apps.run as run_mod
+    from orchestrator.apps import scenario as scn
 
     out = tmp_path / "out"
     first = scn.load(_scenario(tmp_path, "a.toml"))
@@ -219,8 +219,8 @@ def test_report_and_ride_study_claim_their_folder_before_the_work(capsys, tmp_pa
     another command is refused at once, a file of an output's name that the
     user put there is refused before the work and kept, and a rerun into its
     own folder replaces its own files."""
-    import orchestrator.report as report_mod
-    from ridecomfort.outputs import OutputFolder
+    import orchestrator.apps.report as report_mod
+    from ridecomfort_analysis.outputs import OutputFolder
 
     def no_work(*a, **k):
         raise AssertionError("the report was built although its folder is refused")
@@ -254,7 +254,7 @@ def test_report_and_ride_study_claim_their_folder_before_the_work(capsys, tmp_pa
 
 
 def test_fit_refuses_to_overwrite_a_shipped_set_before_fitting(capsys, monkeypatch):
-    import ridecomfort.identification as ident
+    import ridecomfort_analysis.identification as ident
 
     before = (PARAMS / "identified.toml").read_bytes()
 
@@ -272,19 +272,27 @@ def test_fit_refuses_to_overwrite_a_shipped_set_before_fitting(capsys, monkeypat
 
 
 def test_no_writer_can_write_into_a_shipped_folder(tmp_path):
-    from ridecomfort.atomic import atomic_write_text
-    from ridecomfort.outputs import OutputPathError, shipped_folders
-    from ridecomfort.params import load_parameters, save_parameters
+    from ridecomfort_analysis.atomic import atomic_write_text
+    from ridecomfort_analysis.outputs import OutputPathError, shipped_folders
+    from ridecomfort_analysis.params import load_parameters, save_parameters
 
     folders = {p.name for p in shipped_folders()}
-    assert {"ridecomfort", "ridecomfort_core", "orchestrator", "fmus", "scenarios", "studies"} <= folders
+    assert {
+        "ridecomfort",
+        "ridecomfort_analysis",
+        "ridecomfort_core",
+        "orchestrator",
+        "fmus",
+        "scenarios",
+        "studies",
+    } <= folders
     with pytest.raises(OutputPathError):
         save_parameters(load_parameters(), PARAMS / "new_set.toml")
     with pytest.raises(OutputPathError):
         atomic_write_text(ROOT / "scenarios" / "mine.toml", "x")
     with pytest.raises(OutputPathError):  # .. does not get around it
         up = Path(tmp_path, *[".."] * (len(tmp_path.parts) - 1))  # the root, reached through tmp_path
-        atomic_write_text(up / ROOT.relative_to(ROOT.anchor) / "ridecomfort" / "x.txt", "x")
+        atomic_write_text(up / ROOT.relative_to(ROOT.anchor) / "ridecomfort_analysis" / "x.txt", "x")
     assert not (PARAMS / "new_set.toml").exists() and not (ROOT / "scenarios" / "mine.toml").exists()
 
 
@@ -427,7 +435,7 @@ def default_sigint():
 @pytest.mark.fmu
 @pytest.mark.usefixtures("default_sigint")
 def test_ctrl_c_inside_an_fmu_stops_the_master_as_an_interruption(interrupting_fmu):
-    from orchestrator.master import Master
+    from orchestrator.engine.master import Master
 
     res = Master({"sig": str(interrupting_fmu)}, [], stop=1.0, step=0.01, record=["sig.y"], echo=False).run()
     assert res.interrupted, res.error
@@ -458,7 +466,7 @@ def test_run_exits_130_and_keeps_the_last_completed_step(capsys, tmp_path, inter
 
 
 def test_a_run_too_long_or_recording_too_much_is_refused_by_validate_and_run(capsys, tmp_path):
-    from orchestrator.master import Master
+    from orchestrator.engine.master import Master
 
     code, err = _validate(capsys, _scenario(tmp_path, stop=1e9))
     assert code == 1
@@ -536,7 +544,7 @@ def test_a_heavy_head_is_warned_about_and_a_daily_exposure_beyond_24_h_refused(c
 
 
 def test_an_apparent_mass_target_in_grams_is_warned_about(tmp_path):
-    from ridecomfort.targets import DEFAULT_TARGET, TargetWarning, load_target
+    from ridecomfort_analysis.targets import DEFAULT_TARGET, TargetWarning, load_target
 
     lines = Path(DEFAULT_TARGET).read_text().splitlines()
     head = next(i for i, ln in enumerate(lines) if ln and not ln.startswith("#"))

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from ridecomfort.identification import Objective, Parametrisation, identifiability
-from ridecomfort.params import load_parameters
-from ridecomfort.targets import load_target
+from ridecomfort_analysis.identification import Objective, Parametrisation, identifiability
+from ridecomfort_analysis.params import load_parameters
+from ridecomfort_analysis.targets import load_target
 
 
 @pytest.fixture(scope="module")

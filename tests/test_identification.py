@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from ridecomfort.identification import (
+from ridecomfort_analysis.identification import (
     FireflySettings,
     Objective,
     Parametrisation,
@@ -16,8 +16,8 @@ from ridecomfort.identification import (
     fit,
     goodness_of_fit,
 )
-from ridecomfort.params import load_parameters
-from ridecomfort.targets import Target, load_target
+from ridecomfort_analysis.params import load_parameters
+from ridecomfort_analysis.targets import Target, load_target
 from ridecomfort_core.errors import ParameterError
 from ridecomfort_core.occupant import (
     CONNECTIONS,
@@ -276,7 +276,7 @@ def test_lower_limb_connections_exist():
 def test_cli_fit_json_out_and_plots(tmp_path, capsys):
     import json
 
-    from orchestrator.cli import main
+    from orchestrator.cli.main import main
 
     out = tmp_path / "p.toml"
     png = tmp_path / "fig.png"
@@ -318,7 +318,7 @@ def test_cli_fit_json_out_and_plots(tmp_path, capsys):
 def test_apparent_mass_only_target(tmp_path, capsys):
     import json
 
-    from orchestrator.cli import main
+    from orchestrator.cli.main import main
 
     t = load_target()
     rows = [

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from orchestrator.cli import main
+from orchestrator.cli.main import main
 from ridecomfort_core import iso2631 as core
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,7 +1,7 @@
 """The ISO 2631-1 evaluator FMU (``fmus/iso2631``): against the offline
 evaluation on the same samples, against the ISO 8041-1 Annex B weighting
 factors for sines, its health and comfort outputs against
-``ridecomfort.iso2631.evaluate_axes``, its refusals, and in a scenario,
+``ridecomfort_analysis.iso2631.evaluate_axes``, its refusals, and in a scenario,
 an SSP export, libcosim and Ecos."""
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from fmpy import simulate_fmu
 
-from ridecomfort import iso2631 as iso
+from ridecomfort_analysis import iso2631 as iso
 from ridecomfort_core import iso2631 as core
 from ridecomfort_core import iso2631_meter as meter
 from ridecomfort_core.errors import ParameterError
@@ -25,7 +25,7 @@ from ridecomfort_core.errors import ParameterError
 pytestmark = pytest.mark.fmu
 
 ROOT = Path(__file__).resolve().parents[1]
-DATA = ROOT / "ridecomfort" / "data"
+DATA = ROOT / "ridecomfort_analysis" / "data"
 AXES = ("x", "y", "z", "rx", "ry", "rz")
 
 
@@ -68,7 +68,7 @@ def _noise(seed):
 def test_final_values_equal_the_offline_evaluation_of_the_samples_it_was_given(evaluator, step):
     """At the communication rate the FMU weights exactly the samples the host
     set (t_0 .. t_N-1) with the offline design: a_w, VDV, MTVV and crest
-    factor equal ``ridecomfort.iso2631.evaluate`` of them to rounding."""
+    factor equal ``ridecomfort_analysis.iso2631.evaluate`` of them to rounding."""
     stop, discard = 12.0, 2.0
     sig = {"a_x": _noise(1), "a_y": _noise(2), "a_z": _noise(3)}
     outs = [f"{q}_{ax}" for ax in "xyz" for q in ("aw", "vdv", "mtvv", "crest_factor")] + ["evaluated_time"]
@@ -321,7 +321,7 @@ def test_validate_runs_the_evaluators_own_checks(evaluator, tmp_path):
 
 _LIBCOSIM = """
 import json, sys
-from orchestrator import hosts, scenario
+from orchestrator.apps import hosts, scenario
 sc = scenario.load(sys.argv[1])
 run = hosts.run_libcosim(sys.argv[2], sc, record=sys.argv[3].split(","))
 print(json.dumps({k: float(v[-1]) for k, v in run.columns.items()}))
@@ -335,8 +335,8 @@ def test_an_exported_ssp_gives_the_evaluators_result_in_libcosim_and_ecos(evalua
     the orchestrator's Jacobi values (libcosim to 1e-9; Ecos to the 6
     decimals it writes)."""
     pytest.importorskip("libcosimpy")
-    from orchestrator import hosts, scenario
-    from orchestrator.run import resolve_fmus, simulate
+    from orchestrator.apps import hosts, scenario
+    from orchestrator.apps.run import resolve_fmus, simulate
 
     path = _scenario(tmp_path, stop=3.0, scheme="jacobi")
     sc = scenario.load(path)
@@ -366,7 +366,7 @@ def test_a_scenario_evaluator_takes_its_place_from_its_signal():
     """Without a location, an evaluator on a body segment is a segment (no
     health verdict by default), on the vehicle's seat point the seat
     surface; a signal whose place its name does not tell is refused."""
-    from orchestrator import scenario
+    from orchestrator.apps import scenario
 
     def doc(**evaluators):
         fmus = {"road": {"fmu": "road"}, "vehicle": {"fmu": "full_car"}, "occupant": {"fmu": "occupant"}}
@@ -387,7 +387,7 @@ def test_a_scenario_evaluator_takes_its_place_from_its_signal():
 
 @pytest.fixture(scope="module")
 def standalone_evaluator(evaluator):
-    from orchestrator import native_loader, standalone
+    from orchestrator.fmubuild import native_loader, standalone
 
     if native_loader.find_compiler() is None:
         pytest.skip("no C compiler (cc, gcc, clang): the standalone evaluator cannot be exported")
@@ -436,7 +436,7 @@ def test_the_standalone_evaluator_needs_no_python_and_validates(standalone_evalu
 
 
 def test_a_standalone_export_without_a_sample_rate_is_refused_saying_why():
-    from orchestrator import builder, standalone
+    from orchestrator.fmubuild import builder, standalone
 
     with pytest.raises(builder.BuildError, match="needs sample_rate > 0"):
         standalone.export("iso2631", {}, dest=Path("/nonexistent/never_written.fmu"))

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from ridecomfort import iso2631 as iso
-from ridecomfort.ride_study import fdp_assessment, iso1997_assessment
+from ridecomfort_analysis import iso2631 as iso
+from ridecomfort_analysis.ride_study import fdp_assessment, iso1997_assessment
 
 FS = 500.0
 

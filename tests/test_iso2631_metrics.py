@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from ridecomfort import iso2631 as ev
+from ridecomfort_analysis import iso2631 as ev
 from ridecomfort_core import iso2631 as core
 from ridecomfort_core.errors import ParameterError
 
-DATA = Path(__file__).resolve().parents[1] / "ridecomfort" / "data"
+DATA = Path(__file__).resolve().parents[1] / "ridecomfort_analysis" / "data"
 #: VDV / (a_w T^1/4) of a steady sine: (int sin^4 / T)^(1/4) / (1/sqrt 2) = (3/8)^(1/4) sqrt(2)
 SINE_VDV_RATIO = (3.0 / 8.0) ** 0.25 * math.sqrt(2.0)
 #: digital error at 1 kHz stated in docs/iso2631.md, plus the 0.1 % of the 4-figure table

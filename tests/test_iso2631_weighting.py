@@ -16,7 +16,7 @@ from scipy import signal
 from ridecomfort_core import iso2631 as iso
 from ridecomfort_core.errors import ParameterError
 
-DATA = Path(__file__).resolve().parents[1] / "ridecomfort" / "data"
+DATA = Path(__file__).resolve().parents[1] / "ridecomfort_analysis" / "data"
 
 #: the digital-filter error stated in docs/iso2631.md (largest relative
 #: magnitude error over 0.5-80 Hz, any whole-body weighting), per sampling rate

@@ -16,7 +16,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from orchestrator.run import _CSV_BLOCK_ROWS, _csv
+from orchestrator.apps.run import _CSV_BLOCK_ROWS, _csv
 
 
 def _result(n, rng):
@@ -39,7 +39,7 @@ def test_results_csv_has_the_bytes_savetxt_wrote(n):
 
 @pytest.mark.parametrize("preset", ["rigid", "cushion", "suspension"])
 def test_batched_seat_response_is_the_per_frequency_solve(preset):
-    from ridecomfort.params import load_parameters
+    from ridecomfort_analysis.params import load_parameters
     from ridecomfort_core.coupled import Place, place_matrices, seat_response
     from ridecomfort_core.occupant import OccupantModel
     from ridecomfort_core.seat import SeatModel, seat_parameters
@@ -61,7 +61,7 @@ def test_batched_seat_response_is_the_per_frequency_solve(preset):
 
 
 def test_a_points_combination_is_evaluate_axes_of_its_signals():
-    from ridecomfort.iso2631 import evaluate_axes, evaluate_record
+    from ridecomfort_analysis.iso2631 import evaluate_axes, evaluate_record
 
     fs = 200.0
     t = np.arange(int(20 * fs)) / fs

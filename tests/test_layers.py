@@ -2,15 +2,25 @@
 
 Every import of every module is read from its syntax tree, function-local
 and conditional ones included (an import inside a function is still an
-edge). The layers, lowest first:
+edge). A module belongs to the unit whose name is the longest prefix of
+its own; each unit may import itself and the units listed for it in
+:data:`MAY_IMPORT`, nothing else of the project:
 
-0. ``ridecomfort_core``: the physics core; the standard library and numpy only;
-1. ``ridecomfort``: analysis (parameters, targets, identification, ISO 2631-1,
-   figures); may import the core;
-2. ``orchestrator``: co-simulation and applications (FMU hosting, the
-   builder, master, scenarios, run, sweeps, ride study, report, CLI); may
-   import both below;
-3. ``build_fmus.py``: the checkout's thin builder script.
+- ``ridecomfort_core``: the physics core (shipped inside the FMUs); the
+  standard library and numpy only;
+- ``orchestrator.engine``: the general FMI 2.0 co-simulation engine (master,
+  FMU hosting, the C loop, limits); the standard library, numpy, FMPy and
+  tqdm, nothing of ride comfort;
+- ``ridecomfort_analysis``: analysis (parameters, targets, identification,
+  ISO 2631-1, figures); the core;
+- ``orchestrator.fmubuild``: building and checking FMUs; the engine, the
+  analysis and the core;
+- ``orchestrator.apps``: the ride-comfort applications; all of the above;
+- ``orchestrator.cli`` (the commands) and ``ridecomfort`` (the Python API):
+  side by side on top, neither importing the other;
+- ``orchestrator`` itself (``python -m orchestrator``): the CLI only;
+- ``build_fmus.py``: the checkout's thin builder script: the builder and the
+  standalone export command only.
 
 The FMU scripts and their glue (``fmus/``, the package ``ridecomfort_fmus``)
 sit beside the stack: inside an FMU they have only the core, the glue
@@ -28,20 +38,41 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: package -> (source folder, layer rank)
+#: top-level package -> its source folder
 PACKAGES = {
-    "ridecomfort_core": ("ridecomfort_core", 0),
-    "ridecomfort": ("ridecomfort", 1),
-    "orchestrator": ("orchestrator", 2),
-    "ridecomfort_fmus": ("fmus", None),
+    "ridecomfort_core": "ridecomfort_core",
+    "ridecomfort_analysis": "ridecomfort_analysis",
+    "ridecomfort": "ridecomfort",
+    "orchestrator": "orchestrator",
+    "ridecomfort_fmus": "fmus",
+}
+_BELOW_APPS = {"orchestrator.engine", "orchestrator.fmubuild", "ridecomfort_analysis", "ridecomfort_core"}
+#: unit -> the other units it may import
+MAY_IMPORT = {
+    "ridecomfort_core": set(),
+    "orchestrator.engine": set(),
+    "ridecomfort_analysis": {"ridecomfort_core"},
+    "orchestrator.fmubuild": {"orchestrator.engine", "ridecomfort_analysis", "ridecomfort_core"},
+    "orchestrator.apps": _BELOW_APPS,
+    "orchestrator.cli": _BELOW_APPS | {"orchestrator.apps"},
+    "ridecomfort": _BELOW_APPS | {"orchestrator.apps"},
+    "orchestrator": {"orchestrator.cli"},
+    "ridecomfort_fmus": {"ridecomfort_core"},
+    "build_fmus": {"orchestrator.fmubuild", "orchestrator.cli"},
+}
+#: why a unit may not import another, for the message
+WHY = {
+    "orchestrator.engine": "the engine is a general FMI master and imports nothing of ride comfort",
+    "ridecomfort_fmus": "FMU code has only the core and the glue",
+    "build_fmus": "build_fmus.py may use only the builder and the export command",
 }
 #: the installed names of the folders mapped into packages (pyproject.toml package-dir)
 MAPPED = {"scenarios": "orchestrator.scenarios", "studies": "orchestrator.studies"}
-#: third-party imports each layer may make (the standard library is always allowed)
+#: third-party imports each unit may make (the standard library is always allowed; None: any installed dependency)
 THIRD_PARTY = {
     "ridecomfort_core": {"numpy"},
-    "ridecomfort": {"numpy", "scipy", "matplotlib", "tqdm"},
-    "orchestrator": None,  # any installed dependency
+    "orchestrator.engine": {"numpy", "fmpy", "tqdm"},
+    "ridecomfort_analysis": {"numpy", "scipy", "matplotlib", "tqdm"},
     "ridecomfort_fmus": {"numpy", "pythonfmu", "ridecomfort_fmi"},
 }
 STDLIB = set(sys.stdlib_module_names) | {"__future__"}
@@ -50,7 +81,7 @@ STDLIB = set(sys.stdlib_module_names) | {"__future__"}
 def module_files(root: Path) -> dict:
     """``{module name: file}`` for every project module under ``root``."""
     out = {}
-    for pkg, (folder, _) in PACKAGES.items():
+    for pkg, folder in PACKAGES.items():
         for f in sorted((root / folder).rglob("*.py")):
             if "__pycache__" in f.parts:
                 continue
@@ -87,46 +118,50 @@ def imports_of(name: str, path: Path) -> list:
     return out
 
 
-def top_package(module: str) -> str:
-    return module.split(".")[0]
+def unit_of(module: str) -> str | None:
+    """The unit ``module`` belongs to (the longest unit name that is a prefix
+    of it), or ``None`` for a module outside the project."""
+    parts = module.split(".")
+    for k in range(len(parts), 0, -1):
+        name = ".".join(parts[:k])
+        if name in MAY_IMPORT:
+            return name
+    return None
 
 
 def check_tree(root: Path) -> list:
-    """Every upward edge, forbidden import and import cycle in the tree
-    under ``root``, as messages (empty: the layers hold)."""
+    """Every forbidden edge between units, forbidden third-party import and
+    import cycle in the tree under ``root``, as messages (empty: the layers
+    hold)."""
     files = module_files(root)
     problems = []
     graph = {m: set() for m in files}
     for mod, path in files.items():
-        src = "build_fmus" if mod == "build_fmus" else top_package(mod)
+        src = unit_of(mod)
         where = f"{path.relative_to(root)}"
         for line, imp in imports_of(mod, path):
-            dst = top_package(imp)
             if imp in files and imp != mod:
                 graph[mod].add(imp)
-            if dst in STDLIB:
+            top = imp.split(".")[0]
+            if top in STDLIB:
                 continue
-            if src == "build_fmus":
-                if dst not in ("orchestrator",):
-                    problems.append(f"{where}:{line}: build_fmus.py imports {imp}; it may use only the package")
+            dst = unit_of(imp) if top in PACKAGES or top == "build_fmus" else None
+            if dst is None:
+                allowed = THIRD_PARTY.get(src)
+                if allowed is not None and top not in allowed:
+                    problems.append(f"{where}:{line}: {src} imports {imp}; allowed there: {', '.join(sorted(allowed))}")
                 continue
-            if dst in PACKAGES or dst == "build_fmus":
-                if src == "ridecomfort_fmus":
-                    if dst != "ridecomfort_core":
-                        problems.append(f"{where}:{line}: FMU code imports {imp}; it has only the core and the glue")
-                    continue
-                if dst == "build_fmus":
-                    problems.append(f"{where}:{line}: imports the checkout script build_fmus; use orchestrator.builder")
-                    continue
-                if dst == "ridecomfort_fmus":
-                    problems.append(f"{where}:{line}: imports FMU code {imp}; FMU scripts are built, not imported")
-                    continue
-                if PACKAGES[dst][1] > PACKAGES[src][1]:
-                    problems.append(f"{where}:{line}: upward import of {imp} from layer {src}")
+            if dst == src or dst in MAY_IMPORT[src]:
                 continue
-            allowed = THIRD_PARTY[src]
-            if allowed is not None and dst not in allowed:
-                problems.append(f"{where}:{line}: {src} imports {imp}; allowed there: {', '.join(sorted(allowed))}")
+            if dst == "build_fmus":
+                why = "use orchestrator.fmubuild.builder, not the checkout script build_fmus"
+            elif dst == "ridecomfort_fmus":
+                why = "FMU scripts are built, not imported"
+            else:
+                why = (
+                    WHY.get(src) or f"{src} may import {', '.join(sorted(MAY_IMPORT[src])) or 'nothing of the project'}"
+                )
+            problems.append(f"{where}:{line}: {src} imports {imp} ({dst}): {why}")
     problems += [f"import cycle: {' -> '.join(c)}" for c in cycles(graph)]
     return problems
 
@@ -199,7 +234,7 @@ def _tree(tmp_path, files: dict) -> Path:
         p = tmp_path / rel
         p.parent.mkdir(parents=True, exist_ok=True)
         p.write_text(text)
-    for folder in ("ridecomfort_core", "ridecomfort", "orchestrator", "fmus"):
+    for folder in PACKAGES.values():
         (tmp_path / folder).mkdir(exist_ok=True)
         (tmp_path / folder / "__init__.py").touch()
     return tmp_path
@@ -208,20 +243,48 @@ def _tree(tmp_path, files: dict) -> Path:
 @pytest.mark.parametrize(
     ("files", "expected"),
     [
-        # a function-local import from the analysis layer up into the orchestrator
+        # the engine reaching into the ride-comfort applications, inside a function
         (
-            {"ridecomfort/report.py": "def f():\n    from orchestrator.run import simulate\n"},
-            "upward import of orchestrator.run from layer ridecomfort",
+            {"orchestrator/engine/master.py": "def f():\n    from orchestrator.apps.scenario import Scenario\n"},
+            "orchestrator.engine imports orchestrator.apps.scenario (orchestrator.apps): the engine is a general",
         ),
-        # the core reaching for the analysis layer through a relative-looking absolute import
-        ({"ridecomfort_core/x.py": "import ridecomfort.params as p\n"}, "upward import of ridecomfort.params"),
-        ({"ridecomfort_core/x.py": "import scipy.signal\n"}, "ridecomfort_core imports scipy.signal"),
-        ({"fmus/road/road_fmu.py": "from ridecomfort.roads import x\n"}, "FMU code imports ridecomfort.roads"),
-        ({"orchestrator/reference.py": "import ridecomfort_fmus.road.road_fmu\n"}, "imports FMU code"),
-        ({"orchestrator/run.py": "def f():\n    import build_fmus\n"}, "imports the checkout script build_fmus"),
+        # ... or into the physics core, or the analysis
+        ({"orchestrator/engine/fmuhost.py": "import ridecomfort_core.naming\n"}, "the engine is a general FMI master"),
         (
-            {"orchestrator/a.py": "from . import b\n", "orchestrator/b.py": "def f():\n    from .a import x\n"},
-            "import cycle: orchestrator.a -> orchestrator.b -> orchestrator.a",
+            {"orchestrator/engine/x.py": "from ridecomfort_analysis import iso2631\n"},
+            "orchestrator.engine imports ridecomfort_analysis",
+        ),
+        # the builders reaching up into the applications
+        (
+            {"orchestrator/fmubuild/standalone.py": "from orchestrator.apps import scenario\n"},
+            "orchestrator.fmubuild imports orchestrator.apps.scenario",
+        ),
+        # the analysis layer reaching into the orchestrator, the core into the analysis
+        (
+            {"ridecomfort_analysis/report.py": "def f():\n    from orchestrator.apps.run import simulate\n"},
+            "ridecomfort_analysis imports orchestrator.apps.run",
+        ),
+        (
+            {"ridecomfort_core/x.py": "import ridecomfort_analysis.params as p\n"},
+            "ridecomfort_core imports ridecomfort_analysis.params",
+        ),
+        # the two top units side by side: the CLI and the Python API import neither the other
+        ({"orchestrator/cli/commands/x.py": "import ridecomfort\n"}, "orchestrator.cli imports ridecomfort "),
+        ({"ridecomfort/api.py": "from orchestrator.cli.main import main\n"}, "ridecomfort imports orchestrator.cli"),
+        ({"ridecomfort_core/x.py": "import scipy.signal\n"}, "ridecomfort_core imports scipy.signal"),
+        ({"orchestrator/engine/x.py": "import scipy.signal\n"}, "orchestrator.engine imports scipy.signal"),
+        (
+            {"fmus/road/road_fmu.py": "from ridecomfort_analysis.roads import x\n"},
+            "FMU code has only the core and the glue",
+        ),
+        ({"orchestrator/apps/reference.py": "import ridecomfort_fmus.road.road_fmu\n"}, "FMU scripts are built"),
+        ({"orchestrator/apps/run.py": "def f():\n    import build_fmus\n"}, "not the checkout script build_fmus"),
+        (
+            {
+                "orchestrator/apps/a.py": "from . import b\n",
+                "orchestrator/apps/b.py": "def f():\n    from .a import x\n",
+            },
+            "import cycle: orchestrator.apps.a -> orchestrator.apps.b -> orchestrator.apps.a",
         ),
     ],
 )
@@ -234,15 +297,20 @@ def test_a_clean_small_tree_passes(tmp_path):
     files = {
         "ridecomfort_core/a.py": "import numpy as np\nfrom .b import y\n",
         "ridecomfort_core/b.py": "y = 1\n",
-        "ridecomfort/c.py": "from ridecomfort_core.a import y\n",
-        "orchestrator/d.py": "def f():\n    from ridecomfort.c import y\n    import fmpy\n",
+        "ridecomfort_analysis/c.py": "from ridecomfort_core.a import y\n",
+        "orchestrator/engine/m.py": "import fmpy\nimport numpy\nfrom .h import z\n",
+        "orchestrator/engine/h.py": "z = 2\n",
+        "orchestrator/fmubuild/b.py": "from orchestrator.engine.m import z\nfrom ridecomfort_analysis.c import y\n",
+        "orchestrator/apps/d.py": "def f():\n    from ridecomfort_analysis.c import y\n    from orchestrator.fmubuild import b\n",
+        "orchestrator/cli/e.py": "from orchestrator.apps.d import f\n",
+        "ridecomfort/api.py": "from orchestrator.apps.d import f\nimport pandas\n",
         "fmus/road/road_fmu.py": "from pythonfmu import Fmi2Slave\nfrom ridecomfort_fmi import x\nfrom ridecomfort_core import a\n",
     }
     assert check_tree(_tree(tmp_path, files)) == []
 
 
 def test_one_mapping_of_output_names():
-    from ridecomfort.params import load_parameters
+    from ridecomfort_analysis.params import load_parameters
     from ridecomfort_core.naming import evaluation_key, signal_name, variable_name
     from ridecomfort_core.occupant import OccupantModel
 
@@ -266,7 +334,7 @@ def test_every_package_folder_is_in_the_wheel():
 
     setup = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
     listed, dirs = set(setup["packages"]), setup["package-dir"]
-    roots = {folder: pkg for pkg, (folder, _) in PACKAGES.items()} | {f: n for f, n in MAPPED.items()}
+    roots = {folder: pkg for pkg, folder in PACKAGES.items()} | {f: n for f, n in MAPPED.items()}
     want = {}
     for folder, pkg in roots.items():
         for init in sorted((ROOT / folder).rglob("__init__.py")):

@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from ridecomfort.params import load_parameters
-from ridecomfort.targets import NAMED_TARGETS, load_target
+from ridecomfort_analysis.params import load_parameters
+from ridecomfort_analysis.targets import NAMED_TARGETS, load_target
 from ridecomfort_core.errors import ModelError
 from ridecomfort_core.occupant import BASES, ContactParameters, OccupantModel
 
@@ -181,7 +181,7 @@ def _vehicle_doc(excitation):
 
 
 def test_scenario_refuses_seat_excitation_on_a_vehicle():
-    from orchestrator.scenario import ScenarioError, parse
+    from orchestrator.apps.scenario import ScenarioError, parse
 
     with pytest.raises(ScenarioError, match=r"fmus\.occupant\.parameters\.excitation = 'seat'.*'platform'"):
         parse(_vehicle_doc("seat"))
@@ -202,7 +202,7 @@ def test_scenario_refuses_seat_excitation_on_a_vehicle():
 def test_occupant_fmu_refuses_seat_excitation_on_a_vehicle(built_fmus, mounting, refused):
     from fmpy.fmi1 import FMICallException
 
-    from orchestrator import compliance as cp
+    from orchestrator.fmubuild import compliance as cp
 
     with cp.FmuInstance(built_fmus["occupant"], "mounted") as inst:
         if refused:

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator.master import Link, Master
+from orchestrator.engine.master import Link, Master
 
 pytestmark = pytest.mark.fmu
 
@@ -187,7 +187,7 @@ def test_parameters_survive_an_fmu_that_resets_them_in_setup_experiment(tmp_path
 
 
 def test_initialize_sets_parameters_after_setup_experiment(tmp_path, probe_so):
-    from orchestrator.fmuhost import FmuInstance
+    from orchestrator.engine.fmuhost import FmuInstance
 
     with FmuInstance(probe(tmp_path, probe_so), "p") as inst:
         inst.initialize(gain=3.0, u=2.0)
@@ -244,7 +244,7 @@ def test_validate_and_run_agree_on_what_a_whole_number_of_steps_is(tmp_path, pro
     """One tolerance (relative 1e-9) for both: 10.000005 s at 1 ms needs a
     shortened last step (refused by both for an FMU that cannot vary its
     step), 10.0000000001 s is 10 000 steps (accepted by both)."""
-    from orchestrator import scenario as scn
+    from orchestrator.apps import scenario as scn
 
     probe(tmp_path, probe_so, "a.fmu", variable_step=False)
     probe(tmp_path, probe_so, "b.fmu")
@@ -327,8 +327,8 @@ def test_an_iterated_loop_from_toml_converges_to_its_closed_form(tmp_path, probe
 
 
 def test_iterate_false_and_a_loop_free_scenario_take_one_pass_and_save_no_state(tmp_path, probe_so):
-    from orchestrator import scenario as scn
-    from orchestrator.run import simulate
+    from orchestrator.apps import scenario as scn
+    from orchestrator.apps.run import simulate
 
     probe(tmp_path, probe_so, "a.fmu")
     probe(tmp_path, probe_so, "b.fmu")
@@ -604,9 +604,9 @@ def test_a_model_description_unreadable_even_leniently_is_refused_naming_why(tmp
 def test_iterate_flags_travel_through_an_ssp_export(tmp_path, probe_so):
     """Our export's settings annotation carries each connection's iterate
     flag, explicit or defaulted, and the archive reads back with the same."""
-    from orchestrator import scenario as scn
-    from orchestrator.ssp import export_ssp
-    from orchestrator.ssp_import import read_ssp
+    from orchestrator.apps import scenario as scn
+    from orchestrator.apps.ssp import export_ssp
+    from orchestrator.apps.ssp_import import read_ssp
 
     probe(tmp_path, probe_so, "a.fmu")
     probe(tmp_path, probe_so, "b.fmu")
@@ -621,7 +621,7 @@ def test_the_first_pass_predictor_is_the_lagrange_parabola():
     """The end values the first pass of an iterated step hands its end-of-step
     links: exact for a quadratic in time through three unequally spaced
     points, the line with two, the value itself with one."""
-    from orchestrator.master import _extrapolated
+    from orchestrator.engine.master import _extrapolated
 
     def q(t):
         return {"a": np.array([1.0 + 2.0 * t - 3.0 * t * t, -0.5 * t * t])}

@@ -1,5 +1,5 @@
 """The native loader (``fmus/native/fmi2_python_loader.c``,
-``orchestrator/native_loader.py``): the built FMUs run in native hosts with a
+``orchestrator/fmubuild/native_loader.py``): the built FMUs run in native hosts with a
 clean environment, failures are logged instead of crashing, refused calls
 return ``fmi2Error``, and resource paths with any character work.
 
@@ -25,8 +25,8 @@ from typing import NamedTuple
 import numpy as np
 import pytest
 
-from orchestrator import native_loader
-from orchestrator.compliance import FmuInstance
+from orchestrator.fmubuild import native_loader
+from orchestrator.fmubuild.compliance import FmuInstance
 
 pytestmark = pytest.mark.fmu
 
@@ -188,7 +188,7 @@ def test_without_a_compiler_the_fmu_ships_as_pythonfmu_made_it(occupant, tmp_pat
 
 
 def test_the_build_stamp_covers_the_loader(monkeypatch, tmp_path):
-    from orchestrator import builder
+    from orchestrator.fmubuild import builder
 
     before = builder.source_hash("occupant")
     other = tmp_path / native_loader.SOURCE.name
@@ -312,8 +312,8 @@ def test_fmpy_runs_two_occupants_without_a_memory_error(built_fmus, tmp_path):
         pytest.skip("no valgrind for the memory check of the FMPy host: apt-get install valgrind")
     from conftest import shipped_experiment
 
-    from orchestrator.run import master_for
-    from orchestrator.scenario import validate
+    from orchestrator.apps.run import master_for
+    from orchestrator.apps.scenario import validate
 
     sc = shipped_experiment("driver_and_rear_passenger", 0.005, iso2631={"discard_initial": 0.0})
     paths = {name: built_fmus[entry.fmu] for name, entry in sc.fmus.items()}
@@ -525,9 +525,9 @@ def test_a_resource_location_that_is_no_local_folder_is_refused(host, occupant, 
 
 
 def _ecos(tmp: Path) -> Path:
-    """The Ecos CLI (:func:`orchestrator.hosts.ecos_executable`), or the test
+    """The Ecos CLI (:func:`orchestrator.apps.hosts.ecos_executable`), or the test
     skipped naming what is missing (ecospy, or Debian's libtbb12)."""
-    from orchestrator.hosts import HostUnavailable, ecos_executable
+    from orchestrator.apps.hosts import HostUnavailable, ecos_executable
 
     try:
         return ecos_executable(tmp)

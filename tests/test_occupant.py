@@ -4,7 +4,7 @@ rotation, reduced model, time/frequency consistency."""
 import numpy as np
 import pytest
 
-from ridecomfort.params import load_parameters
+from ridecomfort_analysis.params import load_parameters
 from ridecomfort_core.linear import PolynomialInputStepper, frequency_response
 from ridecomfort_core.occupant import (
     CONNECTIONS,

@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 from conftest import import_or_skip
 
-from orchestrator import scenario as scn
-from orchestrator.cli import main
-from orchestrator.reference import compare, simulate_reference
-from orchestrator.run import run as run_scenario
-from orchestrator.run import simulate
+from orchestrator.apps import scenario as scn
+from orchestrator.apps.reference import compare, simulate_reference
+from orchestrator.apps.run import run as run_scenario
+from orchestrator.apps.run import simulate
+from orchestrator.cli.main import main
 
 pytestmark = pytest.mark.fmu
 
@@ -149,7 +149,7 @@ def _quarter_car_doc(scheme, force, step, stop=2.0):
 )
 def test_validate_refuses_a_step_past_the_coupling_stability_limit(built_fmus, scheme, force, step, limit_ms):
     """Quarter car and identified passenger in one pass per step: the
-    coupled step's amplification matrix (orchestrator.stability, from the
+    coupled step's amplification matrix (orchestrator.apps.stability, from the
     FMUs' own steppers) has a spectral radius above 1, so validate refuses
     the run in one line naming the largest stable step, and a step below it
     is accepted (the second-order test above runs the quarter car at 4 ms)."""
@@ -197,9 +197,9 @@ def test_coupled_step_radius_is_the_growth_of_the_run(built_fmus, monkeypatch, s
     dominant eigenvalue is real: a clean exponential; 8.59 against 8.48 for
     Jacobi, where a complex pair at 65 Hz beats with the modes near it, so
     the bound is looser)."""
-    from orchestrator import run as run_module
-    from orchestrator.fmuhost import read_variables
-    from orchestrator.stability import coupled_radius, coupling_parts
+    from orchestrator.apps import run as run_module
+    from orchestrator.apps.stability import coupled_radius, coupling_parts
+    from orchestrator.engine.fmuhost import read_variables
 
     fm = {n: built_fmus[k] for n, k in (("road", "road"), ("vehicle", "quarter_car"), ("occupant", "occupant"))}
     sc = scn.parse(_quarter_car_doc(scheme, force, step))
@@ -366,9 +366,9 @@ def test_export_ssp(tmp_path, fmus):
 def test_ssp_runs_in_libcosim_and_matches(tmp_path, fmus):
     """A third-party master (OSP libcosim) loads the exported SSP and its
     head and pelvis Wk-weighted r.m.s. match the orchestrator within 1 %."""
-    from orchestrator.libcosim import run_ssp
-    from orchestrator.reference import weighted_rms
-    from orchestrator.ssp import export_ssp
+    from orchestrator.apps.libcosim import run_ssp
+    from orchestrator.apps.reference import weighted_rms
+    from orchestrator.apps.ssp import export_ssp
 
     import_or_skip("libcosimpy.CosimExecution", "pip install libcosimpy; it is in the test extra")
     sc = short("harmonic_5hz", 5.0)
@@ -415,7 +415,7 @@ def test_cli_run_failure_exit_code(tmp_path, capsys):
 def test_build_warnings_name_fmus_of_another_core(built_fmus):
     from fmpy import read_model_description
 
-    from orchestrator.run import build_warnings, host_core_hash
+    from orchestrator.apps.run import build_warnings, host_core_hash
 
     version = read_model_description(str(built_fmus["occupant"])).version
     assert f".core{host_core_hash()}" in version  # the built FMUs carry this process's core
@@ -446,7 +446,7 @@ def test_unwritable_output_folder_fails_before_the_work(tmp_path, capsys):
 def test_run_prints_results_without_a_value(capsys):
     # the quarter car's seat.x is identically zero: its crest factor is undefined (None in the summary);
     # run printed a TypeError traceback for it after the whole co-simulation
-    from orchestrator.commands.run import print_iso
+    from orchestrator.cli.commands.run import print_iso
 
     print_iso({"signals": {"seat.x": {"aw": 0.0, "vdv": 0.0, "mtvv": 0.0, "crest_factor": None, "comfort": []}}})
     line = capsys.readouterr().out.splitlines()[-1]
@@ -455,7 +455,7 @@ def test_run_prints_results_without_a_value(capsys):
 
 def test_the_scenarios_built_in_fmus_are_the_builders():
     # a new FMU script (docs/architecture.md, "Adding a vehicle FMU") is known to scenarios by name
-    from orchestrator import builder
+    from orchestrator.fmubuild import builder
 
     assert sorted(scn.BUILTIN_FMUS) == sorted(builder.names())
 
@@ -491,8 +491,8 @@ def test_a_value_refused_in_initialisation_stops_the_run_there_naming_it(
     outputs read NaN. The master stops at initialisation with the refusing
     instance and its reason, not later at another instance's NaN input; the
     upstream road and the downstream occupant both."""
-    from orchestrator.master import Link, Master
-    from orchestrator.native_loader import remove_from
+    from orchestrator.engine.master import Link, Master
+    from orchestrator.fmubuild.native_loader import remove_from
 
     paths = {"road": built_fmus["road"], "occupant": built_fmus["occupant"]}
     if not loader:

@@ -4,7 +4,7 @@ import tomllib
 
 import pytest
 
-from ridecomfort.params import PARAMS_DIR, load_parameters, save_parameters
+from ridecomfort_analysis.params import PARAMS_DIR, load_parameters, save_parameters
 from ridecomfort_core.errors import ParameterError
 from ridecomfort_core.occupant import OccupantParameters, parameters_from_mapping
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from ridecomfort.identification import (
+from ridecomfort_analysis.identification import (
     FireflySettings,
     Objective,
     Parametrisation,
@@ -18,8 +18,8 @@ from ridecomfort.identification import (
     fit,
     goodness_of_fit,
 )
-from ridecomfort.params import load_parameters
-from ridecomfort.targets import TargetError, load_target
+from ridecomfort_analysis.params import load_parameters
+from ridecomfort_analysis.targets import TargetError, load_target
 from ridecomfort_core.batch import BatchOccupant
 from ridecomfort_core.errors import ParameterError
 from ridecomfort_core.occupant import ContactParameters, OccupantModel, Posture, parse_posture
@@ -124,7 +124,7 @@ def test_fit_on_each_shipped_target_builds_a_model_without_backrest_contacts(nam
 
 
 def test_a_target_without_a_posture_is_refused(tmp_path, capsys):
-    from orchestrator.cli import main
+    from orchestrator.cli.main import main
 
     path = _write_target(tmp_path / "bare.csv", None)
     t = load_target(path)  # it loads (to be plotted or compared) ...
@@ -143,7 +143,7 @@ def test_a_posture_the_model_cannot_build_is_refused(tmp_path):
 
 
 def test_an_angle_the_target_was_not_measured_at_is_refused(capsys):
-    from orchestrator.cli import main
+    from orchestrator.cli.main import main
 
     with pytest.raises(ParameterError, match="measured with no backrest, feet supported, hands in lap; a fit at"):
         fit(load_target(), START, backrest_angle=24.0, settings=TINY)
@@ -182,7 +182,7 @@ def test_joint_fit_shares_one_set_each_target_in_its_own_posture(tmp_path, capsy
     assert len(effective_indices([Objective(iso).model])) == 112 - 18
     assert res.evaluations == 6 * 3  # one parameter set is one evaluation, in however many postures
 
-    from orchestrator.cli import main
+    from orchestrator.cli.main import main
 
     out = tmp_path / "joint.toml"
     args = ["fit", "--target", "br1998", "--target", "iso5982", "--swarm", "4", "--iterations", "1"]
@@ -199,7 +199,7 @@ def test_joint_fit_shares_one_set_each_target_in_its_own_posture(tmp_path, capsy
 def test_response_cli_builds_the_posture_it_is_given(capsys):
     """``response --posture``: the target's posture from the command line; its
     STHT is the batched model's in that posture (the fit's own path)."""
-    from orchestrator.cli import main
+    from orchestrator.cli.main import main
 
     text = "backrest = none; feet = supported; hands = lap"
     assert main(["response", "--posture", text, "--points", "1", "--fmin", "4.5", "--fmax", "4.5", "--json"]) == 0

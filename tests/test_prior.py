@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from ridecomfort.identification import FireflySettings, Parametrisation, fit, parameter_moves
-from ridecomfort.params import load_parameters
-from ridecomfort.targets import load_target
+from ridecomfort_analysis.identification import FireflySettings, Parametrisation, fit, parameter_moves
+from ridecomfort_analysis.params import load_parameters
+from ridecomfort_analysis.targets import load_target
 from ridecomfort_core.errors import ParameterError
 
 FREE = ["kzz4", "czz4", "kzz14", "kzz1"]
@@ -75,7 +75,7 @@ def test_refuses_a_bad_weight(bad):
 def test_cli_reports_the_prior_and_the_moves(capsys):
     import json
 
-    from orchestrator.cli import main
+    from orchestrator.cli.main import main
 
     args = ["fit", "--swarm", "6", "--iterations", "1", "--seed", "2", "--json"]
     assert main(args + ["--prior-weight", "0.01", "--polish-evaluations", "2"]) == 0

@@ -95,7 +95,7 @@ needs_chromium = pytest.mark.skipif(
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory, built_fmus):
-    from orchestrator.report import build_report
+    from orchestrator.apps.report import build_report
 
     out = tmp_path_factory.mktemp("report")
     messages = []
@@ -193,12 +193,12 @@ def test_claims_have_three_verdicts_and_the_incomparable_ones_say_why():
     (the GOF at 24 deg, the best backrest angle, the deviation against ISO
     5982) are 'not comparable', never 'agrees'; the others keep agrees /
     differs. Built from the shipped set's own numbers, no co-simulation."""
-    from orchestrator.report import VERDICTS, _claims
-    from ridecomfort.figures import FIGURE_ANGLES, segmental_peaks
-    from ridecomfort.identification import evaluate_configurations, evaluate_in_posture
-    from ridecomfort.params import load_parameters
-    from ridecomfort.ride_study import SEGMENTS
-    from ridecomfort.targets import load_target
+    from orchestrator.apps.report import VERDICTS, _claims
+    from ridecomfort_analysis.figures import FIGURE_ANGLES, segmental_peaks
+    from ridecomfort_analysis.identification import evaluate_configurations, evaluate_in_posture
+    from ridecomfort_analysis.params import load_parameters
+    from ridecomfort_analysis.ride_study import SEGMENTS
+    from ridecomfort_analysis.targets import load_target
 
     p, target = load_parameters("identified"), load_target()
     iso = load_target("iso5982")

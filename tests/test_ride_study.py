@@ -1,4 +1,4 @@
-"""Harmonic ride study (ridecomfort.ride_study) and the study's qualitative
+"""Harmonic ride study (ridecomfort_analysis.ride_study) and the study's qualitative
 claims our model reproduces.
 
 Oracles: the segmental-transmissibility claims are the source study's text
@@ -20,10 +20,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator.ride_study import cosim_stepped_sine
-from ridecomfort.iso2631 import allowed_exposure_hours
-from ridecomfort.params import load_parameters
-from ridecomfort.ride_study import (
+from orchestrator.apps.ride_study import cosim_stepped_sine
+from ridecomfort_analysis.iso2631 import allowed_exposure_hours
+from ridecomfort_analysis.params import load_parameters
+from ridecomfort_analysis.ride_study import (
     SEGMENTS,
     RideStudySettings,
     fdp_assessment,

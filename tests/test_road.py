@@ -15,7 +15,7 @@ from numpy.testing import assert_allclose
 from ridecomfort_core import road as rd
 from ridecomfort_core.errors import ParameterError
 
-DATA = Path(__file__).resolve().parents[1] / "ridecomfort" / "data"
+DATA = Path(__file__).resolve().parents[1] / "ridecomfort_analysis" / "data"
 
 
 def _reference_classes():
@@ -329,7 +329,7 @@ def test_parse_profile_text_errors(text, match):
 
 
 def test_measured_road_from_csv(tmp_path):
-    from ridecomfort.roads import measured_road_from_csv
+    from ridecomfort_analysis.roads import measured_road_from_csv
 
     p = tmp_path / "profile.csv"
     x = np.arange(0.0, 20.0, 0.25)

@@ -16,7 +16,7 @@ import pytest
 from numpy.testing import assert_allclose
 from scipy.signal import bilinear, freqz, lfilter
 
-from ridecomfort.spectral import transmissibility_estimate
+from ridecomfort_analysis.spectral import transmissibility_estimate
 from ridecomfort_core.errors import ParameterError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -72,10 +72,10 @@ def test_a_silent_input_is_dropped_and_bad_inputs_refused():
 def test_run_stht_matches_the_model_and_figures_decode(tmp_path, built_fmus):
     from PIL import Image
 
-    from orchestrator import scenario as scn
-    from orchestrator.run import OUTPUT_FILES, PLOT_FILES
-    from orchestrator.run import run as run_scenario
-    from ridecomfort.outputs import MARKER
+    from orchestrator.apps import scenario as scn
+    from orchestrator.apps.run import OUTPUT_FILES, PLOT_FILES
+    from orchestrator.apps.run import run as run_scenario
+    from ridecomfort_analysis.outputs import MARKER
 
     path = ROOT / "scenarios" / "class_c_72kmh_quarter_car.toml"
     with open(path, "rb") as fh:
@@ -94,7 +94,7 @@ def test_run_stht_matches_the_model_and_figures_decode(tmp_path, built_fmus):
         assert marker["files"][name]  # the folder rules know it (its SHA-256 is recorded)
     assert json.loads((tmp_path / "summary.json").read_text())["plots"] == seatless
 
-    from orchestrator.run import STHT_BAND_HZ, run_transmissibility
+    from orchestrator.apps.run import STHT_BAND_HZ, run_transmissibility
 
     s = run_transmissibility(sc, res)
     est, model = s["estimate"], s["model_at_estimate"]

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.cli import main
+from orchestrator.cli.main import main
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -58,7 +58,7 @@ def _victim(tmp_path, name="victim.txt", text="precious\n"):
 
 
 def test_a_lock_symlink_leaves_its_target_intact(tmp_path):
-    from ridecomfort.outputs import LOCK, OutputFolder, OutputFolderError
+    from ridecomfort_analysis.outputs import LOCK, OutputFolder, OutputFolderError
 
     victim = _victim(tmp_path)
     out = tmp_path / "out"
@@ -76,7 +76,7 @@ def test_a_lock_symlink_leaves_its_target_intact(tmp_path):
 
 
 def test_a_lock_hard_link_is_not_truncated(tmp_path):
-    from ridecomfort.outputs import LOCK, OutputFolder, OutputFolderError
+    from ridecomfort_analysis.outputs import LOCK, OutputFolder, OutputFolderError
 
     victim = _victim(tmp_path)
     out = tmp_path / "out"
@@ -88,7 +88,7 @@ def test_a_lock_hard_link_is_not_truncated(tmp_path):
 
 
 def test_the_cli_refuses_a_lock_symlink_and_writes_nothing_through_it(capsys, tmp_path):
-    from ridecomfort.outputs import LOCK
+    from ridecomfort_analysis.outputs import LOCK
 
     victim = _victim(tmp_path)
     out = tmp_path / "ride"
@@ -101,7 +101,7 @@ def test_the_cli_refuses_a_lock_symlink_and_writes_nothing_through_it(capsys, tm
 
 
 def test_no_lock_file_is_left_behind_in_a_used_or_refused_folder(capsys, tmp_path):
-    from ridecomfort.outputs import LOCK, OutputFolder, OutputFolderError
+    from ridecomfort_analysis.outputs import LOCK, OutputFolder, OutputFolderError
 
     out = tmp_path / "out"
     with OutputFolder(out, "run") as folder:
@@ -117,7 +117,7 @@ def test_no_lock_file_is_left_behind_in_a_used_or_refused_folder(capsys, tmp_pat
 
 
 def test_a_claim_that_writes_nothing_leaves_the_folder_as_it_found_it(tmp_path):
-    from ridecomfort.outputs import MARKER, OutputFolder
+    from ridecomfort_analysis.outputs import MARKER, OutputFolder
 
     new = tmp_path / "new"
     with pytest.raises(ValueError, match="bad input"), OutputFolder(new, "sweep") as folder:
@@ -151,7 +151,7 @@ def test_a_run_refused_for_its_input_leaves_no_folder_and_no_mark(capsys, tmp_pa
 
 
 def test_a_second_claim_is_still_refused_while_the_first_holds_the_lock(tmp_path):
-    from ridecomfort.outputs import OutputFolder, OutputFolderError
+    from ridecomfort_analysis.outputs import OutputFolder, OutputFolderError
 
     out = tmp_path / "out"
     in_use = f"in use by another run \\(process {os.getpid()}\\)"
@@ -165,13 +165,13 @@ def test_a_second_claim_is_still_refused_while_the_first_holds_the_lock(tmp_path
 
 
 def _marker(out, files, kind="run"):
-    from ridecomfort.outputs import MARKER
+    from ridecomfort_analysis.outputs import MARKER
 
     (out / MARKER).write_text(json.dumps({"kind": kind, "files": files}))
 
 
 def test_a_crafted_marker_deletes_nothing_outside(tmp_path):
-    from ridecomfort.outputs import OutputFolder
+    from ridecomfort_analysis.outputs import OutputFolder
 
     victim = _victim(tmp_path, "victim.png", "a figure of mine\n")
     digest = hashlib.sha256(victim.read_bytes()).hexdigest()
@@ -208,9 +208,9 @@ def test_run_with_a_crafted_marker_deletes_nothing_outside(capsys, tmp_path, bui
 
 @pytest.mark.parametrize("sub", ["cases", "fmus"])
 def test_a_symlinked_sweep_subfolder_is_refused(capsys, tmp_path, sub):
-    from orchestrator import study as st
-    from orchestrator.executors import run_study
-    from ridecomfort.outputs import OutputFolderError
+    from orchestrator.apps import study as st
+    from orchestrator.apps.executors import run_study
+    from ridecomfort_analysis.outputs import OutputFolderError
 
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
@@ -231,7 +231,7 @@ def test_a_symlinked_sweep_subfolder_is_refused(capsys, tmp_path, sub):
 
 
 def test_a_planted_fmu_snapshot_is_replaced_not_used(tmp_path):
-    from orchestrator.executors import snapshot_fmus
+    from orchestrator.apps.executors import snapshot_fmus
 
     src = tmp_path / "road.fmu"
     src.write_bytes(b"the real one")
@@ -253,7 +253,7 @@ def test_a_planted_fmu_snapshot_is_replaced_not_used(tmp_path):
 def test_a_figure_that_fails_leaves_a_summary_listing_only_what_exists(
     capsys, tmp_path, monkeypatch, built_fmus, fault, code
 ):
-    import ridecomfort.run_figures as figs
+    import ridecomfort_analysis.run_figures as figs
 
     def fail(*a, **k):
         raise fault
@@ -273,7 +273,7 @@ def test_a_figure_that_fails_leaves_a_summary_listing_only_what_exists(
 
 @pytest.mark.fmu
 def test_a_results_table_that_cannot_be_written_leaves_no_summary(capsys, tmp_path, monkeypatch, built_fmus):
-    import orchestrator.run as run_mod
+    import orchestrator.apps.run as run_mod
 
     def full(*a, **k):  # results.csv is written by a child process: its error must still reach the CLI
         raise OSError(28, "No space left on device")
@@ -288,7 +288,7 @@ def test_a_results_table_that_cannot_be_written_leaves_no_summary(capsys, tmp_pa
 
 @pytest.mark.fmu
 def test_a_stale_summary_does_not_survive_a_failed_rerun(capsys, tmp_path, monkeypatch, built_fmus):
-    import orchestrator.run as run_mod
+    import orchestrator.apps.run as run_mod
 
     out = tmp_path / "out"
     scen = _scenario(tmp_path)
@@ -365,7 +365,7 @@ def test_validate_refuses_a_finite_mass_the_vehicle_fmu_overflows_on(capsys, tmp
 
 
 def test_an_instance_name_that_is_a_path_is_refused():
-    from orchestrator import scenario as scn
+    from orchestrator.apps import scenario as scn
 
     doc = {
         "experiment": {"stop": 0.1, "step": 0.001},
@@ -380,8 +380,8 @@ def test_an_instance_name_that_is_a_path_is_refused():
 
 @pytest.mark.fmu
 def test_a_failure_at_t0_leaves_partial_results_and_a_complete_false_summary(tmp_path, monkeypatch, built_fmus):
-    import orchestrator.run as run_mod
-    from orchestrator import scenario as scn
+    import orchestrator.apps.run as run_mod
+    from orchestrator.apps import scenario as scn
 
     # an FMU that refuses its parameters at initialisation, as a third-party FMU may where no host check
     # foresees it: the seat's own refusal with the host's checks switched off
@@ -434,8 +434,8 @@ def test_a_syntax_error_at_t0_is_named_first_in_a_complete_false_summary(tmp_pat
     """Past validate (an FMU whose fault no check foresees): the summary's
     error names the instance, the FMU file, the SyntaxError, its file and
     line, before any advice; it used to send the user after numpy."""
-    import orchestrator.run as run_mod
-    from orchestrator import scenario as scn
+    import orchestrator.apps.run as run_mod
+    from orchestrator.apps import scenario as scn
 
     fmu, module, line = _fmu_with_a_syntax_error(tmp_path, built_fmus)
     scen = tmp_path / "s.toml"
@@ -455,7 +455,7 @@ def test_a_syntax_error_at_t0_is_named_first_in_a_complete_false_summary(tmp_pat
 #: a sound FMU instantiated, then a copy of it whose module does not compile, in one FMPy host process
 _SOUND_THEN_BROKEN = """
 import sys
-from orchestrator.fmuhost import CosimError, FmuInstance
+from orchestrator.engine.fmuhost import CosimError, FmuInstance
 with FmuInstance(sys.argv[1], "road", echo=False) as sound:
     sound.initialize()
 try:
@@ -512,7 +512,7 @@ DTD_SSD = '<?xml version="1.0" encoding="{enc}"?><!DOCTYPE x [<!ENTITY a "0.5">]
     ],
 )
 def test_a_dtd_is_refused_in_every_encoding(tmp_path, codec, declared):
-    from orchestrator.ssp_import import SSPError, read_ssp
+    from orchestrator.apps.ssp_import import SSPError, read_ssp
 
     data = DTD_SSD.format(enc=declared).encode(codec)
     assert b"<!DOCTYPE" not in data or codec in ("utf-8", "latin-1")  # the bytes a search looked for
@@ -522,7 +522,7 @@ def test_a_dtd_is_refused_in_every_encoding(tmp_path, codec, declared):
 
 
 def test_a_utf16_document_without_a_dtd_is_parsed(tmp_path):
-    from orchestrator.ssp_import import SSPError, read_ssp
+    from orchestrator.apps.ssp_import import SSPError, read_ssp
 
     data = '<?xml version="1.0" encoding="UTF-16"?><root/>'.encode("utf-16")
     with pytest.raises(SSPError, match="the root element is root, expected ssd:SystemStructureDescription"):
@@ -608,7 +608,7 @@ def test_validate_of_an_archive_naming_a_host_file_refuses_it_without_reading_it
 def test_a_ten_million_case_grid_is_refused_before_any_per_axis_work(monkeypatch):
     import time
 
-    from orchestrator import study as st
+    from orchestrator.apps import study as st
 
     calls = []
     real = st._canon
@@ -629,7 +629,7 @@ def test_a_ten_million_case_grid_is_refused_before_any_per_axis_work(monkeypatch
 
 
 def test_a_repeated_grid_value_is_still_found(monkeypatch):
-    from orchestrator import study as st
+    from orchestrator.apps import study as st
 
     doc = {"study": {"base": "class_c_72kmh", "grid": {"road.speed_kmh": [36.0, 72.0, 36.0]}}}
     with pytest.raises(st.StudyError, match=r"study.grid.'road.speed_kmh': repeated value\(s\) 36.0"):
@@ -637,7 +637,7 @@ def test_a_repeated_grid_value_is_still_found(monkeypatch):
 
 
 def test_adaptive_steps_are_bounded_by_min_step():
-    from orchestrator import scenario as scn
+    from orchestrator.apps import scenario as scn
 
     doc = {
         "experiment": {"stop": 1.0, "step": 0.001, "step_control": "adaptive", "min_step": 1e-12, "tolerance": 1e-14},
@@ -656,7 +656,7 @@ def test_adaptive_steps_are_bounded_by_min_step():
 def test_what_an_archive_unpacks_is_bounded_in_all(tmp_path, monkeypatch, built_fmus):
     import zipfile
 
-    import orchestrator.ssp_import as si
+    import orchestrator.apps.ssp_import as si
 
     archive = tmp_path / "a.ssp"
     assert main(["export-ssp", "harmonic_5hz", str(archive)]) == 0
@@ -694,8 +694,8 @@ def _binary(fmu: Path) -> bytes:
 
 @pytest.mark.fmu
 def test_a_tampered_cached_standalone_fmu_is_rebuilt_not_run(capsys, tmp_path, built_fmus):
-    from orchestrator import standalone
-    from orchestrator._common import cached_entry_ok
+    from orchestrator.engine.files import cached_entry_ok
+    from orchestrator.fmubuild import standalone
 
     path = standalone.fmu_path("road", {"amplitude": 0.02}, out_dir=tmp_path)
     original = _binary(path)
@@ -711,7 +711,7 @@ def test_a_tampered_cached_standalone_fmu_is_rebuilt_not_run(capsys, tmp_path, b
 
 
 def test_a_cache_entry_others_can_write_is_not_trusted(tmp_path):
-    from orchestrator._common import cached_entry_ok, record_digest, sha256_file
+    from orchestrator.engine.files import cached_entry_ok, record_digest, sha256_file
 
     folder = tmp_path / "cache"
     folder.mkdir(mode=0o755)
@@ -730,8 +730,8 @@ def test_a_cache_entry_others_can_write_is_not_trusted(tmp_path):
 def test_a_changed_shared_unpacked_folder_is_unpacked_again(tmp_path, built_fmus):
     import shutil
 
-    from orchestrator import standalone
-    from orchestrator._common import sha256_file
+    from orchestrator.engine.files import sha256_file
+    from orchestrator.fmubuild import standalone
 
     src = standalone.fmu_path("road", {"amplitude": 0.03}, out_dir=tmp_path)
     first = standalone.unpacked(src, tmp_path / "shared")
@@ -750,10 +750,10 @@ def test_a_truncated_native_loop_library_is_compiled_again(tmp_path):
     import subprocess
     import sys
 
-    from orchestrator._common import cached_entry_ok
+    from orchestrator.engine.files import cached_entry_ok
 
     env = {**os.environ, "RIDECOMFORT_FMU_DIR": str(tmp_path)}
-    probe = [sys.executable, "-c", "from orchestrator import native_loop as n; print(n.library() is not None)"]
+    probe = [sys.executable, "-c", "from orchestrator.engine import native_loop as n; print(n.library() is not None)"]
 
     def load():
         return subprocess.run(probe, env=env, capture_output=True, text=True, timeout=300, cwd=ROOT, check=False)
@@ -777,21 +777,21 @@ def _listing(folder: Path) -> list:
 
 
 def test_standalone_export_into_a_shipped_folder_is_refused_before_any_work(capsys):
-    from orchestrator import standalone
+    from orchestrator.cli import export_standalone
 
     folder = ROOT / "fmus" / "road"
     before = _listing(folder)
-    assert standalone.command(["road"], out=str(folder)) == 1
+    assert export_standalone.command(["road"], out=str(folder)) == 1
     err = capsys.readouterr().err
     assert "is inside the shipped package folder" in err and "FAILED after" in err, err
     assert _listing(folder) == before  # no FMU, no lock file
 
 
 def test_an_fmu_folder_inside_the_package_is_refused(capsys, tmp_path, monkeypatch):
-    from orchestrator import builder
-    from ridecomfort.outputs import OutputPathError
+    from orchestrator.fmubuild import builder
+    from ridecomfort_analysis.outputs import OutputPathError
 
-    data = ROOT / "ridecomfort" / "data"
+    data = ROOT / "ridecomfort_analysis" / "data"
     before = _listing(data)
     with pytest.raises(OutputPathError, match="inside the shipped package folder"):
         builder.build(["road"], out_dir=data)
@@ -819,7 +819,7 @@ def test_an_fmu_folder_inside_the_package_is_refused(capsys, tmp_path, monkeypat
 def test_a_control_character_is_refused_naming_the_field(capsys, tmp_path, edit, path):
     import tomllib
 
-    from orchestrator import scenario as scn
+    from orchestrator.apps import scenario as scn
 
     doc = tomllib.loads(SCENARIO.format(stop=0.2, extra=""))
     edit(doc)
@@ -871,7 +871,7 @@ def _has(pattern):
 def test_sigterm_of_run_archive_leaves_no_temp_folder_and_a_true_summary(tmp_path, built_fmus):
     import sys
 
-    from ridecomfort.outputs import LOCK
+    from ridecomfort_analysis.outputs import LOCK
 
     archive = tmp_path / "h.ssp"
     assert main(["export-ssp", "harmonic_5hz", str(archive)]) == 0
@@ -961,7 +961,7 @@ def test_an_fmu_folder_that_cannot_be_written_is_one_line_naming_the_variable(tm
 
 
 def test_a_lock_symlink_in_an_fmu_folder_leaves_its_target_intact(tmp_path):
-    from orchestrator import builder
+    from orchestrator.fmubuild import builder
 
     victim = _victim(tmp_path)
     fmus = tmp_path / "fmus"
@@ -977,8 +977,8 @@ def test_a_lock_symlink_in_an_fmu_folder_leaves_its_target_intact(tmp_path):
 def test_a_build_info_of_another_kind_is_not_ours_and_no_traceback(capsys, tmp_path, built_fmus, info):
     import shutil
 
-    from orchestrator import builder, compliance, standalone
-    from orchestrator.ssp_import import builtin_kind
+    from orchestrator.apps.ssp_import import builtin_kind
+    from orchestrator.fmubuild import builder, compliance, standalone
 
     fmu = tmp_path / "road.fmu"
     shutil.copyfile(built_fmus["road"], fmu)
@@ -1012,7 +1012,7 @@ def test_run_standalone_with_iterations_or_adaptive_steps_names_the_setting(
 
 
 def test_clip_line_keeps_the_head_and_says_how_much_was_cut():
-    from orchestrator.cli import MAX_MESSAGE_LINE, clip_line
+    from orchestrator.cli.main import MAX_MESSAGE_LINE, clip_line
 
     assert clip_line("short") == "short"
     line = "a" * 10 + "b" * (MAX_MESSAGE_LINE + 90)
@@ -1022,7 +1022,7 @@ def test_clip_line_keeps_the_head_and_says_how_much_was_cut():
 @pytest.mark.fmu
 @pytest.mark.parametrize("command", ["validate", "run"])
 def test_an_80_kb_value_gives_bounded_lines_that_say_what_was_cut(capsys, tmp_path, built_fmus, command):
-    from orchestrator.cli import MAX_MESSAGE_LINE
+    from orchestrator.cli.main import MAX_MESSAGE_LINE
 
     scen = _scenario(tmp_path)
     scen.write_text(scen.read_text().replace('mode = "harmonic"', f'mode = "{"x" * 80_000}"'))
@@ -1089,7 +1089,7 @@ def tcp_service():
 def test_a_scheduler_address_of_another_service_is_a_bounded_one_line_error(tcp_service, reply, message):
     import time
 
-    from orchestrator.executors import DaskExecutor, ExecutorError
+    from orchestrator.apps.executors import DaskExecutor, ExecutorError
 
     address = tcp_service(reply)
     t0 = time.monotonic()
@@ -1166,8 +1166,8 @@ def test_a_record_shorter_than_the_running_rms_window_is_warned_about(capsys, tm
 
 
 def test_an_ssp_export_carries_only_the_settings_that_apply():
-    from orchestrator import scenario as scn
-    from orchestrator.ssp import scenario_settings
+    from orchestrator.apps import scenario as scn
+    from orchestrator.apps.ssp import scenario_settings
 
     def experiment(**ex):
         fmus = {"road": {"fmu": "road"}, "vehicle": {"fmu": "full_car"}, "occupant": {"fmu": "occupant"}}
@@ -1210,7 +1210,7 @@ metric = "{metric}"
     ],
 )
 def test_an_unknown_plot_metric_is_refused_before_the_study_runs(tmp_path, base, metric, near):
-    from orchestrator.study import StudyError, load
+    from orchestrator.apps.study import StudyError, load
 
     path = tmp_path / "st.toml"
     path.write_text(STUDY_WITH_PLOT.format(base=base, metric=metric))
@@ -1231,7 +1231,7 @@ def test_an_unknown_plot_metric_is_refused_before_the_study_runs(tmp_path, base,
     ],
 )
 def test_a_plot_metric_of_a_column_the_cases_get_is_accepted(tmp_path, base, metric):
-    from orchestrator.study import load
+    from orchestrator.apps.study import load
 
     path = tmp_path / "st.toml"
     path.write_text(STUDY_WITH_PLOT.format(base=base, metric=metric))
@@ -1242,7 +1242,7 @@ def test_a_plot_metric_of_a_column_the_cases_get_is_accepted(tmp_path, base, met
 def test_a_parameter_given_twice_in_one_set_is_refused(tmp_path, built_fmus):
     import zipfile
 
-    from orchestrator.ssp_import import SSPError, read_ssp
+    from orchestrator.apps.ssp_import import SSPError, read_ssp
 
     base = tmp_path / "base.ssp"
     assert main(["export-ssp", "harmonic_5hz", str(base)]) == 0

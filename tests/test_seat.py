@@ -9,8 +9,8 @@ import tomllib
 import numpy as np
 import pytest
 
-from ridecomfort.params import load_parameters
-from ridecomfort.seats import (
+from ridecomfort_analysis.params import load_parameters
+from ridecomfort_analysis.seats import (
     against_published,
     published_seat_figures,
     resonance_frequency,
@@ -77,7 +77,7 @@ def _figures(occupant, preset):
 
 
 def test_cushion_with_the_identified_passenger_resonates_near_4_hz(occupant):
-    """The oracle is the published figure in ridecomfort/data/seat_resonance_published.csv
+    """The oracle is the published figure in ridecomfort_analysis/data/seat_resonance_published.csv
     (conventional seats resonate "around 4 Hz"; a secondary quote, and the
     3.5-4.5 Hz bounds are our reading of "around", as its header says). The
     cushion's stiffness was chosen for it (SEAT_PRESETS['cushion'].source)."""
@@ -181,8 +181,8 @@ def test_seat_contract_check_names_what_is_wrong():
 
 @pytest.mark.fmu
 def test_seat_fmu_satisfies_the_seat_contract(built_fmus):
-    from orchestrator.compliance import is_seat, is_vehicle
-    from orchestrator.contract import check_seat_fmu
+    from orchestrator.fmubuild.compliance import is_seat, is_vehicle
+    from orchestrator.fmubuild.contract import check_seat_fmu
 
     assert check_seat_fmu(built_fmus["seat"]) == []
     assert is_seat(built_fmus["seat"]) and not is_vehicle(built_fmus["seat"])
@@ -195,9 +195,9 @@ def test_rigid_seat_fmu_gives_todays_results(built_fmus, name):
     between car and passenger (occupant on separate supports), against the
     same scenario without one: equal to rounding (the seat passes motion
     through; its state-space inputs differ only by the map E)."""
-    from orchestrator import shipped
-    from orchestrator.run import simulate
-    from orchestrator.scenario import parse
+    from orchestrator.apps import shipped
+    from orchestrator.apps.run import simulate
+    from orchestrator.apps.scenario import parse
 
     doc = tomllib.loads(shipped.scenario(name).read_text())
     doc["experiment"]["stop"] = 3.0
@@ -234,11 +234,11 @@ def test_compliant_seat_cosimulates_near_the_monolithic_reference(built_fmus, pr
     regression bound, not a target). Before the impedance split it
     overflowed within 0.3 s. The suspension seat's stops are not reached on
     this road (end_stop_events 0), so the linear reference applies."""
-    from orchestrator import shipped
-    from orchestrator.reference import compare, simulate_reference
-    from orchestrator.run import simulate
-    from orchestrator.scenario import parse
-    from ridecomfort.iso2631 import seat_value
+    from orchestrator.apps import shipped
+    from orchestrator.apps.reference import compare, simulate_reference
+    from orchestrator.apps.run import simulate
+    from orchestrator.apps.scenario import parse
+    from ridecomfort_analysis.iso2631 import seat_value
 
     doc = tomllib.loads(shipped.scenario(f"{preset}_seat").read_text())
     doc["experiment"].update(stop=6.0, step=step, coupling_iterations=1)
@@ -271,9 +271,9 @@ def test_run_summary_reports_seat_and_the_seat_transmissibility(built_fmus, tmp_
     in magnitude; its STHT check is of the head over the seat-pan surface
     (and over the floor) against the seat with the occupant, drawn in
     transmissibility.png."""
-    from orchestrator import scenario as scn
-    from orchestrator import shipped
-    from orchestrator.run import run
+    from orchestrator.apps import scenario as scn
+    from orchestrator.apps import shipped
+    from orchestrator.apps.run import run
 
     doc = tomllib.loads(shipped.scenario("cushion_seat").read_text())
     doc["experiment"].update(stop=18.0, step=5e-3, record_interval=5e-3)
@@ -285,7 +285,7 @@ def test_run_summary_reports_seat_and_the_seat_transmissibility(built_fmus, tmp_
     run_peak, model_peak = seat["transmissibility_run_peak"], seat["transmissibility_model_peak"]
     assert abs(run_peak["frequency_hz"] - model_peak["frequency_hz"]) <= 0.25
     assert run_peak["magnitude"] == pytest.approx(model_peak["magnitude"], rel=0.05)
-    # the resonance next to the published range, with its source (ridecomfort/data/seat_resonance_published.csv)
+    # the resonance next to the published range, with its source (ridecomfort_analysis/data/seat_resonance_published.csv)
     pub = {r["quantity"]: r for r in seat["published"]}
     res = pub["resonance_frequency"]
     assert res["model_hz"] == pytest.approx(model_peak["frequency_hz"], abs=0.05)  # 0.05 Hz grid of the summary
@@ -306,7 +306,7 @@ def test_run_summary_reports_seat_and_the_seat_transmissibility(built_fmus, tmp_
 def test_the_seat_has_no_standalone_export():
     """Its engines are not one linear model the C runtime steps: the default
     export leaves it out and asking for it says so."""
-    from orchestrator import standalone
+    from orchestrator.fmubuild import standalone
 
     assert "seat" not in standalone._names(None) and "occupant_supports" in standalone._names(None)
     with pytest.raises(ValueError, match="no standalone export"):

@@ -37,7 +37,7 @@ def _raw(t):
 
 
 def _seat_ss(preset="cushion"):
-    from ridecomfort.params import load_parameters
+    from ridecomfort_analysis.params import load_parameters
     from ridecomfort_core.occupant import OccupantModel
     from ridecomfort_core.seat import SeatModel, occupant_contact_impedance, seat_parameters
 
@@ -54,7 +54,7 @@ def test_end_timed_cushion_seat_is_exact_for_polynomial_inputs(built_fmus):
     independent integration of the seat's state space to 1e-9 of its range,
     from the first step on (the start values are those set during
     initialisation)."""
-    from orchestrator.fmuhost import FmuInstance
+    from orchestrator.engine.fmuhost import FmuInstance
 
     ss = _seat_ss()
 
@@ -97,7 +97,7 @@ def _round_trip(path, name, params, inputs, outputs, raw, n=12, h=1e-3):
     """Steps 0..n-1 of one instance against a second one that takes the
     first's serialised FMU state after n // 2 steps: the outputs of the
     steps after it must agree bit for bit."""
-    from orchestrator.fmuhost import FmuInstance
+    from orchestrator.engine.fmuhost import FmuInstance
 
     with FmuInstance(path, name + "_a") as a, FmuInstance(path, name + "_b") as b:
         for inst in (a, b):
@@ -139,7 +139,7 @@ def test_end_timed_occupant_supports_round_trips_and_is_the_seat_point_occupant(
     """With every support on one motion the occupant on separate supports is
     the seat-point occupant: end-timed, their outputs agree step by step (to
     rounding); its FMU state round-trips bit for bit."""
-    from orchestrator.fmuhost import FmuInstance
+    from orchestrator.engine.fmuhost import FmuInstance
 
     supports = [f"{b}_{q}" for b in ("seat_pan", "backrest", "floor") for q in ("x", "z", "vx", "vz", "ax", "az")]
     outs = ["head_az", "pelvis_az", "force_total_z", "thorax_ax"]
@@ -163,7 +163,7 @@ def test_end_timed_occupant_supports_round_trips_and_is_the_seat_point_occupant(
 
 @pytest.mark.fmu
 def test_the_seat_fmus_refuse_end_timing_without_interpolation(built_fmus):
-    from orchestrator.fmuhost import FmuInstance
+    from orchestrator.engine.fmuhost import FmuInstance
 
     for fmu, extra in (("seat", {"preset": "cushion"}), ("occupant_supports", {})):
         with FmuInstance(built_fmus[fmu], fmu) as inst:
@@ -184,7 +184,7 @@ def test_iterated_seat_scenarios_read_the_seat_loop_at_the_end_of_the_step():
     occupant on separate supports read end-of-step inputs with the Hermite
     quintic, and every link of the seat loop is an end-of-step link; in one
     pass the seat and occupant keep the quadratic Taylor extension."""
-    from orchestrator.scenario import links_for
+    from orchestrator.apps.scenario import links_for
 
     for name in ("cushion_seat", "suspension_seat"):
         sc = shipped_experiment(name, 3.0)
@@ -218,8 +218,8 @@ def test_a_seat_read_at_the_start_of_the_step_is_not_iterated_and_one_pass_adapt
     """Iterations with a seat (or its occupant) told to read its inputs at the
     start of the step are refused, naming it and what works; adaptive steps in
     one pass run with a warning that says to iterate."""
-    from orchestrator.run import resolve_fmus
-    from orchestrator.scenario import validate
+    from orchestrator.apps.run import resolve_fmus
+    from orchestrator.apps.scenario import validate
 
     it = shipped_experiment("cushion_seat", 3.0)
     it.fmus["seat"].parameters["input_timing"] = "start"
@@ -242,7 +242,7 @@ def test_a_seat_read_at_the_start_of_the_step_is_not_iterated_and_one_pass_adapt
 def _aw_errors(sc, res, paths, h):
     """Relative error of head and pelvis Wk a_w (vertical) against the extended
     monolithic reference at step ``h``."""
-    from orchestrator.reference import compare, simulate_reference
+    from orchestrator.apps.reference import compare, simulate_reference
 
     t, ref, _ = simulate_reference(sc, paths, h=h)
     return {s: e["relative_error"] for s, e in compare(sc, res, t, ref, segments=("head", "pelvis")).items()}
@@ -257,7 +257,7 @@ def test_iterated_seat_loop_converges_and_matches_the_reference(built_fmus, pres
     at 5 ms (the targets; measured on 20 s by benchmarks/seat_accuracy.py:
     0.003 % and 0.2 %), the error shrinks with the step, and one pass at 1 ms
     (held forces, Taylor extension) is several times further off."""
-    from orchestrator.run import resolve_fmus, simulate
+    from orchestrator.apps.run import resolve_fmus, simulate
 
     errs = {}
     for label, kw, h in (
@@ -287,7 +287,7 @@ def test_a_rigid_seat_s_seat_pan_stht_is_the_occupant_s_own():
     head-over-pan response and head-over-floor response are the occupant's
     own STHT; on the cushion they differ from it (feet and backrest do not
     move with the pan), which is why the seat runs are not checked against it."""
-    from ridecomfort.params import load_parameters
+    from ridecomfort_analysis.params import load_parameters
     from ridecomfort_core.coupled import Place, seat_response
     from ridecomfort_core.occupant import OccupantModel
     from ridecomfort_core.seat import SeatModel, seat_parameters
@@ -308,7 +308,7 @@ def test_linear_response_is_the_convolution_from_rest():
     exact discrete recursion (the bilinear pair is the same filter)."""
     from scipy.signal import lfilter
 
-    from ridecomfort.spectral import linear_response
+    from ridecomfort_analysis.spectral import linear_response
 
     fs, fc = 1000.0, 3.0
     rng = np.random.default_rng(3)
@@ -335,7 +335,7 @@ def test_seat_runs_stht_check_is_within_5_percent_of_its_model(built_fmus, prese
     the model's frequency response itself the short record's estimate is
     further off at the resonances (the estimator's own error: the exact
     monolithic reference's records show it too); the summary gives both."""
-    from orchestrator.run import resolve_fmus, run_transmissibility, simulate
+    from orchestrator.apps.run import resolve_fmus, run_transmissibility, simulate
 
     sc = shipped_experiment(f"{preset}_seat", 18.0, step=5e-3, record_interval=5e-3)
     res = simulate(sc, resolve_fmus(sc), echo=False)
@@ -363,10 +363,10 @@ def test_an_exported_seat_scenario_is_one_pass_elsewhere_and_iterated_back_here(
     the settings annotation sets the iterated ones again, and it validates."""
     import zipfile
 
-    from orchestrator.run import resolve_fmus
-    from orchestrator.scenario import validate
-    from orchestrator.ssp import export_ssp
-    from orchestrator.ssp_import import read_ssp
+    from orchestrator.apps.run import resolve_fmus
+    from orchestrator.apps.scenario import validate
+    from orchestrator.apps.ssp import export_ssp
+    from orchestrator.apps.ssp_import import read_ssp
 
     sc = shipped_experiment("cushion_seat", 3.0)
     ssp = export_ssp(sc, resolve_fmus(sc), tmp_path / "seat.ssp")

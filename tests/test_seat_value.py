@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from ridecomfort.iso2631 import RecordError, seat_value
+from ridecomfort_analysis.iso2631 import RecordError, seat_value
 from ridecomfort_core.iso2631 import magnitude
 
 FS = 1000.0

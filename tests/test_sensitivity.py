@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from orchestrator.cli import main
-from ridecomfort.params import load_parameters
-from ridecomfort.sensitivity import NO_EFFECT, STUDY_MOST_INFLUENTIAL, sensitivity, stht_peak
+from orchestrator.cli.main import main
+from ridecomfort_analysis.params import load_parameters
+from ridecomfort_analysis.sensitivity import NO_EFFECT, STUDY_MOST_INFLUENTIAL, sensitivity, stht_peak
 from ridecomfort_core.errors import ParameterError
 from ridecomfort_core.occupant import OccupantModel, OccupantParameters, vector_labels
 

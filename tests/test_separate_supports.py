@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from ridecomfort.params import load_parameters
+from ridecomfort_analysis.params import load_parameters
 from ridecomfort_core.errors import ParameterError
 from ridecomfort_core.linear import frequency_response
 from ridecomfort_core.occupant import OccupantModel
@@ -65,7 +65,7 @@ def test_occupant_supports_fmu_driven_alike_equals_the_seat_point(built_fmus):
     """occupant_supports.fmu, every base given the seat sine, gives the
     seat-point occupant.fmu's outputs to rounding; each base's force output
     is its own (the floor's is not the seat pan's)."""
-    from orchestrator.fmuhost import FmuInstance
+    from orchestrator.engine.fmuhost import FmuInstance
 
     f, A, h = 4.0, 1e-3, 1e-3
     w = 2 * math.pi * f

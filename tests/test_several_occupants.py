@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator import scenario as scn
-from ridecomfort.params import load_parameters
+from orchestrator.apps import scenario as scn
+from ridecomfort_analysis.params import load_parameters
 from ridecomfort_core.coupled import Place, couple, couple_places
 from ridecomfort_core.errors import ParameterError
 from ridecomfort_core.occupant import OccupantModel
@@ -156,7 +156,7 @@ def _paths(sc, built_fmus):
 def test_fmu_constant_forces_settle_to_the_summed_static_deflection(built_fmus):
     """The FMU under constant forces at seat points 1 and 4 settles to the
     core's superposition of the single-seat deflections."""
-    from orchestrator.fmuhost import FmuInstance
+    from orchestrator.engine.fmuhost import FmuInstance
 
     car = FullCarSeats()
     q = _single(1).static_deflection(0.0, -600.0) + _single(4).static_deflection(40.0, -450.0)
@@ -178,7 +178,7 @@ def test_one_occupant_on_seat_1_equals_the_full_car_with_that_occupant(built_fmu
     full_car_4seats is the ride of full_car with its seat point there and
     the same occupant, to 1e-9 of the signal (the other three seats' forces
     are zero)."""
-    from orchestrator.run import simulate
+    from orchestrator.apps.run import simulate
 
     x, y, h = FOUR_SEAT_POINTS[0]
     base = _doc(3.0)
@@ -215,9 +215,9 @@ def test_driver_and_rear_passenger_coupling_error_at_1_and_5_ms(built_fmus, tmp_
     passenger -0.32 % / -3.68 % (the earlier passenger: -2.06 % and -2.63 %
     for the pelvis at 5 ms). The bounds are these rounded up (a regression
     bound, not a target); the error grows with the step."""
-    from orchestrator.cli import main
-    from orchestrator.reference import coupling_errors
-    from orchestrator.run import simulate
+    from orchestrator.apps.reference import coupling_errors
+    from orchestrator.apps.run import simulate
+    from orchestrator.cli.main import main
 
     sc = scn.parse(_doc(10.0), SCENARIO)
     paths = _paths(sc, built_fmus)
@@ -259,7 +259,7 @@ def test_driver_and_rear_passenger_coupling_error_at_1_and_5_ms(built_fmus, tmp_
 
 
 def _variables(paths):
-    from orchestrator.fmuhost import read_variables
+    from orchestrator.engine.fmuhost import read_variables
 
     return {n: read_variables(p)[1] for n, p in paths.items()}
 
@@ -333,8 +333,8 @@ def test_ssp_export_keeps_the_seat_points(built_fmus, tmp_path):
     """An SSP export carries each occupant's seat point in its settings
     annotation; the archive read back as a scenario validates and links the
     same ports."""
-    from orchestrator.ssp import export_ssp
-    from orchestrator.ssp_import import open_ssp
+    from orchestrator.apps.ssp import export_ssp
+    from orchestrator.apps.ssp_import import open_ssp
 
     sc = scn.parse(_doc(3.0), SCENARIO)
     paths = _paths(sc, built_fmus)
@@ -361,8 +361,8 @@ def test_each_occupant_on_its_own_seat_fmu(built_fmus):
     Measured: cushion driver head +0.96 % / pelvis +1.06 %, rear passenger
     -0.09 % / -0.14 %; the rigid seat matches no seat to 1e-9 of the signal.
     The bounds are rounded up (regression bounds)."""
-    from orchestrator.reference import coupling_errors
-    from orchestrator.run import simulate
+    from orchestrator.apps.reference import coupling_errors
+    from orchestrator.apps.run import simulate
 
     doc = _doc(6.0)
     doc["fmus"]["seat"] = {"fmu": "seat", "role": "seat", "seat_point": 1, "parameters": {"preset": "cushion"}}
@@ -396,7 +396,7 @@ def test_study_table_has_each_occupants_columns():
     """A case record with several occupants gives each one's ISO 2631-1
     columns under occupants.<name>.; the top-level columns stay the first
     occupant's, and a record with one occupant gets no occupants. columns."""
-    from orchestrator import study as S
+    from orchestrator.apps import study as S
 
     def iso(aw):
         return {"signals": {"head.z": {"aw": aw, "vdv": 2 * aw, "units": {"aw": "m/s2", "vdv": "m/s1.75"}}}}
@@ -430,9 +430,9 @@ def test_sweep_run_and_figures_give_every_occupant_its_own(built_fmus, tmp_path)
     driver's numbers, or none."""
     from PIL import Image
 
-    from orchestrator.cli import main
-    from orchestrator.run import occupant_plot_files, run
-    from orchestrator.study import read_table
+    from orchestrator.apps.run import occupant_plot_files, run
+    from orchestrator.apps.study import read_table
+    from orchestrator.cli.main import main
 
     doc = _doc(20.0)
     study = tmp_path / "two.toml"

@@ -1,4 +1,4 @@
-"""SSP 1.0 archives that other masters read as they are (orchestrator.ssp).
+"""SSP 1.0 archives that other masters read as they are (orchestrator.apps.ssp).
 
 Oracles: the SSP 1.0 schema FMPy ships (``fmpy/ssp/schema``, validated with
 lxml, a dependency of FMPy); what OMSimulator's SSD reader accepts (read
@@ -45,8 +45,8 @@ def _ssd(ssp: Path):
 
 def _short(name, stop, tmp_path):
     """A shipped scenario cut to ``stop`` [s], as a TOML file of its own (its name is the archive's)."""
-    from orchestrator import scenario as scn
-    from orchestrator import shipped
+    from orchestrator.apps import scenario as scn
+    from orchestrator.apps import shipped
 
     with open(shipped.scenario(name), "rb") as fh:
         doc = tomllib.load(fh)
@@ -65,10 +65,10 @@ def _rel(a, b) -> float:
 def test_every_exported_ssd_validates_against_the_ssp_1_0_schema(built_fmus, tmp_path, schema, name):
     """Shipped scenarios with one and two occupants and with a seat; the
     structure as OMSimulator reads it; every parameter value as it was."""
-    from orchestrator import scenario as scn
-    from orchestrator import shipped
-    from orchestrator.ssp import OMS_ANNOTATION, SETTINGS_ANNOTATION, export_ssp
-    from orchestrator.ssp_import import open_ssp
+    from orchestrator.apps import scenario as scn
+    from orchestrator.apps import shipped
+    from orchestrator.apps.ssp import OMS_ANNOTATION, SETTINGS_ANNOTATION, export_ssp
+    from orchestrator.apps.ssp_import import open_ssp
 
     sc = scn.load(shipped.scenario(name))
     paths = {n: built_fmus[e.fmu] for n, e in sc.fmus.items()}
@@ -100,8 +100,8 @@ def test_every_exported_ssd_validates_against_the_ssp_1_0_schema(built_fmus, tmp
 def test_values_of_every_type_round_trip(built_fmus, tmp_path, schema):
     """Real (with its unit), Integer, Boolean and String values, each read
     back equal; the ssv element is the FMU variable's type."""
-    from orchestrator.ssp import export_ssp
-    from orchestrator.ssp_import import open_ssp
+    from orchestrator.apps.ssp import export_ssp
+    from orchestrator.apps.ssp_import import open_ssp
 
     sc = _short("class_c_72kmh", 0.1, tmp_path)
     sc.fmus["road"].parameters.update(seed=7, rear_delayed=False, road_class="D", fade_in=12.5)
@@ -127,8 +127,8 @@ def test_values_of_every_type_round_trip(built_fmus, tmp_path, schema):
 
 
 def test_a_component_name_that_is_not_an_identifier_is_refused(built_fmus, tmp_path, capsys):
-    from orchestrator import shipped
-    from orchestrator.cli import main
+    from orchestrator.apps import shipped
+    from orchestrator.cli.main import main
 
     text = shipped.scenario("harmonic_5hz").read_text()
     assert "[fmus.occupant]" in text
@@ -146,7 +146,7 @@ def test_export_standalone_refuses_the_seat_naming_it(tmp_path, capsys):
     """A standalone archive needs no Python on its hosts: the seat has no
     standalone export, so ``--standalone`` refuses it instead of putting its
     pythonfmu build in (before exporting anything)."""
-    from orchestrator.cli import main
+    from orchestrator.cli.main import main
 
     out = tmp_path / "seat.ssp"
     assert main(["export-ssp", "cushion_seat", str(out), "--standalone"]) == 2
@@ -157,14 +157,14 @@ def test_export_standalone_refuses_the_seat_naming_it(tmp_path, capsys):
 
 def _custom_set(tmp_path) -> Path:
     """The ``initial`` set as a user's own file: not the default (``identified``) set."""
-    from ridecomfort.params import load_parameters, save_parameters
+    from ridecomfort_analysis.params import load_parameters, save_parameters
 
     return save_parameters(load_parameters("initial"), tmp_path / "my passenger.toml")
 
 
 def _initialises(fmu: Path, parameter_set: str) -> bool:
     """Whether the occupant FMU ``fmu`` initialises on the set ``parameter_set``."""
-    from orchestrator.fmuhost import FmuInstance
+    from orchestrator.engine.fmuhost import FmuInstance
 
     try:
         with FmuInstance(fmu, "occupant", echo=False) as o:
@@ -183,11 +183,11 @@ def test_a_custom_parameter_file_travels_inside_the_archive(built_fmus, tmp_path
     archive names no path of this machine; ``run ARCHIVE.ssp`` runs it back
     to the TOML results after the file is gone, which differ from the
     default set's."""
-    from orchestrator import scenario as scn
-    from orchestrator import shipped
-    from orchestrator.run import simulate
-    from orchestrator.ssp import export_ssp
-    from orchestrator.ssp_import import open_ssp
+    from orchestrator.apps import scenario as scn
+    from orchestrator.apps import shipped
+    from orchestrator.apps.run import simulate
+    from orchestrator.apps.ssp import export_ssp
+    from orchestrator.apps.ssp_import import open_ssp
 
     custom = _custom_set(tmp_path)
     with open(shipped.scenario(name), "rb") as fh:
@@ -235,9 +235,9 @@ def test_an_export_with_a_seat_or_two_occupants_runs_back_to_its_scenario(built_
     """The standard couplings of a seat FMU's loop and of two occupants on
     their seat points are read back as the standard couplings (with their
     timing), not as a list of start-of-step connections: the same results."""
-    from orchestrator.run import simulate
-    from orchestrator.ssp import export_ssp
-    from orchestrator.ssp_import import open_ssp
+    from orchestrator.apps.run import simulate
+    from orchestrator.apps.ssp import export_ssp
+    from orchestrator.apps.ssp_import import open_ssp
 
     sc = _short(name, 0.5, tmp_path)
     paths = {n: built_fmus[e.fmu] for n, e in sc.fmus.items()}

@@ -1,4 +1,4 @@
-"""SSP 1.0 archives as scenarios (orchestrator.ssp_import, ``run``/``validate ARCHIVE.ssp``).
+"""SSP 1.0 archives as scenarios (orchestrator.apps.ssp_import, ``run``/``validate ARCHIVE.ssp``).
 
 Oracles: the TOML scenario an archive was exported from, run by the same
 master; for hand-written archives, the TOML scenario that states the same
@@ -15,7 +15,7 @@ import zipfile
 import numpy as np
 import pytest
 
-from orchestrator.scenario import ROLES
+from orchestrator.apps.scenario import ROLES
 
 pytestmark = pytest.mark.fmu
 
@@ -23,8 +23,8 @@ SIGNALS = ("head_az", "pelvis_az")  # of the occupant; and the vehicle's seat_az
 
 
 def _shipped(name, stop, discard, **experiment):
-    from orchestrator import scenario as scn
-    from orchestrator import shipped
+    from orchestrator.apps import scenario as scn
+    from orchestrator.apps import shipped
 
     path = shipped.scenario(name)
     with open(path, "rb") as fh:
@@ -45,8 +45,8 @@ def _rel(a, b) -> float:
 def _explicit(sc, built_fmus):
     """The scenario's standard couplings as an explicit list, the seat motion
     live and the seat force at the start of the step (no standard timing)."""
-    from orchestrator.fmuhost import read_variables
-    from orchestrator.scenario import standard_links
+    from orchestrator.apps.scenario import standard_links
+    from orchestrator.engine.fmuhost import read_variables
 
     links = standard_links(sc, {n: read_variables(built_fmus[e.fmu])[1] for n, e in sc.fmus.items()})
     timing = {"road": "start", "vehicle": "live", "occupant": "start"}
@@ -61,10 +61,10 @@ def _explicit(sc, built_fmus):
     ids=["gauss-seidel-live-1ms", "jacobi-start-2ms", "explicit-connections"],
 )
 def test_an_exported_ssp_runs_back_to_its_toml_scenario(built_fmus, tmp_path, experiment):
-    from orchestrator import scenario as scn
-    from orchestrator.run import evaluate_iso, simulate
-    from orchestrator.ssp import export_ssp
-    from orchestrator.ssp_import import open_ssp
+    from orchestrator.apps import scenario as scn
+    from orchestrator.apps.run import evaluate_iso, simulate
+    from orchestrator.apps.ssp import export_ssp
+    from orchestrator.apps.ssp_import import open_ssp
 
     sc, doc = _shipped("harmonic_5hz", stop=1.5, discard=0.25, **(experiment if isinstance(experiment, dict) else {}))
     if experiment == "explicit":
@@ -95,8 +95,8 @@ def test_an_exported_ssp_runs_back_to_its_toml_scenario(built_fmus, tmp_path, ex
 def test_run_and_validate_of_an_exported_ssp_match_the_toml_run(built_fmus, tmp_path, capsys):
     """The commands: ``export-ssp``, then ``validate`` and ``run`` of the
     archive give the results and ISO 2631-1 values ``run`` of the TOML file gives."""
-    from orchestrator import shipped
-    from orchestrator.cli import main
+    from orchestrator.apps import shipped
+    from orchestrator.cli.main import main
 
     text = shipped.scenario("harmonic_5hz").read_text()
     assert "stop = 10.0" in text and "discard_initial = 4.0" in text
@@ -216,9 +216,9 @@ def _archive(tmp_path, built_fmus, ssd=HAND_SSD, ssv=ROAD_SSV, name="rig.ssp", f
 def test_a_hand_written_ssp_runs_like_the_toml_scenario_of_the_same_system(built_fmus, tmp_path):
     """Values from a separate .ssv file and inline, converted from mm and rad;
     roles from the FMUs; the TOML oracle states the same system in SI units."""
-    from orchestrator import scenario as scn
-    from orchestrator.run import evaluate_iso, simulate
-    from orchestrator.ssp_import import DEFAULT_STEP, open_ssp
+    from orchestrator.apps import scenario as scn
+    from orchestrator.apps.run import evaluate_iso, simulate
+    from orchestrator.apps.ssp_import import DEFAULT_STEP, open_ssp
 
     ssp = _archive(tmp_path, built_fmus)
     with open_ssp(ssp, iso2631={"discard_initial": 0.25}) as sc:
@@ -276,7 +276,7 @@ ROUGH = """<ssd:ParameterBinding>
 
 
 def test_several_parameter_sets_are_picked_by_name_and_ambiguity_is_refused(built_fmus, tmp_path):
-    from orchestrator.ssp_import import SSPError, read_ssp
+    from orchestrator.apps.ssp_import import SSPError, read_ssp
 
     ssp = _archive(
         tmp_path, built_fmus, HAND_SSD.replace('<ssd:ParameterBinding source="parameters/road.ssv"/>', ROUGH)
@@ -297,7 +297,7 @@ def test_several_parameter_sets_are_picked_by_name_and_ambiguity_is_refused(buil
 def test_a_role_the_fmu_does_not_say_is_given_by_an_option(built_fmus, tmp_path):
     """Another tool's occupant-like FMU (here ours without its build
     information) is 'other' until named the occupant."""
-    from orchestrator.ssp_import import SSPError, read_ssp
+    from orchestrator.apps.ssp_import import SSPError, read_ssp
 
     bare = tmp_path / "bare_occupant.fmu"
     with zipfile.ZipFile(built_fmus["occupant"]) as zin, zipfile.ZipFile(bare, "w") as zout:
@@ -441,7 +441,7 @@ REFUSED = {
 
 @pytest.mark.parametrize("case", REFUSED)
 def test_what_cannot_be_run_is_refused_naming_the_element(built_fmus, tmp_path, case):
-    from orchestrator.ssp_import import SSPError, read_ssp
+    from orchestrator.apps.ssp_import import SSPError, read_ssp
 
     old, new, expected = REFUSED[case]
     assert old in HAND_SSD
@@ -454,7 +454,7 @@ def test_what_cannot_be_run_is_refused_naming_the_element(built_fmus, tmp_path, 
 
 
 def test_every_problem_is_listed_at_once_and_the_commands_print_no_traceback(built_fmus, tmp_path, capsys):
-    from orchestrator.cli import main
+    from orchestrator.cli.main import main
 
     bad = HAND_SSD.replace('endConnector="seat_vz"', 'endConnector="seat_velocity"').replace(
         _ROAD_BINDING, '<ssd:ParameterBinding source="parameters/missing.ssv"/>'
@@ -490,7 +490,7 @@ def test_every_problem_is_listed_at_once_and_the_commands_print_no_traceback(bui
     ids=["not-a-zip", "no-ssd", "broken-xml", "doctype", "not-an-ssd"],
 )
 def test_an_archive_that_is_not_an_ssp_is_refused(tmp_path, content, expected):
-    from orchestrator.ssp_import import SSPError, read_ssp
+    from orchestrator.apps.ssp_import import SSPError, read_ssp
 
     path = tmp_path / "x.ssp"
     if isinstance(content, bytes):
@@ -507,7 +507,7 @@ def test_an_archive_that_is_not_an_ssp_is_refused(tmp_path, content, expected):
 def test_fmus_are_unpacked_under_names_of_our_own_never_the_archives_paths(built_fmus, tmp_path):
     """Zip slip: a member named to leave the folder is never written there or
     anywhere; the FMUs the system uses land in the folder under our names."""
-    from orchestrator.ssp_import import read_ssp
+    from orchestrator.apps.ssp_import import read_ssp
 
     outside = tmp_path / "evil.fmu"
     ssp = _archive(tmp_path, built_fmus, extra={"../evil.fmu": b"x", "resources/../../evil.fmu": b"x"})
@@ -525,7 +525,7 @@ def test_fmus_are_unpacked_under_names_of_our_own_never_the_archives_paths(built
 def test_validate_refuses_a_step_the_archives_road_outruns(built_fmus, tmp_path, capsys):
     """The road (recognised by its build information) excites 4 Hz: a 0.25 s
     step resolves 2 Hz at most (Nyquist), refused before the run as for a TOML scenario."""
-    from orchestrator.cli import main
+    from orchestrator.cli.main import main
 
     ssp = _archive(tmp_path, built_fmus)
     assert main(["validate", str(ssp), "--step", "0.25"]) == 1
@@ -538,10 +538,10 @@ def test_an_exported_measured_road_is_read_from_inside_its_fmu(built_fmus, tmp_p
     """The export carries the profile inside the road FMU and names it
     relative to its resources: the archive runs back to the TOML results, and
     validate checks the carried profile's extent against the drive."""
-    from orchestrator import scenario as scn
-    from orchestrator.run import simulate
-    from orchestrator.ssp import export_ssp
-    from orchestrator.ssp_import import open_ssp
+    from orchestrator.apps import scenario as scn
+    from orchestrator.apps.run import simulate
+    from orchestrator.apps.ssp import export_ssp
+    from orchestrator.apps.ssp_import import open_ssp
 
     x = np.arange(0.0, 60.0, 0.05)  # [m] 60 m of profile: 3 s at 72 km/h
     csv = tmp_path / "profile.csv"
@@ -569,7 +569,7 @@ def test_an_exported_measured_road_is_read_from_inside_its_fmu(built_fmus, tmp_p
 
 
 def _settings_annotation(text: str) -> str:
-    from orchestrator.ssp import SETTINGS_ANNOTATION, SETTINGS_NAMESPACE
+    from orchestrator.apps.ssp import SETTINGS_ANNOTATION, SETTINGS_NAMESPACE
 
     return HAND_SSD.replace(
         "</ssd:SystemStructureDescription>",
@@ -594,8 +594,8 @@ def _settings_annotation(text: str) -> str:
     ids=["broken", "not-an-object", "deep", "step-text", "step-nan", "unknown-key", "segment", "role", "record"],
 )
 def test_a_damaged_settings_annotation_is_refused_like_a_toml_scenario(built_fmus, tmp_path, settings, expected):
-    from orchestrator import scenario as scn
-    from orchestrator.ssp_import import SSPError, read_ssp
+    from orchestrator.apps import scenario as scn
+    from orchestrator.apps.ssp_import import SSPError, read_ssp
 
     ssp = _archive(tmp_path, built_fmus, _settings_annotation(settings))
     if expected is None:
@@ -609,7 +609,7 @@ def test_a_damaged_settings_annotation_is_refused_like_a_toml_scenario(built_fmu
 
 
 def test_a_damaged_member_or_a_file_that_is_no_fmu_is_refused(built_fmus, tmp_path):
-    from orchestrator.ssp_import import SSPError, read_ssp
+    from orchestrator.apps.ssp_import import SSPError, read_ssp
 
     ssp = _archive(tmp_path, built_fmus, fmus={"resources/road.fmu": "road"}, extra={"resources/occupant.fmu": b"MZ"})
     with pytest.raises(SSPError, match=r"'Passenger': source 'resources/occupant.fmu' is not a readable FMI 2.0 FMU"):
@@ -638,7 +638,7 @@ OSP_EXPERIMENT = """<ssd:DefaultExperiment startTime="0.0" stopTime="1.5">
 def test_the_step_of_an_osp_annotation_is_the_archives_step(built_fmus, tmp_path):
     """libcosim's convention for the base step, read when our settings
     annotation is absent; ``step`` overrides it; a value that is no number is refused."""
-    from orchestrator.ssp_import import SSPError, read_ssp
+    from orchestrator.apps.ssp_import import SSPError, read_ssp
 
     plain = '<ssd:DefaultExperiment startTime="0.0" stopTime="1.5"/>'
     ssp = _archive(tmp_path, built_fmus, HAND_SSD.replace(plain, OSP_EXPERIMENT.format(step="2.5e-3")))
@@ -655,9 +655,9 @@ def test_libcosim_runs_the_hand_written_archive_as_run_reads_it(built_fmus, tmp_
     .ssv file and the inline set itself (values in the FMUs' units, which it
     does not convert) and hands every FMU the last communication point's
     outputs, so it matches the archive read here and run with Jacobi."""
-    from orchestrator import libcosim
-    from orchestrator.run import simulate
-    from orchestrator.ssp_import import open_ssp
+    from orchestrator.apps import libcosim
+    from orchestrator.apps.run import simulate
+    from orchestrator.apps.ssp_import import open_ssp
 
     if not libcosim.available():
         pytest.skip("libcosimpy is not installed (pip install libcosimpy)")
@@ -675,8 +675,8 @@ def test_libcosim_runs_the_hand_written_archive_as_run_reads_it(built_fmus, tmp_
 
 
 def test_the_archive_options_become_read_ssp_keywords():
-    from orchestrator.cli import build_parser
-    from orchestrator.commands import _ssp
+    from orchestrator.cli.commands import _ssp
+    from orchestrator.cli.main import build_parser
 
     argv = ["run", "x.ssp", "--step", "0.002", "--role", "Seat=vehicle", "--role", "P = occupant"]
     argv += ["--segments", "head, pelvis,", "--discard-initial", "0.5", "--parameter-set", "Rough"]
@@ -698,9 +698,9 @@ def test_an_export_without_its_settings_runs_with_the_toml_defaults(built_fmus, 
     TOML scenario's run, which uses the same defaults."""
     import re
 
-    from orchestrator.run import simulate
-    from orchestrator.ssp import SSD_FILE, export_ssp
-    from orchestrator.ssp_import import DEFAULT_STEP, open_ssp
+    from orchestrator.apps.run import simulate
+    from orchestrator.apps.ssp import SSD_FILE, export_ssp
+    from orchestrator.apps.ssp_import import DEFAULT_STEP, open_ssp
 
     sc, _ = _shipped("harmonic_5hz", stop=1.0, discard=0.0)
     assert (sc.step, sc.scheme, sc.link_timing, sc.connections) == (DEFAULT_STEP, "gauss-seidel", "live", "standard")
@@ -727,7 +727,7 @@ def test_an_export_without_its_settings_runs_with_the_toml_defaults(built_fmus, 
 def test_a_unit_conversion_applies_factor_and_offset():
     """SI value = factor x value + offset on both sides (SSP's ssc:BaseUnit):
     212 degF is 100 degC, 0 degC is 32 degF (closed forms)."""
-    from orchestrator.ssp_import import _convert
+    from orchestrator.apps.ssp_import import _convert
 
     kelvin = {"K": 1}
     tables = [
@@ -751,7 +751,7 @@ def test_a_unit_conversion_applies_factor_and_offset():
 
 
 def test_a_binding_prefix_is_taken_off_the_parameter_names(built_fmus, tmp_path):
-    from orchestrator.ssp_import import SSPError, read_ssp
+    from orchestrator.apps.ssp_import import SSPError, read_ssp
 
     ssv = ROAD_SSV.replace('name="mode"', 'name="Road1.mode"').replace('name="amplitude"', 'name="Road1.amplitude"')
     ssv = ssv.replace('name="frequency"', 'name="Road1.frequency"')
@@ -803,7 +803,7 @@ MORE_REFUSED = {
 
 @pytest.mark.parametrize("case", MORE_REFUSED)
 def test_more_that_is_refused_naming_the_element(built_fmus, tmp_path, case):
-    from orchestrator.ssp_import import SSPError, read_ssp
+    from orchestrator.apps.ssp_import import SSPError, read_ssp
 
     old, new, expected = MORE_REFUSED[case]
     assert old in HAND_SSD

@@ -1,4 +1,4 @@
-"""Standalone C FMUs (orchestrator/standalone.py, fmus/standalone/): parity
+"""Standalone C FMUs (orchestrator/fmubuild/standalone.py, fmus/standalone/): parity
 with the pythonfmu FMUs and with the core, no Python at run time, fixed
 parameters, FMU state, every road mode, the compliance suite, ``run
 --standalone``, ``fmpy compile`` from the FMU's own sources and third-party
@@ -20,9 +20,9 @@ import numpy as np
 import pytest
 from conftest import import_or_skip
 
-from orchestrator import builder, standalone
-from orchestrator.compliance import _run, run_checks
-from orchestrator.fmuhost import FmuInstance
+from orchestrator.engine.fmuhost import FmuInstance
+from orchestrator.fmubuild import builder, standalone
+from orchestrator.fmubuild.compliance import _run, run_checks
 
 pytestmark = pytest.mark.fmu
 
@@ -91,7 +91,7 @@ def test_standalone_occupant_matches_the_frequency_response(standalone_fmus):
     and apparent mass (the pythonfmu FMU's test, on the C FMU)."""
     from test_fmu_parity import AMPLITUDE, _phasor, _seat_sine, _settle_time, _sine_run
 
-    from ridecomfort.params import load_parameters
+    from ridecomfort_analysis.params import load_parameters
     from ridecomfort_core.occupant import OccupantModel
 
     model = OccupantModel(load_parameters(), backrest_angle=24.0)
@@ -114,9 +114,9 @@ def test_class_c_ride_with_standalone_fmus_equals_the_pythonfmu_run(built_fmus):
     """The default 60 s class C ride at 1 ms, Gauss-Seidel, through the
     orchestrator with each build: head, pelvis and seat accelerations equal
     to 1e-9 relative r.m.s.; the summary says which build ran."""
-    from orchestrator import run as rn
-    from orchestrator import scenario as scn
-    from orchestrator import shipped
+    from orchestrator.apps import run as rn
+    from orchestrator.apps import scenario as scn
+    from orchestrator.apps import shipped
 
     sc = scn.load(shipped.scenario("class_c_72kmh"))
     py = rn.simulate(sc, echo=False)
@@ -144,12 +144,12 @@ def test_native_master_loop_gives_the_python_loops_results_bit_for_bit(
     built_fmus, monkeypatch, scheme, timing, step, abort_after
 ):
     """With every FMU standalone the fixed single pass runs in C
-    (orchestrator/native_loop.c); every recorded value, the time grid, the
+    (orchestrator/engine/native_loop.c); every recorded value, the time grid, the
     step count and the end state equal the Python loop's exactly
     (RIDECOMFORT_NATIVE_LOOP=0), decimated records included."""
-    from orchestrator import run as rn
-    from orchestrator import scenario as scn
-    from orchestrator import shipped
+    from orchestrator.apps import run as rn
+    from orchestrator.apps import scenario as scn
+    from orchestrator.apps import shipped
 
     sc = scn.load(shipped.scenario("class_c_72kmh"))
     sc.stop, sc.record_every, sc.link_timing = 2.1, 3, timing
@@ -172,8 +172,8 @@ def test_standalone_fmus_are_unpacked_once_per_file_version(built_fmus, standalo
     """A run hosts a standalone FMU from one shared unpacked folder (it only
     reads it), kept after the run; a pythonfmu FMU is unpacked per instance
     as before; a new version of the file gets a new folder."""
-    from orchestrator import run as rn
-    from orchestrator.master import Master
+    from orchestrator.apps import run as rn
+    from orchestrator.engine.master import Master
 
     src = tmp_path / "occupant.fmu"
     shutil.copyfile(standalone_fmus["occupant"], src)
@@ -193,9 +193,9 @@ def test_standalone_fmus_are_unpacked_once_per_file_version(built_fmus, standalo
 
 
 def test_run_standalone_caches_by_values_and_records_the_build(built_fmus, tmp_path):
-    from orchestrator import run as rn
-    from orchestrator import scenario as scn
-    from orchestrator import shipped
+    from orchestrator.apps import run as rn
+    from orchestrator.apps import scenario as scn
+    from orchestrator.apps import shipped
 
     sc = scn.load(shipped.scenario("harmonic_5hz"))
     sc.stop = 0.2
@@ -267,7 +267,7 @@ def test_linux_binaries_load_on_glibc_2_17(standalone_fmus, tmp_path):
     their first versions); build_info.json states the floor the binary has."""
     if shutil.which("objdump") is None:
         pytest.skip("binutils (objdump) not installed")
-    from orchestrator import native_loop
+    from orchestrator.engine import native_loop
 
     assert native_loop.library() is not None, native_loop.last_problem
     binaries = {"native loop": _native_loop_path()}
@@ -289,7 +289,7 @@ def test_linux_binaries_load_on_glibc_2_17(standalone_fmus, tmp_path):
 def _native_loop_path():
     import hashlib
 
-    from orchestrator import native_loop
+    from orchestrator.engine import native_loop
 
     digest = hashlib.sha256(native_loop.SOURCE.read_bytes()).hexdigest()
     return builder.default_out_dir() / "master" / f"native_loop-{digest[:16]}.so"
@@ -390,9 +390,9 @@ def test_a_scenario_value_other_than_the_exported_one_is_refused_before_the_run(
     """A standalone FMU's constants are not set by the orchestrator; a
     scenario value equal to one is accepted (the export's own), another is
     a scenario problem naming the exported value and how to export."""
-    from orchestrator import run as rn
-    from orchestrator import scenario as scn
-    from orchestrator import shipped
+    from orchestrator.apps import run as rn
+    from orchestrator.apps import scenario as scn
+    from orchestrator.apps import shipped
 
     sc = scn.load(shipped.scenario("harmonic_5hz"))
     sc.stop = 0.05
@@ -404,7 +404,7 @@ def test_a_scenario_value_other_than_the_exported_one_is_refused_before_the_run(
     msg = str(exc.value)
     assert "fmus.occupant.parameters.backrest_angle = 10.0" in msg and "fixed at" in msg and "--standalone" in msg
     # the master on its own (an SSP's or a library caller's run) refuses it the same way, and sets no constant
-    from orchestrator.master import Master
+    from orchestrator.engine.master import Master
 
     def master(value):
         parameters = {"o": {"backrest_angle": value}}
@@ -416,7 +416,7 @@ def test_a_scenario_value_other_than_the_exported_one_is_refused_before_the_run(
 
 
 def test_fmu_state_is_saved_restored_and_serialised(standalone_fmus):
-    from orchestrator.compliance import check_fmu_state
+    from orchestrator.fmubuild.compliance import check_fmu_state
 
     for name in ("occupant", "full_car", "road"):
         assert check_fmu_state(standalone_fmus[name]) == [], name
@@ -520,7 +520,7 @@ def test_without_mingw_the_export_is_linux64_only_and_says_why(built_fmus, monke
 
 
 def test_export_refuses_bad_values_naming_them(built_fmus):
-    from orchestrator.builder import BuildError
+    from orchestrator.fmubuild.builder import BuildError
 
     with pytest.raises(BuildError, match="road_class"):
         standalone.model_settings("road", {"road_class": "Z"})
@@ -621,7 +621,7 @@ def _export_ssp(tmp_path, standalone_flag):
 
 def test_libcosim_runs_the_standalone_ssp_like_the_pythonfmu_one(built_fmus, tmp_path):
     import_or_skip("libcosimpy.CosimExecution", "pip install libcosimpy; it is in the test extra")
-    from orchestrator.libcosim import run_ssp
+    from orchestrator.apps.libcosim import run_ssp
 
     record = ["occupant.head_az", "occupant.pelvis_az", "vehicle.seat_az"]
     runs = {flag: run_ssp(_export_ssp(tmp_path, flag), 3.0, 1e-3, record) for flag in (False, True)}
@@ -632,9 +632,9 @@ def test_libcosim_runs_the_standalone_ssp_like_the_pythonfmu_one(built_fmus, tmp
 
 def test_ecos_cli_runs_the_standalone_ssp_with_no_environment(built_fmus, tmp_path):
     """``env -i``: the Ecos CLI, a native host, with an empty environment and
-    no Python anywhere in the FMUs (started by :func:`orchestrator.hosts.run_ecos`)."""
-    from orchestrator import hosts, shipped
-    from orchestrator import scenario as scn
+    no Python anywhere in the FMUs (started by :func:`orchestrator.apps.hosts.run_ecos`)."""
+    from orchestrator.apps import hosts, shipped
+    from orchestrator.apps import scenario as scn
 
     try:
         hosts.ecos_executable(tmp_path)
@@ -654,9 +654,9 @@ def test_ecos_setting_a_constant_records_nan_not_zeros(built_fmus, tmp_path):
     the binding is added by hand, as a user editing the archive would).
     The Ecos CLI discards the refusal and runs on; every recorded value is
     NaN (the occupant's, and the vehicle's fed by its NaN forces), not 0."""
-    from orchestrator import hosts, shipped, ssp
-    from orchestrator import run as rn
-    from orchestrator import scenario as scn
+    from orchestrator.apps import hosts, shipped, ssp
+    from orchestrator.apps import run as rn
+    from orchestrator.apps import scenario as scn
 
     try:
         hosts.ecos_executable(tmp_path)
@@ -692,8 +692,8 @@ def test_sweep_standalone_gives_the_pythonfmu_sweeps_results(built_fmus, tmp_pat
     """Two rides (two road seeds, a vehicle parameter) on the local pool with
     standalone FMUs exported in the workers: the pythonfmu sweep's ISO 2631-1
     values to 1e-9, and each record names its standalone FMUs."""
-    from orchestrator import study as S
-    from orchestrator.executors import LocalExecutor, load_records, run_study
+    from orchestrator.apps import study as S
+    from orchestrator.apps.executors import LocalExecutor, load_records, run_study
 
     st = S.parse(
         {
@@ -730,8 +730,8 @@ def test_a_standalone_sweep_exports_one_scaled_occupant_for_cases_that_share_its
     set is written where every case finds it under one path, so both cases
     run the same occupant export (the export is keyed by its values, the
     set's path among them; it was one export per case)."""
-    from orchestrator import study as S
-    from orchestrator.executors import LocalExecutor, load_records, run_study
+    from orchestrator.apps import study as S
+    from orchestrator.apps.executors import LocalExecutor, load_records, run_study
 
     st = S.parse(
         {
@@ -751,7 +751,7 @@ def test_a_standalone_sweep_exports_one_scaled_occupant_for_cases_that_share_its
 
 
 def test_a_worker_unpacks_each_fmu_file_once_and_again_when_it_changes(built_fmus, tmp_path):
-    from orchestrator.executors import unpacked_once
+    from orchestrator.apps.executors import unpacked_once
 
     fmu = tmp_path / "road.fmu"
     shutil.copyfile(built_fmus["road"], fmu)
@@ -1017,8 +1017,8 @@ def test_standalone_class_c_is_the_linear_tyre_where_no_wheel_lifts(built_fmus, 
     where no sampled load is negative: the same bits)."""
     from test_tyre import _scenario
 
-    from orchestrator import run as rn
-    from orchestrator import scenario as scn
+    from orchestrator.apps import run as rn
+    from orchestrator.apps import scenario as scn
 
     got = {}
     for tyre in (None, "linear"):
@@ -1050,8 +1050,8 @@ def test_run_standalone_reports_time_in_the_air_as_the_pythonfmu_run(built_fmus,
     there."""
     from test_tyre import _run, _scenario
 
-    from orchestrator import run as rn
-    from orchestrator import scenario as scn
+    from orchestrator.apps import run as rn
+    from orchestrator.apps import scenario as scn
 
     path = _scenario(tmp_path, "e", "E", 100.0, 1.0)
     sc = scn.load(path)
@@ -1171,9 +1171,11 @@ def test_win64_fmus_under_wine_match_the_linux64_run(built_fmus, monkeypatch, tm
     road and lands again (the unilateral tyre's event location in the
     DLL). 0.3 s of simulated time each: one short Wine run per system."""
     wine, objdump = _wine()
-    from orchestrator import native_loader, native_loop, shipped
-    from orchestrator import run as rn
-    from orchestrator import scenario as scn
+    from orchestrator.apps import run as rn
+    from orchestrator.apps import scenario as scn
+    from orchestrator.apps import shipped
+    from orchestrator.engine import native_loop
+    from orchestrator.fmubuild import native_loader
 
     if scenario == "wheel_hop":  # the quarter car's wheel leaves the road: the tyres' event location on win64
         from test_tyre_lift_off import wheel_hop_scenario

@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator import study as S
-from orchestrator.executors import DaskExecutor, LocalExecutor, load_records, make_executor, run_study
+from orchestrator.apps import study as S
+from orchestrator.apps.executors import DaskExecutor, LocalExecutor, load_records, make_executor, run_study
 
 BASE = {
     "experiment": {"start": 0.0, "stop": 1.0, "step": 0.001},
@@ -248,7 +248,7 @@ def test_base_from_a_file_and_validate_file(tmp_path):
 
 
 def test_validate_command_dispatches_a_study(tmp_path, capsys):
-    from orchestrator.cli import main
+    from orchestrator.cli.main import main
 
     bad = tmp_path / "bad.toml"
     bad.write_text('[study]\n[study.grid]\n"road.speed_kmh" = []\n')
@@ -257,7 +257,7 @@ def test_validate_command_dispatches_a_study(tmp_path, capsys):
 
 
 def test_occupant_scale_scales_the_parameter_set(tmp_path):
-    from ridecomfort.params import load_parameters
+    from ridecomfort_analysis.params import load_parameters
 
     st = _study({"cases": [{"occupant_scale.mass": 1.1, "occupant_scale.stiffness": 0.5}]})
     sc = S.case_scenario(st, st.cases[0])
@@ -420,7 +420,7 @@ def test_bad_executor_arguments():
 def test_fmu_payload_is_materialised_once(tmp_path):
     import hashlib
 
-    from orchestrator.executors import _materialise
+    from orchestrator.apps.executors import _materialise
 
     data = b"not really an fmu"
     payload = {"occupant": ("occupant.fmu", hashlib.sha256(data).hexdigest(), data)}
@@ -485,7 +485,7 @@ def test_validate_finds_unknown_fmu_parameters(tmp_path):
 
 @pytest.mark.fmu
 def test_sweep_command_records_an_fmu_failure_and_resumes(tmp_path, capsys):
-    from orchestrator.cli import main
+    from orchestrator.cli.main import main
 
     f = tmp_path / "study.toml"
     f.write_text(
@@ -511,7 +511,7 @@ def test_sweep_command_records_an_fmu_failure_and_resumes(tmp_path, capsys):
 
 
 def test_unreachable_scheduler_is_a_clear_error():
-    from orchestrator.executors import ExecutorError
+    from orchestrator.apps.executors import ExecutorError
 
     ex = DaskExecutor(scheduler="tcp://127.0.0.1:9", timeout=2)
     with pytest.raises(ExecutorError, match="cannot reach a Dask scheduler"):
@@ -534,7 +534,7 @@ def test_dask_executor_on_a_scheduler_address(tmp_path):
 def test_fmus_are_snapshot_into_the_output_folder(tmp_path):
     import hashlib
 
-    from orchestrator.executors import snapshot_fmus
+    from orchestrator.apps.executors import snapshot_fmus
 
     src = tmp_path / "road.fmu"
     src.write_bytes(b"version 1")

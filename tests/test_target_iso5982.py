@@ -7,9 +7,9 @@ shipped set fitted against it must carry the GOF of its own numbers."""
 import numpy as np
 from numpy.testing import assert_allclose
 
-from ridecomfort.identification import FireflySettings, Objective, evaluate_in_posture, fit, goodness_of_fit
-from ridecomfort.params import load_parameters
-from ridecomfort.targets import NAMED_TARGETS, load_target
+from ridecomfort_analysis.identification import FireflySettings, Objective, evaluate_in_posture, fit, goodness_of_fit
+from ridecomfort_analysis.params import load_parameters
+from ridecomfort_analysis.targets import NAMED_TARGETS, load_target
 from ridecomfort_core.batch import BatchOccupant
 
 # ISO 5982:2001 Table C.1, column H(s), as transcribed (see the CSV header); s = j f, f in Hz

@@ -4,8 +4,8 @@ clear error naming what is wrong."""
 import numpy as np
 import pytest
 
-from orchestrator.cli import main
-from ridecomfort.targets import DEFAULT_TARGET, TargetError, load_target
+from orchestrator.cli.main import main
+from ridecomfort_analysis.targets import DEFAULT_TARGET, TargetError, load_target
 
 HEADER = "frequency_hz,stht_magnitude,stht_phase_deg,apparent_mass_kg,apparent_mass_phase_deg"
 ROWS = ["1.0,1.05,-2.0,60.0,-1.5", "2.0,1.20,-8.0,66.0,-6.0", "4.0,1.70,-30.0,85.0,-25.0", "6.0,1.40,-75.0,70.0,-65.0"]

@@ -292,7 +292,7 @@ def _scenario(tmp_path, name, road_class, speed_kmh, stop, tyre=None):
 
 def _run(path, out, capsys, *options):
     """``(results.csv columns, summary.json, stderr)`` of ``run`` with ``options`` (e.g. ``--standalone``)."""
-    from orchestrator import cli
+    from orchestrator.cli import main as cli
 
     assert cli.main(["run", str(path), "--out", str(out), "--quiet", *options]) == 0
     err = capsys.readouterr().err
@@ -345,8 +345,8 @@ def test_occupants_weight_on_the_wheels(built_fmus, tmp_path):
     at t = 0 of results.csv each front tyre carries 5640.7 N and each rear
     4242.8 N. The axle loads are the lever rule's (independent of the
     springs), left = right."""
-    from orchestrator import cli
-    from orchestrator.scenario import load
+    from orchestrator.apps.scenario import load
+    from orchestrator.cli import main as cli
 
     text = (ROOT / "scenarios" / "driver_and_rear_passenger.toml").read_text()
     text = text.replace("stop = 60.0", "stop = 0.005").replace("discard_initial = 2.0", "discard_initial = 0.0")
@@ -381,7 +381,7 @@ def test_occupants_weight_on_the_wheels(built_fmus, tmp_path):
 def test_seat_and_scenario_masses(tmp_path):
     """A seat FMU's moving mass joins its occupant's; a value the scenario
     gives itself is kept."""
-    from orchestrator.scenario import load
+    from orchestrator.apps.scenario import load
     from ridecomfort_core.seat import seat_parameters
 
     sc = load(ROOT / "scenarios" / "suspension_seat.toml")
@@ -399,7 +399,7 @@ def test_seat_and_scenario_masses(tmp_path):
 def test_coupled_reference_without_lift_off_is_the_linear_one():
     """The monolithic reference with unilateral tyres (couple with static
     loads) is the linear one, bit for bit, on a road that unloads no wheel."""
-    from ridecomfort.params import load_parameters
+    from ridecomfort_analysis.params import load_parameters
     from ridecomfort_core.coupled import couple
     from ridecomfort_core.occupant import OccupantModel
 
@@ -433,9 +433,9 @@ def test_monolithic_reference_leaves_the_road_as_the_cosimulation_does(built_fmu
     where the linear tyre's reference would be far off."""
     from test_tyre_lift_off import wheel_hop_scenario
 
-    from orchestrator.reference import compare, reference_models, reference_static_loads
-    from orchestrator.run import run
-    from orchestrator.scenario import parse
+    from orchestrator.apps.reference import compare, reference_models, reference_static_loads
+    from orchestrator.apps.run import run
+    from orchestrator.apps.scenario import parse
     from ridecomfort_core.coupled import couple
 
     sc = parse(wheel_hop_scenario(0.2))
@@ -476,8 +476,8 @@ def test_every_vehicle_fmu_leaves_the_road_as_the_core_does(built_fmus, kind):
     digit may differ from the FMU's own, e.g. the quarter car's sprung mass
     432.5942915392457 against 432.59429153924566 kg; 7e-11 s apart in the
     air); the total load is never negative."""
-    from orchestrator.fmuhost import FmuInstance, read_variables
-    from orchestrator.scenario import fmu_settings
+    from orchestrator.apps.scenario import fmu_settings
+    from orchestrator.engine.fmuhost import FmuInstance, read_variables
     from ridecomfort_core.vehicle import vehicle_from_parameters, vehicle_static_loads
 
     wheels = {"quarter_car": ("fl",), "half_car": ("fl", "rl")}.get(kind, ("fl", "fr", "rl", "rr"))

@@ -55,7 +55,7 @@ def test_vehicle_fmu_load_and_flag_by_hand(built_fmus, fmu):
     wheel fl compresses the tyre by -X at once (direct feedthrough, nothing
     has moved yet): total load = W - k_t X. With X = 2 W / k_t the load is
     -W: flag 1 and one warning; X = W / (2 k_t) leaves +W/2: flag 0."""
-    from orchestrator import fmuhost as cp
+    from orchestrator.engine import fmuhost as cp
 
     model = QuarterCar() if fmu == "quarter_car" else FullCar()
     W = model.static_wheel_loads(77.3)[0]
@@ -78,7 +78,7 @@ def test_vehicle_fmu_load_and_flag_by_hand(built_fmus, fmu):
 
 
 def test_ride_study_lifted_frequencies_are_where_dynamic_exceeds_static():
-    from ridecomfort.ride_study import RideStudySettings, lift_off_assessment
+    from ridecomfort_analysis.ride_study import RideStudySettings, lift_off_assessment
 
     st = RideStudySettings(vehicle="quarter-car", n_frequencies=120).check()
     r = lift_off_assessment(st)
@@ -119,8 +119,8 @@ def test_run_warns_with_first_time_and_wheel_with_the_linear_tyre(built_fmus, tm
     finds lift-off from 9.2 Hz); with ``tyre = "linear"`` (set from the
     scenario file) the tyre pulls on the road, and run records and prints
     the first instant as not physical."""
-    from orchestrator import cli
-    from orchestrator.scenario import parse
+    from orchestrator.apps.scenario import parse
+    from orchestrator.cli import main as cli
 
     sc = parse(wheel_hop_scenario())
     assert "vehicle.tyre_load_fl" in sc.record  # recorded by default for the built-in vehicles
@@ -151,7 +151,7 @@ def test_run_reports_time_in_the_air_with_the_unilateral_tyre(built_fmus, tmp_pa
     gives its time in the air (the FMU's own, event located): the time its
     recorded load is 0 to within a record interval per flight, the first
     lift-off just before the first record at 0."""
-    from orchestrator import cli
+    from orchestrator.cli import main as cli
 
     path = tmp_path / "lift.toml"
     path.write_text(_LIFT.format(vehicle=""))

@@ -24,7 +24,7 @@ from ridecomfort_core.vehicle import (
 
 
 def test_named_sets_match_reference_csv():
-    from ridecomfort.vehicles import read_parameter_sets
+    from ridecomfort_analysis.vehicles import read_parameter_sets
 
     csv_sets = read_parameter_sets()
     assert list(csv_sets) == ["SET_A_Minaker_EoM", "SET_B_Jazar_example", "SET_C_Ikenaga_type"]

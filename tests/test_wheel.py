@@ -30,7 +30,7 @@ pytestmark = [pytest.mark.slow, pytest.mark.fmu]
 
 #: what a command needs at run time, by path inside the wheel
 REQUIRED_IN_WHEEL = (
-    "orchestrator/builder.py",
+    "orchestrator/fmubuild/builder.py",
     "orchestrator/scenarios/class_c_72kmh.toml",
     "orchestrator/scenarios/harmonic_5hz.toml",
     "orchestrator/studies/quick_speed_class.toml",
@@ -42,13 +42,13 @@ REQUIRED_IN_WHEEL = (
     "ridecomfort_fmus/vehicle/half_car_fmu.py",
     "ridecomfort_fmus/native/fmi2_python_loader.c",
     "ridecomfort_fmus/vehicle/quarter_car_fmu.py",
-    "ridecomfort/data/params/identified.toml",
-    "ridecomfort/data/ensembles/identified/manifest.json",
-    "ridecomfort/data/ensembles/identified/member_000.toml",
-    "ridecomfort/data/ensembles/identified/member_049.toml",
+    "ridecomfort_analysis/data/params/identified.toml",
+    "ridecomfort_analysis/data/ensembles/identified/manifest.json",
+    "ridecomfort_analysis/data/ensembles/identified/member_000.toml",
+    "ridecomfort_analysis/data/ensembles/identified/member_049.toml",
     "orchestrator/scenarios/class_c_72kmh_ensemble.toml",
-    "ridecomfort/data/target_stht_am_br1998.csv",
-    "ridecomfort/data/iso2631_1985_fdp_boundary_vertical.csv",
+    "ridecomfort_analysis/data/target_stht_am_br1998.csv",
+    "ridecomfort_analysis/data/iso2631_1985_fdp_boundary_vertical.csv",
     "ridecomfort_core/occupant.py",
 )
 
@@ -124,7 +124,7 @@ def test_wheel_holds_everything_the_commands_need(installed):
 
 def test_code_comes_from_the_fresh_environment_not_the_checkout(installed):
     code = (
-        "import json, sys, orchestrator, orchestrator.builder as b, ridecomfort, ridecomfort_core, ridecomfort_fmus; "
+        "import json, sys, orchestrator, orchestrator.fmubuild.builder as b, ridecomfort, ridecomfort_core, ridecomfort_fmus; "
         "print(json.dumps({'files': [m.__file__ for m in (orchestrator, ridecomfort, ridecomfort_core, "
         "ridecomfort_fmus)], 'path': sys.path, 'fmu_dir': str(b.default_out_dir()), "
         "'checkout': str(b.source_checkout())}))"
@@ -177,7 +177,7 @@ def test_every_command_runs_from_the_wheel(installed):
     r = _run(installed, "-m", "orchestrator", "iso2631", "out/harmonic_5hz/results.csv", "--column", "occupant.head_az")
     assert "a_w" in r.stdout or "aw" in r.stdout
     _run(installed, "-m", "orchestrator", "response", "--points", "5")
-    _run(installed, "-m", "orchestrator.builder", "road")  # the package's builder, as build_fmus.py runs it
+    _run(installed, "-m", "orchestrator.fmubuild.builder", "road")  # the package's builder, as build_fmus.py runs it
     console = installed["python"].parent / "ridecomfort"
     r = subprocess.run(
         [str(console), "--help"], cwd=w, env=installed["env"], capture_output=True, text=True, check=False

@@ -6,7 +6,7 @@ Inputs ``a_x, a_y, a_z`` [m/s2] and ``a_rx, a_ry, a_rz`` [rad/s2] at one
 place (``location``: the seat surface, the seat-back, the feet or a body
 segment). Each axis is weighted with ``weighting_<axis>`` (``auto``: the one
 ISO 2631-1 prescribes at that place; ``off``: not evaluated) by the digital
-filter the offline evaluation uses (``ridecomfort.iso2631``) at the FMU's
+filter the offline evaluation uses (``ridecomfort_analysis.iso2631``) at the FMU's
 sample rate, and its metrics accumulate from ``discard_time`` on. The values
 set before ``fmi2DoStep(t, h)`` are the sample at ``t``; samples between two
 communication points lie on the straight line between them. See

@@ -1,7 +1,7 @@
 /*
  * fmi2_python_loader.c -- native loader in front of a pythonfmu 0.7 FMU binary.
  *
- * Installed by orchestrator/native_loader.py as binaries/linux64/<modelIdentifier>.so;
+ * Installed by orchestrator/fmubuild/native_loader.py as binaries/linux64/<modelIdentifier>.so;
  * pythonfmu's own binary sits beside it as <modelIdentifier>_pythonfmu.so. Every FMI 2.0
  * function that pythonfmu exports is exported here and forwarded to it. On top of that:
  *

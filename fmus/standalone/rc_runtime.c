@@ -1,7 +1,7 @@
 /*
  * rc_runtime.c -- the generic runtime of a ridecomfort standalone FMU (FMI 2.0 co-simulation).
  *
- * Generated beside it by orchestrator/standalone.py: rc_model.h (sizes, identity, RC_LINEAR or
+ * Generated beside it by orchestrator/fmubuild/standalone.py: rc_model.h (sizes, identity, RC_LINEAR or
  * RC_ROAD) and rc_model.c (the variables and the numbers of one model for the parameter values
  * it was exported with). Nothing here is physics:
  *

@@ -1,6 +1,6 @@
 /*
  * rc_runtime.h -- types shared by the generic runtime (rc_runtime.c) and the model data
- * that orchestrator/standalone.py generates for one standalone FMU (rc_model.h, rc_model.c).
+ * that orchestrator/fmubuild/standalone.py generates for one standalone FMU (rc_model.h, rc_model.c).
  *
  * The runtime knows no physics: it steps a linear state space exactly for a polynomial
  * input extension (the numbers come from ridecomfort_core, written by the generator), or

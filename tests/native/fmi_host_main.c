@@ -1,5 +1,5 @@
 /* fmi_host_main.c -- a small FMI 2.0 co-simulation host in C around the master's native loop
- * (orchestrator/native_loop.c, included below), for tests/test_standalone.py: the same source is
+ * (orchestrator/engine/native_loop.c, included below), for tests/test_standalone.py: the same source is
  * compiled for linux64 (cc) and for win64 (MinGW-w64, run under Wine), and runs standalone FMUs
  * from their unpacked folders with the plan the orchestrator's own native loop used.
  *
@@ -7,7 +7,7 @@
  *
  * The plan (a text file written by the test) names each instance's library, resource location and
  * GUID in stepping order, and carries the native loop's arrays (what each instance reads, where each
- * input comes from, what is recorded). The host does what orchestrator/master.py does around the
+ * input comes from, what is recorded). The host does what orchestrator/engine/master.py does around the
  * loop: instantiate, set up, initialise with outputs propagated to inputs in order before and after
  * leaving initialisation, read the first point, then rc_fixed_steps. It writes the recorded columns
  * as CSV (time first, %.17g). Any FMI status worse than fmi2Warning ends it with exit code 1 and the
@@ -179,7 +179,7 @@ int main(int argc, char **argv) {
     plan.in_src = in_src, plan.in_src_inst = in_inst, plan.in_live = in_live, plan.n_rec = n_rec;
     plan.rec_src = rec_src, plan.values = values, plan.live = live, plan.inputs = inputs;
 
-    /* initialisation as orchestrator/master.py: set up, enter; outputs to inputs in order; exit; again */
+    /* initialisation as orchestrator/engine/master.py: set up, enter; outputs to inputs in order; exit; again */
     for (i = 0; i < n; i++) {
         check(((fmi_setup)symbol(libs[i], "fmi2SetupExperiment"))(comp[i], 0, 0.0, t0, 1, stop),
               "fmi2SetupExperiment", names[i], t0);
