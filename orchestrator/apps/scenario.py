@@ -718,6 +718,51 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
     for k in sorted(set(doc) - _TOP):
         P.append(f"unknown top-level key {k!r}; valid: {', '.join(sorted(_TOP))}")
     P += control_character_problems(doc)
+    ex, start, stop, step, scheme, link_timing, record_every, control = _parse_experiment(doc, P)
+    fm, fmus = _parse_fmus(doc, path, P)
+    _apply_road_table(doc, fmus, P)
+    order = _parse_order(ex, fmus, P)
+    conns = _parse_connections(doc, ex, fmus, control, P)
+    record = _parse_record(doc, fmus, P)
+    P += _run_size_problems(start, stop, step, record_every, record, control)
+    iso = _parse_iso2631(doc, start, stop, record, P)
+
+    if P and collect is None:
+        raise ScenarioError(P, where)
+    if collect is not None:
+        collect.extend(P)
+        start = start if _num(start) else 0.0
+        stop = stop if _num(stop) else start + 1.0
+        step = step if _num(step) and step > 0 else 1e-3
+        if not isinstance(order, list) or sorted(order) != sorted(fmus):
+            order = list(fmus)
+        if not isinstance(conns, (list, str)):
+            conns = []
+    control_defaults(fmus, control.get("step_control"), control.get("coupling_iterations"))
+    apply_static_masses(fmus, path, _given_parameters(fm))
+    return Scenario(
+        path=Path(path) if path else None,
+        title=str(doc.get("title", Path(path).stem if path else "scenario")),
+        start=float(start),
+        stop=float(stop),
+        step=float(step),
+        scheme=scheme,
+        order=list(order),
+        record_every=record_every,
+        fmus=fmus,
+        connections=conns,
+        record=list(record),
+        iso2631=iso,
+        raw=doc,
+        link_timing=link_timing,
+        **control,
+    )
+
+
+def _parse_experiment(doc: dict, P: list) -> tuple:
+    """The ``[experiment]`` table: ``(table, start, stop, step, scheme,
+    link_timing, record_every, control settings)``, its problems appended
+    to ``P``."""
     ex = doc.get("experiment")
     if not isinstance(ex, dict):
         P.append("missing [experiment] table (start, stop, step)")
@@ -765,75 +810,22 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
                 record_every = int(round(ratio))
     control = _control_settings(ex, step, rec_int, P)
 
+    return ex, start, stop, step, scheme, link_timing, record_every, control
+
+
+def _parse_fmus(doc: dict, path, P: list) -> tuple:
+    """The ``[fmus.<instance>]`` tables: ``(the raw tables, {instance:
+    FMUEntry})``, each checked alone and then together (roles, ensembles,
+    occupants, mounting, evaluator places), problems appended to ``P``."""
     fm = doc.get("fmus")
     fmus = {}
     if not isinstance(fm, dict) or not fm:
         P.append("missing [fmus.<instance>] tables (at least one FMU)")
         fm = {}
     for name, e in fm.items():
-        if not INSTANCE_NAME.fullmatch(str(name)):  # it names columns (<instance>.<variable>) and temp folders
-            P.append(
-                f"fmus.{name!r}: an instance name is a letter or '_' then letters, digits, '_' or '-' "
-                "(at most 64 characters; no '.', '/', space or control character), e.g. 'rear_passenger'"
-            )
-            continue
-        if not isinstance(e, dict):
-            P.append(f"fmus.{name} must be a table with fmu = ..., role = ...")
-            continue
-        for k in sorted(set(e) - _FMU):
-            P.append(f"fmus.{name}: unknown key {k!r}; valid: {', '.join(sorted(_FMU))}")
-        f = e.get("fmu")
-        if not isinstance(f, str) or not f:
-            P.append(f"fmus.{name}.fmu is missing: a built-in name ({', '.join(BUILTIN_FMUS)}) or a path to an .fmu")
-            f = ""
-        elif f not in BUILTIN_FMUS:
-            fp = Path(f)
-            if path is not None and not fp.is_absolute():
-                fp = Path(path).parent / fp
-            if fp.suffix != ".fmu":
-                P.append(f"fmus.{name}.fmu = {f!r} is neither a built-in ({', '.join(BUILTIN_FMUS)}) nor an .fmu path")
-            elif not fp.is_file():
-                P.append(f"fmus.{name}.fmu: file {fp} does not exist")
-            f = str(fp)
-        role = e.get(
-            "role",
-            "vehicle"
-            if e.get("fmu") in BUILTIN_VEHICLES
-            else {
-                "road": "road",
-                "occupant": "occupant",
-                "occupant_supports": "occupant",
-                "seat": "seat",
-                "iso2631": "evaluator",
-            }.get(e.get("fmu"), "other"),
-        )
-        if role not in ROLES:
-            P.append(f"fmus.{name}.role must be one of {', '.join(ROLES)}, got {role!r}")
-        pars = e.get("parameters", {})
-        if not isinstance(pars, dict):
-            P.append(f"fmus.{name}.parameters must be a table")
-            pars = {}
-        point = e.get("seat_point")
-        if point is not None and (isinstance(point, bool) or not isinstance(point, int) or point < 1):
-            P.append(f"fmus.{name}.seat_point must be a seat-point number >= 1, got {point!r}")
-            point = None
-        elif point is not None and role not in ("occupant", "seat"):
-            P.append(
-                f"fmus.{name}.seat_point is for an occupant or a seat (role 'occupant' or 'seat'), not for role {role!r}"
-            )
-            point = None
-        signal = e.get("signal")
-        if signal is not None and (not isinstance(signal, str) or "." not in signal or signal.startswith(".")):
-            P.append(
-                f"fmus.{name}.signal = {signal!r} must be '<instance>.<prefix>' (the outputs <prefix>_ax, _ay, "
-                "_az, e.g. 'occupant.head') or a pattern with {axis} ('vehicle.seat_a{axis}_1')"
-            )
-            signal = None
-        elif signal is not None and role != "evaluator":
-            P.append(f"fmus.{name}.signal is for an ISO 2631-1 evaluator (role 'evaluator'), not for role {role!r}")
-            signal = None
-        ens = _ensemble_entry(name, e, f, role, pars, path, P) if "ensemble" in e else None
-        fmus[name] = FMUEntry(name, f, role, dict(pars), seat_point=point, signal=signal, ensemble=ens)
+        entry = _parse_fmu_entry(name, e, path, P)
+        if entry is not None:
+            fmus[name] = entry
     for role in ("road", "vehicle"):
         have = [n for n, e in fmus.items() if e.role == role]
         if len(have) > 1:
@@ -850,6 +842,80 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
 
     P += evaluator.location_defaults(fmus)  # an evaluator's place from its signal's name, unless given
 
+    return fm, fmus
+
+
+def _parse_fmu_entry(name, e, path, P: list):
+    """One ``[fmus.<name>]`` table as an :class:`FMUEntry`, or ``None`` when
+    it cannot be read at all (its problems appended to ``P``)."""
+    if not INSTANCE_NAME.fullmatch(str(name)):  # it names columns (<instance>.<variable>) and temp folders
+        P.append(
+            f"fmus.{name!r}: an instance name is a letter or '_' then letters, digits, '_' or '-' "
+            "(at most 64 characters; no '.', '/', space or control character), e.g. 'rear_passenger'"
+        )
+        return None
+    if not isinstance(e, dict):
+        P.append(f"fmus.{name} must be a table with fmu = ..., role = ...")
+        return None
+    for k in sorted(set(e) - _FMU):
+        P.append(f"fmus.{name}: unknown key {k!r}; valid: {', '.join(sorted(_FMU))}")
+    f = e.get("fmu")
+    if not isinstance(f, str) or not f:
+        P.append(f"fmus.{name}.fmu is missing: a built-in name ({', '.join(BUILTIN_FMUS)}) or a path to an .fmu")
+        f = ""
+    elif f not in BUILTIN_FMUS:
+        fp = Path(f)
+        if path is not None and not fp.is_absolute():
+            fp = Path(path).parent / fp
+        if fp.suffix != ".fmu":
+            P.append(f"fmus.{name}.fmu = {f!r} is neither a built-in ({', '.join(BUILTIN_FMUS)}) nor an .fmu path")
+        elif not fp.is_file():
+            P.append(f"fmus.{name}.fmu: file {fp} does not exist")
+        f = str(fp)
+    role = e.get(
+        "role",
+        "vehicle"
+        if e.get("fmu") in BUILTIN_VEHICLES
+        else {
+            "road": "road",
+            "occupant": "occupant",
+            "occupant_supports": "occupant",
+            "seat": "seat",
+            "iso2631": "evaluator",
+        }.get(e.get("fmu"), "other"),
+    )
+    if role not in ROLES:
+        P.append(f"fmus.{name}.role must be one of {', '.join(ROLES)}, got {role!r}")
+    pars = e.get("parameters", {})
+    if not isinstance(pars, dict):
+        P.append(f"fmus.{name}.parameters must be a table")
+        pars = {}
+    point = e.get("seat_point")
+    if point is not None and (isinstance(point, bool) or not isinstance(point, int) or point < 1):
+        P.append(f"fmus.{name}.seat_point must be a seat-point number >= 1, got {point!r}")
+        point = None
+    elif point is not None and role not in ("occupant", "seat"):
+        P.append(
+            f"fmus.{name}.seat_point is for an occupant or a seat (role 'occupant' or 'seat'), not for role {role!r}"
+        )
+        point = None
+    signal = e.get("signal")
+    if signal is not None and (not isinstance(signal, str) or "." not in signal or signal.startswith(".")):
+        P.append(
+            f"fmus.{name}.signal = {signal!r} must be '<instance>.<prefix>' (the outputs <prefix>_ax, _ay, "
+            "_az, e.g. 'occupant.head') or a pattern with {axis} ('vehicle.seat_a{axis}_1')"
+        )
+        signal = None
+    elif signal is not None and role != "evaluator":
+        P.append(f"fmus.{name}.signal is for an ISO 2631-1 evaluator (role 'evaluator'), not for role {role!r}")
+        signal = None
+    ens = _ensemble_entry(name, e, f, role, pars, path, P) if "ensemble" in e else None
+    return FMUEntry(name, f, role, dict(pars), seat_point=point, signal=signal, ensemble=ens)
+
+
+def _apply_road_table(doc: dict, fmus: dict, P: list) -> None:
+    """``[road]``: parameters of the road FMU (``speed_kmh`` as ``speed``
+    [m/s]), unless its own table gives them."""
     road = doc.get("road")
     if road is not None:
         roads = [n for n, e in fmus.items() if e.role == "road"]
@@ -868,12 +934,20 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
             for k, v in road.items():
                 fmus[roads[0]].parameters.setdefault(k, v)
 
+
+def _parse_order(ex: dict, fmus: dict, P: list):
+    """``experiment.order``: the instances in stepping order (default: by role)."""
     order = ex.get("order")
     if order is None:
         order = [n for r in ROLES for n, e in fmus.items() if e.role == r]
     elif not isinstance(order, list) or sorted(order) != sorted(fmus):
         P.append(f"experiment.order must list every FMU instance exactly once ({', '.join(fmus)}), got {order!r}")
+    return order
 
+
+def _parse_connections(doc: dict, ex: dict, fmus: dict, control: dict, P: list):
+    """``connections``: ``"standard"`` (the roles' standard links, made when
+    the FMUs are read) or the listed links ``(from, to, timing, iterate)``."""
     conns = doc.get("connections", "standard")
     if conns == "standard":
         for role in ("vehicle", "occupant"):
@@ -918,7 +992,12 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
     else:
         P.append("connections must be 'standard' or a list of [[connections]] tables")
         conns = []
+    return conns
 
+
+def _parse_record(doc: dict, fmus: dict, P: list) -> list:
+    """``[outputs] record``: the recorded ``instance.variable`` names (default:
+    :func:`default_record`)."""
     outs = doc.get("outputs", {})
     record = None
     if not isinstance(outs, dict):
@@ -937,6 +1016,13 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
                         P.append(f"outputs.record: unknown instance in {r!r}; instances: {', '.join(fmus)}")
     if record is None:
         record = default_record(fmus)
+    return record
+
+
+def _run_size_problems(start, stop, step, record_every: int, record: list, control: dict) -> list:
+    """The run's size against the limits (:func:`run_size_problems`), and the
+    steps an adaptive run may take down to ``min_step``."""
+    P = []
     if _num(start) and _num(stop) and _num(step) and step > 0 and stop > start:
         P += run_size_problems(int(round((stop - start) / step)), record_every, len(record))
         shortest = control.get("min_step") or step / 10  # an adaptive run may take steps down to min_step
@@ -948,7 +1034,11 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
                     f"min_step = {most:.6g} communication steps, more than the {MAX_STEPS:.6g} allowed "
                     "(MAX_STEPS); give a longer min_step or a shorter run"
                 )
+    return P
 
+
+def _parse_iso2631(doc: dict, start, stop, record: list, P: list) -> dict:
+    """``[iso2631]``: the evaluation's settings with their defaults."""
     iso = doc.get("iso2631", {})
     if not isinstance(iso, dict):
         P.append("[iso2631] must be a table")
@@ -999,37 +1089,7 @@ def parse(doc: dict, path=None, collect=None) -> Scenario:
         for col in named:
             if record is not None and col not in record:
                 P.append(f"iso2631.signals: {col!r} is not recorded; add it to [outputs] record")
-
-    if P and collect is None:
-        raise ScenarioError(P, where)
-    if collect is not None:
-        collect.extend(P)
-        start = start if _num(start) else 0.0
-        stop = stop if _num(stop) else start + 1.0
-        step = step if _num(step) and step > 0 else 1e-3
-        if not isinstance(order, list) or sorted(order) != sorted(fmus):
-            order = list(fmus)
-        if not isinstance(conns, (list, str)):
-            conns = []
-    control_defaults(fmus, control.get("step_control"), control.get("coupling_iterations"))
-    apply_static_masses(fmus, path, _given_parameters(fm))
-    return Scenario(
-        path=Path(path) if path else None,
-        title=str(doc.get("title", Path(path).stem if path else "scenario")),
-        start=float(start),
-        stop=float(stop),
-        step=float(step),
-        scheme=scheme,
-        order=list(order),
-        record_every=record_every,
-        fmus=fmus,
-        connections=conns,
-        record=list(record),
-        iso2631=iso,
-        raw=doc,
-        link_timing=link_timing,
-        **control,
-    )
+    return iso
 
 
 def _iterated_by_default(conns: list, iterations) -> list:
