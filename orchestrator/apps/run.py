@@ -585,30 +585,26 @@ def _figure_workers() -> int:
     return max(len(PLOT_FILES), cpus) if cpus > 1 else 1
 
 
-def _write_numbers_and_figures(sc, res, folder, plots, input_warnings, fmu_paths, name, record, jobs, started) -> dict:
-    """:func:`_write_outputs` once ``results.csv`` (in ``record``) and the
-    time histories (in ``jobs``, named in ``started``) are under way: the
-    evaluation, the other figures, each started as soon as its numbers are
-    known, then the summary (after the table is written, or its error
-    raised), listing only the figures that exist."""
-    out = folder.path
-    units = {"time": "s", **res.units}
-    atomic_write_text(out / "units.json", json.dumps(units, indent=1))
+def _iso_or_reason(sc: Scenario, res: Result) -> dict:
+    """:func:`evaluate_iso` of a complete run, else why there is none: the
+    summary's ``iso2631`` (``{"skipped": ...}``: incomplete, or nothing to
+    evaluate; ``{"error": ...}``: the evaluation refused the record)."""
     if not res.complete:
-        iso = {"skipped": "run incomplete"}
-    else:
-        try:
-            iso = evaluate_iso(sc, res)
-        except NothingToEvaluate as exc:
-            iso = {"skipped": str(exc)}
-        except EvaluationError as exc:  # the run itself is complete: the summary says why there is no verdict
-            iso = {"error": str(exc)}
-    if plots and res.complete:  # the comfort bars and the spectra need no more than the evaluation
-        early = [f for f in planned_plots(iso, None) if f not in started]
-        if early:
-            folder.expect(*early)
-            plot(sc, res, out, iso, names=early, jobs=jobs)
-            started.update(early)
+        return {"skipped": "run incomplete"}
+    try:
+        return evaluate_iso(sc, res)
+    except NothingToEvaluate as exc:
+        return {"skipped": str(exc)}
+    except EvaluationError as exc:  # the run itself is complete: the summary says why there is no verdict
+        return {"error": str(exc)}
+
+
+def _checks(sc: Scenario, res: Result, fmu_paths=None) -> tuple:
+    """``(stht, seat_curves, seats, occupants, each)`` of a run: its STHT
+    check (:func:`run_transmissibility`), the seats' curves and results
+    (:func:`seat_results`), the occupants' (:func:`occupant_results`) and,
+    with several occupants, each one's ``(ISO 2631-1 results, STHT check)``
+    for its figures; ``None`` and empty for an incomplete run."""
     stht = run_transmissibility(sc, res) if res.complete else None
     seat_curves = {}
     seats = seat_results(sc, res, curves=seat_curves) if res.complete else None
@@ -620,9 +616,12 @@ def _write_numbers_and_figures(sc, res, folder, plots, input_warnings, fmu_paths
             st = stht if o == first else run_transmissibility(sc, res, occupant=o)  # the first's is the top level
             entry["transmissibility"] = None if st is None else st["summary"]
             each[o] = (entry["iso2631"], st)
-    figures = planned_plots(iso, stht, seat_curves, each) if plots and res.complete else []
-    record.wait()  # results.csv written, or its error raised before any summary is
-    summary = {
+    return stht, seat_curves, seats, occupants, each
+
+
+def _summary(sc: Scenario, res: Result, iso, stht, seats, occupants, input_warnings, name, figures, units) -> dict:
+    """The document ``summary.json`` holds (:func:`write_outputs`), the figures ``figures`` listed."""
+    return {
         "scenario": {"title": sc.title, "path": str(sc.path) if sc.path else None, "document": sc.raw},
         "complete": res.complete,
         "interrupted": bool(getattr(res, "interrupted", False)),
@@ -655,6 +654,43 @@ def _write_numbers_and_figures(sc, res, folder, plots, input_warnings, fmu_paths
         "occupants": occupants,
         "evaluators": evaluator.results(sc, res) if res.complete else None,
     }
+
+
+def summarise(sc: Scenario, res: Result, input_warnings=(), fmu_paths=None) -> tuple:
+    """What :func:`write_outputs` computes of a result, in memory and writing
+    nothing (the Python API's run without an output folder): ``(summary,
+    curves)``, ``summary`` the document ``summary.json`` would hold (no
+    figures listed under ``plots``), ``curves`` what the figures need
+    besides it (``{"stht", "seat_curves", "each"}``, for :func:`figures`).
+    ``fmu_paths``: the FMUs that ran (default resolved from the scenario)."""
+    iso = _iso_or_reason(sc, res)
+    stht, seat_curves, seats, occupants, each = _checks(sc, res, fmu_paths)
+    name = "results.csv" if res.complete else "results.partial.csv"
+    units = {"time": "s", **res.units}
+    summary = _summary(sc, res, iso, stht, seats, occupants, list(input_warnings), name, [], units)
+    return summary, {"stht": stht, "seat_curves": seat_curves, "each": each}
+
+
+def _write_numbers_and_figures(sc, res, folder, plots, input_warnings, fmu_paths, name, record, jobs, started) -> dict:
+    """:func:`_write_outputs` once ``results.csv`` (in ``record``) and the
+    time histories (in ``jobs``, named in ``started``) are under way: the
+    evaluation, the other figures, each started as soon as its numbers are
+    known, then the summary (after the table is written, or its error
+    raised), listing only the figures that exist."""
+    out = folder.path
+    units = {"time": "s", **res.units}
+    atomic_write_text(out / "units.json", json.dumps(units, indent=1))
+    iso = _iso_or_reason(sc, res)
+    if plots and res.complete:  # the comfort bars and the spectra need no more than the evaluation
+        early = [f for f in planned_plots(iso, None) if f not in started]
+        if early:
+            folder.expect(*early)
+            plot(sc, res, out, iso, names=early, jobs=jobs)
+            started.update(early)
+    stht, seat_curves, seats, occupants, each = _checks(sc, res, fmu_paths)
+    figures = planned_plots(iso, stht, seat_curves, each) if plots and res.complete else []
+    record.wait()  # results.csv written, or its error raised before any summary is
+    summary = _summary(sc, res, iso, stht, seats, occupants, input_warnings, name, figures, units)
     if figures:
         folder.expect(*figures)
         try:
@@ -1030,9 +1066,34 @@ def plot(
         jobs.submit(name, draw)
 
 
+def figures(sc: Scenario, res: Result, summary: dict, curves: dict, names=None) -> dict:
+    """The figures of a run as matplotlib Figures, drawn in memory (no file):
+    ``{file name: Figure}`` for ``names`` (default every one a complete run
+    writes, :func:`planned_plots`), from its ``summary`` and ``curves``
+    (:func:`summarise`)."""
+    each = curves["each"]
+    planned = planned_plots(summary["iso2631"], curves["stht"], curves["seat_curves"], each)
+    todo = _figure_jobs(
+        sc,
+        res,
+        None,
+        summary["iso2631"],
+        curves["stht"],
+        planned if names is None else names,
+        curves["seat_curves"],
+        each,
+    )
+    return {name: draw() for name, draw in todo}
+
+
 def _figure_jobs(sc: Scenario, res: Result, out: Path, iso, stht, names, seat_curves, each) -> list:
-    """``[(file name, draw)]``: :func:`plot`'s figures, each a callable that writes it."""
+    """``[(file name, draw)]``: :func:`plot`'s figures, each a callable that
+    writes it into ``out`` (and returns its path), or with ``out`` ``None``
+    draws it and returns the matplotlib Figure (:func:`figures`)."""
     from ridecomfort_analysis import run_figures as rf
+
+    def at(name):
+        return None if out is None else out / name
 
     todo = []
     occ, veh, road = sc.role("occupant"), sc.role("vehicle"), sc.role("road")
@@ -1064,16 +1125,16 @@ def _figure_jobs(sc: Scenario, res: Result, out: Path, iso, stht, names, seat_cu
         if not any(g[1] for g in groups):  # FMUs of other kinds: the recorded numbers, one panel per unit
             groups = _by_unit(res)
         if any(g[1] for g in groups):
-            todo.append(("plots.png", lambda: rf.plot_time_histories(res.time, groups, out / "plots.png", sc.title)))
+            todo.append(("plots.png", lambda: rf.plot_time_histories(res.time, groups, at("plots.png"), sc.title)))
     if "comfort.png" in names:
-        todo.append(("comfort.png", lambda: rf.plot_comfort(iso, out / "comfort.png", sc.title)))
+        todo.append(("comfort.png", lambda: rf.plot_comfort(iso, at("comfort.png"), sc.title)))
     if "spectra.png" in names:
-        todo.append(("spectra.png", lambda: rf.plot_spectra(iso, out / "spectra.png", sc.title)))
+        todo.append(("spectra.png", lambda: rf.plot_spectra(iso, at("spectra.png"), sc.title)))
     if "transmissibility.png" in names:
         todo.append(
             (
                 "transmissibility.png",
-                lambda: _plot_stht(rf.plot_transmissibility, stht, out / "transmissibility.png", sc.title),
+                lambda: _plot_stht(rf.plot_transmissibility, stht, at("transmissibility.png"), sc.title),
             )
         )
     if "seat_transmissibility.png" in names and seat_curves:
@@ -1081,23 +1142,24 @@ def _figure_jobs(sc: Scenario, res: Result, out: Path, iso, stht, names, seat_cu
             (
                 "seat_transmissibility.png",
                 lambda: rf.plot_seat_transmissibility(
-                    seat_curves, out / "seat_transmissibility.png", sc.title, STHT_COHERENCE_MIN
+                    seat_curves, at("seat_transmissibility.png"), sc.title, STHT_COHERENCE_MIN
                 ),
             )
         )
     for o, (o_iso, o_stht) in (each or {}).items():
         comfort, transmissibility, spectra = occupant_plot_files(o)
         title = f"{sc.title} - {o}"
+        comfort_at, spectra_at, transmissibility_at = at(comfort), at(spectra), at(transmissibility)
         # default arguments: each lambda keeps its own occupant's values
         if comfort in names:
-            todo.append((comfort, lambda p=out / comfort, i=o_iso, t=title: rf.plot_comfort(i, p, t)))
+            todo.append((comfort, lambda p=comfort_at, i=o_iso, t=title: rf.plot_comfort(i, p, t)))
         if spectra in names:
-            todo.append((spectra, lambda p=out / spectra, i=o_iso, t=title: rf.plot_spectra(i, p, t)))
+            todo.append((spectra, lambda p=spectra_at, i=o_iso, t=title: rf.plot_spectra(i, p, t)))
         if transmissibility in names:
             todo.append(
                 (
                     transmissibility,
-                    lambda p=out / transmissibility, st=o_stht, t=title: _plot_stht(rf.plot_transmissibility, st, p, t),
+                    lambda p=transmissibility_at, st=o_stht, t=title: _plot_stht(rf.plot_transmissibility, st, p, t),
                 )
             )
     return todo
@@ -1114,7 +1176,7 @@ def _plot_stht(plot_transmissibility, stht, path, title):
             "seat_label": "seat-pan surface",
             "alone": stht["occupant_alone"],
         }
-    plot_transmissibility(
+    return plot_transmissibility(
         stht["estimate"],
         stht["model_f"],
         stht["model_stht"],
