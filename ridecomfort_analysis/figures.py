@@ -38,16 +38,33 @@ def _posture_like(target, angle) -> Posture:
     return Posture(angle, tp.feet, tp.hands) if tp is not None else Posture(angle)
 
 
+#: the matplotlib backend of a Jupyter kernel (ipykernel sets MPLBACKEND to it): kept, for the Figures the
+#: Python API returns to show there; it draws off screen as Agg does
+_INLINE_BACKEND = "module://matplotlib_inline.backend_inline"
+
+
 def _plt():
+    """matplotlib.pyplot on the Agg backend (no window, also in a forked
+    child), or on Jupyter's inline backend inside a kernel."""
+    import os
+
     import matplotlib
 
-    matplotlib.use("Agg")
+    if os.environ.get("MPLBACKEND") != _INLINE_BACKEND:
+        matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     return plt
 
 
-def _save(fig, path) -> Path:
+def _save(fig, path):
+    """Write ``fig`` to the PNG ``path`` atomically and close it; returns the
+    path. With ``path`` ``None``: closes it in pyplot (it is not shown
+    twice in Jupyter) and returns the Figure itself (the Python API's
+    figures, drawn in memory)."""
+    if path is None:
+        _plt().close(fig)
+        return fig
     path = Path(path)
     if path.suffix.lower() != ".png":
         raise ValueError(f"plot file must end in .png, got {str(path)!r}")

@@ -21,7 +21,8 @@
 An ensemble run (``run --ensemble``) draws :func:`plot_comfort` with the
 members' median as the bar and their 5/95 % band as whiskers.
 
-Each writes a PNG atomically and returns its path.
+Each writes a PNG atomically and returns its path (with ``path`` None: draws
+the figure and returns the matplotlib Figure, for the Python API).
 """
 
 from __future__ import annotations
