@@ -788,7 +788,7 @@ def _run_study(study, out, executor, retry_failed, progress, runner, fmu_files, 
             reuse = bool(fmu_files) and all(r in BUILTIN_FMUS for r in fmu_files)
             specs = [{**case_spec(study, c), "standalone": bool(standalone), "reuse_process": reuse} for c in todo]
             if progress:
-                from tqdm import tqdm
+                from tqdm.auto import tqdm  # a widget in Jupyter, text elsewhere
 
                 bar = tqdm(total=len(todo), desc=study.title[:40], unit="case", file=sys.stderr, dynamic_ncols=True)
                 bar.set_postfix(ok=0, failed=0, skipped=skipped)

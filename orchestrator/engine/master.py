@@ -449,7 +449,7 @@ class Master:
                 data[0] = io.record_row()
                 k_rec = 1
                 if self.progress:
-                    from tqdm import tqdm
+                    from tqdm.auto import tqdm  # a widget in Jupyter, text elsewhere
 
                     bar = tqdm(
                         total=n, unit="step", desc="co-simulation", file=sys.stderr, mininterval=0.5, leave=False
