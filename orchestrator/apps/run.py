@@ -1068,9 +1068,9 @@ def plot(
 
 def figures(sc: Scenario, res: Result, summary: dict, curves: dict, names=None) -> dict:
     """The figures of a run as matplotlib Figures, drawn in memory (no file):
-    ``{file name: Figure}`` for ``names`` (default every one a complete run
-    writes, :func:`planned_plots`), from its ``summary`` and ``curves``
-    (:func:`summarise`)."""
+    ``{file name: Figure}`` for those of ``names`` the run has (default
+    every one a complete run writes, :func:`planned_plots`), from its
+    ``summary`` and ``curves`` (:func:`summarise`)."""
     each = curves["each"]
     planned = planned_plots(summary["iso2631"], curves["stht"], curves["seat_curves"], each)
     todo = _figure_jobs(
@@ -1079,7 +1079,7 @@ def figures(sc: Scenario, res: Result, summary: dict, curves: dict, names=None) 
         None,
         summary["iso2631"],
         curves["stht"],
-        planned if names is None else names,
+        planned if names is None else [n for n in names if n in planned],
         curves["seat_curves"],
         each,
     )
