@@ -242,7 +242,15 @@ class Scenario:
                             ex["order"] = [n for n in ex["order"] if n != name]
                     else:
                         _deep_update(doc.setdefault("fmus", {}).setdefault(name, {}), _table(entry, f"fmus.{name}"))
-        return Scenario(doc, self.path)
+        if not changes:
+            return Scenario(doc, self.path)
+        from orchestrator.apps.scenario import ScenarioError
+
+        try:
+            return Scenario(doc, self.path)
+        except ScenarioError as exc:  # the problems of the changed document, not of the file
+            where = f"{self.path or 'scenario'} with {', '.join(changes)} changed"
+            raise ScenarioError(exc.problems, where) from None
 
     def _set_seat(self, doc: dict, value) -> None:
         ex = doc["experiment"]

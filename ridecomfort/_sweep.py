@@ -144,7 +144,23 @@ def sweep(
         )
         frame = _cases_frame(s["table"])
     frame.attrs["summary"] = {k: v for k, v in s.items() if out is not None or k not in ("table", "plots")}
+    _warn_failed(frame, s["cases"])
     return frame
+
+
+def _warn_failed(frame, cases: int) -> None:
+    """A warning naming how many cases failed and the first one's error (the table has them all)."""
+    import warnings
+
+    failed = frame[frame["status"] == "failed"] if "status" in frame.columns else frame.iloc[:0]
+    if len(failed):
+        first = failed["error"].iloc[0] if "error" in failed.columns else "no error recorded"
+        warnings.warn(
+            f"{len(failed)} of {cases} case(s) failed ({failed.index[0]}: {first}); the table's error column has "
+            "each one's",
+            RuntimeWarning,
+            stacklevel=3,
+        )
 
 
 def ensemble(
@@ -215,6 +231,7 @@ def ensemble(
         doc["plots"] = plot_ensemble(st, folder, doc) if out is not None and doc["ok"] else []
         doc["wall_time_s"] = s["wall_time_s"]
         cases = _cases_frame(s["table"])
+    _warn_failed(cases, s["cases"])
     return EnsembleResult(doc, cases, None if out is None else Path(out))
 
 

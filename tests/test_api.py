@@ -332,3 +332,13 @@ def test_fit_equals_the_identification(tmp_path):
     assert 0 < f.to_frame()["overall"].item() <= 1
     saved = rc.load_parameters(str(f.save(tmp_path / "fitted.toml")))
     np.testing.assert_allclose(saved.to_vector(), direct.params.to_vector(), rtol=1e-12)
+
+
+@pytest.mark.slow
+def test_failed_cases_are_a_warning_naming_the_error():
+    """A case that cannot run (standalone with the iterated seat loop) is a
+    failed row and a warning with the command line's reason, not silence."""
+    seat = rc.scenario(seat="cushion", stop_time=3.0)
+    with pytest.warns(RuntimeWarning, match=r"1 of 1 case\(s\) failed .*canGetAndSetFMUstate = false"):
+        table = rc.sweep([{"road.speed_kmh": 50.0}], base=seat, standalone=True, progress=False)
+    assert table["status"].tolist() == ["failed"]
