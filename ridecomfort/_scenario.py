@@ -60,8 +60,10 @@ def scenario(name_or_path=None, **changes) -> Scenario:
     Raises
     ------
     ScenarioError
-        The scenario (after the changes) has problems; the message lists
-        them as ``python -m orchestrator validate`` does.
+        The scenario document (after the changes) has problems; the
+        message lists them as ``python -m orchestrator validate`` does.
+        These are the checks of the document itself; those against the
+        FMUs run in :meth:`Scenario.validate` and before every run.
     FileNotFoundError
         No such file or shipped scenario.
     """
