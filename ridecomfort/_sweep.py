@@ -66,12 +66,13 @@ def _cases_frame(table):
 
 def sweep(
     study_or_cases,
-    base=None,
     workers: int | None = None,
     executor="local",
     standalone: bool = False,
     out=None,
     progress: bool = True,
+    *,
+    base=None,
     retry_failed: bool = False,
     scheduler: str | None = None,
     title: str | None = None,
