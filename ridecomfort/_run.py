@@ -334,7 +334,8 @@ class RunResult:
         parts = [
             f"<b>{html.escape(self.scenario.title)}</b><br>",
             f"{'complete' if self.complete else 'INCOMPLETE'}: {s.get('steps')} steps of "
-            f"{s['experiment']['step']:g} s, {s.get('wall_time_s', 0):.2f} s wall time<br>",
+            f"{s['experiment']['step']:g} s ({s['experiment']['start']:g}-{s['experiment']['stop']:g} s), "
+            f"{s.get('wall_time_s', 0):.2f} s co-simulation wall time<br>",
         ]
         if len(iso):
             shown = iso[[c for c in _HEADLINE if c in iso.columns]]
