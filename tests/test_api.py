@@ -342,3 +342,12 @@ def test_failed_cases_are_a_warning_naming_the_error():
     with pytest.warns(RuntimeWarning, match=r"1 of 1 case\(s\) failed .*canGetAndSetFMUstate = false"):
         table = rc.sweep([{"road.speed_kmh": 50.0}], base=seat, standalone=True, progress=False)
     assert table["status"].tolist() == ["failed"]
+
+
+def test_progress_bar_on_and_off(ride, capfd):
+    """``progress=True`` draws the co-simulation's bar (tqdm.auto: text outside Jupyter), ``False`` none."""
+    short = ride["scenario"].replace(stop_time=2.5)
+    rc.run(short, standalone=True, progress=False)
+    assert "co-simulation" not in capfd.readouterr().err
+    rc.run(short, standalone=True, progress=True)
+    assert "co-simulation" in capfd.readouterr().err
