@@ -351,3 +351,17 @@ def test_progress_bar_on_and_off(ride, capfd):
     assert "co-simulation" not in capfd.readouterr().err
     rc.run(short, standalone=True, progress=True)
     assert "co-simulation" in capfd.readouterr().err
+
+
+@pytest.mark.slow
+def test_failure_mid_run_is_a_cosim_error_with_the_partial_result():
+    """A bump so high that the road rate overflows when the wheels reach it
+    (t ~ 1.8 s, as in tests/test_orchestrator.py): rc.CosimError with the
+    CLI's reason, and the partial result on it."""
+    sc = rc.scenario("speed_bump", stop_time=4.0, road={"bump_height": 1e306})
+    with pytest.raises(rc.CosimError, match="t = ") as exc:
+        rc.run(sc, progress=False, echo=False)
+    partial = exc.value.result
+    assert not partial.complete and partial.summary["error"] in str(exc.value)
+    assert 1.0 < partial.histories.index[-1] < 3.0
+    assert partial.iso.empty and partial.iso.attrs["note"] == "run incomplete"
