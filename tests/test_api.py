@@ -59,7 +59,10 @@ def ride(tmp_path_factory):
         result = rc.run(sc, standalone=True, progress=False)
     finally:
         os.chdir(cwd)
-        os.environ["HOME"] = saved_home if saved_home is not None else ""
+        if saved_home is None:
+            del os.environ["HOME"]
+        else:
+            os.environ["HOME"] = saved_home
     after = {"work": _tree(work), "home": _tree(home)}
     out = base / "cli"
     code, _, stderr = _cli("run", str(path), "--out", str(out), "--standalone", "--quiet", "--no-plots")
