@@ -32,6 +32,9 @@ check (``transmissibility``).
 
 A run that did not finish writes ``results.partial.csv`` and a summary with
 ``"complete": false`` instead; nothing half-written carries a complete name.
+
+:func:`summarise` and :func:`figures` give the same summary and figures in
+memory, writing nothing (the Python API, :mod:`ridecomfort`).
 """
 
 from __future__ import annotations
@@ -68,12 +71,14 @@ __all__ = [
     "EvaluationError",
     "NothingToEvaluate",
     "evaluate_iso",
+    "figures",
     "occupant_plot_files",
     "occupant_results",
     "occupants_iso",
     "resolve_fmus",
     "run",
     "simulate",
+    "summarise",
     "write_outputs",
 ]
 
