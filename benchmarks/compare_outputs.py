@@ -18,7 +18,8 @@ What "the same" is, per file:
   (``wall_time_s``), the paths (every ``path`` key, and the checkout's folder
   inside any string, read as ``<ROOT>``) and the FMUs' build identity: their
   GUIDs (``guid`` keys) and, in their versions, the commit they were built
-  from and the physics core's hash (``+g<commit>...core<12 hex>``: another
+  from (and whether its tree had uncommitted changes, ``.dirty``) and the
+  physics core's hash (``+g<commit>...core<12 hex>``: another
   commit, a change to ``ridecomfort_core``, changes them, not the FMUs'
   results);
 * figures (``*.png``): the same files, the same size in pixels, and the RGBA
@@ -65,10 +66,11 @@ def _python(checkout: Path) -> tuple:
 
 def _normal(value, roots):
     """A string with the checkouts' folders as ``<ROOT>``, the build commit as
-    ``+g<commit>`` and the core hash as ``core<hash>``."""
+    ``+g<commit>`` (the ``.dirty`` of a build from a changed working tree left
+    out) and the core hash as ``core<hash>``."""
     for r in roots:
         value = value.replace(str(r), "<ROOT>")
-    return _COMMIT.sub("+g<commit>", _CORE.sub("core<hash>", value))
+    return _COMMIT.sub("+g<commit>", _CORE.sub("core<hash>", value)).replace("+g<commit>.dirty.", "+g<commit>.")
 
 
 def diff_values(a, b, where="", roots=()) -> list:

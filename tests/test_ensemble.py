@@ -299,6 +299,32 @@ def test_run_of_a_scenario_with_an_ensemble_prints_the_band(built_fmus, tmp_path
     assert "the scenario names an ensemble itself (fmus.occupant.ensemble)" in capsys.readouterr().err
 
 
+@pytest.mark.slow
+def test_an_ensemble_run_with_standalone_fmus_gives_the_pythonfmu_band(built_fmus, tmp_path, capsys):
+    """``run --standalone`` of a scenario whose occupant names an ensemble
+    exports each member's occupant as a standalone C FMU and runs it through
+    the same ensemble machinery: its median and band of every metric are the
+    pythonfmu run's (standalone FMUs equal pythonfmu ones to about 1e-9 of a
+    value, tests/test_standalone.py), and the two members differ by far more
+    than that."""
+    from orchestrator.cli.main import main
+
+    _two_members(tmp_path)
+    scen = _short_scenario(tmp_path, 'ensemble = "two"\n')
+    bands = {}
+    for label, extra in (("python", []), ("standalone", ["--standalone"])):
+        out = tmp_path / label
+        assert main(["run", str(scen), "--out", str(out), "--quiet", "--workers", "2", *extra]) == 0
+        capsys.readouterr()
+        (g,) = json.loads((out / "ensemble_summary.json").read_text())["groups"]
+        bands[label] = g["metrics"]
+    for key in ("head.z.aw", "pelvis.z.aw", "seat.z.aw", "head.z.vdv", "seat.z.hours_to_A8_action"):
+        py, sa = bands["python"][key], bands["standalone"][key]
+        for q in ("p5", "median", "p95"):
+            assert_allclose(sa[q], py[q], rtol=1e-8, err_msg=f"{key} {q}")
+        assert py["p95"] - py["p5"] > 1e-6 * py["median"], key  # the band is not a single value
+
+
 def test_the_report_shows_every_metric_seat_and_exposure_as_median_and_band(capsys):
     """Section 6b of the report from ensemble summaries (the real
     :func:`summarise` on hand numbers): each value is ``median [p5 - p95]``,
