@@ -56,9 +56,24 @@ def _section(title: str) -> str:
     return m.group(1)
 
 
+def _fences(text: str) -> list:
+    """``[(language, body)]`` of every fenced block of ``text``, in order."""
+    out, lang, body = [], None, []
+    for line in text.splitlines():
+        if line.startswith("```"):
+            if lang is None:
+                lang, body = line[3:].strip(), []
+            else:
+                out.append((lang, "\n".join(body)))
+                lang = None
+        elif lang is not None:
+            body.append(line)
+    return out
+
+
 def _blocks(text: str) -> list:
     """The fenced blocks without a language of ``text`` (commands and printed output)."""
-    return re.findall(r"^```\n(.*?)^```", text, flags=re.MULTILINE | re.DOTALL)
+    return [body for lang, body in _fences(text) if not lang]
 
 
 def test_readme_is_short():
@@ -97,3 +112,19 @@ def test_the_command_line_example_prints_what_the_readme_shows(tmp_path):
     for want in shown.strip().splitlines():
         assert " ".join(want.split()) in printed, want
     assert (tmp_path / "out" / "class_c_72kmh" / "summary.json").is_file()
+
+
+@pytest.mark.slow
+def test_the_python_example_prints_what_the_readme_shows(tmp_path):
+    """The section's Python block, run as written in an empty folder, prints
+    the table shown after it and writes nothing there."""
+    section = _section("From Python")
+    (code,) = [body for lang, body in _fences(section) if lang == "python"]
+    (shown,) = _blocks(section)
+    r = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=600, check=False
+    )
+    assert r.returncode == 0, r.stderr
+    printed = [" ".join(x.split()) for x in r.stdout.splitlines()]
+    assert printed == [" ".join(x.split()) for x in shown.strip().splitlines()]
+    assert list(tmp_path.iterdir()) == []
