@@ -1,4 +1,5 @@
-"""Frequency response estimated from a record: Welch cross spectra, H1.
+"""Frequency response estimated from a record: Welch cross spectra (H1) and
+the local polynomial method.
 
 A run of the co-simulation is a test of the passenger like a shaker test:
 the seat point's acceleration is the input, a segment's acceleration the
@@ -9,6 +10,16 @@ well as vertically (a pitching car body), a single-input ``head_az /
 seat_az`` would fold the fore-aft path into the vertical one; the two-input
 form separates them, so its ``z`` column is comparable with the model's
 vertical STHT (:meth:`ridecomfort_core.occupant.OccupantModel.response`).
+
+:func:`transmissibility_lpm` estimates the same from the whole record's
+spectrum with the record's transient (what a segment's output owes to the
+input before it: leakage) estimated beside the response, as a smooth
+function of frequency (the local polynomial method). On a noise-free run
+Welch's leakage is its only error, and with two strongly coherent inputs
+(a car's seat point: fore-aft and vertical coherence 0.3-0.9) the 2 x 2
+solve amplifies it: a minute of a seat ride estimated by H1 is several per
+cent off the exact response at single frequencies, by the local polynomial
+method some hundredths of a per cent (``docs/orchestrator.md``).
 """
 
 from __future__ import annotations
@@ -17,7 +28,7 @@ import numpy as np
 
 from ridecomfort_core.errors import ParameterError
 
-__all__ = ["linear_response", "transmissibility_estimate"]
+__all__ = ["linear_response", "transmissibility_estimate", "transmissibility_lpm"]
 
 
 def linear_response(inputs, fs: float, response, f_max: float | None = None) -> np.ndarray:
@@ -76,38 +87,18 @@ def transmissibility_estimate(output, inputs: dict, fs: float, segment_s: float 
         [-] for acceleration over acceleration), ``coherence`` (the multiple
         coherence of the output on the inputs kept, in [0, 1]; the ordinary
         coherence with one input), ``inputs`` (kept), ``dropped``,
-        ``segments`` (number of averages), ``segment_s``, ``method``.
+        ``segments`` (number of averages), ``segment_s``, ``method``, ``label``
+        (its short form, for a figure).
     """
     from scipy.signal import csd
 
-    y = np.asarray(output, dtype=float)
-    if y.ndim != 1:
-        raise ParameterError(f"output must be a 1-D record, got shape {y.shape}")
-    if not (np.isfinite(fs) and fs > 0):
-        raise ParameterError(f"fs must be a positive sampling rate in Hz, got {fs!r}")
-    if not inputs or len(inputs) > 2:
-        raise ParameterError(f"inputs must hold one or two records, got {len(inputs or {})}: {list(inputs or {})}")
-    u = {}
-    for name, rec in inputs.items():
-        a = np.asarray(rec, dtype=float)
-        if a.shape != y.shape:
-            raise ParameterError(f"input {name!r} has shape {a.shape}, the output {y.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ParameterError(f"input {name!r} holds NaN or inf")
-        u[name] = a - a.mean()
+    y, u, keep, dropped = _records(output, inputs, fs, min_power)
     nper = int(round(segment_s * fs))
     if nper < 16 or nper > y.size:
         raise ParameterError(
             f"segment_s = {segment_s!r} s gives {nper} samples per segment at {fs:g} Hz; need 16 to "
             f"{y.size} (the record is {y.size / fs:.4g} s): choose a segment of at most the record's length"
         )
-    power = {k: float(np.mean(a**2)) for k, a in u.items()}
-    top = max(power.values())
-    if top <= 0:
-        raise ParameterError("every input record is zero: nothing excites the output")
-    keep = [k for k in u if power[k] > min_power * top]
-    dropped = [k for k in u if k not in keep]
-    y = y - y.mean()
     kw = dict(fs=fs, window="hann", nperseg=nper, noverlap=nper // 2, detrend=False)
     f, Syy = csd(y, y, **kw)
     n = len(keep)
@@ -136,4 +127,140 @@ def transmissibility_estimate(output, inputs: dict, fs: float, segment_s: float 
         "segment_s": nper / fs,
         "method": f"H1 = S_uu^-1 S_uy from Welch cross spectra (Hann, {nper} samples, 50 % overlap, "
         f"{segments} segments); {'multiple' if n > 1 else 'ordinary'} coherence",
+        "label": f"H1, {segments} Welch segments of {nper / fs:g} s",
     }
+
+
+def _records(output, inputs: dict, fs: float, min_power: float):
+    """The estimators' checked records: the output and each input less its
+    mean, the inputs kept and those dropped for want of power (see
+    :func:`transmissibility_estimate`)."""
+    y = np.asarray(output, dtype=float)
+    if y.ndim != 1:
+        raise ParameterError(f"output must be a 1-D record, got shape {y.shape}")
+    if not (np.isfinite(fs) and fs > 0):
+        raise ParameterError(f"fs must be a positive sampling rate in Hz, got {fs!r}")
+    if not inputs or len(inputs) > 2:
+        raise ParameterError(f"inputs must hold one or two records, got {len(inputs or {})}: {list(inputs or {})}")
+    u = {}
+    for name, rec in inputs.items():
+        a = np.asarray(rec, dtype=float)
+        if a.shape != y.shape:
+            raise ParameterError(f"input {name!r} has shape {a.shape}, the output {y.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ParameterError(f"input {name!r} holds NaN or inf")
+        u[name] = a - a.mean()
+    power = {k: float(np.mean(a**2)) for k, a in u.items()}
+    top = max(power.values())
+    if top <= 0:
+        raise ParameterError("every input record is zero: nothing excites the output")
+    keep = [k for k in u if power[k] > min_power * top]
+    return y - y.mean(), u, keep, [k for k in u if k not in keep]
+
+
+def transmissibility_lpm(
+    output,
+    inputs: dict,
+    fs: float,
+    half_width: int = 6,
+    order: int = 2,
+    f_max: float | None = None,
+    min_power: float = 1e-6,
+) -> dict:
+    """Local polynomial estimate of ``output`` per unit of each input, at
+    every frequency of the whole record's spectrum (resolution ``fs / N``).
+
+    Around each frequency bin ``k`` the record's spectra obey, over the
+    ``2 half_width + 1`` bins ``k + r``, ``Y(k + r) = sum_i G_i(k + r)
+    U_i(k + r) + T(k + r)``: ``G_i`` the frequency responses and ``T`` the
+    transient (the response to the input before the record begins and the
+    part of the response after it ends that the record leaves out: leakage),
+    both smooth in frequency and taken as polynomials of degree ``order`` in
+    ``r``; a complex least-squares fit of the ``(order + 1) (inputs + 1)``
+    coefficients gives ``G_i(k)``. The transient is estimated, not averaged
+    away, so no window is needed and a noise-free record gives the response
+    to the accuracy of the local polynomials (Pintelon, Schoukens,
+    Vandersteen, Barbe, "Estimation of nonparametric noise and FRF models
+    for multivariable systems - Part I: Theory", Mechanical Systems and
+    Signal Processing 24 (2010) 573-595).
+
+    Parameters
+    ----------
+    output, inputs, fs, min_power
+        As :func:`transmissibility_estimate` (one or two inputs) [m/s2,
+        m/s2, Hz, -].
+    half_width : int
+        Bins on each side of the one estimated [-]; the fit spans
+        ``(2 half_width + 1) fs / N`` [Hz] and needs more bins than
+        coefficients.
+    order : int
+        Degree of the local polynomials [-] (0 to 4).
+    f_max : float, optional
+        Highest frequency estimated [Hz] (default: the last bin whose
+        neighbours fit below ``fs / 2``).
+
+    Returns
+    -------
+    dict
+        ``f`` [Hz] (bins ``half_width + 1`` up to ``f_max``), ``H``
+        ``{name: complex array}`` [-], ``coherence`` (per bin ``1 -`` the
+        fit's residual power, scaled to its degrees of freedom, over the
+        output's power in the bins fitted: the share of the output the
+        inputs and a smooth transient explain, in [0, 1]; 1 on a noise-free
+        linear record), ``inputs``, ``dropped``, ``resolution_hz``,
+        ``half_width``, ``order``, ``method``, ``label``.
+    """
+    y, u, keep, dropped = _records(output, inputs, fs, min_power)
+    n, R, m = int(half_width), int(order), len(keep)
+    if not 0 <= R <= 4:
+        raise ParameterError(f"order must be 0 to 4, got {order!r}")
+    p = (R + 1) * (m + 1)  # coefficients per fit: each input's response and the transient
+    if n < 1 or 2 * n + 1 <= p:
+        raise ParameterError(
+            f"half_width = {half_width!r} gives {2 * n + 1} bins per fit, not more than its {p} coefficients "
+            f"(order {R}, {m} input(s)): choose half_width of at least {(p + 1) // 2}"
+        )
+    N = y.size
+    Y = np.fft.rfft(y)
+    U = [np.fft.rfft(u[k]) for k in keep]
+    last = Y.size - 1 - n if f_max is None else min(Y.size - 1 - n, int(np.floor(float(f_max) * N / fs + 1e-9)))
+    if last < n + 1:
+        raise ParameterError(
+            f"a record of {N} samples ({N / fs:.4g} s) has {Y.size} frequency bins, too few for fits of "
+            f"{2 * n + 1} bins below {fs / 2 if f_max is None else f_max:g} Hz: give a longer record (or a higher f_max)"
+        )
+    k = np.arange(n + 1, last + 1)  # bin 0 (the removed mean) is never in a fit
+    r = np.arange(-n, n + 1)
+    P = (r[:, None] / n) ** np.arange(R + 1)[None, :]  # (2n + 1, R + 1), scaled: a well-conditioned basis
+    H = np.empty((k.size, m), complex)
+    coh = np.empty(k.size)
+    for s in range(0, k.size, _LPM_BLOCK):  # blocks of fits: bounded memory on long records
+        idx = k[s : s + _LPM_BLOCK, None] + r[None, :]
+        A = np.concatenate([Ui[idx][..., None] * P for Ui in U] + [np.broadcast_to(P, idx.shape + P.shape[1:])], axis=2)
+        b = Y[idx]
+        theta = np.einsum("kij,kj->ki", np.linalg.pinv(A), b)
+        H[s : s + idx.shape[0]] = theta[:, :: R + 1][:, :m]  # each input's polynomial at r = 0
+        e = b - np.einsum("kij,kj->ki", A, theta)
+        noise = np.sum(np.abs(e) ** 2, axis=1) / (2 * n + 1 - p)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            c = 1.0 - noise / (np.sum(np.abs(b) ** 2, axis=1) / (2 * n + 1))
+        coh[s : s + idx.shape[0]] = np.clip(np.where(np.isfinite(c), c, 0.0), 0.0, 1.0)
+    df = fs / N
+    return {
+        "f": k * df,
+        "H": {name: H[:, i] for i, name in enumerate(keep)},
+        "coherence": coh,
+        "inputs": keep,
+        "dropped": dropped,
+        "resolution_hz": df,
+        "half_width": n,
+        "order": R,
+        "method": f"local polynomial method (whole record, {df:.4g} Hz bins; per bin a least-squares fit over "
+        f"{2 * n + 1} bins of each input's response and the transient as polynomials of degree {R}: no window, "
+        f"no leakage); coherence 1 - residual / output power",
+        "label": f"local polynomial method, {2 * n + 1} bins of {df:.3g} Hz",
+    }
+
+
+#: frequency bins per batched least-squares solve in :func:`transmissibility_lpm`
+_LPM_BLOCK = 512

@@ -1,7 +1,9 @@
 """The figures of a run and the seat-to-head transmissibility estimated from
 it. Oracles: the H1 estimator recovers known digital filters from one and
 two correlated inputs (and a single-input estimate on two-input data is
-shown biased, so the two-input form is needed); the STHT estimated from a
+shown biased, so the two-input form is needed); the local polynomial
+estimator recovers them from a short record started in motion, where H1's
+leakage is several per cent; the STHT estimated from a
 co-simulated ride agrees with the occupant model's frequency response where
 the coherence is high; every figure a run lists exists, decodes, and is
 known to the output-folder rules."""
@@ -16,7 +18,7 @@ import pytest
 from numpy.testing import assert_allclose
 from scipy.signal import bilinear, freqz, lfilter
 
-from ridecomfort_analysis.spectral import transmissibility_estimate
+from ridecomfort_analysis.spectral import transmissibility_estimate, transmissibility_lpm
 from ridecomfort_core.errors import ParameterError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -66,6 +68,63 @@ def test_a_silent_input_is_dropped_and_bad_inputs_refused():
         transmissibility_estimate(u, {"a": u, "b": u, "c": u}, FS)
     with pytest.raises(ParameterError, match="every input record is zero"):
         transmissibility_estimate(u, {"z": 0 * u}, FS)
+
+
+def _car_like_record(seed, seconds=60.0):
+    """Two paths from inputs like a car's seat point (a weak fore-aft input,
+    5 % of the vertical and mostly coherent with it), noise free, recorded
+    from 20 s after rest (the record starts in motion): output, inputs and
+    the two digital filters."""
+    rng = np.random.default_rng(seed)
+    n = int((20.0 + seconds) * FS)
+    uz = rng.standard_normal(n)
+    ux = 0.05 * (0.8 * uz + 0.6 * rng.standard_normal(n))
+    (bz, az), (bx, ax) = _oscillator(2.25, 0.25), _oscillator(4.0, 0.3)
+    y = lfilter(bz, az, uz) + 1.5 * lfilter(bx, ax, ux)
+    k = slice(int(20.0 * FS), None)
+    return y[k], {"z": uz[k], "x": ux[k]}, (bz, az), (bx, ax)
+
+
+@pytest.mark.parametrize("seed", [0, 2])
+def test_lpm_recovers_two_paths_where_h1_leaks(seed):
+    """60 s of a noise-free two-input record: the local polynomial estimate
+    is the filters' response within 0.5 % (z; measured 0.10-0.17 % over five
+    seeds) and 0.15 absolute on the weak x path (peak 3.0); Welch H1 on the
+    same record (8 s segments) is off by 5-12 % on z at single frequencies:
+    leakage, amplified by the coherent inputs."""
+    y, u, (bz, az), (bx, ax) = _car_like_record(seed)
+    est = transmissibility_lpm(y, u, FS, f_max=20.0)
+    assert est["inputs"] == ["z", "x"] and est["half_width"] == 6 and est["order"] == 2
+    assert est["resolution_hz"] == pytest.approx(1 / 60.0) and est["f"][-1] <= 20.0
+    band = (est["f"] >= 1.0) & (est["f"] <= 10.0)
+    _, hz = freqz(bz, az, worN=est["f"][band], fs=FS)
+    _, hx = freqz(bx, ax, worN=est["f"][band], fs=FS)
+    assert_allclose(est["H"]["z"][band], hz, rtol=0.005, atol=0)
+    assert_allclose(est["H"]["x"][band], 1.5 * hx, rtol=0, atol=0.15)
+    assert est["coherence"][band].min() > 0.999
+    h1 = transmissibility_estimate(y, u, FS, segment_s=8.0)
+    b1 = (h1["f"] >= 1.0) & (h1["f"] <= 10.0)
+    _, hz1 = freqz(bz, az, worN=h1["f"][b1], fs=FS)
+    assert np.max(np.abs(np.abs(h1["H"]["z"][b1]) / np.abs(hz1) - 1)) > 0.03  # the control
+
+
+def test_lpm_coherence_sees_output_noise_and_bad_settings_are_refused():
+    """Output noise of the output's own power: the coherence is about 1/2
+    (the share of the output the inputs explain); and the settings a fit
+    cannot have are refused, naming what would do."""
+    y, u, _, _ = _car_like_record(1)
+    rng = np.random.default_rng(9)
+    noisy = y + np.std(y) * rng.standard_normal(y.size)
+    coh = transmissibility_lpm(noisy, u, FS, f_max=20.0)["coherence"]
+    assert 0.4 < np.median(coh) < 0.6
+    with pytest.raises(ParameterError, match="half_width = 4 gives 9 bins .* at least 5"):
+        transmissibility_lpm(y, u, FS, half_width=4)  # 9 coefficients for order 2 and two inputs
+    with pytest.raises(ParameterError, match="order must be 0 to 4"):
+        transmissibility_lpm(y, u, FS, order=5)
+    with pytest.raises(ParameterError, match="too few for fits of 13 bins below 0.1 Hz"):
+        transmissibility_lpm(y, u, FS, f_max=0.1)
+    with pytest.raises(ParameterError, match="one or two records"):
+        transmissibility_lpm(y, {"a": y, "b": y, "c": y}, FS)
 
 
 @pytest.mark.fmu
