@@ -128,6 +128,10 @@ def plot_spectra(iso: dict, path, title: str = ""):
     return _save(fig, path)
 
 
+#: :func:`plot_transmissibility` marks at most about this many of an estimate's frequencies
+STHT_MARKERS = 160
+
+
 def plot_transmissibility(
     estimate: dict,
     model_f,
@@ -141,7 +145,8 @@ def plot_transmissibility(
     model_estimate=None,
 ):
     """The run's seat-to-head transmissibility (``estimate["H"]["z"]``, from
-    :func:`ridecomfort_analysis.spectral.transmissibility_estimate`) against the
+    :func:`ridecomfort_analysis.spectral.transmissibility_lpm` or
+    :func:`~ridecomfort_analysis.spectral.transmissibility_estimate`) against the
     model's (``model_stht`` over ``model_f`` [Hz], labelled ``model_label``);
     estimates where the coherence is below ``coherence_min`` are drawn faint.
     ``seat_label``: what the head is measured over (``seat``, ``seat-pan
@@ -150,13 +155,20 @@ def plot_transmissibility(
     ``model_estimate``: the same estimate of the model's response to the
     run's own inputs (``f``, ``H`` as ``estimate``), drawn as crosses: where
     the run's points sit on them and off the line, the estimator, not the
-    run, is off."""
+    run, is off. Of an estimate at more than :data:`STHT_MARKERS`
+    frequencies in the band (a whole record's resolution) every n-th is
+    marked, so that the model's line stays visible; the coherence is drawn
+    at all."""
     plt = _plt()
     f = estimate["f"]
     H = estimate["H"]["z"]
     coh = estimate["coherence"]
     band = (f >= float(np.min(model_f))) & (f <= float(np.max(model_f)))
+    every = max(1, -(-int(band.sum()) // STHT_MARKERS))
+    coh_band = band
+    band = band & (np.arange(f.size) % every == 0)
     good = band & (coh >= coherence_min)
+    shown = "" if every == 1 else f", every {every}th frequency"
     fig, ax = plt.subplots(3, 1, figsize=(9, 9), sharex=True, gridspec_kw={"height_ratios": [3, 2, 1.3]})
     ax[0].plot(model_f, np.abs(model_stht), "k-", lw=1.6, label=model_label)
     if alone is not None:
@@ -164,9 +176,16 @@ def plot_transmissibility(
             model_f, np.abs(alone), "--", color="0.45", lw=1.2, label="the occupant's own STHT (every support moving)"
         )
     ax[0].plot(
-        f[band & ~good], np.abs(H[band & ~good]), ".", color="0.75", ms=4, label=f"run, coherence < {coherence_min:g}"
+        f[band & ~good],
+        np.abs(H[band & ~good]),
+        ".",
+        color="0.75",
+        ms=4,
+        label=f"run, coherence < {coherence_min:g}{shown}",
     )
-    ax[0].plot(f[good], np.abs(H[good]), "o", color="tab:red", ms=3.5, label=f"run, coherence >= {coherence_min:g}")
+    ax[0].plot(
+        f[good], np.abs(H[good]), "o", color="tab:red", ms=3.5, label=f"run, coherence >= {coherence_min:g}{shown}"
+    )
     if model_estimate is not None:
         Hm = model_estimate["H"]["z"]
         ax[0].plot(
@@ -183,7 +202,7 @@ def plot_transmissibility(
     ax[1].plot(f[band & ~good], np.rad2deg(np.angle(H[band & ~good])), ".", color="0.75", ms=4)
     ax[1].plot(f[good], np.rad2deg(np.angle(H[good])), "o", color="tab:red", ms=3.5)
     ax[1].set_ylabel("phase [deg]")
-    ax[2].plot(f[band], coh[band], "-", color="tab:blue", lw=1)
+    ax[2].plot(f[coh_band], coh[coh_band], "-", color="tab:blue", lw=1)
     ax[2].axhline(coherence_min, color="0.5", ls=":", lw=1)
     ax[2].set_ylim(0, 1.05)
     ax[2].set_ylabel("coherence [-]")
@@ -194,8 +213,7 @@ def plot_transmissibility(
     inputs = " and ".join(f"{prefix}{k}" for k in estimate["inputs"])
     fig.suptitle(
         (title + "\n" if title else "")
-        + f"seat-to-head transmissibility: H1 from the run (inputs {inputs}; {estimate['segments']} Welch segments "
-        f"of {estimate['segment_s']:g} s) and the model",
+        + f"seat-to-head transmissibility from the run (inputs {inputs};\n{estimate['label']}) and the model",
         fontsize=9,
     )
     fig.tight_layout()

@@ -139,7 +139,7 @@ def test_run_stht_matches_the_model_and_figures_decode(tmp_path, built_fmus):
     path = ROOT / "scenarios" / "class_c_72kmh_quarter_car.toml"
     with open(path, "rb") as fh:
         d = copy.deepcopy(tomllib.load(fh))
-    d["experiment"]["stop"] = 20.0  # 18 s after the discarded 2 s: three 8 s Welch segments
+    d["experiment"]["stop"] = 20.0  # 18 s after the discarded 2 s: above STHT_MIN_RECORD_S
     sc = scn.parse(d, path)
     res, summary = run_scenario(sc, tmp_path, progress=False, echo=False)
     assert res.complete, res.error
@@ -161,9 +161,10 @@ def test_run_stht_matches_the_model_and_figures_decode(tmp_path, built_fmus):
     good = (f >= STHT_BAND_HZ[0]) & (f <= STHT_BAND_HZ[1]) & (est["coherence"] >= 0.9)
     assert good.sum() >= 100  # nearly the whole 0.5-20 Hz band (a linear chain: coherence ~1)
     H = est["H"]["z"][good]
-    # magnitude within 3 %: Hann leakage at 0.125 Hz resolution flattens the resonance peak
-    # by about 1.5 % (measured: largest at 4.6 Hz); the rest agrees within 0.5 %
-    assert_allclose(np.abs(H), np.abs(model[good]), rtol=0.03, atol=0)
+    # magnitude within 1 %: the local polynomial estimate has no leakage (measured: 0.36 % largest,
+    # at 7.8 Hz, median 0.32 %; the Welch H1 estimate the check used before flattened the resonance
+    # peak by about 1.5 %)
+    assert_allclose(np.abs(H), np.abs(model[good]), rtol=0.01, atol=0)
     # phase: the record's head leads its seat by about one communication step h (measured
     # 0.98 ms at h = 1 ms), a lead of 360 f h deg; allowed up to 1.2 h plus 1 deg
     dphi = np.rad2deg(np.angle(H / model[good]))

@@ -330,11 +330,14 @@ def test_seat_runs_stht_check_is_within_5_percent_of_its_model(built_fmus, prese
     """summary.json's ``transmissibility`` of a seat run (18 s, 5 ms steps):
     head over the seat-pan surface, and under ``floor`` head over the floor,
     each against the core's seat with this occupant. Over 1-10 Hz the run's
-    H1 estimate is within 5 % of the same estimate of the model's response
-    to the run's own floor motion (``same_inputs``; measured 0.2 %). Against
-    the model's frequency response itself the short record's estimate is
-    further off at the resonances (the estimator's own error: the exact
-    monolithic reference's records show it too); the summary gives both."""
+    estimate (the local polynomial method) is within 5 % of the model's
+    frequency response (measured: 0.47 % and 0.63 % cushion, 0.48 % and
+    1.55 % suspension, pan and floor; the Welch H1 estimate the check used
+    before was 4.1-28 % off on this record, its leakage amplified by the
+    coherent fore-aft and vertical floor motion: docs/orchestrator.md), and
+    within 1 % of the same estimate of the model's response to the run's own
+    floor motion (``same_inputs``; measured 0.14-0.24 %: the coupling error
+    at 5 ms)."""
     from orchestrator.apps.run import resolve_fmus, run_transmissibility, simulate
 
     sc = shipped_experiment(f"{preset}_seat", 18.0, step=5e-3, record_interval=5e-3)
@@ -344,14 +347,14 @@ def test_seat_runs_stht_check_is_within_5_percent_of_its_model(built_fmus, prese
     assert st["summary"]["inputs"] == ["seat_pan_az", "seat_pan_ax"]
     assert st["summary"]["floor"]["inputs"] == ["seat_az", "seat_ax"]
     assert "seat_response" in st["summary"]["model"] and "seat-pan surface" in st["summary"]["measured_at"]
+    assert "local polynomial" in st["summary"]["method"]
     for check in (st, st["floor"]):
         f, H, coh = check["estimate"]["f"], check["estimate"]["H"]["z"], check["estimate"]["coherence"]
         band = (f >= 1.0) & (f <= 10.0)
-        assert coh[band].min() >= 0.9
+        assert band.sum() > 100 and coh[band].min() >= 0.9
+        assert np.max(np.abs(np.abs(H[band]) / np.abs(check["model_at_estimate"][band]) - 1)) < 0.05
         Hm = check["model_estimate"]["H"]["z"]
-        assert np.max(np.abs(np.abs(H[band]) / np.abs(Hm[band]) - 1)) < 0.05
-        # the model's estimate is near the model's response away from the estimator's worst bins (median)
-        assert np.median(np.abs(np.abs(Hm[band]) / np.abs(check["model_at_estimate"][band]) - 1)) < 0.05
+        assert np.max(np.abs(np.abs(H[band]) / np.abs(Hm[band]) - 1)) < 0.01
         assert check["summary"]["same_inputs"]["max_magnitude_difference"] is not None
 
 

@@ -720,11 +720,15 @@ def _write_numbers_and_figures(sc, res, folder, plots, input_warnings, fmu_paths
 STHT_COHERENCE_MIN = 0.9
 #: and within this band [Hz] (the target's and the identification's)
 STHT_BAND_HZ = (0.5, 20.0)
+#: no check on a shorter record after ``discard_initial`` [s]: the local polynomial estimate's fits span 13 bins of
+#: 1 / record Hz, which must stay narrow against the seat's resonance (suspension seat, head over floor, largest
+#: error over 1-10 Hz: 1.4 % at 18 s, 5.6 % at 12 s; docs/orchestrator.md)
+STHT_MIN_RECORD_S = 16.0
 
 
-def run_transmissibility(sc: Scenario, res: Result, segment_s: float = 8.0, occupant=None):
+def run_transmissibility(sc: Scenario, res: Result, occupant=None):
     """The seat-to-head transmissibility estimated from a run
-    (:func:`ridecomfort_analysis.spectral.transmissibility_estimate`, inputs the
+    (:func:`ridecomfort_analysis.spectral.transmissibility_lpm`, inputs the
     seat's vertical ``a_z`` and, when it moves, fore-aft ``a_x``; output the
     head's ``head_az``; after ``discard_initial``) against its model: like
     with like.
@@ -743,7 +747,7 @@ def run_transmissibility(sc: Scenario, res: Result, segment_s: float = 8.0, occu
       vehicle's seat point) against the same core model's ``stht``.
 
     ``None`` when the head or the seat acceleration is not recorded or the
-    record is shorter than two Welch segments. ``summary``: where the
+    record is shorter than :data:`STHT_MIN_RECORD_S`. ``summary``: where the
     coherence is at least :data:`STHT_COHERENCE_MIN` within
     :data:`STHT_BAND_HZ`: how many frequencies, the largest and median
     relative magnitude difference ||H_run| / |H_model| - 1| [-], the largest
@@ -779,7 +783,7 @@ def run_transmissibility(sc: Scenario, res: Result, segment_s: float = 8.0, occu
         place = None
         if model.excitation == "platform":  # the same occupant on a rigid seat: its response to the seat's x and z
             place = Place(None, SeatModel(seat_parameters("rigid")), model)
-        out = _stht_check(sc, res, f"{who}.head_az", floor, "seat_a", stht, segment_s, place, floor)
+        out = _stht_check(sc, res, f"{who}.head_az", floor, "seat_a", stht, place, floor)
         if out is not None:
             out["summary"]["measured_at"] = "head over the seat point"
             out["summary"]["model"] = "OccupantModel.response, head z per seat z (fore-aft seat motion held zero)"
@@ -798,7 +802,6 @@ def run_transmissibility(sc: Scenario, res: Result, segment_s: float = 8.0, occu
         pan,
         "seat_pan_a",
         lambda f: seat_response(place, f)["stht_pan"],
-        segment_s,
         place,
         floor,
     )
@@ -810,7 +813,7 @@ def run_transmissibility(sc: Scenario, res: Result, segment_s: float = 8.0, occu
         "(surface fore-aft held zero), the feet on the floor and the back on the backrest as the seat moves them"
     )
     fl = _stht_check(
-        sc, res, f"{who}.head_az", floor, "seat_a", lambda f: seat_response(place, f)["stht"], segment_s, place, floor
+        sc, res, f"{who}.head_az", floor, "seat_a", lambda f: seat_response(place, f)["stht"], place, floor
     )
     if fl is not None:
         fl["summary"]["measured_at"] = "head over the floor (the vehicle's seat point)"
@@ -824,16 +827,17 @@ def run_transmissibility(sc: Scenario, res: Result, segment_s: float = 8.0, occu
     return out
 
 
-def _stht_check(sc: Scenario, res: Result, head: str, seat: tuple, prefix: str, model, segment_s: float, place, floor):
-    """The H1 estimate of ``head`` on the seat signals ``seat`` (vertical,
-    fore-aft; the latter where recorded) against ``model(f)`` [complex, f in
-    Hz]: :func:`run_transmissibility`'s figures (``None`` as it says). With
+def _stht_check(sc: Scenario, res: Result, head: str, seat: tuple, prefix: str, model, place, floor):
+    """The local polynomial estimate of ``head`` on the seat signals
+    ``seat`` (vertical, fore-aft; the latter where recorded) against
+    ``model(f)`` [complex, f in Hz]: :func:`run_transmissibility`'s figures
+    (``None`` as it says; ``model_response``: ``model``). With
     ``place`` (a :class:`~ridecomfort_core.coupled.Place`), ``same_inputs``:
     the run's estimate against the same estimate of the head the place
     predicts for the recorded floor signals ``floor`` (vertical, fore-aft;
     from the start of the record, at rest): the estimator's own error, the
     same for both, then drops out."""
-    from ridecomfort_analysis.spectral import linear_response, transmissibility_estimate
+    from ridecomfort_analysis.spectral import linear_response, transmissibility_lpm
     from ridecomfort_core.coupled import seat_response
 
     seat_z, seat_x = seat
@@ -842,12 +846,12 @@ def _stht_check(sc: Scenario, res: Result, head: str, seat: tuple, prefix: str, 
     t = res.time
     keep = t >= sc.start + sc.iso2631["discard_initial"] - 1e-12
     fs = 1.0 / float(np.median(np.diff(t)))
-    if keep.sum() < 2 * segment_s * fs:
+    if keep.sum() < STHT_MIN_RECORD_S * fs:
         return None
     inputs = {"z": res.columns[seat_z][keep]}
     if seat_x in res.columns:
         inputs["x"] = res.columns[seat_x][keep]
-    est = transmissibility_estimate(res.columns[head][keep], inputs, fs, segment_s=segment_s)
+    est = transmissibility_lpm(res.columns[head][keep], inputs, fs, f_max=STHT_BAND_HZ[1])
     if "z" not in est["H"]:
         return None
     f = est["f"]
@@ -858,6 +862,7 @@ def _stht_check(sc: Scenario, res: Result, head: str, seat: tuple, prefix: str, 
     fm = np.linspace(STHT_BAND_HZ[0], STHT_BAND_HZ[1], 400)
     out = {
         "estimate": est,
+        "model_response": model,
         "model_f": fm,
         "model_stht": model(fm),
         "model_at_estimate": model_at,
@@ -879,7 +884,7 @@ def _stht_check(sc: Scenario, res: Result, head: str, seat: tuple, prefix: str, 
             return seat_response(place, f)["head_per_seat_point"][:, ::-1]
 
         predicted = linear_response(cols, fs, per_floor, f_max=MODEL_F_MAX_HZ)[keep]
-        mine = transmissibility_estimate(predicted, inputs, fs, segment_s=segment_s)
+        mine = transmissibility_lpm(predicted, inputs, fs, f_max=STHT_BAND_HZ[1])
         out["model_estimate"] = mine
         out["summary"]["same_inputs"] = {
             "what": "the same H1 estimate of the head this model predicts for the recorded floor motion",
