@@ -722,7 +722,7 @@ STHT_COHERENCE_MIN = 0.9
 STHT_BAND_HZ = (0.5, 20.0)
 #: no check on a shorter record after ``discard_initial`` [s]: the local polynomial estimate's fits span 13 bins of
 #: 1 / record Hz, which must stay narrow against the seat's resonance (suspension seat, head over floor, largest
-#: error over 1-10 Hz: 1.4 % at 18 s, 5.6 % at 12 s; docs/orchestrator.md)
+#: error over 1-10 Hz: 1.4-1.6 % on 16 s, 5.6 % on 10 s; docs/orchestrator.md)
 STHT_MIN_RECORD_S = 16.0
 
 
