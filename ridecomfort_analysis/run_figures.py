@@ -128,6 +128,15 @@ def plot_spectra(iso: dict, path, title: str = ""):
     return _save(fig, path)
 
 
+def _estimate_points(ax, f, y, band, good, coherence_min, note=""):
+    """An estimate's values ``y`` over ``f`` [Hz] on ``ax``: faint where in
+    ``band`` but not ``good`` (coherence below ``coherence_min``), red where
+    ``good``; ``note`` ends both labels."""
+    faint = band & ~good
+    ax.plot(f[faint], y[faint], ".", color="0.75", ms=4, label=f"run, coherence < {coherence_min:g}{note}")
+    ax.plot(f[good], y[good], "o", color="tab:red", ms=3.5, label=f"run, coherence >= {coherence_min:g}{note}")
+
+
 #: :func:`plot_transmissibility` marks at most about this many of an estimate's frequencies
 STHT_MARKERS = 160
 
@@ -175,17 +184,7 @@ def plot_transmissibility(
         ax[0].plot(
             model_f, np.abs(alone), "--", color="0.45", lw=1.2, label="the occupant's own STHT (every support moving)"
         )
-    ax[0].plot(
-        f[band & ~good],
-        np.abs(H[band & ~good]),
-        ".",
-        color="0.75",
-        ms=4,
-        label=f"run, coherence < {coherence_min:g}{shown}",
-    )
-    ax[0].plot(
-        f[good], np.abs(H[good]), "o", color="tab:red", ms=3.5, label=f"run, coherence >= {coherence_min:g}{shown}"
-    )
+    _estimate_points(ax[0], f, np.abs(H), band, good, coherence_min, shown)
     if model_estimate is not None:
         Hm = model_estimate["H"]["z"]
         ax[0].plot(
@@ -245,15 +244,7 @@ def plot_seat_transmissibility(curves: dict, path, title: str = "", coherence_mi
         good = band & (coh >= coherence_min)
         top, bottom = ax[0, j], ax[1, j]
         top.plot(fm, np.abs(model), "k-", lw=1.6, label="core (seat with its passenger)")
-        top.plot(
-            f[band & ~good],
-            np.abs(H[band & ~good]),
-            ".",
-            color="0.75",
-            ms=4,
-            label=f"run, coherence < {coherence_min:g}",
-        )
-        top.plot(f[good], np.abs(H[good]), "o", color="tab:red", ms=3.5, label=f"run, coherence >= {coherence_min:g}")
+        _estimate_points(top, f, np.abs(H), band, good, coherence_min)
         top.set_title(f"{name} ({c.get('preset', '?')})", fontsize=10)
         top.legend(fontsize=8)
         bottom.plot(fm, np.rad2deg(np.angle(model)), "k-", lw=1.6)
