@@ -24,10 +24,19 @@ the load tolerance below), then sampled at ``checks`` equally spaced
 times; where a wheel's load changes sign (it lifts off, or touches down)
 the instant is located by regula falsi (Illinois) on the exact
 solution to ``time_tol`` [s] or a load of ``1e-9`` of the largest static
-load, and the step goes on from there in the new regime. Not seen: a flight
-or a touch of the road shorter than ``h / checks`` that begins and ends
-between two samples (it needs a load curvature above ``8 L / (h /
-checks)^2`` between samples of load ``L``; not detected).
+load, and the step goes on from there in the new regime. A flight or a
+touch of the road that begins and ends between two samples is found from
+the loads' rates: where a wheel's margin (its load on the road, minus it
+in the air) is below :data:`DIP_GUARD` of its static load at either
+sample, falls at the first and rises at the second, the cubic through the
+two values and rates is looked at, and where it comes within
+:data:`DIP_SCREEN` of the static load of zero the margin's least value is
+searched for (its rate's zero, by Illinois) and, where negative, the event
+is located before it. Not seen: a dip between samples whose margin stays
+above ``DIP_GUARD`` of the static load at both (it needs a load curvature
+above ``2 W / (h / checks)^2``: at a 1 ms step 1.3e8 W s^-2, at 50 ms
+5e4 W s^-2; a wheel hop's is about 5e3 W s^-2), or one whose rate changes
+sign more than once between two samples.
 
 :class:`UnilateralTyreStepper` is the vehicle FMUs' stepper: the linear
 :class:`~ridecomfort_core.stepping.ExactLinearStepper` while every wheel is
@@ -54,6 +63,13 @@ __all__ = ["MAX_EVENTS_PER_STEP", "TYRE_MODELS", "TyreContacts", "TyreRegimes", 
 #: lift-offs and touch-downs one step may hold before it is refused (a wheel chattering on the road)
 MAX_EVENTS_PER_STEP = 64
 
+#: a dip between two load samples is looked for where a wheel's margin is below this share of its static load at
+#: either of them [-] (see the module docstring)
+DIP_GUARD = 0.25
+#: and its least value searched for where the cubic through the samples' values and rates comes within this
+#: share of its static load of zero [-]
+DIP_SCREEN = 0.01
+
 #: the vehicle FMUs' ``tyre`` parameter: unilateral (default, can leave the road) or linear (pulls on it)
 TYRE_MODELS = ("unilateral", "linear")
 
@@ -66,6 +82,18 @@ def _shift(W, tau):
 
 def _value_at(W, tau):
     return sum(W[i] * (tau**i / math.factorial(i)) for i in range(len(W)))
+
+
+def _cubic_min(g0, d0, g1, d1) -> float:
+    """The least value over ``s`` in [0, 1] of the cubic with values ``g0``,
+    ``g1`` and derivatives ``d0``, ``d1`` (per unit ``s``) at its ends."""
+    c = (g0, d0, 3 * (g1 - g0) - 2 * d0 - d1, 2 * (g0 - g1) + d0 + d1)  # g0 + c1 s + c2 s^2 + c3 s^3
+    least = min(g0, g1)
+    for r in np.roots([3 * c[3], 2 * c[2], c[1]]) if any(c[1:]) else ():
+        if abs(r.imag) < 1e-12 and 0.0 < r.real < 1.0:
+            s = r.real
+            least = min(least, c[0] + s * (c[1] + s * (c[2] + s * c[3])))
+    return float(least)
 
 
 @dataclass(frozen=True)
@@ -143,6 +171,8 @@ class TyreRegimes:
         self.time_tol = float(time_tol)
         self.W = np.asarray(c.static_loads, dtype=float)
         self.load_tol = 1e-9 * float(self.W.max())
+        self.dip_guard = DIP_GUARD * self.W
+        self.dip_screen = DIP_SCREEN * self.W
         self._regimes = {}
         self._steppers = {}
 
@@ -245,6 +275,53 @@ class TyreRegimes:
         L = self.loads(x, _value_at(W, tau))
         return np.where(airborne, -L, L)
 
+    def _rate(self, x, W, tau, airborne):
+        """The time derivative of :meth:`_margin` [N/s] at state ``x`` (at
+        ``tau`` of the input polynomial ``W``) in the regime ``airborne``."""
+        r, c = self.regime(airborne), self.contacts
+        w = _value_at(W, tau)
+        xdot = r.A @ x + r.B[:, :-1] @ w + r.B[:, -1]
+        L = c.load_x @ xdot + (c.load_w @ _value_at(W[1:], tau) if len(W) > 1 else 0.0)
+        return np.where(airborne, -L, L)
+
+    def _hidden_dip(self, air, x, W, a, ga, da, b, gb, db):
+        """A change of regime between the samples ``a`` and ``b`` [s] (margins
+        ``ga``, ``gb`` both non-negative, rates ``da``, ``db``) that neither
+        sees: ``(tau, x(tau), margins)`` at a time where some margin is
+        negative (the earliest such of the wheels whose margin dips), or
+        ``None`` (see the module docstring)."""
+        dt = b - a
+        best = None
+        low = (np.minimum(ga, gb) < self.dip_guard) & (da < 0) & (db > 0)
+        for k in np.flatnonzero(low):
+            if _cubic_min(ga[k], da[k] * dt, gb[k], db[k] * dt) >= self.dip_screen[k]:
+                continue
+            lo, hi, flo, fhi, side = a, b, float(da[k]), float(db[k]), 0
+            for _ in range(200):  # the margin's least value: its rate's zero (Illinois regula falsi)
+                c = (lo * fhi - hi * flo) / (fhi - flo)
+                if not lo < c < hi:
+                    c = 0.5 * (lo + hi)
+                xc = self._propagate(air, c, x, W, cached=False)
+                gc = self._margin(xc, W, c, air)
+                if (gc < 0).any():  # inside the flight (or the touch): the event is before c
+                    if best is None or c < best[0]:
+                        best = (c, xc, gc)
+                    break
+                fc = float(self._rate(xc, W, c, air)[k])
+                if fc < 0:
+                    lo, flo = c, fc
+                    if side == 1:
+                        fhi *= 0.5
+                    side = 1
+                else:
+                    hi, fhi = c, fc
+                    if side == -1:
+                        flo *= 0.5
+                    side = -1
+                if hi - lo <= self.time_tol:
+                    break
+        return best
+
     def advance(self, x, airborne, W, h):
         """Advance the state ``x`` over ``h`` [s] from the regime ``airborne``
         for inputs with derivative coefficients ``W`` (a list of input
@@ -269,6 +346,7 @@ class TyreRegimes:
             checks = self.checks if whole else max(1, math.ceil(self.checks * rest / h - 1e-9))
             prev, hit = 0.0, None
             zs = self._stacked(x, W) if whole else None
+            g_prev, x_prev, d_prev = self._margin(x, W, 0.0, air), x, None
             for i in range(1, checks + 1):
                 tau = rest if i == checks else rest * i / checks
                 if whole:  # the loads first, from one small product; the state only where needed
@@ -282,7 +360,20 @@ class TyreRegimes:
                 if (g < 0).any():
                     hit = (prev, tau, Xm @ zs if xi is None else xi, g)
                     break
-                prev = tau
+                d = None
+                if (np.minimum(g, g_prev) < self.dip_guard).any():  # a dip between the samples?
+                    if xi is None:
+                        xi = Xm @ zs
+                    if x_prev is None:
+                        x_prev = self._propagate(air, prev, x, W, cached=whole)
+                    if d_prev is None:
+                        d_prev = self._rate(x_prev, W, prev, air)
+                    d = self._rate(xi, W, tau, air)
+                    dip = self._hidden_dip(air, x, W, prev, g_prev, d_prev, tau, g, d)
+                    if dip is not None:
+                        hit = (prev, *dip)
+                        break
+                prev, g_prev, x_prev, d_prev = tau, g, xi, d
             if hit is None:
                 in_air += rest * air
                 return (Xm @ zs if xi is None else xi), air, in_air, events
@@ -357,6 +448,9 @@ class UnilateralTyreStepper(ExactLinearStepper):
         # the loads' thresholds: at the step's start beyond the event location's tolerance (as advance decides)
         W = self.regimes.W
         self._neg_static = np.concatenate([-W - self.regimes.load_tol, -np.tile(W, checks)])
+        # below these a dip between the samples is looked for (TyreRegimes._hidden_dip)
+        self._guard_static = np.tile(self.regimes.dip_guard - W, checks + 1)
+        self._rates = {}
         self._out = {}
         rows = list(rows)
         self._rows = rows
@@ -421,14 +515,70 @@ class UnilateralTyreStepper(ExactLinearStepper):
             self._samples[key] = P
         return P
 
+    def _rate_matrix(self, key):
+        """The rates [N/s] of :meth:`_sample_matrix`'s loads (every wheel on
+        the road), one matrix over the same start buffer."""
+        R = self._rates.get(key)
+        if R is None:
+            h = key[0]
+            n, k = self.n, self.k
+            W, _ = self.ext.maps(*key)
+            first, second = self._slots()
+            c = self.regimes.contacts
+            A, B = self.ss.A, self.ss.B
+            blocks = []
+            for i in range(self.regimes.checks + 1):
+                tau = h * i / self.regimes.checks
+                if i:
+                    st = PolynomialInputStepper(self.ss, tau, degree=self.ext.degree)
+                    Phi, G = st.Phi, sum(Gj @ Wj for Gj, Wj in zip(st.Gammas, W))
+                else:
+                    Phi, G = np.eye(n), np.zeros((n, 2 * k))
+                w = sum(Wj * (tau**j / math.factorial(j)) for j, Wj in enumerate(W))  # inputs at tau
+                wd = sum(Wj * (tau ** (j - 1) / math.factorial(j - 1)) for j, Wj in enumerate(W) if j)  # their rates
+                X, Uz, Ud = np.zeros((n, n + 2 * k)), np.zeros((k, n + 2 * k)), np.zeros((k, n + 2 * k))
+                X[:, :n] = Phi
+                for blk, cols in ((slice(0, k), first), (slice(k, 2 * k), second)):
+                    X[:, cols] = G[:, blk]
+                    Uz[:, cols] = w[:, blk]
+                    if not np.isscalar(wd):
+                        Ud[:, cols] = wd[:, blk]
+                blocks.append(c.load_x @ (A @ X + B @ Uz) + c.load_w @ Ud)
+            R = np.vstack(blocks)
+            if len(self._rates) >= 64:
+                del self._rates[next(iter(self._rates))]
+            self._rates[key] = R
+        return R
+
+    def _dip_suspected(self, key, z, v) -> bool:
+        """Whether a wheel's load may dip below zero between two of the
+        sampled loads ``W + v`` (each positive) without showing at either
+        (:meth:`TyreRegimes._hidden_dip`'s screen, here on the road)."""
+        reg = self.regimes
+        nc, checks = reg.nc, reg.checks
+        L = (v.reshape(checks + 1, nc) + reg.W).T
+        R = self._rate_matrix(key).dot(z).reshape(checks + 1, nc).T
+        dt = key[0] / checks
+        for j, i in zip(
+            *np.nonzero((np.minimum(L[:, :-1], L[:, 1:]) < reg.dip_guard[:, None]) & (R[:, :-1] < 0) & (R[:, 1:] > 0))
+        ):
+            if _cubic_min(L[j, i], R[j, i] * dt, L[j, i + 1], R[j, i + 1] * dt) < reg.dip_screen[j]:
+                return True
+        return False
+
     def step(self, t, h, u):
         nxt = super().step(t, h, u)  # the linear step (every wheel on the road)
         z = self._alt[0]  # the step's start buffer
         key = self._key(t, h)
         if self.last_events:
             self.last_events = []
-        if not self._flying and not (self._sample_matrix(key).dot(z) < self._neg_static).any():
-            return nxt
+        if not self._flying:
+            v = self._sample_matrix(key).dot(z)
+            # one comparison while every load is well clear of zero (the guard lies above the tension threshold)
+            if not (v < self._guard_static).any() or (
+                not (v < self._neg_static).any() and not self._dip_suspected(key, z, v)
+            ):
+                return nxt
         x, air, in_air, events = self.regimes.advance(z[: self.n], self.airborne, self._polynomial(key, z), h)
         self._cur[4][...] = x
         self.airborne = air

@@ -172,6 +172,47 @@ def test_tension_at_the_start_of_a_step_leaves_the_road_there():
     assert not st.airborne.any()
 
 
+#: a road held this much [m] higher from t = 0 unloads the quarter car's wheel, as it rebounds, just past zero: a
+#: flight of 0.79 ms from 42.71 ms (the linear tyre's least load -2.7 N, 0.05 % of the static 5.35 kN)
+GRAZE = 0.068907
+
+
+@pytest.mark.parametrize("h", [0.01, 0.02, 0.05])
+def test_a_flight_between_two_load_samples_is_found(h):
+    """The quarter car on a road held 68.9 mm higher from t = 0: the wheel
+    rebounds and leaves the road for 0.79 ms, between two of the step's
+    load samples (h / 8 = 1.25 to 6.25 ms apart), which both see the tyre
+    loaded: found from the loads' rates (the dip's screen), located, and
+    against the independent integration the events to 1e-6 s, the states to
+    1e-6 of their range and the time in the air. The step used to miss it
+    (no event: the wheel stayed on the road)."""
+    qc = QuarterCar()
+    W = qc.static_wheel_loads(77.3)
+    road = _held_drop(GRAZE)
+    T = 0.1
+    X, ev, st = _stepped(qc, road, h, T, W)
+    ref, ref_ev = _independent(qc, road, T, W, h * np.arange(1, len(X) + 1))
+    assert [(j, k) for _, j, k in ref_ev] == [(0, 1), (0, 0)]
+    (up, _, _), (down, _, _) = ref_ev
+    assert down - up < h / 8 and math.floor(up / (h / 8)) == math.floor(down / (h / 8))  # between two samples
+    assert [(j, k) for _, j, k in ev] == [(0, 1), (0, 0)]
+    assert_allclose([t for t, _, _ in ev], [up, down], rtol=0, atol=1e-6)
+    assert np.all(np.abs(X - ref).max(axis=0) <= 1e-6 * np.ptp(ref, axis=0))
+    assert_allclose(st.airborne_time, [down - up], rtol=0, atol=1e-6)
+
+
+def test_cubic_min_is_the_least_value_of_the_hermite_cubic():
+    """The dip screen's cubic through two values and slopes, against a
+    dense evaluation of the same Hermite cubic."""
+    from ridecomfort_core.tyre import _cubic_min
+
+    s = np.linspace(0.0, 1.0, 100001)
+    h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
+    for g0, d0, g1, d1 in [(1.0, -5.0, 1.0, 5.0), (2.0, 1.0, 3.0, 1.0), (0.5, -3.0, 0.2, -1.0), (1.0, 0.0, 1.0, 0.0)]:
+        dense = g0 * h00 + d0 * h10 + g1 * h01 + d1 * h11
+        assert _cubic_min(g0, d0, g1, d1) == pytest.approx(dense.min(), abs=1e-9)
+
+
 def test_a_wheel_in_the_air_whose_gap_is_closed_at_the_start_lands_there():
     """A step begun with the wheel in the air at the static position (gap
     closed: the linear tyre's load is the static one): it lands at once and
