@@ -536,7 +536,8 @@ class UnilateralTyreStepper(ExactLinearStepper):
                     Phi, G = np.eye(n), np.zeros((n, 2 * k))
                 w = sum(Wj * (tau**j / math.factorial(j)) for j, Wj in enumerate(W))  # inputs at tau
                 wd = sum(Wj * (tau ** (j - 1) / math.factorial(j - 1)) for j, Wj in enumerate(W) if j)  # their rates
-                X, Uz, Ud = np.zeros((n, n + 2 * k)), np.zeros((k, n + 2 * k)), np.zeros((k, n + 2 * k))
+                m = w.shape[0]  # the stepper's inputs
+                X, Uz, Ud = np.zeros((n, n + 2 * k)), np.zeros((m, n + 2 * k)), np.zeros((m, n + 2 * k))
                 X[:, :n] = Phi
                 for blk, cols in ((slice(0, k), first), (slice(k, 2 * k), second)):
                     X[:, cols] = G[:, blk]

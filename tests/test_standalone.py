@@ -965,6 +965,39 @@ def test_standalone_tension_at_the_start_of_a_step_leaves_the_road_there(built_f
     assert _rel(got["py"][:, rest], c[:, rest]) < 1e-9
 
 
+def test_standalone_flight_between_two_load_samples_is_found(built_fmus, standalone_fmus):
+    """tests/test_tyre.py's grazing rebound (the quarter car on a road held
+    just high enough from t = 0: a flight of under a millisecond, between two
+    of the step's load samples at 20 ms steps) through the standalone
+    export and the pythonfmu FMU: both find it (from the loads' rates), the
+    time in the air after it is the independent integration's flight to
+    1e-6 s, and the two builds agree to 1e-9."""
+    from test_tyre import _held_drop, _independent, grazing_rise
+
+    from ridecomfort_core.vehicle import vehicle_from_parameters, vehicle_static_loads
+
+    settings = builder.read_build_info(standalone_fmus["quarter_car"])["settings"]
+    model = vehicle_from_parameters("quarter_car", settings)
+    W = vehicle_static_loads(model, settings)
+    road = _held_drop(grazing_rise(model, W))
+    h = 0.02
+    got = {}
+    for label, path in (("py", built_fmus["quarter_car"]), ("c", standalone_fmus["quarter_car"])):
+        names, got[label], errors = _hop(path, label, "quarter_car", [h] * 5, road=road)
+        assert errors == []
+    col = {n: i for i, n in enumerate(names)}
+    _, ref_events = _independent(model, road, 5 * h, W, [h])
+    assert [(j, k) for _, j, k in ref_events] == [(0, 1), (0, 0)]
+    (up, _, _), (down, _, _) = ref_events
+    assert math.floor(up / (h / 8)) == math.floor(down / (h / 8))  # between two of the step's samples
+    air = [col["airborne_time_fl"]]
+    for label in ("py", "c"):
+        np.testing.assert_allclose(got[label][-1, air], [down - up], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(got["c"][:, air], got["py"][:, air], rtol=0, atol=1e-9)
+    rest = [i for i in range(len(names)) if i not in air]
+    assert _rel(got["py"][:, rest], got["c"][:, rest]) < 1e-9
+
+
 @pytest.mark.parametrize("kind, T, h", [("quarter_car", 1.0, 5e-4), ("full_car", 0.5, 2.5e-4)])
 def test_standalone_contact_times_against_an_independent_integration(standalone_fmus, kind, T, h):
     """The standalone vehicle against tests/test_tyre.py's oracle (scipy

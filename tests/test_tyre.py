@@ -172,9 +172,22 @@ def test_tension_at_the_start_of_a_step_leaves_the_road_there():
     assert not st.airborne.any()
 
 
-#: a road held this much [m] higher from t = 0 unloads the quarter car's wheel, as it rebounds, just past zero: a
-#: flight of 0.79 ms from 42.71 ms (the linear tyre's least load -2.7 N, 0.05 % of the static 5.35 kN)
-GRAZE = 0.068907
+def grazing_rise(model, W, below=5e-4):
+    """The height [m] of a road held higher from t = 0 under the quarter car
+    ``model`` (static load ``W``) whose rebound takes the linear tyre's load
+    to ``-below W`` at its least: the load is ``W`` plus the rise times the
+    unit rise's dynamic load, whose least value the exact zero-order-hold
+    response on a 10 us grid gives. For :class:`QuarterCar` with 77.3 kg on
+    the seat point: 68.9 mm, a flight of 0.79 ms from 42.71 ms."""
+    from scipy.signal import lsim
+
+    ss = model.state_space()
+    c = model.tyre_contacts(W)
+    t = np.arange(0.0, 0.1, 1e-5)
+    u = np.zeros((t.size, ss.B.shape[1]))
+    u[:, ss.input_names.index("zr_fl")] = 1.0
+    y = lsim((ss.A, ss.B, c.load_x, c.load_w), u, t, interp=False)[1]
+    return -float(W[0]) * (1 + below) / float(np.min(y))
 
 
 @pytest.mark.parametrize("h", [0.01, 0.02, 0.05])
@@ -188,7 +201,7 @@ def test_a_flight_between_two_load_samples_is_found(h):
     (no event: the wheel stayed on the road)."""
     qc = QuarterCar()
     W = qc.static_wheel_loads(77.3)
-    road = _held_drop(GRAZE)
+    road = _held_drop(grazing_rise(qc, W))
     T = 0.1
     X, ev, st = _stepped(qc, road, h, T, W)
     ref, ref_ev = _independent(qc, road, T, W, h * np.arange(1, len(X) + 1))

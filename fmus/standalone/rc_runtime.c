@@ -138,6 +138,7 @@ typedef struct {
 #ifdef RC_TYRES
     double P[(RC_CHECKS + 1) * RC_NC * RC_NZ]; /* column-major: every wheel's dynamic load at the step's start and
                                                   sample times */
+    double Pd[(RC_CHECKS + 1) * RC_NC * RC_NZ]; /* the same loads' rates (UnilateralTyreStepper._rate_matrix) */
     double Wm[(RC_DEG + 1) * RC_M * 2 * RC_K]; /* the maps W_j(h_prev), rows x [u_k, u_prev] */
 #endif
 } rc_matrices;
@@ -420,7 +421,8 @@ static const double FACTORIAL[6] = {1.0, 1.0, 2.0, 6.0, 24.0, 120.0};
 static int sample_matrix(rc_instance *c, rc_matrices *e, double h) {
     const int n = RC_N, m = RC_M, k = RC_K, d = RC_DEG + 1, nb = RC_N + (RC_DEG + 1) * RC_M;
     const int rows = (RC_CHECKS + 1) * RC_NC;
-    double G[RC_N * 2 * RC_K], w[RC_M * 2 * RC_K], Lw[RC_NC * 2 * RC_K], X[RC_N * RC_NZ];
+    double G[RC_N * 2 * RC_K], w[RC_M * 2 * RC_K], wd[RC_M * 2 * RC_K], Lw[RC_NC * 2 * RC_K], X[RC_N * RC_NZ];
+    double xd[RC_N];
     int i, j, q, r, s, wh;
     for (s = 0; s <= RC_CHECKS; s++) {
         const double tau = h * s / RC_CHECKS;
@@ -428,6 +430,7 @@ static int sample_matrix(rc_instance *c, rc_matrices *e, double h) {
         if (s && big == NULL) return -1;
         memset(G, 0, sizeof G);
         memset(w, 0, sizeof w);
+        memset(wd, 0, sizeof wd);
         for (j = 0; j < d; j++) {
             const double *Wj = e->Wm + (size_t)j * m * 2 * k, tj = pow(tau, j) / FACTORIAL[j];
             for (i = 0; i < n && s; i++)
@@ -437,6 +440,10 @@ static int sample_matrix(rc_instance *c, rc_matrices *e, double h) {
                     for (r = 0; r < 2 * k; r++) G[i * 2 * k + r] += g * Wj[q * 2 * k + r];
                 }
             for (i = 0; i < m * 2 * k; i++) w[i] += Wj[i] * tj; /* the inputs at tau */
+            if (j) {                                            /* and their rates */
+                const double tj1 = pow(tau, j - 1) / FACTORIAL[j - 1];
+                for (i = 0; i < m * 2 * k; i++) wd[i] += Wj[i] * tj1;
+            }
         }
         for (i = 0; i < n; i++) { /* X = [Phi, G over the slots]: the state at tau */
             for (j = 0; j < n; j++) X[j * n + i] = s ? big[i * nb + j] : (double)(i == j);
@@ -459,6 +466,24 @@ static int sample_matrix(rc_instance *c, rc_matrices *e, double h) {
                 if (j >= n + k) v += Lw[wh * 2 * k + (j - n - k)];
                 else if (j >= n) v += Lw[wh * 2 * k + k + (j - n)];
                 e->P[(size_t)j * rows + row] = v;
+            }
+        }
+        /* the rates: load_x (A X + B w(tau)) + load_w w'(tau), column by column of the start buffer */
+        for (j = 0; j < RC_NZ; j++) {
+            const int slot = j >= n + k ? j - n - k : j >= n ? k + (j - n) : -1; /* the column in w: u_k, u_prev */
+            for (i = 0; i < n; i++) {
+                double v = 0.0;
+                for (r = 0; r < n; r++) v += RC_A[i * n + r] * X[j * n + r];
+                if (slot >= 0)
+                    for (q = 0; q < m; q++) v += RC_B[i * m + q] * w[q * 2 * k + slot];
+                xd[i] = v;
+            }
+            for (wh = 0; wh < RC_NC; wh++) {
+                double v = 0.0;
+                for (i = 0; i < n; i++) v += RC_TYRE_LX[wh * n + i] * xd[i];
+                if (slot >= 0)
+                    for (q = 0; q < m; q++) v += RC_TYRE_LW[wh * m + q] * wd[q * 2 * k + slot];
+                e->Pd[(size_t)j * rows + s * RC_NC + wh] = v;
             }
         }
     }
@@ -650,6 +675,108 @@ static double least(const double *g) {
     return v;
 }
 
+/* TyreRegimes._rate: the time derivative of the margins at state x (tau of W) in regime air */
+static void margin_rates(const double *x, double W[][RC_M], double tau, int air, double *dg) {
+    const double *A = RC_REG_A + (size_t)air * RC_N * RC_N, *B = RC_REG_B + (size_t)air * RC_N * RC_MP;
+    double w[RC_M], wd[RC_M], xd[RC_N];
+    int i, j, q, k;
+    for (q = 0; q < RC_M; q++) w[q] = wd[q] = 0.0;
+    for (j = 0; j <= RC_DEG; j++) {
+        const double tj = pow(tau, j) / FACTORIAL[j];
+        for (q = 0; q < RC_M; q++) w[q] += W[j][q] * tj;
+        if (j) {
+            const double tj1 = pow(tau, j - 1) / FACTORIAL[j - 1];
+            for (q = 0; q < RC_M; q++) wd[q] += W[j][q] * tj1;
+        }
+    }
+    for (i = 0; i < RC_N; i++) {
+        double v = B[i * RC_MP + RC_M]; /* the preload */
+        for (j = 0; j < RC_N; j++) v += A[i * RC_N + j] * x[j];
+        for (q = 0; q < RC_M; q++) v += B[i * RC_MP + q] * w[q];
+        xd[i] = v;
+    }
+    for (k = 0; k < RC_NC; k++) {
+        double v = 0.0;
+        for (i = 0; i < RC_N; i++) v += RC_TYRE_LX[k * RC_N + i] * xd[i];
+        for (q = 0; q < RC_M; q++) v += RC_TYRE_LW[k * RC_M + q] * wd[q];
+        dg[k] = (air >> k) & 1 ? -v : v;
+    }
+}
+
+/* tyre._cubic_min: the least value over s in [0, 1] of the cubic with values g0, g1 and slopes d0, d1 (per
+   unit s) at its ends */
+static double cubic_min(double g0, double d0, double g1, double d1) {
+    const double c2 = 3 * (g1 - g0) - 2 * d0 - d1, c3 = 2 * (g0 - g1) + d0 + d1;
+    const double a = 3 * c3, b = 2 * c2; /* the slope a s^2 + b s + d0 */
+    double least = g0 < g1 ? g0 : g1, roots[2];
+    int nr = 0, i;
+    if (a != 0.0) {
+        const double disc = b * b - 4 * a * d0;
+        if (disc >= 0) {
+            const double sq = sqrt(disc), qq = -0.5 * (b + (b >= 0 ? sq : -sq));
+            if (qq != 0.0) roots[nr++] = qq / a, roots[nr++] = d0 / qq;
+            else roots[nr++] = 0.0;
+        }
+    } else if (b != 0.0) {
+        roots[nr++] = -d0 / b;
+    }
+    for (i = 0; i < nr; i++) {
+        const double s = roots[i];
+        if (s > 0.0 && s < 1.0) {
+            const double v = g0 + s * (d0 + s * (c2 + s * c3));
+            if (v < least) least = v;
+        }
+    }
+    return least;
+}
+
+/* TyreRegimes._hidden_dip: a change of regime between the samples a and b (margins ga, gb non-negative, rates
+   da, db) that neither sees; 1 with *at, xt, gt at a time where some margin is negative (the earliest of the
+   wheels whose margin dips), 0 if none, negative on failure */
+static int hidden_dip(rc_instance *c, int air, const double *x, double W[][RC_M], double a, const double *ga,
+                      const double *da, double b, const double *gb, const double *db, double *at, double *xt,
+                      double *gt) {
+    const double dt = b - a;
+    double xc[RC_N], gc[RC_NC], dc[RC_NC];
+    int k, found = 0, it, i;
+    for (k = 0; k < RC_NC; k++) {
+        double lo = a, hi = b, flo = da[k], fhi = db[k];
+        int side = 0;
+        if (!(fmin(ga[k], gb[k]) < RC_DIP_GUARD * RC_TYRE_W[k] && da[k] < 0 && db[k] > 0)) continue;
+        if (cubic_min(ga[k], da[k] * dt, gb[k], db[k] * dt) >= RC_DIP_SCREEN * RC_TYRE_W[k]) continue;
+        for (it = 0; it < 200; it++) { /* the margin's least value: its rate's zero (Illinois regula falsi) */
+            double t = (lo * fhi - hi * flo) / (fhi - flo), fc;
+            int neg = 0;
+            if (!(lo < t && t < hi)) t = 0.5 * (lo + hi);
+            if (propagate_once(c, air, t, x, W, xc) != 0) return RC_STEP_MATRICES;
+            margins(xc, W, t, air, gc);
+            for (i = 0; i < RC_NC; i++) neg |= gc[i] < 0;
+            if (neg) { /* inside the flight (or the touch): the event is before t */
+                if (!found || t < *at) {
+                    *at = t;
+                    memcpy(xt, xc, sizeof xc);
+                    memcpy(gt, gc, sizeof gc);
+                }
+                found = 1;
+                break;
+            }
+            margin_rates(xc, W, t, air, dc);
+            fc = dc[k];
+            if (fc < 0) {
+                lo = t, flo = fc;
+                if (side == 1) fhi *= 0.5;
+                side = 1;
+            } else {
+                hi = t, fhi = fc;
+                if (side == -1) flo *= 0.5;
+                side = -1;
+            }
+            if (hi - lo <= RC_TIME_TOL) break;
+        }
+    }
+    return found;
+}
+
 /* the polynomial's coefficients about tau later (TyreRegimes' _shift) */
 static void shift(double W[][RC_M], double tau) {
     double out[RC_DEG + 1][RC_M];
@@ -727,11 +854,16 @@ static int advance(rc_instance *c, double *x, double W[][RC_M], double h, double
         const int whole = t0 == 0.0; /* the step's own sample times: cached matrices; after an event: one-off */
         const int checks = whole ? RC_CHECKS : (int)fmax(1.0, ceil(RC_CHECKS * rest / h - 1e-9));
         double s[RC_NS], g[RC_NC], xi[RC_N], prev = 0.0, tau = 0.0, b;
+        double g_prev[RC_NC], x_prev[RC_N], d_prev[RC_NC], dr[RC_NC], xt[RC_N], gt[RC_NC];
         const rc_regime_step *e = NULL;
-        int i, hit = 0, flip = 0, r;
+        int i, hit = 0, flip = 0, r, have_x = 0, have_xp = 1, have_dp = 0, dip = 0;
         if (whole) stacked(x, W, s);
+        margins(x, W, 0.0, air, g_prev);
+        memcpy(x_prev, x, sizeof x_prev);
         for (i = 1; i <= checks && !hit; i++) {
+            int guard = 0;
             tau = i == checks ? rest : rest * i / checks;
+            have_x = !whole;
             if (whole) { /* the loads first, from one small product; the state only where needed */
                 double L[RC_NC];
                 e = regime_step(c, air, i, tau);
@@ -746,9 +878,35 @@ static int advance(rc_instance *c, double *x, double W[][RC_M], double h, double
                 margins(xi, W, tau, air, g);
             }
             for (k = 0; k < RC_NC; k++) hit |= g[k] < 0;
-            if (!hit) prev = tau;
+            if (hit) break;
+            for (k = 0; k < RC_NC; k++) guard |= fmin(g[k], g_prev[k]) < RC_DIP_GUARD * RC_TYRE_W[k];
+            if (guard) { /* a dip between the samples? (TyreRegimes._hidden_dip) */
+                if (!have_x) mat_vec_cm(RC_N, RC_NS, e->X, s, xi), have_x = 1;
+                if (!have_xp) {
+                    const rc_regime_step *ep = regime_step(c, air, i - 1, prev);
+                    if (ep == NULL) return RC_STEP_MATRICES;
+                    mat_vec_cm(RC_N, RC_NS, ep->X, s, x_prev);
+                }
+                if (!have_dp) margin_rates(x_prev, W, prev, air, d_prev);
+                margin_rates(xi, W, tau, air, dr);
+                dip = hidden_dip(c, air, x, W, prev, g_prev, d_prev, tau, g, dr, &b, xt, gt);
+                if (dip < 0) return dip;
+                if (dip) { /* the change lies in (prev, b]: located there as any other */
+                    tau = b;
+                    memcpy(xi, xt, sizeof xt);
+                    memcpy(g, gt, sizeof gt);
+                    hit = 1;
+                    break;
+                }
+            }
+            prev = tau;
+            memcpy(g_prev, g, sizeof g);
+            if (have_x) memcpy(x_prev, xi, sizeof xi);
+            have_xp = have_x;
+            if (guard) memcpy(d_prev, dr, sizeof dr);
+            have_dp = guard;
         }
-        if (whole) mat_vec_cm(RC_N, RC_NS, e->X, s, xi);
+        if (whole && !have_x) mat_vec_cm(RC_N, RC_NS, e->X, s, xi);
         if (!hit) {
             for (k = 0; k < RC_NC; k++)
                 if ((air >> k) & 1) in_air[k] += rest;
@@ -757,7 +915,7 @@ static int advance(rc_instance *c, double *x, double W[][RC_M], double h, double
             d->tyre_events += events;
             return RC_STEP_OK;
         }
-        r = locate(c, air, x, W, prev, tau, xi, g, whole, i - 2, &b);
+        r = locate(c, air, x, W, prev, tau, xi, g, whole, i - 1, &b); /* prev: the step's sample i - 1 */
         if (r != RC_STEP_OK) return r;
         for (k = 0; k < RC_NC; k++) {
             if ((air >> k) & 1) in_air[k] += b;
@@ -788,11 +946,26 @@ static int tyre_step(rc_instance *c, int idx, const double *z, double *nxt, doub
     int j, q, r;
     if (!c->d.air) {
         double loads[(RC_CHECKS + 1) * RC_NC];
-        int low = 0;
+        int low = 0, near = 0;
         mat_vec_cm((RC_CHECKS + 1) * RC_NC, RC_NZ, e->P, z, loads);
+        for (r = 0; r < (RC_CHECKS + 1) * RC_NC; r++) near |= loads[r] < (RC_DIP_GUARD - 1.0) * RC_TYRE_W[r % RC_NC];
+        if (!near) return RC_STEP_OK; /* every load well clear of zero: one comparison per load */
         for (r = 0; r < RC_NC; r++) low |= loads[r] < -RC_TYRE_W[r] - RC_LOAD_TOL; /* the start: as advance */
         for (r = RC_NC; r < (RC_CHECKS + 1) * RC_NC; r++) low |= loads[r] < -RC_TYRE_W[r % RC_NC];
-        if (!low) return RC_STEP_OK;
+        if (!low) { /* UnilateralTyreStepper._dip_suspected: the cubic screen on the road */
+            double rates[(RC_CHECKS + 1) * RC_NC];
+            const double dt = h / RC_CHECKS;
+            int i2, w2, suspect = 0;
+            mat_vec_cm((RC_CHECKS + 1) * RC_NC, RC_NZ, e->Pd, z, rates);
+            for (w2 = 0; w2 < RC_NC && !suspect; w2++)
+                for (i2 = 0; i2 < RC_CHECKS && !suspect; i2++) {
+                    const double L0 = RC_TYRE_W[w2] + loads[i2 * RC_NC + w2], L1 = RC_TYRE_W[w2] + loads[(i2 + 1) * RC_NC + w2];
+                    const double R0 = rates[i2 * RC_NC + w2], R1 = rates[(i2 + 1) * RC_NC + w2];
+                    if (fmin(L0, L1) < RC_DIP_GUARD * RC_TYRE_W[w2] && R0 < 0 && R1 > 0)
+                        suspect = cubic_min(L0, R0 * dt, L1, R1 * dt) < RC_DIP_SCREEN * RC_TYRE_W[w2];
+                }
+            if (!suspect) return RC_STEP_OK;
+        }
     }
     for (j = 0; j <= RC_DEG; j++) /* the stepper inputs' derivatives at the start: W_j [u_k, u_prev] */
         for (q = 0; q < m; q++) {

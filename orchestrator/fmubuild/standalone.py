@@ -353,7 +353,7 @@ def tyre_model(engine) -> dict | None:
     state, the stepper inputs and the raw inputs, the static loads, each
     output's share of an upward force on each wheel and the output slots of
     ``lift_off_<w>`` and ``airborne_time_<w>``."""
-    from ridecomfort_core.tyre import MAX_EVENTS_PER_STEP, UnilateralTyreStepper
+    from ridecomfort_core.tyre import DIP_GUARD, DIP_SCREEN, MAX_EVENTS_PER_STEP, UnilateralTyreStepper
 
     stepper = engine.stepper
     if not isinstance(stepper, UnilateralTyreStepper):
@@ -377,6 +377,8 @@ def tyre_model(engine) -> dict | None:
         "time_tol": reg.time_tol,
         "load_tol": reg.load_tol,
         "max_events": MAX_EVENTS_PER_STEP,
+        "dip_guard": DIP_GUARD,
+        "dip_screen": DIP_SCREEN,
         "A": np.array([r.A for r in regimes]),
         "B": np.array([r.B for r in regimes]),
         "W": reg.W,
@@ -398,6 +400,8 @@ def _tyre_c(tm: dict) -> tuple:
         f"#define RC_TIME_TOL {float(tm['time_tol']).hex()}",
         f"#define RC_LOAD_TOL {float(tm['load_tol']).hex()}",
         f"#define RC_MAX_EVENTS {tm['max_events']}",
+        f"#define RC_DIP_GUARD {float(tm['dip_guard']).hex()}",
+        f"#define RC_DIP_SCREEN {float(tm['dip_screen']).hex()}",
         "extern const double RC_REG_A[], RC_REG_B[], RC_TYRE_W[], RC_TYRE_LX[], RC_TYRE_LW[], RC_TYRE_LU[];",
         "extern const double RC_TYRE_FY[];",
         "extern const int RC_TYRE_FLAG[], RC_TYRE_AIR[];",
