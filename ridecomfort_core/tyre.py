@@ -485,7 +485,8 @@ class UnilateralTyreStepper(ExactLinearStepper):
     def _sample_matrix(self, key):
         """Every wheel's dynamic tyre force at the step's start (with this
         step's inputs there) and at the ``checks`` sample times of the step as
-        one matrix over its start buffer ``[x, u_prev, u_k]``."""
+        one matrix over its start buffer ``[x, u_prev, u_k]``; its rates [N/s]
+        (every wheel on the road) are kept beside it (:meth:`_rate_matrix`)."""
         P = self._samples.get(key)
         if P is None:
             h = key[0]
@@ -493,7 +494,8 @@ class UnilateralTyreStepper(ExactLinearStepper):
             W, _ = self.ext.maps(*key)
             first, second = self._slots()
             c = self.regimes.contacts
-            blocks = []
+            A, B = self.ss.A, self.ss.B
+            blocks, rates = [], []
             for i in range(self.regimes.checks + 1):
                 tau = h * i / self.regimes.checks
                 if i:
@@ -502,54 +504,35 @@ class UnilateralTyreStepper(ExactLinearStepper):
                 else:  # the start: the state itself
                     Phi, G = np.eye(n), np.zeros((n, 2 * k))
                 w = sum(Wj * (tau**j / math.factorial(j)) for j, Wj in enumerate(W))  # inputs at tau
-                X = np.zeros((n, n + 2 * k))
+                wd = sum(Wj * (tau ** (j - 1) / math.factorial(j - 1)) for j, Wj in enumerate(W) if j)  # their rates
+                m = w.shape[0]  # the stepper's inputs
+                X, Uz, Ud = np.zeros((n, n + 2 * k)), np.zeros((m, n + 2 * k)), np.zeros((m, n + 2 * k))
                 X[:, :n] = Phi
                 Lw = np.zeros((len(c.wheels), n + 2 * k))
                 for blk, cols in ((slice(0, k), first), (slice(k, 2 * k), second)):
                     X[:, cols] = G[:, blk]
                     Lw[:, cols] = c.load_w @ w[:, blk]
+                    Uz[:, cols] = w[:, blk]
+                    if not np.isscalar(wd):
+                        Ud[:, cols] = wd[:, blk]
                 blocks.append(c.load_x @ X + Lw)
+                rates.append(c.load_x @ (A @ X + B @ Uz) + c.load_w @ Ud)
             P = np.vstack(blocks)
             if len(self._samples) >= 64:
-                del self._samples[next(iter(self._samples))]
+                dropped = next(iter(self._samples))
+                del self._samples[dropped]
+                self._rates.pop(dropped, None)
             self._samples[key] = P
+            self._rates[key] = np.vstack(rates)
         return P
 
     def _rate_matrix(self, key):
         """The rates [N/s] of :meth:`_sample_matrix`'s loads (every wheel on
         the road), one matrix over the same start buffer."""
-        R = self._rates.get(key)
-        if R is None:
-            h = key[0]
-            n, k = self.n, self.k
-            W, _ = self.ext.maps(*key)
-            first, second = self._slots()
-            c = self.regimes.contacts
-            A, B = self.ss.A, self.ss.B
-            blocks = []
-            for i in range(self.regimes.checks + 1):
-                tau = h * i / self.regimes.checks
-                if i:
-                    st = PolynomialInputStepper(self.ss, tau, degree=self.ext.degree)
-                    Phi, G = st.Phi, sum(Gj @ Wj for Gj, Wj in zip(st.Gammas, W))
-                else:
-                    Phi, G = np.eye(n), np.zeros((n, 2 * k))
-                w = sum(Wj * (tau**j / math.factorial(j)) for j, Wj in enumerate(W))  # inputs at tau
-                wd = sum(Wj * (tau ** (j - 1) / math.factorial(j - 1)) for j, Wj in enumerate(W) if j)  # their rates
-                m = w.shape[0]  # the stepper's inputs
-                X, Uz, Ud = np.zeros((n, n + 2 * k)), np.zeros((m, n + 2 * k)), np.zeros((m, n + 2 * k))
-                X[:, :n] = Phi
-                for blk, cols in ((slice(0, k), first), (slice(k, 2 * k), second)):
-                    X[:, cols] = G[:, blk]
-                    Uz[:, cols] = w[:, blk]
-                    if not np.isscalar(wd):
-                        Ud[:, cols] = wd[:, blk]
-                blocks.append(c.load_x @ (A @ X + B @ Uz) + c.load_w @ Ud)
-            R = np.vstack(blocks)
-            if len(self._rates) >= 64:
-                del self._rates[next(iter(self._rates))]
-            self._rates[key] = R
-        return R
+        if key not in self._rates:
+            self._samples.pop(key, None)
+            self._sample_matrix(key)
+        return self._rates[key]
 
     def _dip_suspected(self, key, z, v) -> bool:
         """Whether a wheel's load may dip below zero between two of the
