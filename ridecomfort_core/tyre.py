@@ -43,8 +43,12 @@ sign more than once between two samples.
 on the road (its one product per step, untouched), one more product that
 gives every wheel's load at the start (with this step's inputs) and at the
 ``checks`` sample times of the step, and the piecewise step where one of
-them is negative or a wheel is in the air.
-Where no wheel lifts, its results are the linear stepper's, bit for bit.
+them is negative, a wheel is in the air, or (from the loads' rates, taken
+only where a sampled load is below ``DIP_GUARD`` of its static load) a load
+may dip below zero between two samples. Where no wheel lifts, its results
+are the linear stepper's, bit for bit (unless a load comes within
+``DIP_SCREEN`` of zero between samples: then the piecewise step's, to
+rounding).
 """
 
 from __future__ import annotations
