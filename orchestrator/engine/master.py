@@ -161,6 +161,43 @@ class Result:
         return self.columns[name]
 
 
+class _RunState:
+    """What one :meth:`Master.run` builds up: the FMU instances and their
+    description, the record buffers (sized for the run), how far it got
+    and how it ended."""
+
+    def __init__(self, m):
+        self.n = m.n_steps
+        self.rec_names = list(m.record)
+        rows = self.n // m.record_every + 2  # + the last completed step of an interrupted run
+        if m.controlled:  # one row per record time and the stop time
+            rows = int(math.ceil((m.stop - m.start) / (m.record_every * m.step) * (1 + _WHOLE))) + 3
+        elif m.last_step is not None:
+            rows += 1
+        self.times = np.full(rows, np.nan)
+        self.data = np.full((rows, len(self.rec_names)), np.nan)
+        self.controlled = m.controlled
+        self.k_rec = 0  # rows recorded
+        self.done = 0  # communication steps completed
+        self.complete = False
+        self.error = None
+        self.interrupted = False
+        self.instances = {}
+        self.units = {}
+        self.info = {}
+        self.io = None
+        self.bar = None
+        self.typed = False
+        self.loop = "python"  # which implementation ran the fixed single-pass loop
+        self.prog = _Progress(t=m.start)
+
+    def take_controlled_counts(self) -> None:
+        """An adaptive or iterated run's steps and rows are counted by its
+        progress record: take them over where the run ended."""
+        if self.controlled:
+            self.done, self.k_rec = self.prog.done, self.prog.k_rec
+
+
 class Master:
     """Fixed-step co-simulation master.
 
@@ -351,220 +388,237 @@ class Master:
     # -- the algorithm ------------------------------------------------------------
 
     def run(self) -> Result:
+        """Co-simulate: open the FMUs, initialise them in FMI order, step them
+        to the stop time (fixed steps, or :meth:`_run_controlled`) and return
+        what was recorded. A failure, an interrupt or an FMU that ends the
+        simulation ends the run with the steps done so far (:class:`Result`
+        says which); nothing is raised."""
         t_wall = _time.perf_counter()
-        h, t0, n = self.step, self.start, self.n_steps
-        rec_names = list(self.record)
-        n_rec = n // self.record_every + 2  # + the last completed step of an interrupted run
-        times = np.full(n_rec, np.nan)
-        data = np.full((n_rec, len(rec_names)), np.nan)
-        k_rec = 0
-        k = 0
-        done = 0  # communication steps completed
-        complete = False
-        error = None
-        instances = {}
-        units = {}
-        info = {}
-        io = None
-        bar = None
-        interrupted = False
-        loop = "python"  # which implementation ran the fixed single-pass loop
-        prog = _Progress(t=t0)
-        if self.controlled:  # one row per record time and the stop time
-            n_rec = int(math.ceil((self.stop - t0) / (self.record_every * self.step) * (1 + _WHOLE))) + 3
-            times = np.full(n_rec, np.nan)
-            data = np.full((n_rec, len(rec_names)), np.nan)
-        elif self.last_step is not None:
-            times, data = np.append(times, np.nan), np.vstack([data, np.full((1, len(rec_names)), np.nan)])
+        st = _RunState(self)
         with contextlib.ExitStack() as stack:
             interrupt = stack.enter_context(_deferred_interrupt())
             try:
-                for name, path in self.fmu_paths.items():
-                    inst = FmuInstance(path, name, echo=self.echo, instantiate=False, unzipdir=self.unzipdirs.get(name))
-                    stack.callback(inst.close)
-                    instances[name] = inst
-                    prog.events += [f"warning: instance {name!r}: {w}" for w in reading_warnings(inst.md)]
-                    info[name] = {
-                        "path": str(path),
-                        "model": inst.md.modelName,
-                        "version": inst.md.version,
-                        "guid": inst.md.guid,
-                        "generation_tool": inst.md.generationTool,
-                    }
-                link_warnings = []
-                problems = self.check_links(instances, self.links, link_warnings)
-                prog.events += [f"warning: {w}" for w in link_warnings]
-                for full in rec_names:
-                    iname, _, vname = full.partition(".")
-                    if iname not in instances or vname not in instances[iname].variables:
-                        problems.append(f"record: unknown variable {full!r}")
-                    else:
-                        units[full] = instances[iname].variables[vname].unit or ""
-                for iname, pars in self.parameters.items():
-                    if iname not in instances:
-                        problems.append(f"parameters for unknown instance {iname!r}")
-                        continue
-                    for pname in pars:
-                        v = instances[iname].variables.get(pname)
-                        if v is None:
-                            problems.append(f"{iname}: no variable {pname!r} to set")
-                        elif v.constant and not v.is_start(pars[pname]):
-                            problems.append(constant_problem(f"{iname}.{pname}", v, pars[pname]))
-                        elif v.constant:
-                            pass  # its value already (a standalone FMU's value fixed at export): nothing to set
-                        elif v.causality not in ("parameter", "input"):
-                            problems.append(
-                                f"{iname}.{pname} has causality {v.causality!r}; only parameters and inputs can be set"
-                            )
-                problems += self._capability_problems(instances)
-                if problems:
-                    raise CosimError("cannot set up the co-simulation:\n  " + "\n  ".join(problems))
-
-                # FMI 2.0's set-up sequence, as FMPy, libcosim and Ecos call it: instantiate, set up the
-                # experiment, then the start values and parameters (an FMU may reset its variables in
-                # fmi2SetupExperiment, as 20-sim's do), then initialisation
-                for name in self.order:
-                    inst = instances[name]
-                    inst.instantiate()
-                    inst.call("setupExperiment", inst.slave.setupExperiment, startTime=t0, stopTime=self.stop, time=t0)
-                    for pname, value in self.parameters.get(name, {}).items():
-                        if not inst.variables[pname].constant:
-                            inst.set_value(pname, value, time=t0)
-                    inst.call("enterInitializationMode", inst.slave.enterInitializationMode, time=t0)
-                    inst.initialized = True
-                _refused_in_initialisation(instances, self.order, t0)
-                typed = any(instances[ln.src].variables[ln.src_var].type != "Real" for ln in self.links) or any(
-                    instances[r.partition(".")[0]].variables[r.partition(".")[2]].type != "Real" for r in rec_names
-                )
-                io = (_TypedIO if typed else _FastIO)(instances, self.links, rec_names, self.order)
-                # propagate initial outputs in order, then exit initialisation
-                io.initial_exchange(t0)
-                for name in self.order:
-                    inst = instances[name]
-                    inst.call("exitInitializationMode", inst.slave.exitInitializationMode, time=t0)
-                _refused_in_initialisation(instances, self.order, t0)
-                io.initial_exchange(t0)
-                io.read_point(t0)
-                times[0] = t0
-                data[0] = io.record_row()
-                k_rec = 1
+                self._open(st, stack)
+                self._initialise(st)
                 if self.progress:
                     from tqdm.auto import tqdm  # a widget in Jupyter, text elsewhere
 
-                    bar = tqdm(
-                        total=n, unit="step", desc="co-simulation", file=sys.stderr, mininterval=0.5, leave=False
+                    st.bar = tqdm(
+                        total=st.n, unit="step", desc="co-simulation", file=sys.stderr, mininterval=0.5, leave=False
                     )
-                    stack.callback(bar.close)
+                    stack.callback(st.bar.close)
                 if interrupt:
                     raise KeyboardInterrupt
                 if self.controlled:
-                    prog.k_rec = k_rec
-                    self._run_controlled(io, instances, times, data, prog, interrupt, bar)
-                    done, k_rec = prog.done, prog.k_rec
-                    complete = True
-                    raise _Finished
-                n_full = n - 1 if self.last_step is not None else n
-                jacobi = self.scheme == "jacobi"
-                order = self.order
-                native = None if typed else self._native_loop(io, instances)
-                if (
-                    native is not None
-                ):  # the same loop in C, a chunk of steps per call (orchestrator.engine.native_loop)
-                    loop = "native"
-                    from orchestrator.engine.native_loop import CHUNK
+                    st.prog.k_rec = st.k_rec
+                    self._run_controlled(st.io, st.instances, st.times, st.data, st.prog, interrupt, st.bar)
+                    st.done, st.k_rec = st.prog.done, st.prog.k_rec
+                else:
+                    self._fixed_steps(st, interrupt)
+                st.complete = True
+            except KeyboardInterrupt:
+                st.interrupted = True
+                st.take_controlled_counts()
+                st.error = (
+                    f"interrupted at t = {self._time_after(st.done, st.prog):.6g} s after {st.done} of {st.n} steps"
+                )
+            except CosimError as exc:
+                st.take_controlled_counts()
+                self._ended_by_fmu_error(st, exc)
+            except Exception as exc:  # noqa: BLE001 - an FMU or FMPy failure outside a wrapped call
+                st.take_controlled_counts()
+                t = self._time_after(st.done, st.prog)
+                st.error = f"co-simulation failed at t = {t:.6g} s: {type(exc).__name__}: {exc}"
+        return self._result(st, _time.perf_counter() - t_wall)
 
-                    while done < n_full:
-                        count = min(CHUNK, n_full - done)
-                        if self.abort_after is not None:
-                            count = max(1, min(count, self.abort_after - done))
-                        done, k_rec, failed = native.run(t0, h, done, count, self.record_every, times, data, k_rec)
-                        if failed is not None:
-                            raise failed
-                        if bar is not None:
-                            bar.update(min(count, n - bar.n))
-                        if interrupt or self.abort_after is not None and done >= self.abort_after:
-                            if done % self.record_every:  # the last completed step, recorded
-                                times[k_rec] = t0 + done * h
-                                data[k_rec] = native.record_row()
-                                k_rec += 1
-                            raise KeyboardInterrupt
-                    native.sync()
-                for k in range(0 if native is None else n_full, n_full):
-                    t = t0 + k * h
-                    # io holds every instance's outputs at t_k (read at the end of the last step)
-                    if jacobi:
-                        for name in order:
-                            io.set_inputs(name, t, live=False)
-                        for name in order:
-                            io.do_step(name, t, h)
-                    else:
-                        for name in order:
-                            io.set_inputs(name, t, live=True)
-                            io.do_step(name, t, h)
-                    t1 = t0 + (k + 1) * h
-                    io.read_point(t1)
-                    done = k + 1
-                    if done % self.record_every == 0:
+    def _open(self, st, stack) -> None:
+        """Load every FMU (not instantiated yet) into ``st.instances`` and
+        check the links, records and parameters against their variables;
+        :class:`CosimError` listing every problem."""
+        for name, path in self.fmu_paths.items():
+            inst = FmuInstance(path, name, echo=self.echo, instantiate=False, unzipdir=self.unzipdirs.get(name))
+            stack.callback(inst.close)
+            st.instances[name] = inst
+            st.prog.events += [f"warning: instance {name!r}: {w}" for w in reading_warnings(inst.md)]
+            st.info[name] = {
+                "path": str(path),
+                "model": inst.md.modelName,
+                "version": inst.md.version,
+                "guid": inst.md.guid,
+                "generation_tool": inst.md.generationTool,
+            }
+        instances = st.instances
+        link_warnings = []
+        problems = self.check_links(instances, self.links, link_warnings)
+        st.prog.events += [f"warning: {w}" for w in link_warnings]
+        for full in st.rec_names:
+            iname, _, vname = full.partition(".")
+            if iname not in instances or vname not in instances[iname].variables:
+                problems.append(f"record: unknown variable {full!r}")
+            else:
+                st.units[full] = instances[iname].variables[vname].unit or ""
+        problems += self._parameter_problems(instances)
+        problems += self._capability_problems(instances)
+        if problems:
+            raise CosimError("cannot set up the co-simulation:\n  " + "\n  ".join(problems))
+
+    def _parameter_problems(self, instances) -> list:
+        """Why a parameter value cannot be set (unknown instance or variable, a
+        constant of another value, a variable that is neither parameter nor input)."""
+        problems = []
+        for iname, pars in self.parameters.items():
+            if iname not in instances:
+                problems.append(f"parameters for unknown instance {iname!r}")
+                continue
+            for pname in pars:
+                v = instances[iname].variables.get(pname)
+                if v is None:
+                    problems.append(f"{iname}: no variable {pname!r} to set")
+                elif v.constant and not v.is_start(pars[pname]):
+                    problems.append(constant_problem(f"{iname}.{pname}", v, pars[pname]))
+                elif v.constant:
+                    pass  # its value already (a standalone FMU's value fixed at export): nothing to set
+                elif v.causality not in ("parameter", "input"):
+                    problems.append(
+                        f"{iname}.{pname} has causality {v.causality!r}; only parameters and inputs can be set"
+                    )
+        return problems
+
+    def _initialise(self, st) -> None:
+        """FMI 2.0's set-up sequence, as FMPy, libcosim and Ecos call it:
+        instantiate, set up the experiment, then the start values and
+        parameters (an FMU may reset its variables in fmi2SetupExperiment, as
+        20-sim's do), then initialisation; the initial outputs propagated in
+        order around it; the first record row at the start time."""
+        instances, t0 = st.instances, self.start
+        for name in self.order:
+            inst = instances[name]
+            inst.instantiate()
+            inst.call("setupExperiment", inst.slave.setupExperiment, startTime=t0, stopTime=self.stop, time=t0)
+            for pname, value in self.parameters.get(name, {}).items():
+                if not inst.variables[pname].constant:
+                    inst.set_value(pname, value, time=t0)
+            inst.call("enterInitializationMode", inst.slave.enterInitializationMode, time=t0)
+            inst.initialized = True
+        _refused_in_initialisation(instances, self.order, t0)
+        st.typed = any(instances[ln.src].variables[ln.src_var].type != "Real" for ln in self.links) or any(
+            instances[r.partition(".")[0]].variables[r.partition(".")[2]].type != "Real" for r in st.rec_names
+        )
+        io = st.io = (_TypedIO if st.typed else _FastIO)(instances, self.links, st.rec_names, self.order)
+        io.initial_exchange(t0)
+        for name in self.order:
+            inst = instances[name]
+            inst.call("exitInitializationMode", inst.slave.exitInitializationMode, time=t0)
+        _refused_in_initialisation(instances, self.order, t0)
+        io.initial_exchange(t0)
+        io.read_point(t0)
+        st.times[0] = t0
+        st.data[0] = io.record_row()
+        st.k_rec = 1
+
+    def _fixed_steps(self, st, interrupt) -> None:
+        """Every communication step at the fixed step: in C
+        (:mod:`orchestrator.engine.native_loop`, a chunk of steps per call)
+        where it applies, else in Python; then the shortened last step that
+        lands on the stop time. ``st.done`` and ``st.k_rec`` follow the steps
+        even when an interrupt or a failure ends them."""
+        h, t0, n, every = self.step, self.start, st.n, self.record_every
+        io, times, data, bar = st.io, st.times, st.data, st.bar
+        n_full = n - 1 if self.last_step is not None else n
+        done, k_rec = st.done, st.k_rec
+        try:
+            native = None if st.typed else self._native_loop(io, st.instances)
+            if native is not None:
+                st.loop = "native"
+                from orchestrator.engine.native_loop import CHUNK
+
+                while done < n_full:
+                    count = min(CHUNK, n_full - done)
+                    if self.abort_after is not None:
+                        count = max(1, min(count, self.abort_after - done))
+                    done, k_rec, failed = native.run(t0, h, done, count, every, times, data, k_rec)
+                    if failed is not None:
+                        raise failed
+                    if bar is not None:
+                        bar.update(min(count, n - bar.n))
+                    if interrupt or self.abort_after is not None and done >= self.abort_after:
+                        if done % every:  # the last completed step, recorded
+                            times[k_rec] = t0 + done * h
+                            data[k_rec] = native.record_row()
+                            k_rec += 1
+                        raise KeyboardInterrupt
+                native.sync()
+            jacobi = self.scheme == "jacobi"
+            order = self.order
+            for k in range(0 if native is None else n_full, n_full):
+                t = t0 + k * h
+                # io holds every instance's outputs at t_k (read at the end of the last step)
+                if jacobi:
+                    for name in order:
+                        io.set_inputs(name, t, live=False)
+                    for name in order:
+                        io.do_step(name, t, h)
+                else:
+                    for name in order:
+                        io.set_inputs(name, t, live=True)
+                        io.do_step(name, t, h)
+                t1 = t0 + (k + 1) * h
+                io.read_point(t1)
+                done = k + 1
+                if done % every == 0:
+                    times[k_rec] = t1
+                    data[k_rec] = io.record_row()
+                    k_rec += 1
+                if bar is not None and (k & 255) == 0:
+                    bar.update(min(256, n - bar.n))
+                if interrupt or self.abort_after is not None and done >= self.abort_after:
+                    if done % every:  # the last completed step, recorded
                         times[k_rec] = t1
                         data[k_rec] = io.record_row()
                         k_rec += 1
-                    if bar is not None and (k & 255) == 0:
-                        bar.update(min(256, n - bar.n))
-                    if interrupt or self.abort_after is not None and done >= self.abort_after:
-                        if done % self.record_every:  # the last completed step, recorded
-                            times[k_rec] = t1
-                            data[k_rec] = io.record_row()
-                            k_rec += 1
-                        raise KeyboardInterrupt
-                if self.last_step is not None:  # shortened to land on the stop time
-                    t = t0 + n_full * h
-                    self._pass(io, t, self.last_step)
-                    io.read_point(self.stop)
-                    done = n
-                    times[k_rec] = self.stop
-                    data[k_rec] = io.record_row()
-                    k_rec += 1
-                complete = True
-            except _Finished:
-                pass
-            except KeyboardInterrupt:
-                interrupted = True
-                done, k_rec = (prog.done, prog.k_rec) if self.controlled else (done, k_rec)
-                error = f"interrupted at t = {self._time_after(done, prog):.6g} s after {done} of {n} steps"
-            except CosimError as exc:
-                done, k_rec = (prog.done, prog.k_rec) if self.controlled else (done, k_rec)
-                if exc.status == 2 and exc.call == "fmi2DoStep" and exc.instance in instances:
-                    terminated, last = _after_discard(instances[exc.instance])
-                    if terminated:  # the FMU asks to end the simulation: a clean, complete end
-                        complete = True
-                        end = self._time_after(done, prog)
-                        if (
-                            not self.controlled
-                            and len(instances) == 1
-                            and io is not None
-                            and last is not None
-                            and last > end
-                        ):
-                            # one FMU, at its last successful time: that point is recorded, as FMPy does
-                            io.read_point(last)
-                            times[k_rec], data[k_rec] = last, io.record_row()
-                            k_rec, end = k_rec + 1, last
-                        prog.stop_reason = _stop_reason(exc, last, end)
-                    else:
-                        error = (
-                            f"{exc}; fmi2Discard"
-                            + (f" (last successful time {last:.6g} s)" if last is not None else "")
-                            + " cannot be retried at a fixed step: step_control = 'adaptive' repeats the step "
-                            "shorter from the saved state"
-                        )
-                else:
-                    error = str(exc)
-            except Exception as exc:  # noqa: BLE001 - an FMU or FMPy failure outside a wrapped call
-                done, k_rec = (prog.done, prog.k_rec) if self.controlled else (done, k_rec)
-                error = f"co-simulation failed at t = {self._time_after(done, prog):.6g} s: {type(exc).__name__}: {exc}"
-        messages = {name: inst.labelled_log() for name, inst in instances.items()}
-        cols = {nm: data[:k_rec, i].copy() for i, nm in enumerate(rec_names)}
-        for nm, table in getattr(io, "strings", {}).items():  # String records: recorded as indices into their texts
+                    raise KeyboardInterrupt
+            if self.last_step is not None:  # shortened to land on the stop time
+                self._pass(io, t0 + n_full * h, self.last_step)
+                io.read_point(self.stop)
+                done = n
+                times[k_rec] = self.stop
+                data[k_rec] = io.record_row()
+                k_rec += 1
+        finally:
+            st.done, st.k_rec = done, k_rec
+
+    def _ended_by_fmu_error(self, st, exc) -> None:
+        """A status worse than fmi2Warning: fmi2Discard from fmi2DoStep with
+        the FMU's fmi2Terminated is a clean, complete end (the FMU asks to end
+        the simulation); anything else ends the run with ``st.error``."""
+        if not (exc.status == 2 and exc.call == "fmi2DoStep" and exc.instance in st.instances):
+            st.error = str(exc)
+            return
+        terminated, last = _after_discard(st.instances[exc.instance])
+        if not terminated:
+            st.error = (
+                f"{exc}; fmi2Discard"
+                + (f" (last successful time {last:.6g} s)" if last is not None else "")
+                + " cannot be retried at a fixed step: step_control = 'adaptive' repeats the step "
+                "shorter from the saved state"
+            )
+            return
+        st.complete = True
+        end = self._time_after(st.done, st.prog)
+        if not self.controlled and len(st.instances) == 1 and st.io is not None and last is not None and last > end:
+            # one FMU, at its last successful time: that point is recorded, as FMPy does
+            st.io.read_point(last)
+            st.times[st.k_rec], st.data[st.k_rec] = last, st.io.record_row()
+            st.k_rec, end = st.k_rec + 1, last
+        st.prog.stop_reason = _stop_reason(exc, last, end)
+
+    def _result(self, st, wall_time: float) -> Result:
+        """The :class:`Result` of a run that ended (the rows recorded, the FMUs'
+        logs, the step statistics)."""
+        h, n, done, k_rec, prog = self.step, st.n, st.done, st.k_rec, st.prog
+        messages = {name: inst.labelled_log() for name, inst in st.instances.items()}
+        cols = {nm: st.data[:k_rec, i].copy() for i, nm in enumerate(st.rec_names)}
+        for nm, table in getattr(st.io, "strings", {}).items():  # String records: recorded as indices into their texts
             cols[nm] = np.array(["" if math.isnan(x) else table[int(x)] for x in cols[nm]], dtype=object)
         if not self.controlled and done:
             used = ([h] if done > (self.last_step is not None and done == n) else []) + (
@@ -572,16 +626,16 @@ class Master:
             )
             prog.h_min, prog.h_max = min(used), max(used)
         return Result(
-            time=times[:k_rec].copy(),
+            time=st.times[:k_rec].copy(),
             columns=cols,
-            units=units,
-            complete=complete,
+            units=st.units,
+            complete=st.complete,
             steps=done,
-            wall_time=_time.perf_counter() - t_wall,
-            error=error,
-            fmu_info=info,
+            wall_time=wall_time,
+            error=st.error,
+            fmu_info=st.info,
             messages=messages,
-            interrupted=interrupted,
+            interrupted=st.interrupted,
             rejected_steps=prog.rejected,
             replayed_steps=prog.replayed,
             min_step=prog.h_min,
@@ -591,7 +645,7 @@ class Master:
             events=list(prog.events),
             stop_reason=prog.stop_reason,
             fmu_calls=prog.calls if self.controlled else {"fmi2DoStep": done * len(self.order)},
-            master_loop="controlled" if self.controlled else loop,
+            master_loop="controlled" if self.controlled else st.loop,
         )
 
     def _native_loop(self, io, instances):
@@ -1042,10 +1096,6 @@ def _nominal(inst, name) -> float:
             except (TypeError, ValueError):
                 return 1.0
     return 1.0
-
-
-class _Finished(Exception):
-    """The controlled loop ended normally (leaves the fixed loop's code path)."""
 
 
 @dataclass
