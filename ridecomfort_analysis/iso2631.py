@@ -153,6 +153,17 @@ class RecordError(ValueError):
 
 
 @cache
+def _above(value: float, limit: float) -> str:
+    """``value`` (greater than ``limit``) with two decimals, or as many more
+    as it takes to print above the limit (1.5003 against 1.5 is "1.5003",
+    not "1.50")."""
+    for digits in range(2, 10):
+        text = f"{value:.{digits}f}"
+        if float(text) > limit:
+            return text
+    return repr(value)
+
+
 def _table(name: str):
     path = DATA_DIR / name
     with open(path, newline="") as fh:
@@ -729,17 +740,17 @@ def _basic(a, fs, weighting, tau, method, discard_s=0.0):
     warnings = []
     if crest is not None and crest > CREST_FACTOR_LIMIT:
         warnings.append(
-            f"crest factor {crest:.2f} > {CREST_FACTOR_LIMIT:g}: the basic r.m.s. method may underestimate "
+            f"crest factor {_above(crest, CREST_FACTOR_LIMIT)} > {CREST_FACTOR_LIMIT:g}: the basic r.m.s. method may underestimate "
             "the effects; use the running r.m.s. (MTVV) and VDV (clause 6.3)"
         )
     if ratio_mtvv is not None and ratio_mtvv > MTVV_RATIO_LIMIT:
         warnings.append(
-            f"MTVV/a_w = {ratio_mtvv:.2f} > {MTVV_RATIO_LIMIT:g}: the basic method may underestimate "
+            f"MTVV/a_w = {_above(ratio_mtvv, MTVV_RATIO_LIMIT)} > {MTVV_RATIO_LIMIT:g}: the basic method may underestimate "
             "(clause 6.3.3); report MTVV"
         )
     if ratio_vdv is not None and ratio_vdv > VDV_RATIO_LIMIT:
         warnings.append(
-            f"VDV/(a_w T^1/4) = {ratio_vdv:.2f} > {VDV_RATIO_LIMIT:g}: the basic method may underestimate "
+            f"VDV/(a_w T^1/4) = {_above(ratio_vdv, VDV_RATIO_LIMIT)} > {VDV_RATIO_LIMIT:g}: the basic method may underestimate "
             "(clause 6.3.3); report VDV"
         )
     return aw_t, {

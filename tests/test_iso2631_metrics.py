@@ -370,3 +370,16 @@ def test_evaluate_record_bad_input():
         ev.evaluate_record(t[::4], {"head.z": z[::4]})
     with pytest.raises(ev.RecordError, match="has 10 samples"):
         ev.evaluate_record(t, {"head.z": z[:10]})
+
+
+def test_a_ratio_warning_prints_its_ratio_above_the_limit():
+    """A ratio just above its limit is printed with the digits that show it
+    (MTVV/a_w = 1.5003 read "1.50 > 1.5")."""
+    from ridecomfort_analysis.iso2631 import _above
+
+    assert _above(1.5003, 1.5) == "1.5003"
+    assert _above(1.59, 1.5) == "1.59"
+    rng = np.random.default_rng(3)
+    for limit in (1.5, 1.75, 9.0):
+        for v in limit + 10.0 ** rng.uniform(-8, 0, 200):
+            assert float(_above(v, limit)) > limit
