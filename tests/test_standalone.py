@@ -506,6 +506,55 @@ def test_road_table_is_read_from_any_folder_and_a_wrong_one_is_refused(built_fmu
     assert "[tampered]" in err and "rc_road_table.bin is not this FMU's" in err, err
 
 
+def test_exports_of_one_model_structure_compile_the_runtime_once(built_fmus, monkeypatch, tmp_path):
+    """A sweep over road seeds: the runtime (rc_runtime.c) is compiled once
+    per model structure and platform and kept; each export compiles only its
+    values (rc_model.c) and links, and gives its own seed's road (the core's
+    values). The cached object is keyed by every file it reads but
+    rc_model.c; one changed since it was cached is compiled again, not
+    linked."""
+    from ridecomfort_core.road import road_from_parameters
+
+    objects = tmp_path / "objects"
+    monkeypatch.setattr(
+        standalone, "_objects_folder", lambda: objects if standalone.make_private_folder(objects) else None
+    )
+    compiled = []
+    run = standalone._run_compiler
+
+    def counting(cmd, what):
+        compiled.append(Path(cmd[-1]).name if "-c" in cmd else "link")
+        run(cmd, what)
+
+    monkeypatch.setattr(standalone, "_run_compiler", counting)
+    per_platform = len(standalone.platforms())
+    for k, seed in enumerate((11, 12)):
+        values = {**ROAD_CASES["iso8608"], "seed": seed}
+        dest = tmp_path / f"road_{seed}.fmu"
+        standalone.export("road", values, dest)
+        assert compiled.count("rc_runtime.c") == per_platform, compiled  # the first export's only
+        assert compiled.count("rc_model.c") == compiled.count("link") == (k + 1) * per_platform
+        road = road_from_parameters(standalone.model_settings("road", values))
+        with FmuInstance(dest, "road") as inst:
+            inst.initialize()
+            got = _run(inst, 200, 1e-3)
+        np.testing.assert_array_equal(got, np.array([road.values(i * 1e-3 + 1e-3) for i in range(200)]))
+    linux = next(objects.glob("linux64-*.o"))
+    linux.write_bytes(linux.read_bytes() + b"\0")  # changed since it was cached: not linked again
+    standalone.export("road", {**ROAD_CASES["iso8608"], "seed": 13}, tmp_path / "road_13.fmu")
+    assert compiled.count("rc_runtime.c") == per_platform + 1, compiled
+    src = tmp_path / "src"
+    with zipfile.ZipFile(tmp_path / "road_13.fmu") as zf:
+        zf.extractall(tmp_path / "unpacked")
+    shutil.copytree(tmp_path / "unpacked" / "sources", src)
+    key = standalone.runtime_object_key(src, "cc", standalone.CFLAGS, "linux64")
+    (src / "rc_model.c").write_text("/* other values */\n" + (src / "rc_model.c").read_text())
+    assert standalone.runtime_object_key(src, "cc", standalone.CFLAGS, "linux64") == key
+    (src / "rc_model.h").write_text((src / "rc_model.h").read_text().replace("#endif", "#define RC_OTHER 1\n#endif"))
+    assert standalone.runtime_object_key(src, "cc", standalone.CFLAGS, "linux64") != key
+    assert standalone.runtime_object_key(src, "cc", standalone.CFLAGS[:-1], "linux64") != key
+
+
 def test_without_mingw_the_export_is_linux64_only_and_says_why(built_fmus, monkeypatch, tmp_path):
     monkeypatch.setenv(standalone.MINGW_ENV, "0")
     dest = tmp_path / "road.fmu"

@@ -28,7 +28,7 @@
  * - RC_ROAD: the road's elevation and rate at the four wheels at the FMU's time, evaluated with
  *   the same operations in the same order as ridecomfort_core.road (bit for bit on x86-64).
  *   Tabulated profiles (ISO 8608, measured) are in resources/rc_road_table.bin (raw doubles,
- *   checked against the count and FNV-1a hash in rc_model.h), read by fmi2Instantiate.
+ *   checked against the count and FNV-1a hash in rc_model.c), read by fmi2Instantiate.
  *
  * Parameters are fixed at export and declared as local constants (RC_PARAMETER here): setting
  * one to its exported value is accepted as a no-op (before initialisation), any other value is
