@@ -155,6 +155,32 @@ def test_model_description_check_flags_a_missing_unit(built_fmus, tmp_path):
     assert any("has no unit" in p for p in problems), problems
 
 
+def test_validation_reports_what_fmpy_reports_and_parses_a_set_of_names_once(built_fmus, monkeypatch, tmp_path):
+    """``compliance.validate_fmu`` gives FMPy's ``validate_fmu`` list for a
+    good FMU, one with a bad variable name and one with a broken model
+    structure; FMPy's name grammar runs once per set of names (a standalone
+    export per road seed has the last one's names)."""
+    import fmpy.validation
+
+    road = built_fmus["road"]
+    bad_name = _rewrite_description(
+        road, tmp_path / "name.fmu", lambda s: s.replace('name="speed"', 'name="1speed"', 1)
+    )
+    bad_structure = _rewrite_description(
+        road, tmp_path / "structure.fmu", lambda s: s.replace('<Unknown index="', '<Unknown index="9', 1)
+    )
+    for path in (road, bad_name, bad_structure):
+        assert cp.validate_fmu(path)[0] == fmpy.validation.validate_fmu(str(path))
+    assert cp.validate_fmu(bad_name)[0] and cp.validate_fmu(bad_structure)[0]
+    parsed = []
+    real = fmpy.validation._validate_variable_names
+    monkeypatch.setattr(fmpy.validation, "_validate_variable_names", lambda md: parsed.append(1) or real(md))
+    monkeypatch.setattr(cp, "_NAME_PROBLEMS", {})
+    for path in (road, road, bad_name):
+        cp.validate_fmu(path)
+    assert len(parsed) == 2
+
+
 def test_contract_check_names_missing_and_feedthrough_variables(built_fmus, tmp_path):
     def edit(s):
         s = s.replace('name="seat_force_z"', 'name="seat_force_vertical"')

@@ -44,6 +44,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -144,15 +145,53 @@ def _run(inst, n_steps, h, t0=0.0, outputs=None):
 # --- checks ----------------------------------------------------------------------------------------------
 
 
-def check_model_description(path) -> list:
-    """FMPy's validation plus: a defined unit on every Real, a description on
-    every variable, a DefaultExperiment."""
-    from fmpy import read_model_description
-    from fmpy.validation import validate_fmu
+#: FMPy's checks of the variable names (its grammar for the structured naming convention, an Earley
+#: parse per name: about 13 ms each) by (convention, names and their lines): the same for every export of
+#: one model, whatever its values
+_NAME_PROBLEMS: dict = {}
 
-    problems = [f"fmpy.validate_fmu: {p}" for p in validate_fmu(str(path))]
+
+def validate_fmu(path) -> tuple:
+    """``(problems, model description or None)``: what ``fmpy.validation.validate_fmu``
+    reports for the FMU at ``path``, with its check of the variable names made
+    once per set of names in a process (:data:`_NAME_PROBLEMS`; a standalone
+    export per road seed or occupant repeats the names of the last). Every other
+    check runs on every call; when one of them finds a problem FMPy's own
+    ``validate_fmu`` reports (the same list it always gives)."""
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu as fmpy_validate
+
     try:
-        md = read_model_description(str(path))
+        from fmpy.validation import _validate_variable_names as name_problems
+    except ImportError:  # another FMPy: its own validation, names and all
+        name_problems = None
+    if name_problems is not None and isinstance(path, (str, Path)) and zipfile.is_zipfile(path):
+        with zipfile.ZipFile(path) as zf:
+            backslash = [f.orig_filename for f in zf.filelist if "\\" in f.orig_filename]
+        if not backslash:
+            try:
+                md = read_model_description(
+                    str(path), validate=True, validate_variable_names=False, validate_model_structure=True
+                )
+            except Exception:  # noqa: BLE001 - FMPy's own call below reports it as validate_fmu does
+                md = None
+            if md is not None:
+                key = (md.variableNamingConvention, tuple((v.name, v.sourceline) for v in md.modelVariables))
+                if key not in _NAME_PROBLEMS:
+                    _NAME_PROBLEMS[key] = list(name_problems(md))
+                return list(_NAME_PROBLEMS[key]), md
+    return fmpy_validate(str(path)), None
+
+
+def check_model_description(path) -> list:
+    """FMPy's validation (:func:`validate_fmu`) plus: a defined unit on every
+    Real, a description on every variable, a DefaultExperiment."""
+    from fmpy import read_model_description
+
+    found, md = validate_fmu(path)
+    problems = [f"fmpy.validate_fmu: {p}" for p in found]
+    try:
+        md = md or read_model_description(str(path))
     except Exception as exc:  # noqa: BLE001 - reported
         return problems + [f"cannot read the model description: {exc}"]
     defined = {u.name for u in md.unitDefinitions}
