@@ -7,7 +7,9 @@ shortcut against the computation it replaced, kept here as the oracle.
 * ``seat_response``: the batched solve against one ``np.linalg.solve`` per
   frequency of the place's own matrices (its definition), bit for bit;
 * ``evaluate_record``: a point's combination from the evaluated signals
-  against ``evaluate_axes`` evaluating the same signals itself.
+  against ``evaluate_axes`` evaluating the same signals itself;
+* an FMU instance's FMI functions: bound from the binding FMPy derived once
+  against FMPy's own ``FMU2Slave`` binding them.
 """
 
 import io
@@ -73,3 +75,24 @@ def test_a_points_combination_is_evaluate_axes_of_its_signals():
     point = dict(rec["points"]["seat"])
     assert point.pop("signals") == {"z": "seat.z", "x": "seat.x"}
     assert point == alone
+
+
+def test_an_instances_fmi_functions_have_fmpys_own_binding(built_fmus):
+    """FmuInstance binds the FMI functions of every instance after the first
+    from the binding FMPy derived for the first (``fmuhost._slave_class``):
+    the same functions with the argument and result types FMPy's own
+    ``FMU2Slave`` gives them."""
+    from fmpy.fmi2 import FMU2Slave
+
+    from orchestrator.fmuhost import FmuInstance
+
+    with FmuInstance(built_fmus["road"], "first"), FmuInstance(built_fmus["road"], "second") as inst:
+        fmpy_own = FMU2Slave(
+            guid=inst.md.guid, unzipDirectory=inst.unzipdir, modelIdentifier=inst.md.coSimulation.modelIdentifier
+        )
+        ours = inst.slave._functions
+        assert set(ours) == set(fmpy_own._functions) and len(ours) > 30
+        for name, f in fmpy_own._functions.items():
+            assert (ours[name].argtypes, ours[name].restype, ours[name].argnames) == (f.argtypes, f.restype, f.argnames)
+        inst.initialize()
+        inst.slave.doStep(0.0, 1e-3)

@@ -275,6 +275,36 @@ def _python_code_problem(_file: str, path: str, _stamp: tuple) -> str | None:
     return None
 
 
+#: the binding of each FMI function FMPy's ``_loadFunctions`` computes (``[(name, argnames, argtypes,
+#: restype)]``, by class): the same for every library, so computed once per process
+_BINDINGS: dict = {}
+
+
+@functools.cache
+def _slave_class():
+    """``fmpy.fmi2.FMU2Slave`` binding its FMI functions from :data:`_BINDINGS`:
+    FMPy derives each function's C types from its Python signature for every
+    instance (``inspect.signature`` of 40 methods, about 10 ms: a sweep's case
+    of three FMUs paid 30 ms); the binding is a fact of FMPy's class, not of
+    the library, so it is derived once (by FMPy's own code) and replayed."""
+    from fmpy.fmi2 import FMU2Slave
+
+    class Slave(FMU2Slave):
+        def _loadFunctions(self) -> None:  # FMPy picks the functions by the class's name: FMU2...
+            table = _BINDINGS.get(FMU2Slave)
+            if table is None:
+                super()._loadFunctions()
+                _BINDINGS[FMU2Slave] = [(n, f.argnames, f.argtypes, f.restype) for n, f in self._functions.items()]
+                return
+            for name, argnames, argtypes, restype in table:
+                c_fun = getattr(self.dll, name)
+                c_fun.argnames, c_fun.argtypes, c_fun.restype = argnames, argtypes, restype
+                self._functions[name] = c_fun
+
+    Slave.__name__ = Slave.__qualname__ = "FMU2Slave"
+    return Slave
+
+
 def status_label(status) -> str:
     """``"OK"`` ... ``"PENDING"`` for an FMI status code."""
     return STATUS_LABELS[status] if isinstance(status, int) and 0 <= status < len(STATUS_LABELS) else str(status)
@@ -316,6 +346,7 @@ class FmuInstance:
         self.slave = None
         self._log_token = None
         self._callbacks = None
+        self._path_before = None  # sys.path when instantiated (close: did the FMU add to it?)
         self.initialized = False
         self.failed_status = 0  # the worst FMI status a call returned: 3 error, 4 fatal (see close)
         self.first_error_ns = None  # time.perf_counter_ns() of the first message logged as error or worse
@@ -329,8 +360,6 @@ class FmuInstance:
     # -- lifecycle --------------------------------------------------------------------------------
 
     def instantiate(self, logging_on: bool = True):
-        from fmpy.fmi2 import FMU2Slave
-
         from orchestrator.engine import fmilog
 
         log, echo, name = self.log, self.echo, self.name
@@ -344,7 +373,8 @@ class FmuInstance:
 
         # routed by instance: FMPy's logger proxy alone would send every FMU's messages to the last one
         self._callbacks, self._log_token = fmilog.make_callbacks(handler, self.name)
-        self.slave = FMU2Slave(
+        self._path_before = frozenset(p for p in sys.path if isinstance(p, str))  # what close compares with
+        self.slave = _slave_class()(
             guid=self.md.guid,
             unzipDirectory=self.unzipdir,
             modelIdentifier=self.md.coSimulation.modelIdentifier,
@@ -384,7 +414,9 @@ class FmuInstance:
             self._log_token = None
         self.slave = None
         self.initialized = False
-        forget_unpacked_fmu(self.unzipdir)
+        before = self._path_before
+        if before is None or any(p not in before for p in sys.path if isinstance(p, str)):
+            forget_unpacked_fmu(self.unzipdir)  # an FMU that put its folder on sys.path (pythonfmu)
         if self._own_dir:
             shutil.rmtree(self.unzipdir, ignore_errors=True)
 
