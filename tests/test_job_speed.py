@@ -84,7 +84,7 @@ def test_an_instances_fmi_functions_have_fmpys_own_binding(built_fmus):
     ``FMU2Slave`` gives them."""
     from fmpy.fmi2 import FMU2Slave
 
-    from orchestrator.fmuhost import FmuInstance
+    from orchestrator.engine.fmuhost import FmuInstance
 
     with FmuInstance(built_fmus["road"], "first"), FmuInstance(built_fmus["road"], "second") as inst:
         fmpy_own = FMU2Slave(
@@ -96,3 +96,28 @@ def test_an_instances_fmi_functions_have_fmpys_own_binding(built_fmus):
             assert (ours[name].argtypes, ours[name].restype, ours[name].argnames) == (f.argtypes, f.restype, f.argnames)
         inst.initialize()
         inst.slave.doStep(0.0, 1e-3)
+
+
+def test_a_scenarios_occupant_mass_is_read_again_when_its_set_changes(tmp_path):
+    """The occupant's total mass a scenario puts on its seat point, read
+    once per version of the parameter set file (every case of a sweep
+    parses its scenario): equal to the set's own total, before and after
+    the file is rewritten with other masses."""
+    import os
+
+    from orchestrator.apps.scenario import _occupant_mass
+    from ridecomfort_analysis.params import load_parameters, resolve
+    from ridecomfort_core.textfiles import read_toml_file
+
+    file = tmp_path / "set.toml"
+    text = resolve(None).read_text()
+    file.write_text(text)
+    entry = SimpleNamespace(parameters={"parameter_set": str(file)})
+    first = load_parameters(file).total_mass
+    assert _occupant_mass(entry, None) == _occupant_mass(entry, None) == first
+    data = read_toml_file(file)
+    group = next(iter(data["masses"]))
+    heavier = text.replace(f"{group} = {data['masses'][group]!r}", f"{group} = {data['masses'][group] + 7.0!r}", 1)
+    file.write_text("\n".join(x for x in heavier.splitlines() if not x.startswith("total_mass_kg")) + "\n")
+    os.utime(file, ns=(0, 10**18))  # another stamp even within the file system's time resolution
+    assert _occupant_mass(entry, None) == load_parameters(file).total_mass != first

@@ -177,18 +177,18 @@ def standalone_export(fmu: str, values: dict) -> Path:
     return path
 
 
-def _inputs_folder(default) -> Path:
+def _inputs_folder() -> Path | None:
     """Where a standalone sweep's case writes its scaled occupant parameter
     set (:func:`orchestrator.apps.study.apply_occupant_scale`): a private folder
     beside the export cache, so that one scaled set has one path in every
     case, worker and run and is exported once (an export is keyed by its
-    values, the set's path among them); ``default`` (the case's temporary
+    values, the set's path among them); ``None`` (the case's temporary
     folder) when that folder cannot be made private."""
     from orchestrator.engine.files import make_private_folder
     from orchestrator.fmubuild.standalone import default_out_dir
 
     folder = default_out_dir() / "inputs"
-    return folder if make_private_folder(folder) else Path(default)
+    return folder if make_private_folder(folder) else None
 
 
 def run_case(spec: dict, fmu_files: dict) -> dict:
@@ -199,7 +199,7 @@ def run_case(spec: dict, fmu_files: dict) -> dict:
     or an FMU path as the scenario parser resolved it) to a local file."""
     from orchestrator.apps import scenario as scn
     from orchestrator.apps.run import EvaluationError, case_evaluation, simulate
-    from orchestrator.apps.study import apply_occupant_scale
+    from orchestrator.apps.study import apply_occupant_scale, occupant_scale_factors
 
     t0 = time.perf_counter()
     c0 = time.process_time()
@@ -207,8 +207,11 @@ def run_case(spec: dict, fmu_files: dict) -> dict:
     rec.update(host=socket.gethostname(), pid=os.getpid(), started_unix_s=time.time())
     try:
         sc = scn.parse(copy.deepcopy(spec["document"]), spec.get("scenario_path"))
-        with tempfile.TemporaryDirectory(prefix="ridecomfort-case-") as tmp:
-            apply_occupant_scale(sc, spec.get("derived", {}), _inputs_folder(tmp) if spec.get("standalone") else tmp)
+        with contextlib.ExitStack() as stack:  # a temporary folder only for a case that needs one
+            folder = _inputs_folder() if spec.get("standalone") else None
+            if folder is None and occupant_scale_factors(spec.get("derived", {})):
+                folder = stack.enter_context(tempfile.TemporaryDirectory(prefix="ridecomfort-case-"))
+            apply_occupant_scale(sc, spec.get("derived", {}), folder)
             missing = sorted({e.fmu for e in sc.fmus.values()} - set(fmu_files))
             if missing:
                 raise FileNotFoundError(f"no FMU file was provided for {', '.join(missing)}")

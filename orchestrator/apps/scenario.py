@@ -310,25 +310,39 @@ def control_defaults(fmus: dict, step_control, coupling_iterations):
         _end_of_step_inputs(fmus)
 
 
+#: :func:`_occupant_mass` of each parameter set file read, by its path and stamp (``_common.file_stamp``):
+#: every case of a sweep parses its scenario, and most name one set
+_SET_MASSES: dict = {}
+
+
 def _occupant_mass(entry, path) -> float | None:
     """The total mass [kg] of a built-in occupant FMU entry's parameter set
     (a shipped name or a TOML path, relative to the working folder or to the
     scenario's), or ``None`` if it cannot be read here (the FMU then
-    refuses it with the reason)."""
+    refuses it with the reason). Read once per version of the file in a
+    process (:data:`_SET_MASSES`)."""
     import warnings
 
-    from ridecomfort_analysis.params import load_parameters
+    from orchestrator.engine.files import file_stamp
+    from ridecomfort_analysis.params import load_parameters, resolve
 
     src = entry.parameters.get("parameter_set") or None
     relative = isinstance(src, str) and path is not None and not Path(src).is_absolute()
     if relative and (Path(path).parent / src).is_file() and not Path(src).is_file():
         src = str(Path(path).parent / src)
     try:
+        file = resolve(src)
+        key = (str(file), file_stamp(file))
+        if key[1] is not None and key in _SET_MASSES:
+            return _SET_MASSES[key]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # bounds warnings: the occupant FMU gives them
-            return float(load_parameters(src).total_mass)
+            mass = float(load_parameters(file).total_mass)
     except (ValueError, OSError, TypeError):
         return None
+    if key[1] is not None:
+        _SET_MASSES[key] = mass
+    return mass
 
 
 def _seat_mass(entry) -> float | None:

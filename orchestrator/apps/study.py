@@ -777,13 +777,21 @@ def validate_file(path, fmus: bool = True, warnings=None) -> list:
 # --- occupant parameter scaling (runs where the case runs) --------------------------------------
 
 
+def occupant_scale_factors(derived: dict) -> dict:
+    """``{mass|stiffness|damping: factor}`` of a case's derived
+    ``occupant_scale.*`` values; empty when every factor is 1 (nothing to
+    scale, no parameter set written)."""
+    factors = {k.split(".", 1)[1]: float(v) for k, v in derived.items() if k.startswith("occupant_scale.")}
+    return {} if all(v == 1.0 for v in factors.values()) else factors
+
+
 def apply_occupant_scale(sc: scn.Scenario, derived: dict, folder) -> Path | None:
     """Write the occupant parameter set scaled by ``derived``
     (``occupant_scale.mass|stiffness|damping`` -> factor [1]) into
     ``folder`` and point the occupant FMU's ``parameter_set`` at it.
     Returns the file written, or None when there is nothing to scale."""
-    factors = {k.split(".", 1)[1]: float(v) for k, v in derived.items() if k.startswith("occupant_scale.")}
-    if not factors or all(v == 1.0 for v in factors.values()):
+    factors = occupant_scale_factors(derived)
+    if not factors:
         return None
     from ridecomfort_analysis.atomic import atomic_write_text
     from ridecomfort_analysis.params import resolve
