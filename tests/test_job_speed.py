@@ -121,3 +121,38 @@ def test_a_scenarios_occupant_mass_is_read_again_when_its_set_changes(tmp_path):
     file.write_text("\n".join(x for x in heavier.splitlines() if not x.startswith("total_mass_kg")) + "\n")
     os.utime(file, ns=(0, 10**18))  # another stamp even within the file system's time resolution
     assert _occupant_mass(entry, None) == load_parameters(file).total_mass != first
+
+
+def test_a_sealed_records_digest_and_text_are_those_of_the_round_trip_they_replaced():
+    """A sweep's record sealed from one conversion (``executors.sealed_text``)
+    against the definition it replaced: the digest of the record's JSON text
+    read back (``json.loads(dumps(record))``, keys sorted, compact) and the
+    text ``dumps`` of the sealed record, on numpy scalars and arrays, NaN,
+    infinities, -0, tuples, integer keys and nesting."""
+    import hashlib
+    import json
+
+    from orchestrator.apps.common import dumps
+    from orchestrator.apps.executors import RECORD_DIGEST, record_intact, sealed_text
+
+    rng = np.random.default_rng(3)
+    rec = {
+        "case_id": "c0001",
+        "values": {"road.seed": np.int64(4), "road.speed_kmh": np.float64(72.0)},
+        "iso2631": {
+            "signals": {"seat": {"z": {"aw": np.float32(0.25), "bands": rng.standard_normal(40) * 1e-3}}},
+            "nan": float("nan"),
+            "inf": np.float64(-np.inf),
+            "zero": -0.0,
+            "pair": (1, 2.5),
+            10: "ten",
+            2: [np.bool_(True), None, "x"],
+        },
+        "status": "ok",
+    }
+    body = json.loads(dumps(rec))
+    want = hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+    digest, text = sealed_text(rec)
+    assert digest == want
+    assert text == dumps({**rec, RECORD_DIGEST: want})
+    assert record_intact(json.loads(text))

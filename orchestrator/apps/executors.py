@@ -588,19 +588,41 @@ def make_executor(kind: str = "local", workers: int | None = None, scheduler: st
 RECORD_DIGEST = "record_sha256"
 
 
+def _plain_body(rec: dict) -> dict:
+    """A record without :data:`RECORD_DIGEST` as JSON values
+    (``common.to_jsonable``: keys strings, numpy values Python ones, a
+    non-finite float ``None``): what reading its JSON text back gives."""
+    from orchestrator.apps.common import to_jsonable
+
+    return to_jsonable({k: v for k, v in rec.items() if k != RECORD_DIGEST})
+
+
+def _digest_of(body: dict) -> str:
+    return hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
 def _record_digest(rec: dict) -> str:
     """SHA-256 of a record as JSON (without :data:`RECORD_DIGEST`), keys
     sorted: the same for the record written and the one read back."""
-    from orchestrator.apps.common import dumps
-
-    body = json.loads(dumps({k: v for k, v in rec.items() if k != RECORD_DIGEST}))
-    return hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+    return _digest_of(_plain_body(rec))
 
 
 def seal_record(rec: dict) -> dict:
     """``rec`` with the SHA-256 of its content under :data:`RECORD_DIGEST`,
     as the sweep writes it to ``cases/<id>.json``."""
     return {**rec, RECORD_DIGEST: _record_digest(rec)}
+
+
+def sealed_text(rec: dict) -> tuple:
+    """``(digest, text)``: :func:`seal_record`'s digest of ``rec`` and the
+    sealed record's JSON text as the sweep writes it (``common.dumps``, one
+    line), from one conversion of the record (a standalone case's record is
+    60 KB: converting, encoding and decoding it again cost the driver more
+    per case than a case's stepping)."""
+    body = _plain_body(rec)
+    digest = _digest_of(body)
+    body[RECORD_DIGEST] = digest
+    return digest, json.dumps(body)
 
 
 def record_intact(rec: dict) -> bool:
@@ -798,9 +820,10 @@ def _run_study(study, out, executor, retry_failed, progress, runner, fmu_files, 
             for rec in executor.run(runner, specs, fmu_files):
                 rec["executor"] = executor.name
                 rec["fmus"] = digests
-                rec = seal_record(rec)
+                digest, text = sealed_text(rec)
+                rec[RECORD_DIGEST] = digest
                 # compact: json.dumps with an indent runs its pure-Python encoder, ~3x slower on a record
-                atomic_write_text(out / "cases" / f"{rec['case_id']}.json", dumps(rec))
+                atomic_write_text(out / "cases" / f"{rec['case_id']}.json", text)
                 done[rec["case_id"]] = rec
                 if rec.get("status") == "ok":
                     n_ok += 1
