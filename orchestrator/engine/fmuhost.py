@@ -200,10 +200,11 @@ def binary_problem(path, md, label=None) -> str | None:
     p = Path(path)
     try:
         if p.is_dir():
+            if (p / want).is_file():  # the common case, without listing the folder
+                return None
             names = {str(f.relative_to(p).as_posix()) for f in (p / "binaries").rglob("*") if f.is_file()}
         else:
-            with zipfile.ZipFile(p) as z:
-                names = set(z.namelist())
+            names = _archive_names(str(p), file_stamp(p))
     except (OSError, zipfile.BadZipFile):
         return None  # unreadable: reported where it is read
     if want in names:
@@ -216,6 +217,16 @@ def binary_problem(path, md, label=None) -> str | None:
         + (", and sources/ that this host does not compile" if sources else "")
         + f"): use an FMU exported for {platform}"
     )
+
+
+@functools.lru_cache(maxsize=64)
+def _archive_names(path: str, _stamp) -> frozenset:
+    """The member names of the archive at ``path``, once per version of the
+    file (:func:`file_stamp`) in a process: a sweep checks every case's FMUs."""
+    import zipfile
+
+    with zipfile.ZipFile(path) as z:
+        return frozenset(z.namelist())
 
 
 def python_code_problem(path, label=None) -> str | None:
