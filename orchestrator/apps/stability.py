@@ -110,6 +110,21 @@ def coupled_radius(parts, links, h: float, scheme: str, order) -> float:
     return float(np.abs(np.linalg.eigvals(coupled_step_matrix(parts, links, h, seq))).max())
 
 
+@functools.lru_cache(maxsize=64)
+def _radius_of(key, h: float, scheme: str, order: tuple) -> float | None:
+    """:func:`coupled_radius` of the parts :func:`_parts` builds from ``key``
+    (:func:`_parts_key`), once per key, step, scheme and order in a process
+    (every case of a sweep over roads has the same coupled loop); ``None``
+    when the FMU refuses these values (as :func:`coupling_parts`)."""
+    from orchestrator.fmubuild.builder import BuildError
+
+    try:
+        parts, inner = _parts(*key)
+    except (BuildError, ValueError, OSError):
+        return None
+    return coupled_radius(parts, inner, h, scheme, order)
+
+
 def largest_stable_step(parts, links, h: float, scheme: str, order, resolution: float = 1e-5) -> float:
     """The largest step at most ``h`` [s] at which the coupled step is
     stable, by bisection between ``h / 1024`` and ``h`` to ``resolution``
@@ -168,13 +183,11 @@ def stability_problems(sc, fmu_paths: dict, variables: dict, links, settings: di
         return []
     h = float(step or sc.step)
     scheme = scheme or sc.scheme
-    found = coupling_parts(sc, variables, links, settings)
-    if found is None:
+    key = _parts_key(sc, variables, links, settings)
+    radius = None if key is None else _radius_of(key, h, scheme, tuple(sc.order))
+    if radius is None or radius <= 1.0 + _RADIUS_TOLERANCE:
         return []
-    parts, inner = found
-    radius = coupled_radius(parts, inner, h, scheme, sc.order)
-    if radius <= 1.0 + _RADIUS_TOLERANCE:
-        return []
+    parts, inner = _parts(*key)
     stable = largest_stable_step(parts, inner, h, scheme, sc.order)
     vehicle = next(n for n in parts if sc.fmus[n].role == "vehicle")
     force = sc.fmus[vehicle].parameters.get("seat_force_extension", "hold")
