@@ -156,3 +156,25 @@ def test_a_sealed_records_digest_and_text_are_those_of_the_round_trip_they_repla
     assert digest == want
     assert text == dumps({**rec, RECORD_DIGEST: want})
     assert record_intact(json.loads(text))
+
+
+def test_the_fork_servers_preload_imports_what_a_cases_evaluation_needs():
+    """A sweep's workers are forked from a server that imported
+    ``orchestrator.apps.case_preload``: an ISO 2631-1 evaluation of a seat
+    and a head record after it imports no further module of scipy or numpy
+    (each would be imported again by every worker)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np\n"
+        "import orchestrator.apps.case_preload\n"
+        "from ridecomfort_analysis.iso2631 import evaluate_record\n"
+        "before = set(sys.modules)\n"
+        "t = np.arange(4000) / 1000.0\n"
+        "a = {f'{p}.{x}': np.sin(7.0 * t + i) for i, p in enumerate(('seat', 'head')) for x in 'xyz'}\n"
+        "evaluate_record(t, a, {'discard_s': 1.0})\n"
+        "print(sorted(m for m in set(sys.modules) - before if m.split('.')[0] in ('scipy', 'numpy')))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout + out.stderr

@@ -255,10 +255,11 @@ def run_case(spec: dict, fmu_files: dict) -> dict:
 
 
 #: modules the fork server imports once, so that a case process starts without paying
-#: for them (about 1.8 s per process, mostly scipy.signal, when spawned)
+#: for them (about 1.8 s per process, mostly scipy.signal, when spawned): the evaluation's lazy imports through
+#: :mod:`orchestrator.apps.case_preload`, which imports whatever the evaluation imports now
 PRELOAD = [
     "numpy",
-    "scipy.signal",
+    "orchestrator.apps.case_preload",  # what the ISO 2631-1 evaluation imports on first use
     "fmpy.fmi2",
     "fmpy.validation",  # and lxml: read_model_description imports them on its first call
     "lxml.etree",
