@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import hashlib
 import importlib
 import importlib.metadata
@@ -198,11 +199,19 @@ def _hash_paths(paths) -> str:
 def source_hash(name: str) -> str:
     """Hash of everything that goes into FMU ``name`` (stale check)."""
     script = scripts()[name]
-    pf = importlib.metadata.version("pythonfmu")
+    pf = _installed_version("pythonfmu")
     docs = [p for p in [script.parent / "README.md"] if p.exists()]
     return hashlib.sha256(
         (_hash_paths([script, *project_files(name), *docs, *_builder_sources(), *_native_sources()]) + pf).encode()
     ).hexdigest()
+
+
+@functools.cache
+def _installed_version(distribution: str) -> str:
+    """``importlib.metadata.version`` once per process (it searches every
+    ``sys.path`` entry's metadata; a sweep's worker looks up an export per
+    case): the version of the package this process imported."""
+    return importlib.metadata.version(distribution)
 
 
 def _builder_sources() -> list:

@@ -1037,24 +1037,26 @@ def _member(zout, arc: str, data, compress: int = zipfile.ZIP_DEFLATED) -> None:
 # --- library entry: cached exports in a child process -------------------------------------------------
 
 
-def cache_path(name: str, values=None, out_dir=None) -> Path:
-    """Where :func:`fmu_path` keeps FMU ``name`` exported with ``values``."""
-    key = export_key(name, values)
+def cache_path(name: str, values=None, out_dir=None, key: str | None = None) -> Path:
+    """Where :func:`fmu_path` keeps FMU ``name`` exported with ``values``
+    (``key``: their :func:`export_key`, when the caller has it)."""
+    key = key or export_key(name, values)
     return Path(out_dir or default_out_dir()) / "cache" / f"{name}-{key[:16]}.fmu"
 
 
-def is_stale(path: Path, name: str, values=None) -> bool:
+def is_stale(path: Path, name: str, values=None, key: str | None = None) -> bool:
     """True unless ``path`` is the export of ``name`` for ``values`` (its
-    ``export_key``) with the content recorded when it was exported
-    (:func:`orchestrator.engine.files.cached_entry_ok`: a binary changed or
-    replaced since, or a folder others can write, makes it stale)."""
+    ``export_key``, or ``key`` when the caller has it) with the content
+    recorded when it was exported (:func:`orchestrator.engine.files.cached_entry_ok`:
+    a binary changed or replaced since, or a folder others can write, makes
+    it stale)."""
     if not path.is_file():
         return True
     try:
-        key = builder.read_build_info(path).get("export_key")
+        got = builder.read_build_info(path).get("export_key")
     except (OSError, ValueError, zipfile.BadZipFile, AttributeError):
         return True
-    if key != export_key(name, values):
+    if got != (key or export_key(name, values)):
         return True
     if not cached_entry_ok(path):
         print(
@@ -1127,18 +1129,20 @@ def _names(names):
     return names
 
 
-def build(jobs, force: bool = False, verbose: bool = False, in_process: bool = False) -> dict:
+def build(jobs, force: bool = False, verbose: bool = False, in_process: bool = False, keys=None) -> dict:
     """Export the standalone FMUs ``jobs`` (``{dest path: (name, values)}``)
     that are missing, stale or ``force``, in one child process (``python -m
     orchestrator.fmubuild.standalone``, as :func:`orchestrator.fmubuild.builder.build` does;
     ``in_process``: in this one, as a sweep's worker does to save the
-    interpreter's start); returns ``{dest path: Path}``. Raises
-    :class:`BuildError`."""
+    interpreter's start); returns ``{dest path: Path}``. ``keys``: the
+    :func:`export_key` of jobs whose caller has it (``{dest path: key}``).
+    Raises :class:`BuildError`."""
     jobs = {Path(p): (n, dict(v or {})) for p, (n, v) in jobs.items()}
+    keys = {Path(p): k for p, k in (keys or {}).items()}
     for p, (n, _v) in jobs.items():
         _names([n])
         refuse_shipped(p, f"standalone FMU (under ${builder.ENV_OUT})")  # before any lock or build
-    todo = {str(p): [n, v] for p, (n, v) in jobs.items() if force or is_stale(p, n, v)}
+    todo = {str(p): [n, v] for p, (n, v) in jobs.items() if force or is_stale(p, n, v, keys.get(p))}
     for folder in sorted({Path(p).parent for p in todo}):  # a cache hit in a read-only folder is used as it is
         builder.writable_fmu_folder(folder, "standalone FMUs must be exported")
     if todo:  # the pythonfmu FMUs the exports read (a cache hit reads none)
@@ -1163,8 +1167,9 @@ def build(jobs, force: bool = False, verbose: bool = False, in_process: bool = F
 def fmu_path(name: str, values=None, out_dir=None, in_process: bool = False) -> Path:
     """The standalone FMU ``name`` for ``values`` (exported if missing or
     stale), cached by :func:`export_key` (``run --standalone``)."""
-    path = cache_path(name, values, out_dir)
-    build({path: (name, values)}, in_process=in_process)
+    key = export_key(name, values)  # once: the path and the stale check both need it
+    path = cache_path(name, values, out_dir, key)
+    build({path: (name, values)}, in_process=in_process, keys={path: key})
     return path
 
 
