@@ -24,7 +24,10 @@ summary.json and the figures unless said):
   names one;
 * CPU time: user + system seconds of the command and every descendant it
   waited for (``RUSAGE_CHILDREN`` in the same wrapper): on a machine shared
-  with other work, the figure least moved by it;
+  with other work, the figure least moved by it; that leaves out a sweep's
+  workers (children of its fork server), whose CPU time is the sum of the
+  cases' ``cpu_time_s`` (each record's, measured in the worker), printed
+  beside it in total and per case;
 * peak memory, two ways: the largest resident set of any process of the
   command (``resource.getrusage(RUSAGE_CHILDREN).ru_maxrss`` in a small
   wrapper process that starts the command and waits for it: the maximum
@@ -245,6 +248,10 @@ def main(argv=None) -> int:
                     got = c.measure(full, cwd=tmp)
                     if kind == "run":
                         got["sim_s"] = json.loads((out / "summary.json").read_text())["wall_time_s"]
+                    elif isinstance(kind, int):  # the workers' CPU, which RUSAGE_CHILDREN leaves out
+                        got["case_cpu_s"] = sum(
+                            json.loads(f.read_text()).get("cpu_time_s") or 0.0 for f in (out / "cases").glob("*.json")
+                        )
                     if r:
                         results.setdefault((name, c.label), []).append(got)
             print(f"  round {r}{' (warm-up)' if r == 0 else ''} done; {_load()}")
@@ -255,6 +262,7 @@ def main(argv=None) -> int:
             "maxrss_kb": max(g["maxrss_kb"] for g in v),
             "tree_kb": max(g["tree_kb"] for g in v),
             "sim_s": min((g["sim_s"] for g in v if "sim_s" in g), default=None),
+            "case_cpu_s": min((g["case_cpu_s"] for g in v if "case_cpu_s" in g), default=None),
         }
         for k, v in results.items()
     }
@@ -272,6 +280,9 @@ def main(argv=None) -> int:
         if kind == "run":
             _row("of which simulation (summary wall_time_s)", n, b, "sim_s", "s", 1.0, "8.2f")
         _row("CPU time (user + system, all processes)", n, b, "cpu_s", "s", 1.0, "8.2f")
+        if isinstance(kind, int):
+            _row("CPU time of the cases (records' cpu_time_s)", n, b, "case_cpu_s", "s", 1.0, "8.2f")
+            _row("  per case", n, b, "case_cpu_s", "ms", kind / 1000.0, "8.1f")
         _row("peak RSS", n, b, "maxrss_kb", "MB", 1024.0, "7.0f")
         _row("peak RSS of the process tree (sum, sampled)", n, b, "tree_kb", "MB", 1024.0, "7.0f")
     print("\ntargets (new):")
