@@ -504,6 +504,11 @@ def test_road_table_is_read_from_any_folder_and_a_wrong_one_is_refused(built_fmu
         FmuInstance(dest, "tampered", unzipdir=odd, echo=False).__enter__()
     err = capfd.readouterr().err
     assert "[tampered]" in err and "rc_road_table.bin is not this FMU's" in err, err
+    table.write_bytes(bytes(data[: len(data) // 2]))  # cut short: refused the same way, naming the file
+    with pytest.raises(Exception, match="(?i)instantiat"):
+        FmuInstance(dest, "truncated", unzipdir=odd, echo=False).__enter__()
+    err = capfd.readouterr().err
+    assert "[truncated]" in err and f"{table.name} is not this FMU's" in err, err
 
 
 def test_exports_of_one_model_structure_compile_the_runtime_once(built_fmus, monkeypatch, tmp_path):
