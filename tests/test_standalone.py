@@ -560,6 +560,47 @@ def test_exports_of_one_model_structure_compile_the_runtime_once(built_fmus, mon
     assert standalone.runtime_object_key(src, "cc", standalone.CFLAGS[:-1], "linux64") != key
 
 
+@pytest.mark.parametrize("name", ["full_car", "occupant"])
+def test_instances_of_a_binary_kept_loaded_take_the_step_matrices_another_computed(standalone_fmus, name):
+    """A sweep's worker keeps a standalone binary loaded
+    (``executors._keep_loaded``): its instances share the step matrices of a
+    step size (rc_runtime.c), the first instance computing them, the later
+    taking a copy. A later instance's outputs are the first's, bit for bit,
+    at two step sizes and after a change of step."""
+    from orchestrator.apps import executors
+
+    folder = standalone.unpacked(standalone_fmus[name])
+    executors._keep_loaded(folder)
+    assert folder in executors._LOADED
+    got = []
+    for label in ("computes", "takes", "takes again"):
+        with FmuInstance(standalone_fmus[name], label, unzipdir=folder) as inst:
+            inst.initialize()
+            got.append(np.vstack([_run(inst, 30, 1e-3), _run(inst, 20, 2.5e-3), _run(inst, 10, 1e-3)]))
+            assert inst.errors() == []
+    np.testing.assert_array_equal(got[1], got[0])
+    np.testing.assert_array_equal(got[2], got[0])
+    assert np.abs(got[0]).max() > 0
+
+
+def test_a_worker_keeps_the_last_binaries_used_loaded_and_unloads_the_others(standalone_fmus, monkeypatch):
+    """Beyond ``executors.KEEP_LOADED`` binaries the least recently used is
+    unloaded (its own handle closed); an FMU unloaded so runs again as
+    before."""
+    from orchestrator.apps import executors
+
+    monkeypatch.setattr(executors, "_LOADED", executors.collections.OrderedDict())
+    monkeypatch.setattr(executors, "KEEP_LOADED", 1)
+    folders = [standalone.unpacked(standalone_fmus[n]) for n in ("road", "quarter_car")]
+    for folder in folders:
+        executors._keep_loaded(folder)
+    assert list(executors._LOADED) == folders[1:]
+    for name, folder in zip(("road", "quarter_car"), folders):
+        with FmuInstance(standalone_fmus[name], name, unzipdir=folder) as inst:
+            inst.initialize()
+            assert np.all(np.isfinite(_run(inst, 5, 1e-3))) and inst.errors() == []
+
+
 def test_without_mingw_the_export_is_linux64_only_and_says_why(built_fmus, monkeypatch, tmp_path):
     monkeypatch.setenv(standalone.MINGW_ENV, "0")
     dest = tmp_path / "road.fmu"

@@ -543,19 +543,63 @@ static int compute_matrices(rc_instance *c, rc_matrices *e, double h, double hp,
     return 0;
 }
 
+static int same_key(const rc_matrices *e, double h, double hp, int hp_none) {
+    return e->used && e->h == h && e->hp_none == hp_none && (hp_none || e->hp == hp);
+}
+
+/* The matrices of a step size are a function of (h, h_prev) and of this binary's model data alone, so
+   every instance in the process may take the ones another computed: a sweep's worker that keeps the
+   library loaded runs case after case on one vehicle export and computes the step matrices (for the
+   unilateral tyre, eight Van Loan exponentials more) once, not per case. RC_SHARED entries, the first
+   keys met; a copy, under a spin lock (instances may step in threads: OSP libcosim). GCC and Clang
+   (MinGW included) only; elsewhere every instance computes its own. */
+#if defined(__GNUC__)
+#define RC_SHARED 8
+static rc_matrices *rc_shared;
+static int rc_shared_n, rc_shared_lock;
+static void shared_lock(void) {
+    while (__atomic_exchange_n(&rc_shared_lock, 1, __ATOMIC_ACQUIRE)) {
+    }
+}
+static void shared_unlock(void) { __atomic_store_n(&rc_shared_lock, 0, __ATOMIC_RELEASE); }
+__attribute__((destructor)) static void shared_free(void) { free(rc_shared); }
+
+/* copy the shared entry for the key into e: 1 if there was one */
+static int shared_take(rc_matrices *e, double h, double hp, int hp_none) {
+    int i, found = 0;
+    shared_lock();
+    for (i = 0; i < rc_shared_n && !found; i++)
+        if (same_key(&rc_shared[i], h, hp, hp_none)) memcpy(e, &rc_shared[i], sizeof *e), found = 1;
+    shared_unlock();
+    return found;
+}
+
+static void shared_give(const rc_matrices *e) {
+    int i, known = 0;
+    shared_lock();
+    if (rc_shared == NULL) rc_shared = calloc(RC_SHARED, sizeof *rc_shared);
+    for (i = 0; i < rc_shared_n; i++) known |= same_key(&rc_shared[i], e->h, e->hp, e->hp_none);
+    if (rc_shared != NULL && !known && rc_shared_n < RC_SHARED) memcpy(&rc_shared[rc_shared_n++], e, sizeof *e);
+    shared_unlock();
+}
+#else
+static int shared_take(rc_matrices *e, double h, double hp, int hp_none) { return 0; }
+static void shared_give(const rc_matrices *e) {}
+#endif
+
 /* cache index of the matrices for (h, h_prev), computed if needed; -1 on failure */
 static int matrices(rc_instance *c, double h, double hp, int hp_none) {
     int i, slot;
-    for (i = 0; i < RC_CACHE; i++) {
-        rc_matrices *e = &c->cache[i];
-        if (e->used && e->h == h && e->hp_none == hp_none && (hp_none || e->hp == hp)) return i;
-    }
+    for (i = 0; i < RC_CACHE; i++)
+        if (same_key(&c->cache[i], h, hp, hp_none)) return i;
     for (i = 0; i < RC_CACHE; i++) { /* a free slot, else one that is neither armed nor the last setup */
         slot = (c->next_slot + i) % RC_CACHE;
         if (slot != c->steady && slot != c->setup) break;
     }
     c->next_slot = (slot + 1) % RC_CACHE;
+    if (shared_take(&c->cache[slot], h, hp, hp_none)) return slot;
     if (compute_matrices(c, &c->cache[slot], h, hp, hp_none) != 0) return -1;
+    shared_give(&c->cache[slot]);
     return slot;
 }
 

@@ -39,6 +39,7 @@ Executors
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import copy
 import hashlib
@@ -154,9 +155,44 @@ def unpacked_once(paths: dict) -> dict:
             if folder is None:
                 folder = Path(tempfile.mkdtemp(prefix=f"{Path(path).stem}-", dir=_worker_folder()))
                 extract(str(path), unzipdir=str(folder))
+            else:
+                _keep_loaded(Path(folder))
             _UNPACKED[key] = folder = Path(folder)
+        elif folder in _LOADED:
+            _LOADED.move_to_end(folder)
         out[name] = folder
     return out
+
+
+#: the standalone binaries this process keeps loaded (``{unpacked folder: library}``, the last used at the
+#: end): the C runtime shares an export's step matrices between its instances in a process
+#: (``fmus/standalone/rc_runtime.c``), which lasts only while the library stays loaded, and FMPy unloads it
+#: with every instance; a handle of this process's own keeps it, for the :data:`KEEP_LOADED` last used (a
+#: sweep's vehicle and occupant: every case; its roads come and go)
+_LOADED: collections.OrderedDict = collections.OrderedDict()
+KEEP_LOADED = 8
+
+
+def _keep_loaded(folder: Path) -> None:
+    """Load the standalone FMU binary unpacked in ``folder`` once more and
+    keep it (:data:`_LOADED`); the least recently used beyond
+    :data:`KEEP_LOADED` is unloaded (its handle closed: instances hold their
+    own)."""
+    import _ctypes
+    import ctypes
+
+    from fmpy import platform, sharedLibraryExtension
+
+    libraries = sorted((folder / "binaries" / platform).glob(f"*{sharedLibraryExtension}"))
+    if len(libraries) != 1 or folder in _LOADED:
+        return
+    try:
+        _LOADED[folder] = ctypes.CDLL(str(libraries[0]))
+    except OSError:
+        return  # loaded again by the instance, which says why it cannot be
+    while len(_LOADED) > KEEP_LOADED:
+        old = next(iter(_LOADED))
+        _ctypes.dlclose(_LOADED.pop(old)._handle)
 
 
 def standalone_export(fmu: str, values: dict) -> Path:
