@@ -7,7 +7,9 @@ shortcut against the computation it replaced, kept here as the oracle.
 * ``seat_response``: the batched solve against one ``np.linalg.solve`` per
   frequency of the place's own matrices (its definition), bit for bit;
 * ``evaluate_record``: a point's combination from the evaluated signals
-  against ``evaluate_axes`` evaluating the same signals itself.
+  against ``evaluate_axes`` evaluating the same signals itself;
+* an FMU instance's FMI functions: bound from the binding FMPy derived once
+  against FMPy's own ``FMU2Slave`` binding them.
 """
 
 import io
@@ -73,3 +75,106 @@ def test_a_points_combination_is_evaluate_axes_of_its_signals():
     point = dict(rec["points"]["seat"])
     assert point.pop("signals") == {"z": "seat.z", "x": "seat.x"}
     assert point == alone
+
+
+def test_an_instances_fmi_functions_have_fmpys_own_binding(built_fmus):
+    """FmuInstance binds the FMI functions of every instance after the first
+    from the binding FMPy derived for the first (``fmuhost._slave_class``):
+    the same functions with the argument and result types FMPy's own
+    ``FMU2Slave`` gives them."""
+    from fmpy.fmi2 import FMU2Slave
+
+    from orchestrator.engine.fmuhost import FmuInstance
+
+    with FmuInstance(built_fmus["road"], "first"), FmuInstance(built_fmus["road"], "second") as inst:
+        fmpy_own = FMU2Slave(
+            guid=inst.md.guid, unzipDirectory=inst.unzipdir, modelIdentifier=inst.md.coSimulation.modelIdentifier
+        )
+        ours = inst.slave._functions
+        assert set(ours) == set(fmpy_own._functions) and len(ours) > 30
+        for name, f in fmpy_own._functions.items():
+            assert (ours[name].argtypes, ours[name].restype, ours[name].argnames) == (f.argtypes, f.restype, f.argnames)
+        inst.initialize()
+        inst.slave.doStep(0.0, 1e-3)
+
+
+def test_a_scenarios_occupant_mass_is_read_again_when_its_set_changes(tmp_path):
+    """The occupant's total mass a scenario puts on its seat point, read
+    once per version of the parameter set file (every case of a sweep
+    parses its scenario): equal to the set's own total, before and after
+    the file is rewritten with other masses."""
+    import os
+
+    from orchestrator.apps.scenario import _occupant_mass
+    from ridecomfort_analysis.params import load_parameters, resolve
+    from ridecomfort_core.textfiles import read_toml_file
+
+    file = tmp_path / "set.toml"
+    text = resolve(None).read_text()
+    file.write_text(text)
+    entry = SimpleNamespace(parameters={"parameter_set": str(file)})
+    first = load_parameters(file).total_mass
+    assert _occupant_mass(entry, None) == _occupant_mass(entry, None) == first
+    data = read_toml_file(file)
+    group = next(iter(data["masses"]))
+    heavier = text.replace(f"{group} = {data['masses'][group]!r}", f"{group} = {data['masses'][group] + 7.0!r}", 1)
+    file.write_text("\n".join(x for x in heavier.splitlines() if not x.startswith("total_mass_kg")) + "\n")
+    os.utime(file, ns=(0, 10**18))  # another stamp even within the file system's time resolution
+    assert _occupant_mass(entry, None) == load_parameters(file).total_mass != first
+
+
+def test_a_sealed_records_digest_and_text_are_those_of_the_round_trip_they_replaced():
+    """A sweep's record sealed from one conversion (``executors.sealed_text``)
+    against the definition it replaced: the digest of the record's JSON text
+    read back (``json.loads(dumps(record))``, keys sorted, compact) and the
+    text ``dumps`` of the sealed record, on numpy scalars and arrays, NaN,
+    infinities, -0, tuples, integer keys and nesting."""
+    import hashlib
+    import json
+
+    from orchestrator.apps.common import dumps
+    from orchestrator.apps.executors import RECORD_DIGEST, record_intact, sealed_text
+
+    rng = np.random.default_rng(3)
+    rec = {
+        "case_id": "c0001",
+        "values": {"road.seed": np.int64(4), "road.speed_kmh": np.float64(72.0)},
+        "iso2631": {
+            "signals": {"seat": {"z": {"aw": np.float32(0.25), "bands": rng.standard_normal(40) * 1e-3}}},
+            "nan": float("nan"),
+            "inf": np.float64(-np.inf),
+            "zero": -0.0,
+            "pair": (1, 2.5),
+            10: "ten",
+            2: [np.bool_(True), None, "x"],
+        },
+        "status": "ok",
+    }
+    body = json.loads(dumps(rec))
+    want = hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+    digest, text = sealed_text(rec)
+    assert digest == want
+    assert text == dumps({**rec, RECORD_DIGEST: want})
+    assert record_intact(json.loads(text))
+
+
+def test_the_fork_servers_preload_imports_what_a_cases_evaluation_needs():
+    """A sweep's workers are forked from a server that imported
+    ``orchestrator.apps.case_preload``: an ISO 2631-1 evaluation of a seat
+    and a head record after it imports no further module of scipy or numpy
+    (each would be imported again by every worker)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np\n"
+        "import orchestrator.apps.case_preload\n"
+        "from ridecomfort_analysis.iso2631 import evaluate_record\n"
+        "before = set(sys.modules)\n"
+        "t = np.arange(4000) / 1000.0\n"
+        "a = {f'{p}.{x}': np.sin(7.0 * t + i) for i, p in enumerate(('seat', 'head')) for x in 'xyz'}\n"
+        "evaluate_record(t, a, {'discard_s': 1.0})\n"
+        "print(sorted(m for m in set(sys.modules) - before if m.split('.')[0] in ('scipy', 'numpy')))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout + out.stderr

@@ -39,6 +39,7 @@ Executors
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import copy
 import hashlib
@@ -154,9 +155,44 @@ def unpacked_once(paths: dict) -> dict:
             if folder is None:
                 folder = Path(tempfile.mkdtemp(prefix=f"{Path(path).stem}-", dir=_worker_folder()))
                 extract(str(path), unzipdir=str(folder))
+            else:
+                _keep_loaded(Path(folder))
             _UNPACKED[key] = folder = Path(folder)
+        elif folder in _LOADED:
+            _LOADED.move_to_end(folder)
         out[name] = folder
     return out
+
+
+#: the standalone binaries this process keeps loaded (``{unpacked folder: library}``, the last used at the
+#: end): the C runtime shares an export's step matrices between its instances in a process
+#: (``fmus/standalone/rc_runtime.c``), which lasts only while the library stays loaded, and FMPy unloads it
+#: with every instance; a handle of this process's own keeps it, for the :data:`KEEP_LOADED` last used (a
+#: sweep's vehicle and occupant: every case; its roads come and go)
+_LOADED: collections.OrderedDict = collections.OrderedDict()
+KEEP_LOADED = 8
+
+
+def _keep_loaded(folder: Path) -> None:
+    """Load the standalone FMU binary unpacked in ``folder`` once more and
+    keep it (:data:`_LOADED`); the least recently used beyond
+    :data:`KEEP_LOADED` is unloaded (its handle closed: instances hold their
+    own)."""
+    import _ctypes
+    import ctypes
+
+    from fmpy import platform, sharedLibraryExtension
+
+    libraries = sorted((folder / "binaries" / platform).glob(f"*{sharedLibraryExtension}"))
+    if len(libraries) != 1 or folder in _LOADED:
+        return
+    try:
+        _LOADED[folder] = ctypes.CDLL(str(libraries[0]))
+    except OSError:
+        return  # loaded again by the instance, which says why it cannot be
+    while len(_LOADED) > KEEP_LOADED:
+        old = next(iter(_LOADED))
+        _ctypes.dlclose(_LOADED.pop(old)._handle)
 
 
 def standalone_export(fmu: str, values: dict) -> Path:
@@ -177,18 +213,18 @@ def standalone_export(fmu: str, values: dict) -> Path:
     return path
 
 
-def _inputs_folder(default) -> Path:
+def _inputs_folder() -> Path | None:
     """Where a standalone sweep's case writes its scaled occupant parameter
     set (:func:`orchestrator.apps.study.apply_occupant_scale`): a private folder
     beside the export cache, so that one scaled set has one path in every
     case, worker and run and is exported once (an export is keyed by its
-    values, the set's path among them); ``default`` (the case's temporary
+    values, the set's path among them); ``None`` (the case's temporary
     folder) when that folder cannot be made private."""
     from orchestrator.engine.files import make_private_folder
     from orchestrator.fmubuild.standalone import default_out_dir
 
     folder = default_out_dir() / "inputs"
-    return folder if make_private_folder(folder) else Path(default)
+    return folder if make_private_folder(folder) else None
 
 
 def run_case(spec: dict, fmu_files: dict) -> dict:
@@ -199,7 +235,7 @@ def run_case(spec: dict, fmu_files: dict) -> dict:
     or an FMU path as the scenario parser resolved it) to a local file."""
     from orchestrator.apps import scenario as scn
     from orchestrator.apps.run import EvaluationError, case_evaluation, simulate
-    from orchestrator.apps.study import apply_occupant_scale
+    from orchestrator.apps.study import apply_occupant_scale, occupant_scale_factors
 
     t0 = time.perf_counter()
     c0 = time.process_time()
@@ -207,8 +243,11 @@ def run_case(spec: dict, fmu_files: dict) -> dict:
     rec.update(host=socket.gethostname(), pid=os.getpid(), started_unix_s=time.time())
     try:
         sc = scn.parse(copy.deepcopy(spec["document"]), spec.get("scenario_path"))
-        with tempfile.TemporaryDirectory(prefix="ridecomfort-case-") as tmp:
-            apply_occupant_scale(sc, spec.get("derived", {}), _inputs_folder(tmp) if spec.get("standalone") else tmp)
+        with contextlib.ExitStack() as stack:  # a temporary folder only for a case that needs one
+            folder = _inputs_folder() if spec.get("standalone") else None
+            if folder is None and occupant_scale_factors(spec.get("derived", {})):
+                folder = stack.enter_context(tempfile.TemporaryDirectory(prefix="ridecomfort-case-"))
+            apply_occupant_scale(sc, spec.get("derived", {}), folder)
             missing = sorted({e.fmu for e in sc.fmus.values()} - set(fmu_files))
             if missing:
                 raise FileNotFoundError(f"no FMU file was provided for {', '.join(missing)}")
@@ -252,10 +291,11 @@ def run_case(spec: dict, fmu_files: dict) -> dict:
 
 
 #: modules the fork server imports once, so that a case process starts without paying
-#: for them (about 1.8 s per process, mostly scipy.signal, when spawned)
+#: for them (about 1.8 s per process, mostly scipy.signal, when spawned): the evaluation's lazy imports through
+#: :mod:`orchestrator.apps.case_preload`, which imports whatever the evaluation imports now
 PRELOAD = [
     "numpy",
-    "scipy.signal",
+    "orchestrator.apps.case_preload",  # what the ISO 2631-1 evaluation imports on first use
     "fmpy.fmi2",
     "fmpy.validation",  # and lxml: read_model_description imports them on its first call
     "lxml.etree",
@@ -585,19 +625,41 @@ def make_executor(kind: str = "local", workers: int | None = None, scheduler: st
 RECORD_DIGEST = "record_sha256"
 
 
+def _plain_body(rec: dict) -> dict:
+    """A record without :data:`RECORD_DIGEST` as JSON values
+    (``common.to_jsonable``: keys strings, numpy values Python ones, a
+    non-finite float ``None``): what reading its JSON text back gives."""
+    from orchestrator.apps.common import to_jsonable
+
+    return to_jsonable({k: v for k, v in rec.items() if k != RECORD_DIGEST})
+
+
+def _digest_of(body: dict) -> str:
+    return hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
 def _record_digest(rec: dict) -> str:
     """SHA-256 of a record as JSON (without :data:`RECORD_DIGEST`), keys
     sorted: the same for the record written and the one read back."""
-    from orchestrator.apps.common import dumps
-
-    body = json.loads(dumps({k: v for k, v in rec.items() if k != RECORD_DIGEST}))
-    return hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+    return _digest_of(_plain_body(rec))
 
 
 def seal_record(rec: dict) -> dict:
     """``rec`` with the SHA-256 of its content under :data:`RECORD_DIGEST`,
     as the sweep writes it to ``cases/<id>.json``."""
     return {**rec, RECORD_DIGEST: _record_digest(rec)}
+
+
+def sealed_text(rec: dict) -> tuple:
+    """``(digest, text)``: :func:`seal_record`'s digest of ``rec`` and the
+    sealed record's JSON text as the sweep writes it (``common.dumps``, one
+    line), from one conversion of the record (a standalone case's record is
+    60 KB: converting, encoding and decoding it again cost the driver more
+    per case than a case's stepping)."""
+    body = _plain_body(rec)
+    digest = _digest_of(body)
+    body[RECORD_DIGEST] = digest
+    return digest, json.dumps(body)
 
 
 def record_intact(rec: dict) -> bool:
@@ -795,9 +857,10 @@ def _run_study(study, out, executor, retry_failed, progress, runner, fmu_files, 
             for rec in executor.run(runner, specs, fmu_files):
                 rec["executor"] = executor.name
                 rec["fmus"] = digests
-                rec = seal_record(rec)
+                digest, text = sealed_text(rec)
+                rec[RECORD_DIGEST] = digest
                 # compact: json.dumps with an indent runs its pure-Python encoder, ~3x slower on a record
-                atomic_write_text(out / "cases" / f"{rec['case_id']}.json", dumps(rec))
+                atomic_write_text(out / "cases" / f"{rec['case_id']}.json", text)
                 done[rec["case_id"]] = rec
                 if rec.get("status") == "ok":
                     n_ok += 1
