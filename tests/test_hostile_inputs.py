@@ -439,6 +439,7 @@ def test_ctrl_c_inside_an_fmu_stops_the_master_as_an_interruption(interrupting_f
 
     res = Master({"sig": str(interrupting_fmu)}, [], stop=1.0, step=0.01, record=["sig.y"], echo=False).run()
     assert res.interrupted, res.error
+    assert res.master_loop == "native"  # a pythonfmu FMU: the C loop, which reads the handler's stop cell every step
     assert res.error == "interrupted at t = 0.05 s after 5 of 100 steps"
     assert res.steps == 5
     assert_allclose(res.time, np.arange(6) * 0.01, rtol=0, atol=1e-12)  # the fifth step is recorded

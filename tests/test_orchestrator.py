@@ -314,6 +314,41 @@ def test_failure_mid_run_keeps_marked_partial_result(tmp_path):
     assert s["complete"] is False and s["results_file"] == "results.partial.csv"
 
 
+@pytest.mark.parametrize(
+    ("name", "stop", "scheme", "abort_after", "change"),
+    [
+        ("class_c_72kmh", 0.3, "gauss-seidel", None, {}),
+        ("class_c_72kmh", 0.3, "jacobi", None, {}),
+        ("harmonic_5hz", 1.2, "gauss-seidel", 1100, {}),  # interrupted after a chunk boundary (1024 steps)
+        ("speed_bump", 2.2, "gauss-seidel", None, {"bump_height": 1e306}),  # an FMU fails mid-run
+    ],
+)
+def test_pythonfmu_fmus_run_the_native_loop_with_the_python_loops_results(
+    monkeypatch, name, stop, scheme, abort_after, change
+):
+    """pythonfmu FMUs take the C loop (orchestrator/native_loop.c) by
+    default; every recorded value, the time grid, the step count, the end
+    and the error equal the Python loop's exactly (RIDECOMFORT_NATIVE_LOOP=0)."""
+    d = copy.deepcopy(doc(name))
+    d["experiment"]["stop"] = stop
+    d["experiment"]["scheme"] = scheme
+    d["road"].update(change)
+    d.setdefault("iso2631", {})["discard_initial"] = 0.0
+    sc = scn.parse(d, SCEN / f"{name}.toml")
+    runs = {}
+    for env in ("0", ""):
+        monkeypatch.setenv("RIDECOMFORT_NATIVE_LOOP", env)
+        runs[env] = simulate(sc, echo=False, abort_after=abort_after)
+    py, c = runs["0"], runs[""]
+    assert py.master_loop == "python" and c.master_loop == "native"
+    assert (py.complete, py.interrupted, py.steps, py.error) == (c.complete, c.interrupted, c.steps, c.error)
+    assert py.complete == (abort_after is None and not change), py.error
+    np.testing.assert_array_equal(py.time, c.time)
+    assert sorted(py.columns) == sorted(c.columns)
+    for col in py.columns:
+        np.testing.assert_array_equal(py[col], c[col], err_msg=col)
+
+
 def test_interrupt_keeps_partial_and_exit_code(tmp_path, monkeypatch):
     sc = short("harmonic_5hz", 2.0)
     res, _summary = run_scenario(sc, tmp_path, progress=False, echo=False, abort_after=500)

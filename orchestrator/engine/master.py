@@ -227,8 +227,9 @@ class Master:
         ``coupling_relaxation`` (0 < w <= 1) relaxes the iterate.
     native_loop : None, True or False
         The fixed single pass in C (:mod:`orchestrator.engine.native_loop`): by
-        default when every FMU is a standalone export; ``True`` for any
-        FMUs (tests), ``False`` never. Same results either way.
+        default when every FMU is a standalone export or a pythonfmu FMU;
+        ``True`` for any FMUs (tests), ``False`` never. Same results either
+        way.
     unzipdirs : dict name -> folder
         An unpacked copy of an instance's FMU to run from (kept after the
         run; e.g. :func:`orchestrator.fmubuild.standalone.unpacked`); the others are
@@ -284,7 +285,7 @@ class Master:
         self.progress = progress
         self.echo = echo
         self.abort_after = abort_after  # testing aid: raise KeyboardInterrupt after n steps
-        self.native_loop = native_loop  # None: the C loop when every FMU is standalone; False: never; True: always
+        self.native_loop = native_loop  # None: the C loop for standalone and pythonfmu FMUs; False: never; True: always
         self.unzipdirs = dict(unzipdirs or {})  # instance -> an unpacked copy of its FMU to use (kept)
         # the last step is shortened to land on the stop time where needed (if every FMU can take it: see run)
         self.n_steps, self.last_step = split_steps(self.start, self.stop, self.step)
@@ -530,6 +531,8 @@ class Master:
             native = None if st.typed else self._native_loop(io, st.instances)
             if native is not None:
                 st.loop = "native"
+                if isinstance(interrupt, _InterruptFlag):  # Ctrl-C in an FMU's Python code ends the chunk
+                    interrupt.cell = native.stop
                 from orchestrator.engine.native_loop import CHUNK
 
                 while done < n_full:
@@ -650,7 +653,8 @@ class Master:
 
     def _native_loop(self, io, instances):
         """The C loop (:mod:`orchestrator.engine.native_loop`) when every FMU is a
-        standalone export and the library is at hand, else ``None``."""
+        standalone export or a pythonfmu FMU and the library is at hand,
+        else ``None``."""
         if self.native_loop is False:
             return None
         from orchestrator.engine import native_loop
@@ -1160,7 +1164,7 @@ def _deferred_interrupt():
     import signal
     import threading
 
-    flag = []
+    flag = _InterruptFlag()
     if threading.current_thread() is not threading.main_thread():
         yield flag
         return
@@ -1186,13 +1190,25 @@ def _deferred_interrupt():
 RUNNING_INTERRUPT_FLAGS: list = []
 
 
+class _InterruptFlag(list):
+    """The flag of :func:`_deferred_interrupt` (true once interrupted) and,
+    while the native loop runs, its stop cell (``cell``, a ctypes int the C
+    loop reads after every step), set together by :func:`defer_interrupt`."""
+
+    cell = None
+
+
 def defer_interrupt(flag: list, signum: int) -> None:
     """An interrupt (``signum``) of a run whose flag is ``flag``: the first
-    sets the flag (the run stops after its step), a second raises
-    ``KeyboardInterrupt`` at once."""
+    sets the flag (the run stops after its step; the native loop's too,
+    through the flag's ``cell``), a second raises ``KeyboardInterrupt`` at
+    once."""
     if flag:
         raise KeyboardInterrupt
     flag.append(signum)
+    cell = getattr(flag, "cell", None)
+    if cell is not None:
+        cell.value = 1
 
 
 class _FastIO:

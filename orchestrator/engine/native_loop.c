@@ -95,9 +95,13 @@ static int set_inputs(const rc_plan *p, int i, const int *stepped, int *live_rea
 /* Steps k = k0 .. k0 + count - 1 from t = t0 + k h; records every
  * record_every-th point (by the count of completed steps) into times and
  * data (row-major, n_rec columns) from row o->k_rec on. Returns 0, or 1 with
- * o->instance, o->call, o->status and o->time set. */
-int rc_fixed_steps(const rc_plan *p, double t0, double h, long k0, long count, long record_every, double *times,
-                   double *data, rc_outcome *o) {
+ * o->instance, o->call, o->status and o->time set. stop (NULL: none) is
+ * read after every completed step: non-zero ends the call there (returning
+ * 0, o->done the steps completed). A pythonfmu FMU's Python code runs inside
+ * the loop, and with it the host's Ctrl-C handler, which sets *stop: the run
+ * then ends after the step it landed in, as the Python loop's does. */
+int rc_fixed_steps_until(const rc_plan *p, double t0, double h, long k0, long count, long record_every,
+                         double *times, double *data, rc_outcome *o, const volatile int *stop) {
     int stepped[RC_MAX_INSTANCES], live_read[RC_MAX_INSTANCES];
     long k;
     int i, c, st;
@@ -150,6 +154,13 @@ int rc_fixed_steps(const rc_plan *p, double t0, double h, long k0, long count, l
             for (c = 0; c < p->n_rec; c++) row[c] = p->values[p->rec_src[c]];
             o->k_rec++;
         }
+        if (stop != NULL && *stop) break;
     }
     return 0;
+}
+
+/* rc_fixed_steps_until without a stop cell: every step of the chunk. */
+int rc_fixed_steps(const rc_plan *p, double t0, double h, long k0, long count, long record_every, double *times,
+                   double *data, rc_outcome *o) {
+    return rc_fixed_steps_until(p, t0, h, k0, count, record_every, times, data, o, NULL);
 }

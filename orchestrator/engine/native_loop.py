@@ -1,5 +1,5 @@
 """The master's fixed-step single-pass loop in C, for runs whose FMUs are all
-standalone C FMUs (:mod:`orchestrator.fmubuild.standalone`).
+standalone C FMUs (:mod:`orchestrator.fmubuild.standalone`) or pythonfmu FMUs.
 
 With standalone FMUs a communication step's FMU work is a few microseconds;
 the Python loop of :meth:`orchestrator.engine.master.Master.run` (``_FastIO``: a
@@ -13,14 +13,21 @@ loop only copies values, so results are the Python loop's bit for bit, and a
 failure (a status worse than ``fmi2Warning``, an input that is not finite)
 raises the Python loop's :class:`~orchestrator.engine.fmuhost.CosimError`.
 
-Used when every instance is a standalone FMU, the run is fixed-step with one
-pass, every link and record is a Real, and a C compiler is found (the
-library is compiled once per source into ``<FMU folder>/master/``, as the
-standalone export compiles its FMUs); otherwise the Python loop runs.
-``RIDECOMFORT_NATIVE_LOOP=0`` forces the Python loop (A/B comparisons).
-pythonfmu FMUs run the Python loop: most of their step is their own Python
-code, and the C loop calls into an FMU with the interpreter lock released
-(ctypes), which only C FMUs are tested with.
+Used when every instance is a standalone FMU or a pythonfmu FMU, the run is
+fixed-step with one pass, every link and record is a Real, and a C compiler
+is found (the library is compiled once per source into
+``<FMU folder>/master/``, as the standalone export compiles its FMUs);
+otherwise the Python loop runs. ``RIDECOMFORT_NATIVE_LOOP=0`` forces the
+Python loop (A/B comparisons).
+
+pythonfmu FMUs: their step is their own Python code, called by pythonfmu's
+binary, which takes the interpreter lock itself for every FMI call
+(``PyGILState_Ensure``). The Python loop calls it through ctypes with the
+lock released just the same, so the C loop makes the same calls in the same
+order under the same conditions; what it saves is the Python loop's own
+work per step (about half of a pythonfmu run's time: the gathers, the
+checks and three ctypes calls per instance). Another C FMU (neither kind)
+keeps the Python loop: only these two kinds are tested with the C loop.
 """
 
 from __future__ import annotations
@@ -37,11 +44,11 @@ import numpy as np
 
 from orchestrator.engine.files import ENV_OUT, build_folder, find_compiler, make_private_folder
 
-__all__ = ["CHUNK", "ENV", "SOURCE", "NativeLoop", "library", "wanted"]
+__all__ = ["CHUNK", "ENV", "PYTHONFMU_TOOL", "SOURCE", "NativeLoop", "library", "wanted"]
 
 SOURCE = Path(__file__).resolve().with_name("native_loop.c")
 #: the generationTool of a standalone C FMU's model description (orchestrator.fmubuild.standalone writes it; the
-#: run's fmu_build and this loop tell the builds apart by it: only such FMUs are run by the C loop)
+#: run's fmu_build and this loop tell the builds apart by it: such FMUs and pythonfmu ones are run by the C loop)
 STANDALONE_GENERATION_TOOL = "ridecomfort standalone (orchestrator.standalone)"
 #: "0": always the Python loop
 ENV = "RIDECOMFORT_NATIVE_LOOP"
@@ -113,7 +120,7 @@ def _library(digest: str):
         _compile(path)
         record_digest(path, sha256_file(path))
     lib = ctypes.CDLL(str(path))
-    fn = lib.rc_fixed_steps
+    fn = lib.rc_fixed_steps_until
     fn.restype = ctypes.c_int
     fn.argtypes = [
         ctypes.POINTER(_Plan),
@@ -125,6 +132,7 @@ def _library(digest: str):
         ctypes.c_void_p,
         ctypes.c_void_p,
         ctypes.POINTER(_Outcome),
+        ctypes.POINTER(ctypes.c_int),
     ]
     return fn
 
@@ -152,13 +160,22 @@ def _checkout() -> Path | None:
 last_problem = None
 
 
+#: how the generation tool of a pythonfmu FMU's model description starts ("PythonFMU 0.7.0")
+PYTHONFMU_TOOL = "PythonFMU"
+
+
 def wanted(instances) -> bool:
     """Whether a fixed single-pass run of ``instances`` should use the C loop:
-    every instance a standalone export (its model description's generation
-    tool, as :func:`orchestrator.apps.run.fmu_build` tells the builds apart)."""
+    every instance a standalone export or a pythonfmu FMU (its model
+    description's generation tool, as :func:`orchestrator.apps.run.fmu_build`
+    tells the builds apart)."""
     if os.environ.get(ENV, "").strip() == "0":
         return False
-    return bool(instances) and all(inst.md.generationTool == STANDALONE_GENERATION_TOOL for inst in instances.values())
+
+    def tested(tool) -> bool:
+        return tool == STANDALONE_GENERATION_TOOL or str(tool or "").startswith(PYTHONFMU_TOOL)
+
+    return bool(instances) and all(tested(inst.md.generationTool) for inst in instances.values())
 
 
 class NativeLoop:
@@ -168,6 +185,8 @@ class NativeLoop:
 
     def __init__(self, fn, io, order, jacobi: bool):
         self.fn, self.io, self.order = fn, io, list(order)
+        #: set to 1 (by the master's Ctrl-C handler) to end :meth:`run` after the step in progress
+        self.stop = ctypes.c_int(0)
         index = {name: i for i, name in enumerate(self.order)}
         read_off, vrs, start = [0], [], {}
         for name in self.order:
@@ -265,9 +284,9 @@ class NativeLoop:
 
     def run(self, t0, h, done, count, record_every, times, data, k_rec):
         """Steps ``done .. done + count - 1`` (from ``t0 + k h``), recording
-        into ``times`` and ``data`` from row ``k_rec``; returns ``(done,
-        k_rec, error)`` with ``error`` the :class:`CosimError` to raise (or
-        ``None``)."""
+        into ``times`` and ``data`` from row ``k_rec``, fewer once
+        :attr:`stop` is set; returns ``(done, k_rec, error)`` with ``error``
+        the :class:`CosimError` to raise (or ``None``)."""
         out = _Outcome(done, k_rec, -1, 0, 0, 0.0)
         rc = self.fn(
             ctypes.byref(self.plan),
@@ -279,6 +298,7 @@ class NativeLoop:
             times.ctypes.data,
             data.ctypes.data,
             ctypes.byref(out),
+            ctypes.byref(self.stop),
         )
         if rc == 0:
             return out.done, out.k_rec, None
