@@ -385,6 +385,7 @@ STATE_FORMAT = "ridecomfort-fmu-state/1"
 _PENDING = object()
 _STEPPED = object()  # _y after a step: outputs to be computed, from the extrapolated inputs
 _INF = math.inf
+_isfinite = math.isfinite
 
 
 class _Refused(ValueError):
@@ -437,6 +438,7 @@ class SlaveAdapter:
         self._ready = False  # initialised, engine built, not failed: doStep takes the hot path
         self._engine_step = None
         self._pickers = {}  # get_real: tuple of value references -> picker (see _picker)
+        self._putters = {}  # set_real: tuple of value references -> putter (see _putter)
         self.status_cell = None  # the native loader's status cell (attach_status_cell), if any
         for p in self.ports:
             self._register(p)
@@ -557,6 +559,58 @@ class SlaveAdapter:
                 name = self.ports[vr].name if isinstance(vr, int) and 0 <= vr < len(self.ports) else vr
                 self._fail(f"fmi2Set{type_}({name})", exc)
 
+    def set_real(self, vrs, values):
+        """``fmi2SetReal``. Fast path: a request of distinct Real inputs only
+        (what a master sends every step) whose values are all finite (their
+        sum is: a NaN or an infinity makes it so, as does an overflow, which
+        then takes the checked path) is written into the input array at once,
+        by one putter per distinct request, built once; anything else value
+        by value (:meth:`set_values`), which validates, logs and refuses."""
+        try:
+            key = tuple(vrs)
+            put = self._putters.get(key)
+            if put is None:
+                put = self._putter(key)
+            if put is not False and _isfinite(sum(values)):
+                put(self.u, values)
+                self._u_eval = None
+                self._y = None
+                return
+        except Exception:  # noqa: BLE001, S110 - the checked path below says what was wrong
+            pass
+        self.set_values(vrs, values, "Real")
+
+    def _putter(self, vrs):
+        """A function ``(u, values) -> None`` writing ``values`` into the
+        input slots of ``vrs``, for a request of distinct Real inputs;
+        ``False`` for any other request."""
+        n = len(self.ports)
+        idx = []
+        for vr in vrs:
+            if not (isinstance(vr, int) and 0 <= vr < n) or self._slot[vr][0] != "u":
+                put = False
+                break
+            idx.append(self._slot[vr][1])
+        else:
+            if len(set(idx)) != len(idx) or not idx:
+                put = False  # a value set twice in one call: the last one counts, value by value
+            elif idx == list(range(idx[0], idx[0] + len(idx))):
+                a, b = idx[0], idx[0] + len(idx)
+
+                def put(u, values, a=a, b=b):
+                    u[a:b] = values
+
+            else:
+                where = np.array(idx)
+
+                def put(u, values, where=where):
+                    u[where] = values
+
+        if len(self._putters) >= 64:  # a master sends a few distinct requests; keep memory bounded
+            self._putters.clear()
+        self._putters[vrs] = put
+        return put
+
     def get_values(self, vrs, type_):
         out = []
         for vr in vrs:
@@ -643,9 +697,8 @@ class SlaveAdapter:
             self._u_eval = _PENDING  # a step was taken: outputs at the end of it, inputs extrapolated
         if self.failed is not None:
             return self._failed_outputs()
-        zeros = [0.0] * len(self.output_names)
         if not self.initialised and self.engine is None and not self._in_init:
-            return zeros  # before initialisation: nothing to compute yet
+            return [0.0] * len(self.output_names)  # before initialisation: nothing to compute yet
         engine = self._ensure_engine()
         if engine is None:
             return self._failed_outputs()  # it failed to build
@@ -889,7 +942,10 @@ class AdapterSlave(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.adapter = SlaveAdapter(self, self.ports(), self.ENGINE, self.resources)
-        self.do_step = self.adapter.do_step  # what pythonfmu calls each step: no forwarding frame
+        # what pythonfmu calls each step, bound on the instance: no forwarding frame (unless a script overrides it)
+        for name in ("do_step", "set_real", "get_real"):
+            if getattr(type(self), name) is getattr(AdapterSlave, name):
+                setattr(self, name, getattr(self.adapter, name))
 
     def ports(self):
         return self.PORTS
@@ -913,7 +969,7 @@ class AdapterSlave(Fmi2Slave):
         return self.adapter.get_real(vrs)
 
     def set_real(self, vrs, values):
-        self.adapter.set_values(vrs, values, "Real")
+        self.adapter.set_real(vrs, values)
 
     def get_integer(self, vrs):
         return self.adapter.get_values(vrs, "Integer")

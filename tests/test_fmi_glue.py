@@ -172,6 +172,54 @@ def test_get_real_answers_every_kind_of_request_alike():
     assert s.get_real([vr["seat_z"]]) == [1e-3]  # inputs (and parameters) keep their values
 
 
+def test_set_real_stores_every_kind_of_request_as_value_by_value_does():
+    """The per-request putters (distinct Real inputs, all finite: contiguous
+    or scattered, in any order) and the value-by-value path (anything else)
+    store the same inputs, step to the same outputs, and refuse alike: a
+    value set twice in one call keeps the last, a non-finite value or a
+    parameter in the batch goes the checked way and is logged naming it."""
+    pytest.importorskip("pythonfmu")
+    sys.path.insert(0, str(ROOT / "fmus" / "occupant"))
+    import occupant_fmu
+
+    def slave(name):
+        s = occupant_fmu.RidecomfortOccupant(instance_name=name, resources=str(ROOT / "ridecomfort" / "data"))
+        s.adapter.setup_experiment(0.0)
+        s.enter_initialization_mode()
+        s.exit_initialization_mode()
+        return s
+
+    fast, slow = slave("fast"), slave("slow")
+    logged = []
+    fast.adapter.log_error = logged.append
+    names = [p.name for p in fast.adapter.ports]
+    vr = {n: i for i, n in enumerate(names)}
+    seat = [vr[n] for n in ("seat_x", "seat_z", "seat_vx", "seat_vz", "seat_ax", "seat_az")]
+    outs = [vr[n] for n in ("head_az", "pelvis_z", "force_total_z")]
+    requests = [seat, seat[::-1], [seat[4], seat[1]], seat[2:4], [seat[3], seat[3]]]
+    for k in range(2 * len(requests)):  # twice each: built, then taken from the cache
+        req = requests[k % len(requests)]
+        values = [1e-3 * (k + 1) * (i + 1) for i in range(len(req))]
+        fast.set_real(req, values)
+        slow.adapter.set_values(req, values, "Real")
+        assert fast.adapter.u.tolist() == slow.adapter.u.tolist()
+        assert fast.do_step(k * 1e-3, 1e-3) and slow.do_step(k * 1e-3, 1e-3)
+        assert fast.get_real(outs) == slow.get_real(outs)
+    assert fast.get_real([seat[3]]) == [values[-1]]  # the duplicate request: the last value counts
+    assert not logged and fast.adapter.failed is None
+    before = fast.adapter.u.tolist()
+    fast.set_real([vr["backrest_angle"], seat[0]], [30.0, 5e-3])  # a fixed parameter: refused, the input set
+    assert len(logged) == 1 and "backrest_angle" in logged[0] and fast.get_real([seat[0]]) == [5e-3]
+    fast.set_real(seat[:2], [1e308, 1e308])  # finite, though their sum is not: accepted value by value
+    assert fast.get_real(seat[:2]) == [1e308, 1e308] and len(logged) == 1
+    fast.set_real(seat[:2], [2e-3, math.nan])
+    assert len(logged) == 1  # the instance stopped at the first refusal: later ones are not logged again
+    slow.adapter.log_error = logged.append
+    slow.set_real(seat[:2], [2e-3, math.inf])
+    assert len(logged) == 2 and "seat_z = inf is not a finite number" in logged[1], logged
+    assert before != fast.adapter.u.tolist()
+
+
 def test_state_round_trip_through_step_size_changes():
     """A stepper restored from get_state at any point (just after a change of
     step size, with the steady product not yet armed, or in steady stepping)
