@@ -88,6 +88,28 @@ def test_version_carries_the_core_stamp_and_builds_are_incremental(built_fmus):
     assert not build_fmus.is_stale("road")
 
 
+def test_every_python_module_of_an_fmu_carries_its_checked_hash_bytecode(built_fmus):
+    """Beside every ``.py`` under ``resources/`` the FMU holds its pyc for
+    this interpreter (``__pycache__/<name>.<cache tag>.pyc``), in PEP 552's
+    checked-hash form (flags 0b11: valid whatever time stamps unpacking
+    gives, checked against the source at import) and for that very source
+    (its 8-byte hash is ``importlib.util.source_hash`` of the member)."""
+    import importlib.util
+
+    tag = sys.implementation.cache_tag
+    with zipfile.ZipFile(built_fmus["occupant"]) as z:
+        names = set(z.namelist())
+        sources = sorted(n for n in names if n.startswith("resources/") and n.endswith(".py"))
+        assert len(sources) > 10  # the script, the glue, the core and pythonfmu's package
+        for name in sources:
+            folder, _, filename = name.rpartition("/")
+            pyc = z.read(f"{folder}/__pycache__/{filename[:-3]}.{tag}.pyc")
+            assert pyc[:4] == importlib.util.MAGIC_NUMBER, name
+            assert int.from_bytes(pyc[4:8], "little") == 0b11, name
+            assert pyc[8:16] == importlib.util.source_hash(z.read(name)), name
+        assert sum(n.endswith(".pyc") for n in names) == len(sources)
+
+
 def test_build_rejects_unknown_names():
     from orchestrator.fmubuild import builder as build_fmus
 

@@ -551,6 +551,41 @@ def _html_page(title: str, markdown: str) -> str:
     )
 
 
+def bytecode_members(sources: dict) -> dict:
+    """``{archive name: bytes}`` of the ``__pycache__`` entries of Python
+    sources ``{archive name: source bytes}``, compiled by this interpreter
+    as *checked-hash* pycs (PEP 552): valid whatever time stamps unpacking
+    gives the sources, checked against each source's hash at import, and
+    ignored by another Python version (another cache tag), which compiles
+    the sources as before. An FMU is unpacked into a new folder for every
+    instance of a run and every sweep worker, so without them each import
+    compiled every module of the FMU again (about 0.1 s of CPU per FMU). An
+    interpreter without bytecode caching (no cache tag): none."""
+    import py_compile
+
+    tag = sys.implementation.cache_tag
+    if not tag:  # pragma: no cover - every CPython has one
+        return {}
+    out = {}
+    with tempfile.TemporaryDirectory(prefix="rc_pyc_") as tmp:
+        for arcname, data in sources.items():
+            folder, _, filename = arcname.rpartition("/")
+            source = Path(tmp) / "src" / arcname
+            source.parent.mkdir(parents=True, exist_ok=True)
+            source.write_bytes(data)
+            member = f"{folder}/__pycache__/{filename[:-3]}.{tag}.pyc"
+            cfile = Path(tmp) / "pyc" / member
+            py_compile.compile(
+                str(source),
+                cfile=str(cfile),
+                dfile=arcname,
+                doraise=True,
+                invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH,
+            )
+            out[member] = cfile.read_bytes()
+    return out
+
+
 def build_one(name: str, out_dir: Path) -> Path:
     """Build, post-process and check one FMU; write it atomically."""
     version = core_stamp()
@@ -577,6 +612,7 @@ def build_one(name: str, out_dir: Path) -> Path:
             modules = bundle_modules(name)
             info["python_modules"] = dict(zip(BUNDLED, modules))
             staged = tmp / f"{name}.staged.fmu"
+            python = {}  # the Python modules as written: their bytecode goes in too
             with zipfile.ZipFile(staged, "w", zipfile.ZIP_DEFLATED) as zout:
                 for item in zin.infolist():
                     if item.filename in ("modelDescription.xml", BUILD_INFO):
@@ -586,6 +622,10 @@ def build_one(name: str, out_dir: Path) -> Path:
                     # deflated, binaries too (pythonfmu stores them), and readable by all (pythonfmu stores some
                     # members 0600, slavemodule.txt among them)
                     zout.writestr(archive_member(arcname, item.date_time), data)
+                    if arcname.startswith("resources/") and arcname.endswith(".py"):
+                        python[arcname] = data
+                for arcname, data in bytecode_members(python).items():
+                    zout.writestr(archive_member(arcname), data)
                 zout.writestr(archive_member("modelDescription.xml"), xml)
                 zout.writestr(archive_member(BUILD_INFO), json.dumps(info, indent=2) + "\n")
                 readme = scripts()[name].parent / "README.md"
