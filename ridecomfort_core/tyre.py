@@ -77,6 +77,8 @@ DIP_SCREEN = 0.01
 #: the vehicle FMUs' ``tyre`` parameter: unilateral (default, can leave the road) or linear (pulls on it)
 TYRE_MODELS = ("unilateral", "linear")
 
+_count_nonzero = np.count_nonzero
+
 
 def _shift(W, tau):
     """Derivative coefficients about ``t0 + tau`` of the polynomial with
@@ -562,9 +564,10 @@ class UnilateralTyreStepper(ExactLinearStepper):
             self.last_events = []
         if not self._flying:
             v = self._sample_matrix(key).dot(z)
-            # one comparison while every load is well clear of zero (the guard lies above the tension threshold)
-            if not (v < self._guard_static).any() or (
-                not (v < self._neg_static).any() and not self._dip_suspected(key, z, v)
+            # one comparison while every load is well clear of zero (the guard lies above the tension threshold);
+            # counts, not ndarray.any(), which costs a Python-level call on this hot path
+            if not _count_nonzero(v < self._guard_static) or (
+                not _count_nonzero(v < self._neg_static) and not self._dip_suspected(key, z, v)
             ):
                 return nxt
         x, air, in_air, events = self.regimes.advance(z[: self.n], self.airborne, self._polynomial(key, z), h)
