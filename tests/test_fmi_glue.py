@@ -183,7 +183,7 @@ def test_set_real_stores_every_kind_of_request_as_value_by_value_does():
     import occupant_fmu
 
     def slave(name):
-        s = occupant_fmu.RidecomfortOccupant(instance_name=name, resources=str(ROOT / "ridecomfort" / "data"))
+        s = occupant_fmu.RidecomfortOccupant(instance_name=name, resources=str(ROOT / "ridecomfort_analysis" / "data"))
         s.adapter.setup_experiment(0.0)
         s.enter_initialization_mode()
         s.exit_initialization_mode()
