@@ -584,27 +584,20 @@ class SlaveAdapter:
         """A function ``(u, values) -> None`` writing ``values`` into the
         input slots of ``vrs``, for a request of distinct Real inputs;
         ``False`` for any other request."""
-        n = len(self.ports)
-        idx = []
-        for vr in vrs:
-            if not (isinstance(vr, int) and 0 <= vr < n) or self._slot[vr][0] != "u":
-                put = False
-                break
-            idx.append(self._slot[vr][1])
+        idx = self._slots_of(vrs, "u")
+        if not idx or len(set(idx)) != len(idx):
+            put = False  # (a value set twice in one call: the last one counts, value by value)
+        elif idx == list(range(idx[0], idx[0] + len(idx))):
+            a, b = idx[0], idx[0] + len(idx)
+
+            def put(u, values, a=a, b=b):
+                u[a:b] = values
+
         else:
-            if len(set(idx)) != len(idx) or not idx:
-                put = False  # a value set twice in one call: the last one counts, value by value
-            elif idx == list(range(idx[0], idx[0] + len(idx))):
-                a, b = idx[0], idx[0] + len(idx)
+            where = np.array(idx)
 
-                def put(u, values, a=a, b=b):
-                    u[a:b] = values
-
-            else:
-                where = np.array(idx)
-
-                def put(u, values, where=where):
-                    u[where] = values
+            def put(u, values, where=where):
+                u[where] = values
 
         if len(self._putters) >= 64:  # a master sends a few distinct requests; keep memory bounded
             self._putters.clear()
@@ -657,23 +650,30 @@ class SlaveAdapter:
         except Exception:  # noqa: BLE001 - the slow path logs what went wrong
             return [float(v) for v in self.get_values(vrs, "Real")]
 
-    def _picker(self, vrs):
-        """A function ``y -> [y[i] ...]`` for a request of Real outputs only;
-        ``False`` for any other request (inputs, parameters, a bad reference)."""
+    def _slots_of(self, vrs, kind):
+        """The ``kind`` slots (``"u"``: Real inputs, ``"y"``: outputs) of the
+        value references ``vrs``, or ``None`` if one is not a valid reference
+        of that kind."""
         n = len(self.ports)
         idx = []
         for vr in vrs:
-            if not (isinstance(vr, int) and 0 <= vr < n) or self._slot[vr][0] != "y":
-                pick = False
-                break
+            if not (isinstance(vr, int) and 0 <= vr < n) or self._slot[vr][0] != kind:
+                return None
             idx.append(self._slot[vr][1])
+        return idx
+
+    def _picker(self, vrs):
+        """A function ``y -> [y[i] ...]`` for a request of Real outputs only;
+        ``False`` for any other request (inputs, parameters, a bad reference)."""
+        idx = self._slots_of(vrs, "y")
+        if idx is None:
+            pick = False
+        elif len(idx) == 1:
+            pick = lambda y, i=idx[0]: [y[i]]
+        elif idx:
+            pick = lambda y, g=operator.itemgetter(*idx): list(g(y))
         else:
-            if len(idx) == 1:
-                pick = lambda y, i=idx[0]: [y[i]]
-            elif idx:
-                pick = lambda y, g=operator.itemgetter(*idx): list(g(y))
-            else:
-                pick = lambda y: []
+            pick = lambda y: []
         if len(self._pickers) >= 64:  # a master asks a few distinct requests; keep memory bounded
             self._pickers.clear()
         self._pickers[vrs] = pick
