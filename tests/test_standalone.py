@@ -1387,3 +1387,24 @@ def test_libcosim_survives_a_refused_initial_value_in_a_standalone_fmu(standalon
         assert out["steps"] == [False, False, False], out
         assert "seat_z = nan is not a finite number" in log, log[-2000:]
         assert math.isnan(out["head_az"][0])
+
+
+def test_exporting_every_fmu_gives_the_evaluator_the_default_step_s_rate(monkeypatch, tmp_path, capsys):
+    """``build_fmus.py --standalone`` with no names exports every FMU; the
+    ISO 2631-1 evaluator's filters need a sample rate, which it gets from the
+    shipped scenarios' 1 ms step unless ``--set`` gives one (it failed the
+    whole export before)."""
+    from orchestrator.cli import export_standalone as es
+
+    jobs = {}
+    monkeypatch.setattr(es.builder, "build", lambda names: {})
+    monkeypatch.setattr(es, "_export_jobs", lambda j, force, verbose: jobs.update(j) or {p: p for p in j})
+    assert es.command([], out=str(tmp_path)) == 0
+    assert jobs[tmp_path / "iso2631.fmu"] == ("iso2631", {"sample_rate": 1000.0})
+    assert "iso2631: exported for sample_rate = 1000 Hz" in capsys.readouterr().out
+    jobs.clear()
+    assert es.command([], out=str(tmp_path), sets=["iso2631.sample_rate=200"]) == 0
+    assert jobs[tmp_path / "iso2631.fmu"] == ("iso2631", {"sample_rate": "200"})
+    jobs.clear()
+    assert es.command(["iso2631"], out=str(tmp_path)) == 0  # named: its own start values, as asked
+    assert jobs[tmp_path / "iso2631.fmu"] == ("iso2631", {})

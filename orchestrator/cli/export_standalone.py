@@ -19,6 +19,9 @@ from orchestrator.fmubuild.builder import BuildError
 from orchestrator.fmubuild.standalone import NOT_EXPORTED, _export_jobs, _names, default_out_dir, export_values
 from ridecomfort_analysis.atomic import refuse_shipped
 
+#: [Hz] the evaluator's sample rate when every FMU is exported and none is given: 1 / the shipped scenarios' step
+DEFAULT_EVALUATOR_RATE = 1000.0
+
 
 def _parse_set(items) -> dict:
     """``["occupant.backrest_angle=10", ...]`` -> ``{"occupant": {"backrest_angle": "10"}}``."""
@@ -70,6 +73,13 @@ def command(names, out=None, scenario=None, sets=None, force=False) -> int:
             unknown = sorted(set(sets) - set(selected))
             if unknown:
                 raise ValueError(f"--set names FMU(s) {', '.join(unknown)} that are not exported here")
+            if not names and "iso2631" in selected and "sample_rate" not in sets.get("iso2631", {}):
+                # every FMU: the evaluator's filters need a rate; that of the shipped scenarios' 1 ms step
+                sets.setdefault("iso2631", {})["sample_rate"] = DEFAULT_EVALUATOR_RATE
+                print(
+                    f"iso2631: exported for sample_rate = {DEFAULT_EVALUATOR_RATE:g} Hz (a 1 ms communication step); "
+                    "--set iso2631.sample_rate=R for another"
+                )
             jobs = {out_dir / f"{n}.fmu": (n, sets.get(n, {})) for n in selected}
         builder.build(sorted({n for n, _ in jobs.values()}))
         paths = _export_jobs(jobs, force, verbose=True)
