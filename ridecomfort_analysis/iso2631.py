@@ -5,10 +5,11 @@ guidance caution zones, Annex C comfort reactions, Directive 2002/44/EC daily
 exposure values, one-third-octave spectra and the old ISO 2631 (1978/1985)
 "fatigue-decreased proficiency" curves. The weightings themselves are in the
 core (:mod:`ridecomfort_core.iso2631`); this layer applies them to records
-(with ``scipy.signal.sosfilt`` for speed; scipy is imported on first use,
-so that a command that only reads the tables, as ``validate`` does, does not
-pay for it) and reads the reference tables
-copied, with their provenance headers, into ``ridecomfort_analysis/data/``.
+(with scipy's compiled ``sosfilt`` kernel, loaded on first use without
+the rest of ``scipy.signal``, so that a command that only reads the tables,
+as ``validate`` does, pays for none of it and a run only for the kernel) and
+reads the reference tables copied, with their provenance headers, into
+``ridecomfort_analysis/data/``.
 
 Entry points (all SI: acceleration [m/s2], time [s], frequency [Hz]):
 
@@ -378,6 +379,67 @@ def _check_fs(fs) -> float:
     return fs
 
 
+@cache
+def _sosfilt_kernel():
+    """scipy's compiled cascade of second-order sections
+    (``scipy.signal._sosfilt._sosfilt(sos, x, zi)``, which filters ``x`` in
+    place), loaded from its file without running ``scipy/signal/__init__.py``:
+    that import costs about 0.7 s (it imports scipy.stats, scipy.interpolate
+    and rewrites hundreds of docstrings), a run's whole ISO 2631-1 evaluation
+    far less. ``None`` where the module is not where scipy keeps it (another
+    scipy layout): :func:`_sosfilt` then calls ``scipy.signal.sosfilt``."""
+    import sys
+
+    name = "scipy.signal._sosfilt"
+    mod = sys.modules.get(name)
+    if mod is None:
+        import importlib.machinery
+        import importlib.util
+
+        try:
+            import scipy
+
+            folder = Path(scipy.__file__).parent / "signal"
+            files = [folder / f"_sosfilt{s}" for s in importlib.machinery.EXTENSION_SUFFIXES]
+            found = next((f for f in files if f.is_file()), None)
+            if found is None:
+                return None
+            loader = importlib.machinery.ExtensionFileLoader(name, str(found))
+            mod = importlib.util.module_from_spec(importlib.util.spec_from_file_location(name, found, loader=loader))
+            loader.exec_module(mod)
+        except (ImportError, OSError):
+            return None
+        # scipy.signal, imported later, finds its submodule here rather than loading the file twice
+        sys.modules.setdefault(name, mod)
+    return getattr(mod, "_sosfilt", None)
+
+
+def _sosfilt(sos: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``scipy.signal.sosfilt(sos, x)`` from rest for a 1-D float record and
+    normalised float sections (``a0 = 1``, as the weighting designs are):
+    the same kernel on the same copy, so the same numbers bit for bit
+    (``tests/test_job_speed.py``), without importing ``scipy.signal``
+    (:func:`_sosfilt_kernel`); anything else through ``scipy.signal.sosfilt``."""
+    kernel = _sosfilt_kernel()
+    sos = np.asarray(sos)
+    x = np.asarray(x)
+    if (
+        kernel is None
+        or x.ndim != 1
+        or x.dtype != np.float64
+        or sos.dtype != np.float64
+        or sos.ndim != 2
+        or sos.shape[1] != 6
+        or not np.all(sos[:, 3] == 1.0)
+    ):
+        from scipy.signal import sosfilt
+
+        return sosfilt(sos, x)
+    y = np.array(x[None, :], dtype=np.float64, order="C")  # a copy: the kernel filters in place
+    kernel(np.ascontiguousarray(sos), y, np.zeros((1, sos.shape[0], 2)))
+    return y[0]
+
+
 def frequency_weighted(acceleration, fs: float, weighting: str = "Wk", method: str = "matched") -> np.ndarray:
     """Frequency-weighted acceleration a_w(t) [m/s2] (clause 6, Annex A),
     filter starting at rest.
@@ -386,10 +448,8 @@ def frequency_weighted(acceleration, fs: float, weighting: str = "Wk", method: s
     """
     a = _as_signal(acceleration)
     fs = _check_fs(fs)
-    from scipy.signal import sosfilt
-
     sos = _sos(core.get_weighting(weighting).name, fs, method)
-    return sosfilt(sos, a)
+    return _sosfilt(sos, a)
 
 
 def running_rms(aw, fs: float, tau: float = RUNNING_RMS_WINDOW, method: str = "linear") -> np.ndarray:
@@ -413,10 +473,10 @@ def running_rms(aw, fs: float, tau: float = RUNNING_RMS_WINDOW, method: str = "l
         ms = (c[n:] - c[:-n]) / n
         return np.sqrt(np.maximum(ms, 0.0))
     if method == "exponential":
-        from scipy.signal import lfilter
-
         alpha = math.exp(-1.0 / (fs * tau))
-        ms = lfilter([1.0 - alpha], [1.0, -alpha], a * a)
+        # y[k] = (1 - alpha) x[k] + alpha y[k-1] as one first-order section: the products and sums
+        # scipy.signal.lfilter([1 - alpha], [1, -alpha], x) forms (tests/test_job_speed.py)
+        ms = _sosfilt(np.array([[1.0 - alpha, 0.0, 0.0, 1.0, -alpha, 0.0]]), a * a)
         return np.sqrt(np.maximum(ms, 0.0))
     raise ParameterError(f"running r.m.s. method must be 'linear' or 'exponential', got {method!r}")
 
@@ -496,9 +556,8 @@ def one_third_octave_spectrum(acceleration, fs: float, f_low: float = 0.5, f_hig
     fs = _check_fs(fs)
     bands, lists = _third_octave_bands(f_low, f_high)
     n = a.size
-    from scipy.fft import rfft
-
-    X = rfft(a - a.mean(), workers=-1)
+    # numpy's pocketfft: scipy.fft's numbers bit for bit (tests/test_job_speed.py), without scipy.fft's import
+    X = np.fft.rfft(a - a.mean())
     p = X.real**2 + X.imag**2
     p *= 2.0 / (n * n)
     p[0] *= 0.5

@@ -90,8 +90,6 @@ def transmissibility_estimate(output, inputs: dict, fs: float, segment_s: float 
         ``segments`` (number of averages), ``segment_s``, ``method``, ``label``
         (its short form, for a figure).
     """
-    from scipy.signal import csd
-
     y, u, keep, dropped = _records(output, inputs, fs, min_power)
     nper = int(round(segment_s * fs))
     if nper < 16 or nper > y.size:
@@ -99,16 +97,20 @@ def transmissibility_estimate(output, inputs: dict, fs: float, segment_s: float 
             f"segment_s = {segment_s!r} s gives {nper} samples per segment at {fs:g} Hz; need 16 to "
             f"{y.size} (the record is {y.size / fs:.4g} s): choose a segment of at most the record's length"
         )
-    kw = dict(fs=fs, window="hann", nperseg=nper, noverlap=nper // 2, detrend=False)
-    f, Syy = csd(y, y, **kw)
+    # each record's short-time spectra once; every (cross) spectrum from them
+    Y = _segment_spectra(y, fs, nper)
+    U = {k: _segment_spectra(u[k], fs, nper) for k in keep}
+    f = np.fft.rfftfreq(nper, 1.0 / fs)
+    Syy = _averaged(Y.real**2 + Y.imag**2, nper)
     n = len(keep)
     Suu = np.empty((f.size, n, n), complex)
     Suy = np.empty((f.size, n), complex)
     for i, a in enumerate(keep):
-        # scipy's csd(x, y) estimates conj(X) Y, so csd(u, y) is S_uy and H1 = S_uu^-1 S_uy
-        Suy[:, i] = csd(u[a], y, **kw)[1]
+        # conj(U) Y: S_uy, and H1 = S_uu^-1 S_uy
+        Suy[:, i] = _averaged(Y * U[a].conj(), nper)
         for j, b in enumerate(keep):
-            Suu[:, i, j] = csd(u[a], u[b], **kw)[1]
+            # a record with itself: |U|^2, real (as scipy.signal.csd takes a record's own spectrum)
+            Suu[:, i, j] = _averaged(U[a].real ** 2 + U[a].imag ** 2 if a == b else U[b] * U[a].conj(), nper)
     ok = np.abs(np.linalg.det(Suu)) > 0
     H = np.full((f.size, n), np.nan + 0j)
     H[ok] = np.linalg.solve(Suu[ok], Suy[ok][..., None])[..., 0]
@@ -129,6 +131,37 @@ def transmissibility_estimate(output, inputs: dict, fs: float, segment_s: float 
         f"{segments} segments); {'multiple' if n > 1 else 'ordinary'} coherence",
         "label": f"H1, {segments} Welch segments of {nper / fs:g} s",
     }
+
+
+def _segment_spectra(x, fs: float, nper: int) -> np.ndarray:
+    """Short-time spectra of a record, frequencies x segments (``(nper // 2
+    + 1, segments)``): segments of ``nper`` samples every ``nper - nper //
+    2``, each times the periodic Hann window scaled for a power spectral
+    density (``1 / sqrt(fs sum(w^2))``), Fourier transformed. The numbers
+    ``scipy.signal.csd(..., window="hann", nperseg=nper, noverlap=nper // 2,
+    detrend=False)`` forms, operation for operation (its ``ShortTimeFFT``;
+    bit for bit: ``tests/test_job_speed.py``), without importing
+    ``scipy.signal`` (about 0.7 s)."""
+    hop = nper - nper // 2
+    segments = (x.size - nper // 2) // hop
+    # the periodic Hann window: scipy.signal.windows.general_cosine's sum for nper + 1 points, the last dropped
+    fac = np.linspace(-np.pi, np.pi, nper + 1)
+    w = np.zeros(nper + 1)
+    for k, a in enumerate(np.array([0.5, 0.5])):
+        w += a * np.cos(k * fac)
+    w = w[:-1]
+    w = w * (1 / np.sqrt(sum(w**2) / (1 / fs)))  # Python's sum, in order, as scipy's scaling sums
+    frames = np.lib.stride_tricks.sliding_window_view(x, nper)[: (segments - 1) * hop + 1 : hop]
+    return np.ascontiguousarray(np.fft.rfft(frames * w, n=nper, axis=-1).T)
+
+
+def _averaged(P: np.ndarray, nper: int) -> np.ndarray:
+    """A one-sided density from the per-segment products ``P`` (frequencies
+    x segments, of :func:`_segment_spectra` of ``nper`` samples; changed in
+    place): every bin but the first and (``nper`` even) the Nyquist doubled,
+    then the mean over the segments, as ``scipy.signal.csd`` averages."""
+    P[1 : -1 if nper % 2 == 0 else None] *= 2
+    return P.mean(axis=-1)
 
 
 def _records(output, inputs: dict, fs: float, min_power: float):

@@ -9,7 +9,14 @@ shortcut against the computation it replaced, kept here as the oracle.
 * ``evaluate_record``: a point's combination from the evaluated signals
   against ``evaluate_axes`` evaluating the same signals itself;
 * an FMU instance's FMI functions: bound from the binding FMPy derived once
-  against FMPy's own ``FMU2Slave`` binding them.
+  against FMPy's own ``FMU2Slave`` binding them;
+* the ISO 2631-1 weighting through scipy's ``sosfilt`` kernel loaded on its
+  own, the exponential running r.m.s. as a first-order section, the
+  one-third-octave periodogram through numpy's FFT and the H1 estimate from
+  each record's short-time spectra: against ``scipy.signal.sosfilt``,
+  ``scipy.signal.lfilter``, ``scipy.fft.rfft`` and ``scipy.signal.csd``
+  (the calls they replaced), bit for bit; and an evaluation that imports
+  no ``scipy.signal``.
 """
 
 import io
@@ -178,3 +185,103 @@ def test_the_fork_servers_preload_imports_what_a_cases_evaluation_needs():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]", out.stdout + out.stderr
+
+
+@pytest.mark.parametrize("weighting", ["Wk", "Wd", "Wf", "Wc", "We", "Wj"])
+def test_the_weighting_kernel_is_scipy_signal_sosfilt(weighting):
+    from scipy.signal import sosfilt
+
+    from ridecomfort_analysis import iso2631
+
+    x = np.random.default_rng(7).standard_normal(20001)
+    sos = iso2631._sos(weighting, 1000.0, "matched")
+    assert np.array_equal(iso2631.frequency_weighted(x, 1000.0, weighting), sosfilt(sos, x))
+
+
+def test_sections_the_kernel_does_not_take_go_through_scipy_signal():
+    from scipy.signal import sosfilt
+
+    from ridecomfort_analysis.iso2631 import _sosfilt
+
+    x = np.random.default_rng(8).standard_normal(500)
+    with pytest.raises(ValueError, match="should be all ones"):  # a0 = 2: scipy's check, not the kernel's assumption
+        _sosfilt(np.array([[0.2, 0.1, 0.0, 2.0, -0.5, 0.1]]), x)
+    sos = np.array([[0.2, 0.1, 0.0, 1.0, -0.5, 0.1]])
+    for rec in (x.astype(np.float32), np.stack([x, -x])):  # scipy's casting, scipy's second dimension
+        assert np.array_equal(_sosfilt(sos, rec), sosfilt(sos, rec))
+
+
+def test_the_exponential_running_rms_is_scipy_signal_lfilter():
+    from scipy.signal import lfilter
+
+    from ridecomfort_analysis.iso2631 import running_rms
+
+    x = np.random.default_rng(9).standard_normal(30000)
+    for fs, tau in ((1000.0, 1.0), (200.0, 0.125)):
+        alpha = np.exp(-1.0 / (fs * tau))
+        ms = lfilter([1.0 - alpha], [1.0, -alpha], x * x)
+        assert np.array_equal(running_rms(x, fs, tau, "exponential"), np.sqrt(np.maximum(ms, 0.0)))
+
+
+@pytest.mark.parametrize("n", [977, 4096, 58001, 60000])
+def test_the_band_spectrum_fft_is_scipy_fft(n):
+    import scipy.fft
+
+    x = np.random.default_rng(n).standard_normal(n)
+    assert np.array_equal(np.fft.rfft(x), scipy.fft.rfft(x, workers=-1))
+
+
+def _h1_with_csd(output, inputs, fs, segment_s):
+    """The H1 estimate as written with scipy.signal.csd (one call per pair of records)."""
+    from scipy.signal import csd
+
+    y = np.asarray(output, float) - np.mean(output)
+    u = {k: np.asarray(v, float) - np.mean(v) for k, v in inputs.items()}
+    nper = int(round(segment_s * fs))
+    kw = dict(fs=fs, window="hann", nperseg=nper, noverlap=nper // 2, detrend=False)
+    f, Syy = csd(y, y, **kw)
+    Suu = np.empty((f.size, len(u), len(u)), complex)
+    Suy = np.empty((f.size, len(u)), complex)
+    for i, a in enumerate(u):
+        Suy[:, i] = csd(u[a], y, **kw)[1]
+        for j, b in enumerate(u):
+            Suu[:, i, j] = csd(u[a], u[b], **kw)[1]
+    H = np.linalg.solve(Suu, Suy[..., None])[..., 0]
+    coh = np.clip(np.real(np.einsum("fi,fi->f", H, np.conj(Suy))) / np.real(Syy), 0.0, 1.0)
+    return f, H, coh
+
+
+@pytest.mark.parametrize(("n", "fs", "segment_s"), [(58001, 1000.0, 8.0), (12345, 200.0, 4.005)])
+def test_the_h1_estimate_is_the_one_scipy_signal_csd_gives(n, fs, segment_s):
+    from ridecomfort_analysis.spectral import transmissibility_estimate
+
+    rng = np.random.default_rng(n)
+    uz = rng.standard_normal(n)
+    ux = 0.3 * rng.standard_normal(n) + 0.2 * uz
+    y = np.convolve(uz, [0.5, 0.3, 0.1], "same") + np.convolve(ux, [0.2, -0.1], "same") + 0.05 * rng.standard_normal(n)
+    for inputs in ({"z": uz, "x": ux}, {"z": uz}):
+        got = transmissibility_estimate(y, inputs, fs, segment_s=segment_s)
+        f, H, coh = _h1_with_csd(y, inputs, fs, segment_s)
+        assert np.array_equal(got["f"], f)
+        for i, k in enumerate(inputs):
+            assert np.array_equal(got["H"][k], H[:, i])
+        assert np.array_equal(got["coherence"], coh)
+
+
+def test_an_evaluation_and_an_h1_estimate_import_no_scipy_signal():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np\n"
+        "from ridecomfort_analysis.iso2631 import evaluate_record\n"
+        "from ridecomfort_analysis.spectral import transmissibility_estimate\n"
+        "t = np.arange(20000) / 1000.0\n"
+        "a = np.sin(2 * np.pi * 3 * t) + np.random.default_rng(1).standard_normal(t.size)\n"
+        "evaluate_record(t, {'seat.z': a, 'seat.x': 0.5 * a}, {'discard_s': 1.0})\n"
+        "transmissibility_estimate(a[::-1], {'z': a}, 1000.0, segment_s=4.0)\n"
+        "print(sorted(m for m in sys.modules if m.startswith(('scipy.signal', 'scipy.stats', 'scipy.fft'))))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    # the one compiled kernel, loaded on its own, and nothing else of scipy.signal, scipy.stats or scipy.fft
+    assert out.stdout.strip() == "['scipy.signal._sosfilt']", out.stdout + out.stderr
