@@ -57,23 +57,61 @@ def _plt():
     return plt
 
 
+#: zlib level of the PNG files: 3 encodes in about two thirds of the default's (6) time, files a few per cent larger
+PNG_COMPRESS_LEVEL = 3
+
+
 def _save(fig, path):
-    """Write ``fig`` to the PNG ``path`` atomically and close it; returns the
-    path. With ``path`` ``None``: closes it in pyplot (it is not shown
-    twice in Jupyter) and returns the Figure itself (the Python API's
-    figures, drawn in memory)."""
+    """Write ``fig`` to the PNG ``path`` atomically at 120 dpi, drawn once,
+    and close it; returns the path. With ``path`` ``None``: closes it in
+    pyplot (it is not shown twice in Jupyter) and returns the Figure itself
+    (the Python API's figures, drawn in memory)."""
+    from matplotlib.layout_engine import PlaceHolderLayoutEngine
+
     if path is None:
         _plt().close(fig)
         return fig
     path = Path(path)
     if path.suffix.lower() != ".png":
         raise ValueError(f"plot file must end in .png, got {str(path)!r}")
+    if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):
+        # what tight_layout leaves behind: the layout is done, and savefig would draw the figure once more
+        # (without output) for a layout engine that does nothing
+        fig.set_layout_engine(None)
     try:
         with atomic_path(path, suffix=".png") as tmp:
-            fig.savefig(tmp, dpi=120)
+            fig.savefig(tmp, dpi=120, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
     finally:
         _plt().close(fig)
     return path
+
+
+def _place(fig, left: float, right: float, bottom: float, top: float, wgap: float = 0.0, hgap: float = 0.0):
+    """Put ``fig``'s grid of axes at fixed margins [in] from the figure's
+    edges, ``wgap`` and ``hgap`` [in] between columns and rows: what
+    ``tight_layout`` computes from every label's drawn extent, without
+    drawing them (the callers' margins hold their labels and titles)."""
+    w, h = fig.get_size_inches()
+    rows, cols = fig.axes[0].get_gridspec().get_geometry()
+    aw = (w - left - right - (cols - 1) * wgap) / cols
+    ah = (h - bottom - top - (rows - 1) * hgap) / rows
+    fig.subplots_adjust(
+        left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h, wspace=wgap / aw, hspace=hgap / ah
+    )
+
+
+def _plain_log_ticks(ax) -> None:
+    """Label a log-log axes' decades as plain numbers (``0.1``, ``10``,
+    ``1e-05``) rather than the default's mathtext powers of ten, whose parser
+    costs about 0.2 s to build in every process that draws one; minor ticks
+    (and their grid lines) at 2 and 5 times each decade rather than at every
+    integer multiple (each tick is a few artists, a few ms to make)."""
+    from matplotlib.ticker import FuncFormatter, LogFormatter, LogLocator
+
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
+        axis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
+        axis.set_minor_formatter(LogFormatter(labelOnlyBase=False))
 
 
 def peak(f, magnitude):

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .figures import _plt, _save
+from .figures import _place, _plain_log_ticks, _plt, _save
 from .iso2631 import comfort_table
 
 __all__ = [
@@ -55,6 +55,15 @@ def _where(result: dict) -> str:
     """Short label of where a signal is measured."""
     loc = result.get("location", "")
     return "body segment (study's method)" if loc == "body segment" else f"{loc} (ISO point)"
+
+
+# Titles are placed at y = 1.0 (just above the axes, where matplotlib's automatic placement puts them
+# when no tick labels are on top): the automatic placement measures the axes' drawn extent first.
+
+
+def _lines(text: str, fontsize: float) -> float:
+    """The height [in] of ``text``'s lines at ``fontsize`` [pt] (matplotlib's 1.2 line spacing)."""
+    return (text.count("\n") + 1) * 1.2 * fontsize / 72
 
 
 def plot_comfort(iso: dict, path, title: str = "", band=None):
@@ -92,13 +101,14 @@ def plot_comfort(iso: dict, path, title: str = "", band=None):
     ax.set_ylabel("comfort value k a_w [m/s2]")
     handles = [plt.Rectangle((0, 0), 1, 1, color=c) for c in _LOCATION_COLOURS.values()]
     ax.legend(handles, list(_LOCATION_COLOURS), fontsize=7, loc="center right", title="measured at", title_fontsize=7)
-    ax.set_title(
+    heading = (
         (title + "\n" if title else "")
         + "ISO 2631-1 Annex C comfort ranges (public transport; as widely reproduced, not checked against the "
-        "standard's text)\nbody segments: not ISO measuring points, evaluated by the source study's method",
-        fontsize=8,
+        "standard's text)\nbody segments: not ISO measuring points, evaluated by the source study's method"
     )
-    fig.tight_layout()
+    ax.set_title(heading, fontsize=8, y=1.0)
+    # the x labels, two lines turned 30 degrees, reach 1.2 in below the axes and 1.1 in left of it at most
+    _place(fig, left=1.2, right=0.35, bottom=1.25, top=0.2 + _lines(heading, 8))
     return _save(fig, path)
 
 
@@ -120,11 +130,13 @@ def plot_spectra(iso: dict, path, title: str = ""):
             ax.loglog(fc, w, "--", color=col, lw=0.9)
         ax.set_xlabel("one-third-octave band centre [Hz]")
         ax.set_ylabel("band r.m.s. acceleration [m/s2]")
-        ax.set_title(f"axis {a}: solid unweighted, dashed weighted", fontsize=9)
+        ax.set_title(f"axis {a}: solid unweighted, dashed weighted", fontsize=9, y=1.0)
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
-    fig.suptitle((title + "\n" if title else "") + "evaluated signals after the discarded start", fontsize=9)
-    fig.tight_layout()
+        _plain_log_ticks(ax)
+    heading = (title + "\n" if title else "") + "evaluated signals after the discarded start"
+    fig.suptitle(heading, fontsize=9)
+    _place(fig, left=0.9, right=0.25, bottom=0.61, top=0.5 + _lines(heading, 9), wgap=1.0)
     return _save(fig, path)
 
 
@@ -210,12 +222,12 @@ def plot_transmissibility(
         a.grid(True, alpha=0.3)
     prefix = "seat_pan_a" if seat_label != "seat" else "seat_a"
     inputs = " and ".join(f"{prefix}{k}" for k in estimate["inputs"])
-    fig.suptitle(
+    heading = (
         (title + "\n" if title else "")
-        + f"seat-to-head transmissibility from the run (inputs {inputs};\n{estimate['label']}) and the model",
-        fontsize=9,
+        + f"seat-to-head transmissibility from the run (inputs {inputs};\n{estimate['label']}) and the model"
     )
-    fig.tight_layout()
+    fig.suptitle(heading, fontsize=9)
+    _place(fig, left=0.84, right=0.15, bottom=0.59, top=0.35 + _lines(heading, 9), hgap=0.2)
     return _save(fig, path)
 
 
@@ -245,7 +257,7 @@ def plot_seat_transmissibility(curves: dict, path, title: str = "", coherence_mi
         top, bottom = ax[0, j], ax[1, j]
         top.plot(fm, np.abs(model), "k-", lw=1.6, label="core (seat with its passenger)")
         _estimate_points(top, f, np.abs(H), band, good, coherence_min)
-        top.set_title(f"{name} ({c.get('preset', '?')})", fontsize=10)
+        top.set_title(f"{name} ({c.get('preset', '?')})", fontsize=10, y=1.0)
         top.legend(fontsize=8)
         bottom.plot(fm, np.rad2deg(np.angle(model)), "k-", lw=1.6)
         bottom.plot(f[good], np.rad2deg(np.angle(H[good])), "o", color="tab:red", ms=3.5)
@@ -254,12 +266,11 @@ def plot_seat_transmissibility(curves: dict, path, title: str = "", coherence_mi
             a.grid(True, alpha=0.3)
     ax[0, 0].set_ylabel("|seat pan z / floor z| [-]")
     ax[1, 0].set_ylabel("phase [deg]")
-    fig.suptitle(
-        (title + "\n" if title else "")
-        + "seat transmissibility, floor to seat-pan surface (vertical): run (H1) and core",
-        fontsize=9,
-    )
-    fig.tight_layout()
+    heading = (
+        title + "\n" if title else ""
+    ) + "seat transmissibility, floor to seat-pan surface (vertical): run (H1) and core"
+    fig.suptitle(heading, fontsize=9)
+    _place(fig, left=0.84, right=0.15, bottom=0.59, top=0.6 + _lines(heading, 9), wgap=0.5, hgap=0.2)
     return _save(fig, path)
 
 
@@ -287,13 +298,21 @@ def plot_time_histories(t, groups: list, path, title: str = "", window_s: float 
         a0.legend(fontsize=7, ncol=3)
         a0.grid(True, alpha=0.3)
         a1.grid(True, alpha=0.3)
-    axs[0, 0].set_title(f"last {window_s:g} s", fontsize=9)
-    axs[0, 1].set_title("whole run: envelope (min and max per block; the seat shaded)", fontsize=9)
+    axs[0, 0].set_title(f"last {window_s:g} s", fontsize=9, y=1.0)
+    axs[0, 1].set_title("whole run: envelope (min and max per block; the seat shaded)", fontsize=9, y=1.0)
     axs[-1, 0].set_xlabel("time [s]")
     axs[-1, 1].set_xlabel("time [s]")
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    _place(
+        fig,
+        left=0.88,
+        right=0.15,
+        bottom=0.59,
+        top=0.4 + (0.07 + _lines(title, 10) if title else 0.0),
+        wgap=0.64,
+        hgap=0.4,
+    )
     return _save(fig, path)
 
 
