@@ -45,13 +45,16 @@ _INLINE_BACKEND = "module://matplotlib_inline.backend_inline"
 
 def _plt():
     """matplotlib.pyplot on the Agg backend (no window, also in a forked
-    child), or on Jupyter's inline backend inside a kernel."""
+    child), the backend's module imported too (on the first figure
+    otherwise: in each forked child that draws one, when the parent imported
+    pyplot for them); or on Jupyter's inline backend inside a kernel."""
     import os
 
     import matplotlib
 
     if os.environ.get("MPLBACKEND") != _INLINE_BACKEND:
         matplotlib.use("Agg")
+        import matplotlib.backends.backend_agg
     import matplotlib.pyplot as plt
 
     return plt

@@ -1,7 +1,10 @@
 """ridecomfort_analysis.forked: jobs in forked children give what they would give
 in the parent (files written, the first failure raised with its own type
 and message after the others have finished), and without fork the same
-jobs run in the parent, in order, when it waits."""
+jobs run in the parent, in order, when it waits. The same of a
+ForkedHelper's jobs, run in children of a helper forked early and made
+ready first; its failure to get ready, or its end, is an error when the
+parent waits."""
 
 import os
 import time
@@ -113,3 +116,113 @@ def test_an_exception_that_cannot_be_rebuilt_keeps_its_text(tmp_path, monkeypatc
         jobs.submit("odd.png", odd)
         with pytest.raises(RuntimeError, match=r"odd\.png: _Odd: this and that"):
             jobs.wait()
+
+
+# --- ForkedHelper: forked early, made ready, then the parent's jobs, each in a child of its own ---------------------
+
+
+def _write_pid(path, text):
+    """A job for ForkedHelper (module level: it is pickled to the helper)."""
+    path.write_text(f"{text} {os.getpid()}")
+
+
+def _fail_with_full_disk(_path):
+    raise OSError(28, "No space left on device")
+
+
+def _mark_ready(path):
+    path.write_text(str(os.getpid()))
+
+
+def _wait_then_write(started, path):
+    started.write_text("")
+    try:
+        time.sleep(30)
+    except KeyboardInterrupt:
+        path.write_text("stopped")
+        raise
+
+
+@forking
+def test_the_helper_gets_ready_then_runs_each_job_in_a_child_with_what_was_kept(tmp_path):
+    import functools
+
+    from ridecomfort_analysis.forked import ForkedHelper, Kept
+
+    ready = tmp_path / "ready"
+    with ForkedHelper(functools.partial(_mark_ready, ready), workers=2) as helper:
+        assert helper.forked
+        helper.keep("text", "kept once")
+        helper.submit("a", _write_pid, tmp_path / "a.txt", Kept("text"))
+        helper.submit("b", _write_pid, tmp_path / "b.txt", "sent")
+        helper.wait()
+        text_a, pid_a = (tmp_path / "a.txt").read_text().rsplit(" ", 1)
+        text_b, pid_b = (tmp_path / "b.txt").read_text().rsplit(" ", 1)
+    assert (text_a, text_b) == ("kept once", "sent")
+    helper_pid = int(ready.read_text())
+    # neither in this process nor in the helper itself: each job in a child of the helper
+    assert len({os.getpid(), helper_pid, int(pid_a), int(pid_b)}) == 4
+
+
+@forking
+def test_the_helpers_first_failure_is_raised_when_the_parent_waits(tmp_path):
+    from ridecomfort_analysis.forked import ForkedHelper
+
+    with ForkedHelper(lambda: None, workers=2) as helper:
+        helper.submit("disk", _fail_with_full_disk, tmp_path)
+        helper.submit("a", _write_pid, tmp_path / "a.txt", "a")
+        with pytest.raises(OSError, match="No space left on device") as err:
+            helper.wait()
+    assert err.value.errno == 28 and (tmp_path / "a.txt").exists()
+
+
+@forking
+def test_a_helper_that_cannot_get_ready_fails_its_wait_with_the_reason(tmp_path):
+    from ridecomfort_analysis.forked import ForkedHelper
+
+    def no_matplotlib():
+        raise ImportError("No module named 'matplotlib'")
+
+    with ForkedHelper(no_matplotlib, workers=2) as helper:
+        helper.submit("a", _write_pid, tmp_path / "a.txt", "a")
+        with pytest.raises(ImportError, match="No module named 'matplotlib'"):
+            helper.wait()
+    assert not (tmp_path / "a.txt").exists()
+
+
+@forking
+def test_an_interrupted_parent_stops_the_helper_and_its_jobs(tmp_path):
+    from ridecomfort_analysis.forked import ForkedHelper
+
+    started = tmp_path / "started"
+    t0 = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt), ForkedHelper(lambda: None, workers=2) as helper:
+        helper.submit("sleeper", _wait_then_write, started, tmp_path / "stopped")
+        while not started.exists():
+            time.sleep(0.01)
+        raise KeyboardInterrupt
+    assert time.perf_counter() - t0 < 10 and (tmp_path / "stopped").read_text() == "stopped"
+
+
+def test_without_fork_the_helpers_jobs_run_here_when_it_waits_after_getting_ready(tmp_path):
+    from ridecomfort_analysis.forked import ForkedHelper, Kept
+
+    order = []
+    with ForkedHelper(lambda: order.append("ready"), workers=1) as helper:
+        assert not helper.forked
+        helper.keep("n", 2)
+        helper.submit("one", order.append, 1)
+        helper.submit("two", order.append, Kept("n"))
+        assert order == []
+        helper.wait()
+    assert order == ["ready", 1, 2]
+
+
+@forking
+def test_a_helper_that_dies_is_an_error_saying_how_it_ended(tmp_path):
+    from ridecomfort_analysis.forked import ForkedHelper
+
+    with ForkedHelper(lambda: os._exit(3), workers=2) as helper:
+        helper.submit("a", _write_pid, tmp_path / "a.txt", "a")
+        with pytest.raises(RuntimeError, match=r"the helper process ended before its jobs were done \(exit code 3\)"):
+            helper.wait()

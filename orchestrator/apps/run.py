@@ -538,7 +538,7 @@ OUTPUT_FILES = ("results.csv", "results.partial.csv", "units.json", "summary.jso
 
 
 def write_outputs(
-    sc: Scenario, res: Result, out_dir, plots=True, folder=None, input_warnings=(), fmu_paths=None
+    sc: Scenario, res: Result, out_dir, plots=True, folder=None, input_warnings=(), fmu_paths=None, figures=None
 ) -> dict:
     """Write the outputs of a result into ``out_dir``, claimed (locked and
     checked, :class:`ridecomfort_analysis.outputs.OutputFolder`) for the duration
@@ -546,14 +546,30 @@ def write_outputs(
     wrote there are replaced or removed; a file of the same name the user
     put there is an :class:`~ridecomfort_analysis.outputs.OutputFolderError`.
     ``fmu_paths``: the FMUs that ran (for the monolithic reference of
-    several occupants; default resolved from the scenario)."""
+    several occupants; default resolved from the scenario). ``figures``:
+    where the figures are drawn, a :class:`ridecomfort_analysis.forked.ForkedHelper`
+    made ready beforehand (:func:`figure_helper`; :func:`run` starts one
+    before the simulation); default: children forked from here, matplotlib
+    imported here first."""
     with contextlib.ExitStack() as stack:
         if folder is None:
             folder = stack.enter_context(OutputFolder(out_dir, "run"))
-        return _write_outputs(sc, res, folder, plots, list(input_warnings), fmu_paths)
+        return _write_outputs(sc, res, folder, plots, list(input_warnings), fmu_paths, figures)
 
 
-def _write_outputs(sc, res, folder, plots, input_warnings, fmu_paths=None) -> dict:
+def figure_helper(plots: bool = True):
+    """A context manager giving where a run's figures are drawn (``None``
+    without ``plots``): a :class:`ridecomfort_analysis.forked.ForkedHelper` forked
+    now that imports matplotlib (:func:`ridecomfort_analysis.figures._plt`) on
+    another CPU while this process simulates, then draws each figure in a
+    child of its own (:func:`_figure_workers` at a time)."""
+    from ridecomfort_analysis.figures import _plt
+    from ridecomfort_analysis.forked import ForkedHelper
+
+    return ForkedHelper(_plt, _figure_workers()) if plots else contextlib.nullcontext()
+
+
+def _write_outputs(sc, res, folder, plots, input_warnings, fmu_paths=None, figures=None) -> dict:
     from ridecomfort_analysis.forked import ForkedJobs
 
     out = folder.path
@@ -568,10 +584,18 @@ def _write_outputs(sc, res, folder, plots, input_warnings, fmu_paths=None) -> di
     # results.csv and the figures are written by child processes (ridecomfort_analysis.forked) while this one
     # evaluates the record: the table and the time histories from now on, the other figures once their
     # numbers are known
-    with ForkedJobs() as record, ForkedJobs(_figure_workers()) as jobs:
+    with (
+        ForkedJobs() as record,
+        contextlib.nullcontext(figures) if figures is not None else ForkedJobs(_figure_workers()) as jobs,
+    ):
         record.submit(name, lambda: atomic_write_text(out / name, _csv(res)))
         started = set()
         if plots and res.complete:
+            if figures is None and jobs.forked:  # matplotlib started once here, not once per child
+                from ridecomfort_analysis.figures import _plt
+
+                _plt()
+            jobs.keep(_RECORD, (sc, res))
             folder.expect("plots.png")  # planned_plots always lists it
             plot(sc, res, out, names=("plots.png",), jobs=jobs)
             started.add("plots.png")
@@ -1060,20 +1084,41 @@ def plot(
 ):
     """Write the figures ``names`` (of :data:`PLOT_FILES`, and the
     per-occupant ones of :func:`planned_plots` from ``each``) of a run into
-    ``out_dir``; with ``jobs`` (a :class:`ridecomfort_analysis.forked.ForkedJobs`),
-    each figure is submitted to it (drawn in a child process; the caller
-    waits) instead of drawn here."""
-    todo = _figure_jobs(sc, res, Path(out_dir), iso, stht, names, seat_curves, each)
+    ``out_dir``; with ``jobs`` (a :class:`ridecomfort_analysis.forked.ForkedJobs` or
+    :class:`~ridecomfort_analysis.forked.ForkedHelper` that keeps ``(sc, res)`` under
+    :data:`_RECORD`), each figure is submitted to it (drawn in a child
+    process, with what that figure needs of ``iso``, ``stht``,
+    ``seat_curves`` and ``each``; the caller waits) instead of drawn here."""
+    from ridecomfort_analysis.forked import Kept
+
+    out = Path(out_dir)
     if jobs is None:
-        for _name, draw in todo:
+        for _name, draw in _figure_jobs(sc, res, out, iso, stht, names, seat_curves, each):
             draw()
         return
-    if todo and jobs.forked:  # matplotlib started once here, not once per child
-        from ridecomfort_analysis.figures import _plt
+    mine = {o: (o, *occupant_plot_files(o)) for o in each or {}}
+    for name in names:
+        needs = {
+            "comfort.png": (iso, None, None, None),
+            "spectra.png": (iso, None, None, None),
+            "transmissibility.png": (None, stht, None, None),
+            "seat_transmissibility.png": (None, None, seat_curves, None),
+        }.get(name, (None, None, None, None))
+        for o, *files in mine.values():
+            if name in files:  # one of several occupants' figures: that occupant's numbers only
+                needs = (None, None, None, {o: each[o]})
+        jobs.submit(name, _draw_figure, name, Kept(_RECORD), out, *needs)
 
-        _plt()
-    for name, draw in todo:
-        jobs.submit(name, draw)
+
+#: what :func:`plot`'s ``jobs`` keep (:meth:`~ridecomfort_analysis.forked.ForkedJobs.keep`): the scenario and the result
+_RECORD = "scenario and result"
+
+
+def _draw_figure(name: str, record: tuple, out: Path, iso, stht, seat_curves, each) -> None:
+    """Draw the figure ``name`` of a run (``record``: its scenario and result), as :func:`plot` submits it."""
+    sc, res = record
+    for _name, draw in _figure_jobs(sc, res, out, iso, stht, (name,), seat_curves, each):
+        draw()
 
 
 def figures(sc: Scenario, res: Result, summary: dict, curves: dict, names=None) -> dict:
@@ -1231,9 +1276,14 @@ def run(sc: Scenario, out_dir, progress=True, echo=True, abort_after=None, stand
     t0 = _time.perf_counter()
     with OutputFolder(out_dir, "run") as folder:  # before the simulation, not after it
         folder.check_writable(OUTPUT_FILES)
-        warnings = []
-        paths = resolve_fmus(sc, standalone=standalone)
-        res = simulate(sc, fmu_paths=paths, progress=progress, echo=echo, abort_after=abort_after, warnings=warnings)
-        summary = write_outputs(sc, res, out_dir, plots=plots, folder=folder, input_warnings=warnings, fmu_paths=paths)
+        with figure_helper(plots) as figures:  # matplotlib imported on another CPU while the FMUs step
+            warnings = []
+            paths = resolve_fmus(sc, standalone=standalone)
+            res = simulate(
+                sc, fmu_paths=paths, progress=progress, echo=echo, abort_after=abort_after, warnings=warnings
+            )
+            summary = write_outputs(
+                sc, res, out_dir, plots=plots, folder=folder, input_warnings=warnings, fmu_paths=paths, figures=figures
+            )
     summary["total_time_s"] = _time.perf_counter() - t0
     return res, summary
