@@ -285,6 +285,10 @@ class ForkedHelper:
 
     def _start(self) -> None:
         down, up = os.pipe(), os.pipe()  # parent -> helper, helper -> parent
+        with contextlib.suppress(ImportError, AttributeError, OSError):  # a large value in fewer, larger writes
+            import fcntl
+
+            fcntl.fcntl(down[1], fcntl.F_SETPIPE_SZ, 1 << 20)
         sys.stdout.flush()
         sys.stderr.flush()
         try:
