@@ -223,9 +223,8 @@ def plot_transmissibility(
     prefix = "seat_pan_a" if seat_label != "seat" else "seat_a"
     inputs = " and ".join(f"{prefix}{k}" for k in estimate["inputs"])
     heading = (
-        (title + "\n" if title else "")
-        + f"seat-to-head transmissibility from the run (inputs {inputs};\n{estimate['label']}) and the model"
-    )
+        title + "\n" if title else ""
+    ) + f"seat-to-head transmissibility from the run (inputs {inputs};\n{estimate['label']}) and the model"
     fig.suptitle(heading, fontsize=9)
     _place(fig, left=0.84, right=0.15, bottom=0.59, top=0.35 + _lines(heading, 9), hgap=0.2)
     return _save(fig, path)

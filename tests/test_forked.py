@@ -135,8 +135,8 @@ def _mark_ready(path):
 
 
 def _wait_then_write(started, path):
-    started.write_text("")
-    try:
+    try:  # the mark inside: a stop that comes while it is written is handled too
+        started.write_text("")
         time.sleep(30)
     except KeyboardInterrupt:
         path.write_text("stopped")
