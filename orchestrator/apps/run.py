@@ -1101,13 +1101,21 @@ def plot(
         needs = {
             "comfort.png": (iso, None, None, None),
             "spectra.png": (iso, None, None, None),
-            "transmissibility.png": (None, stht, None, None),
+            "transmissibility.png": (None, _stht_drawn(stht), None, None),
             "seat_transmissibility.png": (None, None, seat_curves, None),
         }.get(name, (None, None, None, None))
         for o, *files in mine.values():
             if name in files:  # one of several occupants' figures: that occupant's numbers only
-                needs = (None, None, None, {o: each[o]})
+                needs = (None, None, None, {o: (each[o][0], _stht_drawn(each[o][1]))})
         jobs.submit(name, _draw_figure, name, Kept(_RECORD), out, *needs)
+
+
+def _stht_drawn(stht):
+    """What :func:`_plot_stht` draws of a :func:`run_transmissibility` result
+    (the numbers, not its model's function, which does not pickle)."""
+    if stht is None:
+        return None
+    return {k: stht[k] for k in ("estimate", "model_f", "model_stht", "occupant_alone", "model_estimate") if k in stht}
 
 
 #: what :func:`plot`'s ``jobs`` keep (:meth:`~ridecomfort_analysis.forked.ForkedJobs.keep`): the scenario and the result
