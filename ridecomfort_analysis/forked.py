@@ -51,11 +51,32 @@ def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
-def _as_child() -> None:
+def _as_child(held=None) -> None:
     """In a forked child: Ctrl-C and SIGTERM as ``KeyboardInterrupt`` (not
-    the parent's handlers, which it inherited)."""
+    the parent's handlers, which it inherited); then the signals
+    :func:`_signals_held` held are let through (``held``: the mask before)."""
     signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.signal(signal.SIGTERM, _interrupt)
+    if held is not None:
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
+
+
+@contextlib.contextmanager
+def _signals_held():
+    """SIGINT and SIGTERM held back (blocked; delivered when let through)
+    while a child is forked and counted: one that came in between would
+    leave a child nobody stops. Gives the signal mask before (``None``
+    where signals cannot be blocked, or off the main thread)."""
+    import threading
+
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+        yield None
+        return
+    before = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        yield before
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, before)
 
 
 def _failure(label: str, exc: BaseException) -> bytes:
@@ -158,29 +179,30 @@ class ForkedJobs:
         read, write = os.pipe()
         sys.stdout.flush()
         sys.stderr.flush()
-        try:
-            with warnings.catch_warnings():  # Python 3.12+ warns of a fork with threads (tqdm's idle monitor)
-                warnings.simplefilter("ignore", DeprecationWarning)
-                pid = os.fork()
-        except OSError:  # no process to be had (a process limit, no memory): the job runs here when waited for
-            os.close(read)
-            os.close(write)
-            self._queued.append((label, fn))
-            return
-        if pid == 0:  # the child: run the job, send its exception if any, leave without unwinding the parent
-            code = 1
+        with _signals_held() as held:  # a Ctrl-C, a SIGTERM comes after the child is counted, not before
             try:
+                with warnings.catch_warnings():  # Python 3.12+ warns of a fork with threads (tqdm's idle monitor)
+                    warnings.simplefilter("ignore", DeprecationWarning)
+                    pid = os.fork()
+            except OSError:  # no process to be had (a process limit, no memory): the job runs here when waited for
                 os.close(read)
-                _as_child()
+                os.close(write)
+                self._queued.append((label, fn))
+                return
+            if pid == 0:  # the child: run the job, send its exception if any, leave without unwinding the parent
+                code = 1
                 try:
-                    fn()
-                    code = 0
-                except BaseException as exc:  # noqa: BLE001 - every failure goes to the parent, Ctrl-C too
-                    _write_all(write, _failure(label, exc))
-            finally:
-                os._exit(code)
-        os.close(write)
-        self._running[read] = (pid, label)
+                    os.close(read)
+                    _as_child(held)
+                    try:
+                        fn()
+                        code = 0
+                    except BaseException as exc:  # noqa: BLE001 - every failure goes to the parent, Ctrl-C too
+                        _write_all(write, _failure(label, exc))
+                finally:
+                    os._exit(code)
+            os.close(write)
+            self._running[read] = (pid, label)
 
     def _reap_one(self) -> None:
         """Wait for one child to end; keep its error."""
@@ -291,30 +313,31 @@ class ForkedHelper:
             fcntl.fcntl(down[1], fcntl.F_SETPIPE_SZ, 1 << 20)
         sys.stdout.flush()
         sys.stderr.flush()
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", DeprecationWarning)
-                pid = os.fork()
-        except OSError:  # no process to be had: the jobs run here
-            for fd in (*down, *up):
-                os.close(fd)
-            self.forked = False
-            return
-        if pid == 0:
-            code = 1
+        with _signals_held() as held:  # a Ctrl-C, a SIGTERM comes after the helper is known, not before
             try:
-                os.close(down[1])
-                os.close(up[0])
-                _as_child()
-                self._serve(down[0], up[1])
-                code = 0
-            except BaseException:  # noqa: BLE001 - stopped (the parent gone or interrupted): leave quietly
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", DeprecationWarning)
+                    pid = os.fork()
+            except OSError:  # no process to be had: the jobs run here
+                for fd in (*down, *up):
+                    os.close(fd)
+                self.forked = False
+                return
+            if pid == 0:
                 code = 1
-            finally:
-                os._exit(code)
-        os.close(down[0])
-        os.close(up[1])
-        self._pid, self._to, self._from = pid, down[1], up[0]
+                try:
+                    os.close(down[1])
+                    os.close(up[0])
+                    _as_child(held)
+                    self._serve(down[0], up[1])
+                    code = 0
+                except BaseException:  # noqa: BLE001 - stopped (the parent gone or interrupted): leave quietly
+                    code = 1
+                finally:
+                    os._exit(code)
+            os.close(down[0])
+            os.close(up[1])
+            self._pid, self._to, self._from = pid, down[1], up[0]
 
     def _serve(self, inbox: int, outbox: int) -> None:
         """The helper's loop: keep values and run jobs until the parent closes
