@@ -20,15 +20,15 @@ ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.fmu
 
 
-def _python_blocks(text):
-    return re.findall(r"```python\n(.*?)```", text, flags=re.DOTALL)
-
-
 def test_fmpy_example_matches_the_frequency_response(built_fmus):
     from ridecomfort_analysis.params import load_parameters
     from ridecomfort_core.occupant import OccupantModel
 
-    (block,) = [b for b in _python_blocks((ROOT / "docs" / "fmi_hosts.md").read_text()) if "simulate_fmu" in b]
+    (block,) = [
+        b
+        for lang, b in _fences((ROOT / "docs" / "fmi_hosts.md").read_text())
+        if lang == "python" and "simulate_fmu" in b
+    ]
     assert "build/fmus/occupant.fmu" in block and built_fmus["occupant"] == ROOT / "build" / "fmus" / "occupant.fmu"
     out = io.StringIO()
     cwd = os.getcwd()
@@ -119,7 +119,7 @@ def test_the_python_example_prints_what_the_readme_shows(tmp_path):
     """The section's Python block, run as written in an empty folder, prints
     the table shown after it and writes nothing there."""
     section = _section("From Python")
-    (code,) = [body for lang, body in _fences(section) if lang == "python"]
+    (code,) = [b for lang, b in _fences(section) if lang == "python"]
     (shown,) = _blocks(section)
     r = subprocess.run(
         [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=600, check=False

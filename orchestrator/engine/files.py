@@ -260,6 +260,12 @@ def find_compiler() -> str | None:
 ENV_OUT = "RIDECOMFORT_FMU_DIR"
 
 
+def source_checkout_at(root: Path) -> Path | None:
+    """``root`` if it is the root of a source checkout (``pyproject.toml`` and
+    ``build_fmus.py`` in it), else ``None`` (an installed package)."""
+    return root if (root / "pyproject.toml").is_file() and (root / "build_fmus.py").is_file() else None
+
+
 def build_folder(checkout: Path | None = None) -> Path:
     """Where built things go when no folder is named: ``$RIDECOMFORT_FMU_DIR``
     if set, else ``build/fmus/`` of the source ``checkout`` (``None``: an

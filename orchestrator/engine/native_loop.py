@@ -42,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.engine.files import ENV_OUT, build_folder, find_compiler, make_private_folder
+from orchestrator.engine.files import ENV_OUT, build_folder, find_compiler, make_private_folder, source_checkout_at
 
 __all__ = ["CHUNK", "ENV", "PYTHONFMU_TOOL", "SOURCE", "NativeLoop", "library", "wanted"]
 
@@ -115,7 +115,11 @@ def _compile(dest: Path) -> None:
 def _library(digest: str):
     from orchestrator.engine.files import cached_entry_ok, record_digest, sha256_file
 
-    path = build_folder(_checkout()) / "master" / f"native_loop-{digest[:16]}.so"
+    path = (
+        build_folder(source_checkout_at(Path(__file__).resolve().parents[2]))
+        / "master"
+        / f"native_loop-{digest[:16]}.so"
+    )
     if not cached_entry_ok(path):  # missing, truncated, changed or in a folder others can write: compiled again
         _compile(path)
         record_digest(path, sha256_file(path))
@@ -147,13 +151,6 @@ def library():
     except (OSError, RuntimeError, ValueError, subprocess.SubprocessError) as exc:
         last_problem = str(exc)
         return None
-
-
-def _checkout() -> Path | None:
-    """The source checkout this package runs from (``pyproject.toml`` and
-    ``build_fmus.py`` beside it), or ``None`` when installed."""
-    root = Path(__file__).resolve().parents[2]
-    return root if (root / "pyproject.toml").is_file() and (root / "build_fmus.py").is_file() else None
 
 
 #: why :func:`library` returned ``None`` last (``None``: it did not)

@@ -112,10 +112,7 @@ def source_checkout() -> Path | None:
     """The root of the source checkout these FMU sources are in (it has
     ``pyproject.toml`` and ``build_fmus.py`` beside ``fmus/``), or ``None``
     for an installed package."""
-    root = FMU_SOURCES.parent
-    if FMU_SOURCES.name == "fmus" and (root / "pyproject.toml").is_file() and (root / "build_fmus.py").is_file():
-        return root
-    return None
+    return files.source_checkout_at(FMU_SOURCES.parent) if FMU_SOURCES.name == "fmus" else None
 
 
 def default_out_dir() -> Path:
